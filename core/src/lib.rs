@@ -1,0 +1,40 @@
+//! # hwirl-core
+//!
+//! The part of hwirl that runs on a vehicle: `no_std`, no allocator, no `unsafe`.
+//!
+//! hwirl learns driving styles from demonstrations with inverse reinforcement learning on
+//! abstract features (Chen et al., 2010, after Abbeel and Ng, 2004). The heavy training runs
+//! on a workstation (crate `hwirl`); what is shared with the on-vehicle controller lives
+//! here, so both sides use one definition:
+//!
+//! | module | what it holds |
+//! | --- | --- |
+//! | [`highway`] | the highway MDP: [`Lane`](highway::Lane), [`State`](highway::State), [`Action`](highway::Action), the dense index layout, the exact traffic dynamics ([`TrafficModel`](highway::TrafficModel)) |
+//! | [`simulator`] | a seeded simulator of those dynamics and a drive summary, identical on host and firmware |
+//! | [`style`] | the paper's 19 driving styles as deterministic rule policies, and a seeded noise wrapper |
+//!
+//! Everything has a fixed size known at compile time ([`highway::STATES`],
+//! [`highway::MAX_SUCCESSORS`], ...): transition lists are fixed-capacity
+//! [`heapless::Vec`]s, so a controller can use the crate with static memory only.
+//! Conversions from raw numbers are checked and total (`from_index` returns an `Option`),
+//! and nothing in the crate panics on input.
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+#![cfg_attr(
+    not(test),
+    deny(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing,
+        clippy::arithmetic_side_effects
+    )
+)]
+
+#[cfg(test)]
+extern crate std;
+
+pub mod highway;
+pub mod simulator;
+pub mod style;

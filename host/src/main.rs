@@ -1,0 +1,140 @@
+//! The `hwirl` command line: parses arguments and calls library functions, nothing more.
+
+use std::io::{self, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use hwirl::core::style::{Policy, Style};
+use hwirl::drive::{DriveConfig, SummaryJson, drive, write_trajectory_csv};
+use hwirl::policy::TabularPolicy;
+
+/// hwirl: learn driving styles from demonstrations (IRL on abstract features) and put
+/// them on vehicles.
+#[derive(Debug, Parser)]
+#[command(name = "hwirl", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// List the 19 driving styles of the paper's Table 1 with their rules.
+    #[command(after_help = "Example:\n  hwirl styles")]
+    Styles,
+    /// Run one simulated drive and print a summary.
+    #[command(
+        after_help = "Examples:\n  hwirl drive --style LM3 --steps 1200 --seed 7\n  \
+        hwirl drive --style LM3 --csv lm3.csv --json\n  \
+        hwirl drive --policy out/policies/LM3-modified.csv --seed 7"
+    )]
+    Drive(DriveArgs),
+}
+
+#[derive(Debug, Args)]
+#[command(group = clap::ArgGroup::new("driver").required(true).args(["style", "policy"]))]
+struct DriveArgs {
+    /// A style by its short name (case-insensitive), e.g. LM3.
+    #[arg(long, value_parser = parse_style)]
+    style: Option<Style>,
+    /// A learned policy: `state,action` CSV with all 5000 states.
+    #[arg(long, value_name = "FILE.csv")]
+    policy: Option<PathBuf>,
+    /// Number of control steps (10 per simulated second).
+    #[arg(long, default_value_t = 1200)]
+    steps: u32,
+    /// Seed of the traffic simulator.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Probability of a uniformly random action per step (human imperfection).
+    #[arg(long, default_value_t = 0.0, value_parser = parse_probability)]
+    noise: f64,
+    /// Also write the trajectory as `t,lane,d1,d2,d3,action` CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Print the summary as one JSON object instead of a line of text.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_style(s: &str) -> Result<Style, String> {
+    s.parse::<Style>().map_err(|e| e.to_string())
+}
+
+fn parse_probability(s: &str) -> Result<f64, String> {
+    let p: f64 = s
+        .parse()
+        .map_err(|_| format!("expected a number in [0, 1], found `{s}`"))?;
+    if (0.0..=1.0).contains(&p) {
+        Ok(p)
+    } else {
+        Err(format!("expected a number in [0, 1], found {p}"))
+    }
+}
+
+fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
+    match cli.command {
+        Command::Styles => {
+            for s in Style::ALL {
+                let test = if s.is_test_style() {
+                    " (test style)"
+                } else {
+                    ""
+                };
+                writeln!(out, "{:<4} {}{test}", s.name(), s.description())?;
+            }
+        }
+        Command::Drive(args) => {
+            let (name, policy): (String, Box<dyn Policy>) = match (args.style, &args.policy) {
+                (Some(style), _) => (style.name().to_owned(), Box::new(style)),
+                (None, Some(path)) => (
+                    path.display().to_string(),
+                    Box::new(TabularPolicy::read_csv(path)?),
+                ),
+                (None, None) => unreachable!("clap requires --style or --policy"),
+            };
+            let config = DriveConfig {
+                steps: args.steps,
+                seed: args.seed,
+                noise: args.noise,
+                ..DriveConfig::default()
+            };
+            let result = drive(policy.as_ref(), &config);
+            if let Some(path) = &args.csv {
+                write_trajectory_csv(path, &result.trajectory)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            let summary = SummaryJson::new(&name, args.seed, &result.summary);
+            if args.json {
+                writeln!(out, "{}", serde_json::to_string(&summary)?)?;
+            } else {
+                writeln!(out, "{}", summary.line())?;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let stdout = io::stdout();
+    let mut out = stdout.lock();
+    match run(cli, &mut out).and_then(|()| out.flush().map_err(Into::into)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// A closed pipe (`hwirl styles | head -1`) is not an error.
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<io::Error>()
+            .is_some_and(|e| e.kind() == io::ErrorKind::BrokenPipe)
+    })
+}
