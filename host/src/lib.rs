@@ -15,7 +15,13 @@
 #![warn(missing_docs)]
 
 pub mod drive;
+pub mod experiment;
+pub mod features;
 pub mod files;
+pub mod irl;
+pub mod mdp;
+pub mod pca;
 pub mod policy;
+pub mod solve;
 
 pub use hwirl_core as core;

@@ -1,0 +1,386 @@
+//! Apprenticeship learning by inverse reinforcement learning (Abbeel and Ng, 2004):
+//! the projection method and the max-margin method, over any feature map.
+//!
+//! Both repeat: solve the MDP for the reward `r = phi w` (value iteration), compute the new
+//! policy's feature expectation `mu^(i)` exactly, and choose the next `w`:
+//!
+//! * **projection** (Abbeel and Ng, Sec. 3.1): `mu_bar` is the orthogonal projection of
+//!   `mu_E` onto the line through `mu_bar` and the newest `mu^(i)`; `w = mu_E - mu_bar`
+//!   and `t = |mu_E - mu_bar|` (non-increasing);
+//! * **max-margin** (Sec. 3): `max t` subject to `w . mu_E >= w . mu^(j) + t` for every
+//!   policy found so far and `|w|_2 <= 1`, a second-order cone program solved with
+//!   clarabel.
+//!
+//! They stop when `t <= epsilon * t^(1)` (`epsilon` is relative to the first distance, so
+//! that it means the same with and without the importance rating, which rescales the
+//! features) or after `max_iterations`, and output the policy found whose feature
+//! expectation is closest to `mu_E` (reported as [`IrlResult::best`]).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SecondOrderConeT,
+    SolverStatus,
+};
+use hwirl_core::simulator::Rng;
+use serde::Serialize;
+
+use crate::features::FeatureMap;
+use crate::mdp::{Mdp, Reward};
+use crate::solve::{OccupancyConfig, PolicyRef, ViConfig, occupancy, value_iteration};
+
+/// Which IRL algorithm of Abbeel and Ng.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Algorithm {
+    /// The projection method.
+    Projection,
+    /// The max-margin method (a second-order cone program per iteration).
+    MaxMargin,
+}
+
+impl Algorithm {
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Projection => "projection",
+            Algorithm::MaxMargin => "max-margin",
+        }
+    }
+}
+
+/// Settings of an IRL run. The defaults are the documented ones of hwirl.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct IrlConfig {
+    /// The algorithm.
+    pub algorithm: Algorithm,
+    /// Discount factor of the MDP. Default 0.999: a horizon of 1000 steps, about the
+    /// length of one 1200-step demonstration, so that every step of it counts.
+    pub gamma: f64,
+    /// Stop when `t <= epsilon * t^(1)`. Default 0.01.
+    pub epsilon: f64,
+    /// Iteration cap (policies computed after the initial one). Default 40.
+    pub max_iterations: usize,
+    /// Value iteration's sup-norm tolerance on the values, relative to the value scale
+    /// `max |r| / (1 - gamma)` of the reward being solved; the greedy policy then loses at
+    /// most twice that. Default 1e-5 (results were identical at 1e-7 on the paper's
+    /// experiment; see BENCHMARKS.md).
+    pub vi_tolerance: f64,
+    /// L1 accuracy of every exact occupancy. Default 1e-10.
+    pub occupancy_tolerance: f64,
+    /// Seed of the random initial policy `pi^(0)`.
+    pub seed: u64,
+}
+
+impl Default for IrlConfig {
+    fn default() -> Self {
+        IrlConfig {
+            algorithm: Algorithm::Projection,
+            gamma: 0.999,
+            epsilon: 0.01,
+            max_iterations: 40,
+            vi_tolerance: 1e-5,
+            occupancy_tolerance: 1e-10,
+            seed: 0,
+        }
+    }
+}
+
+/// Why an IRL run failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum IrlError {
+    /// The expert's feature expectation has the wrong length.
+    #[error("mu_E has {found} entries, the feature map has {expected} features")]
+    Dimension {
+        /// Entries found.
+        found: usize,
+        /// Features.
+        expected: usize,
+    },
+    /// The feature map does not match the MDP.
+    #[error("feature map covers {found} pairs, the MDP has {expected}")]
+    Pairs {
+        /// Pairs in the map.
+        found: usize,
+        /// Pairs in the MDP.
+        expected: usize,
+    },
+    /// A setting is out of range.
+    #[error("invalid setting: {0}")]
+    Config(String),
+    /// The cone solver of the max-margin step did not solve.
+    #[error("max-margin step {iteration}: the cone solver stopped with status {status}")]
+    Solver {
+        /// The iteration.
+        iteration: usize,
+        /// Clarabel's status.
+        status: String,
+    },
+}
+
+/// One iteration's record.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IrlIteration {
+    /// Iteration number; 0 is the random initial policy.
+    pub iteration: usize,
+    /// The weights the policy was optimal for (empty for iteration 0).
+    pub w: Vec<f64>,
+    /// `t` after this iteration: `|mu_E - mu_bar|` (projection) or the margin (max-margin).
+    pub t: f64,
+    /// `|mu_E - mu^(i)|`, this policy's own distance to the expert.
+    pub distance: f64,
+    /// The policy's feature expectation `mu^(i)`.
+    pub mu: Vec<f64>,
+    /// Value-iteration sweeps spent on this policy.
+    pub sweeps: usize,
+    /// The policy, one action per state.
+    #[serde(skip)]
+    pub policy: Vec<u8>,
+}
+
+/// The result of an IRL run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct IrlResult {
+    /// Every iteration in order.
+    pub iterations: Vec<IrlIteration>,
+    /// Index into `iterations` of the output policy: the closest to the expert in
+    /// feature space.
+    pub best: usize,
+    /// Whether `t <= epsilon * t^(1)` was reached.
+    pub converged: bool,
+}
+
+impl IrlResult {
+    /// The output policy.
+    pub fn policy(&self) -> &[u8] {
+        &self.iterations[self.best].policy
+    }
+
+    /// The output policy's record.
+    pub fn best_iteration(&self) -> &IrlIteration {
+        &self.iterations[self.best]
+    }
+
+    /// The final `t`.
+    pub fn final_t(&self) -> f64 {
+        self.iterations.last().map_or(f64::NAN, |i| i.t)
+    }
+}
+
+fn distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The feature expectation of a deterministic policy (exact occupancy, then `phi^T`).
+pub fn feature_expectation<M: Mdp + ?Sized>(
+    mdp: &M,
+    features: &FeatureMap,
+    policy: &[u8],
+    gamma: f64,
+    tolerance: f64,
+) -> Vec<f64> {
+    let cfg = OccupancyConfig {
+        gamma,
+        tolerance,
+        max_steps: 1_000_000,
+    };
+    features.expectation(&occupancy(mdp, PolicyRef::Deterministic(policy), &cfg).zeta)
+}
+
+/// Solve the MDP for the linear reward `phi w`: returns the greedy policy, the values
+/// (for warm starts) and the sweeps spent.
+pub fn best_response<M: Mdp + ?Sized>(
+    mdp: &M,
+    features: &FeatureMap,
+    w: &[f64],
+    config: &IrlConfig,
+    warm: Option<&[f64]>,
+) -> (Vec<u8>, Vec<f64>, usize) {
+    let r = Reward::new(features.reward(w), mdp.num_actions());
+    let scale = r.max_abs();
+    let vi = ViConfig {
+        gamma: config.gamma,
+        tolerance: (config.vi_tolerance * scale / (1.0 - config.gamma)).max(f64::MIN_POSITIVE),
+        max_sweeps: 1_000_000,
+    };
+    let sol = value_iteration(mdp, &r, &vi, warm);
+    (sol.policy, sol.values, sol.sweeps)
+}
+
+/// Run IRL for the expert feature expectation `mu_e`.
+pub fn irl<M: Mdp + ?Sized>(
+    mdp: &M,
+    features: &FeatureMap,
+    mu_e: &[f64],
+    config: &IrlConfig,
+) -> Result<IrlResult, IrlError> {
+    if mu_e.len() != features.k() {
+        return Err(IrlError::Dimension {
+            found: mu_e.len(),
+            expected: features.k(),
+        });
+    }
+    if features.pairs() != mdp.num_pairs() {
+        return Err(IrlError::Pairs {
+            found: features.pairs(),
+            expected: mdp.num_pairs(),
+        });
+    }
+    if !(0.0..1.0).contains(&config.gamma) {
+        return Err(IrlError::Config(format!("gamma must be in [0, 1), got {}", config.gamma)));
+    }
+    if !(config.epsilon >= 0.0) {
+        return Err(IrlError::Config(format!("epsilon must be >= 0, got {}", config.epsilon)));
+    }
+    let mu_of = |policy: &[u8]| {
+        feature_expectation(mdp, features, policy, config.gamma, config.occupancy_tolerance)
+    };
+
+    // pi^(0): a uniformly random deterministic policy, seeded.
+    let mut rng = Rng::new(config.seed);
+    let actions = mdp.num_actions() as u32;
+    let policy0: Vec<u8> = (0..mdp.num_states()).map(|_| rng.below(actions) as u8).collect();
+    let mu0 = mu_of(&policy0);
+    let d0 = distance(mu_e, &mu0);
+    let mut iterations = vec![IrlIteration {
+        iteration: 0,
+        w: Vec::new(),
+        t: d0,
+        distance: d0,
+        mu: mu0.clone(),
+        sweeps: 0,
+        policy: policy0,
+    }];
+    let mut mu_bar = mu0;
+    let mut w: Vec<f64> = mu_e.iter().zip(&mu_bar).map(|(e, b)| e - b).collect();
+    let t1 = d0;
+    let threshold = config.epsilon * t1;
+    let mut converged = t1 <= threshold;
+    let mut warm: Option<Vec<f64>> = None;
+
+    for i in 1..=config.max_iterations {
+        if converged {
+            break;
+        }
+        if config.algorithm == Algorithm::MaxMargin {
+            let mus: Vec<&[f64]> = iterations.iter().map(|it| it.mu.as_slice()).collect();
+            let (wm, _) = max_margin_step(mu_e, &mus, i)?;
+            w = wm;
+        }
+        let w_used = w.clone();
+        let (policy, values, sweeps) = best_response(mdp, features, &w, config, warm.as_deref());
+        warm = Some(values);
+        let mu = mu_of(&policy);
+        let dist = distance(mu_e, &mu);
+        let t = match config.algorithm {
+            Algorithm::Projection => {
+                // mu_bar <- projection of mu_E onto the line through mu_bar and mu.
+                let step: Vec<f64> = mu.iter().zip(&mu_bar).map(|(m, b)| m - b).collect();
+                let denom = dot(&step, &step);
+                if denom > 0.0 {
+                    let to_expert: Vec<f64> = mu_e.iter().zip(&mu_bar).map(|(e, b)| e - b).collect();
+                    let alpha = (dot(&step, &to_expert) / denom).clamp(0.0, 1.0);
+                    mu_bar.iter_mut().zip(&step).for_each(|(b, s)| *b += alpha * s);
+                }
+                w = mu_e.iter().zip(&mu_bar).map(|(e, b)| e - b).collect();
+                distance(mu_e, &mu_bar)
+            }
+            Algorithm::MaxMargin => {
+                // The margin against every policy so far, this one included.
+                let mut mus: Vec<&[f64]> = iterations.iter().map(|it| it.mu.as_slice()).collect();
+                mus.push(&mu);
+                max_margin_step(mu_e, &mus, i)?.1
+            }
+        };
+        iterations.push(IrlIteration {
+            iteration: i,
+            w: w_used,
+            t,
+            distance: dist,
+            mu,
+            sweeps,
+            policy,
+        });
+        converged = t <= threshold;
+    }
+    let best = iterations
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
+        .map_or(0, |(i, _)| i);
+    Ok(IrlResult {
+        iterations,
+        best,
+        converged,
+    })
+}
+
+/// The max-margin step: `max t` s.t. `w . (mu_E - mu_j) >= t` for all `j`, `|w| <= 1`.
+/// Returns `(w, t)`.
+pub fn max_margin_step(
+    mu_e: &[f64],
+    mus: &[&[f64]],
+    iteration: usize,
+) -> Result<(Vec<f64>, f64), IrlError> {
+    let k = mu_e.len();
+    let m = mus.len();
+    // Variables z = [w_1..w_k, t]; minimise -t.
+    let n = k + 1;
+    let p = CscMatrix::<f64>::zeros((n, n));
+    let mut q = vec![0.0; n];
+    q[k] = -1.0;
+    // Rows 0..m: t - w . (mu_E - mu_j) + s = 0, s >= 0.
+    // Rows m..m+k+1: the cone (1, w): s_0 = 1 (row of zeros, b = 1), s_i = w_i (A = -I).
+    let rows = m + k + 1;
+    let mut colptr = Vec::with_capacity(n + 1);
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    colptr.push(0);
+    for col in 0..k {
+        for (j, mu) in mus.iter().enumerate() {
+            let c = -(mu_e[col] - mu[col]);
+            if c != 0.0 {
+                rowval.push(j);
+                nzval.push(c);
+            }
+        }
+        rowval.push(m + 1 + col);
+        nzval.push(-1.0);
+        colptr.push(rowval.len());
+    }
+    for j in 0..m {
+        rowval.push(j);
+        nzval.push(1.0);
+    }
+    colptr.push(rowval.len());
+    let a = CscMatrix::new(rows, n, colptr, rowval, nzval);
+    let mut b = vec![0.0; rows];
+    b[m] = 1.0;
+    let cones = [NonnegativeConeT(m), SecondOrderConeT(k + 1)];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .build()
+        .map_err(|e| IrlError::Solver {
+            iteration,
+            status: format!("{e:?}"),
+        })?;
+    let mut solver =
+        DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| IrlError::Solver {
+            iteration,
+            status: format!("{e:?}"),
+        })?;
+    solver.solve();
+    match solver.solution.status {
+        SolverStatus::Solved | SolverStatus::AlmostSolved => {
+            let x = &solver.solution.x;
+            Ok((x[..k].to_vec(), x[k]))
+        }
+        status => Err(IrlError::Solver {
+            iteration,
+            status: format!("{status:?}"),
+        }),
+    }
+}

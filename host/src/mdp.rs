@@ -1,0 +1,569 @@
+//! Tabular MDPs: the two linear maps every solver needs, for the highway and for any MDP.
+//!
+//! A solver only ever needs the transition model `P` in two directions:
+//!
+//! * backwards, [`Mdp::q_values`]: `q(s,a) = r(s,a) + gamma * sum_s' P(s'|s,a) v(s')`
+//!   (value iteration, policy evaluation, soft value iteration);
+//! * forwards, [`Mdp::push_pairs`]: `p'(s') = sum_(s,a) x(s,a) P(s'|s,a)` for a mass `x` on
+//!   state-action pairs (state-visit distributions, occupancies).
+//!
+//! Pairs are indexed `s * num_actions + a` throughout.
+//!
+//! [`HighwayMdp`] computes both through the factored traffic model: the action only sets
+//! the next lane and the three road lanes' traffic moves independently, so the expected
+//! next value `W(a, d) = E[v(a, d')]` is three small contractions (one per road lane,
+//! each a 10 x 10 kernel with two non-zeros per row) for each of the 5 lanes, and then
+//! `q(s, a) = r(s, a) + gamma * W(a, d(s))`: about 55 thousand multiply-adds per sweep.
+//! [`SparseMdp`] stores `P` as compressed sparse rows, for MDPs read from files (and the
+//! highway exported to that format, to check one against the other).
+
+use hwirl_core::highway::{ACTIONS, GRIDS, LANES, RoadLane, STATES, State, TrafficModel};
+
+/// States per ego lane: one block of 10 x 10 x 10 traffic configurations.
+const BLOCK: usize = 1000;
+
+/// A finite MDP with a start distribution, seen through its two transition maps.
+pub trait Mdp: Sync {
+    /// Number of states.
+    fn num_states(&self) -> usize;
+    /// Number of actions (every state has every action).
+    fn num_actions(&self) -> usize;
+    /// The start distribution over states.
+    fn start(&self) -> &[f64];
+    /// For every pair: `q[i] = r[i] + gamma * E[v(s') | pair i]`. Slices: `v` has one entry
+    /// per state, `r` and `q` one per pair.
+    fn q_values(&self, v: &[f64], r: &[f64], gamma: f64, q: &mut [f64]);
+    /// Push a mass `x` on pairs one step forward: `out[s'] = sum_i x[i] P(s' | pair i)`.
+    fn push_pairs(&self, x: &[f64], out: &mut [f64]);
+
+    /// One Bellman optimality sweep: `v_out[s] = max_a r(s,a) + gamma E[v(s') | s, a]`.
+    /// The default goes through [`Mdp::q_values`]; an MDP may use `r`'s sparsity.
+    fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {
+        let na = self.num_actions();
+        let mut q = vec![0.0; self.num_pairs()];
+        self.q_values(v, r.values(), gamma, &mut q);
+        for (o, row) in v_out.iter_mut().zip(q.chunks_exact(na)) {
+            *o = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        }
+    }
+
+    /// Number of state-action pairs.
+    fn num_pairs(&self) -> usize {
+        self.num_states() * self.num_actions()
+    }
+}
+
+/// A state-action reward, one value per pair, with the states whose row is not all zero
+/// (rewards built from features are zero on pairs no demonstration visited).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reward {
+    values: Vec<f64>,
+    active: Vec<u32>,
+}
+
+impl Reward {
+    /// The reward `values` (one per pair, `actions` per state).
+    pub fn new(values: Vec<f64>, actions: usize) -> Reward {
+        let active = values
+            .chunks_exact(actions)
+            .enumerate()
+            .filter(|(_, row)| row.iter().any(|&x| x != 0.0))
+            .map(|(s, _)| s as u32)
+            .collect();
+        Reward { values, active }
+    }
+
+    /// One value per pair.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+
+    /// The states with a non-zero reward for some action, ascending.
+    pub fn active_states(&self) -> &[u32] {
+        &self.active
+    }
+
+    /// The largest reward magnitude.
+    pub fn max_abs(&self) -> f64 {
+        self.values.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    }
+}
+
+/// One road lane's traffic parameters `(p, v)` as the contractions use them.
+#[derive(Debug, Clone, Copy)]
+struct LaneKernel {
+    arrival: f64,
+    closing: f64,
+}
+
+/// Ten rows of `S` values: row `d` holds the values whose distance on the contracted
+/// axis is `d`.
+fn rows<const S: usize>(block: &[f64]) -> [&[f64; S]; GRIDS] {
+    std::array::from_fn(|d| {
+        block[d * S..(d + 1) * S]
+            .try_into()
+            .expect("a block holds 10 rows of S")
+    })
+}
+
+impl LaneKernel {
+    /// Backwards along an axis of stride `S`: `out[d] = E[in(d') | d]`, with
+    /// `d = 0, 9 -> 8 (p) | 9 (1 - p)` and `1 <= d <= 8 -> d - 1 (v) | d (1 - v)`
+    /// (the dynamics of [`TrafficModel::lane_successors`]; a test checks the two agree).
+    fn expect<const S: usize>(self, input: &[f64], out: &mut [f64]) {
+        let (p, v) = (self.arrival, self.closing);
+        for (ib, ob) in input.chunks_exact(GRIDS * S).zip(out.chunks_exact_mut(GRIDS * S)) {
+            let r = rows::<S>(ib);
+            for (d, o) in ob.chunks_exact_mut(S).enumerate() {
+                let (a, wa, b, wb) = match d {
+                    0 | 9 => (r[8], p, r[9], 1.0 - p),
+                    _ => (r[d - 1], v, r[d], 1.0 - v),
+                };
+                for ((y, &x0), &x1) in o.iter_mut().zip(a).zip(b) {
+                    *y = wa * x0 + wb * x1;
+                }
+            }
+        }
+    }
+
+    /// [`LaneKernel::expect`] along the contiguous axis (stride 1), written out so that
+    /// each line of ten is a handful of vector operations.
+    fn expect_contiguous(self, input: &[f64], out: &mut [f64]) {
+        let (p, v) = (self.arrival, self.closing);
+        for (ib, ob) in input.chunks_exact(GRIDS).zip(out.chunks_exact_mut(GRIDS)) {
+            let x: &[f64; GRIDS] = ib.try_into().expect("a line of ten");
+            let y: &mut [f64; GRIDS] = ob.try_into().expect("a line of ten");
+            let ends = p * x[8] + (1.0 - p) * x[9];
+            y[0] = ends;
+            for d in 1..9 {
+                y[d] = v * x[d - 1] + (1.0 - v) * x[d];
+            }
+            y[9] = ends;
+        }
+    }
+
+    /// Forwards along an axis of stride `S`, the transpose of [`LaneKernel::expect`]:
+    /// `out[d'] = sum_d P(d' | d) in[d]`.
+    fn push<const S: usize>(self, input: &[f64], out: &mut [f64]) {
+        let (p, v) = (self.arrival, self.closing);
+        for (ib, ob) in input.chunks_exact(GRIDS * S).zip(out.chunks_exact_mut(GRIDS * S)) {
+            let r = rows::<S>(ib);
+            for (d, o) in ob.chunks_exact_mut(S).enumerate() {
+                match d {
+                    0 => o.iter_mut().zip(r[1]).for_each(|(y, &x)| *y = v * x),
+                    1..=7 => {
+                        for ((y, &x0), &x1) in o.iter_mut().zip(r[d]).zip(r[d + 1]) {
+                            *y = (1.0 - v) * x0 + v * x1;
+                        }
+                    }
+                    8 => {
+                        for (((y, &x8), &x0), &x9) in o.iter_mut().zip(r[8]).zip(r[0]).zip(r[9]) {
+                            *y = (1.0 - v) * x8 + p * (x0 + x9);
+                        }
+                    }
+                    _ => {
+                        for ((y, &x0), &x9) in o.iter_mut().zip(r[0]).zip(r[9]) {
+                            *y = (1.0 - p) * (x0 + x9);
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The highway MDP of `hwirl-core`, solved through its factored traffic model.
+#[derive(Debug, Clone)]
+pub struct HighwayMdp {
+    traffic: TrafficModel,
+    kernels: [LaneKernel; 3],
+    start: Vec<f64>,
+}
+
+impl HighwayMdp {
+    /// The highway with traffic model `traffic`.
+    pub fn new(traffic: TrafficModel) -> HighwayMdp {
+        HighwayMdp {
+            traffic,
+            kernels: RoadLane::ALL.map(|k| {
+                let t = traffic.lane(k);
+                LaneKernel {
+                    arrival: t.arrival,
+                    closing: t.closing,
+                }
+            }),
+            start: State::all().map(|s| traffic.start_probability(s)).collect(),
+        }
+    }
+
+    /// The traffic model.
+    pub fn traffic(&self) -> &TrafficModel {
+        &self.traffic
+    }
+
+    /// `gamma W(a, d)` in pair order (`d * 5 + a`), `W(a, d) = E[v(a, d') | d]`: the
+    /// expected discounted next value of steering to lane `a` in traffic `d`.
+    fn discounted_next(&self, v: &[f64], gamma: f64) -> Vec<f64> {
+        let mut w = vec![[0.0; BLOCK]; LANES];
+        let mut scratch = vec![0.0; BLOCK];
+        for (v_lane, w_lane) in v.chunks_exact(BLOCK).zip(w.iter_mut()) {
+            self.expected_block(v_lane, w_lane, &mut scratch);
+        }
+        let mut gw = vec![0.0; BLOCK * ACTIONS];
+        for (g, d) in gw.chunks_exact_mut(ACTIONS).zip(0..BLOCK) {
+            for (ga, w_lane) in g.iter_mut().zip(&w) {
+                *ga = gamma * w_lane[d];
+            }
+        }
+        gw
+    }
+
+    /// `W(d) = E[v(d') | d]` for one 1000-block of values `v` (one ego lane).
+    fn expected_block(&self, v: &[f64], w: &mut [f64], scratch: &mut [f64]) {
+        // Block index d1 * 100 + d2 * 10 + d3: lane 3 has stride 1, lane 2 stride 10,
+        // lane 1 stride 100.
+        self.kernels[2].expect_contiguous(v, w);
+        self.kernels[1].expect::<10>(w, scratch);
+        self.kernels[0].expect::<100>(scratch, w);
+    }
+}
+
+impl Default for HighwayMdp {
+    fn default() -> Self {
+        HighwayMdp::new(TrafficModel::DEFAULT)
+    }
+}
+
+impl Mdp for HighwayMdp {
+    fn num_states(&self) -> usize {
+        STATES
+    }
+
+    fn num_actions(&self) -> usize {
+        ACTIONS
+    }
+
+    fn start(&self) -> &[f64] {
+        &self.start
+    }
+
+    fn q_values(&self, v: &[f64], r: &[f64], gamma: f64, q: &mut [f64]) {
+        let gw = self.discounted_next(v, gamma);
+        // q(s, a) = r(s, a) + gamma W(a, d(s)): one contiguous pass per ego lane, since the
+        // current lane only enters through r.
+        for (q_lane, r_lane) in q
+            .chunks_exact_mut(BLOCK * ACTIONS)
+            .zip(r.chunks_exact(BLOCK * ACTIONS))
+        {
+            for ((qi, &ri), &g) in q_lane.iter_mut().zip(r_lane).zip(&gw) {
+                *qi = ri + g;
+            }
+        }
+    }
+
+    fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {
+        let gw = self.discounted_next(v, gamma);
+        // Where r(s, .) = 0 the backup depends on the traffic d alone: max_a gamma W(a, d).
+        let mut plain = [0.0; BLOCK];
+        for (m, row) in plain.iter_mut().zip(gw.chunks_exact(ACTIONS)) {
+            *m = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        }
+        for lane in v_out.chunks_exact_mut(BLOCK) {
+            lane.copy_from_slice(&plain);
+        }
+        let values = r.values();
+        for &s in r.active_states() {
+            let s = s as usize;
+            let d = s % BLOCK;
+            let rs = &values[s * ACTIONS..(s + 1) * ACTIONS];
+            let gs = &gw[d * ACTIONS..(d + 1) * ACTIONS];
+            v_out[s] = rs
+                .iter()
+                .zip(gs)
+                .map(|(r, g)| r + g)
+                .fold(f64::NEG_INFINITY, f64::max);
+        }
+    }
+
+    fn push_pairs(&self, x: &[f64], out: &mut [f64]) {
+        // Mass arriving in lane a with the current traffic d, before the traffic moves.
+        let mut m = vec![[0.0; BLOCK]; LANES];
+        for x_lane in x.chunks_exact(BLOCK * ACTIONS) {
+            for (d, xs) in x_lane.chunks_exact(ACTIONS).enumerate() {
+                for (a, &xa) in xs.iter().enumerate() {
+                    m[a][d] += xa;
+                }
+            }
+        }
+        let mut scratch = vec![0.0; BLOCK];
+        for (m_lane, dst) in m.iter().zip(out.chunks_exact_mut(BLOCK)) {
+            self.kernels[0].push::<100>(m_lane, dst);
+            self.kernels[1].push::<10>(dst, &mut scratch);
+            self.kernels[2].push::<1>(&scratch, dst);
+        }
+    }
+}
+
+/// A finite MDP with transitions in compressed sparse rows: row `i` (a pair) lists its
+/// successor states and probabilities.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SparseMdp {
+    states: usize,
+    actions: usize,
+    row_start: Vec<usize>,
+    next: Vec<u32>,
+    prob: Vec<f64>,
+    start: Vec<f64>,
+}
+
+/// Why a [`SparseMdp`] could not be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SparseMdpError {
+    /// The row pointer does not describe `pairs + 1` non-decreasing offsets.
+    #[error("row offsets must be {pairs} + 1 non-decreasing values ending at {entries}")]
+    Rows {
+        /// Number of pairs expected.
+        pairs: usize,
+        /// Number of transition entries.
+        entries: usize,
+    },
+    /// A successor state is out of range.
+    #[error("pair {pair}: successor state {next} is not below {states}")]
+    Successor {
+        /// The pair.
+        pair: usize,
+        /// The successor state.
+        next: u32,
+        /// Number of states.
+        states: usize,
+    },
+    /// A pair's probabilities are not a distribution.
+    #[error("pair {pair}: probabilities sum to {sum}, not 1 (or one is negative)")]
+    NotDistribution {
+        /// The pair.
+        pair: usize,
+        /// Their sum.
+        sum: f64,
+    },
+    /// The start distribution has the wrong length or does not sum to 1.
+    #[error("start distribution: {0}")]
+    Start(String),
+}
+
+/// Tolerance on a probability row's sum.
+pub const SUM_TOLERANCE: f64 = 1e-9;
+
+impl SparseMdp {
+    /// Build from CSR arrays, checking every row is a distribution over valid states.
+    pub fn new(
+        states: usize,
+        actions: usize,
+        row_start: Vec<usize>,
+        next: Vec<u32>,
+        prob: Vec<f64>,
+        start: Vec<f64>,
+    ) -> Result<SparseMdp, SparseMdpError> {
+        let pairs = states * actions;
+        let entries = next.len();
+        let rows_ok = row_start.len() == pairs + 1
+            && row_start.first() == Some(&0)
+            && row_start.last() == Some(&entries)
+            && prob.len() == entries
+            && row_start.windows(2).all(|w| w[0] <= w[1]);
+        if !rows_ok {
+            return Err(SparseMdpError::Rows { pairs, entries });
+        }
+        for pair in 0..pairs {
+            let range = row_start[pair]..row_start[pair + 1];
+            let mut sum = 0.0;
+            for (&n, &p) in next[range.clone()].iter().zip(&prob[range]) {
+                if n as usize >= states {
+                    return Err(SparseMdpError::Successor {
+                        pair,
+                        next: n,
+                        states,
+                    });
+                }
+                if !(p >= 0.0) {
+                    return Err(SparseMdpError::NotDistribution { pair, sum: p });
+                }
+                sum += p;
+            }
+            if (sum - 1.0).abs() > SUM_TOLERANCE {
+                return Err(SparseMdpError::NotDistribution { pair, sum });
+            }
+        }
+        if start.len() != states {
+            return Err(SparseMdpError::Start(format!(
+                "{} entries for {states} states",
+                start.len()
+            )));
+        }
+        let total: f64 = start.iter().sum();
+        if start.iter().any(|&p| !(p >= 0.0)) || (total - 1.0).abs() > SUM_TOLERANCE {
+            return Err(SparseMdpError::Start(format!("sums to {total}, not 1")));
+        }
+        Ok(SparseMdp {
+            states,
+            actions,
+            row_start,
+            next,
+            prob,
+            start,
+        })
+    }
+
+    /// The highway MDP as explicit sparse transitions (for checking the factored solver
+    /// and for export).
+    pub fn from_highway(traffic: &TrafficModel) -> SparseMdp {
+        let mut row_start = Vec::with_capacity(STATES * ACTIONS + 1);
+        let mut next = Vec::new();
+        let mut prob = Vec::new();
+        row_start.push(0);
+        for s in State::all() {
+            for a in hwirl_core::highway::Action::ALL {
+                for (n, p) in traffic.transitions(s, a) {
+                    next.push(u32::from(n.index()));
+                    prob.push(p);
+                }
+                row_start.push(next.len());
+            }
+        }
+        SparseMdp {
+            states: STATES,
+            actions: ACTIONS,
+            row_start,
+            next,
+            prob,
+            start: State::all().map(|s| traffic.start_probability(s)).collect(),
+        }
+    }
+
+    /// The successors of pair `i` with their probabilities.
+    pub fn successors(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let range = self.row_start[i]..self.row_start[i + 1];
+        self.next[range.clone()]
+            .iter()
+            .zip(&self.prob[range])
+            .map(|(&n, &p)| (n as usize, p))
+    }
+
+    /// Number of stored transition entries.
+    pub fn num_entries(&self) -> usize {
+        self.next.len()
+    }
+}
+
+impl Mdp for SparseMdp {
+    fn num_states(&self) -> usize {
+        self.states
+    }
+
+    fn num_actions(&self) -> usize {
+        self.actions
+    }
+
+    fn start(&self) -> &[f64] {
+        &self.start
+    }
+
+    fn q_values(&self, v: &[f64], r: &[f64], gamma: f64, q: &mut [f64]) {
+        for (i, (qi, &ri)) in q.iter_mut().zip(r).enumerate() {
+            let (lo, hi) = (self.row_start[i], self.row_start[i + 1]);
+            let mut e = 0.0;
+            for (&n, &p) in self.next[lo..hi].iter().zip(&self.prob[lo..hi]) {
+                e += p * v[n as usize];
+            }
+            *qi = ri + gamma * e;
+        }
+    }
+
+    fn push_pairs(&self, x: &[f64], out: &mut [f64]) {
+        out.fill(0.0);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi == 0.0 {
+                continue;
+            }
+            let (lo, hi) = (self.row_start[i], self.row_start[i + 1]);
+            for (&n, &p) in self.next[lo..hi].iter().zip(&self.prob[lo..hi]) {
+                out[n as usize] += xi * p;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hwirl_core::simulator::Rng;
+
+    fn random_vec(n: usize, seed: u64) -> Vec<f64> {
+        let mut rng = Rng::new(seed);
+        (0..n).map(|_| rng.next_f64() - 0.5).collect()
+    }
+
+    #[test]
+    fn factored_and_sparse_q_values_agree() {
+        let h = HighwayMdp::default();
+        let s = SparseMdp::from_highway(&TrafficModel::DEFAULT);
+        let v = random_vec(STATES, 1);
+        let r = random_vec(STATES * ACTIONS, 2);
+        let (mut qh, mut qs) = (vec![0.0; 25_000], vec![0.0; 25_000]);
+        h.q_values(&v, &r, 0.9, &mut qh);
+        s.q_values(&v, &r, 0.9, &mut qs);
+        for (a, b) in qh.iter().zip(&qs) {
+            assert!((a - b).abs() < 1e-13, "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn factored_and_sparse_push_agree_and_conserve_mass() {
+        let h = HighwayMdp::default();
+        let s = SparseMdp::from_highway(&TrafficModel::DEFAULT);
+        let x: Vec<f64> = random_vec(STATES * ACTIONS, 3).iter().map(|v| v + 0.5).collect();
+        let (mut ph, mut ps) = (vec![0.0; STATES], vec![0.0; STATES]);
+        h.push_pairs(&x, &mut ph);
+        s.push_pairs(&x, &mut ps);
+        for (a, b) in ph.iter().zip(&ps) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+        let mass: f64 = x.iter().sum();
+        assert!((ph.iter().sum::<f64>() - mass).abs() < 1e-9);
+    }
+
+    #[test]
+    fn factored_backup_uses_reward_sparsity_correctly() {
+        let h = HighwayMdp::default();
+        let s = SparseMdp::from_highway(&TrafficModel::DEFAULT);
+        let v = random_vec(STATES, 4);
+        // A reward that is zero outside a few hundred states.
+        let mut r = random_vec(STATES * ACTIONS, 5);
+        r.iter_mut().enumerate().for_each(|(i, x)| {
+            if (i / ACTIONS) % 17 != 0 {
+                *x = 0.0;
+            }
+        });
+        let r = Reward::new(r, ACTIONS);
+        assert_eq!(r.active_states().len(), STATES.div_ceil(17));
+        let (mut a, mut b) = (vec![0.0; STATES], vec![0.0; STATES]);
+        h.backup_max(&v, &r, 0.95, &mut a);
+        s.backup_max(&v, &r, 0.95, &mut b);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-13, "{x} vs {y}");
+        }
+    }
+
+    #[test]
+    fn sparse_mdp_checks_its_rows() {
+        let ok = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![1.0, 1.0], vec![1.0, 0.0]);
+        assert!(ok.is_ok());
+        let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![0.5, 1.0], vec![1.0, 0.0]);
+        assert!(matches!(bad, Err(SparseMdpError::NotDistribution { pair: 0, .. })));
+        let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![2, 0], vec![1.0, 1.0], vec![1.0, 0.0]);
+        assert!(matches!(bad, Err(SparseMdpError::Successor { next: 2, .. })));
+        let bad = SparseMdp::new(2, 1, vec![0, 1], vec![1], vec![1.0], vec![1.0, 0.0]);
+        assert!(matches!(bad, Err(SparseMdpError::Rows { .. })));
+        let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![1.0, 1.0], vec![0.5, 0.0]);
+        assert!(matches!(bad, Err(SparseMdpError::Start(_))));
+    }
+}

@@ -1,0 +1,302 @@
+//! Solvers on any [`Mdp`]: value iteration, and the exact discounted occupancy of a policy.
+//!
+//! # Value iteration
+//!
+//! Standard synchronous sweeps `v <- max_a q(v)`, stopped with the bounds of MacQueen
+//! (Puterman, *Markov Decision Processes*, Thm. 6.6.3): with `delta = v_{k+1} - v_k`,
+//! `m = min delta` and `M = max delta`, the optimal value lies between
+//! `v_{k+1} + gamma m / (1 - gamma)` and `v_{k+1} + gamma M / (1 - gamma)`. The solver
+//! returns the midpoint and stops as soon as the half-width
+//! `gamma (M - m) / (2 (1 - gamma))` is at most the sup-norm tolerance: the returned values
+//! are then within `tolerance` of `v*` in the sup norm. The span `M - m` shrinks with the
+//! mixing of the chain rather than with `gamma` alone, which is what makes a far-sighted
+//! discount (0.999) affordable.
+//!
+//! # Occupancy (feature expectations)
+//!
+//! The normalized discounted state-action occupancy of a policy from the start
+//! distribution `rho`:
+//!
+//! `zeta(s, a) = (1 - gamma) sum_t gamma^t P(s_t = s, a_t = a)`, which sums to 1.
+//!
+//! It is computed exactly (not by sampling) by pushing the state distribution forward,
+//! `p_(t+1) = push(p_t x pi)`, and accumulating. Once the distribution has stopped moving
+//! (`|p_(t+1) - p_t|_1` below a threshold), the remaining tail `gamma^(t+1) p` is added in
+//! one piece; the result is accurate to [`OccupancyConfig::tolerance`] in the L1 norm.
+//! The expert's zeta from a trajectory uses the same normalization over its finite length
+//! (see [`empirical_zeta`]).
+
+use crate::mdp::{Mdp, Reward};
+
+/// Settings of [`value_iteration`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViConfig {
+    /// Discount factor in `[0, 1)`.
+    pub gamma: f64,
+    /// Sup-norm bound on the error of the returned values.
+    pub tolerance: f64,
+    /// Sweep cap; the solution reports whether it converged before it.
+    pub max_sweeps: usize,
+}
+
+/// The result of [`value_iteration`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViSolution {
+    /// Values, one per state, within `error_bound` of the optimal values (sup norm).
+    pub values: Vec<f64>,
+    /// Q-values of `values`, one per pair.
+    pub q: Vec<f64>,
+    /// A greedy policy of `q` (lowest action index among ties).
+    pub policy: Vec<u8>,
+    /// Number of Bellman sweeps done.
+    pub sweeps: usize,
+    /// The MacQueen bound on `|values - v*|_inf` at the stop.
+    pub error_bound: f64,
+    /// Whether the tolerance was reached within `max_sweeps`.
+    pub converged: bool,
+}
+
+/// Relative tolerance under which two Q-values count as tied, so that solvers that sum
+/// in a different order pick the same (lowest-index) action.
+pub const TIE_TOLERANCE: f64 = 1e-12;
+
+/// Greedy actions of `q` (one row of `actions` per state), ties to the lowest index.
+pub fn greedy(q: &[f64], actions: usize, policy: &mut [u8]) {
+    for (row, pi) in q.chunks_exact(actions).zip(policy.iter_mut()) {
+        let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let tie = TIE_TOLERANCE * (1.0 + max.abs());
+        *pi = row.iter().position(|&x| x >= max - tie).unwrap_or(0) as u8;
+    }
+}
+
+/// Value iteration for the state-action reward `r`, optionally warm-started from `warm`
+/// values (one per state).
+pub fn value_iteration<M: Mdp + ?Sized>(
+    mdp: &M,
+    r: &Reward,
+    config: &ViConfig,
+    warm: Option<&[f64]>,
+) -> ViSolution {
+    let (ns, na) = (mdp.num_states(), mdp.num_actions());
+    let gamma = config.gamma;
+    let mut v = warm.map_or_else(|| vec![0.0; ns], <[f64]>::to_vec);
+    let mut next = vec![0.0; ns];
+    let mut sweeps = 0;
+    let mut error_bound = f64::INFINITY;
+    let scale = gamma / (1.0 - gamma);
+    while sweeps < config.max_sweeps {
+        mdp.backup_max(&v, r, gamma, &mut next);
+        sweeps += 1;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (&n, &old) in next.iter().zip(&v) {
+            let d = n - old;
+            lo = lo.min(d);
+            hi = hi.max(d);
+        }
+        std::mem::swap(&mut v, &mut next);
+        error_bound = scale * (hi - lo) / 2.0;
+        if error_bound <= config.tolerance {
+            let shift = scale * (hi + lo) / 2.0;
+            v.iter_mut().for_each(|x| *x += shift);
+            break;
+        }
+    }
+    let mut q = vec![0.0; ns * na];
+    mdp.q_values(&v, r.values(), gamma, &mut q);
+    let mut policy = vec![0; ns];
+    greedy(&q, na, &mut policy);
+    ViSolution {
+        values: v,
+        q,
+        policy,
+        sweeps,
+        converged: error_bound <= config.tolerance,
+        error_bound,
+    }
+}
+
+/// Settings of [`occupancy`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OccupancyConfig {
+    /// Discount factor in `[0, 1)`.
+    pub gamma: f64,
+    /// L1 accuracy of the returned occupancy.
+    pub tolerance: f64,
+    /// Step cap.
+    pub max_steps: usize,
+}
+
+/// A policy as the occupancy computation sees it.
+#[derive(Debug, Clone, Copy)]
+pub enum PolicyRef<'a> {
+    /// One action per state.
+    Deterministic(&'a [u8]),
+    /// `pi(a | s)` per pair, each state's row summing to 1.
+    Stochastic(&'a [f64]),
+}
+
+impl PolicyRef<'_> {
+    fn spread(&self, p: &[f64], actions: usize, x: &mut [f64]) {
+        match *self {
+            PolicyRef::Deterministic(pi) => {
+                x.fill(0.0);
+                for ((row, &ps), &a) in x.chunks_exact_mut(actions).zip(p).zip(pi) {
+                    row[usize::from(a)] = ps;
+                }
+            }
+            PolicyRef::Stochastic(pi) => {
+                for ((row, &ps), pr) in x
+                    .chunks_exact_mut(actions)
+                    .zip(p)
+                    .zip(pi.chunks_exact(actions))
+                {
+                    for (xa, &pa) in row.iter_mut().zip(pr) {
+                        *xa = ps * pa;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The result of [`occupancy`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Occupancy {
+    /// `zeta`, one entry per pair, summing to 1.
+    pub zeta: Vec<f64>,
+    /// Forward steps taken.
+    pub steps: usize,
+}
+
+/// The exact normalized discounted state-action occupancy of `policy` from the MDP's
+/// start distribution (see the module docs).
+pub fn occupancy<M: Mdp + ?Sized>(
+    mdp: &M,
+    policy: PolicyRef<'_>,
+    config: &OccupancyConfig,
+) -> Occupancy {
+    let (ns, na) = (mdp.num_states(), mdp.num_actions());
+    let gamma = config.gamma;
+    let mut p = mdp.start().to_vec();
+    let mut next = vec![0.0; ns];
+    let mut x = vec![0.0; ns * na];
+    let mut zeta = vec![0.0; ns * na];
+    // weight = (1 - gamma) gamma^t; tail = gamma^(t+1) is the mass of all steps after t.
+    let mut weight = 1.0 - gamma;
+    let mut tail = 1.0;
+    let mut steps = 0;
+    loop {
+        policy.spread(&p, na, &mut x);
+        tail *= gamma;
+        let last = steps >= config.max_steps || tail <= config.tolerance;
+        if last {
+            // Give the remaining mass to the current distribution: error <= 2 tail.
+            let w = weight + tail;
+            zeta.iter_mut().zip(&x).for_each(|(z, &xi)| *z += w * xi);
+            break;
+        }
+        zeta.iter_mut().zip(&x).for_each(|(z, &xi)| *z += weight * xi);
+        mdp.push_pairs(&x, &mut next);
+        steps += 1;
+        let moved: f64 = next.iter().zip(&p).map(|(a, b)| (a - b).abs()).sum();
+        std::mem::swap(&mut p, &mut next);
+        weight *= gamma;
+        // If the distribution no longer moves, every later step repeats it: the tail
+        // (total weight `tail`) goes to it at once. `moved` bounds the next step's change
+        // only when convergence is monotone; the threshold keeps a wide margin.
+        if moved * tail <= config.tolerance * 1e-3 {
+            policy.spread(&p, na, &mut x);
+            zeta.iter_mut().zip(&x).for_each(|(z, &xi)| *z += tail * xi);
+            break;
+        }
+    }
+    Occupancy { zeta, steps }
+}
+
+/// The expert's zeta from trajectories of `(state index, action)` pairs: each visit at time
+/// `t` weighs `gamma^t`, normalized so the result sums to 1 (the finite-length counterpart
+/// of [`occupancy`]'s normalization). Trajectories of equal length weigh equally.
+pub fn empirical_zeta<I, T>(trajectories: I, actions: usize, pairs: usize, gamma: f64) -> Vec<f64>
+where
+    I: IntoIterator<Item = T>,
+    T: IntoIterator<Item = (usize, usize)>,
+{
+    let mut zeta = vec![0.0; pairs];
+    let mut total = 0.0;
+    for trajectory in trajectories {
+        let mut w = 1.0;
+        for (s, a) in trajectory {
+            zeta[s * actions + a] += w;
+            total += w;
+            w *= gamma;
+        }
+    }
+    if total > 0.0 {
+        zeta.iter_mut().for_each(|z| *z /= total);
+    }
+    zeta
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mdp::SparseMdp;
+
+    /// Two states, two actions: action 0 stays, action 1 switches; reward 1 for being in
+    /// state 1 whatever the action. Optimal: go to 1 and stay; v(1) = 1/(1-g),
+    /// v(0) = g/(1-g).
+    fn two_state() -> SparseMdp {
+        SparseMdp::new(
+            2,
+            2,
+            vec![0, 1, 2, 3, 4],
+            vec![0, 1, 1, 0],
+            vec![1.0; 4],
+            vec![1.0, 0.0],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn value_iteration_solves_a_hand_solvable_mdp() {
+        let m = two_state();
+        let r = Reward::new(vec![0.0, 0.0, 1.0, 1.0], 2);
+        let cfg = ViConfig {
+            gamma: 0.9,
+            tolerance: 1e-10,
+            max_sweeps: 10_000,
+        };
+        let sol = value_iteration(&m, &r, &cfg, None);
+        assert!(sol.converged);
+        assert!((sol.values[1] - 10.0).abs() < 1e-9, "{:?}", sol.values);
+        assert!((sol.values[0] - 9.0).abs() < 1e-9, "{:?}", sol.values);
+        assert_eq!(sol.policy, vec![1, 0]);
+        // A warm start from the answer stops at once.
+        let warm = value_iteration(&m, &r, &cfg, Some(&sol.values));
+        assert!(warm.sweeps <= 2, "{}", warm.sweeps);
+    }
+
+    #[test]
+    fn occupancy_of_a_hand_solvable_mdp() {
+        // Policy: switch in 0, stay in 1. Visits 0 at t = 0 only.
+        let m = two_state();
+        let cfg = OccupancyConfig {
+            gamma: 0.9,
+            tolerance: 1e-12,
+            max_steps: 100_000,
+        };
+        let occ = occupancy(&m, PolicyRef::Deterministic(&[1, 0]), &cfg);
+        let expect = [0.0, 0.1, 0.9, 0.0];
+        for (a, b) in occ.zeta.iter().zip(expect) {
+            assert!((a - b).abs() < 1e-11, "{:?}", occ.zeta);
+        }
+    }
+
+    #[test]
+    fn empirical_zeta_is_normalized_and_discounted() {
+        let z = empirical_zeta([vec![(0, 1), (1, 0)]], 2, 4, 0.5);
+        assert!((z[1] - 1.0 / 1.5).abs() < 1e-15);
+        assert!((z[2] - 0.5 / 1.5).abs() < 1e-15);
+        assert!((z.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+    }
+}
