@@ -9,6 +9,11 @@
 //! | [`drive`] | simulated drives of a style or a learned policy, trajectories and summaries |
 //! | [`policy`] | tabular policies (one action per state) and their CSV form |
 //! | [`files`] | atomic output files and the typed error for bad input files |
+//! | [`source`] | where a driver comes from (a style, a policy table, a recording) and loading it |
+//! | [`play`] | driving by hand: the game as a pure state machine over keys and clock ticks |
+//! | [`watch`] | several drivers on one traffic, their running similarity, the read-only player |
+//! | [`view`] | the terminal view of the highway (ratatui, any backend) |
+//! | [`terminal`] | the interactive sessions of `hwirl play` and `hwirl watch` in a real terminal |
 //!
 //! The binary `hwirl` only parses arguments and calls these functions.
 #![forbid(unsafe_code)]
@@ -16,6 +21,11 @@
 
 pub mod drive;
 pub mod files;
+pub mod play;
 pub mod policy;
+pub mod source;
+pub mod terminal;
+pub mod view;
+pub mod watch;
 
 pub use hwirl_core as core;
