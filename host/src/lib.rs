@@ -12,6 +12,7 @@
 //! | [`source`] | where a driver comes from (a style, a policy table, a recording) and loading it |
 //! | [`play`] | driving by hand: the game as a pure state machine over keys and clock ticks |
 //! | [`watch`] | several drivers on one traffic, their running similarity, the read-only player |
+//! | [`render`] | time-space strips of drives as SVG or GIF (plotters, no fonts needed) |
 //! | [`view`] | the terminal view of the highway (ratatui, any backend) |
 //! | [`terminal`] | the interactive sessions of `hwirl play` and `hwirl watch` in a real terminal |
 //!
@@ -23,6 +24,7 @@ pub mod drive;
 pub mod files;
 pub mod play;
 pub mod policy;
+pub mod render;
 pub mod source;
 pub mod terminal;
 pub mod view;

@@ -4,11 +4,16 @@ use std::io::{self, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
-use clap::{Args, Parser, Subcommand};
+use anyhow::{Context, Result, bail};
+use clap::{ArgAction, Args, Parser, Subcommand};
+use hwirl::core::highway::TrafficModel;
 use hwirl::core::style::{Policy, Style};
 use hwirl::drive::{DriveConfig, SummaryJson, drive, write_trajectory_csv};
+use hwirl::play::{Pace, PlayConfig};
 use hwirl::policy::TabularPolicy;
+use hwirl::render::{Strip, render_strip};
+use hwirl::source::PolicySource;
+use hwirl::watch::{Track, Watch, drive_through};
 
 /// hwirl: learn driving styles from demonstrations (IRL on abstract features) and put
 /// them on vehicles.
@@ -31,6 +36,149 @@ enum Command {
         hwirl drive --policy out/policies/LM3-modified.csv --seed 7"
     )]
     Drive(DriveArgs),
+    /// Drive the highway yourself in the terminal and record the drive as a demonstration.
+    #[command(
+        long_about = "Drive the highway yourself in the terminal and record the drive as a \
+        demonstration.\n\nKeys: left/right arrow one lane, 0-4 straight to a lane (0 and 4 are \
+        the off-road shoulders), space keep the lane, p pause, q quit. The simulator runs at \
+        --hz (10 steps a second, as in the paper); keys pressed between two steps choose the \
+        lane for the next one. With --step-on-key every steering key is one step. The \
+        recording (same CSV as `hwirl drive --csv`) is written when the drive ends, also when \
+        you quit early.",
+        after_help = "Examples:\n  hwirl play --steps 1200 --seed 3 --record me.csv\n  \
+        hwirl play --step-on-key --record careful.csv\n  \
+        hwirl watch --demo me.csv                      # watch it again"
+    )]
+    Play(PlayArgs),
+    /// Watch a style, a learned policy or a recorded drive in the terminal (read-only).
+    #[command(
+        long_about = "Watch a style, a learned policy or a recorded drive in the terminal \
+        (read-only), at --hz frames a second. With --vs and two drivers, both drive the same \
+        traffic side by side, with each one's collisions and their running similarity (the \
+        fraction of steps where they chose the same action). Keys: p pause, left/right one \
+        frame while paused, q quit.",
+        after_help = "Examples:\n  hwirl watch --style LM3 --seed 7\n  \
+        hwirl watch --vs --style LM3 --policy out/policies/LM3-modified.csv --seed 7\n  \
+        hwirl watch --vs --demo me.csv --policy me-learned.csv"
+    )]
+    Watch(WatchArgs),
+    /// Draw a drive as a time-space strip (SVG, or GIF without text).
+    #[command(
+        long_about = "Draw a drive as a time-space strip: time runs left to right (wrapped \
+        into rows of 30 s), the five lanes across with the off-road shoulders shaded, the \
+        closest car ahead in each road lane in grey (darker when closer, black when level), \
+        the ego's path as a line and collisions as red dots. With --vs the second drive is \
+        drawn under the first, on the same traffic. The format follows the --out extension: \
+        .svg (with labels) or .gif (the same picture without text: no fonts are linked).",
+        after_help = "Examples:\n  hwirl render --style LM3 --seed 7 --out lm3.svg\n  \
+        hwirl render --vs --style LM3 --policy out/policies/LM3-modified.csv --out lm3-vs.svg\n  \
+        hwirl render --demo me.csv --out me.gif"
+    )]
+    Render(RenderArgs),
+}
+
+#[derive(Debug, Args)]
+struct PlayArgs {
+    /// Number of steps to drive (10 per simulated second; 1200 is the paper's two minutes).
+    #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(1..))]
+    steps: u32,
+    /// Seed of the traffic simulator.
+    #[arg(long, default_value_t = 3)]
+    seed: u64,
+    /// Simulation steps per second.
+    #[arg(long, default_value_t = 10.0, value_parser = parse_rate)]
+    hz: f64,
+    /// One step per steering key instead of the clock (for careful demonstrations).
+    #[arg(long)]
+    step_on_key: bool,
+    /// Write the drive as `t,lane,d1,d2,d3,action` CSV (also on an early quit).
+    #[arg(long, value_name = "FILE.csv")]
+    record: Option<PathBuf>,
+}
+
+/// The drivers of `watch` and `render`. Each flag may be repeated; with --vs, the two
+/// drivers are taken in the order demos, styles, policies (demonstration left or on top,
+/// learned policy right or below).
+#[derive(Debug, Args)]
+struct SourceArgs {
+    /// A style by its short name (case-insensitive), e.g. LM3.
+    #[arg(long, value_parser = parse_style, action = ArgAction::Append)]
+    style: Vec<Style>,
+    /// A learned policy: `state,action` CSV with all 5000 states.
+    #[arg(long, value_name = "FILE.csv", action = ArgAction::Append)]
+    policy: Vec<PathBuf>,
+    /// A recorded drive (`hwirl play --record`, `hwirl drive --csv`), replayed on its own
+    /// traffic; --seed is then ignored and every driver drives that traffic.
+    #[arg(long, value_name = "FILE.csv", action = ArgAction::Append)]
+    demo: Vec<PathBuf>,
+    /// Two drivers side by side on the same traffic (give exactly two of --demo, --style,
+    /// --policy).
+    #[arg(long)]
+    vs: bool,
+    /// Seed of the traffic simulator.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Number of steps (at most the length of a --demo).
+    #[arg(long, default_value_t = 1200, value_parser = clap::value_parser!(u32).range(1..))]
+    steps: u32,
+}
+
+impl SourceArgs {
+    /// The drivers, checked for their number.
+    fn sources(&self) -> Result<Vec<PolicySource>> {
+        let sources: Vec<PolicySource> = (self.demo.iter().cloned().map(PolicySource::Recording))
+            .chain(self.style.iter().copied().map(PolicySource::Style))
+            .chain(self.policy.iter().cloned().map(PolicySource::Table))
+            .collect();
+        let wanted = if self.vs { 2 } else { 1 };
+        if sources.len() != wanted {
+            let what = if self.vs {
+                "--vs needs exactly two drivers"
+            } else {
+                "give exactly one driver (or two with --vs)"
+            };
+            bail!(
+                "{what} from --style, --policy, --demo; found {}",
+                sources.len()
+            );
+        }
+        Ok(sources)
+    }
+
+    /// Load the drivers and drive them through their shared traffic.
+    fn tracks(&self) -> Result<(hwirl::watch::Traffic, Vec<Track>)> {
+        let drivers = self
+            .sources()?
+            .iter()
+            .map(PolicySource::load)
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(drive_through(
+            &drivers,
+            &TrafficModel::DEFAULT,
+            self.seed,
+            self.steps,
+        )?)
+    }
+}
+
+#[derive(Debug, Args)]
+#[command(group = clap::ArgGroup::new("driver").required(true).multiple(true).args(["style", "policy", "demo"]))]
+struct WatchArgs {
+    #[command(flatten)]
+    sources: SourceArgs,
+    /// Frames per second.
+    #[arg(long, default_value_t = 10.0, value_parser = parse_rate)]
+    hz: f64,
+}
+
+#[derive(Debug, Args)]
+#[command(group = clap::ArgGroup::new("driver").required(true).multiple(true).args(["style", "policy", "demo"]))]
+struct RenderArgs {
+    #[command(flatten)]
+    sources: SourceArgs,
+    /// The picture to write: `.svg`, or `.gif` (no text).
+    #[arg(long, value_name = "FILE.svg|FILE.gif")]
+    out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -74,6 +222,17 @@ fn parse_probability(s: &str) -> Result<f64, String> {
     }
 }
 
+fn parse_rate(s: &str) -> Result<f64, String> {
+    let hz: f64 = s
+        .parse()
+        .map_err(|_| format!("expected a rate in Hz, found `{s}`"))?;
+    if hz.is_finite() && hz > 0.0 && hz <= 1000.0 {
+        Ok(hz)
+    } else {
+        Err(format!("expected a rate in (0, 1000] Hz, found {hz}"))
+    }
+}
+
 fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
     match cli.command {
         Command::Styles => {
@@ -112,6 +271,54 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             } else {
                 writeln!(out, "{}", summary.line())?;
             }
+        }
+        Command::Play(args) => {
+            let config = PlayConfig {
+                steps: args.steps,
+                seed: args.seed,
+                pace: if args.step_on_key {
+                    Pace::StepOnKey
+                } else {
+                    Pace::Clock { hz: args.hz }
+                },
+                traffic: TrafficModel::DEFAULT,
+            };
+            let game = hwirl::terminal::play(config, args.record.as_deref())?;
+            let summary = SummaryJson::new("you", args.seed, game.summary());
+            writeln!(out, "{}", summary.line())?;
+            match &args.record {
+                Some(path) if game.trajectory().is_empty() => {
+                    writeln!(out, "nothing driven: {} not written", path.display())?;
+                }
+                Some(path) => writeln!(out, "recorded to {}", path.display())?,
+                None => {}
+            }
+        }
+        Command::Watch(args) => {
+            let (traffic, tracks) = args.sources.tracks()?;
+            let watch = hwirl::terminal::watch(Watch::new(tracks, traffic.origin), args.hz)?;
+            writeln!(out, "{}", watch.summary_line())?;
+        }
+        Command::Render(args) => {
+            let (_, tracks) = args.sources.tracks()?;
+            let trajectories: Vec<_> = tracks.iter().map(Track::trajectory).collect();
+            let strips: Vec<Strip<'_>> = tracks
+                .iter()
+                .zip(&trajectories)
+                .map(|(t, steps)| Strip::new(&t.name, steps))
+                .collect();
+            let mut strips_iter = strips.iter().copied();
+            let primary = strips_iter.next().context("no driver to render")?;
+            let secondary = strips_iter.next();
+            render_strip(primary, secondary, &args.out)?;
+            let names: Vec<&str> = strips.iter().map(|s| s.name).collect();
+            writeln!(
+                out,
+                "wrote {} ({}, {} steps)",
+                args.out.display(),
+                names.join(" vs "),
+                primary.trajectory.len()
+            )?;
         }
     }
     Ok(())

@@ -30,15 +30,14 @@ pub enum SessionError {
     NotATerminal(&'static str),
     /// Reading keys or drawing on the terminal failed.
     #[error("terminal: {0}")]
-    Terminal(#[source] io::Error),
+    Terminal(io::Error),
     /// The recording could not be written.
-    #[error("cannot write the recording {}: {source}", path.display())]
+    #[error("cannot write the recording {}: {error}", path.display())]
     Record {
         /// The recording's path.
         path: PathBuf,
-        /// What went wrong.
-        #[source]
-        source: io::Error,
+        /// What went wrong (part of the message, so not also a `source`).
+        error: io::Error,
     },
 }
 
@@ -132,9 +131,9 @@ pub fn play_session<B: Backend>(
     if let Some(path) = record
         && !game.trajectory().is_empty()
     {
-        write_trajectory_csv(path, game.trajectory()).map_err(|source| SessionError::Record {
+        write_trajectory_csv(path, game.trajectory()).map_err(|error| SessionError::Record {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
     }
     run

@@ -348,6 +348,25 @@ impl Watch {
             .map_or(0, |t| t.summary(self.frame).collisions())
     }
 
+    /// One line on where the watch was left: the frame, each track's collisions and the
+    /// similarity of two tracks, e.g. `tick 1200/1200, seed 7: LM3 0 collisions, LN 0
+    /// collisions, similarity 86.1% (1033/1200)`.
+    pub fn summary_line(&self) -> String {
+        let mut parts: Vec<String> = (0..self.tracks.len())
+            .map(|i| format!("{} {} collisions", self.tracks[i].name, self.collisions(i)))
+            .collect();
+        if let Some(a) = self.agreement() {
+            parts.push(format!("similarity {a}"));
+        }
+        format!(
+            "tick {}/{}, {}: {}",
+            self.frame,
+            self.last_frame(),
+            self.origin,
+            parts.join(", ")
+        )
+    }
+
     /// The running agreement of the first two tracks up to the frame shown, if there are
     /// two.
     pub fn agreement(&self) -> Option<Agreement> {
@@ -520,5 +539,13 @@ mod tests {
         assert_eq!(w.frame(), 5);
         w.handle(Input::Key(Key::Quit));
         assert!(w.has_quit());
+        let collisions = w.collisions(0);
+        assert_eq!(
+            w.summary_line(),
+            format!(
+                "tick 5/5, seed 2: LA {collisions} collisions, MA {} collisions, similarity 0.0% (0/5)",
+                w.collisions(1)
+            )
+        );
     }
 }
