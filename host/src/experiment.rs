@@ -180,7 +180,11 @@ pub struct DriveStats {
 }
 
 /// Drive `policy` for the evaluation length on the evaluation seed of the style.
-pub fn evaluate<P: Policy + ?Sized>(policy: &P, config: &ExperimentConfig, seed: u64) -> DriveStats {
+pub fn evaluate<P: Policy + ?Sized>(
+    policy: &P,
+    config: &ExperimentConfig,
+    seed: u64,
+) -> DriveStats {
     let run = drive(
         policy,
         &DriveConfig {
@@ -209,7 +213,10 @@ pub fn visit_weights(mdp: &HighwayMdp, style: Style, gamma: f64) -> Vec<f64> {
             max_steps: 1_000_000,
         },
     );
-    occ.zeta.chunks_exact(ACTIONS).map(|row| row.iter().sum()).collect()
+    occ.zeta
+        .chunks_exact(ACTIONS)
+        .map(|row| row.iter().sum())
+        .collect()
 }
 
 /// Learn one style with one feature map and score it against the style's rule.
@@ -285,8 +292,13 @@ pub fn run_seed(
     let mdp = HighwayMdp::new(config.traffic);
     let demos = demonstrations(config);
     let pca = basis(&demos, &config.pca)?;
-    let maps = [FeatureMap::from_pca(&pca, false), FeatureMap::from_pca(&pca, true)];
-    let jobs: Vec<(usize, usize)> = (0..Style::ALL.len()).flat_map(|i| [(i, 0), (i, 1)]).collect();
+    let maps = [
+        FeatureMap::from_pca(&pca, false),
+        FeatureMap::from_pca(&pca, true),
+    ];
+    let jobs: Vec<(usize, usize)> = (0..Style::ALL.len())
+        .flat_map(|i| [(i, 0), (i, 1)])
+        .collect();
     let weights: Vec<Vec<f64>> = Style::ALL
         .par_iter()
         .map(|&s| visit_weights(&mdp, s, config.irl.gamma))
@@ -302,12 +314,21 @@ pub fn run_seed(
                 ..config.irl
             };
             let eval_seed = derived_seed(config.seed, 2000 + i as u64);
-            let out = learn(&mdp, features, &mu_e, style, &irl_config, &weights[i], config, eval_seed)
-                .map_err(|error| ExperimentError::Irl {
-                    style,
-                    variant: if v == 0 { "original" } else { "modified" },
-                    error,
-                });
+            let out = learn(
+                &mdp,
+                features,
+                &mu_e,
+                style,
+                &irl_config,
+                &weights[i],
+                config,
+                eval_seed,
+            )
+            .map_err(|error| ExperimentError::Irl {
+                style,
+                variant: if v == 0 { "original" } else { "modified" },
+                error,
+            });
             progress();
             out
         })

@@ -94,7 +94,12 @@ impl FeatureMap {
         for pair in 0..pairs {
             if pca.components().iter().any(|e| e[pair] != 0.0) {
                 rows.push(pair as u32);
-                phi.extend(pca.components().iter().zip(&scales).map(|(e, s)| e[pair] * s));
+                phi.extend(
+                    pca.components()
+                        .iter()
+                        .zip(&scales)
+                        .map(|(e, s)| e[pair] * s),
+                );
             }
         }
         let mut map = FeatureMap {

@@ -64,6 +64,13 @@ where
         .prefix(".hwirl-")
         .suffix(".tmp")
         .tempfile_in(&dir)?;
+    // tempfile creates 0600 files; outputs are ordinary files (0644), not secrets.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))?;
+    }
     {
         let mut w = io::BufWriter::new(tmp.as_file_mut());
         fill(&mut w)?;
@@ -109,6 +116,16 @@ mod tests {
         let out = dir.path().join("a/b/c.txt");
         write_bytes_atomically(&out, b"new").unwrap();
         assert_eq!(std::fs::read(&out).unwrap(), b"new");
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            let mode = std::fs::metadata(&out).unwrap().permissions().mode();
+            assert_eq!(
+                mode & 0o777,
+                0o644,
+                "outputs are readable by all, like any file"
+            );
+        }
     }
 
     #[test]

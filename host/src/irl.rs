@@ -167,7 +167,11 @@ impl IrlResult {
 }
 
 fn distance(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum::<f64>().sqrt()
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -230,19 +234,33 @@ pub fn irl<M: Mdp + ?Sized>(
         });
     }
     if !(0.0..1.0).contains(&config.gamma) {
-        return Err(IrlError::Config(format!("gamma must be in [0, 1), got {}", config.gamma)));
+        return Err(IrlError::Config(format!(
+            "gamma must be in [0, 1), got {}",
+            config.gamma
+        )));
     }
     if !(config.epsilon >= 0.0) {
-        return Err(IrlError::Config(format!("epsilon must be >= 0, got {}", config.epsilon)));
+        return Err(IrlError::Config(format!(
+            "epsilon must be >= 0, got {}",
+            config.epsilon
+        )));
     }
     let mu_of = |policy: &[u8]| {
-        feature_expectation(mdp, features, policy, config.gamma, config.occupancy_tolerance)
+        feature_expectation(
+            mdp,
+            features,
+            policy,
+            config.gamma,
+            config.occupancy_tolerance,
+        )
     };
 
     // pi^(0): a uniformly random deterministic policy, seeded.
     let mut rng = Rng::new(config.seed);
     let actions = mdp.num_actions() as u32;
-    let policy0: Vec<u8> = (0..mdp.num_states()).map(|_| rng.below(actions) as u8).collect();
+    let policy0: Vec<u8> = (0..mdp.num_states())
+        .map(|_| rng.below(actions) as u8)
+        .collect();
     let mu0 = mu_of(&policy0);
     let d0 = distance(mu_e, &mu0);
     let mut iterations = vec![IrlIteration {
@@ -281,9 +299,13 @@ pub fn irl<M: Mdp + ?Sized>(
                 let step: Vec<f64> = mu.iter().zip(&mu_bar).map(|(m, b)| m - b).collect();
                 let denom = dot(&step, &step);
                 if denom > 0.0 {
-                    let to_expert: Vec<f64> = mu_e.iter().zip(&mu_bar).map(|(e, b)| e - b).collect();
+                    let to_expert: Vec<f64> =
+                        mu_e.iter().zip(&mu_bar).map(|(e, b)| e - b).collect();
                     let alpha = (dot(&step, &to_expert) / denom).clamp(0.0, 1.0);
-                    mu_bar.iter_mut().zip(&step).for_each(|(b, s)| *b += alpha * s);
+                    mu_bar
+                        .iter_mut()
+                        .zip(&step)
+                        .for_each(|(b, s)| *b += alpha * s);
                 }
                 w = mu_e.iter().zip(&mu_bar).map(|(e, b)| e - b).collect();
                 distance(mu_e, &mu_bar)

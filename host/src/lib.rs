@@ -9,6 +9,15 @@
 //! | [`drive`] | simulated drives of a style or a learned policy, trajectories and summaries |
 //! | [`policy`] | tabular policies (one action per state) and their CSV form |
 //! | [`files`] | atomic output files and the typed error for bad input files |
+//! | [`mdp`] | tabular MDPs: the factored highway and generic sparse transitions |
+//! | [`mdp_folder`] | the generic MDP folder format (CSV files), read and written |
+//! | [`solve`] | value iteration (MacQueen bounds) and exact discounted occupancies |
+//! | [`pca`] | abstract features: PCA of demonstration zetas via the Gram matrix |
+//! | [`features`] | feature maps, linear rewards, feature expectations, importance rating |
+//! | [`irl`] | Abbeel and Ng's projection and max-margin IRL |
+//! | [`experiment`] | the paper's experiment for one seed |
+//! | [`reproduce`] | `hwirl reproduce`: seeds, Table 2, tests, figures and files |
+//! | [`figures`] | report figures as SVG |
 //! | [`source`] | where a driver comes from (a style, a policy table, a recording) and loading it |
 //! | [`play`] | driving by hand: the game as a pure state machine over keys and clock ticks |
 //! | [`watch`] | several drivers on one traffic, their running similarity, the read-only player |
@@ -23,13 +32,16 @@
 pub mod drive;
 pub mod experiment;
 pub mod features;
+pub mod figures;
 pub mod files;
 pub mod irl;
 pub mod mdp;
+pub mod mdp_folder;
 pub mod pca;
 pub mod play;
 pub mod policy;
 pub mod render;
+pub mod reproduce;
 pub mod solve;
 pub mod source;
 pub mod terminal;

@@ -9,9 +9,12 @@ use clap::{ArgAction, Args, Parser, Subcommand};
 use hwirl::core::highway::TrafficModel;
 use hwirl::core::style::{Policy, Style};
 use hwirl::drive::{DriveConfig, SummaryJson, drive, write_trajectory_csv};
+use hwirl::experiment::ExperimentConfig;
+use hwirl::irl::{Algorithm, IrlConfig};
 use hwirl::play::{Pace, PlayConfig};
 use hwirl::policy::TabularPolicy;
 use hwirl::render::{Strip, render_strip};
+use hwirl::reproduce::{ReproduceConfig, reproduce, table_text};
 use hwirl::source::PolicySource;
 use hwirl::watch::{Track, Watch, drive_through};
 
@@ -75,6 +78,37 @@ enum Command {
         hwirl render --demo me.csv --out me.gif"
     )]
     Render(RenderArgs),
+    /// Reproduce the paper's experiment: 19 styles, PCA over 17, IRL with and without the
+    /// importance rating; print Table 2 beside the paper's and write every figure and file.
+    #[command(
+        long_about = "Reproduce the paper's experiment (Chen et al., 2010): record one         1200-step demonstration of each of the 19 styles, build the PCA basis of abstract         features from the 17 non-test styles (LM3 and RM3 held out), learn a policy for every         style with and without the importance rating, and compare each with the style's own         rule. Prints Table 2 beside the paper's means and writes into --out: table2.csv,         report.json, fig2-eigenvalues.svg, fig3-similarity.svg, policies/<STYLE>-{original,        modified,style}.csv (from the first seed) and strips/<STYLE>.svg.",
+        after_help = "Examples:\n  hwirl reproduce\n  \
+        hwirl reproduce --seeds 5 --out out/five-seeds\n  \
+        hwirl reproduce --algorithm max-margin --seed 3"
+    )]
+    Reproduce(ReproduceArgs),
+}
+
+#[derive(Debug, Args)]
+struct ReproduceArgs {
+    /// First master seed (demonstrations, initial policies, evaluation drives).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Number of seeds: seed, seed + 1, ... (means and standard deviations over them).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    seeds: u64,
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// IRL algorithm of Abbeel and Ng.
+    #[arg(long, value_enum, default_value_t = Algorithm::Projection)]
+    algorithm: Algorithm,
+    /// Probability of a random action in the demonstrations (human imperfection).
+    #[arg(long, default_value_t = 0.0, value_parser = parse_probability)]
+    noise: f64,
+    /// Do not draw the per-style time-space strips.
+    #[arg(long)]
+    no_strips: bool,
 }
 
 #[derive(Debug, Args)]
@@ -319,6 +353,36 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 names.join(" vs "),
                 primary.trajectory.len()
             )?;
+        }
+        Command::Reproduce(args) => {
+            let defaults = ExperimentConfig::default();
+            let config = ReproduceConfig {
+                seeds: args.seeds as usize,
+                experiment: ExperimentConfig {
+                    seed: args.seed,
+                    demo_noise: args.noise,
+                    irl: IrlConfig {
+                        algorithm: args.algorithm,
+                        ..defaults.irl
+                    },
+                    ..defaults
+                },
+                out: args.out.clone(),
+                strips: !args.no_strips,
+            };
+            let jobs = args.seeds * 2 * Style::ALL.len() as u64;
+            // Drawn on stderr only when it is a terminal: piped output is just the result.
+            let bar = indicatif::ProgressBar::new(jobs).with_style(
+                indicatif::ProgressStyle::with_template(
+                    "{elapsed_precise} [{bar:40}] {pos}/{len} policies learned",
+                )
+                .expect("valid template")
+                .progress_chars("=> "),
+            );
+            let report = reproduce(&config, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            write!(out, "{}", table_text(&report))?;
+            writeln!(out, "\nwrote {}", args.out.display())?;
         }
     }
     Ok(())

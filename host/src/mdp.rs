@@ -112,7 +112,10 @@ impl LaneKernel {
     /// (the dynamics of [`TrafficModel::lane_successors`]; a test checks the two agree).
     fn expect<const S: usize>(self, input: &[f64], out: &mut [f64]) {
         let (p, v) = (self.arrival, self.closing);
-        for (ib, ob) in input.chunks_exact(GRIDS * S).zip(out.chunks_exact_mut(GRIDS * S)) {
+        for (ib, ob) in input
+            .chunks_exact(GRIDS * S)
+            .zip(out.chunks_exact_mut(GRIDS * S))
+        {
             let r = rows::<S>(ib);
             for (d, o) in ob.chunks_exact_mut(S).enumerate() {
                 let (a, wa, b, wb) = match d {
@@ -146,7 +149,10 @@ impl LaneKernel {
     /// `out[d'] = sum_d P(d' | d) in[d]`.
     fn push<const S: usize>(self, input: &[f64], out: &mut [f64]) {
         let (p, v) = (self.arrival, self.closing);
-        for (ib, ob) in input.chunks_exact(GRIDS * S).zip(out.chunks_exact_mut(GRIDS * S)) {
+        for (ib, ob) in input
+            .chunks_exact(GRIDS * S)
+            .zip(out.chunks_exact_mut(GRIDS * S))
+        {
             let r = rows::<S>(ib);
             for (d, o) in ob.chunks_exact_mut(S).enumerate() {
                 match d {
@@ -520,7 +526,10 @@ mod tests {
     fn factored_and_sparse_push_agree_and_conserve_mass() {
         let h = HighwayMdp::default();
         let s = SparseMdp::from_highway(&TrafficModel::DEFAULT);
-        let x: Vec<f64> = random_vec(STATES * ACTIONS, 3).iter().map(|v| v + 0.5).collect();
+        let x: Vec<f64> = random_vec(STATES * ACTIONS, 3)
+            .iter()
+            .map(|v| v + 0.5)
+            .collect();
         let (mut ph, mut ps) = (vec![0.0; STATES], vec![0.0; STATES]);
         h.push_pairs(&x, &mut ph);
         s.push_pairs(&x, &mut ps);
@@ -555,15 +564,49 @@ mod tests {
 
     #[test]
     fn sparse_mdp_checks_its_rows() {
-        let ok = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![1.0, 1.0], vec![1.0, 0.0]);
+        let ok = SparseMdp::new(
+            2,
+            1,
+            vec![0, 1, 2],
+            vec![1, 0],
+            vec![1.0, 1.0],
+            vec![1.0, 0.0],
+        );
         assert!(ok.is_ok());
-        let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![0.5, 1.0], vec![1.0, 0.0]);
-        assert!(matches!(bad, Err(SparseMdpError::NotDistribution { pair: 0, .. })));
-        let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![2, 0], vec![1.0, 1.0], vec![1.0, 0.0]);
-        assert!(matches!(bad, Err(SparseMdpError::Successor { next: 2, .. })));
+        let bad = SparseMdp::new(
+            2,
+            1,
+            vec![0, 1, 2],
+            vec![1, 0],
+            vec![0.5, 1.0],
+            vec![1.0, 0.0],
+        );
+        assert!(matches!(
+            bad,
+            Err(SparseMdpError::NotDistribution { pair: 0, .. })
+        ));
+        let bad = SparseMdp::new(
+            2,
+            1,
+            vec![0, 1, 2],
+            vec![2, 0],
+            vec![1.0, 1.0],
+            vec![1.0, 0.0],
+        );
+        assert!(matches!(
+            bad,
+            Err(SparseMdpError::Successor { next: 2, .. })
+        ));
         let bad = SparseMdp::new(2, 1, vec![0, 1], vec![1], vec![1.0], vec![1.0, 0.0]);
         assert!(matches!(bad, Err(SparseMdpError::Rows { .. })));
-        let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![1.0, 1.0], vec![0.5, 0.0]);
+        let bad = SparseMdp::new(
+            2,
+            1,
+            vec![0, 1, 2],
+            vec![1, 0],
+            vec![1.0, 1.0],
+            vec![0.5, 0.0],
+        );
         assert!(matches!(bad, Err(SparseMdpError::Start(_))));
     }
 }

@@ -122,7 +122,11 @@ impl PcaParams {
             .iter()
             .map(|&i| {
                 let l = eigen.eigenvalues[i];
-                if l > RANK_TOLERANCE * top { l / denom } else { 0.0 }
+                if l > RANK_TOLERANCE * top {
+                    l / denom
+                } else {
+                    0.0
+                }
             })
             .collect();
         let total: f64 = eigenvalues.iter().sum();
@@ -217,7 +221,11 @@ mod tests {
     #[test]
     fn all_components_reconstruct_the_samples() {
         let samples = random_samples(17, 300, 1);
-        let pca = PcaParams { variance_share: 1.0 }.fit(&samples).unwrap();
+        let pca = PcaParams {
+            variance_share: 1.0,
+        }
+        .fit(&samples)
+        .unwrap();
         assert_eq!(pca.d(), 16, "17 centred samples span 16 dimensions");
         for s in &samples {
             let back = pca.reconstruct(&pca.project(s));
@@ -248,8 +256,11 @@ mod tests {
         let samples = random_samples(10, 50, 3);
         let pca = PcaParams::default().fit(&samples).unwrap();
         for (i, &ev) in pca.kept_eigenvalues().iter().enumerate() {
-            let var: f64 =
-                samples.iter().map(|s| pca.project(s)[i].powi(2)).sum::<f64>() / 9.0;
+            let var: f64 = samples
+                .iter()
+                .map(|s| pca.project(s)[i].powi(2))
+                .sum::<f64>()
+                / 9.0;
             assert!((var - ev).abs() < 1e-10 * ev.max(1.0), "{var} vs {ev}");
         }
     }
@@ -269,7 +280,13 @@ mod tests {
             s(1.0, -1.0, 1.0),
             s(-1.0, 1.0, -1.0),
         ];
-        let fit = |share| PcaParams { variance_share: share }.fit(&samples).unwrap();
+        let fit = |share| {
+            PcaParams {
+                variance_share: share,
+            }
+            .fit(&samples)
+            .unwrap()
+        };
         assert_eq!(fit(0.90).d(), 1);
         assert_eq!(fit(0.95).d(), 2);
         assert_eq!(fit(0.991).d(), 3);
@@ -299,7 +316,10 @@ mod tests {
         );
         assert_eq!(p.fit(&[vec![1.0], vec![1.0]]), Err(PcaError::NoVariance));
         assert_eq!(
-            PcaParams { variance_share: 0.0 }.fit(&[vec![1.0], vec![2.0]]),
+            PcaParams {
+                variance_share: 0.0
+            }
+            .fit(&[vec![1.0], vec![2.0]]),
             Err(PcaError::Share(0.0))
         );
     }

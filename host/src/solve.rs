@@ -195,7 +195,9 @@ pub fn occupancy<M: Mdp + ?Sized>(
             zeta.iter_mut().zip(&x).for_each(|(z, &xi)| *z += w * xi);
             break;
         }
-        zeta.iter_mut().zip(&x).for_each(|(z, &xi)| *z += weight * xi);
+        zeta.iter_mut()
+            .zip(&x)
+            .for_each(|(z, &xi)| *z += weight * xi);
         mdp.push_pairs(&x, &mut next);
         steps += 1;
         let moved: f64 = next.iter().zip(&p).map(|(a, b)| (a - b).abs()).sum();
