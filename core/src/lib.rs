@@ -38,3 +38,4 @@ extern crate std;
 pub mod highway;
 pub mod simulator;
 pub mod style;
+pub mod table;
