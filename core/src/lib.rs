@@ -36,6 +36,8 @@
 extern crate std;
 
 pub mod highway;
+pub mod image;
+pub mod projection;
 pub mod simulator;
 pub mod style;
 pub mod table;
