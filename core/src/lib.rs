@@ -12,12 +12,21 @@
 //! | [`highway`] | the highway MDP: [`Lane`](highway::Lane), [`State`](highway::State), [`Action`](highway::Action), the dense index layout, the exact traffic dynamics ([`TrafficModel`](highway::TrafficModel)) |
 //! | [`simulator`] | a seeded simulator of those dynamics and a drive summary, identical on host and firmware |
 //! | [`style`] | the paper's 19 driving styles as deterministic rule policies, and a seeded noise wrapper |
+//! | [`table`] | the packed policy table (10 actions in 3 bytes, 1,500 bytes) with O(1) total lookup |
+//! | [`projection`] | the int8 feature projection, its quantizer, the fixed-point reward and the style deviation a vehicle reports |
+//! | [`image`] | the signed image format (`core/IMAGE.md`): one checking constructor, a no-alloc builder |
 //!
 //! Everything has a fixed size known at compile time ([`highway::STATES`],
 //! [`highway::MAX_SUCCESSORS`], ...): transition lists are fixed-capacity
 //! [`heapless::Vec`]s, so a controller can use the crate with static memory only.
 //! Conversions from raw numbers are checked and total (`from_index` returns an `Option`),
 //! and nothing in the crate panics on input.
+//!
+//! Data flows one way: the host packs a learned policy (and its projection) into an image
+//! with [`image::ImageBuilder`]; the firmware turns received bytes into an
+//! [`image::ValidImage`] with [`image::ValidImage::validate`] (CRC and Ed25519 signature
+//! included) and then looks up `image.policy().action(state)` at every control step. The
+//! worst-case sizes ([`image::MAX_IMAGE_LEN`], [`image::POLICY_IMAGE_LEN`]) are constants.
 #![no_std]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]

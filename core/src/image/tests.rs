@@ -827,6 +827,10 @@ fn the_spec_example_bytes_decode_as_documented() {
         "core/IMAGE.md's example differs from write_example_image; the current bytes:\n{}",
         hex_dump(&built)
     );
+    assert!(
+        include_bytes!("../../testdata/example.hwi")[..] == built[..],
+        "core/testdata/example.hwi differs from write_example_image"
+    );
     let image = validate(&spec).unwrap();
     assert_eq!(image.header().version(), 1);
     assert_eq!(image.header().image_len() as usize, EXAMPLE_IMAGE_LEN);
