@@ -270,6 +270,8 @@ pub enum ImageError {
     RewardScale,
 }
 
+impl core::error::Error for ImageError {}
+
 impl fmt::Display for ImageError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match *self {
@@ -1024,6 +1026,8 @@ pub enum BuildError {
     /// The reward scale is not finite and positive.
     RewardScale,
 }
+
+impl core::error::Error for BuildError {}
 
 impl fmt::Display for BuildError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {

@@ -62,6 +62,8 @@ pub enum QuantizeError {
     TooLarge,
 }
 
+impl core::error::Error for QuantizeError {}
+
 impl fmt::Display for QuantizeError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {

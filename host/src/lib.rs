@@ -9,13 +9,19 @@
 //! | [`drive`] | simulated drives of a style or a learned policy, trajectories and summaries |
 //! | [`policy`] | tabular policies (one action per state) and their CSV form |
 //! | [`files`] | atomic output files and the typed error for bad input files |
+//! | [`keys`] | Ed25519 signing keys: generation, key files |
+//! | [`export`] | quantize, pack, sign and write policy images (`hwirl export`) |
+//! | [`inspect`] | what an image holds and whether it passes every check (`hwirl inspect`) |
 //!
 //! The binary `hwirl` only parses arguments and calls these functions.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
 pub mod drive;
+pub mod export;
 pub mod files;
+pub mod inspect;
+pub mod keys;
 pub mod policy;
 
 pub use hwirl_core as core;

@@ -31,6 +31,65 @@ enum Command {
         hwirl drive --policy out/policies/LM3-modified.csv --seed 7"
     )]
     Drive(DriveArgs),
+    /// Write a new Ed25519 key pair for signing images (the secret key file gets mode
+    /// 0600; an existing secret key is never overwritten).
+    #[command(after_help = "Example:\n  hwirl keygen --out keys")]
+    Keygen(KeygenArgs),
+    /// Write a signed policy image for the vehicle (atomically).
+    #[command(
+        after_help = "Example:\n  hwirl export --policy lm3.csv --key keys/hwirl.key --seq 1 --style LM3 --out lm3.hwi"
+    )]
+    Export(ExportArgs),
+    /// Show what an image holds and check it; exits non-zero when a check fails.
+    #[command(
+        after_help = "Examples:\n  hwirl inspect lm3.hwi --pubkey keys/hwirl.pub\n  \
+        hwirl inspect lm3.hwi --json"
+    )]
+    Inspect(InspectArgs),
+}
+
+#[derive(Debug, Args)]
+struct KeygenArgs {
+    /// Directory for `hwirl.key` (secret) and `hwirl.pub` (public); created if missing.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct ExportArgs {
+    /// The policy: `state,action` CSV with all 5000 states.
+    #[arg(long, value_name = "FILE.csv")]
+    policy: PathBuf,
+    /// The secret key file written by `hwirl keygen`.
+    #[arg(long, value_name = "KEY")]
+    key: PathBuf,
+    /// Sequence number: the firmware boots the valid image with the highest.
+    #[arg(long, value_name = "N")]
+    seq: u64,
+    /// Style name stored in the image (1..=16 printable ASCII characters); default: the
+    /// policy file's name without extension.
+    #[arg(long, value_name = "NAME")]
+    style: Option<String>,
+    /// Training fingerprint as 64 hex digits (default: zero, "not from training").
+    #[arg(long, value_name = "HEX")]
+    fingerprint: Option<String>,
+    /// The image file to write.
+    #[arg(long, value_name = "FILE.hwi")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct InspectArgs {
+    /// The image file.
+    #[arg(value_name = "FILE.hwi")]
+    image: PathBuf,
+    /// Public key file to check the signature against (without it the signature is not
+    /// checked, and the report says so).
+    #[arg(long, value_name = "KEY.pub")]
+    pubkey: Option<PathBuf>,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -113,7 +172,77 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 writeln!(out, "{}", summary.line())?;
             }
         }
+        Command::Keygen(args) => {
+            let pair = hwirl::keys::keygen(&args.out)?;
+            writeln!(
+                out,
+                "wrote {} (secret, mode 0600) and {}",
+                pair.secret_path.display(),
+                pair.public_path.display()
+            )?;
+            writeln!(
+                out,
+                "public key: {}",
+                hwirl::keys::public_key_hex(&pair.public_key)
+            )?;
+        }
+        Command::Export(args) => export(&args, out)?,
+        Command::Inspect(args) => {
+            let bytes = std::fs::read(&args.image)
+                .with_context(|| format!("{}: cannot read", args.image.display()))?;
+            let key = args
+                .pubkey
+                .as_deref()
+                .map(hwirl::keys::read_public_key)
+                .transpose()?;
+            let report = hwirl::inspect::inspect(&bytes, key.as_ref());
+            if args.json {
+                writeln!(out, "{}", serde_json::to_string(&report)?)?;
+            } else {
+                write!(out, "{}", report.text())?;
+            }
+            if let Some(e) = &report.error {
+                anyhow::bail!("{}: image check failed: {e}", args.image.display());
+            }
+        }
     }
+    Ok(())
+}
+
+fn export(args: &ExportArgs, out: &mut dyn Write) -> Result<()> {
+    let policy = TabularPolicy::read_csv(&args.policy)?;
+    let key = hwirl::keys::read_signing_key(&args.key)?;
+    let style = match &args.style {
+        Some(s) => s.clone(),
+        None => args
+            .policy
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default(),
+    };
+    let fingerprint = match &args.fingerprint {
+        Some(hex) => hwirl::keys::parse_hex32(hex)
+            .map_err(|e| anyhow::anyhow!("--fingerprint: expected 64 hex digits: {e}"))?,
+        None => [0; 32],
+    };
+    let input = hwirl::export::ExportInput {
+        fingerprint,
+        ..hwirl::export::ExportInput::policy_only(&policy, &style, args.seq)
+    };
+    let exported = hwirl::export::export_image(&args.out, &input, &key).with_context(|| {
+        if args.style.is_none() {
+            format!("style name `{style}` from the policy file name (give --style NAME)")
+        } else {
+            format!("style name `{style}`")
+        }
+    })?;
+    writeln!(
+        out,
+        "wrote {}: {} bytes, style {style}, sequence {}",
+        args.out.display(),
+        exported.bytes.len(),
+        args.seq
+    )?;
     Ok(())
 }
 

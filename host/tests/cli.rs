@@ -69,3 +69,151 @@ fn missing_policy_file_fails_with_its_name() {
     assert!(!ok);
     assert!(err.contains("/nonexistent/p.csv: cannot read"), "{err}");
 }
+
+/// keygen -> export -> inspect, as the README shows it.
+#[test]
+fn keygen_export_inspect_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+    let (ok, out, err) = hwirl(&["keygen", "--out", &d("keys")]);
+    assert!(ok, "{err}");
+    let public = std::fs::read_to_string(d("keys/hwirl.pub")).unwrap();
+    assert!(
+        out.contains(&format!("public key: {}", public.trim())),
+        "{out}"
+    );
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(d("keys/hwirl.key"))
+            .unwrap()
+            .permissions()
+            .mode();
+        assert_eq!(mode & 0o777, 0o600);
+    }
+    // A second keygen refuses to overwrite the secret key.
+    let before = std::fs::read(d("keys/hwirl.key")).unwrap();
+    let (ok, _, err) = hwirl(&["keygen", "--out", &d("keys")]);
+    assert!(!ok);
+    assert!(err.contains("refusing to overwrite"), "{err}");
+    assert_eq!(std::fs::read(d("keys/hwirl.key")).unwrap(), before);
+
+    let mut csv = String::from("state,action\n");
+    for s in hwirl::core::highway::State::all() {
+        use hwirl::core::style::Policy;
+        let a = hwirl::core::style::Style::LM3.action(s);
+        csv.push_str(&format!("{},{}\n", s.index(), a.index()));
+    }
+    std::fs::write(d("lm3.csv"), csv).unwrap();
+    let (ok, out, err) = hwirl(&[
+        "export",
+        "--policy",
+        &d("lm3.csv"),
+        "--key",
+        &d("keys/hwirl.key"),
+        "--seq",
+        "3",
+        "--out",
+        &d("lm3.hwi"),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("1680 bytes, style lm3, sequence 3"), "{out}");
+
+    let (ok, out, err) = hwirl(&["inspect", &d("lm3.hwi"), "--pubkey", &d("keys/hwirl.pub")]);
+    assert!(ok, "{err}");
+    assert!(out.contains("check:       valid"), "{out}");
+    assert!(out.contains("signature:   checked"), "{out}");
+    let (ok, out, _) = hwirl(&["inspect", &d("lm3.hwi"), "--json"]);
+    assert!(ok);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["valid"], true);
+    assert_eq!(v["signature_checked"], false);
+    assert_eq!(v["header"]["sequence"], 3);
+    let lanes = v["summary"]["lane_histogram"].as_array().unwrap();
+    assert_eq!(lanes.iter().map(|x| x.as_u64().unwrap()).sum::<u64>(), 5000);
+
+    // Another key: the signature check fails, the exit status says so.
+    let (ok, _, _) = hwirl(&["keygen", "--out", &d("other")]);
+    assert!(ok);
+    let (ok, out, err) = hwirl(&["inspect", &d("lm3.hwi"), "--pubkey", &d("other/hwirl.pub")]);
+    assert!(!ok);
+    assert!(
+        out.contains("check:       FAILED: signature does not verify"),
+        "{out}"
+    );
+    assert!(
+        err.contains("lm3.hwi: image check failed: signature"),
+        "{err}"
+    );
+    // A damaged image: the CRC fails, even without a key.
+    let mut bytes = std::fs::read(d("lm3.hwi")).unwrap();
+    bytes[500] ^= 0x20;
+    std::fs::write(d("bad.hwi"), bytes).unwrap();
+    let (ok, out, _) = hwirl(&["inspect", &d("bad.hwi"), "--json"]);
+    assert!(!ok);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["error_kind"], "Crc");
+}
+
+#[test]
+fn export_errors_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+    let (ok, _, err) = hwirl(&["keygen", "--out", &d("k")]);
+    assert!(ok, "{err}");
+    std::fs::write(d("a-policy-file-with-a-long-name.csv"), "state,action\n").unwrap();
+    let (ok, _, err) = hwirl(&[
+        "export",
+        "--policy",
+        &d("a-policy-file-with-a-long-name.csv"),
+        "--key",
+        &d("k/hwirl.key"),
+        "--seq",
+        "1",
+        "--out",
+        &d("x.hwi"),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("5000 of 5000 states have no action"), "{err}");
+    let mut csv = String::from("state,action\n");
+    for s in 0..5000 {
+        csv.push_str(&format!("{s},2\n"));
+    }
+    std::fs::write(d("a-policy-file-with-a-long-name.csv"), csv).unwrap();
+    let (ok, _, err) = hwirl(&[
+        "export",
+        "--policy",
+        &d("a-policy-file-with-a-long-name.csv"),
+        "--key",
+        &d("k/hwirl.key"),
+        "--seq",
+        "1",
+        "--out",
+        &d("x.hwi"),
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("give --style NAME") && err.contains("1..=16 printable ASCII"),
+        "{err}"
+    );
+    assert!(!dir.path().join("x.hwi").exists());
+    let (ok, _, err) = hwirl(&[
+        "export",
+        "--policy",
+        &d("a-policy-file-with-a-long-name.csv"),
+        "--key",
+        &d("k/hwirl.pub"),
+        "--seq",
+        "1",
+        "--style",
+        "MA",
+        "--out",
+        &d("x.hwi"),
+    ]);
+    // A public key is not a secret key.
+    assert!(!ok);
+    assert!(err.contains("hwirl.pub:1: not a secret key file"), "{err}");
+    let (ok, _, err) = hwirl(&["inspect", &d("missing.hwi")]);
+    assert!(!ok);
+    assert!(err.contains("missing.hwi: cannot read"), "{err}");
+}
