@@ -37,7 +37,8 @@ enum Command {
     Keygen(KeygenArgs),
     /// Write a signed policy image for the vehicle (atomically).
     #[command(
-        after_help = "Example:\n  hwirl export --policy lm3.csv --key keys/hwirl.key --seq 1 --style LM3 --out lm3.hwi"
+        after_help = "Examples:\n  hwirl export --policy lm3.csv --key keys/hwirl.key --seq 1 --style LM3 --out lm3.hwi\n  \
+        hwirl export --rules LM3 --key keys/hwirl.key --seq 1 --out lm3.hwi"
     )]
     Export(ExportArgs),
     /// Show what an image holds and check it; exits non-zero when a check fails.
@@ -56,10 +57,14 @@ struct KeygenArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(group = clap::ArgGroup::new("source").required(true).args(["policy", "rules"]))]
 struct ExportArgs {
     /// The policy: `state,action` CSV with all 5000 states.
     #[arg(long, value_name = "FILE.csv")]
-    policy: PathBuf,
+    policy: Option<PathBuf>,
+    /// Instead of a policy file: a style's own rule policy (the demonstrator), e.g. LM3.
+    #[arg(long, value_name = "STYLE", value_parser = parse_style)]
+    rules: Option<Style>,
     /// The secret key file written by `hwirl keygen`.
     #[arg(long, value_name = "KEY")]
     key: PathBuf,
@@ -67,7 +72,7 @@ struct ExportArgs {
     #[arg(long, value_name = "N")]
     seq: u64,
     /// Style name stored in the image (1..=16 printable ASCII characters); default: the
-    /// policy file's name without extension.
+    /// policy file's name without extension, or the style of --rules.
     #[arg(long, value_name = "NAME")]
     style: Option<String>,
     /// Training fingerprint as 64 hex digits (default: zero, "not from training").
@@ -210,16 +215,18 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
 }
 
 fn export(args: &ExportArgs, out: &mut dyn Write) -> Result<()> {
-    let policy = TabularPolicy::read_csv(&args.policy)?;
-    let key = hwirl::keys::read_signing_key(&args.key)?;
-    let style = match &args.style {
-        Some(s) => s.clone(),
-        None => args
-            .policy
-            .file_stem()
-            .map(|s| s.to_string_lossy().into_owned())
-            .unwrap_or_default(),
+    let (policy, default_style) = match (&args.policy, args.rules) {
+        (Some(path), _) => (
+            TabularPolicy::read_csv(path)?,
+            path.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        ),
+        (None, Some(style)) => (TabularPolicy::from_policy(&style), style.name().to_owned()),
+        (None, None) => unreachable!("clap requires --policy or --rules"),
     };
+    let key = hwirl::keys::read_signing_key(&args.key)?;
+    let style = args.style.clone().unwrap_or(default_style);
     let fingerprint = match &args.fingerprint {
         Some(hex) => hwirl::keys::parse_hex32(hex)
             .map_err(|e| anyhow::anyhow!("--fingerprint: expected 64 hex digits: {e}"))?,
@@ -231,7 +238,7 @@ fn export(args: &ExportArgs, out: &mut dyn Write) -> Result<()> {
     };
     let exported = hwirl::export::export_image(&args.out, &input, &key).with_context(|| {
         if args.style.is_none() {
-            format!("style name `{style}` from the policy file name (give --style NAME)")
+            format!("style name `{style}` from the policy file's name (give --style NAME)")
         } else {
             format!("style name `{style}`")
         }

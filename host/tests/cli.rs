@@ -213,6 +213,39 @@ fn export_errors_name_the_problem() {
     // A public key is not a secret key.
     assert!(!ok);
     assert!(err.contains("hwirl.pub:1: not a secret key file"), "{err}");
+    // A style's rule policy needs no file; the image holds exactly that policy.
+    let (ok, out, err) = hwirl(&[
+        "export",
+        "--rules",
+        "rm3",
+        "--key",
+        &d("k/hwirl.key"),
+        "--seq",
+        "4",
+        "--out",
+        &d("rm3.hwi"),
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("style RM3, sequence 4"), "{out}");
+    let bytes = std::fs::read(d("rm3.hwi")).unwrap();
+    let key = hwirl::keys::read_public_key(std::path::Path::new(&d("k/hwirl.pub"))).unwrap();
+    let image = hwirl::core::image::ValidImage::validate(&bytes, &key).unwrap();
+    {
+        use hwirl::core::style::Policy;
+        let rm3 = hwirl::core::style::Style::RM3;
+        assert!(hwirl::core::highway::State::all().all(|s| image.action(s) == rm3.action(s)));
+    }
+    let (ok, _, err) = hwirl(&[
+        "export",
+        "--key",
+        &d("k/hwirl.key"),
+        "--seq",
+        "1",
+        "--out",
+        &d("y.hwi"),
+    ]);
+    assert!(!ok);
+    assert!(err.contains("--policy") && err.contains("--rules"), "{err}");
     let (ok, _, err) = hwirl(&["inspect", &d("missing.hwi")]);
     assert!(!ok);
     assert!(err.contains("missing.hwi: cannot read"), "{err}");
