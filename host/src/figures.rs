@@ -194,7 +194,7 @@ mod tests {
         assert_eq!(svg.matches("fill=\"#010203\"").count(), 4, "{svg}");
         assert_eq!(svg.matches("fill=\"#040506\"").count(), 4);
         for label in ["LN", "MN", "RN", "original", "modified", "paper", "100%"] {
-            assert!(svg.contains(&format!(">{label}<")), "{label}");
+            assert!(svg.contains(&format!(">\n{label}\n</text>")), "{label}");
         }
     }
 }

@@ -24,6 +24,9 @@
 //! | [`render`] | time-space strips of drives as SVG or GIF (plotters, no fonts needed) |
 //! | [`view`] | the terminal view of the highway (ratatui, any backend) |
 //! | [`terminal`] | the interactive sessions of `hwirl play` and `hwirl watch` in a real terminal |
+//! | [`keys`] | Ed25519 signing keys: generation, key files |
+//! | [`export`] | quantize, pack, sign and write policy images (`hwirl export`) |
+//! | [`inspect`] | what an image holds and whether it passes every check (`hwirl inspect`) |
 //!
 //! The binary `hwirl` only parses arguments and calls these functions.
 #![forbid(unsafe_code)]
@@ -31,10 +34,13 @@
 
 pub mod drive;
 pub mod experiment;
+pub mod export;
 pub mod features;
 pub mod figures;
 pub mod files;
+pub mod inspect;
 pub mod irl;
+pub mod keys;
 pub mod mdp;
 pub mod mdp_folder;
 pub mod pca;

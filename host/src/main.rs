@@ -87,6 +87,70 @@ enum Command {
         hwirl reproduce --algorithm max-margin --seed 3"
     )]
     Reproduce(ReproduceArgs),
+    /// Write a new Ed25519 key pair for signing images (the secret key file gets mode
+    /// 0600; an existing secret key is never overwritten).
+    #[command(after_help = "Example:\n  hwirl keygen --out keys")]
+    Keygen(KeygenArgs),
+    /// Write a signed policy image for the vehicle (atomically).
+    #[command(
+        after_help = "Examples:\n  hwirl export --policy lm3.csv --key keys/hwirl.key --seq 1 --style LM3 --out lm3.hwi\n  \
+        hwirl export --rules LM3 --key keys/hwirl.key --seq 1 --out lm3.hwi"
+    )]
+    Export(ExportArgs),
+    /// Show what an image holds and check it; exits non-zero when a check fails.
+    #[command(
+        after_help = "Examples:\n  hwirl inspect lm3.hwi --pubkey keys/hwirl.pub\n  \
+        hwirl inspect lm3.hwi --json"
+    )]
+    Inspect(InspectArgs),
+}
+
+#[derive(Debug, Args)]
+struct KeygenArgs {
+    /// Directory for `hwirl.key` (secret) and `hwirl.pub` (public); created if missing.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+#[command(group = clap::ArgGroup::new("source").required(true).args(["policy", "rules"]))]
+struct ExportArgs {
+    /// The policy: `state,action` CSV with all 5000 states.
+    #[arg(long, value_name = "FILE.csv")]
+    policy: Option<PathBuf>,
+    /// Instead of a policy file: a style's own rule policy (the demonstrator), e.g. LM3.
+    #[arg(long, value_name = "STYLE", value_parser = parse_style)]
+    rules: Option<Style>,
+    /// The secret key file written by `hwirl keygen`.
+    #[arg(long, value_name = "KEY")]
+    key: PathBuf,
+    /// Sequence number: the firmware boots the valid image with the highest.
+    #[arg(long, value_name = "N")]
+    seq: u64,
+    /// Style name stored in the image (1..=16 printable ASCII characters); default: the
+    /// policy file's name without extension, or the style of --rules.
+    #[arg(long, value_name = "NAME")]
+    style: Option<String>,
+    /// Training fingerprint as 64 hex digits (default: zero, "not from training").
+    #[arg(long, value_name = "HEX")]
+    fingerprint: Option<String>,
+    /// The image file to write.
+    #[arg(long, value_name = "FILE.hwi")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct InspectArgs {
+    /// The image file.
+    #[arg(value_name = "FILE.hwi")]
+    image: PathBuf,
+    /// Public key file to check the signature against (without it the signature is not
+    /// checked, and the report says so).
+    #[arg(long, value_name = "KEY.pub")]
+    pubkey: Option<PathBuf>,
+    /// Print the report as one JSON object.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -384,7 +448,79 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             write!(out, "{}", table_text(&report))?;
             writeln!(out, "\nwrote {}", args.out.display())?;
         }
+        Command::Keygen(args) => {
+            let pair = hwirl::keys::keygen(&args.out)?;
+            writeln!(
+                out,
+                "wrote {} (secret, mode 0600) and {}",
+                pair.secret_path.display(),
+                pair.public_path.display()
+            )?;
+            writeln!(
+                out,
+                "public key: {}",
+                hwirl::keys::public_key_hex(&pair.public_key)
+            )?;
+        }
+        Command::Export(args) => export(&args, out)?,
+        Command::Inspect(args) => {
+            let bytes = std::fs::read(&args.image)
+                .with_context(|| format!("{}: cannot read", args.image.display()))?;
+            let key = args
+                .pubkey
+                .as_deref()
+                .map(hwirl::keys::read_public_key)
+                .transpose()?;
+            let report = hwirl::inspect::inspect(&bytes, key.as_ref());
+            if args.json {
+                writeln!(out, "{}", serde_json::to_string(&report)?)?;
+            } else {
+                write!(out, "{}", report.text())?;
+            }
+            if let Some(e) = &report.error {
+                anyhow::bail!("{}: image check failed: {e}", args.image.display());
+            }
+        }
     }
+    Ok(())
+}
+
+fn export(args: &ExportArgs, out: &mut dyn Write) -> Result<()> {
+    let (policy, default_style) = match (&args.policy, args.rules) {
+        (Some(path), _) => (
+            TabularPolicy::read_csv(path)?,
+            path.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        ),
+        (None, Some(style)) => (TabularPolicy::from_policy(&style), style.name().to_owned()),
+        (None, None) => unreachable!("clap requires --policy or --rules"),
+    };
+    let key = hwirl::keys::read_signing_key(&args.key)?;
+    let style = args.style.clone().unwrap_or(default_style);
+    let fingerprint = match &args.fingerprint {
+        Some(hex) => hwirl::keys::parse_hex32(hex)
+            .map_err(|e| anyhow::anyhow!("--fingerprint: expected 64 hex digits: {e}"))?,
+        None => [0; 32],
+    };
+    let input = hwirl::export::ExportInput {
+        fingerprint,
+        ..hwirl::export::ExportInput::policy_only(&policy, &style, args.seq)
+    };
+    let exported = hwirl::export::export_image(&args.out, &input, &key).with_context(|| {
+        if args.style.is_none() {
+            format!("style name `{style}` from the policy file's name (give --style NAME)")
+        } else {
+            format!("style name `{style}`")
+        }
+    })?;
+    writeln!(
+        out,
+        "wrote {}: {} bytes, style {style}, sequence {}",
+        args.out.display(),
+        exported.bytes.len(),
+        args.seq
+    )?;
     Ok(())
 }
 
