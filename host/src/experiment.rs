@@ -163,6 +163,9 @@ pub struct Learned {
     pub policy: TabularPolicy,
     /// The learned reward weights of the output policy (in the variant's feature scale).
     pub w: Vec<f64>,
+    /// The expert's feature expectation (in the variant's feature scale).
+    #[serde(skip)]
+    pub mu_e: Vec<f64>,
     /// The IRL run.
     #[serde(skip)]
     pub run: IrlResult,
@@ -250,6 +253,7 @@ pub fn learn(
         converged: run.converged,
         drive: evaluate(&policy, config, eval_seed),
         w: best.w.clone(),
+        mu_e: mu_e.to_vec(),
         policy,
         run,
     })
@@ -277,6 +281,8 @@ pub struct SeedResult {
     pub config: ExperimentConfig,
     /// The PCA basis.
     pub pca: Pca,
+    /// The feature maps without and with importance rating.
+    pub features: [FeatureMap; 2],
     /// Per style, in Table 1 order.
     pub styles: Vec<StyleResult>,
     /// The demonstrations.
@@ -349,6 +355,7 @@ pub fn run_seed(
     Ok(SeedResult {
         config: *config,
         pca,
+        features: maps,
         styles,
         demos,
     })

@@ -406,3 +406,146 @@ pub fn max_margin_step(
         }),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mdp::SparseMdp;
+    use crate::solve::{OccupancyConfig, PolicyRef, occupancy};
+
+    /// A random MDP: `n` states, `a` actions, each pair moving to 3 random states.
+    fn random_mdp(n: usize, a: usize, seed: u64) -> SparseMdp {
+        let mut rng = Rng::new(seed);
+        let mut row_start = vec![0];
+        let (mut next, mut prob) = (Vec::new(), Vec::new());
+        for _ in 0..n * a {
+            let mut targets: Vec<u32> = (0..3).map(|_| rng.below(n as u32)).collect();
+            targets.sort_unstable();
+            targets.dedup();
+            let w: Vec<f64> = targets.iter().map(|_| rng.next_f64() + 0.1).collect();
+            let total: f64 = w.iter().sum();
+            next.extend(&targets);
+            prob.extend(w.iter().map(|x| x / total));
+            row_start.push(next.len());
+        }
+        let mut start = vec![0.0; n];
+        start[0] = 1.0;
+        SparseMdp::new(n, a, row_start, next, prob, start).unwrap()
+    }
+
+    fn random_features(pairs: usize, k: usize, seed: u64) -> FeatureMap {
+        let mut rng = Rng::new(seed);
+        FeatureMap::dense(pairs, k, (0..pairs * k).map(|_| rng.next_f64()).collect()).unwrap()
+    }
+
+    fn value(mdp: &SparseMdp, features: &FeatureMap, w: &[f64], policy: &[u8], gamma: f64) -> f64 {
+        dot(w, &feature_expectation(mdp, features, policy, gamma, 1e-13))
+    }
+
+    /// Abbeel and Ng's setting: the expert is optimal for a reward `w* . phi` with
+    /// `|w*| <= 1`. The output policy's value under `w*` is within its distance to `mu_E`
+    /// of the expert's (Cauchy-Schwarz), the projection method's `t` never increases, and
+    /// the value gap is small against the range from a random policy to the expert.
+    #[test]
+    fn projection_recovers_the_value_of_an_expert_optimal_for_a_reward_in_the_span() {
+        for seed in 0..4 {
+            let mdp = random_mdp(30, 3, seed);
+            let features = random_features(90, 4, 100 + seed);
+            let mut rng = Rng::new(200 + seed);
+            let mut w_true: Vec<f64> = (0..4).map(|_| rng.next_f64() - 0.5).collect();
+            let norm = dot(&w_true, &w_true).sqrt();
+            w_true.iter_mut().for_each(|x| *x /= norm);
+            let config = IrlConfig {
+                gamma: 0.9,
+                epsilon: 1e-4,
+                max_iterations: 60,
+                ..IrlConfig::default()
+            };
+            let (expert, _, _) = best_response(&mdp, &features, &w_true, &config, None);
+            let mu_e = feature_expectation(&mdp, &features, &expert, 0.9, 1e-13);
+            for algorithm in [Algorithm::Projection, Algorithm::MaxMargin] {
+                let run = irl(
+                    &mdp,
+                    &features,
+                    &mu_e,
+                    &IrlConfig {
+                        algorithm,
+                        ..config
+                    },
+                )
+                .unwrap();
+                let best = run.best_iteration();
+                let v_expert = value(&mdp, &features, &w_true, &expert, 0.9);
+                let v_learned = value(&mdp, &features, &w_true, run.policy(), 0.9);
+                let v_random = value(&mdp, &features, &w_true, &run.iterations[0].policy, 0.9);
+                let gap = v_expert - v_learned;
+                assert!(
+                    gap <= best.distance + 1e-12,
+                    "{algorithm:?} seed {seed}: gap {gap} > {}",
+                    best.distance
+                );
+                assert!(
+                    gap <= 0.02 * (v_expert - v_random).abs().max(1e-9),
+                    "{algorithm:?} seed {seed}: gap {gap}, expert {v_expert}, random {v_random}"
+                );
+                if algorithm == Algorithm::Projection {
+                    for w in run.iterations.windows(2) {
+                        assert!(
+                            w[1].t <= w[0].t + 1e-15,
+                            "t went up: {} -> {}",
+                            w[0].t,
+                            w[1].t
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn max_margin_step_finds_the_separating_direction() {
+        // mu_E = (1, 0); the only other policy at (0, 0): best w = (1, 0), margin 1.
+        let (w, t) = max_margin_step(&[1.0, 0.0], &[&[0.0, 0.0]], 1).unwrap();
+        assert!(
+            (t - 1.0).abs() < 1e-6 && (w[0] - 1.0).abs() < 1e-6 && w[1].abs() < 1e-6,
+            "{w:?} {t}"
+        );
+        // Two policies on either side: the margin is the distance to the segment.
+        let (_, t) = max_margin_step(&[0.0, 1.0], &[&[1.0, 0.0], &[-1.0, 0.0]], 1).unwrap();
+        assert!((t - 1.0).abs() < 1e-6, "{t}");
+    }
+
+    #[test]
+    fn bad_settings_are_refused() {
+        let mdp = random_mdp(5, 2, 1);
+        let f = random_features(10, 2, 2);
+        let cfg = IrlConfig::default();
+        assert!(matches!(
+            irl(&mdp, &f, &[0.0], &cfg),
+            Err(IrlError::Dimension {
+                found: 1,
+                expected: 2
+            })
+        ));
+        let wrong = random_features(12, 2, 2);
+        assert!(matches!(
+            irl(&mdp, &wrong, &[0.0, 0.0], &cfg),
+            Err(IrlError::Pairs { .. })
+        ));
+        let bad = IrlConfig { gamma: 1.0, ..cfg };
+        assert!(matches!(
+            irl(&mdp, &f, &[0.0, 0.0], &bad),
+            Err(IrlError::Config(_))
+        ));
+        let occ = occupancy(
+            &mdp,
+            PolicyRef::Deterministic(&[0; 5]),
+            &OccupancyConfig {
+                gamma: 0.5,
+                tolerance: 1e-12,
+                max_steps: 1000,
+            },
+        );
+        assert!((occ.zeta.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+}

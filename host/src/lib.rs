@@ -18,6 +18,8 @@
 //! | [`experiment`] | the paper's experiment for one seed |
 //! | [`reproduce`] | `hwirl reproduce`: seeds, Table 2, tests, figures and files |
 //! | [`figures`] | report figures as SVG |
+//! | [`train`] | `hwirl train`: one style from its rule or a recording |
+//! | [`generic`] | `hwirl solve` and `hwirl irl` on MDP folders |
 //! | [`source`] | where a driver comes from (a style, a policy table, a recording) and loading it |
 //! | [`play`] | driving by hand: the game as a pure state machine over keys and clock ticks |
 //! | [`watch`] | several drivers on one traffic, their running similarity, the read-only player |
@@ -38,6 +40,7 @@ pub mod export;
 pub mod features;
 pub mod figures;
 pub mod files;
+pub mod generic;
 pub mod inspect;
 pub mod irl;
 pub mod keys;
@@ -51,6 +54,7 @@ pub mod reproduce;
 pub mod solve;
 pub mod source;
 pub mod terminal;
+pub mod train;
 pub mod view;
 pub mod watch;
 

@@ -16,6 +16,7 @@ use hwirl::policy::TabularPolicy;
 use hwirl::render::{Strip, render_strip};
 use hwirl::reproduce::{ReproduceConfig, reproduce, table_text};
 use hwirl::source::PolicySource;
+use hwirl::train::{Expert, train};
 use hwirl::watch::{Track, Watch, drive_through};
 
 /// hwirl: learn driving styles from demonstrations (IRL on abstract features) and put
@@ -87,6 +88,31 @@ enum Command {
         hwirl reproduce --algorithm max-margin --seed 3"
     )]
     Reproduce(ReproduceArgs),
+    /// Learn one style, from its built-in rule or a recorded drive, and write the policy,
+    /// the learned reward and a report.
+    #[command(after_help = "Examples:\n  hwirl train --style LM3 --out out/lm3\n  \
+        hwirl train --demo me.csv --out out/me                 # learn from your own drive\n  \
+        hwirl train --demo me.csv --style LN --out out/me-ln   # ... and score it against LN\n  \
+        hwirl train --style MB --no-importance --algorithm max-margin --out out/mb")]
+    Train(TrainArgs),
+    /// Write the highway MDP in the generic folder format (transitions, start, features;
+    /// optionally one style's demonstration).
+    #[command(after_help = "Examples:\n  hwirl export-mdp --out highway\n  \
+        hwirl export-mdp --out highway --demo-style LM3   # also highway/demonstrations.csv")]
+    ExportMdp(ExportMdpArgs),
+    /// Solve an MDP for a given reward by value iteration: policy.csv, values.csv, report.json.
+    #[command(
+        after_help = "Examples:\n  hwirl solve --mdp highway --reward out/lm3/reward.csv --out solved\n  \
+        hwirl solve --highway --reward out/lm3/reward.csv --out solved-factored"
+    )]
+    Solve(SolveArgs),
+    /// Inverse RL on an MDP folder with its features and demonstrations: policy.csv,
+    /// reward.csv, report.json.
+    #[command(
+        after_help = "Example:\n  hwirl export-mdp --out highway --demo-style LM3\n  \
+        hwirl irl --mdp highway --demos highway/demonstrations.csv --out irl-lm3"
+    )]
+    Irl(IrlArgs),
     /// Write a new Ed25519 key pair for signing images (the secret key file gets mode
     /// 0600; an existing secret key is never overwritten).
     #[command(after_help = "Example:\n  hwirl keygen --out keys")]
@@ -94,7 +120,8 @@ enum Command {
     /// Write a signed policy image for the vehicle (atomically).
     #[command(
         after_help = "Examples:\n  hwirl export --policy lm3.csv --key keys/hwirl.key --seq 1 --style LM3 --out lm3.hwi\n  \
-        hwirl export --rules LM3 --key keys/hwirl.key --seq 1 --out lm3.hwi"
+        hwirl export --rules LM3 --key keys/hwirl.key --seq 1 --out lm3.hwi\n  \
+        hwirl export --train-style LM3 --with-projection --with-reward --key keys/hwirl.key --seq 2 --out lm3.hwi"
     )]
     Export(ExportArgs),
     /// Show what an image holds and check it; exits non-zero when a check fails.
@@ -113,7 +140,7 @@ struct KeygenArgs {
 }
 
 #[derive(Debug, Args)]
-#[command(group = clap::ArgGroup::new("source").required(true).args(["policy", "rules"]))]
+#[command(group = clap::ArgGroup::new("source").required(true).args(["policy", "rules", "train_style"]))]
 struct ExportArgs {
     /// The policy: `state,action` CSV with all 5000 states.
     #[arg(long, value_name = "FILE.csv")]
@@ -121,6 +148,23 @@ struct ExportArgs {
     /// Instead of a policy file: a style's own rule policy (the demonstrator), e.g. LM3.
     #[arg(long, value_name = "STYLE", value_parser = parse_style)]
     rules: Option<Style>,
+    /// Instead of a policy file: train this style now (as `hwirl train --style`) and
+    /// export the learned policy.
+    #[arg(long, value_name = "STYLE", value_parser = parse_style)]
+    train_style: Option<Style>,
+    /// With --train-style: also store the quantized abstract-feature projection (E, mu_E,
+    /// w, sqrt(ev)), so the vehicle can report its style deviation.
+    #[arg(long, requires = "train_style")]
+    with_projection: bool,
+    /// With --train-style: also store the learned reward, quantized to int16.
+    #[arg(long, requires = "train_style")]
+    with_reward: bool,
+    /// With --train-style: train without the importance rating.
+    #[arg(long, requires = "train_style")]
+    no_importance: bool,
+    /// With --train-style: master seed of the demonstrations.
+    #[arg(long, requires = "train_style", default_value_t = 1)]
+    train_seed: u64,
     /// The secret key file written by `hwirl keygen`.
     #[arg(long, value_name = "KEY")]
     key: PathBuf,
@@ -154,6 +198,88 @@ struct InspectArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(group = clap::ArgGroup::new("expert").required(true).multiple(true).args(["style", "demo"]))]
+struct TrainArgs {
+    /// The style to learn (its rule demonstrates it), or to score a --demo against.
+    #[arg(long, value_parser = parse_style)]
+    style: Option<Style>,
+    /// Learn from this recorded drive (`t,lane,d1,d2,d3,action`, as `hwirl play --record`
+    /// and `hwirl drive --csv` write) instead of the style's rule.
+    #[arg(long, value_name = "FILE.csv")]
+    demo: Option<PathBuf>,
+    /// Without the importance rating (the paper's "original" algorithm).
+    #[arg(long)]
+    no_importance: bool,
+    /// IRL algorithm.
+    #[arg(long, value_enum, default_value_t = Algorithm::Projection)]
+    algorithm: Algorithm,
+    /// Master seed of the demonstrations that make the PCA basis.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output folder: policy.csv, reward.csv, report.json.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct ExportMdpArgs {
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write `demonstrations.csv`: one 1200-step drive of this style (seeded).
+    #[arg(long, value_parser = parse_style)]
+    demo_style: Option<Style>,
+    /// Seed of that demonstration's traffic.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+#[derive(Debug, Args)]
+#[command(group = clap::ArgGroup::new("model").required(true).args(["mdp", "highway"]))]
+struct SolveArgs {
+    /// An MDP folder (transitions.csv, start.csv).
+    #[arg(long, value_name = "DIR")]
+    mdp: Option<PathBuf>,
+    /// The built-in highway, solved through its factored transitions.
+    #[arg(long)]
+    highway: bool,
+    /// The reward: `state,action,reward` (unlisted pairs have reward 0).
+    #[arg(long, value_name = "FILE.csv")]
+    reward: PathBuf,
+    /// Discount factor in [0, 1).
+    #[arg(long, default_value_t = 0.999)]
+    gamma: f64,
+    /// Sup-norm tolerance on the values.
+    #[arg(long, default_value_t = hwirl::generic::SOLVE_TOLERANCE)]
+    tolerance: f64,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct IrlArgs {
+    /// An MDP folder with features.csv.
+    #[arg(long, value_name = "DIR")]
+    mdp: PathBuf,
+    /// Demonstrations: `episode,t,state,action`.
+    #[arg(long, value_name = "FILE.csv")]
+    demos: PathBuf,
+    /// Discount factor in [0, 1).
+    #[arg(long, default_value_t = IrlConfig::default().gamma)]
+    gamma: f64,
+    /// IRL algorithm.
+    #[arg(long, value_enum, default_value_t = Algorithm::Projection)]
+    algorithm: Algorithm,
+    /// Seed of the random initial policy.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
 struct ReproduceArgs {
     /// First master seed (demonstrations, initial policies, evaluation drives).
     #[arg(long, default_value_t = 1)]
@@ -173,6 +299,12 @@ struct ReproduceArgs {
     /// Do not draw the per-style time-space strips.
     #[arg(long)]
     no_strips: bool,
+    /// Do not export signed images of the learned policies.
+    #[arg(long)]
+    no_images: bool,
+    /// Secret key that signs the images (default: OUT/keys/hwirl.key, generated if missing).
+    #[arg(long, value_name = "KEY")]
+    key: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -433,6 +565,8 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 },
                 out: args.out.clone(),
                 strips: !args.no_strips,
+                images: !args.no_images,
+                key: args.key.clone(),
             };
             let jobs = args.seeds * 2 * Style::ALL.len() as u64;
             // Drawn on stderr only when it is a terminal: piped output is just the result.
@@ -447,6 +581,128 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             bar.finish_and_clear();
             write!(out, "{}", table_text(&report))?;
             writeln!(out, "\nwrote {}", args.out.display())?;
+        }
+        Command::Train(args) => {
+            let config = ExperimentConfig {
+                seed: args.seed,
+                irl: IrlConfig {
+                    algorithm: args.algorithm,
+                    ..IrlConfig::default()
+                },
+                ..ExperimentConfig::default()
+            };
+            let expert = match &args.demo {
+                Some(path) => Expert::Recording {
+                    trajectory: hwirl::drive::read_trajectory_csv(path)?,
+                    style: args.style,
+                },
+                None => Expert::Style(args.style.context("give --style or --demo")?),
+            };
+            let trained = train(&config, &expert, !args.no_importance)?;
+            trained.write(&args.out)?;
+            let best = trained.run.best_iteration();
+            writeln!(
+                out,
+                "trained on {} ({}, {} rating): d = {}, {} iterations, output policy from iteration {} (|mu_E - mu| = {:.3e})",
+                args.demo.as_ref().map_or_else(
+                    || format!("the {} rule", trained.style.map_or("?", Style::name)),
+                    |p| p.display().to_string()
+                ),
+                args.algorithm.name(),
+                if args.no_importance {
+                    "without importance"
+                } else {
+                    "with importance"
+                },
+                trained.pca.d(),
+                trained.run.iterations.len() - 1,
+                best.iteration,
+                best.distance
+            )?;
+            if let (Some(sim), Some(style)) = (trained.similarity, trained.style) {
+                writeln!(
+                    out,
+                    "similarity to {style}: {:.1}% of all states, {:.1}% weighted by its visits",
+                    100.0 * sim.similarity_all,
+                    100.0 * sim.similarity_visited
+                )?;
+            }
+            writeln!(
+                out,
+                "wrote {}/policy.csv, reward.csv, report.json",
+                args.out.display()
+            )?;
+        }
+        Command::ExportMdp(args) => {
+            hwirl::mdp_folder::write_highway(&args.out, &TrafficModel::DEFAULT)
+                .with_context(|| format!("cannot write {}", args.out.display()))?;
+            if let Some(style) = args.demo_style {
+                let run = drive(
+                    &style,
+                    &DriveConfig {
+                        seed: args.seed,
+                        ..DriveConfig::default()
+                    },
+                );
+                let episode: Vec<(usize, usize)> = run
+                    .trajectory
+                    .iter()
+                    .map(|s| (usize::from(s.state.index()), usize::from(s.action.index())))
+                    .collect();
+                let path = args.out.join("demonstrations.csv");
+                hwirl::mdp_folder::write_demonstrations(&path, &[episode])
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            writeln!(
+                out,
+                "wrote {}: transitions.csv, start.csv, features.csv{}",
+                args.out.display(),
+                if args.demo_style.is_some() {
+                    ", demonstrations.csv"
+                } else {
+                    ""
+                }
+            )?;
+        }
+        Command::Solve(args) => {
+            let source = match &args.mdp {
+                Some(dir) => hwirl::generic::MdpSource::Folder(dir.clone()),
+                None => hwirl::generic::MdpSource::Highway,
+            };
+            let report = hwirl::generic::solve(
+                &source,
+                &args.reward,
+                args.gamma,
+                args.tolerance,
+                &args.out,
+            )?;
+            writeln!(
+                out,
+                "{} solver: {} sweeps in {:.3} s (values within {:.1e}); wrote {}",
+                report.solver,
+                report.sweeps,
+                report.solve_seconds,
+                report.error_bound,
+                args.out.display()
+            )?;
+        }
+        Command::Irl(args) => {
+            let config = IrlConfig {
+                algorithm: args.algorithm,
+                gamma: args.gamma,
+                seed: args.seed,
+                ..IrlConfig::default()
+            };
+            let report = hwirl::generic::irl_folder(&args.mdp, &args.demos, &config, &args.out)?;
+            writeln!(
+                out,
+                "{}: {} iterations, final t = {:.3e}, output policy from iteration {}; wrote {}",
+                args.algorithm.name(),
+                report.iterations,
+                report.final_t,
+                report.best_iteration,
+                args.out.display()
+            )?;
         }
         Command::Keygen(args) => {
             let pair = hwirl::keys::keygen(&args.out)?;
@@ -486,6 +742,27 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
 }
 
 fn export(args: &ExportArgs, out: &mut dyn Write) -> Result<()> {
+    if let Some(style) = args.train_style {
+        let key = hwirl::keys::read_signing_key(&args.key)?;
+        let config = ExperimentConfig {
+            seed: args.train_seed,
+            ..ExperimentConfig::default()
+        };
+        let request = hwirl::train::ExportRequest {
+            name: args.style.as_deref().unwrap_or(style.name()),
+            sequence: args.seq,
+            with_projection: args.with_projection,
+            with_reward: args.with_reward,
+        };
+        let trained = train(&config, &Expert::Style(style), !args.no_importance)?;
+        let exported = trained.export(&request, &key, &args.out)?;
+        writeln!(
+            out,
+            "{}",
+            hwirl::train::export_line(&trained, &exported, &args.out, args.seq)
+        )?;
+        return Ok(());
+    }
     let (policy, default_style) = match (&args.policy, args.rules) {
         (Some(path), _) => (
             TabularPolicy::read_csv(path)?,
@@ -494,7 +771,7 @@ fn export(args: &ExportArgs, out: &mut dyn Write) -> Result<()> {
                 .unwrap_or_default(),
         ),
         (None, Some(style)) => (TabularPolicy::from_policy(&style), style.name().to_owned()),
-        (None, None) => unreachable!("clap requires --policy or --rules"),
+        (None, None) => unreachable!("clap requires --policy, --rules or --train-style"),
     };
     let key = hwirl::keys::read_signing_key(&args.key)?;
     let style = args.style.clone().unwrap_or(default_style);

@@ -58,6 +58,10 @@ pub struct ReproduceConfig {
     pub out: PathBuf,
     /// Whether to draw one time-space strip per style beside its learned policy.
     pub strips: bool,
+    /// Whether to export a signed image of every learned policy (first seed).
+    pub images: bool,
+    /// The secret key that signs them; `None`: `<out>/keys/hwirl.key`, generated if missing.
+    pub key: Option<PathBuf>,
 }
 
 /// Why `hwirl reproduce` failed.
@@ -83,6 +87,20 @@ pub enum ReproduceError {
     /// A strip could not be written.
     #[error(transparent)]
     Render(#[from] RenderError),
+    /// The signing key could not be made or read.
+    #[error(transparent)]
+    Key(#[from] crate::keys::KeyError),
+    /// The signing key file is bad.
+    #[error(transparent)]
+    KeyFile(#[from] crate::files::InputError),
+    /// An image could not be exported.
+    #[error("image of {style}: {error}")]
+    Export {
+        /// Which image.
+        style: String,
+        /// The error.
+        error: crate::export::ExportError,
+    },
 }
 
 /// Mean and standard deviation (sample, `n - 1`; 0 for one value).
@@ -212,6 +230,26 @@ pub struct Report {
     pub tests: Vec<PairedTest>,
     /// Wall time of each seed, seconds.
     pub seconds_per_seed: Vec<f64>,
+    /// The exported images and their quantization quality (first seed), when exported.
+    pub images: Vec<ImageReport>,
+}
+
+/// One exported image and how well its quantized reward keeps the policy.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ImageReport {
+    /// The file, relative to the output folder.
+    pub file: String,
+    /// Style.
+    pub style: String,
+    /// "original" or "modified".
+    pub variant: &'static str,
+    /// Image size in bytes.
+    pub bytes: usize,
+    /// Largest |dequantized - float| over the reward's 25000 pairs.
+    pub reward_max_error: f64,
+    /// Fraction of states where value iteration on the image's dequantized reward picks
+    /// the same action as on the float reward.
+    pub policy_agreement: f64,
 }
 
 /// The description of the two measures carried in the report.
@@ -256,7 +294,10 @@ pub fn reproduce(
         results.push(run_seed(&experiment, progress)?);
         seconds.push(start.elapsed().as_secs_f64());
     }
-    let report = summarize(&config.experiment, &results, seconds);
+    let mut report = summarize(&config.experiment, &results, seconds);
+    if config.images {
+        report.images = export_images(config, &results[0])?;
+    }
     write_outputs(config, &report, &results[0])?;
     Ok(report)
 }
@@ -466,7 +507,114 @@ pub fn summarize(config: &ExperimentConfig, results: &[SeedResult], seconds: Vec
         paper_d: PAPER_D,
         tests,
         seconds_per_seed: seconds,
+        images: Vec::new(),
     }
+}
+
+/// Export a signed image (policy, projection, reward) of both variants of every style,
+/// and measure, per image, how many states keep their action when value iteration runs
+/// on the image's dequantized reward instead of the float one.
+fn export_images(
+    config: &ReproduceConfig,
+    first: &SeedResult,
+) -> Result<Vec<ImageReport>, ReproduceError> {
+    use crate::mdp::{HighwayMdp, Reward};
+    use crate::solve::{ViConfig, value_iteration};
+    use hwirl_core::highway::{ACTIONS, State};
+    use hwirl_core::image::ValidImage;
+    use rayon::prelude::*;
+
+    let key_path = match &config.key {
+        Some(path) => path.clone(),
+        None => {
+            let dir = config.out.join("keys");
+            let path = dir.join(crate::keys::SECRET_KEY_FILE);
+            if !path.exists() {
+                crate::keys::keygen(&dir)?;
+            }
+            path
+        }
+    };
+    let key = crate::keys::read_signing_key(&key_path)?;
+    let mdp = HighwayMdp::new(first.config.traffic);
+    let irl = &first.config.irl;
+    let jobs: Vec<(usize, usize)> = (0..first.styles.len())
+        .flat_map(|i| [(i, 0), (i, 1)])
+        .collect();
+    jobs.par_iter()
+        .map(|&(i, v)| {
+            let s = &first.styles[i];
+            let learned = if v == 0 { &s.original } else { &s.modified };
+            let variant = if v == 0 { "original" } else { "modified" };
+            let features = &first.features[v];
+            let reward = features.reward(&learned.w);
+            let projection = crate::train::projection_data(
+                &first.pca,
+                features,
+                &learned.mu_e,
+                &learned.w,
+                v == 1,
+                irl.gamma,
+            );
+            let name = s.style.name();
+            let file = format!("images/{name}-{variant}.hwi");
+            let tag = serde_json::to_string(&(&first.config, variant, name)).unwrap_or_default();
+            let input = crate::export::ExportInput {
+                policy: &learned.policy,
+                style: name,
+                sequence: 1,
+                fingerprint: crate::export::fingerprint(tag.as_bytes()),
+                projection: Some(&projection),
+                reward: Some(&reward),
+            };
+            let err = |error| ReproduceError::Export {
+                style: format!("{name} {variant}"),
+                error,
+            };
+            let exported =
+                crate::export::export_image(&config.out.join(&file), &input, &key).map_err(err)?;
+            let image =
+                ValidImage::validate(&exported.bytes, &key.verifying_key()).map_err(|e| {
+                    ReproduceError::Draw(format!(
+                        "{file}: the exported image does not validate: {e}"
+                    ))
+                })?;
+            let table = image
+                .reward()
+                .ok_or_else(|| ReproduceError::Draw(format!("{file}: no reward section")))?;
+            let dequantized: Vec<f64> = State::all()
+                .flat_map(|st| {
+                    hwirl_core::highway::Action::ALL.map(|a| f64::from(table.reward(st, a)))
+                })
+                .collect();
+            let reward_max_error = dequantized
+                .iter()
+                .zip(&reward)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let solve = |r: Vec<f64>| {
+                let r = Reward::new(r, ACTIONS);
+                let scale = r.max_abs();
+                let vi = ViConfig {
+                    gamma: irl.gamma,
+                    tolerance: (irl.vi_tolerance * scale / (1.0 - irl.gamma))
+                        .max(f64::MIN_POSITIVE),
+                    max_sweeps: 1_000_000,
+                };
+                value_iteration(&mdp, &r, &vi, None).policy
+            };
+            let (float, quantized) = (solve(reward.clone()), solve(dequantized));
+            let same = float.iter().zip(&quantized).filter(|(a, b)| a == b).count();
+            Ok(ImageReport {
+                file,
+                style: name.to_owned(),
+                variant,
+                bytes: exported.bytes.len(),
+                reward_max_error,
+                policy_agreement: same as f64 / float.len() as f64,
+            })
+        })
+        .collect()
 }
 
 fn pct(x: f64) -> String {
@@ -589,6 +737,20 @@ pub fn table_text(report: &Report) -> String {
         "\n* held out of the PCA basis (test styles). coll = collisions per step over a {}-step drive: the style's own, then the learned policies'.",
         c.eval_steps
     );
+    if let Some(worst) = report
+        .images
+        .iter()
+        .min_by(|a, b| a.policy_agreement.total_cmp(&b.policy_agreement))
+    {
+        let _ = writeln!(
+            out,
+            "images: {} signed (policy, projection, reward) in images/; value iteration on the dequantized int16 reward keeps the float policy's action on >= {:.2}% of states (worst: {} {})",
+            report.images.len(),
+            100.0 * worst.policy_agreement,
+            worst.style,
+            worst.variant
+        );
+    }
     for t in &report.tests {
         let detail = match t.statistic {
             Some(stat) => format!("t = {stat:.2}, {} pairs", t.better),

@@ -302,3 +302,141 @@ mod tests {
         assert!((z.iter().sum::<f64>() - 1.0).abs() < 1e-15);
     }
 }
+
+#[cfg(test)]
+mod highway_tests {
+    use super::*;
+    use crate::mdp::{HighwayMdp, SparseMdp};
+    use hwirl_core::highway::{ACTIONS, Lane, PAIRS, State, TrafficModel};
+    use hwirl_core::simulator::{Rng, Simulator};
+    use hwirl_core::style::{Policy, Style};
+
+    fn reward(seed: u64) -> Reward {
+        // Sparse, like a feature reward: non-zero on about a fifth of the pairs.
+        let mut rng = Rng::new(seed);
+        let r = (0..PAIRS)
+            .map(|_| {
+                if rng.below(5) == 0 {
+                    rng.next_f64() - 0.3
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Reward::new(r, ACTIONS)
+    }
+
+    #[test]
+    fn factored_and_sparse_value_iteration_agree_on_the_highway() {
+        let factored = HighwayMdp::default();
+        let sparse = SparseMdp::from_highway(&TrafficModel::DEFAULT);
+        let r = reward(3);
+        let cfg = ViConfig {
+            gamma: 0.99,
+            tolerance: 1e-10,
+            max_sweeps: 100_000,
+        };
+        let a = value_iteration(&factored, &r, &cfg, None);
+        let b = value_iteration(&sparse, &r, &cfg, None);
+        assert!(a.converged && b.converged);
+        let worst = a
+            .values
+            .iter()
+            .zip(&b.values)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-9, "values differ by {worst}");
+        assert_eq!(a.policy, b.policy);
+    }
+
+    #[test]
+    fn value_iteration_values_are_within_the_tolerance_of_the_fixed_point() {
+        // Solve loosely and tightly: the loose answer must be within its own bound.
+        let m = HighwayMdp::default();
+        let r = reward(4);
+        let tight = value_iteration(
+            &m,
+            &r,
+            &ViConfig {
+                gamma: 0.999,
+                tolerance: 1e-11,
+                max_sweeps: 1_000_000,
+            },
+            None,
+        );
+        let loose_cfg = ViConfig {
+            gamma: 0.999,
+            tolerance: 1e-4,
+            max_sweeps: 1_000_000,
+        };
+        let loose = value_iteration(&m, &r, &loose_cfg, None);
+        let worst = tight
+            .values
+            .iter()
+            .zip(&loose.values)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(worst <= 1e-4 + 1e-11, "{worst}");
+        assert!(loose.sweeps < tight.sweeps);
+        // Warm-starting from the loose answer is cheaper than starting from zero.
+        let warm = value_iteration(
+            &m,
+            &r,
+            &ViConfig {
+                gamma: 0.999,
+                tolerance: 1e-11,
+                max_sweeps: 1_000_000,
+            },
+            Some(&loose.values),
+        );
+        assert!(
+            warm.sweeps < tight.sweeps,
+            "{} vs {}",
+            warm.sweeps,
+            tight.sweeps
+        );
+    }
+
+    /// The discounted occupancy is the law of (s_T, a_T) at a random time T with
+    /// P(T = t) = (1 - gamma) gamma^t, so sampling T and driving until then estimates it
+    /// without bias. Lane marginals are compared within 5 standard errors.
+    #[test]
+    fn exact_occupancy_sums_to_one_and_matches_monte_carlo() {
+        let traffic = TrafficModel::DEFAULT;
+        let m = HighwayMdp::new(traffic);
+        for (style, gamma) in [(Style::LM1, 0.95), (Style::MB, 0.99)] {
+            let policy: Vec<u8> = State::all().map(|s| style.action(s).index()).collect();
+            let occ = occupancy(
+                &m,
+                PolicyRef::Deterministic(&policy),
+                &OccupancyConfig {
+                    gamma,
+                    tolerance: 1e-12,
+                    max_steps: 1_000_000,
+                },
+            );
+            assert!((occ.zeta.iter().sum::<f64>() - 1.0).abs() < 1e-10);
+            let mut exact = [0.0; 5];
+            for (pair, z) in occ.zeta.iter().enumerate() {
+                exact[(pair / ACTIONS) / 1000] += z;
+            }
+            let n = 20_000;
+            let mut counts = [0u32; 5];
+            let mut rng = Rng::new(11);
+            for episode in 0..n {
+                let mut sim = Simulator::new(traffic, 1_000 + episode);
+                while rng.next_f64() < gamma {
+                    sim.step(style.action(sim.state()));
+                }
+                counts[usize::from(sim.state().lane().index())] += 1;
+            }
+            for lane in Lane::ALL {
+                let l = usize::from(lane.index());
+                let p = exact[l];
+                let got = f64::from(counts[l]) / n as f64;
+                let se = (p * (1.0 - p) / n as f64).sqrt().max(1e-4);
+                assert!((got - p).abs() < 5.0 * se, "{style} lane {l}: {got} vs {p}");
+            }
+        }
+    }
+}
