@@ -5,7 +5,9 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use hwirl::experiment::{ExperimentConfig, basis, demonstrations, derived_seed, learn, run_seed, visit_weights};
+use hwirl::experiment::{
+    ExperimentConfig, basis, demonstrations, derived_seed, learn, run_seed, visit_weights,
+};
 use hwirl::features::FeatureMap;
 use hwirl::irl::IrlConfig;
 use hwirl::mdp::{HighwayMdp, Mdp, Reward, SparseMdp};
@@ -19,7 +21,10 @@ fn lm3_reward(config: &ExperimentConfig) -> Reward {
     let demos = demonstrations(config);
     let pca = basis(&demos, &config.pca).expect("pca");
     let features = FeatureMap::from_pca(&pca, true);
-    let i = Style::ALL.iter().position(|&s| s == Style::LM3).expect("LM3");
+    let i = Style::ALL
+        .iter()
+        .position(|&s| s == Style::LM3)
+        .expect("LM3");
     let mu_e = features.expectation(&demos[i].zeta);
     Reward::new(features.reward(&mu_e), ACTIONS)
 }
@@ -83,7 +88,9 @@ fn projection_run(c: &mut Criterion) {
             ..config.irl
         };
         g.bench_function(format!("{style}_modified_40_iterations"), |b| {
-            b.iter(|| learn(&mdp, &features, &mu_e, style, &irl, &weights, &config, 7).expect("irl"))
+            b.iter(|| {
+                learn(&mdp, &features, &mu_e, style, &irl, &weights, &config, 7).expect("irl")
+            })
         });
     }
     g.finish();

@@ -1,0 +1,359 @@
+//! The bodies of the fuzz targets, as plain functions: `fuzz/fuzz_targets/*.rs` are thin
+//! wrappers around them, and `tests/tests/fuzz_corpus.rs` replays every committed corpus
+//! and crash file through the same functions, so `cargo test` alone guards against
+//! regressions. Each function panics only when an invariant is broken (a bug), never on
+//! bad input.
+
+use std::path::Path;
+
+use arbitrary::{Arbitrary, Unstructured};
+use hwirl::export::{ExportInput, FeatureMatrix, ProjectionData, build_image};
+use hwirl::files::CsvFile;
+use hwirl::policy::TabularPolicy;
+use hwirl_core::highway::{ACTIONS, Action, PAIRS, STATES, State};
+use hwirl_core::image::{
+    EXAMPLE_SECRET_KEY, MAX_IMAGE_LEN, SigningKey, ValidImage, example_public_key,
+};
+use hwirl_core::projection::MAX_FEATURES;
+
+/// A fuzz target: arbitrary bytes in, a panic only on a broken invariant.
+pub type Target = fn(&[u8]);
+
+/// Every target by its name in `fuzz/fuzz_targets/`.
+pub const TARGETS: [(&str, Target); 4] = [
+    ("state_index", state_index),
+    ("image_validate", image_validate),
+    ("image_roundtrip", image_roundtrip),
+    ("csv_readers", csv_readers),
+];
+
+/// Arbitrary bytes -> a state index: `State::from_index` is total and round-trips.
+pub fn state_index(data: &[u8]) {
+    let mut raw = [0u8; 2];
+    for (dst, src) in raw.iter_mut().zip(data) {
+        *dst = *src;
+    }
+    let i = u16::from_le_bytes(raw);
+    match State::from_index(i) {
+        Some(s) => assert_eq!(s.index(), i),
+        None => assert!(usize::from(i) >= STATES),
+    }
+}
+
+/// Check what a validated image promises: every state has an action below 5, every
+/// section lies inside the image, and the image is no longer than the format allows.
+fn assert_image_invariants(image: &ValidImage<'_>, len: usize) {
+    assert!(len <= MAX_IMAGE_LEN);
+    for s in State::all() {
+        assert!(image.policy().action(s).index() < ACTIONS as u8);
+    }
+    for section in image.header().sections() {
+        let end = section.offset() as usize + section.len() as usize;
+        assert!(end <= len, "section {section:?} ends at {end} > {len}");
+    }
+    if let Some(p) = image.projection() {
+        assert!(p.features() >= 1 && p.features() <= MAX_FEATURES);
+        let s = State::from_index(0).expect("state 0");
+        for a in Action::ALL {
+            assert!(p.reward(s, a).is_finite());
+        }
+    }
+    if let Some(r) = image.reward() {
+        for s in State::all().step_by(97) {
+            assert!(r.reward(s, Action::ALL[0]).is_finite());
+        }
+    }
+}
+
+/// Arbitrary bytes -> image validation, with the example key and without a key: never a
+/// panic or a hang, and an accepted image satisfies the invariants.
+pub fn image_validate(data: &[u8]) {
+    if let Ok(image) = ValidImage::validate(data, &example_public_key()) {
+        assert_image_invariants(&image, data.len());
+    }
+    if let Ok(image) = ValidImage::validate_unauthenticated(data) {
+        assert_image_invariants(image.contents(), data.len());
+    }
+}
+
+/// Structured input -> build an image (policy, header fields, optional projection and
+/// reward) -> validate -> the same content, quantized values within their bounds.
+pub fn image_roundtrip(data: &[u8]) {
+    round_trip(data);
+}
+
+/// [`image_roundtrip`], returning whether the input described an image that was built
+/// and checked (rather than being refused by the exporter or too short).
+pub fn round_trip(data: &[u8]) -> bool {
+    let mut u = Unstructured::new(data);
+    RoundTrip::arbitrary(&mut u).is_ok_and(|input| input.check())
+}
+
+/// The fuzzer's description of an image.
+#[derive(Debug)]
+struct RoundTrip {
+    actions: Vec<Action>,
+    sequence: u64,
+    style: String,
+    fingerprint: [u8; 32],
+    projection: Option<ProjectionData>,
+    reward: Option<Vec<f64>>,
+}
+
+fn small_float(u: &mut Unstructured<'_>) -> arbitrary::Result<f64> {
+    // Values of the size training produces, never NaN: an i16 code times a scale.
+    Ok(f64::from(i16::arbitrary(u)?) * 10f64.powi(i32::from(u.int_in_range(0u8..=15)?) - 20))
+}
+
+impl<'a> Arbitrary<'a> for RoundTrip {
+    fn arbitrary(u: &mut Unstructured<'a>) -> arbitrary::Result<Self> {
+        let fill = u8::arbitrary(u)? % 5;
+        let mut actions = vec![Action::ALL[usize::from(fill)]; STATES];
+        for a in actions
+            .iter_mut()
+            .take(u.arbitrary_len::<u8>()?.min(STATES))
+        {
+            *a = Action::ALL[usize::from(u8::arbitrary(u)? % 5)];
+        }
+        let len = u.int_in_range(1usize..=16)?;
+        let style: String = (0..len)
+            .map(|_| Ok(char::from(u.int_in_range(0x21u8..=0x7e)?)))
+            .collect::<arbitrary::Result<_>>()?;
+        let projection = if bool::arbitrary(u)? {
+            let d = u.int_in_range(1usize..=MAX_FEATURES)?;
+            let count = u.int_in_range(1usize..=64)?;
+            let mut pairs: Vec<usize> = (0..count)
+                .map(|_| u.int_in_range(0..=PAIRS - 1))
+                .collect::<arbitrary::Result<_>>()?;
+            pairs.sort_unstable();
+            pairs.dedup();
+            let values = (0..pairs.len() * d)
+                .map(|_| small_float(u))
+                .collect::<arbitrary::Result<_>>()?;
+            let vec = |u: &mut Unstructured<'a>| {
+                (0..d)
+                    .map(|_| small_float(u))
+                    .collect::<arbitrary::Result<Vec<_>>>()
+            };
+            Some(ProjectionData {
+                d,
+                e: FeatureMatrix::Sparse { pairs, values },
+                ev: vec(u)?.iter().map(|x| x.abs()).collect(),
+                mu_e: vec(u)?,
+                centre: vec(u)?,
+                w: vec(u)?,
+                importance: bool::arbitrary(u)?,
+                gamma: 0.5 + f64::from(u.int_in_range(0u16..=499)?) / 1000.0,
+            })
+        } else {
+            None
+        };
+        let reward = if bool::arbitrary(u)? {
+            let base = small_float(u)?;
+            let mut r = vec![0.0; PAIRS];
+            for x in r.iter_mut().step_by(u.int_in_range(1usize..=5000)?) {
+                *x = base;
+            }
+            Some(r)
+        } else {
+            None
+        };
+        Ok(RoundTrip {
+            actions,
+            sequence: u64::arbitrary(u)?,
+            style,
+            fingerprint: <[u8; 32]>::arbitrary(u)?,
+            projection,
+            reward,
+        })
+    }
+}
+
+impl RoundTrip {
+    /// Build, validate and compare; false when the exporter refused the values.
+    fn check(&self) -> bool {
+        let policy = TabularPolicy::from_actions(self.actions.clone()).expect("5000 actions");
+        let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+        let input = ExportInput {
+            policy: &policy,
+            style: &self.style,
+            sequence: self.sequence,
+            fingerprint: self.fingerprint,
+            projection: self.projection.as_ref(),
+            reward: self.reward.as_deref(),
+        };
+        // The exporter may refuse values it cannot quantize (all-zero features, say): that
+        // is a clear error, not a round-trip failure.
+        let Ok(exported) = build_image(&input, &key) else {
+            return false;
+        };
+        let image = ValidImage::validate(&exported.bytes, &key.verifying_key())
+            .unwrap_or_else(|e| panic!("an exported image does not validate: {e}"));
+        assert_image_invariants(&image, exported.bytes.len());
+        assert_eq!(image.sequence(), self.sequence);
+        assert_eq!(image.style_name(), self.style);
+        assert_eq!(image.fingerprint(), &self.fingerprint);
+        for s in State::all() {
+            assert_eq!(
+                image.policy().action(s),
+                self.actions[usize::from(s.index())]
+            );
+        }
+        match (&self.projection, image.projection()) {
+            (None, None) => {}
+            (Some(p), Some(q)) => {
+                assert_eq!(q.features(), p.d);
+                let FeatureMatrix::Sparse { pairs, values } = &p.e else {
+                    unreachable!("the fuzzer builds sparse matrices")
+                };
+                for (figures, i) in exported.quantization.features.iter().zip(0..p.d) {
+                    for (k, &pair) in pairs.iter().enumerate() {
+                        let (s, a) = hwirl_core::highway::pair_from_index(pair).expect("pair");
+                        let got = f64::from(q.phi(s, a)[i]);
+                        let want = values[k * p.d + i];
+                        let slack = figures.bound * (1.0 + 1e-6) + 1e-30 + want.abs() * 1e-6;
+                        assert!(
+                            (got - want).abs() <= slack,
+                            "feature {i} pair {pair}: {got} vs {want}"
+                        );
+                    }
+                }
+            }
+            (want, got) => panic!(
+                "projection: put in {}, got back {}",
+                want.is_some(),
+                got.is_some()
+            ),
+        }
+        assert_eq!(self.reward.is_some(), image.reward().is_some());
+        true
+    }
+}
+
+/// Arbitrary bytes -> every host file reader (MDP folder files, demonstrations, policy and
+/// trajectory CSV, rewards): each returns a value or an error whose message starts with
+/// the file's name, and names a line when it has one.
+pub fn csv_readers(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let check = |name: &str, result: Result<(), hwirl::files::InputError>| {
+        if let Err(e) = result {
+            let msg = e.to_string();
+            assert!(msg.starts_with(name), "error does not name the file: {msg}");
+            if let Some(line) = e.line {
+                assert!(msg.starts_with(&format!("{name}:{line}: ")), "{msg}");
+            }
+            assert!(!e.problem.is_empty());
+        }
+    };
+    let parse = |name: &str| CsvFile::parse(Path::new(name), text);
+    check(
+        "policy.csv",
+        parse("policy.csv")
+            .and_then(|c| TabularPolicy::from_csv(&c))
+            .map(drop),
+    );
+    check(
+        "drive.csv",
+        parse("drive.csv")
+            .and_then(|c| hwirl::drive::parse_trajectory(&c))
+            .map(drop),
+    );
+    let start = CsvFile::parse(Path::new("start.csv"), "state,probability\n0,1\n").expect("start");
+    check(
+        "transitions.csv",
+        parse("transitions.csv")
+            .and_then(|c| hwirl::mdp_folder::read_mdp(&c, &start))
+            .map(drop),
+    );
+    let transitions = CsvFile::parse(
+        Path::new("transitions.csv"),
+        "state,action,next_state,probability\n0,0,1,1\n0,1,0,1\n1,0,0,1\n1,1,1,1\n",
+    )
+    .expect("transitions");
+    check(
+        "start.csv",
+        parse("start.csv")
+            .and_then(|c| hwirl::mdp_folder::read_mdp(&transitions, &c))
+            .map(drop),
+    );
+    check(
+        "features.csv",
+        parse("features.csv")
+            .and_then(|c| hwirl::mdp_folder::read_features(&c, 2, 2))
+            .map(drop),
+    );
+    check(
+        "demos.csv",
+        parse("demos.csv")
+            .and_then(|c| hwirl::mdp_folder::read_demonstrations(&c, 7, 3))
+            .map(drop),
+    );
+    check(
+        "reward.csv",
+        parse("reward.csv")
+            .and_then(|c| hwirl::mdp_folder::read_reward(&c, 7, 3))
+            .map(drop),
+    );
+}
+
+/// Feed every file under `dir` (one folder per target) through its target; returns the
+/// number of inputs replayed.
+pub fn replay_dir(dir: &Path) -> usize {
+    let mut n = 0;
+    for (name, target) in TARGETS {
+        let Ok(entries) = std::fs::read_dir(dir.join(name)) else {
+            continue;
+        };
+        let mut files: Vec<_> = entries
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.is_file())
+            .collect();
+        files.sort();
+        for path in files {
+            let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let outcome = std::panic::catch_unwind(|| target(&bytes));
+            assert!(
+                outcome.is_ok(),
+                "{name}: {} breaks an invariant",
+                path.display()
+            );
+            n += 1;
+        }
+    }
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hwirl_core::simulator::Rng;
+
+    #[test]
+    fn the_round_trip_builds_most_random_inputs_with_and_without_sections() {
+        let mut rng = Rng::new(5);
+        let mut built = 0;
+        for n in 0..200 {
+            let len = 64 + n * 20;
+            let data: Vec<u8> = (0..len).map(|_| rng.next_u32() as u8).collect();
+            if round_trip(&data) {
+                built += 1;
+            }
+        }
+        assert!(
+            built >= 100,
+            "only {built} of 200 random inputs built an image"
+        );
+    }
+
+    #[test]
+    fn reader_errors_name_the_file() {
+        csv_readers(b"state,action\n0,9\n");
+        csv_readers(b"");
+        csv_readers(b"t,lane\n\"unterminated");
+        image_validate(&[0xff; 200]);
+        state_index(&[0x88, 0x13]);
+    }
+}
