@@ -802,7 +802,10 @@ fn export(args: &ExportArgs, out: &mut dyn Write) -> Result<()> {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(&e),
+    };
     let stdout = io::stdout();
     let mut out = stdout.lock();
     match run(cli, &mut out).and_then(|()| out.flush().map_err(Into::into)) {
@@ -815,10 +818,54 @@ fn main() -> ExitCode {
     }
 }
 
+/// Help and version go to stdout as clap renders them; a usage error is one line on
+/// stderr (clap's first line, which names the argument and the problem), exit status 2.
+fn usage_error(e: &clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp
+        | ErrorKind::DisplayVersion
+        | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = e.print();
+            ExitCode::SUCCESS
+        }
+        _ => {
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("error: invalid arguments");
+            eprintln!("{first} (see --help)");
+            ExitCode::from(2)
+        }
+    }
+}
+
 /// A closed pipe (`hwirl styles | head -1`) is not an error.
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
         c.downcast_ref::<io::Error>()
             .is_some_and(|e| e.kind() == io::ErrorKind::BrokenPipe)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::CommandFactory;
+
+    #[test]
+    fn every_subcommand_has_help_with_an_example() {
+        let mut cli = Cli::command();
+        cli.build();
+        for sub in cli.get_subcommands_mut().filter(|s| s.get_name() != "help") {
+            let name = sub.get_name().to_owned();
+            let help = sub.render_long_help().to_string();
+            assert!(
+                help.contains("Example"),
+                "`hwirl {name} --help` shows no example"
+            );
+            assert!(
+                help.contains("hwirl "),
+                "`hwirl {name} --help` example shows no command"
+            );
+        }
+    }
 }
