@@ -193,7 +193,19 @@ pub const fn sparse_is_smaller(d: usize, count: usize) -> bool {
 }
 
 /// Why bytes are not a valid image: the first check that failed, in validation order.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+///
+/// It crosses the flashing protocol (`wire::Refusal::Image`), hence the serde and
+/// `MaxSize` derives; `core::wire::SCHEMA` lists its variants.
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    postcard::experimental::max_size::MaxSize,
+)]
 #[non_exhaustive]
 pub enum ImageError {
     /// Fewer bytes than the smallest image ([`POLICY_IMAGE_LEN`]).

@@ -1,0 +1,260 @@
+//! The firmware: boot, the flashing endpoint on a serial link, and the control loop's
+//! start, over any [`NorFlash`].
+//!
+//! The image buffer is the caller's (a `static` on a vehicle; [`MAX_IMAGE_LEN`] bytes holds
+//! any image), passed to each call that needs it, so that the control loop can borrow the
+//! booted image from it while the firmware state stays separately owned.
+//!
+//! [`MAX_IMAGE_LEN`]: hwirl_core::image::MAX_IMAGE_LEN
+
+use embedded_storage::nor_flash::NorFlash;
+use hwirl_core::highway::TrafficModel;
+use hwirl_core::image::ValidImage;
+use hwirl_core::wire::{
+    Boot, FIRMWARE_NAME_LEN, FrameDecoder, Info, MAX_FRAME_LEN, NakReason, PROTOCOL_VERSION,
+    Refusal, Reply, Request, Response, SCHEMA_HASH, SlotState, UNKNOWN_ID, encode_frame, key_id,
+};
+
+use crate::boot::{self, BootOutcome, Platform};
+use crate::control::{Controller, Pilot, SELF_TEST_SEED, SELF_TEST_STEPS, self_test};
+use crate::layout::SLOT_LEN;
+use crate::serial::{Clock, Serial, SerialError};
+use crate::update::{Step, Updater};
+
+/// The firmware's name and version, as reported in [`Info`].
+pub const FIRMWARE_NAME: &str = concat!("hwirl-fw ", env!("CARGO_PKG_VERSION"));
+
+const _: () = assert!(FIRMWARE_NAME.len() <= FIRMWARE_NAME_LEN);
+
+/// The firmware state: flash, platform, what booted, the protocol state machine and the
+/// frame decoder. Fixed size, no heap.
+#[derive(Debug)]
+pub struct Firmware<F> {
+    flash: F,
+    platform: Platform,
+    booted: BootOutcome,
+    updater: Updater,
+    decoder: FrameDecoder,
+}
+
+impl<F: NorFlash> Firmware<F> {
+    /// The firmware before its first boot (it reports the fallback until
+    /// [`Firmware::reboot`]). Keeps the flash even when that boot fails.
+    pub const fn new(flash: F, platform: Platform) -> Self {
+        Firmware {
+            flash,
+            platform,
+            booted: BootOutcome {
+                boot: Boot::Fallback,
+                slots: [SlotState::Empty; 2],
+                image_len: 0,
+            },
+            updater: Updater::new(),
+            decoder: FrameDecoder::new(),
+        }
+    }
+
+    /// Power on: boot from `flash` (see [`boot::boot`]), leaving the booted image in `buf`.
+    ///
+    /// # Errors
+    /// A flash error during boot.
+    pub fn start(flash: F, platform: Platform, buf: &mut [u8]) -> Result<Self, F::Error> {
+        let mut fw = Firmware::new(flash, platform);
+        fw.reboot(buf)?;
+        Ok(fw)
+    }
+
+    /// Boot again (a reset without losing power): the protocol session is dropped.
+    ///
+    /// # Errors
+    /// A flash error during boot.
+    pub fn reboot(&mut self, buf: &mut [u8]) -> Result<(), F::Error> {
+        self.booted = boot::boot(&mut self.flash, &self.platform, buf)?;
+        self.updater = Updater::new();
+        self.decoder.reset();
+        Ok(())
+    }
+
+    /// What booted.
+    pub const fn booted(&self) -> &BootOutcome {
+        &self.booted
+    }
+
+    /// The platform (key, erased value).
+    pub const fn platform(&self) -> &Platform {
+        &self.platform
+    }
+
+    /// The flash.
+    pub const fn flash(&self) -> &F {
+        &self.flash
+    }
+
+    /// The flash, mutably (for the harness: power cuts, statistics).
+    pub fn flash_mut(&mut self) -> &mut F {
+        &mut self.flash
+    }
+
+    /// Give the flash back (a power-off).
+    pub fn into_flash(self) -> F {
+        self.flash
+    }
+
+    /// The pilot for the booted image in `buf` (the fallback if none booted). The image is
+    /// validated once more, as it is borrowed for the drive.
+    pub fn pilot<'b>(&self, buf: &'b [u8]) -> Pilot<'b> {
+        if self.booted.boot == Boot::Fallback {
+            return Pilot::Fallback;
+        }
+        match buf
+            .get(..self.booted.image_len)
+            .map(|b| ValidImage::validate(b, &self.platform.key))
+        {
+            Some(Ok(image)) => Pilot::Image(image),
+            _ => Pilot::Fallback,
+        }
+    }
+
+    /// Confirm the running test image (after its self-test passed).
+    ///
+    /// # Errors
+    /// A flash error.
+    pub fn confirm(&mut self) -> Result<bool, F::Error> {
+        let Boot::Image {
+            slot,
+            sequence,
+            confirmed,
+            ..
+        } = &mut self.booted.boot
+        else {
+            return Ok(false);
+        };
+        if *confirmed {
+            return Ok(true);
+        }
+        let ok = boot::confirm(&mut self.flash, *slot, self.platform.erased)?;
+        if ok {
+            *confirmed = true;
+            if let Some(s) = self.booted.slots.get_mut(slot.index()) {
+                *s = SlotState::Confirmed {
+                    sequence: *sequence,
+                };
+            }
+        }
+        Ok(ok)
+    }
+
+    /// What the firmware reports in the hello exchange.
+    pub fn info(&self) -> Info {
+        let mut firmware = heapless::String::new();
+        // FIRMWARE_NAME fits (checked at compile time).
+        let _ = firmware.push_str(FIRMWARE_NAME);
+        Info {
+            version: PROTOCOL_VERSION,
+            schema: SCHEMA_HASH,
+            firmware,
+            key_id: key_id(&self.platform.key),
+            write_size: F::WRITE_SIZE as u32,
+            slot_capacity: SLOT_LEN as u32,
+            slots: self.booted.slots,
+            boot: self.booted.boot.clone(),
+        }
+    }
+
+    /// Answer one request. A committed update reboots into the new image, runs its
+    /// self-test on `clock` and confirms it before the answer ([`Reply::Booted`]).
+    pub fn handle<C: Clock>(
+        &mut self,
+        request: &Request,
+        buf: &mut [u8],
+        clock: &mut C,
+    ) -> Response {
+        let step = self.updater.handle(
+            &request.command,
+            &mut self.flash,
+            &self.platform,
+            &self.booted.boot,
+            buf,
+        );
+        let reply = match step {
+            Step::Reply(r) => r,
+            Step::Info => Reply::Info(self.info()),
+            Step::Committed { .. } => self.boot_new(buf, clock),
+        };
+        Response {
+            id: request.id,
+            reply,
+        }
+    }
+
+    /// Reboot into a committed image, self-test it and confirm it.
+    fn boot_new<C: Clock>(&mut self, buf: &mut [u8], clock: &mut C) -> Reply {
+        // Keep the protocol state (hello, the committed flag) across the simulated reset,
+        // so a retransmitted Finish is answered.
+        let updater = self.updater.clone();
+        if self.reboot(buf).is_err() {
+            return Reply::Refused(Refusal::Flash);
+        }
+        self.updater = updater;
+        if let Boot::Image {
+            confirmed: false, ..
+        } = self.booted.boot
+        {
+            let mut c = Controller::new(self.pilot(buf), TrafficModel::DEFAULT, SELF_TEST_SEED);
+            let passed = self_test(&mut c, clock, SELF_TEST_STEPS).is_ok();
+            if !passed {
+                // The attempt flag is set: this boot reverts to the other slot.
+                return match self.reboot(buf) {
+                    Ok(()) => {
+                        self.updater = Updater::new();
+                        Reply::Refused(Refusal::SelfTest)
+                    }
+                    Err(_) => Reply::Refused(Refusal::Flash),
+                };
+            }
+            if self.confirm().is_err() {
+                return Reply::Refused(Refusal::Flash);
+            }
+        }
+        Reply::Booted(self.booted.boot.clone())
+    }
+
+    /// A new serial connection: forget a partial frame, expect a new hello. An update in
+    /// progress is kept, so the host can resume it.
+    pub fn link_reset(&mut self) {
+        self.updater.link_reset();
+        self.decoder.reset();
+    }
+
+    /// Serve the flashing protocol: read what arrived on `serial`, answer every complete
+    /// frame (an undecodable one with a NAK). Returns when no more bytes are waiting.
+    ///
+    /// # Errors
+    /// The serial link failed or closed.
+    pub fn poll<S: Serial, C: Clock>(
+        &mut self,
+        serial: &mut S,
+        buf: &mut [u8],
+        clock: &mut C,
+    ) -> Result<usize, SerialError> {
+        let mut input = [0u8; 256];
+        let n = serial.read(&mut input)?;
+        for &byte in input.get(..n).unwrap_or(&[]) {
+            let response = match self.decoder.push::<Request>(byte) {
+                None => continue,
+                Some(Ok(request)) => self.handle(&request, buf, clock),
+                Some(Err(_)) => Response {
+                    id: UNKNOWN_ID,
+                    reply: Reply::Nak {
+                        reason: NakReason::BadFrame,
+                        next: self.updater.session().map_or(0, |s| s.next),
+                    },
+                },
+            };
+            let mut frame = [0u8; MAX_FRAME_LEN];
+            let len = encode_frame(&response, &mut frame).map_err(|_| SerialError::Io)?;
+            serial.write_all(frame.get(..len).unwrap_or(&[]))?;
+        }
+        Ok(n)
+    }
+}

@@ -1,0 +1,19 @@
+//! The simulated hardware around the firmware logic (feature `std`): what the `hwirl-fw`
+//! binary runs and what the tests drive.
+//!
+//! | module | what it simulates |
+//! | --- | --- |
+//! | [`flash`] | NOR flash backed by a file: 4096-byte sectors, configurable write size and erased value, refusals like a real chip, byte-granular power cuts with torn words and sectors |
+//! | [`link`] | a faulty serial link: seeded drops, duplicates and corruption |
+//! | [`tcp`] | a serial port over a loopback TCP socket, and the wall clock |
+//! | [`run`] | `hwirl-fw serve` and `hwirl-fw drive` as library functions |
+//!
+//! This is test equipment, not vehicle code: it may allocate and use std. Offsets and
+//! counters here are bounded by the flash size and checked before use, so plain integer
+//! arithmetic is allowed; the other lints of the firmware logic apply.
+#![allow(clippy::arithmetic_side_effects)]
+
+pub mod flash;
+pub mod link;
+pub mod run;
+pub mod tcp;

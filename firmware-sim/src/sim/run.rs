@@ -1,0 +1,502 @@
+//! `hwirl-fw serve` and `hwirl-fw drive` as library functions: the binary only parses
+//! arguments and calls these.
+
+use std::io::Write;
+use std::net::{SocketAddr, TcpListener};
+use std::path::{Path, PathBuf};
+#[allow(unused_imports)]
+use std::prelude::rust_2024::*;
+use std::string::{String, ToString};
+use std::time::Instant;
+use std::vec::Vec;
+#[allow(unused_imports)]
+use std::{format, vec};
+
+use embedded_storage::nor_flash::NorFlash;
+use hwirl_core::highway::{Action, State, TrafficModel};
+use hwirl_core::image::{MAX_IMAGE_LEN, PublicKey};
+use hwirl_core::style::Policy;
+use hwirl_core::wire::{Boot, SlotState};
+use serde::Serialize;
+
+use crate::boot::Platform;
+use crate::control::{Controller, SELF_TEST_STEPS, timed_step};
+use crate::firmware::Firmware;
+use crate::layout::FLASH_LEN;
+use crate::sim::flash::{FlashError, OpenError, SimFlash};
+use crate::sim::link::{FaultyLink, LinkFaults};
+use crate::sim::tcp::{StdClock, TcpSerial};
+
+/// The flash model's parameters.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FlashModel {
+    /// Write size in bytes: 1, 4 or 8.
+    pub write_size: usize,
+    /// Erased value: 0xFF or 0x00.
+    pub erased: u8,
+    /// Seed of the pattern torn words and sectors are filled with.
+    pub seed: u64,
+}
+
+impl Default for FlashModel {
+    fn default() -> Self {
+        FlashModel {
+            write_size: 4,
+            erased: 0xff,
+            seed: 1,
+        }
+    }
+}
+
+/// What can go wrong in the simulator.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The flash file cannot be opened.
+    #[error(transparent)]
+    Open(#[from] OpenError),
+    /// A flash operation failed.
+    #[error("flash: {0}")]
+    Flash(#[from] FlashError),
+    /// The listen address is not a loopback address.
+    #[error("{0}: the simulator only listens on loopback addresses (127.0.0.0/8, ::1)")]
+    NotLoopback(SocketAddr),
+    /// A socket operation failed.
+    #[error("{what}: {source}")]
+    Io {
+        /// What was being done.
+        what: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A write size the model does not offer.
+    #[error("write size {0}: expected 1, 4 or 8")]
+    WriteSize(usize),
+    /// A bad public key file.
+    #[error("{path}: {problem}")]
+    Key {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The built-in key is not a valid Ed25519 key.
+    #[error("the built-in public key is not a valid Ed25519 key (rebuild with HWIRL_FW_PUBKEY)")]
+    BuiltInKey,
+}
+
+fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> SimError {
+    let what = what.into();
+    move |source| SimError::Io { what, source }
+}
+
+/// Read a public key file (64 hex digits, as `hwirl keygen` writes `hwirl.pub`).
+///
+/// # Errors
+/// The file cannot be read or is not a public key.
+pub fn read_public_key(path: &Path) -> Result<PublicKey, SimError> {
+    let bad = |problem: &str| SimError::Key {
+        path: path.to_path_buf(),
+        problem: problem.to_string(),
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| bad(&format!("cannot read: {e}")))?;
+    let text = text.trim();
+    if text.len() != 64 || !text.is_ascii() {
+        return Err(bad("expected a public key of 64 hex digits"));
+    }
+    let mut key = [0u8; 32];
+    for (i, k) in key.iter_mut().enumerate() {
+        let digits = text.get(2 * i..2 * i + 2).unwrap_or("");
+        *k = u8::from_str_radix(digits, 16)
+            .map_err(|_| bad("expected a public key of 64 hex digits"))?;
+    }
+    PublicKey::from_bytes(&key).map_err(|_| bad("not a valid Ed25519 public key"))
+}
+
+/// The key to check images with: `--pubkey` if given, else the built-in one.
+///
+/// # Errors
+/// A bad key file, or an invalid built-in key.
+pub fn firmware_key(pubkey: Option<&Path>) -> Result<PublicKey, SimError> {
+    match pubkey {
+        Some(p) => read_public_key(p),
+        None => crate::built_in_key().ok_or(SimError::BuiltInKey),
+    }
+}
+
+/// Call `$f::<W>` with the model's write size as the const parameter.
+macro_rules! with_write_size {
+    ($model:expr, $f:ident ( $($arg:expr),* )) => {
+        match $model.write_size {
+            1 => $f::<1>($($arg),*),
+            4 => $f::<4>($($arg),*),
+            8 => $f::<8>($($arg),*),
+            w => Err(SimError::WriteSize(w)),
+        }
+    };
+}
+
+/// What `hwirl-fw serve` runs with.
+#[derive(Clone, Debug)]
+pub struct ServeConfig {
+    /// The flash file.
+    pub flash: PathBuf,
+    /// The key images are checked with.
+    pub key: PublicKey,
+    /// The flash model.
+    pub model: FlashModel,
+    /// Faults injected into the link.
+    pub faults: LinkFaults,
+    /// Stop after this many connections (`None`: serve forever).
+    pub connections: Option<u32>,
+}
+
+/// Bind `addr`, refusing anything but a loopback address.
+///
+/// # Errors
+/// A non-loopback address, or the bind failed.
+pub fn bind_loopback(addr: SocketAddr) -> Result<TcpListener, SimError> {
+    if !addr.ip().is_loopback() {
+        return Err(SimError::NotLoopback(addr));
+    }
+    TcpListener::bind(addr).map_err(io(format!("cannot listen on {addr}")))
+}
+
+/// Serve the flashing protocol on `listener`, one connection at a time, logging each boot
+/// and connection to `log`.
+///
+/// # Errors
+/// The flash file cannot be opened, or a socket or log write fails.
+pub fn serve(
+    config: &ServeConfig,
+    listener: &TcpListener,
+    log: &mut dyn Write,
+) -> Result<(), SimError> {
+    with_write_size!(config.model, serve_with(config, listener, log))
+}
+
+fn serve_with<const W: usize>(
+    config: &ServeConfig,
+    listener: &TcpListener,
+    log: &mut dyn Write,
+) -> Result<(), SimError> {
+    let flash = SimFlash::<W>::open(
+        &config.flash,
+        FLASH_LEN,
+        config.model.erased,
+        config.model.seed,
+    )?;
+    let platform = Platform {
+        key: config.key,
+        erased: config.model.erased,
+    };
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = Firmware::start(flash, platform, &mut buf)?;
+    let mut clock = StdClock::new();
+    let addr = listener.local_addr().map_err(io("listener address"))?;
+    let logw = |log: &mut dyn Write, line: String| {
+        writeln!(log, "{line}")
+            .and_then(|()| log.flush())
+            .map_err(io("log"))
+    };
+    logw(
+        log,
+        format!("hwirl-fw: booted {}; listening on {addr}", fw.booted().boot),
+    )?;
+    let mut served = 0u32;
+    while config.connections.is_none_or(|n| served < n) {
+        let (stream, peer) = listener.accept().map_err(io("accept"))?;
+        served += 1;
+        let serial = TcpSerial::new(stream).map_err(io("socket options"))?;
+        let mut link = FaultyLink::new(
+            serial,
+            LinkFaults {
+                seed: config.faults.seed.wrapping_add(u64::from(served)),
+                ..config.faults
+            },
+        );
+        fw.link_reset();
+        logw(log, format!("hwirl-fw: connection from {peer}"))?;
+        // Serve until the link closes (or fails, which ends the connection too).
+        while fw.poll(&mut link, &mut buf, &mut clock).is_ok() {}
+        let f = link.counts();
+        let faults = if config.faults.is_none() {
+            String::new()
+        } else {
+            format!(
+                " (link faults injected: {} dropped, {} duplicated, {} corrupted)",
+                f.dropped, f.duplicated, f.corrupted
+            )
+        };
+        logw(
+            log,
+            format!(
+                "hwirl-fw: connection closed; running {}{faults}",
+                fw.booted().boot
+            ),
+        )?;
+    }
+    Ok(())
+}
+
+/// What `hwirl-fw drive` runs with.
+#[derive(Clone, Debug)]
+pub struct DriveConfig {
+    /// The flash file.
+    pub flash: PathBuf,
+    /// The key images are checked with.
+    pub key: PublicKey,
+    /// The flash model.
+    pub model: FlashModel,
+    /// Control steps to drive.
+    pub ticks: u32,
+    /// Traffic seed.
+    pub seed: u64,
+}
+
+/// The telemetry `hwirl-fw drive` prints. The fields `steps`, `collisions`,
+/// `collision_rate`, `off_road_fraction`, `lane_fraction` and `seed` mean what they mean
+/// in `hwirl drive --json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Telemetry {
+    /// `image` or `fallback`.
+    pub boot: &'static str,
+    /// The booted slot (`A` or `B`).
+    pub slot: Option<String>,
+    /// The booted image's sequence number.
+    pub sequence: Option<u64>,
+    /// The booted image's style name.
+    pub style: Option<String>,
+    /// The self-test of a new image during this drive: `passed` (and confirmed),
+    /// `failed` (reverted), or absent for a confirmed image or the fallback.
+    pub self_test: Option<&'static str>,
+    /// The traffic seed.
+    pub seed: u64,
+    /// Control steps driven.
+    pub steps: u32,
+    /// Steps that arrived in a collision.
+    pub collisions: u32,
+    /// Collisions per step.
+    pub collision_rate: f64,
+    /// Fraction of steps in lanes 0 and 4.
+    pub off_road_fraction: f64,
+    /// Fraction of steps in each lane 0..=4.
+    pub lane_fraction: [f64; 5],
+    /// The style deviation at the end of the drive, when the image has a projection.
+    pub style_deviation: Option<f32>,
+    /// Policy lookups per second (the lookup alone, over all 5000 states).
+    pub lookups_per_second: f64,
+    /// Control steps per second (lookup, style tracking, simulator step).
+    pub steps_per_second: f64,
+    /// RAM of the firmware state and the control loop (`core::mem::size_of`), no heap.
+    pub firmware_state_bytes: usize,
+    /// RAM of the image buffer (holds the largest image).
+    pub image_buffer_bytes: usize,
+}
+
+impl Telemetry {
+    /// The human-readable report.
+    pub fn text(&self) -> String {
+        let booted = match (&self.slot, self.sequence, &self.style) {
+            (Some(slot), Some(seq), Some(style)) => {
+                format!("slot {slot}, sequence {seq}, style {style}")
+            }
+            _ => "no valid image: fallback policy (stay in lane, evade imminent collisions)"
+                .to_string(),
+        };
+        let lanes: Vec<String> = self
+            .lane_fraction
+            .iter()
+            .enumerate()
+            .map(|(l, f)| format!("{l}:{:.1}%", 100.0 * f))
+            .collect();
+        let mut s = format!("booted: {booted}\n");
+        if let Some(t) = self.self_test {
+            s += &format!("self-test: {t}\n");
+        }
+        s += &format!(
+            "drive: seed {}, {} steps, {} collisions ({:.2}%), off-road {:.1}%, lanes {}\n",
+            self.seed,
+            self.steps,
+            self.collisions,
+            100.0 * self.collision_rate,
+            100.0 * self.off_road_fraction,
+            lanes.join(" ")
+        );
+        s += &match self.style_deviation {
+            Some(d) => format!("style deviation: {d:.5}\n"),
+            None => "style deviation: n/a (no projection in the image)\n".to_string(),
+        };
+        s += &format!(
+            "speed: {:.0} lookups/s, {:.0} control steps/s\nRAM: {} bytes of firmware state, \
+             {} bytes of image buffer\n",
+            self.lookups_per_second,
+            self.steps_per_second,
+            self.firmware_state_bytes,
+            self.image_buffer_bytes
+        );
+        s
+    }
+}
+
+/// A drive's telemetry and its trajectory (`(state, action)` per step).
+#[derive(Clone, Debug)]
+pub struct DriveRun {
+    /// The telemetry.
+    pub telemetry: Telemetry,
+    /// The state and action of every step.
+    pub trajectory: Vec<(State, Action)>,
+}
+
+/// Boot from the flash file and drive (see [`DriveConfig`]).
+///
+/// # Errors
+/// The flash file cannot be opened, or a flash operation fails.
+pub fn drive(config: &DriveConfig) -> Result<DriveRun, SimError> {
+    with_write_size!(config.model, drive_with(config))
+}
+
+fn drive_with<const W: usize>(config: &DriveConfig) -> Result<DriveRun, SimError> {
+    let flash = SimFlash::<W>::open(
+        &config.flash,
+        FLASH_LEN,
+        config.model.erased,
+        config.model.seed,
+    )?;
+    let platform = Platform {
+        key: config.key,
+        erased: config.model.erased,
+    };
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let fw = Firmware::start(flash, platform, &mut buf)?;
+    drive_firmware(fw, &mut buf, config.ticks, config.seed)
+}
+
+/// Drive with a started firmware: the first [`SELF_TEST_STEPS`] steps of a new image are
+/// its self-test (timed against the control period); it is confirmed when they pass, and
+/// reverted (the drive starts over with what boots then) when one overruns.
+///
+/// # Errors
+/// A flash error while confirming or rebooting.
+pub fn drive_firmware<F: NorFlash>(
+    mut fw: Firmware<F>,
+    buf: &mut [u8],
+    ticks: u32,
+    seed: u64,
+) -> Result<DriveRun, SimError>
+where
+    SimError: From<F::Error>,
+{
+    let mut clock = StdClock::new();
+    let mut self_test = None;
+    loop {
+        let testing = matches!(
+            fw.booted().boot,
+            Boot::Image {
+                confirmed: false,
+                ..
+            }
+        );
+        let mut trajectory = Vec::with_capacity(ticks as usize);
+        let mut overran = false;
+        let (summary, deviation, steps_per_second, lookups_per_second, controller_bytes) = {
+            let pilot = fw.pilot(buf);
+            let mut c = Controller::new(pilot, TrafficModel::DEFAULT, seed);
+            let start = Instant::now();
+            for t in 0..ticks {
+                if testing && t < SELF_TEST_STEPS {
+                    match timed_step(&mut c, &mut clock) {
+                        Ok(sa) => trajectory.push(sa),
+                        Err(_) => {
+                            overran = true;
+                            break;
+                        }
+                    }
+                } else {
+                    trajectory.push(c.step());
+                }
+            }
+            let secs = start.elapsed().as_secs_f64().max(1e-9);
+            let lookups = lookup_rate(&pilot);
+            (
+                *c.summary(),
+                c.style_deviation(),
+                f64::from(ticks) / secs,
+                lookups,
+                core::mem::size_of_val(&c),
+            )
+        };
+        if overran {
+            self_test = Some("failed");
+            fw.reboot(buf)?;
+            continue;
+        }
+        if testing && ticks >= SELF_TEST_STEPS {
+            self_test = Some(if fw.confirm()? { "passed" } else { "failed" });
+        }
+        let booted = fw.booted();
+        let (boot, slot, sequence, style) = match &booted.boot {
+            Boot::Image {
+                slot,
+                sequence,
+                style,
+                ..
+            } => (
+                "image",
+                Some(slot.to_string()),
+                Some(*sequence),
+                Some(style.as_str().to_string()),
+            ),
+            Boot::Fallback => ("fallback", None, None, None),
+        };
+        let telemetry = Telemetry {
+            boot,
+            slot,
+            sequence,
+            style,
+            self_test,
+            seed,
+            steps: summary.steps(),
+            collisions: summary.collisions(),
+            collision_rate: summary.collision_rate(),
+            off_road_fraction: summary.off_road_fraction(),
+            lane_fraction: summary.lane_fraction(),
+            style_deviation: deviation,
+            lookups_per_second,
+            steps_per_second,
+            firmware_state_bytes: core::mem::size_of::<Firmware<F>>() + controller_bytes,
+            image_buffer_bytes: buf.len(),
+        };
+        return Ok(DriveRun {
+            telemetry,
+            trajectory,
+        });
+    }
+}
+
+/// Policy lookups per second: 20 passes over all 5000 states.
+fn lookup_rate<P: Policy>(pilot: &P) -> f64 {
+    let states: Vec<State> = State::all().collect();
+    let start = Instant::now();
+    let mut acc = 0u64;
+    for _ in 0..20 {
+        for &s in &states {
+            acc += u64::from(std::hint::black_box(pilot.action(std::hint::black_box(s))).index());
+        }
+    }
+    std::hint::black_box(acc);
+    (20 * states.len()) as f64 / start.elapsed().as_secs_f64().max(1e-9)
+}
+
+/// Slot states as words, for reports.
+pub fn slot_text(state: &SlotState) -> String {
+    match state {
+        SlotState::Empty => "empty".to_string(),
+        SlotState::Incomplete => "incomplete (an update that did not finish)".to_string(),
+        SlotState::Invalid { error } => format!("invalid: {error}"),
+        SlotState::Pending { sequence } => format!("sequence {sequence}, pending its test boot"),
+        SlotState::Attempted { sequence } => {
+            format!("sequence {sequence}, tested but not confirmed (reverted)")
+        }
+        SlotState::Confirmed { sequence } => format!("sequence {sequence}, confirmed"),
+    }
+}
