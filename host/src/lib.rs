@@ -27,6 +27,7 @@
 //! | [`keys`] | Ed25519 signing keys: generation, key files |
 //! | [`export`] | quantize, pack, sign and write policy images (`hwirl export`) |
 //! | [`inspect`] | what an image holds and whether it passes every check (`hwirl inspect`) |
+//! | [`flash`] | the flashing client (`hwirl flash`): the core's wire protocol over loopback TCP, retries, resume |
 //!
 //! The binary `hwirl` only parses arguments and calls these functions.
 #![forbid(unsafe_code)]
@@ -38,6 +39,7 @@ pub mod export;
 pub mod features;
 pub mod figures;
 pub mod files;
+pub mod flash;
 pub mod inspect;
 pub mod irl;
 pub mod keys;

@@ -15,7 +15,7 @@ use hwirl::play::{Pace, PlayConfig};
 use hwirl::policy::TabularPolicy;
 use hwirl::render::{Strip, render_strip};
 use hwirl::reproduce::{ReproduceConfig, reproduce, table_text};
-use hwirl::source::PolicySource;
+use hwirl::source::{PolicySource, read_image_policy};
 use hwirl::watch::{Track, Watch, drive_through};
 
 /// hwirl: learn driving styles from demonstrations (IRL on abstract features) and put
@@ -36,7 +36,8 @@ enum Command {
     #[command(
         after_help = "Examples:\n  hwirl drive --style LM3 --steps 1200 --seed 7\n  \
         hwirl drive --style LM3 --csv lm3.csv --json\n  \
-        hwirl drive --policy out/policies/LM3-modified.csv --seed 7"
+        hwirl drive --policy out/policies/LM3-modified.csv --seed 7\n  \
+        hwirl drive --image lm3.hwi --pubkey keys/hwirl.pub --steps 12000 --seed 7 --json"
     )]
     Drive(DriveArgs),
     /// Drive the highway yourself in the terminal and record the drive as a demonstration.
@@ -97,6 +98,19 @@ enum Command {
         hwirl export --rules LM3 --key keys/hwirl.key --seq 1 --out lm3.hwi"
     )]
     Export(ExportArgs),
+    /// Send an image to a vehicle's firmware (the simulator, `hwirl-fw serve`) and report
+    /// what it booted.
+    #[command(
+        long_about = "Send an image to a vehicle's firmware over the flashing protocol \
+        (COBS frames with a CRC-32, protocol version and schema hash checked in the hello) and \
+        report what it booted. The firmware writes the image into its inactive slot, checks its \
+        digest and signature, commits it, boots it in the test state, self-tests it and \
+        confirms it before it answers. An interrupted flash resumes where it stopped when run \
+        again; damaged or lost frames are sent again with a backoff. The simulator listens on \
+        loopback TCP, so --port is a loopback address.",
+        after_help = "Example:\n  hwirl flash lm3.hwi --port 127.0.0.1:7878"
+    )]
+    Flash(FlashArgs),
     /// Show what an image holds and check it; exits non-zero when a check fails.
     #[command(
         after_help = "Examples:\n  hwirl inspect lm3.hwi --pubkey keys/hwirl.pub\n  \
@@ -137,6 +151,19 @@ struct ExportArgs {
     /// The image file to write.
     #[arg(long, value_name = "FILE.hwi")]
     out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct FlashArgs {
+    /// The image file.
+    #[arg(value_name = "FILE.hwi")]
+    image: PathBuf,
+    /// The firmware's address (loopback only).
+    #[arg(long, value_name = "ADDR:PORT")]
+    port: std::net::SocketAddr,
+    /// How long to wait for each answer, in milliseconds.
+    #[arg(long, default_value_t = 250, value_name = "MS")]
+    timeout_ms: u64,
 }
 
 #[derive(Debug, Args)]
@@ -205,12 +232,15 @@ struct SourceArgs {
     /// A learned policy: `state,action` CSV with all 5000 states.
     #[arg(long, value_name = "FILE.csv", action = ArgAction::Append)]
     policy: Vec<PathBuf>,
+    /// A policy image (`hwirl export`), checked without its signature.
+    #[arg(long, value_name = "FILE.hwi", action = ArgAction::Append)]
+    image: Vec<PathBuf>,
     /// A recorded drive (`hwirl play --record`, `hwirl drive --csv`), replayed on its own
     /// traffic; --seed is then ignored and every driver drives that traffic.
     #[arg(long, value_name = "FILE.csv", action = ArgAction::Append)]
     demo: Vec<PathBuf>,
     /// Two drivers side by side on the same traffic (give exactly two of --demo, --style,
-    /// --policy).
+    /// --policy, --image).
     #[arg(long)]
     vs: bool,
     /// Seed of the traffic simulator.
@@ -227,6 +257,7 @@ impl SourceArgs {
         let sources: Vec<PolicySource> = (self.demo.iter().cloned().map(PolicySource::Recording))
             .chain(self.style.iter().copied().map(PolicySource::Style))
             .chain(self.policy.iter().cloned().map(PolicySource::Table))
+            .chain(self.image.iter().cloned().map(PolicySource::Image))
             .collect();
         let wanted = if self.vs { 2 } else { 1 };
         if sources.len() != wanted {
@@ -236,7 +267,7 @@ impl SourceArgs {
                 "give exactly one driver (or two with --vs)"
             };
             bail!(
-                "{what} from --style, --policy, --demo; found {}",
+                "{what} from --style, --policy, --image, --demo; found {}",
                 sources.len()
             );
         }
@@ -260,7 +291,7 @@ impl SourceArgs {
 }
 
 #[derive(Debug, Args)]
-#[command(group = clap::ArgGroup::new("driver").required(true).multiple(true).args(["style", "policy", "demo"]))]
+#[command(group = clap::ArgGroup::new("driver").required(true).multiple(true).args(["style", "policy", "image", "demo"]))]
 struct WatchArgs {
     #[command(flatten)]
     sources: SourceArgs,
@@ -270,7 +301,7 @@ struct WatchArgs {
 }
 
 #[derive(Debug, Args)]
-#[command(group = clap::ArgGroup::new("driver").required(true).multiple(true).args(["style", "policy", "demo"]))]
+#[command(group = clap::ArgGroup::new("driver").required(true).multiple(true).args(["style", "policy", "image", "demo"]))]
 struct RenderArgs {
     #[command(flatten)]
     sources: SourceArgs,
@@ -280,7 +311,7 @@ struct RenderArgs {
 }
 
 #[derive(Debug, Args)]
-#[command(group = clap::ArgGroup::new("driver").required(true).args(["style", "policy"]))]
+#[command(group = clap::ArgGroup::new("driver").required(true).args(["style", "policy", "image"]))]
 struct DriveArgs {
     /// A style by its short name (case-insensitive), e.g. LM3.
     #[arg(long, value_parser = parse_style)]
@@ -288,6 +319,14 @@ struct DriveArgs {
     /// A learned policy: `state,action` CSV with all 5000 states.
     #[arg(long, value_name = "FILE.csv")]
     policy: Option<PathBuf>,
+    /// A policy image (`hwirl export`): drives exactly what `hwirl-fw drive` drives after
+    /// flashing it (same seed, same trajectory).
+    #[arg(long, value_name = "FILE.hwi")]
+    image: Option<PathBuf>,
+    /// Public key to check the image's signature with (without it every other check runs
+    /// and a note says the signature was not checked).
+    #[arg(long, value_name = "KEY.pub", requires = "image")]
+    pubkey: Option<PathBuf>,
     /// Number of control steps (10 per simulated second).
     #[arg(long, default_value_t = 1200)]
     steps: u32,
@@ -344,14 +383,32 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             }
         }
         Command::Drive(args) => {
-            let (name, policy): (String, Box<dyn Policy>) = match (args.style, &args.policy) {
-                (Some(style), _) => (style.name().to_owned(), Box::new(style)),
-                (None, Some(path)) => (
-                    path.display().to_string(),
-                    Box::new(TabularPolicy::read_csv(path)?),
-                ),
-                (None, None) => unreachable!("clap requires --style or --policy"),
-            };
+            let (name, policy): (String, Box<dyn Policy>) =
+                match (args.style, &args.policy, &args.image) {
+                    (Some(style), _, _) => (style.name().to_owned(), Box::new(style)),
+                    (None, Some(path), _) => (
+                        path.display().to_string(),
+                        Box::new(TabularPolicy::read_csv(path)?),
+                    ),
+                    (None, None, Some(path)) => {
+                        let key = args
+                            .pubkey
+                            .as_deref()
+                            .map(hwirl::keys::read_public_key)
+                            .transpose()?;
+                        let image = read_image_policy(path, key.as_ref())?;
+                        if !image.signature_checked {
+                            eprintln!(
+                                "note: {}: signature not checked (no --pubkey)",
+                                path.display()
+                            );
+                        }
+                        (path.display().to_string(), Box::new(image.policy))
+                    }
+                    (None, None, None) => {
+                        unreachable!("clap requires --style, --policy or --image")
+                    }
+                };
             let config = DriveConfig {
                 steps: args.steps,
                 seed: args.seed,
@@ -463,6 +520,7 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             )?;
         }
         Command::Export(args) => export(&args, out)?,
+        Command::Flash(args) => flash(&args, out)?,
         Command::Inspect(args) => {
             let bytes = std::fs::read(&args.image)
                 .with_context(|| format!("{}: cannot read", args.image.display()))?;
@@ -521,6 +579,59 @@ fn export(args: &ExportArgs, out: &mut dyn Write) -> Result<()> {
         exported.bytes.len(),
         args.seq
     )?;
+    Ok(())
+}
+
+fn flash(args: &FlashArgs, out: &mut dyn Write) -> Result<()> {
+    let bytes = std::fs::read(&args.image)
+        .with_context(|| format!("{}: cannot read", args.image.display()))?;
+    // Refuse what is not an image before talking to the vehicle (the firmware checks the
+    // signature against its own key).
+    let image = hwirl::core::image::ValidImage::validate_unauthenticated(&bytes)
+        .map_err(|e| anyhow::anyhow!("{}: image check failed: {e}", args.image.display()))?;
+    let (style, sequence) = (
+        image.contents().style_name().to_owned(),
+        image.contents().sequence(),
+    );
+    let bar = indicatif::ProgressBar::new(bytes.len() as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg} [{bar:40}] {bytes}/{total_bytes} ({bytes_per_sec})",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    bar.set_message(format!("flashing {}", args.image.display()));
+    let options = hwirl::flash::FlashOptions {
+        timeout: std::time::Duration::from_millis(args.timeout_ms.max(1)),
+        ..hwirl::flash::FlashOptions::default()
+    };
+    let report = hwirl::flash::flash(args.port, &bytes, &options, &mut |done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    });
+    bar.finish_and_clear();
+    let report = report.with_context(|| format!("flashing {}", args.image.display()))?;
+    let info = &report.info;
+    writeln!(
+        out,
+        "firmware: {} (protocol {}, key id {})",
+        info.firmware,
+        info.version,
+        hwirl::keys::hex(&info.key_id)
+    )?;
+    let resumed = if report.resumed_at > 0 {
+        format!(", resumed at byte {}", report.resumed_at)
+    } else {
+        String::new()
+    };
+    writeln!(
+        out,
+        "sent {}: {} bytes, style {style}, sequence {sequence}{resumed}, {} retransmissions",
+        args.image.display(),
+        bytes.len(),
+        report.retransmissions
+    )?;
+    writeln!(out, "booted: {}", report.booted)?;
     Ok(())
 }
 

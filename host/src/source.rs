@@ -1,10 +1,12 @@
-//! Where a driver comes from: a style, a learned policy table or a recorded drive.
+//! Where a driver comes from: a style, a learned policy table, a policy image or a
+//! recorded drive.
 //!
 //! `hwirl watch` and `hwirl render` take their drivers as [`PolicySource`]s and turn them
 //! into [`Driver`]s with [`PolicySource::load`], which reads and checks any file. A new kind
-//! of source (such as a packed policy image, `--image FILE.hwi`) is one more variant here,
-//! one more arm in [`PolicySource::load`] that returns [`Driver::Policy`], and one more flag
-//! in the CLI; nothing downstream changes.
+//! of source is one more variant here, one more arm in [`PolicySource::load`] that returns
+//! [`Driver::Policy`], and one more flag in the CLI; nothing downstream changes. A policy
+//! image (`--image FILE.hwi`) is read with [`read_image_policy`]: every check of the image
+//! format, the signature too when a public key is given.
 //!
 //! ```
 //! use hwirl::core::style::Style;
@@ -18,6 +20,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use hwirl_core::image::{PublicKey, ValidImage};
 use hwirl_core::style::{Policy, Style};
 
 use crate::drive::{Step, read_trajectory_csv};
@@ -31,6 +34,9 @@ pub enum PolicySource {
     Style(Style),
     /// A `state,action` policy table (`--policy FILE.csv`), e.g. a learned policy.
     Table(PathBuf),
+    /// A policy image (`--image FILE.hwi`), checked without its signature (`hwirl drive
+    /// --image --pubkey` checks that too, with [`read_image_policy`]).
+    Image(PathBuf),
     /// A recorded drive, `t,lane,d1,d2,d3,action` (`--demo FILE.csv`), e.g. from
     /// `hwirl play --record`: it is replayed, and it brings its own traffic.
     Recording(PathBuf),
@@ -41,7 +47,9 @@ impl PolicySource {
     pub fn name(&self) -> String {
         match self {
             PolicySource::Style(s) => s.name().to_owned(),
-            PolicySource::Table(p) | PolicySource::Recording(p) => file_name(p),
+            PolicySource::Table(p) | PolicySource::Image(p) | PolicySource::Recording(p) => {
+                file_name(p)
+            }
         }
     }
 
@@ -61,6 +69,10 @@ impl PolicySource {
                 name,
                 policy: Box::new(TabularPolicy::read_csv(path)?),
             },
+            PolicySource::Image(path) => Driver::Policy {
+                name,
+                policy: Box::new(read_image_policy(path, None)?.policy),
+            },
             PolicySource::Recording(path) => {
                 let steps = read_trajectory_csv(path)?;
                 check_lanes_follow_actions(path, &steps)?;
@@ -75,6 +87,7 @@ impl fmt::Display for PolicySource {
         match self {
             PolicySource::Style(s) => write!(f, "style {s}"),
             PolicySource::Table(p) => write!(f, "policy {}", p.display()),
+            PolicySource::Image(p) => write!(f, "image {}", p.display()),
             PolicySource::Recording(p) => write!(f, "recording {}", p.display()),
         }
     }
@@ -117,6 +130,40 @@ impl fmt::Debug for Driver {
             }
         }
     }
+}
+
+/// The policy of an image file and what its header says.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ImagePolicy {
+    /// The image's policy, one action per state.
+    pub policy: TabularPolicy,
+    /// The style name stored in the image.
+    pub style: String,
+    /// The image's sequence number.
+    pub sequence: u64,
+    /// Whether the signature was checked (a public key was given).
+    pub signature_checked: bool,
+}
+
+/// Read an image file and check it: every check of the image format, and the Ed25519
+/// signature when `key` is given.
+///
+/// # Errors
+/// An [`InputError`] naming the file and the first failed check.
+pub fn read_image_policy(path: &Path, key: Option<&PublicKey>) -> Result<ImagePolicy, InputError> {
+    let bytes =
+        std::fs::read(path).map_err(|e| InputError::whole(path, format!("cannot read: {e}")))?;
+    let checked = match key {
+        Some(k) => ValidImage::validate(&bytes, k),
+        None => ValidImage::validate_unauthenticated(&bytes).map(|u| *u.contents()),
+    };
+    let image = checked.map_err(|e| InputError::whole(path, format!("image check failed: {e}")))?;
+    Ok(ImagePolicy {
+        policy: TabularPolicy::from_policy(&image),
+        style: image.style_name().to_owned(),
+        sequence: image.sequence(),
+        signature_checked: key.is_some(),
+    })
 }
 
 fn file_name(path: &Path) -> String {
@@ -195,6 +242,32 @@ mod tests {
                 rec.display()
             )
         );
+    }
+
+    #[test]
+    fn an_image_loads_as_its_policy_and_a_damaged_one_is_refused() {
+        use hwirl_core::image::{EXAMPLE_SECRET_KEY, SigningKey, example_public_key};
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("lm3.hwi");
+        let policy = TabularPolicy::from_policy(&Style::LM3);
+        let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+        let input = crate::export::ExportInput::policy_only(&policy, "LM3", 4);
+        crate::export::export_image(&path, &input, &key).unwrap();
+        let loaded = read_image_policy(&path, Some(&example_public_key())).unwrap();
+        assert_eq!((loaded.style.as_str(), loaded.sequence), ("LM3", 4));
+        assert_eq!(loaded.policy, policy);
+        let d = PolicySource::Image(path.clone()).load().unwrap();
+        assert_eq!(d.name(), "lm3.hwi");
+        let other = SigningKey::from_bytes(&[1; 32]).verifying_key();
+        let e = read_image_policy(&path, Some(&other))
+            .unwrap_err()
+            .to_string();
+        assert!(e.ends_with("image check failed: signature does not verify with this public key (wrong key or modified image)"), "{e}");
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes[200] ^= 1;
+        std::fs::write(&path, &bytes).unwrap();
+        let e = read_image_policy(&path, None).unwrap_err().to_string();
+        assert!(e.contains("CRC mismatch"), "{e}");
     }
 
     #[test]
