@@ -5,14 +5,15 @@
 //! # Frames
 //!
 //! A frame is one postcard-encoded message followed by its CRC-32 (ISO-HDLC, the zlib CRC,
-//! little-endian; postcard's `use-crc` flavor), COBS-encoded, and ended by a `0x00`
-//! delimiter. COBS removes every zero from the body, so a receiver that lost bytes
-//! resynchronises at the next delimiter; the CRC turns every damaged frame into a
-//! [`FrameError`], never into a wrong message. Worst-case sizes are constants
-//! ([`MAX_FRAME_LEN`]), so both sides use fixed buffers.
+//! little-endian; postcard's `use-crc` flavor), COBS-encoded, between two `0x00`
+//! delimiters. COBS removes every zero from the body, so a receiver that lost bytes
+//! resynchronises at the next delimiter; the leading delimiter makes a lost trailing one
+//! cost one frame, not two (the empty frame between two delimiters is skipped). The CRC
+//! turns every damaged frame into a [`FrameError`], never into a wrong message.
+//! Worst-case sizes are constants ([`MAX_FRAME_LEN`]), so both sides use fixed buffers.
 //!
 //! ```text
-//! | COBS( postcard(Request | Response) ++ CRC-32 LE ) | 0x00 |
+//! | 0x00 | COBS( postcard(Request | Response) ++ CRC-32 LE ) | 0x00 |
 //! ```
 //!
 //! # Exchange
@@ -46,8 +47,8 @@
 //! let hello = Request { id: 1, command: Command::hello() };
 //! let mut frame = [0u8; MAX_FRAME_LEN];
 //! let n = encode_frame(&hello, &mut frame).unwrap();
-//! assert_eq!(frame[n - 1], 0); // the delimiter, and the only zero
-//! assert!(frame[..n - 1].iter().all(|&b| b != 0));
+//! assert_eq!((frame[0], frame[n - 1]), (0, 0)); // the delimiters, and the only zeros
+//! assert!(frame[1..n - 1].iter().all(|&b| b != 0));
 //!
 //! let mut decoder = FrameDecoder::new();
 //! let mut got = None;
@@ -453,8 +454,8 @@ impl fmt::Display for FrameError {
 pub const MAX_PAYLOAD_LEN: usize =
     max(Request::POSTCARD_MAX_SIZE, Response::POSTCARD_MAX_SIZE).saturating_add(4);
 
-/// Largest frame on the wire: the COBS-encoded payload and the delimiter.
-pub const MAX_FRAME_LEN: usize = cobs::max_encoding_length(MAX_PAYLOAD_LEN).saturating_add(1);
+/// Largest frame on the wire: the COBS-encoded payload and the two delimiters.
+pub const MAX_FRAME_LEN: usize = cobs::max_encoding_length(MAX_PAYLOAD_LEN).saturating_add(2);
 
 const _: () = assert!(MAX_FRAME_LEN < 1024);
 
@@ -464,7 +465,7 @@ const fn max(a: usize, b: usize) -> usize {
 
 const FRAME_CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
-/// Encode `message` as one frame into `out`; returns the frame's length (delimiter
+/// Encode `message` as one frame into `out`; returns the frame's length (both delimiters
 /// included). Fails only if `out` is too small ([`MAX_FRAME_LEN`] always suffices for a
 /// [`Request`] or [`Response`]).
 pub fn encode_frame<T: Serialize>(message: &T, out: &mut [u8]) -> Result<usize, FrameError> {
@@ -473,10 +474,12 @@ pub fn encode_frame<T: Serialize>(message: &T, out: &mut [u8]) -> Result<usize, 
         .map_err(|_| FrameError::Overflow)?
         .len();
     let body = payload.get(..used).ok_or(FrameError::Overflow)?;
-    let n = cobs::try_encode(body, out).map_err(|_| FrameError::Overflow)?;
-    let delimiter = out.get_mut(n).ok_or(FrameError::Overflow)?;
+    let (first, rest) = out.split_first_mut().ok_or(FrameError::Overflow)?;
+    *first = 0;
+    let n = cobs::try_encode(body, rest).map_err(|_| FrameError::Overflow)?;
+    let delimiter = rest.get_mut(n).ok_or(FrameError::Overflow)?;
     *delimiter = 0;
-    Ok(n.saturating_add(1))
+    Ok(n.saturating_add(2))
 }
 
 /// Turns a byte stream into messages: collects bytes up to each `0x00` delimiter, then
@@ -541,13 +544,14 @@ impl FrameDecoder {
 pub fn decode_payload<T: DeserializeOwned>(frame: &mut [u8]) -> Result<T, FrameError> {
     let n = cobs::decode_in_place(frame).map_err(|_| FrameError::Cobs)?;
     let payload = frame.get(..n).ok_or(FrameError::Cobs)?;
-    if payload.len() < 4 {
+    // Check the CRC over the whole payload first: postcard checks it over the bytes the
+    // message used, so a foreign message would look like damage.
+    let body_len = payload.len().checked_sub(4).ok_or(FrameError::Crc)?;
+    let (body, crc) = payload.split_at(body_len);
+    if crc != FRAME_CRC.checksum(body).to_le_bytes() {
         return Err(FrameError::Crc);
     }
-    postcard::from_bytes_crc32(payload, FRAME_CRC.digest()).map_err(|e| match e {
-        postcard::Error::DeserializeBadCrc => FrameError::Crc,
-        _ => FrameError::Decode,
-    })
+    postcard::from_bytes_crc32(payload, FRAME_CRC.digest()).map_err(|_| FrameError::Decode)
 }
 
 /// Incremental SHA-256 of an image, as [`Command::Begin`] names it.
@@ -686,7 +690,7 @@ mod tests {
         assert_eq!(encoded[4], [3, 4]);
         assert_eq!(
             (Request::POSTCARD_MAX_SIZE, Response::POSTCARD_MAX_SIZE),
-            (525, 111)
+            (523, 112)
         );
         assert_eq!(SCHEMA_HASH, fnv1a64(SCHEMA.as_bytes()));
         assert_eq!(fnv1a64(b""), 0xcbf2_9ce4_8422_2325);
@@ -706,9 +710,18 @@ mod tests {
         assert_eq!(got.len(), 2);
         assert!(got[0].is_err());
         assert_eq!(got[1], Ok(specimens()[3].clone()));
-        // A lost delimiter merges two frames into one bad frame.
+        // A lost trailing delimiter costs nothing: the next frame's leading one ends the
+        // frame. Losing both merges two frames into one bad frame.
         let mut merged = a[..a.len() - 1].to_vec();
         merged.extend_from_slice(&b);
+        let got = decode_all::<Request>(&merged);
+        assert_eq!(
+            got,
+            [Ok(specimens()[1].clone()), Ok(specimens()[3].clone())]
+        );
+        let mut merged = a[..a.len() - 1].to_vec();
+        merged.extend_from_slice(&b[1..]);
+        assert_eq!(decode_all::<Request>(&merged).len(), 1);
         assert!(decode_all::<Request>(&merged)[0].is_err());
         // An endless frame overflows once, then decoding goes on.
         let mut long = std::vec![1u8; 3 * MAX_FRAME_LEN];

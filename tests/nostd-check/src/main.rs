@@ -12,11 +12,18 @@
 //! Besides the MDP it checks the image path a vehicle runs: Ed25519 signature
 //! verification, CRC, the packed policy lookup and the fixed-point style deviation, on the
 //! committed example image of `core/IMAGE.md` and on an image built here without an
-//! allocator.
+//! allocator. Then the firmware logic of `hwirl-fw` on an in-RAM NOR flash: boot of an
+//! empty flash (the fallback), a whole update through the wire protocol's frames (hello,
+//! begin, chunks, finish: commit, test boot, self-test, confirm), a reboot into the new
+//! image, a drive with it, and a tampered image refused.
 #![no_std]
 #![no_main]
 
+use embedded_storage::nor_flash::{
+    ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
+};
 use hwirl_core::highway::{Action, STATES, State, TrafficModel};
+use hwirl_core::image::EXAMPLE_SECRET_KEY;
 use hwirl_core::image::{
     ImageBuilder, ImageError, POLICY_IMAGE_LEN, SigningKey, ValidImage, example_public_key,
 };
@@ -24,6 +31,15 @@ use hwirl_core::projection::StyleTracker;
 use hwirl_core::simulator::{DriveSummary, Simulator};
 use hwirl_core::style::{Policy, Style};
 use hwirl_core::table::PackedPolicy;
+use hwirl_core::wire::{
+    Boot, Command, FrameDecoder, MAX_FRAME_LEN, Refusal, Reply, Request, Response, Slot,
+    encode_frame, image_digest,
+};
+use hwirl_fw::boot::Platform;
+use hwirl_fw::control::{Controller, Pilot};
+use hwirl_fw::firmware::Firmware;
+use hwirl_fw::layout::FLASH_LEN;
+use hwirl_fw::serial::{Clock, Serial, SerialError};
 
 /// The example image of core/IMAGE.md, as committed.
 static EXAMPLE: &[u8] = include_bytes!("../../../core/testdata/example.hwi");
@@ -111,6 +127,230 @@ fn image_checks() -> i32 {
     buf[500] ^= 0x04;
     if ValidImage::validate(&buf, &signing.verifying_key()) != Err(ImageError::Crc) {
         return 18;
+    }
+    firmware_checks()
+}
+
+/// A NOR flash in RAM that refuses what a chip refuses (misaligned, out of range, a write
+/// to a word that is not erased).
+struct RamFlash {
+    data: [u8; FLASH_LEN],
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct RamFlashError(NorFlashErrorKind);
+
+impl NorFlashError for RamFlashError {
+    fn kind(&self) -> NorFlashErrorKind {
+        self.0
+    }
+}
+
+impl ErrorType for RamFlash {
+    type Error = RamFlashError;
+}
+
+impl RamFlash {
+    fn range(&self, offset: u32, len: usize) -> Result<core::ops::Range<usize>, RamFlashError> {
+        let start = offset as usize;
+        match start.checked_add(len) {
+            Some(end) if end <= self.data.len() => Ok(start..end),
+            _ => Err(RamFlashError(NorFlashErrorKind::OutOfBounds)),
+        }
+    }
+}
+
+impl ReadNorFlash for RamFlash {
+    const READ_SIZE: usize = 1;
+    fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), RamFlashError> {
+        let r = self.range(offset, bytes.len())?;
+        bytes.copy_from_slice(&self.data[r]);
+        Ok(())
+    }
+    fn capacity(&self) -> usize {
+        self.data.len()
+    }
+}
+
+impl NorFlash for RamFlash {
+    const WRITE_SIZE: usize = 4;
+    const ERASE_SIZE: usize = 4096;
+    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), RamFlashError> {
+        if !offset.is_multiple_of(4) || !bytes.len().is_multiple_of(4) {
+            return Err(RamFlashError(NorFlashErrorKind::NotAligned));
+        }
+        let r = self.range(offset, bytes.len())?;
+        if self.data[r.clone()].iter().any(|&b| b != 0xff) {
+            return Err(RamFlashError(NorFlashErrorKind::Other));
+        }
+        self.data[r].copy_from_slice(bytes);
+        Ok(())
+    }
+    fn erase(&mut self, from: u32, to: u32) -> Result<(), RamFlashError> {
+        if !from.is_multiple_of(4096) || !to.is_multiple_of(4096) || to < from {
+            return Err(RamFlashError(NorFlashErrorKind::NotAligned));
+        }
+        let r = self.range(from, (to - from) as usize)?;
+        self.data[r].fill(0xff);
+        Ok(())
+    }
+}
+
+/// A serial port fed from a buffer of frames, collecting what the firmware sends.
+struct Loopback {
+    input: [u8; 4096],
+    len: usize,
+    pos: usize,
+    decoder: FrameDecoder,
+    last: Option<Reply>,
+}
+
+impl Serial for Loopback {
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, SerialError> {
+        let n = (self.len - self.pos).min(buf.len()).min(7); // odd sizes: frames split
+        buf[..n].copy_from_slice(&self.input[self.pos..self.pos + n]);
+        self.pos += n;
+        Ok(n)
+    }
+    fn write_all(&mut self, bytes: &[u8]) -> Result<(), SerialError> {
+        for &b in bytes {
+            if let Some(Ok(r)) = self.decoder.push::<Response>(b) {
+                self.last = Some(r.reply);
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Loopback {
+    fn send(&mut self, id: u16, command: Command) {
+        let mut frame = [0u8; MAX_FRAME_LEN];
+        if let Ok(n) = encode_frame(&Request { id, command }, &mut frame) {
+            self.input[self.len..self.len + n].copy_from_slice(&frame[..n]);
+            self.len += n;
+        }
+    }
+}
+
+/// A clock that advances 1 us per reading.
+struct Ticks(u64);
+
+impl Clock for Ticks {
+    fn now_us(&mut self) -> u64 {
+        self.0 += 1;
+        self.0
+    }
+}
+
+/// Flash `image` through frames; the last reply.
+fn update(fw: &mut Firmware<RamFlash>, image: &[u8], buf: &mut [u8]) -> Option<Reply> {
+    let mut link = Loopback {
+        input: [0; 4096],
+        len: 0,
+        pos: 0,
+        decoder: FrameDecoder::new(),
+        last: None,
+    };
+    let digest = image_digest(image);
+    link.send(1, Command::hello());
+    link.send(
+        2,
+        Command::Begin {
+            len: image.len() as u32,
+            digest,
+        },
+    );
+    for (i, c) in image.chunks(512).enumerate() {
+        let data = heapless::Vec::from_slice(c).ok()?;
+        link.send(
+            3 + i as u16,
+            Command::Chunk {
+                offset: (i * 512) as u32,
+                data,
+            },
+        );
+    }
+    link.send(100, Command::Finish);
+    let mut clock = Ticks(0);
+    while link.pos < link.len {
+        fw.poll(&mut link, buf, &mut clock).ok()?;
+    }
+    link.last
+}
+
+/// The firmware logic on an in-RAM flash.
+fn firmware_checks() -> i32 {
+    let mut flash = RamFlash {
+        data: [0xff; FLASH_LEN],
+    };
+    flash.data[0] = 0xff; // touch it: the array lives on the stack
+    let platform = Platform {
+        key: example_public_key(),
+        erased: 0xff,
+    };
+    let mut buf = [0u8; 2 * POLICY_IMAGE_LEN];
+    let Ok(mut fw) = Firmware::start(flash, platform, &mut buf) else {
+        return 20;
+    };
+    if fw.booted().boot != Boot::Fallback || fw.pilot(&buf) != Pilot::Fallback {
+        return 21;
+    }
+    let signing = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+    let mut image = [0u8; POLICY_IMAGE_LEN];
+    let policy = PackedPolicy::from_policy(&Style::LM2);
+    if ImageBuilder::new(&policy)
+        .style("LM2")
+        .sequence(5)
+        .write_signed(&mut image, &signing)
+        .is_err()
+    {
+        return 22;
+    }
+    match update(&mut fw, &image, &mut buf) {
+        Some(Reply::Booted(Boot::Image {
+            slot: Slot::A,
+            sequence: 5,
+            confirmed: true,
+            ..
+        })) => {}
+        _ => return 23,
+    }
+    if fw.reboot(&mut buf).is_err() || fw.booted().sequence() != Some(5) {
+        return 24;
+    }
+    let Pilot::Image(booted) = fw.pilot(&buf) else {
+        return 25;
+    };
+    let mut c = Controller::new(Pilot::Image(booted), TrafficModel::DEFAULT, 7);
+    let mut reference = Simulator::new(TrafficModel::DEFAULT, 7);
+    for _ in 0..1_200 {
+        let (s, a) = c.step();
+        if s != reference.state() || a != Style::LM2.action(s) {
+            return 26;
+        }
+        reference.step(a);
+    }
+    // A tampered image (one bit, CRC fixed, not re-signed) is refused and not booted.
+    let mut bad = [0u8; POLICY_IMAGE_LEN];
+    let policy = PackedPolicy::from_policy(&Style::MN);
+    if ImageBuilder::new(&policy)
+        .style("MN")
+        .sequence(6)
+        .write_signed(&mut bad, &signing)
+        .is_err()
+    {
+        return 27;
+    }
+    bad[400] ^= 0x08;
+    let body = POLICY_IMAGE_LEN - 68;
+    let crc = hwirl_core::image::crc32(&bad[..body]);
+    bad[body..body + 4].copy_from_slice(&crc.to_le_bytes());
+    match update(&mut fw, &bad, &mut buf) {
+        Some(Reply::Refused(Refusal::Image(ImageError::Signature))) => {}
+        _ => return 28,
+    }
+    if fw.booted().sequence() != Some(5) {
+        return 29;
     }
     0
 }
