@@ -239,7 +239,7 @@ pub fn irl<M: Mdp + ?Sized>(
             config.gamma
         )));
     }
-    if !(config.epsilon >= 0.0) {
+    if config.epsilon.is_nan() || config.epsilon < 0.0 {
         return Err(IrlError::Config(format!(
             "epsilon must be >= 0, got {}",
             config.epsilon

@@ -390,7 +390,7 @@ impl SparseMdp {
                         states,
                     });
                 }
-                if !(p >= 0.0) {
+                if p.is_nan() || p < 0.0 {
                     return Err(SparseMdpError::NotDistribution { pair, sum: p });
                 }
                 sum += p;
@@ -406,7 +406,7 @@ impl SparseMdp {
             )));
         }
         let total: f64 = start.iter().sum();
-        if start.iter().any(|&p| !(p >= 0.0)) || (total - 1.0).abs() > SUM_TOLERANCE {
+        if start.iter().any(|&p| p.is_nan() || p < 0.0) || (total - 1.0).abs() > SUM_TOLERANCE {
             return Err(SparseMdpError::Start(format!("sums to {total}, not 1")));
         }
         Ok(SparseMdp {
@@ -548,7 +548,7 @@ mod tests {
         // A reward that is zero outside a few hundred states.
         let mut r = random_vec(STATES * ACTIONS, 5);
         r.iter_mut().enumerate().for_each(|(i, x)| {
-            if (i / ACTIONS) % 17 != 0 {
+            if !(i / ACTIONS).is_multiple_of(17) {
                 *x = 0.0;
             }
         });

@@ -114,7 +114,7 @@ impl PcaParams {
         let mut order: Vec<usize> = (0..tau).collect();
         order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
         let top = eigen.eigenvalues[order[0]];
-        if !(top > 0.0) {
+        if top.is_nan() || top <= 0.0 {
             return Err(PcaError::NoVariance);
         }
         let denom = (tau - 1) as f64;
