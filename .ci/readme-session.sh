@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# Runs the README's firmware session exactly as written (the shell block between the
+# `firmware-session` markers), from the repository root, and fails if any command fails.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+script=$(sed -n '/<!-- firmware-session:begin -->/,/<!-- firmware-session:end -->/p' README.md \
+    | sed -n '/^```sh$/,/^```$/p' | sed '1d;$d')
+if [ -z "$script" ]; then
+    echo "README.md has no firmware session block" >&2
+    exit 1
+fi
+printf '%s\n' "$script"
+bash -euo pipefail -c "$script"
