@@ -196,27 +196,44 @@ impl<F: NorFlash> Firmware<F> {
             return Reply::Refused(Refusal::Flash);
         }
         self.updater = updater;
-        if let Boot::Image {
-            confirmed: false, ..
-        } = self.booted.boot
-        {
-            let mut c = Controller::new(self.pilot(buf), TrafficModel::DEFAULT, SELF_TEST_SEED);
-            let passed = self_test(&mut c, clock, SELF_TEST_STEPS).is_ok();
-            if !passed {
-                // The attempt flag is set: this boot reverts to the other slot.
-                return match self.reboot(buf) {
-                    Ok(()) => {
-                        self.updater = Updater::new();
-                        Reply::Refused(Refusal::SelfTest)
-                    }
-                    Err(_) => Reply::Refused(Refusal::Flash),
-                };
+        match self.test_and_confirm(buf, clock) {
+            Ok(true) => Reply::Booted(self.booted.boot.clone()),
+            Ok(false) => {
+                self.updater = Updater::new();
+                Reply::Refused(Refusal::SelfTest)
             }
-            if self.confirm().is_err() {
-                return Reply::Refused(Refusal::Flash);
-            }
+            Err(_) => Reply::Refused(Refusal::Flash),
         }
-        Reply::Booted(self.booted.boot.clone())
+    }
+
+    /// If the booted image runs in its test state: drive its self-test (on its own
+    /// traffic, [`SELF_TEST_SEED`]) and confirm it when it passes, or reboot (which
+    /// reverts it) when it fails. Returns whether a tested image passed (true when there
+    /// was nothing to test).
+    ///
+    /// # Errors
+    /// A flash error while confirming or rebooting.
+    pub fn test_and_confirm<C: Clock>(
+        &mut self,
+        buf: &mut [u8],
+        clock: &mut C,
+    ) -> Result<bool, F::Error> {
+        if !matches!(
+            self.booted.boot,
+            Boot::Image {
+                confirmed: false,
+                ..
+            }
+        ) {
+            return Ok(true);
+        }
+        let mut c = Controller::new(self.pilot(buf), TrafficModel::DEFAULT, SELF_TEST_SEED);
+        if self_test(&mut c, clock, SELF_TEST_STEPS).is_err() {
+            // The attempt flag is set: this boot reverts to the other slot.
+            self.reboot(buf)?;
+            return Ok(false);
+        }
+        self.confirm()
     }
 
     /// A new serial connection: forget a partial frame, expect a new hello. An update in

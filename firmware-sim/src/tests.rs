@@ -496,11 +496,14 @@ pub(crate) struct Survived {
     pub new: u64,
 }
 
-/// One life of the vehicle: power on (boot), then the host's whole update of `new`
-/// unless it already runs. Returns the flash, powered on again if its budget cut it.
+/// One life of the vehicle: power on (boot; a test image runs its self-test and is
+/// confirmed, as the control loop does), then the host's whole update of `new` unless it
+/// already runs. Returns the flash, powered on again if its budget cut it.
 fn life<const W: usize>(flash: SimFlash<W>, erased: u8, new: &[u8], buf: &mut [u8]) -> SimFlash<W> {
     let mut fw = Firmware::new(flash, platform(erased));
-    if fw.reboot(buf).is_ok() && booted_seq(&fw) != Some(2) {
+    let mut clock = FAST;
+    let up = fw.reboot(buf).is_ok() && fw.test_and_confirm(buf, &mut clock).is_ok();
+    if up && booted_seq(&fw) != Some(2) {
         Host::new().update(&mut fw, new, buf);
     }
     let mut f = fw.into_flash();
@@ -572,7 +575,10 @@ pub(crate) fn sweep<const W: usize>(erased: u8, stride: u64) -> (u64, Survived) 
 }
 
 /// Random double and triple cuts: each life (boot, then the update if the new image is
-/// not running) gets its own random cut point.
+/// not running) gets its own random cut point: half of them anywhere, half in the last 64
+/// byte operations of a life (the commit record, the attempt and confirm flags), where
+/// uniform points would rarely fall. After the cuts, a reboot must boot the old or the
+/// new image, and an uncut retry must complete the update.
 pub(crate) fn multi_cuts<const W: usize>(erased: u8, runs: u32, cuts: u32, seed: u64) -> Survived {
     let new = image(Style::MN, 2);
     let initial = flashed::<W>(erased, &[image(Style::LM3, 1)]);
@@ -590,10 +596,27 @@ pub(crate) fn multi_cuts<const W: usize>(erased: u8, runs: u32, cuts: u32, seed:
         let mut contents = initial.clone();
         for cut in 0..cuts {
             let mut f = SimFlash::<W>::from_bytes(contents, erased, u64::from(run * 7 + cut));
-            f.set_power_budget(Some(u64::from(rng.below(total as u32))));
+            let k = if rng.below(2) == 0 {
+                total.saturating_sub(1 + u64::from(rng.below(64)))
+            } else {
+                u64::from(rng.below(total as u32))
+            };
+            f.set_power_budget(Some(k));
             contents = life(f, erased, &new, &mut buf).contents().to_vec();
         }
-        check_after_cuts::<W>(contents, erased, &mut buf, &mut s);
+        let after = check_after_cuts::<W>(contents, erased, &mut buf, &mut s);
+        let f = life(
+            SimFlash::<W>::from_bytes(after, erased, 2),
+            erased,
+            &new,
+            &mut buf,
+        );
+        let fw = Firmware::start(f, platform(erased), &mut buf).unwrap();
+        assert_eq!(
+            booted_seq(&fw),
+            Some(2),
+            "retry after {cuts} cuts did not complete"
+        );
     }
     s
 }

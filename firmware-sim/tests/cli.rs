@@ -19,7 +19,10 @@ fn every_subcommand_shows_an_example() {
     for sub in ["serve", "drive"] {
         let (ok, out, _) = fw(&[sub, "--help"]);
         assert!(ok);
-        assert!(out.contains(&format!("Examples:\n  hwirl-fw {sub} --flash")), "{out}");
+        assert!(
+            out.contains(&format!("Examples:\n  hwirl-fw {sub} --flash")),
+            "{out}"
+        );
     }
 }
 
@@ -39,14 +42,23 @@ fn errors_are_one_line() {
     let (ok, _, err) = fw(&["drive", "--flash", short.to_str().unwrap(), "--ticks", "10"]);
     assert!(!ok);
     assert_eq!(err.lines().count(), 1, "{err}");
-    assert!(err.contains("100 bytes, expected a flash file of 917504 bytes"), "{err}");
+    assert!(
+        err.contains("100 bytes, expected a flash file of 917504 bytes"),
+        "{err}"
+    );
     let key = dir.path().join("bad.pub");
     std::fs::write(&key, "xyz\n").unwrap();
     let (ok, _, err) = fw(&["drive", "--flash", flash, "--pubkey", key.to_str().unwrap()]);
     assert!(!ok);
-    assert!(err.ends_with("bad.pub: expected a public key of 64 hex digits\n"), "{err}");
+    assert!(
+        err.ends_with("bad.pub: expected a public key of 64 hex digits\n"),
+        "{err}"
+    );
     let (ok, _, err) = fw(&["drive", "--flash", flash, "--write-size", "3"]);
-    assert!(!ok && err.contains("expected 1, 4 or 8, found `3`"), "{err}");
+    assert!(
+        !ok && err.contains("expected 1, 4 or 8, found `3`"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -56,7 +68,10 @@ fn an_empty_flash_drives_the_fallback_and_reports_it() {
     let flash = flash.to_str().unwrap();
     let (ok, out, err) = fw(&["drive", "--flash", flash, "--ticks", "2000", "--seed", "3"]);
     assert!(ok, "{err}");
-    assert!(out.starts_with("booted: no valid image: fallback policy"), "{out}");
+    assert!(
+        out.starts_with("booted: no valid image: fallback policy"),
+        "{out}"
+    );
     assert!(out.contains("2000 steps, 0 collisions"), "{out}");
     assert_eq!(std::fs::metadata(flash).unwrap().len(), 917_504);
     let (ok, out, _) = fw(&["drive", "--flash", flash, "--ticks", "50", "--json"]);
@@ -65,7 +80,12 @@ fn an_empty_flash_drives_the_fallback_and_reports_it() {
     assert_eq!(v["boot"], "fallback");
     assert_eq!(v["steps"], 50);
     assert_eq!(v["lane_fraction"].as_array().unwrap().len(), 5);
-    for field in ["collisions", "off_road_fraction", "firmware_state_bytes", "lookups_per_second"] {
+    for field in [
+        "collisions",
+        "off_road_fraction",
+        "firmware_state_bytes",
+        "lookups_per_second",
+    ] {
         assert!(v[field].is_number(), "{field}");
     }
 }
