@@ -10,4 +10,6 @@ if [ -z "$script" ]; then
     exit 1
 fi
 printf '%s\n' "$script"
-bash -euo pipefail -c "$script"
+# If a command fails, do not leave the background firmware waiting for a connection.
+bash -euo pipefail -c "trap 'kill \$(jobs -p) 2>/dev/null || true' EXIT
+$script"
