@@ -11,15 +11,16 @@ use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::highway::TrafficModel;
 use hwirl_core::image::ValidImage;
 use hwirl_core::wire::{
-    Boot, FIRMWARE_NAME_LEN, FrameDecoder, Info, MAX_FRAME_LEN, NakReason, PROTOCOL_VERSION,
-    Refusal, Reply, Request, Response, SCHEMA_HASH, SlotState, UNKNOWN_ID, encode_frame, key_id,
+    Boot, Command, FIRMWARE_NAME_LEN, FrameDecoder, Info, MAX_FRAME_LEN, NakReason,
+    PROTOCOL_VERSION, Refusal, Reply, Request, Response, SCHEMA_HASH, SlotState, UNKNOWN_ID,
+    encode_frame, key_id,
 };
 
 use crate::boot::{self, BootOutcome, Platform};
 use crate::control::{Controller, Pilot, SELF_TEST_SEED, SELF_TEST_STEPS, self_test};
-use crate::layout::SLOT_LEN;
+use crate::layout::{self, SLOT_LEN};
 use crate::serial::{Clock, Serial, SerialError};
-use crate::update::{Step, Updater};
+use crate::update::{Session, Step, Updater};
 
 /// The firmware's name and version, as reported in [`Info`].
 pub const FIRMWARE_NAME: &str = concat!("hwirl-fw ", env!("CARGO_PKG_VERSION"));
@@ -78,6 +79,11 @@ impl<F: NorFlash> Firmware<F> {
     /// What booted.
     pub const fn booted(&self) -> &BootOutcome {
         &self.booted
+    }
+
+    /// The update being received, if any (what the protocol state machine expects next).
+    pub const fn session(&self) -> Option<&Session> {
+        self.updater.session()
     }
 
     /// The platform (key, erased value).
@@ -163,28 +169,74 @@ impl<F: NorFlash> Firmware<F> {
 
     /// Answer one request. A committed update reboots into the new image, runs its
     /// self-test on `clock` and confirms it before the answer ([`Reply::Booted`]).
+    ///
+    /// An update that begins while the running image is still in its test state settles
+    /// the test first (self-test, then confirm or revert): the update erases the other
+    /// slot, which holds the image a failed test reverts to, so it must not be erased
+    /// while that image may still be needed.
     pub fn handle<C: Clock>(
         &mut self,
         request: &Request,
         buf: &mut [u8],
         clock: &mut C,
     ) -> Response {
+        let reply = self.reply(&request.command, buf, clock);
+        Response {
+            id: request.id,
+            reply,
+        }
+    }
+
+    fn reply<C: Clock>(&mut self, command: &Command, buf: &mut [u8], clock: &mut C) -> Reply {
+        if matches!(command, Command::Begin { .. }) && self.updater.has_hello() && self.testing() {
+            let hello = self.updater.clone();
+            match self.test_and_confirm(buf, clock) {
+                Ok(true) => {}
+                // Reverted (a reboot): keep the hello; no session can exist in a test boot.
+                Ok(false) => self.updater = hello.without_session(),
+                Err(_) => return Reply::Refused(Refusal::Flash),
+            }
+        }
         let step = self.updater.handle(
-            &request.command,
+            command,
             &mut self.flash,
             &self.platform,
             &self.booted.boot,
             buf,
         );
-        let reply = match step {
+        match step {
+            Step::Reply(r) if matches!(command, Command::Finish) => {
+                // Finish read the received image into `buf`, over the running one: put
+                // the running image back, so the control loop keeps driving with it.
+                match self.reload(buf) {
+                    Ok(()) => r,
+                    Err(_) => Reply::Refused(Refusal::Flash),
+                }
+            }
             Step::Reply(r) => r,
             Step::Info => Reply::Info(self.info()),
             Step::Committed { .. } => self.boot_new(buf, clock),
-        };
-        Response {
-            id: request.id,
-            reply,
         }
+    }
+
+    /// Whether the running image is in its test state (booted, not yet confirmed).
+    fn testing(&self) -> bool {
+        matches!(
+            self.booted.boot,
+            Boot::Image {
+                confirmed: false,
+                ..
+            }
+        )
+    }
+
+    /// Read the running image back into `buf`.
+    fn reload(&mut self, buf: &mut [u8]) -> Result<(), F::Error> {
+        let (Some(slot), Some(image)) = (self.booted.slot(), buf.get_mut(..self.booted.image_len))
+        else {
+            return Ok(());
+        };
+        self.flash.read(layout::slot_start(slot), image)
     }
 
     /// Reboot into a committed image, self-test it and confirm it.
@@ -218,13 +270,7 @@ impl<F: NorFlash> Firmware<F> {
         buf: &mut [u8],
         clock: &mut C,
     ) -> Result<bool, F::Error> {
-        if !matches!(
-            self.booted.boot,
-            Boot::Image {
-                confirmed: false,
-                ..
-            }
-        ) {
+        if !self.testing() {
             return Ok(true);
         }
         let mut c = Controller::new(self.pilot(buf), TrafficModel::DEFAULT, SELF_TEST_SEED);

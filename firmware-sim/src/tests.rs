@@ -488,6 +488,86 @@ fn a_damaged_slot_is_never_used() {
     );
 }
 
+/// Found while writing the `frame_decode` fuzz target (its recorded `stale-update` seed
+/// reproduces it: the booted image in the buffer fails its check): Finish reads the
+/// received image into the image buffer to validate it, over the running image, and a
+/// refused update left it there, so the control loop would have driven with the refused
+/// (here: stale, but validly signed) image while reporting the running one.
+#[test]
+fn a_refused_update_leaves_the_running_image_in_the_buffer() {
+    let contents = flashed::<4>(0xff, &[image(Style::LM3, 1), image(Style::MN, 2)]);
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = Firmware::start(
+        SimFlash::<4>::from_bytes(contents, 0xff, 1),
+        platform(0xff),
+        &mut buf,
+    )
+    .unwrap();
+    let mut tampered = image(Style::RN, 3);
+    tampered[400] ^= 0x02;
+    for (img, refusal) in [
+        (image(Style::LM3, 1), Refusal::Stale { booted: 2 }),
+        (tampered, Refusal::Image(ImageError::Crc)),
+    ] {
+        let r = Host::new().update(&mut fw, &img, &mut buf);
+        assert_eq!(r, Reply::Refused(refusal));
+        match fw.pilot(&buf) {
+            Pilot::Image(i) => assert_eq!((i.sequence(), i.style_name()), (2, "MN")),
+            Pilot::Fallback => panic!("the running image is gone from the buffer"),
+        }
+    }
+}
+
+/// Found while writing the `flash_session` fuzz target (its seed
+/// `pending-then-update-before-self-test` reproduces it: "nothing booted although the old
+/// image existed"): a power cut right after an update's commit record leaves the new image
+/// pending; the next boot runs it in its test state, and `hwirl-fw serve` takes commands
+/// before any self-test. An update begun then erased the other slot, the confirmed image
+/// the test would revert to, so a second cut left nothing bootable.
+#[test]
+fn an_update_begun_during_a_test_boot_settles_the_test_first() {
+    let old = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    // Cut the update of sequence 2 right after its commit record (9,904 byte operations).
+    let mut fw = Firmware::start(
+        SimFlash::<4>::from_bytes(old, 0xff, 1),
+        platform(0xff),
+        &mut buf,
+    )
+    .unwrap();
+    fw.flash_mut().set_power_budget(Some(9_904));
+    Host::new().update(&mut fw, &image(Style::MN, 2), &mut buf);
+    let mut flash = fw.into_flash();
+    assert!(flash.is_off());
+    flash.power_on();
+    let mut fw = Firmware::start(flash, platform(0xff), &mut buf).unwrap();
+    assert!(matches!(
+        fw.booted().boot,
+        Boot::Image {
+            sequence: 2,
+            confirmed: false,
+            ..
+        }
+    ));
+    // No self-test yet: an update begins, and the power fails while it erases slot A.
+    let mut host = Host::new();
+    host.send(&mut fw, Command::hello(), &mut buf);
+    fw.flash_mut().set_power_budget(Some(6_000));
+    let img = image(Style::RN, 3);
+    let begin = Command::Begin {
+        len: img.len() as u32,
+        digest: image_digest(&img),
+    };
+    host.send(&mut fw, begin, &mut buf);
+    let mut flash = fw.into_flash();
+    assert!(flash.is_off());
+    flash.power_on();
+    let fw = Firmware::start(flash, platform(0xff), &mut buf).unwrap();
+    // Begin confirmed the running image before erasing the other slot.
+    assert_eq!(fw.booted().slots[1], SlotState::Confirmed { sequence: 2 });
+    assert_eq!(booted_seq(&fw), Some(2));
+}
+
 /// Cut points survived by a sweep, and which image booted after them.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Survived {

@@ -87,6 +87,21 @@ impl Updater {
         self.session.as_ref()
     }
 
+    /// Whether the hello exchange succeeded on this link.
+    pub const fn has_hello(&self) -> bool {
+        self.hello
+    }
+
+    /// The same link state (hello) without an update in progress, e.g. after the running
+    /// image changed under the session.
+    pub const fn without_session(self) -> Updater {
+        Updater {
+            hello: self.hello,
+            session: None,
+            committed: false,
+        }
+    }
+
     /// Handle one command. `running` is what the firmware booted; `buf` is the image
     /// buffer (its length bounds the image length), used by Finish to validate.
     pub fn handle<F: NorFlash>(
