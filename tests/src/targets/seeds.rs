@@ -1,0 +1,365 @@
+//! The seed corpus of the firmware targets, as it is made: `fuzz/corpus/frame_decode/`
+//! holds byte streams recorded on the loopback link between the real `hwirl flash`
+//! client ([`hwirl::flash::flash`]) and the real `hwirl-fw serve` loop
+//! ([`hwirl_fw::sim::run::serve`]); `fuzz/corpus/boot_from_flash/` holds the record and
+//! slot bytes of flashes left by real updates, finished or cut; `fuzz/corpus/flash_session/`
+//! holds updates with cuts at the interesting points (erase, image, commit record,
+//! attempt and confirm flags).
+//!
+//! Regenerate with
+//! `cargo test -p hwirl-tests --test fuzz_corpus -- --ignored write_the_firmware_seed_corpus`.
+
+use std::io::{Read, Write};
+use std::net::{Shutdown, SocketAddr, TcpListener, TcpStream};
+use std::path::Path;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::thread;
+
+use hwirl::flash::{FlashOptions, flash};
+use hwirl_core::image::example_public_key;
+use hwirl_core::wire::Boot;
+use hwirl_fw::sim::flash::SimFlash;
+use hwirl_fw::sim::link::LinkFaults;
+use hwirl_fw::sim::run::{FlashModel, ServeConfig, serve};
+
+use super::firmware::{
+    Base, Host, Model, Op, REPAIR_IMAGES, RESEAL_RECORDS, Which, boot_input, frame_input,
+    new_image, old_image, platform, session_input, template, window_of,
+};
+
+/// One seed file.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Seed {
+    /// The fuzz target (a folder of `fuzz/corpus/`).
+    pub target: &'static str,
+    /// The file name.
+    pub name: String,
+    /// The contents.
+    pub bytes: Vec<u8>,
+}
+
+/// What one update sent over the link, each way.
+#[derive(Debug)]
+pub struct Recorded {
+    /// Host to firmware: request frames.
+    pub requests: Vec<u8>,
+    /// Firmware to host: response frames.
+    pub responses: Vec<u8>,
+    /// What the client reported.
+    pub outcome: Result<Boot, hwirl::flash::FlashError>,
+}
+
+/// Copy `from` to `to`, recording what passes, until `from` closes.
+fn pump(mut from: TcpStream, mut to: TcpStream) -> Vec<u8> {
+    let mut seen = Vec::new();
+    let mut buf = [0u8; 4096];
+    while let Ok(n @ 1..) = from.read(&mut buf) {
+        seen.extend_from_slice(&buf[..n]);
+        if to.write_all(&buf[..n]).is_err() {
+            break;
+        }
+    }
+    let _ = to.shutdown(Shutdown::Write);
+    seen
+}
+
+/// Flash `image` with the real client into the real `serve` loop, whose flash starts as
+/// `contents` (write size 4, erased 0xFF: the simulator's defaults), through a recording
+/// proxy.
+pub fn record_update(contents: &[u8], image: &[u8]) -> Recorded {
+    static RUN: AtomicU32 = AtomicU32::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "hwirl-seeds-{}-{}",
+        std::process::id(),
+        RUN.fetch_add(1, Ordering::Relaxed)
+    ));
+    std::fs::create_dir_all(&dir).expect("temporary folder");
+    let path = dir.join("flash.bin");
+    std::fs::write(&path, contents).expect("flash file");
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let fw_addr = listener.local_addr().expect("address");
+    let config = ServeConfig {
+        flash: path,
+        key: example_public_key(),
+        model: FlashModel::default(),
+        faults: LinkFaults::default(),
+        connections: Some(1),
+    };
+    let firmware = thread::spawn(move || serve(&config, &listener, &mut std::io::sink()));
+    let proxy = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let proxy_addr: SocketAddr = proxy.local_addr().expect("address");
+    let recorder = thread::spawn(move || {
+        let (client, _) = proxy.accept().expect("accept");
+        let server = TcpStream::connect(fw_addr).expect("connect");
+        let (c2, s2) = (
+            client.try_clone().expect("clone"),
+            server.try_clone().expect("clone"),
+        );
+        let up = thread::spawn(move || pump(c2, s2));
+        let responses = pump(server, client);
+        (up.join().expect("pump"), responses)
+    });
+    // A refused update (the stale one) is recorded as it happened.
+    let outcome = flash(proxy_addr, image, &FlashOptions::default(), &mut |_, _| {})
+        .map(|report| report.booted);
+    let (requests, responses) = recorder.join().expect("recorder");
+    firmware.join().expect("firmware").expect("serve");
+    let _ = std::fs::remove_dir_all(&dir);
+    Recorded {
+        requests,
+        responses,
+        outcome,
+    }
+}
+
+/// The flash after a real update of the new image onto the old one (write size 4, erased
+/// 0xFF), with the power cut after `cut` byte operations (`None`: uncut).
+pub fn cut_update(cut: Option<u64>) -> Vec<u8> {
+    let model = Model::from_bits(1);
+    let mut buf = vec![0u8; hwirl_core::image::MAX_IMAGE_LEN];
+    let flash = SimFlash::<4>::from_bytes(template(model, Base::Old).to_vec(), model.erased, 5);
+    let mut fw =
+        hwirl_fw::firmware::Firmware::start(flash, platform(model.erased), &mut buf).expect("boot");
+    fw.flash_mut().set_power_budget(cut);
+    Host::default().update(&mut fw, new_image(), &mut buf);
+    let mut flash = fw.into_flash();
+    flash.power_on();
+    flash.contents().to_vec()
+}
+
+/// Byte operations of the uncut update of [`cut_update`], by phase: erasing the record
+/// sector and the image's sector (8,192), the image (1,680), the commit record (32), the
+/// attempt and confirm flags of the test boot (8 each).
+pub const CUT_POINTS: [(&str, u16); 8] = [
+    ("erase-record", 2_000),
+    ("erase-slot", 6_000),
+    ("image-first-chunk", 8_300),
+    ("image-last-word", 9_870),
+    ("commit-torn", 9_890),
+    ("after-commit", 9_904),
+    ("attempt-torn", 9_909),
+    ("confirm-torn", 9_917),
+];
+
+/// Every seed of the firmware targets.
+pub fn firmware_seeds() -> Vec<Seed> {
+    let mut seeds = recorded_seeds();
+    seeds.extend(built_seeds());
+    seeds
+}
+
+fn adder(seeds: &mut Vec<Seed>) -> impl FnMut(&'static str, String, Vec<u8>) + '_ {
+    |target, name, bytes| {
+        seeds.push(Seed {
+            target,
+            name,
+            bytes,
+        })
+    }
+}
+
+/// The seeds of `frame_decode`: streams recorded on the link (they depend on the
+/// client's timing only if it had to retransmit, which a clean loopback link never
+/// makes it do).
+pub fn recorded_seeds() -> Vec<Seed> {
+    let mut seeds = Vec::new();
+    let mut add = adder(&mut seeds);
+    let m4 = Model::from_bits(1);
+
+    // frame_decode: recorded streams.
+    let onto_erased = record_update(template(m4, Base::Erased), new_image());
+    let onto_old = record_update(template(m4, Base::Old), new_image());
+    let stale = record_update(template(m4, Base::OldAndNew), old_image());
+    let fd = "frame_decode";
+    add(
+        fd,
+        "update-onto-erased".into(),
+        frame_input(m4, Base::Erased, &[255], &onto_erased.requests),
+    );
+    add(
+        fd,
+        "update-onto-old-varied-chunks".into(),
+        frame_input(m4, Base::Old, &[7, 64, 1, 200], &onto_old.requests),
+    );
+    add(
+        fd,
+        "stale-update".into(),
+        frame_input(m4, Base::OldAndNew, &[128], &stale.requests),
+    );
+    add(
+        fd,
+        "responses".into(),
+        frame_input(m4, Base::Erased, &[255], &onto_old.responses),
+    );
+    add(
+        fd,
+        "update-write-size-8-erased-00".into(),
+        frame_input(
+            Model::from_bits(2 | 4),
+            Base::Erased,
+            &[31],
+            &onto_erased.requests,
+        ),
+    );
+    let mut damaged = onto_old.requests.clone();
+    for i in [5, 600, 1200] {
+        if let Some(b) = damaged.get_mut(i) {
+            *b ^= 0x21;
+        }
+    }
+    if let Some(at) = damaged.iter().rposition(|&b| b == 0) {
+        damaged.remove(at);
+    }
+    add(
+        fd,
+        "damaged-with-idle-polls".into(),
+        frame_input(m4, Base::Old, &[0, 13], &damaged),
+    );
+
+    drop(add);
+    seeds
+}
+
+/// The seeds of `boot_from_flash` and `flash_session`: deterministic.
+pub fn built_seeds() -> Vec<Seed> {
+    let mut seeds = Vec::new();
+    let mut add = adder(&mut seeds);
+    let m4 = Model::from_bits(1);
+
+    // boot_from_flash: record and slot bytes of real updates.
+    let bf = "boot_from_flash";
+    for (i, model) in Model::ALL.into_iter().enumerate() {
+        let both = window_of(template(model, Base::OldAndNew));
+        add(
+            bf,
+            format!("old-and-new-{i}"),
+            boot_input(model, Base::Erased, 0, &both),
+        );
+    }
+    for (name, cut) in CUT_POINTS {
+        let contents = cut_update(Some(u64::from(cut)));
+        add(
+            bf,
+            format!("cut-{name}"),
+            boot_input(m4, Base::Erased, 0, &window_of(&contents)),
+        );
+    }
+    let mut tampered = window_of(&cut_update(None));
+    let b = 2 * super::firmware::RECORD_WINDOW + super::firmware::SLOT_WINDOW;
+    tampered[b + 300] ^= 0x01;
+    add(
+        bf,
+        "tampered-resealed".into(),
+        boot_input(m4, Base::Erased, REPAIR_IMAGES | RESEAL_RECORDS, &tampered),
+    );
+
+    // flash_session: updates with cuts, a stale update, and the other models.
+    let fs = "flash_session";
+    add(
+        fs,
+        "update-uncut".into(),
+        session_input(m4, true, None, &[Op::Update(Which::New)]),
+    );
+    for (name, cut) in CUT_POINTS {
+        add(
+            fs,
+            format!("update-cut-{name}"),
+            session_input(m4, true, Some(cut), &[Op::Update(Which::New)]),
+        );
+    }
+    add(
+        fs,
+        "update-then-stale-old".into(),
+        session_input(
+            m4,
+            true,
+            None,
+            &[Op::Update(Which::New), Op::Update(Which::Old), Op::Status],
+        ),
+    );
+    add(
+        fs,
+        "pending-then-update-before-self-test".into(),
+        session_input(
+            m4,
+            true,
+            Some(CUT_POINTS[5].1),
+            &[
+                Op::Update(Which::New),
+                Op::Hello,
+                Op::Cut(7_000),
+                Op::Begin(Which::New),
+                Op::NextChunk(Which::New),
+            ],
+        ),
+    );
+    add(
+        fs,
+        "step-by-step-resume".into(),
+        session_input(
+            m4,
+            true,
+            None,
+            &[
+                Op::Hello,
+                Op::Begin(Which::New),
+                Op::NextChunk(Which::New),
+                Op::ChunkAt(Which::New, 100, 300),
+                Op::LinkReset,
+                Op::Hello,
+                Op::Begin(Which::New),
+                Op::NextChunk(Which::New),
+                Op::NextChunk(Which::New),
+                Op::NextChunk(Which::New),
+                Op::NextChunk(Which::New),
+                Op::Finish,
+                Op::Reset,
+                Op::SelfTest,
+                Op::Status,
+            ],
+        ),
+    );
+    add(
+        fs,
+        "bogus-commands".into(),
+        session_input(
+            m4,
+            false,
+            None,
+            &[
+                Op::BogusHello(1, 7),
+                Op::Hello,
+                Op::BogusBegin(70_000, 3),
+                Op::BogusChunk(0, vec![0xa5; 64]),
+                Op::Finish,
+                Op::Update(Which::New),
+            ],
+        ),
+    );
+    for (i, model) in Model::ALL.into_iter().enumerate() {
+        add(
+            fs,
+            format!("update-commit-torn-model-{i}"),
+            session_input(
+                model,
+                true,
+                Some(CUT_POINTS[4].1),
+                &[Op::Update(Which::New)],
+            ),
+        );
+    }
+    drop(add);
+    seeds
+}
+
+/// Write [`firmware_seeds`] into `corpus/<target>/<name>`.
+///
+/// # Panics
+/// A file cannot be written.
+pub fn write_seeds(corpus: &Path) {
+    for seed in firmware_seeds() {
+        let dir = corpus.join(seed.target);
+        std::fs::create_dir_all(&dir).expect("corpus folder");
+        std::fs::write(dir.join(&seed.name), &seed.bytes).expect("seed file");
+    }
+}
