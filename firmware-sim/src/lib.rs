@@ -64,6 +64,9 @@ pub const BUILT_IN_KEY_HEX: &str = match option_env!("HWIRL_FW_PUBKEY") {
 /// The built-in public key's bytes (checked when the crate compiles).
 pub const BUILT_IN_KEY: [u8; 32] = parse_key(BUILT_IN_KEY_HEX);
 
+// Like `parse_key`, only ever evaluated at compile time (for the constant
+// `BUILT_IN_KEY`): the panic is a build error on a bad HWIRL_FW_PUBKEY, never a run-time
+// branch.
 #[allow(clippy::panic)]
 const fn hex_digit(c: u8) -> u8 {
     match c {

@@ -61,6 +61,160 @@ fn errors_are_one_line() {
     );
 }
 
+/// Assert `hwirl-fw args` fails with status `code` and one stderr line containing every
+/// fragment.
+fn fails_with(args: &[&str], code: i32, fragments: &[&str]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hwirl-fw"))
+        .args(args)
+        .output()
+        .unwrap();
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(out.status.code(), Some(code), "hwirl-fw {args:?}: {err}");
+    assert_eq!(
+        err.lines().count(),
+        1,
+        "hwirl-fw {args:?}: not one line:\n{err}"
+    );
+    assert!(err.starts_with("error: "), "{err}");
+    for f in fragments {
+        assert!(err.contains(f), "hwirl-fw {args:?}: `{err}` lacks `{f}`");
+    }
+}
+
+/// Every class of bad input to `hwirl-fw`: one line naming what and where, status 2 for
+/// a usage error, 1 for a bad file or address.
+#[test]
+fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+    let flash = p("flash.bin");
+    // Usage errors: clap's message on one line.
+    fails_with(
+        &["serve", "--flash", &flash, "--listen", "nonsense"],
+        2,
+        &[
+            "invalid value 'nonsense' for '--listen <ADDR:PORT>'",
+            "(see --help)",
+        ],
+    );
+    fails_with(
+        &["serve", "--flash", &flash],
+        2,
+        &["required arguments were not provided: --listen <ADDR:PORT>"],
+    );
+    fails_with(
+        &["drive", "--flash", &flash, "--erased", "7f"],
+        2,
+        &["'--erased <ERASED>': expected ff or 00, found `7f`"],
+    );
+    fails_with(
+        &["drive", "--flash", &flash, "--write-size", "3"],
+        2,
+        &["expected 1, 4 or 8, found `3`"],
+    );
+    fails_with(
+        &[
+            "serve",
+            "--flash",
+            &flash,
+            "--listen",
+            "127.0.0.1:0",
+            "--link-drop",
+            "2",
+        ],
+        2,
+        &["'--link-drop <LINK_DROP>': expected a probability in [0, 1], found `2`"],
+    );
+    fails_with(&["drive", "--flash", &flash, "--ticks", "-3"], 2, &["'-3'"]);
+    fails_with(&["flash", "x.hwi"], 2, &["unrecognized subcommand 'flash'"]);
+    // Addresses: not loopback, or in use.
+    for addr in ["10.1.2.3:7878", "0.0.0.0:7878", "[::]:7878"] {
+        fails_with(
+            &["serve", "--flash", &flash, "--listen", addr],
+            1,
+            &[
+                addr,
+                "only listens on loopback addresses (127.0.0.0/8, ::1)",
+            ],
+        );
+    }
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    fails_with(
+        &["serve", "--flash", &flash, "--listen", &addr],
+        1,
+        &[&format!("cannot listen on {addr}: "), "in use"],
+    );
+    // Flash files: the wrong size (named once), a folder, a missing folder.
+    std::fs::write(p("short.bin"), [0xff; 100]).unwrap();
+    for sub in [
+        &["drive", "--flash", &p("short.bin")][..],
+        &[
+            "serve",
+            "--flash",
+            &p("short.bin"),
+            "--listen",
+            "127.0.0.1:0",
+        ],
+    ] {
+        fails_with(
+            sub,
+            1,
+            &["short.bin: 100 bytes, expected a flash file of 917504 bytes"],
+        );
+        let (_, _, err) = fw(sub);
+        assert_eq!(err.matches("short.bin").count(), 1, "{err}");
+    }
+    std::fs::create_dir(p("folder")).unwrap();
+    fails_with(&["drive", "--flash", &p("folder")], 1, &["folder: "]);
+    let (_, _, err) = fw(&["drive", "--flash", &p("folder")]);
+    assert_eq!(err.matches("os error").count(), 1, "said twice: {err}");
+    fails_with(
+        &["drive", "--flash", &p("missing/flash.bin")],
+        1,
+        &["missing/flash.bin: No such file or directory"],
+    );
+    // Public key files: missing, not hex, a secret key, a weak key.
+    fails_with(
+        &["drive", "--flash", &flash, "--pubkey", &p("none.pub")],
+        1,
+        &["none.pub: cannot read: No such file or directory"],
+    );
+    std::fs::write(p("hex.pub"), "zz".repeat(32)).unwrap();
+    fails_with(
+        &["drive", "--flash", &flash, "--pubkey", &p("hex.pub")],
+        1,
+        &["hex.pub: expected a public key of 64 hex digits"],
+    );
+    std::fs::write(
+        p("hwirl.key"),
+        format!("ed25519-secret-key {}\n", "ab".repeat(32)),
+    )
+    .unwrap();
+    fails_with(
+        &[
+            "serve",
+            "--flash",
+            &flash,
+            "--listen",
+            "127.0.0.1:0",
+            "--pubkey",
+            &p("hwirl.key"),
+        ],
+        1,
+        &["hwirl.key: this is a secret key file; give the public key (`hwirl.pub`)"],
+    );
+    // The identity point (y = 1) is a valid encoding of a small-order point.
+    std::fs::write(p("weak.pub"), format!("01{}\n", "00".repeat(31))).unwrap();
+    fails_with(
+        &["drive", "--flash", &flash, "--pubkey", &p("weak.pub")],
+        1,
+        &["weak.pub: a weak (small-order) Ed25519 key"],
+    );
+    // None of the failures created the flash file.
+    assert!(!dir.path().join("flash.bin").exists());
+}
+
 #[test]
 fn an_empty_flash_drives_the_fallback_and_reports_it() {
     let dir = tempfile::tempdir().unwrap();

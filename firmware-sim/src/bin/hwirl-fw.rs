@@ -3,14 +3,14 @@
 
 use std::io::{self, Write};
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use hwirl_fw::sim::link::LinkFaults;
 use hwirl_fw::sim::run::{
-    DriveConfig, FlashModel, ServeConfig, bind_loopback, drive, firmware_key, serve,
+    DriveConfig, FlashModel, ServeConfig, SimError, bind_loopback, drive, firmware_key, serve,
 };
 
 /// hwirl-fw: a simulated vehicle computer with two image slots in NOR flash, a serial
@@ -145,7 +145,7 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 connections: args.connections,
             };
             let listener = bind_loopback(args.listen)?;
-            serve(&config, &listener, out)?;
+            serve(&config, &listener, out).map_err(|e| name_the_file(e, &config.flash))?;
         }
         Command::Drive(args) => {
             let config = DriveConfig {
@@ -155,7 +155,7 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 ticks: args.ticks,
                 seed: args.seed,
             };
-            let run = drive(&config).with_context(|| format!("{}", args.flash.flash.display()))?;
+            let run = drive(&config).map_err(|e| name_the_file(e, &config.flash))?;
             if args.json {
                 writeln!(out, "{}", serde_json::to_string(&run.telemetry)?)?;
             } else {
@@ -166,8 +166,45 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
     Ok(())
 }
 
+/// A flash error names the flash file (an error opening it names it already).
+fn name_the_file(e: SimError, flash: &Path) -> anyhow::Error {
+    match e {
+        SimError::Flash(_) => anyhow::Error::new(e).context(flash.display().to_string()),
+        other => other.into(),
+    }
+}
+
+/// Help and version go to stdout as clap renders them; a usage error is one line on
+/// stderr (clap's message, which names the argument and the problem), exit status 2.
+/// (The same rule as the `hwirl` binary's.)
+fn usage_error(e: &clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    match e.kind() {
+        ErrorKind::DisplayHelp
+        | ErrorKind::DisplayVersion
+        | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand => {
+            let _ = e.print();
+            ExitCode::SUCCESS
+        }
+        _ => {
+            // clap's message up to its usage block, joined into one line.
+            let text = e.render().to_string();
+            let message: Vec<&str> = text
+                .lines()
+                .map(str::trim)
+                .take_while(|l| !l.is_empty() && !l.starts_with("Usage:"))
+                .collect();
+            eprintln!("{} (see --help)", message.join(" "));
+            ExitCode::from(2)
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return usage_error(&e),
+    };
     let stdout = io::stdout();
     let mut out = stdout.lock();
     match run(cli, &mut out).and_then(|()| out.flush().map_err(Into::into)) {
@@ -184,5 +221,28 @@ fn main() -> ExitCode {
             eprintln!("error: {e:#}");
             ExitCode::FAILURE
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn every_subcommand_has_help_with_an_example() {
+        let mut cli = Cli::command();
+        cli.build();
+        let mut seen = 0;
+        for sub in cli.get_subcommands_mut().filter(|s| s.get_name() != "help") {
+            let name = sub.get_name().to_owned();
+            let help = sub.render_long_help().to_string();
+            assert!(
+                help.contains(&format!("Examples:\n  hwirl-fw {name} --")),
+                "`hwirl-fw {name} --help` shows no example:\n{help}"
+            );
+            seen += 1;
+        }
+        assert_eq!(seen, 2);
     }
 }

@@ -114,12 +114,13 @@ pub struct SimFlash<const W: usize> {
 #[derive(Debug, thiserror::Error)]
 pub enum OpenError {
     /// Reading or creating the file failed.
-    #[error("{path}: {source}")]
+    // The I/O error is part of the message, not also a `source` (see `SimError::Io`).
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: String,
         /// The error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// The file is not a flash of the expected size.
     #[error("{path}: {found} bytes, expected a flash file of {expected} bytes")]
@@ -167,9 +168,9 @@ impl<const W: usize> SimFlash<W> {
     /// # Errors
     /// The file cannot be read or created, or has another size.
     pub fn open(path: &Path, len: usize, erased: u8, seed: u64) -> Result<SimFlash<W>, OpenError> {
-        let io = |source| OpenError::Io {
+        let io = |error| OpenError::Io {
             path: path.display().to_string(),
-            source,
+            error,
         };
         let mut file = File::options()
             .read(true)

@@ -61,12 +61,14 @@ pub enum SimError {
     #[error("{0}: the simulator only listens on loopback addresses (127.0.0.0/8, ::1)")]
     NotLoopback(SocketAddr),
     /// A socket operation failed.
-    #[error("{what}: {source}")]
+    // The I/O error is part of the message, so it is not also a `source` (a report that
+    // prints the chain would print it twice).
+    #[error("{what}: {error}")]
     Io {
         /// What was being done.
         what: String,
         /// The error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A write size the model does not offer.
     #[error("write size {0}: expected 1, 4 or 8")]
@@ -86,7 +88,7 @@ pub enum SimError {
 
 fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> SimError {
     let what = what.into();
-    move |source| SimError::Io { what, source }
+    move |error| SimError::Io { what, error }
 }
 
 /// Read a public key file (64 hex digits, as `hwirl keygen` writes `hwirl.pub`).
@@ -100,6 +102,11 @@ pub fn read_public_key(path: &Path) -> Result<PublicKey, SimError> {
     };
     let text = std::fs::read_to_string(path).map_err(|e| bad(&format!("cannot read: {e}")))?;
     let text = text.trim();
+    if text.starts_with("ed25519-secret-key ") {
+        return Err(bad(
+            "this is a secret key file; give the public key (`hwirl.pub`)",
+        ));
+    }
     if text.len() != 64 || !text.is_ascii() {
         return Err(bad("expected a public key of 64 hex digits"));
     }
@@ -109,7 +116,15 @@ pub fn read_public_key(path: &Path) -> Result<PublicKey, SimError> {
         *k = u8::from_str_radix(digits, 16)
             .map_err(|_| bad("expected a public key of 64 hex digits"))?;
     }
-    PublicKey::from_bytes(&key).map_err(|_| bad("not a valid Ed25519 public key"))
+    let key = PublicKey::from_bytes(&key).map_err(|_| bad("not a valid Ed25519 public key"))?;
+    if key.is_weak() {
+        // `verify_strict` refuses every signature for a small-order key: the firmware
+        // would boot the fallback and refuse every image.
+        return Err(bad(
+            "a weak (small-order) Ed25519 key, against which no image signature verifies",
+        ));
+    }
+    Ok(key)
 }
 
 /// The key to check images with: `--pubkey` if given, else the built-in one.
