@@ -6,6 +6,9 @@
 //!
 //! | module | what it holds |
 //! | --- | --- |
+//! | [`maxent`] | maximum causal entropy IRL: soft value iteration, L-BFGS on the dual |
+//! | [`bc`] | behaviour cloning, the paper's "direct policy learning" |
+//! | [`compare`] | every learner on the paper's experiment, side by side (`hwirl compare`) |
 //! | [`drive`] | simulated drives of a style or a learned policy, trajectories and summaries |
 //! | [`policy`] | tabular policies (one action per state) and their CSV form |
 //! | [`files`] | atomic output files and the typed error for bad input files |
@@ -20,11 +23,14 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod bc;
+pub mod compare;
 pub mod drive;
 pub mod experiment;
 pub mod features;
 pub mod files;
 pub mod irl;
+pub mod maxent;
 pub mod mdp;
 pub mod pca;
 pub mod play;

@@ -1,0 +1,651 @@
+//! Maximum causal entropy IRL (Ziebart, Bagnell and Dey, 2010; Ziebart's thesis, 2010,
+//! Ch. 6), discounted and infinite-horizon, over any [`Mdp`] and [`FeatureMap`].
+//!
+//! # Soft value iteration
+//!
+//! For a state-action reward `r` (in nats), the soft values solve
+//!
+//! `Q(s, a) = r(s, a) + gamma E[V(s') | s, a]`, `V(s) = log sum_a exp Q(s, a)`,
+//!
+//! and the maximum causal entropy policy is `pi(a | s) = exp(Q(s, a) - V(s))`. The backup
+//! goes through [`Mdp::q_values`] and a log-sum-exp per state shifted by the row's maximum
+//! (so it never overflows, and the largest term is exactly 1). The soft backup is monotone
+//! and shifts by `gamma c` when `V` shifts by `c`, which is all MacQueen's bounds need
+//! (see [`crate::solve`]): the solver stops when the half-width
+//! `gamma (M - m) / (2 (1 - gamma))` of the bounds is at most the tolerance and returns
+//! the midpoint. The span shrinks at the mixing rate of the soft policy's chain, not at
+//! `gamma`, so the far-sighted discount 0.999 stays cheap, and a warm start from the
+//! previous reward's values saves most sweeps during the optimization.
+//!
+//! # The optimization
+//!
+//! With `mu` normalized as everywhere in hwirl (`zeta` sums to 1, `mu = phi^T zeta - offset`),
+//! the Lagrangian dual of the maximum causal entropy problem is the convex function
+//!
+//! `f(w) = (1 - gamma) rho . V_w - w . (mu_E + offset)`, with gradient `mu(w) - mu_E`,
+//!
+//! where `V_w` are the soft values of the reward `phi w` and `mu(w)` is the feature
+//! expectation of its soft policy, computed exactly by [`occupancy`] with
+//! [`PolicyRef::Stochastic`]. Both `f` and its gradient are exact (up to the solver
+//! tolerances), so instead of a fixed-step method this uses L-BFGS with a More-Thuente
+//! line search from the `argmin` crate: the line search makes it free of step sizes, which
+//! matters here because the importance rating rescales feature `i` by `sqrt(ev_i)`, so the
+//! right scale of `w` differs by orders of magnitude between the two variants (a fixed-step
+//! Adam needs a step size per variant and hundreds of iterations; L-BFGS converges in tens
+//! of evaluations on the highway, see BENCHMARKS.md).
+//!
+//! It stops when `|mu_E - mu(w)| <= gradient_tolerance * |mu_E - mu(0)|` (relative to the
+//! uniform policy's distance, so that it means the same with and without the importance
+//! rating), when the line search can make no more progress, or after `max_iterations`
+//! L-BFGS iterations. The output is the evaluated `w` with the smallest gradient norm; the
+//! learned deterministic policy is the greedy policy of its soft `Q`.
+//!
+//! Without regularization the optimum depends only on the span of the features and on
+//! `mu_E`, so rescaling features (the importance rating) changes the path of the optimizer
+//! but not the policy it converges to.
+
+use std::cell::RefCell;
+
+use argmin::core::{CostFunction, Executor, Gradient, State};
+use argmin::solver::linesearch::MoreThuenteLineSearch;
+use argmin::solver::quasinewton::LBFGS;
+use serde::Serialize;
+
+use crate::features::FeatureMap;
+use hwirl_core::highway::{ACTIONS, LANES, PAIRS, STATES};
+
+use crate::mdp::{HighwayMdp, Mdp, SparseMdp};
+use crate::solve::{OccupancyConfig, PolicyRef, greedy, occupancy};
+
+/// Settings of [`soft_value_iteration`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SoftViConfig {
+    /// Discount factor in `[0, 1)`.
+    pub gamma: f64,
+    /// Sup-norm bound on the error of the returned soft values, in nats.
+    pub tolerance: f64,
+    /// Sweep cap; the solution reports whether it converged before it.
+    pub max_sweeps: usize,
+}
+
+/// The result of [`soft_value_iteration`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct SoftSolution {
+    /// Soft values, one per state, within `error_bound` of the fixed point (sup norm).
+    pub values: Vec<f64>,
+    /// Soft Q-values of `values`, one per pair.
+    pub q: Vec<f64>,
+    /// Sweeps done.
+    pub sweeps: usize,
+    /// MacQueen's bound on `|values - V*|_inf` at the stop.
+    pub error_bound: f64,
+    /// Whether the tolerance was reached within `max_sweeps`.
+    pub converged: bool,
+}
+
+impl SoftSolution {
+    /// The maximum causal entropy policy `pi(a | s)`, one row of `actions` per state (the
+    /// softmax of each row of `q`, so every row sums to 1 exactly up to rounding).
+    pub fn policy(&self, actions: usize) -> Vec<f64> {
+        soft_policy(&self.q, actions)
+    }
+
+    /// The greedy policy of the soft Q-values (lowest action index among ties).
+    pub fn greedy_policy(&self, actions: usize) -> Vec<u8> {
+        let mut policy = vec![0; self.q.len() / actions];
+        greedy(&self.q, actions, &mut policy);
+        policy
+    }
+}
+
+/// `log sum exp` of a row, shifted by its maximum.
+fn log_sum_exp(row: &[f64]) -> f64 {
+    let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY || max == f64::INFINITY {
+        return max;
+    }
+    let sum: f64 = row.iter().map(|&x| (x - max).exp()).sum();
+    max + sum.ln()
+}
+
+/// The softmax of every row of `q` (`actions` per row).
+pub fn soft_policy(q: &[f64], actions: usize) -> Vec<f64> {
+    let mut pi = vec![0.0; q.len()];
+    for (row, out) in q.chunks_exact(actions).zip(pi.chunks_exact_mut(actions)) {
+        let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut sum = 0.0;
+        for (o, &x) in out.iter_mut().zip(row) {
+            *o = (x - max).exp();
+            sum += *o;
+        }
+        out.iter_mut().for_each(|o| *o /= sum);
+    }
+    pi
+}
+
+/// A state-action reward prepared for soft backups: per state, the largest reward and
+/// `exp(r(s, a) - max_a r(s, a))` (in `(0, 1]`), computed once per reward rather than once
+/// per sweep.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SoftReward {
+    values: Vec<f64>,
+    row_max: Vec<f64>,
+    exp_shifted: Vec<f64>,
+}
+
+impl SoftReward {
+    /// Prepare `values` (one per pair, `actions` per state; all finite).
+    pub fn new(values: Vec<f64>, actions: usize) -> SoftReward {
+        let row_max: Vec<f64> = values
+            .chunks_exact(actions)
+            .map(|row| row.iter().copied().fold(f64::NEG_INFINITY, f64::max))
+            .collect();
+        let exp_shifted = values
+            .chunks_exact(actions)
+            .zip(&row_max)
+            .flat_map(|(row, &m)| row.iter().map(move |&x| (x - m).exp()))
+            .collect();
+        SoftReward {
+            values,
+            row_max,
+            exp_shifted,
+        }
+    }
+
+    /// One value per pair.
+    pub fn values(&self) -> &[f64] {
+        &self.values
+    }
+}
+
+/// The soft Bellman backup `v_out(s) = log sum_a exp(r(s, a) + gamma E[v(s') | s, a])`.
+///
+/// The provided method works for any [`Mdp`] through [`Mdp::q_values`] and one
+/// log-sum-exp per state; [`HighwayMdp`] overrides it with its factored form.
+pub trait SoftBackup: Mdp {
+    /// One soft sweep; `q` is scratch space of one entry per pair.
+    fn soft_backup(&self, v: &[f64], r: &SoftReward, gamma: f64, q: &mut [f64], v_out: &mut [f64]) {
+        self.q_values(v, r.values(), gamma, q);
+        for (o, row) in v_out.iter_mut().zip(q.chunks_exact(self.num_actions())) {
+            *o = log_sum_exp(row);
+        }
+    }
+}
+
+impl SoftBackup for SparseMdp {}
+
+/// A sum below this has lost precision to underflow: redo the state exactly.
+const UNDERFLOW: f64 = 1e-250;
+
+impl SoftBackup for HighwayMdp {
+    /// On the highway `q(s, a) = r(s, a) + gamma W(a, d(s))`, where `d(s)` is the traffic
+    /// part of `s` (see [`crate::mdp`]), so with `m(d) = max_a gamma W(a, d)`:
+    ///
+    /// `v(s) = max_a r(s, a) + m(d) + log sum_a exp(r(s, a) - max r) exp(gamma W(a, d) - m(d))`.
+    ///
+    /// The first factor is prepared once per reward, the second is 5 exponentials per
+    /// traffic configuration (5000, not 25000, per sweep). Both lie in `(0, 1]`; a state
+    /// whose sum underflows (the two maxima far apart) is redone by the plain log-sum-exp.
+    fn soft_backup(&self, v: &[f64], r: &SoftReward, gamma: f64, q: &mut [f64], v_out: &mut [f64]) {
+        const BLOCK: usize = STATES / LANES;
+        // With a zero reward, the first lane's block of q holds gamma W(a, d) at d * 5 + a.
+        q.fill(0.0);
+        self.q_values(v, &ZERO_REWARD, gamma, q);
+        let gw = &q[..BLOCK * ACTIONS];
+        let mut top = [0.0; BLOCK];
+        let mut e = vec![0.0; BLOCK * ACTIONS];
+        for ((t, row), er) in top
+            .iter_mut()
+            .zip(gw.chunks_exact(ACTIONS))
+            .zip(e.chunks_exact_mut(ACTIONS))
+        {
+            *t = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            for (x, &g) in er.iter_mut().zip(row) {
+                *x = (g - *t).exp();
+            }
+        }
+        let rows = r.exp_shifted.chunks_exact(ACTIONS);
+        for (s, (o, er)) in v_out.iter_mut().zip(rows).enumerate() {
+            let d = s % BLOCK;
+            let ew = &e[d * ACTIONS..(d + 1) * ACTIONS];
+            let sum: f64 = er.iter().zip(ew).map(|(a, b)| a * b).sum();
+            *o = if sum > UNDERFLOW {
+                r.row_max[s] + top[d] + sum.ln()
+            } else {
+                let rs = &r.values[s * ACTIONS..(s + 1) * ACTIONS];
+                let g = &gw[d * ACTIONS..(d + 1) * ACTIONS];
+                let row: [f64; ACTIONS] = std::array::from_fn(|a| rs[a] + g[a]);
+                log_sum_exp(&row)
+            };
+        }
+    }
+}
+
+/// A zero reward over all highway pairs, for extracting `gamma W` from `q_values`.
+static ZERO_REWARD: [f64; PAIRS] = [0.0; PAIRS];
+
+/// Soft value iteration for the reward `r` (one value per pair, in nats), optionally
+/// warm-started from `warm` values (one per state). See the module docs.
+pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
+    mdp: &M,
+    r: &[f64],
+    config: &SoftViConfig,
+    warm: Option<&[f64]>,
+) -> SoftSolution {
+    let (ns, na) = (mdp.num_states(), mdp.num_actions());
+    let gamma = config.gamma;
+    let prepared = SoftReward::new(r.to_vec(), na);
+    let mut v = warm.map_or_else(|| vec![0.0; ns], <[f64]>::to_vec);
+    let mut next = vec![0.0; ns];
+    let mut q = vec![0.0; ns * na];
+    let mut sweeps = 0;
+    let mut error_bound = f64::INFINITY;
+    let scale = gamma / (1.0 - gamma);
+    while sweeps < config.max_sweeps {
+        mdp.soft_backup(&v, &prepared, gamma, &mut q, &mut next);
+        sweeps += 1;
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (&n, &old) in next.iter().zip(&v) {
+            let d = n - old;
+            lo = lo.min(d);
+            hi = hi.max(d);
+        }
+        std::mem::swap(&mut v, &mut next);
+        error_bound = scale * (hi - lo) / 2.0;
+        if error_bound <= config.tolerance {
+            let shift = scale * (hi + lo) / 2.0;
+            v.iter_mut().for_each(|x| *x += shift);
+            break;
+        }
+    }
+    mdp.q_values(&v, r, gamma, &mut q);
+    SoftSolution {
+        values: v,
+        q,
+        sweeps,
+        converged: error_bound <= config.tolerance,
+        error_bound,
+    }
+}
+
+/// Settings of [`maxent`]. The defaults are the documented ones of hwirl.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MaxEntConfig {
+    /// Discount factor. Default 0.999, as for projection and max-margin.
+    pub gamma: f64,
+    /// Stop when `|mu_E - mu(w)| <= gradient_tolerance * |mu_E - mu(0)|`. Default 0.01,
+    /// the same relative 1% as the projection method's `epsilon`.
+    pub gradient_tolerance: f64,
+    /// L-BFGS iteration cap (each iteration is a line search of one or more evaluations).
+    /// Default 50.
+    pub max_iterations: usize,
+    /// Cap on evaluations of `f` and its gradient (one soft value iteration and one
+    /// occupancy each), over all line searches. Default 200.
+    pub max_evaluations: usize,
+    /// L-BFGS memory (correction pairs kept). Default 7.
+    pub memory: usize,
+    /// Strength `l2` of the Gaussian prior on the weights, relative to the problem's own
+    /// scale (see the module docs). Default 0.01.
+    pub l2: f64,
+    /// Sup-norm tolerance of every soft value iteration, in nats. Default 1e-5: `f` is
+    /// then accurate to `1e-8`, far below the decreases the line search compares, and
+    /// the soft policy to a relative `1e-5`.
+    pub soft_vi_tolerance: f64,
+    /// L1 accuracy of every exact occupancy. Default 1e-10.
+    pub occupancy_tolerance: f64,
+}
+
+impl Default for MaxEntConfig {
+    fn default() -> Self {
+        MaxEntConfig {
+            gamma: 0.999,
+            gradient_tolerance: 0.01,
+            max_iterations: 50,
+            max_evaluations: 200,
+            memory: 7,
+            l2: 0.01,
+            soft_vi_tolerance: 1e-5,
+            occupancy_tolerance: 1e-10,
+        }
+    }
+}
+
+/// Why a maximum causal entropy run failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MaxEntError {
+    /// The expert's feature expectation has the wrong length.
+    #[error("mu_E has {found} entries, the feature map has {expected} features")]
+    Dimension {
+        /// Entries found.
+        found: usize,
+        /// Features.
+        expected: usize,
+    },
+    /// The feature map does not match the MDP.
+    #[error("feature map covers {found} pairs, the MDP has {expected}")]
+    Pairs {
+        /// Pairs in the map.
+        found: usize,
+        /// Pairs in the MDP.
+        expected: usize,
+    },
+    /// A setting is out of range.
+    #[error("invalid setting: {0}")]
+    Config(String),
+    /// The optimizer failed for a reason other than stopping.
+    #[error("L-BFGS failed: {0}")]
+    Optimizer(String),
+}
+
+/// One evaluation of the dual and its gradient.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MaxEntEvaluation {
+    /// The weights `w`.
+    pub w: Vec<f64>,
+    /// The scaled, regularized dual `F(u)` (minimized; see the module docs).
+    pub objective: f64,
+    /// `|grad F(u)|`, which is 1 at `w = 0`.
+    pub gradient_norm: f64,
+    /// `|mu_E - mu(w)|`, the distance in feature space.
+    pub distance: f64,
+    /// Soft value iteration sweeps spent.
+    pub sweeps: usize,
+}
+
+/// The result of [`maxent`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MaxEntResult {
+    /// Every evaluation in order (the first is `w = 0`, the uniform policy).
+    pub evaluations: Vec<MaxEntEvaluation>,
+    /// Index into `evaluations` of the output: the smallest objective.
+    pub best: usize,
+    /// L-BFGS iterations run.
+    pub iterations: usize,
+    /// Whether the gradient tolerance was reached.
+    pub converged: bool,
+    /// Why the optimizer stopped, in its words.
+    pub stop_reason: String,
+    /// The prior's strength in `w` units, `lambda = l2 |mu_E - mu(0)|^2`.
+    pub lambda: f64,
+    /// The output weights.
+    pub w: Vec<f64>,
+    /// The output's soft policy `pi(a | s)`, one row per state.
+    #[serde(skip)]
+    pub soft_policy: Vec<f64>,
+    /// The greedy policy of the output's soft Q-values: the learned deterministic policy.
+    #[serde(skip)]
+    pub policy: Vec<u8>,
+    /// The output's feature expectation `mu(w)`.
+    pub mu: Vec<f64>,
+}
+
+impl MaxEntResult {
+    /// The output's evaluation.
+    pub fn best_evaluation(&self) -> &MaxEntEvaluation {
+        &self.evaluations[self.best]
+    }
+
+    /// Total soft value iteration sweeps.
+    pub fn sweeps(&self) -> usize {
+        self.evaluations.iter().map(|e| e.sweeps).sum()
+    }
+}
+
+/// The state of one evaluation kept for the output and for the next warm start.
+#[derive(Clone)]
+struct Evaluated {
+    u: Vec<f64>,
+    objective: f64,
+    gradient: Vec<f64>,
+    soft: SoftSolution,
+    mu: Vec<f64>,
+}
+
+/// The dual as argmin sees it, in the scaled variable `u = |g0| w`: evaluations are
+/// cached (argmin asks for the cost and the gradient of a point separately) and
+/// warm-start each other.
+struct Dual<'a, M: ?Sized> {
+    mdp: &'a M,
+    features: &'a FeatureMap,
+    mu_e: &'a [f64],
+    /// `mu_E + offset`, the linear term of `f`.
+    linear: Vec<f64>,
+    /// `1 / |g0|`: `w = scale u`.
+    scale: f64,
+    config: MaxEntConfig,
+    last: RefCell<Option<Evaluated>>,
+    best: RefCell<Option<Evaluated>>,
+    log: RefCell<Vec<MaxEntEvaluation>>,
+}
+
+/// Raised inside the optimizer when the evaluation cap is hit, to stop it.
+#[derive(Debug, thiserror::Error)]
+#[error("evaluation cap reached")]
+struct EvaluationCap;
+
+fn norm(x: &[f64]) -> f64 {
+    x.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl<M: SoftBackup + ?Sized> Dual<'_, M> {
+    /// Evaluate `F` and its gradient at `u` (cached for the last point).
+    fn evaluate(&self, u: &[f64]) -> Result<(f64, Vec<f64>), EvaluationCap> {
+        if let Some(e) = self.last.borrow().as_ref()
+            && e.u == u
+        {
+            return Ok((e.objective, e.gradient.clone()));
+        }
+        if self.log.borrow().len() >= self.config.max_evaluations {
+            return Err(EvaluationCap);
+        }
+        let warm = self.last.borrow_mut().take().map(|e| e.soft.values);
+        let e = self.compute(u, warm);
+        self.log.borrow_mut().push(MaxEntEvaluation {
+            w: u.iter().map(|x| x * self.scale).collect(),
+            objective: e.objective,
+            gradient_norm: norm(&e.gradient),
+            distance: self
+                .mu_e
+                .iter()
+                .zip(&e.mu)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
+                .sqrt(),
+            sweeps: e.soft.sweeps,
+        });
+        let out = (e.objective, e.gradient.clone());
+        let better = self
+            .best
+            .borrow()
+            .as_ref()
+            .is_none_or(|b| e.objective < b.objective);
+        if better {
+            *self.best.borrow_mut() = Some(e.clone());
+        }
+        *self.last.borrow_mut() = Some(e);
+        Ok(out)
+    }
+
+    /// `F(u) = f(scale u) + l2/2 |u|^2` and `grad F = scale (mu(w) - mu_E) + l2 u`.
+    fn compute(&self, u: &[f64], warm: Option<Vec<f64>>) -> Evaluated {
+        let config = &self.config;
+        let na = self.mdp.num_actions();
+        let w: Vec<f64> = u.iter().map(|x| x * self.scale).collect();
+        let r = self.features.reward(&w);
+        let soft = soft_value_iteration(
+            self.mdp,
+            &r,
+            &SoftViConfig {
+                gamma: config.gamma,
+                tolerance: config.soft_vi_tolerance,
+                max_sweeps: 1_000_000,
+            },
+            warm.as_deref(),
+        );
+        let pi = soft.policy(na);
+        let zeta = occupancy(
+            self.mdp,
+            PolicyRef::Stochastic(&pi),
+            &OccupancyConfig {
+                gamma: config.gamma,
+                tolerance: config.occupancy_tolerance,
+                max_steps: 1_000_000,
+            },
+        )
+        .zeta;
+        let mu = self.features.expectation(&zeta);
+        let start_value = dot(self.mdp.start(), &soft.values);
+        let objective = (1.0 - config.gamma) * start_value - dot(&w, &self.linear)
+            + config.l2 / 2.0 * dot(u, u);
+        let gradient = mu
+            .iter()
+            .zip(self.mu_e)
+            .zip(u)
+            .map(|((m, e), x)| self.scale * (m - e) + config.l2 * x)
+            .collect();
+        Evaluated {
+            u: u.to_vec(),
+            objective,
+            gradient,
+            soft,
+            mu,
+        }
+    }
+}
+
+impl<M: SoftBackup + ?Sized> CostFunction for &Dual<'_, M> {
+    type Param = Vec<f64>;
+    type Output = f64;
+
+    fn cost(&self, u: &Vec<f64>) -> Result<f64, argmin::core::Error> {
+        Ok(self.evaluate(u)?.0)
+    }
+}
+
+impl<M: SoftBackup + ?Sized> Gradient for &Dual<'_, M> {
+    type Param = Vec<f64>;
+    type Gradient = Vec<f64>;
+
+    fn gradient(&self, u: &Vec<f64>) -> Result<Vec<f64>, argmin::core::Error> {
+        Ok(self.evaluate(u)?.1)
+    }
+}
+
+/// Run maximum causal entropy IRL for the expert feature expectation `mu_e` (see the
+/// module docs), from `w = 0`.
+pub fn maxent<M: SoftBackup + ?Sized>(
+    mdp: &M,
+    features: &FeatureMap,
+    mu_e: &[f64],
+    config: &MaxEntConfig,
+) -> Result<MaxEntResult, MaxEntError> {
+    let k = features.k();
+    if mu_e.len() != k {
+        return Err(MaxEntError::Dimension {
+            found: mu_e.len(),
+            expected: k,
+        });
+    }
+    if features.pairs() != mdp.num_pairs() {
+        return Err(MaxEntError::Pairs {
+            found: features.pairs(),
+            expected: mdp.num_pairs(),
+        });
+    }
+    if !(0.0..1.0).contains(&config.gamma) {
+        return Err(MaxEntError::Config(format!(
+            "gamma must be in [0, 1), got {}",
+            config.gamma
+        )));
+    }
+    if !(config.gradient_tolerance >= 0.0 && config.l2 >= 0.0)
+        || config.memory == 0
+        || config.max_evaluations == 0
+    {
+        return Err(MaxEntError::Config(
+            "gradient_tolerance and l2 must be >= 0, memory and max_evaluations >= 1".into(),
+        ));
+    }
+    // mu = phi^T zeta - offset, so the expectation of the zero vector is -offset.
+    let offset = features.expectation(&vec![0.0; features.pairs()]);
+    let linear: Vec<f64> = mu_e.iter().zip(&offset).map(|(e, o)| e - o).collect();
+    let mut dual = Dual {
+        mdp,
+        features,
+        mu_e,
+        linear,
+        scale: 1.0,
+        config: *config,
+        last: RefCell::new(None),
+        best: RefCell::new(None),
+        log: RefCell::new(Vec::new()),
+    };
+    // w = 0 is the uniform policy; its distance sets the scale of the problem.
+    let zero = dual.compute(&vec![0.0; k], None);
+    let g0 = norm(&zero.gradient);
+    let mut iterations = 0;
+    let stop_reason = if g0 == 0.0 {
+        dual.best = RefCell::new(Some(zero));
+        dual.log.borrow_mut().push(MaxEntEvaluation {
+            w: vec![0.0; k],
+            objective: 0.0,
+            gradient_norm: 0.0,
+            distance: 0.0,
+            sweeps: 0,
+        });
+        "the uniform policy matches mu_E".to_owned()
+    } else {
+        dual.scale = 1.0 / g0;
+        // Log w = 0 in the scaled form, where its gradient norm is 1.
+        dual.evaluate(&vec![0.0; k])
+            .map_err(|e| MaxEntError::Optimizer(e.to_string()))?;
+        let bad = |e: argmin::core::Error| MaxEntError::Optimizer(e.to_string());
+        let solver = LBFGS::new(MoreThuenteLineSearch::new(), config.memory)
+            .with_tolerance_grad(config.gradient_tolerance)
+            .map_err(bad)?
+            .with_tolerance_cost(0.0)
+            .map_err(bad)?;
+        let result = Executor::new(&dual, solver)
+            .configure(|s| {
+                s.param(vec![0.0; k])
+                    .max_iters(config.max_iterations as u64)
+            })
+            .run();
+        match result {
+            Ok(res) => {
+                iterations = res.state().get_iter() as usize;
+                res.state()
+                    .get_termination_reason()
+                    .map_or_else(|| "stopped".to_owned(), |r| r.text().to_owned())
+            }
+            Err(e) if e.downcast_ref::<EvaluationCap>().is_some() => {
+                format!("evaluation cap of {} reached", config.max_evaluations)
+            }
+            Err(e) => return Err(MaxEntError::Optimizer(e.to_string())),
+        }
+    };
+    let scale = dual.scale;
+    let evaluations = dual.log.into_inner();
+    let best_eval = dual.best.into_inner().expect("w = 0 was evaluated");
+    let best = evaluations
+        .iter()
+        .position(|e| e.objective == best_eval.objective)
+        .unwrap_or(0);
+    let na = mdp.num_actions();
+    Ok(MaxEntResult {
+        best,
+        iterations,
+        converged: norm(&best_eval.gradient) <= config.gradient_tolerance,
+        stop_reason,
+        lambda: config.l2 * g0 * g0,
+        soft_policy: best_eval.soft.policy(na),
+        policy: best_eval.soft.greedy_policy(na),
+        mu: best_eval.mu,
+        w: best_eval.u.iter().map(|x| x * scale).collect(),
+        evaluations,
+    })
+}
