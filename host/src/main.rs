@@ -1,6 +1,6 @@
 //! The `hwirl` command line: parses arguments and calls library functions, nothing more.
 
-use std::io::{self, Write};
+use std::io::{self, IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -75,6 +75,31 @@ enum Command {
         hwirl render --demo me.csv --out me.gif"
     )]
     Render(RenderArgs),
+    /// Compare projection, max-margin, maximum causal entropy IRL and behaviour cloning on
+    /// the paper's experiment.
+    #[command(
+        long_about = "Compare every learner on the paper's experiment (19 styles, the 17-style \
+        PCA basis, LM3 and RM3 held out): projection and max-margin with and without the \
+        importance rating, maximum causal entropy IRL with and without it, and behaviour \
+        cloning. Prints similarity per style and learner and every metric's mean, and writes \
+        compare.json, compare.csv and compare.svg into --out.",
+        after_help = "Examples:\n  hwirl compare --out out/compare\n  \
+        hwirl compare --seeds 5 --seed 1 --out out/compare"
+    )]
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, Args)]
+struct CompareArgs {
+    /// Number of seeds (seed, seed + 1, ...).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    seeds: u64,
+    /// The first seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output folder for compare.json, compare.csv and compare.svg.
+    #[arg(long, value_name = "DIR", default_value = "out/compare")]
+    out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -320,8 +345,43 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 primary.trajectory.len()
             )?;
         }
+        Command::Compare(args) => {
+            let mut config = hwirl::compare::CompareConfig {
+                seeds: args.seeds,
+                ..Default::default()
+            };
+            config.experiment.seed = args.seed;
+            let bar = progress_bar(hwirl::compare::progress_total(&config), "compare");
+            let report = hwirl::compare::compare(&config, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            report
+                .write(&args.out)
+                .with_context(|| format!("cannot write into {}", args.out.display()))?;
+            write!(out, "{}", report.text())?;
+            writeln!(
+                out,
+                "\nwrote compare.json, compare.csv, compare.svg into {}",
+                args.out.display()
+            )?;
+        }
     }
     Ok(())
+}
+
+/// A progress bar on standard error when it is a terminal, else a hidden one.
+fn progress_bar(total: u64, what: &str) -> indicatif::ProgressBar {
+    if io::stderr().is_terminal() {
+        let bar = indicatif::ProgressBar::new(total);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(&format!(
+                "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}}]"
+            ))
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    } else {
+        indicatif::ProgressBar::hidden()
+    }
 }
 
 fn main() -> ExitCode {

@@ -1,0 +1,748 @@
+//! Baselines on the paper's table: every learner on the same demonstrations, the same
+//! basis and the same metrics (`hwirl compare`).
+//!
+//! For each seed the experiment of [`crate::experiment`] is set up exactly as
+//! `hwirl reproduce` does it: the 19 demonstrations of that seed, the PCA basis of the
+//! 17 non-test styles (LM3 and RM3 held out), each style's exact visit weights, the IRL
+//! seed `derived_seed(seed, 1000 + i)` and the evaluation drive seed
+//! `derived_seed(seed, 2000 + i)` of style `i`. Then seven learners learn every style:
+//!
+//! | learner | what |
+//! | --- | --- |
+//! | `projection-original` / `-modified` | Abbeel and Ng's projection method without / with the importance rating ([`crate::irl`]) |
+//! | `max-margin-original` / `-modified` | their max-margin method, likewise |
+//! | `maxent-original` / `-modified` | maximum causal entropy IRL ([`crate::maxent`]) on the same features; its policy is the greedy policy of the final soft Q |
+//! | `bc` | behaviour cloning of the demonstration ([`crate::bc`]) |
+//!
+//! and each learned policy is scored against the style's own rule: similarity over all
+//! 5000 states (the paper's measure), similarity weighted by the style's discounted visit
+//! frequency, and the collision rate and off-road share of a long drive
+//! ([`ExperimentConfig::eval_steps`] steps) of the learned policy; plus the training time
+//! (wall time of the learning call alone, measured inside its parallel job).
+//! Over seeds every figure is reported as mean and sample standard deviation (`n - 1`).
+
+use std::io;
+use std::path::Path;
+use std::time::Instant;
+
+use hwirl_core::highway::Action;
+use hwirl_core::style::Style;
+use plotters::prelude::*;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::bc::{CloneError, clone_highway};
+use crate::experiment::{
+    DriveStats, ExperimentConfig, basis, demonstrations, derived_seed, evaluate, visit_weights,
+};
+use crate::features::FeatureMap;
+use crate::files::write_atomically;
+use crate::irl::{Algorithm, IrlConfig, IrlError, irl};
+use crate::maxent::{MaxEntConfig, MaxEntError, maxent};
+use crate::mdp::HighwayMdp;
+use crate::pca::PcaError;
+use crate::policy::TabularPolicy;
+
+/// The seven learners, in report order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Learner {
+    /// Projection method, no importance rating.
+    ProjectionOriginal,
+    /// Projection method with importance rating.
+    ProjectionModified,
+    /// Max-margin method, no importance rating.
+    MaxMarginOriginal,
+    /// Max-margin method with importance rating.
+    MaxMarginModified,
+    /// Maximum causal entropy IRL, no importance rating.
+    MaxEntOriginal,
+    /// Maximum causal entropy IRL with importance rating.
+    MaxEntModified,
+    /// Behaviour cloning.
+    Bc,
+}
+
+impl Learner {
+    /// Every learner in report order.
+    pub const ALL: [Learner; 7] = [
+        Learner::ProjectionOriginal,
+        Learner::ProjectionModified,
+        Learner::MaxMarginOriginal,
+        Learner::MaxMarginModified,
+        Learner::MaxEntOriginal,
+        Learner::MaxEntModified,
+        Learner::Bc,
+    ];
+
+    /// The name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Learner::ProjectionOriginal => "projection-original",
+            Learner::ProjectionModified => "projection-modified",
+            Learner::MaxMarginOriginal => "max-margin-original",
+            Learner::MaxMarginModified => "max-margin-modified",
+            Learner::MaxEntOriginal => "maxent-original",
+            Learner::MaxEntModified => "maxent-modified",
+            Learner::Bc => "bc",
+        }
+    }
+
+    /// Whether the learner uses the importance-rated features.
+    fn importance(self) -> bool {
+        matches!(
+            self,
+            Learner::ProjectionModified | Learner::MaxMarginModified | Learner::MaxEntModified
+        )
+    }
+}
+
+/// Everything `hwirl compare` runs with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct CompareConfig {
+    /// The experiment (its `seed` is the first seed; seeds `seed..seed + seeds` run).
+    pub experiment: ExperimentConfig,
+    /// Number of seeds.
+    pub seeds: u64,
+    /// Maximum causal entropy settings.
+    pub maxent: MaxEntConfig,
+}
+
+impl Default for CompareConfig {
+    fn default() -> Self {
+        CompareConfig {
+            experiment: ExperimentConfig::default(),
+            seeds: 1,
+            maxent: MaxEntConfig::default(),
+        }
+    }
+}
+
+/// Why a comparison failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CompareError {
+    /// The PCA failed.
+    #[error("seed {seed}: PCA: {error}")]
+    Pca {
+        /// The seed.
+        seed: u64,
+        /// The error.
+        error: PcaError,
+    },
+    /// Projection or max-margin failed.
+    #[error("seed {seed}, {style}, {learner}: {error}")]
+    Irl {
+        /// The seed.
+        seed: u64,
+        /// The style.
+        style: Style,
+        /// The learner's name.
+        learner: &'static str,
+        /// The error.
+        error: IrlError,
+    },
+    /// Maximum causal entropy failed.
+    #[error("seed {seed}, {style}, {learner}: {error}")]
+    MaxEnt {
+        /// The seed.
+        seed: u64,
+        /// The style.
+        style: Style,
+        /// The learner's name.
+        learner: &'static str,
+        /// The error.
+        error: MaxEntError,
+    },
+    /// Behaviour cloning failed.
+    #[error("seed {seed}, {style}, bc: {error}")]
+    Clone {
+        /// The seed.
+        seed: u64,
+        /// The style.
+        style: Style,
+        /// The error.
+        error: CloneError,
+    },
+    /// The configuration is unusable.
+    #[error("invalid setting: {0}")]
+    Config(String),
+}
+
+/// The scores of one learned policy.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Score {
+    /// Similarity over all 5000 states.
+    pub similarity_all: f64,
+    /// Similarity weighted by the style's discounted state-visit frequency.
+    pub similarity_visited: f64,
+    /// Collisions per step over the evaluation drive.
+    pub collision_rate: f64,
+    /// Share of steps off-road over the evaluation drive.
+    pub off_road_fraction: f64,
+    /// Wall time of the learning call, in seconds.
+    pub train_seconds: f64,
+}
+
+impl Score {
+    const METRICS: [&'static str; 5] = [
+        "similarity_all",
+        "similarity_visited",
+        "collision_rate",
+        "off_road_fraction",
+        "train_seconds",
+    ];
+
+    fn metrics(&self) -> [f64; 5] {
+        [
+            self.similarity_all,
+            self.similarity_visited,
+            self.collision_rate,
+            self.off_road_fraction,
+            self.train_seconds,
+        ]
+    }
+}
+
+/// One (seed, style, learner) result.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Run {
+    /// The seed.
+    pub seed: u64,
+    /// The style.
+    pub style: Style,
+    /// The learner.
+    pub learner: Learner,
+    /// Its scores.
+    pub score: Score,
+}
+
+/// The results of one seed: 19 styles x 7 learners, style-major in Table 1 order, plus
+/// the styles' own evaluation drives.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SeedComparison {
+    /// The seed.
+    pub seed: u64,
+    /// Number of abstract features of this seed's basis.
+    pub d: usize,
+    /// Every run.
+    pub runs: Vec<Run>,
+    /// Each style's own evaluation drive, in Table 1 order.
+    pub own_drives: Vec<DriveStats>,
+}
+
+/// Train one learner on one style and return its policy.
+fn train(learner: Learner, ctx: &SeedContext<'_>, i: usize) -> Result<Vec<Action>, CompareError> {
+    let style = Style::ALL[i];
+    let seed = ctx.config.experiment.seed;
+    let to_actions = |p: &[u8]| -> Vec<Action> {
+        p.iter()
+            .map(|&a| Action::from_index(a).expect("highway actions are below 5"))
+            .collect()
+    };
+    if learner == Learner::Bc {
+        let cloned = clone_highway(&ctx.demos[i].trajectory)
+            .map_err(|error| CompareError::Clone { seed, style, error })?;
+        return Ok(cloned.policy().actions().to_vec());
+    }
+    let features = &ctx.maps[usize::from(learner.importance())];
+    let mu_e = features.expectation(&ctx.demos[i].zeta);
+    match learner {
+        Learner::MaxEntOriginal | Learner::MaxEntModified => {
+            let config = MaxEntConfig {
+                gamma: ctx.config.experiment.irl.gamma,
+                ..ctx.config.maxent
+            };
+            let out = maxent(ctx.mdp, features, &mu_e, &config).map_err(|error| {
+                CompareError::MaxEnt {
+                    seed,
+                    style,
+                    learner: learner.name(),
+                    error,
+                }
+            })?;
+            Ok(to_actions(&out.policy))
+        }
+        _ => {
+            let algorithm = match learner {
+                Learner::ProjectionOriginal | Learner::ProjectionModified => Algorithm::Projection,
+                _ => Algorithm::MaxMargin,
+            };
+            let config = IrlConfig {
+                algorithm,
+                seed: derived_seed(seed, 1000 + i as u64),
+                ..ctx.config.experiment.irl
+            };
+            let out =
+                irl(ctx.mdp, features, &mu_e, &config).map_err(|error| CompareError::Irl {
+                    seed,
+                    style,
+                    learner: learner.name(),
+                    error,
+                })?;
+            Ok(to_actions(out.policy()))
+        }
+    }
+}
+
+/// What every job of one seed shares.
+struct SeedContext<'a> {
+    config: &'a CompareConfig,
+    mdp: &'a HighwayMdp,
+    demos: &'a [crate::experiment::Demonstration],
+    maps: &'a [FeatureMap; 2],
+}
+
+/// Run every learner on every style for the seed `config.experiment.seed`; `progress` is
+/// called once per finished (style, learner).
+pub fn compare_seed(
+    config: &CompareConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<SeedComparison, CompareError> {
+    let experiment = &config.experiment;
+    let seed = experiment.seed;
+    let mdp = HighwayMdp::new(experiment.traffic);
+    let demos = demonstrations(experiment);
+    let pca = basis(&demos, &experiment.pca).map_err(|error| CompareError::Pca { seed, error })?;
+    let maps = [
+        FeatureMap::from_pca(&pca, false),
+        FeatureMap::from_pca(&pca, true),
+    ];
+    let weights: Vec<Vec<f64>> = Style::ALL
+        .par_iter()
+        .map(|&s| visit_weights(&mdp, s, experiment.irl.gamma))
+        .collect();
+    let ctx = SeedContext {
+        config,
+        mdp: &mdp,
+        demos: &demos,
+        maps: &maps,
+    };
+    let jobs: Vec<(usize, Learner)> = (0..Style::ALL.len())
+        .flat_map(|i| Learner::ALL.map(|l| (i, l)))
+        .collect();
+    let runs: Vec<Result<Run, CompareError>> = jobs
+        .par_iter()
+        .map(|&(i, learner)| {
+            let style = Style::ALL[i];
+            let started = Instant::now();
+            let actions = train(learner, &ctx, i)?;
+            let train_seconds = started.elapsed().as_secs_f64();
+            let policy = TabularPolicy::from_actions(actions).expect("one action per state");
+            let truth = TabularPolicy::from_policy(&style);
+            let drive = evaluate(&policy, experiment, derived_seed(seed, 2000 + i as u64));
+            progress();
+            Ok(Run {
+                seed,
+                style,
+                learner,
+                score: Score {
+                    similarity_all: policy.similarity(&truth),
+                    similarity_visited: policy.weighted_similarity(&truth, &weights[i]),
+                    collision_rate: drive.collision_rate,
+                    off_road_fraction: drive.off_road_fraction,
+                    train_seconds,
+                },
+            })
+        })
+        .collect();
+    let own_drives = Style::ALL
+        .par_iter()
+        .enumerate()
+        .map(|(i, s)| evaluate(s, experiment, derived_seed(seed, 2000 + i as u64)))
+        .collect();
+    Ok(SeedComparison {
+        seed,
+        d: pca.d(),
+        runs: runs.into_iter().collect::<Result<_, _>>()?,
+        own_drives,
+    })
+}
+
+/// Mean and sample standard deviation (`None` for fewer than two values).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stat {
+    /// The mean.
+    pub mean: f64,
+    /// The sample standard deviation (`n - 1`), if `n >= 2`.
+    pub sd: Option<f64>,
+}
+
+impl Stat {
+    /// The statistics of `values` (at least one).
+    pub fn of(values: &[f64]) -> Stat {
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let sd = (values.len() >= 2)
+            .then(|| (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+        Stat { mean, sd }
+    }
+}
+
+/// Mean and sd over seeds of every metric of a [`Score`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ScoreStats {
+    /// Similarity over all states.
+    pub similarity_all: Stat,
+    /// Visit-weighted similarity.
+    pub similarity_visited: Stat,
+    /// Collision rate.
+    pub collision_rate: Stat,
+    /// Off-road share.
+    pub off_road_fraction: Stat,
+    /// Training time in seconds.
+    pub train_seconds: Stat,
+}
+
+impl ScoreStats {
+    fn of(scores: &[Score]) -> ScoreStats {
+        let col = |k: usize| Stat::of(&scores.iter().map(|s| s.metrics()[k]).collect::<Vec<_>>());
+        ScoreStats {
+            similarity_all: col(0),
+            similarity_visited: col(1),
+            collision_rate: col(2),
+            off_road_fraction: col(3),
+            train_seconds: col(4),
+        }
+    }
+
+    fn stats(&self) -> [Stat; 5] {
+        [
+            self.similarity_all,
+            self.similarity_visited,
+            self.collision_rate,
+            self.off_road_fraction,
+            self.train_seconds,
+        ]
+    }
+}
+
+/// One learner's statistics on one style (or on the mean over styles).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LearnerStats {
+    /// The learner.
+    pub learner: Learner,
+    /// Its statistics over seeds.
+    #[serde(flatten)]
+    pub stats: ScoreStats,
+}
+
+/// One style's row of the report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StyleStats {
+    /// The style.
+    pub style: Style,
+    /// Whether it was held out of the PCA.
+    pub test_style: bool,
+    /// Per learner, in report order.
+    pub learners: Vec<LearnerStats>,
+}
+
+/// The whole comparison, as `compare.json` holds it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CompareReport {
+    /// The configuration.
+    pub config: CompareConfig,
+    /// The seeds run.
+    pub seeds: Vec<u64>,
+    /// Number of abstract features per seed.
+    pub d: Vec<usize>,
+    /// The learners in report order.
+    pub learners: Vec<&'static str>,
+    /// Per style, in Table 1 order.
+    pub styles: Vec<StyleStats>,
+    /// Per learner: the mean over the 19 styles of each seed, then mean and sd over seeds.
+    pub mean: Vec<LearnerStats>,
+    /// Every single run, so every figure can be recomputed.
+    pub runs: Vec<Run>,
+}
+
+/// Summarize seeds into the report.
+pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareReport {
+    let all: Vec<Run> = seeds.iter().flat_map(|s| s.runs.iter().copied()).collect();
+    let styles = Style::ALL
+        .iter()
+        .map(|&style| StyleStats {
+            style,
+            test_style: style.is_test_style(),
+            learners: Learner::ALL
+                .iter()
+                .map(|&learner| {
+                    let scores: Vec<Score> = all
+                        .iter()
+                        .filter(|r| r.style == style && r.learner == learner)
+                        .map(|r| r.score)
+                        .collect();
+                    LearnerStats {
+                        learner,
+                        stats: ScoreStats::of(&scores),
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    let mean = Learner::ALL
+        .iter()
+        .map(|&learner| {
+            // Per seed, the mean over styles; then statistics over seeds.
+            let per_seed: Vec<Score> = seeds
+                .iter()
+                .map(|s| {
+                    let mine: Vec<&Run> = s.runs.iter().filter(|r| r.learner == learner).collect();
+                    let n = mine.len() as f64;
+                    let avg = |k: usize| mine.iter().map(|r| r.score.metrics()[k]).sum::<f64>() / n;
+                    Score {
+                        similarity_all: avg(0),
+                        similarity_visited: avg(1),
+                        collision_rate: avg(2),
+                        off_road_fraction: avg(3),
+                        train_seconds: avg(4),
+                    }
+                })
+                .collect();
+            LearnerStats {
+                learner,
+                stats: ScoreStats::of(&per_seed),
+            }
+        })
+        .collect();
+    CompareReport {
+        config: *config,
+        seeds: seeds.iter().map(|s| s.seed).collect(),
+        d: seeds.iter().map(|s| s.d).collect(),
+        learners: Learner::ALL.iter().map(|l| l.name()).collect(),
+        styles,
+        mean,
+        runs: all,
+    }
+}
+
+/// Run the whole comparison: `config.seeds` seeds from `config.experiment.seed`;
+/// `progress` is called once per finished (seed, style, learner).
+pub fn compare(
+    config: &CompareConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<CompareReport, CompareError> {
+    if config.seeds == 0 {
+        return Err(CompareError::Config("at least one seed".into()));
+    }
+    let first = config.experiment.seed;
+    let mut seeds = Vec::new();
+    for k in 0..config.seeds {
+        let mut c = *config;
+        c.experiment.seed = first.wrapping_add(k);
+        seeds.push(compare_seed(&c, progress)?);
+    }
+    Ok(summarize(config, &seeds))
+}
+
+/// Number of progress ticks of [`compare`].
+pub fn progress_total(config: &CompareConfig) -> u64 {
+    config.seeds * (Style::ALL.len() * Learner::ALL.len()) as u64
+}
+
+fn fmt_stat(s: Stat, percent: bool) -> String {
+    let k = if percent { 100.0 } else { 1.0 };
+    match s.sd {
+        Some(sd) if percent => format!("{:.2} ± {:.2}", k * s.mean, k * sd),
+        Some(sd) => format!("{:.3} ± {:.3}", s.mean, sd),
+        None if percent => format!("{:.2}", k * s.mean),
+        None => format!("{:.3}", s.mean),
+    }
+}
+
+impl CompareReport {
+    /// The text report: similarity over all states per style and learner (percent), then
+    /// every metric's mean over styles per learner.
+    pub fn text(&self) -> String {
+        let mut out = String::new();
+        let seeds = self.seeds.len();
+        out.push_str(&format!(
+            "hwirl compare: {seeds} seed(s) from {}, d = {:?} abstract features; values are \
+             mean{} over seeds\n\n",
+            self.seeds.first().copied().unwrap_or(0),
+            self.d,
+            if seeds >= 2 { " ± sd" } else { "" }
+        ));
+        out.push_str("Similarity over all 5000 states (%), per style:\n");
+        out.push_str(&format!("{:<5}", "style"));
+        for l in &self.learners {
+            out.push_str(&format!(" {l:>20}"));
+        }
+        out.push('\n');
+        for s in &self.styles {
+            out.push_str(&format!("{:<5}", s.style.name()));
+            for l in &s.learners {
+                out.push_str(&format!(" {:>20}", fmt_stat(l.stats.similarity_all, true)));
+            }
+            out.push('\n');
+        }
+        out.push_str("\nMeans over the 19 styles:\n");
+        out.push_str(&format!(
+            "{:<20} {:>16} {:>16} {:>16} {:>16} {:>16}\n",
+            "learner",
+            "sim. all (%)",
+            "sim. visited (%)",
+            "collisions (%)",
+            "off-road (%)",
+            "train (s)"
+        ));
+        for m in &self.mean {
+            let [a, v, c, o, t] = m.stats.stats();
+            out.push_str(&format!(
+                "{:<20} {:>16} {:>16} {:>16} {:>16} {:>16}\n",
+                m.learner.name(),
+                fmt_stat(a, true),
+                fmt_stat(v, true),
+                fmt_stat(c, true),
+                fmt_stat(o, true),
+                fmt_stat(t, false)
+            ));
+        }
+        out
+    }
+
+    /// Write `compare.json`, `compare.csv` and `compare.svg` into `dir`, each atomically.
+    pub fn write(&self, dir: &Path) -> io::Result<()> {
+        let json = serde_json::to_string_pretty(self).map_err(io::Error::other)?;
+        write_atomically(&dir.join("compare.json"), |w| w.write_all(json.as_bytes()))?;
+        write_atomically(&dir.join("compare.csv"), |w| {
+            write!(w, "learner,style")?;
+            for m in Score::METRICS {
+                write!(w, ",{m}_mean,{m}_sd")?;
+            }
+            writeln!(w)?;
+            let row = |w: &mut dyn io::Write, learner: &str, style: &str, s: &ScoreStats| {
+                write!(w, "{learner},{style}")?;
+                for st in s.stats() {
+                    write!(w, ",{},", st.mean)?;
+                    if let Some(sd) = st.sd {
+                        write!(w, "{sd}")?;
+                    }
+                }
+                writeln!(w)
+            };
+            for s in &self.styles {
+                for l in &s.learners {
+                    row(w, l.learner.name(), s.style.name(), &l.stats)?;
+                }
+            }
+            for m in &self.mean {
+                row(w, m.learner.name(), "mean", &m.stats)?;
+            }
+            Ok(())
+        })?;
+        let svg = self.svg().map_err(io::Error::other)?;
+        write_atomically(&dir.join("compare.svg"), |w| w.write_all(svg.as_bytes()))
+    }
+
+    /// The grouped bar chart: for each style and the mean, one bar per learner; top panel
+    /// similarity over all states, bottom panel visit-weighted similarity.
+    pub fn svg(&self) -> Result<String, String> {
+        let groups: Vec<(&str, Vec<(Stat, Stat)>)> = self
+            .styles
+            .iter()
+            .map(|s| {
+                (
+                    s.style.name(),
+                    s.learners
+                        .iter()
+                        .map(|l| (l.stats.similarity_all, l.stats.similarity_visited))
+                        .collect(),
+                )
+            })
+            .chain(std::iter::once((
+                "mean",
+                self.mean
+                    .iter()
+                    .map(|l| (l.stats.similarity_all, l.stats.similarity_visited))
+                    .collect(),
+            )))
+            .collect();
+        let mut svg = String::new();
+        {
+            let bar = 5i32;
+            let group_w = bar * Learner::ALL.len() as i32 + 8;
+            let (left, top, panel_h, gap) = (48i32, 60i32, 200i32, 50i32);
+            let width = left + group_w * groups.len() as i32 + 16;
+            let height = top + 2 * panel_h + gap + 40;
+            let root = SVGBackend::with_string(&mut svg, (width as u32, height as u32))
+                .into_drawing_area();
+            let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+            root.fill(&WHITE).map_err(err)?;
+            let font = |size: f64| ("sans-serif", size).into_font().color(&BLACK);
+            let seeds = self.seeds.len();
+            let title = format!(
+                "hwirl compare: policy similarity to each style, mean over {seeds} seed(s){}",
+                if seeds >= 2 { " (whiskers: ± sd)" } else { "" }
+            );
+            root.draw(&Text::new(title, (8, 16), font(14.0)))
+                .map_err(err)?;
+            let colours = [
+                RGBColor(0x1f, 0x77, 0xb4),
+                RGBColor(0xae, 0xc7, 0xe8),
+                RGBColor(0xff, 0x7f, 0x0e),
+                RGBColor(0xff, 0xbb, 0x78),
+                RGBColor(0x2c, 0xa0, 0x2c),
+                RGBColor(0x98, 0xdf, 0x8a),
+                RGBColor(0x7f, 0x7f, 0x7f),
+            ];
+            let mut x = 8;
+            for (name, c) in Learner::ALL.iter().map(|l| l.name()).zip(colours) {
+                root.draw(&Rectangle::new([(x, 28), (x + 10, 38)], c.filled()))
+                    .map_err(err)?;
+                root.draw(&Text::new(name, (x + 14, 28), font(11.0)))
+                    .map_err(err)?;
+                x += 14 + 7 * name.len() as i32 + 12;
+            }
+            for panel in 0..2 {
+                let y0 = top + panel * (panel_h + gap);
+                let label = if panel == 0 {
+                    "over all 5000 states"
+                } else {
+                    "weighted by the style's visits"
+                };
+                root.draw(&Text::new(label, (left, y0 - 14), font(12.0)))
+                    .map_err(err)?;
+                let y_of = |v: f64| y0 + panel_h - (v.clamp(0.0, 1.0) * f64::from(panel_h)) as i32;
+                for tick in [0.0, 0.25, 0.5, 0.75, 1.0] {
+                    let y = y_of(tick);
+                    root.draw(&PathElement::new(
+                        vec![(left - 4, y), (width - 16, y)],
+                        RGBColor(0xdd, 0xdd, 0xdd),
+                    ))
+                    .map_err(err)?;
+                    root.draw(&Text::new(
+                        format!("{:.0}%", 100.0 * tick),
+                        (8, y - 6),
+                        font(10.0),
+                    ))
+                    .map_err(err)?;
+                }
+                for (g, (name, stats)) in groups.iter().enumerate() {
+                    let gx = left + g as i32 * group_w + 4;
+                    for (j, ((all, visited), c)) in stats.iter().zip(colours).enumerate() {
+                        let s = if panel == 0 { all } else { visited };
+                        let bx = gx + j as i32 * bar;
+                        root.draw(&Rectangle::new(
+                            [(bx, y_of(s.mean)), (bx + bar - 1, y0 + panel_h)],
+                            c.filled(),
+                        ))
+                        .map_err(err)?;
+                        if let Some(sd) = s.sd {
+                            let mid = bx + bar / 2;
+                            root.draw(&PathElement::new(
+                                vec![(mid, y_of(s.mean - sd)), (mid, y_of(s.mean + sd))],
+                                BLACK,
+                            ))
+                            .map_err(err)?;
+                        }
+                    }
+                    root.draw(&Text::new(*name, (gx, y0 + panel_h + 4), font(10.0)))
+                        .map_err(err)?;
+                }
+            }
+            root.present().map_err(err)?;
+        }
+        Ok(svg)
+    }
+}
