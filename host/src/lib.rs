@@ -9,6 +9,7 @@
 //! | [`maxent`] | maximum causal entropy IRL: soft value iteration, L-BFGS on the dual |
 //! | [`bc`] | behaviour cloning, the paper's "direct policy learning" |
 //! | [`compare`] | every learner on the paper's experiment, side by side (`hwirl compare`) |
+//! | [`ground_truth`] | gridworld and objectworld with known rewards, expected value difference (`hwirl bench-irl`) |
 //! | [`drive`] | simulated drives of a style or a learned policy, trajectories and summaries |
 //! | [`policy`] | tabular policies (one action per state) and their CSV form |
 //! | [`files`] | atomic output files and the typed error for bad input files |
@@ -29,6 +30,7 @@ pub mod drive;
 pub mod experiment;
 pub mod features;
 pub mod files;
+pub mod ground_truth;
 pub mod irl;
 pub mod maxent;
 pub mod mdp;

@@ -87,6 +87,35 @@ enum Command {
         hwirl compare --seeds 5 --seed 1 --out out/compare"
     )]
     Compare(CompareArgs),
+    /// Score every learner on problems with a known reward (gridworld, objectworld) by
+    /// expected value difference.
+    #[command(
+        long_about = "Score every learner (projection, max-margin, maximum causal entropy, \
+        behaviour cloning) on generated problems with a known reward: Abbeel and Ng's \
+        gridworld and Levine et al.'s objectworld, with expert demonstrations from the \
+        optimal policy. Reports the expected value difference (optimal value minus the true \
+        value of the learned policy, from the start distribution) and the same normalized by \
+        optimal minus uniformly random. Writes bench-irl.json and bench-irl.csv into --out.",
+        after_help = "Examples:\n  hwirl bench-irl --out out/bench-irl\n  \
+        hwirl bench-irl --seeds 5 --out out/bench-irl"
+    )]
+    BenchIrl(BenchIrlArgs),
+}
+
+#[derive(Debug, Args)]
+struct BenchIrlArgs {
+    /// Number of seeds (problem instances per generator).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    seeds: u64,
+    /// The first seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Expert demonstrations per problem.
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
+    demos: u64,
+    /// Output folder for bench-irl.json and bench-irl.csv.
+    #[arg(long, value_name = "DIR", default_value = "out/bench-irl")]
+    out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -361,6 +390,26 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             writeln!(
                 out,
                 "\nwrote compare.json, compare.csv, compare.svg into {}",
+                args.out.display()
+            )?;
+        }
+        Command::BenchIrl(args) => {
+            let config = hwirl::ground_truth::BenchConfig {
+                seed: args.seed,
+                seeds: args.seeds,
+                episodes: usize::try_from(args.demos).context("--demos is too large")?,
+                ..Default::default()
+            };
+            let bar = progress_bar(hwirl::ground_truth::progress_total(&config), "bench-irl");
+            let report = hwirl::ground_truth::bench(&config, &|| bar.inc(1))?;
+            bar.finish_and_clear();
+            report
+                .write(&args.out)
+                .with_context(|| format!("cannot write into {}", args.out.display()))?;
+            write!(out, "{}", report.text())?;
+            writeln!(
+                out,
+                "\nwrote bench-irl.json, bench-irl.csv into {}",
                 args.out.display()
             )?;
         }

@@ -201,9 +201,10 @@ impl SoftBackup for HighwayMdp {
         {
             *t = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             for (x, &g) in er.iter_mut().zip(row) {
-                *x = (g - *t).exp();
+                *x = g - *t;
             }
         }
+        exp_nonpositive(&mut e);
         let rows = r.exp_shifted.chunks_exact(ACTIONS);
         for (s, (o, er)) in v_out.iter_mut().zip(rows).enumerate() {
             let d = s % BLOCK;
@@ -218,6 +219,49 @@ impl SoftBackup for HighwayMdp {
                 log_sum_exp(&row)
             };
         }
+    }
+}
+
+/// `x <- exp(x)` for every `x <= 0` of `xs`, to about 1e-16 relative: one loop of plain
+/// arithmetic the compiler vectorizes (the exponentials of the soft backup dominate its
+/// cost with the scalar `f64::exp`). Arguments below -708 give `exp(-708)` (about 3e-308)
+/// rather than an underflow; beside the row's maximum term, which is 1, that is nothing.
+fn exp_nonpositive(xs: &mut [f64]) {
+    // exp(x) = 2^k exp(y) with k = round(x / ln 2) and |y| <= ln(2) / 2; k by the
+    // 1.5 * 2^52 rounding trick, ln 2 in two parts (Cody and Waite), exp(y) by its Taylor
+    // polynomial of degree 13 (remainder below 4e-18), 2^k by building the exponent bits.
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    const INV_FACT: [f64; 14] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40_320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    for x in xs.iter_mut() {
+        let v = x.clamp(-708.0, 0.0);
+        let shifted = v * std::f64::consts::LOG2_E + MAGIC;
+        let k = shifted - MAGIC;
+        let y = (v - k * LN2_HI) - k * LN2_LO;
+        let mut p = INV_FACT[13];
+        for c in INV_FACT[..13].iter().rev() {
+            p = p * y + c;
+        }
+        // The low bits of `shifted` hold k in two's complement: k + 1023 is the exponent.
+        let k_int = shifted.to_bits().wrapping_sub(MAGIC.to_bits());
+        let scale = f64::from_bits(k_int.wrapping_add(1023) << 52);
+        *x = p * scale;
     }
 }
 
@@ -287,9 +331,10 @@ pub struct MaxEntConfig {
     /// Strength `l2` of the Gaussian prior on the weights, relative to the problem's own
     /// scale (see the module docs). Default 0.01.
     pub l2: f64,
-    /// Sup-norm tolerance of every soft value iteration, in nats. Default 1e-5: `f` is
-    /// then accurate to `1e-8`, far below the decreases the line search compares, and
-    /// the soft policy to a relative `1e-5`.
+    /// Sup-norm tolerance of every soft value iteration, in nats. Default 1e-4: `f` is
+    /// then accurate to `1e-7` (times `1 - gamma` from the values), below the decreases the
+    /// line search compares near the end, and the soft policy to a relative `1e-4`, which
+    /// moves `mu` by far less than the gradient tolerance.
     pub soft_vi_tolerance: f64,
     /// L1 accuracy of every exact occupancy. Default 1e-10.
     pub occupancy_tolerance: f64,
@@ -304,7 +349,7 @@ impl Default for MaxEntConfig {
             max_evaluations: 200,
             memory: 7,
             l2: 0.01,
-            soft_vi_tolerance: 1e-5,
+            soft_vi_tolerance: 1e-4,
             occupancy_tolerance: 1e-10,
         }
     }
@@ -648,4 +693,27 @@ pub fn maxent<M: SoftBackup + ?Sized>(
         w: best_eval.u.iter().map(|x| x * scale).collect(),
         evaluations,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vectorized_exp_matches_the_standard_one() {
+        let mut xs: Vec<f64> = (0..19_000).map(|i| -(i as f64) * 0.0371).collect();
+        xs.extend([0.0, -1e-300, -0.5 * std::f64::consts::LN_2, -700.0, -708.0]);
+        let mut ys = xs.clone();
+        exp_nonpositive(&mut ys);
+        for (x, y) in xs.iter().zip(&ys) {
+            let want = x.exp();
+            assert!(
+                (y - want).abs() <= 4e-16 * want,
+                "exp({x}) = {want}, got {y}"
+            );
+        }
+        let mut tiny = [-800.0, f64::NEG_INFINITY];
+        exp_nonpositive(&mut tiny);
+        assert!(tiny.iter().all(|&t| t > 0.0 && t < 1e-307));
+    }
 }

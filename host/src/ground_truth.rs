@@ -1,0 +1,748 @@
+//! Problems with a known reward, to score IRL by the value it recovers (`hwirl bench-irl`).
+//!
+//! Two standard tabular generators, both seeded, both built as a [`SparseMdp`] with a
+//! [`FeatureMap`] and the true reward:
+//!
+//! * **Gridworld** (Abbeel and Ng, 2004, Sec. 5.1): an `N x N` grid, four actions (north,
+//!   east, south, west); a move goes in a uniformly random one of the four directions with
+//!   probability `noise` (30%) and otherwise as chosen; a move off the grid stays put. The
+//!   grid is cut into `M x M` macrocells; feature `i` is the indicator of macrocell `i`.
+//!   The true weights are sparse: each is 0 with probability 0.9, else uniform in `[0, 1]`
+//!   (at least one is non-zero). Start: uniform over all cells.
+//! * **Objectworld** (Levine, Popovic and Koltun, 2011): an `N x N` grid with five actions
+//!   (the four moves and stay), the same noise, and `objects` objects on distinct random
+//!   cells, each with an outer and an inner colour drawn uniformly from `colours`. The true
+//!   reward is +1 in cells within Euclidean distance 3 of an object of outer colour 0 and
+//!   within 2 of one of outer colour 1, -1 within 3 of outer colour 0 only, and 0
+//!   elsewhere. The features are Levine's discrete ones: for each colour, outer and inner,
+//!   and each `d = 1..=max_distance`, whether an object of that colour is within distance
+//!   `d`. The true reward is not linear in them, which is the point of the problem.
+//!
+//! Expert demonstrations follow the optimal policy for the true reward from the start
+//! distribution, through the same noisy dynamics. A learned policy is scored by its
+//! **expected value difference** (EVD): `rho . V*` minus the true value of the learned
+//! (deterministic) policy from the start distribution, both computed exactly; the
+//! normalized EVD divides it by `rho . V*` minus the value of the uniformly random policy,
+//! so 0 is optimal and 1 is no better than chance.
+
+use std::time::Instant;
+
+use hwirl_core::simulator::Rng;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::bc::clone_policy;
+use crate::compare::Stat;
+use crate::features::FeatureMap;
+use crate::irl::{Algorithm, IrlConfig, IrlError, irl};
+use crate::maxent::{MaxEntConfig, MaxEntError, maxent};
+use crate::mdp::{Mdp, Reward, SparseMdp};
+use crate::solve::{
+    OccupancyConfig, PolicyRef, ViConfig, empirical_zeta, occupancy, value_iteration,
+};
+
+/// Parameters of the gridworld generator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GridworldParams {
+    /// Cells per side, `N`.
+    pub size: usize,
+    /// Cells per macrocell side, `M` (dividing `N`).
+    pub macrocell: usize,
+    /// Probability that a move goes in a uniformly random direction.
+    pub noise: f64,
+    /// Probability that a macrocell's true weight is 0.
+    pub sparsity: f64,
+    /// Discount factor.
+    pub gamma: f64,
+}
+
+impl Default for GridworldParams {
+    /// 32 x 32 cells in 64 macrocells of 4 x 4 (Abbeel and Ng used 128 x 128 in 64 of 16 x
+    /// 16; the smaller grid keeps the benchmark quick), 30% noise, 90% zero weights,
+    /// gamma 0.99.
+    fn default() -> Self {
+        GridworldParams {
+            size: 32,
+            macrocell: 4,
+            noise: 0.3,
+            sparsity: 0.9,
+            gamma: 0.99,
+        }
+    }
+}
+
+/// Parameters of the objectworld generator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ObjectworldParams {
+    /// Cells per side.
+    pub size: usize,
+    /// Number of objects.
+    pub objects: usize,
+    /// Number of colours (at least 2: the reward uses colours 0 and 1).
+    pub colours: usize,
+    /// Largest distance of the indicator features.
+    pub max_distance: usize,
+    /// Probability that a move goes in a uniformly random direction.
+    pub noise: f64,
+    /// Discount factor.
+    pub gamma: f64,
+}
+
+impl Default for ObjectworldParams {
+    /// 16 x 16 cells, 12 objects, 2 colours, distances 1..=8 (32 features), 30% noise,
+    /// gamma 0.95.
+    fn default() -> Self {
+        ObjectworldParams {
+            size: 16,
+            objects: 12,
+            colours: 2,
+            max_distance: 8,
+            noise: 0.3,
+            gamma: 0.95,
+        }
+    }
+}
+
+/// A tabular problem with a known reward.
+#[derive(Debug, Clone)]
+pub struct Problem {
+    /// The generator's name.
+    pub name: &'static str,
+    /// The MDP.
+    pub mdp: SparseMdp,
+    /// The features the learners see.
+    pub features: FeatureMap,
+    /// The true reward, one value per pair.
+    pub reward: Vec<f64>,
+    /// The discount factor.
+    pub gamma: f64,
+    /// Grid side, for the cells' coordinates (`state = y * size + x`).
+    pub size: usize,
+}
+
+/// Why a problem could not be generated.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GenerateError {
+    /// Parameters out of range.
+    #[error("invalid generator parameters: {0}")]
+    Params(String),
+}
+
+const MOVES: [(i64, i64); 5] = [(0, -1), (1, 0), (0, 1), (-1, 0), (0, 0)];
+
+/// Grid transitions: `actions` of the moves above (4 or 5); with probability `noise` the
+/// move is uniformly one of the four compass moves.
+fn grid_mdp(size: usize, actions: usize, noise: f64) -> SparseMdp {
+    let states = size * size;
+    let step = |s: usize, m: (i64, i64)| -> usize {
+        let (x, y) = ((s % size) as i64, (s / size) as i64);
+        let (nx, ny) = (x + m.0, y + m.1);
+        if nx < 0 || ny < 0 || nx >= size as i64 || ny >= size as i64 {
+            s
+        } else {
+            ny as usize * size + nx as usize
+        }
+    };
+    let mut row_start = vec![0];
+    let mut next = Vec::new();
+    let mut prob = Vec::new();
+    for s in 0..states {
+        for a in 0..actions {
+            let mut out: Vec<(usize, f64)> = Vec::new();
+            let mut add = |n: usize, p: f64| match out.iter_mut().find(|(m, _)| *m == n) {
+                Some(e) => e.1 += p,
+                None => out.push((n, p)),
+            };
+            add(step(s, MOVES[a]), 1.0 - noise);
+            for m in &MOVES[..4] {
+                add(step(s, *m), noise / 4.0);
+            }
+            for (n, p) in out.into_iter().filter(|&(_, p)| p > 0.0) {
+                next.push(n as u32);
+                prob.push(p);
+            }
+            row_start.push(next.len());
+        }
+    }
+    let start = vec![1.0 / states as f64; states];
+    SparseMdp::new(states, actions, row_start, next, prob, start)
+        .expect("grid rows are distributions")
+}
+
+/// State features repeated for every action, as a pair feature map.
+fn pair_features(state_phi: &[Vec<f64>], actions: usize) -> FeatureMap {
+    let k = state_phi[0].len();
+    let mut phi = Vec::with_capacity(state_phi.len() * actions * k);
+    for row in state_phi {
+        for _ in 0..actions {
+            phi.extend_from_slice(row);
+        }
+    }
+    FeatureMap::dense(state_phi.len() * actions, k, phi).expect("finite features of one shape")
+}
+
+/// Abbeel and Ng's gridworld (see the module docs), seeded.
+pub fn gridworld(params: &GridworldParams, seed: u64) -> Result<Problem, GenerateError> {
+    let (n, m) = (params.size, params.macrocell);
+    if n == 0 || m == 0 || n % m != 0 || !(0.0..=1.0).contains(&params.noise) {
+        return Err(GenerateError::Params(format!(
+            "size {n} must be a positive multiple of macrocell {m}, noise in [0, 1]"
+        )));
+    }
+    if !(0.0..1.0).contains(&params.gamma) || !(0.0..=1.0).contains(&params.sparsity) {
+        return Err(GenerateError::Params(
+            "gamma in [0, 1), sparsity in [0, 1]".into(),
+        ));
+    }
+    let cells = n / m;
+    let k = cells * cells;
+    let mut rng = Rng::new(seed);
+    let mut w: Vec<f64> = (0..k)
+        .map(|_| {
+            let zero = rng.next_f64() < params.sparsity;
+            let value = rng.next_f64();
+            if zero { 0.0 } else { value }
+        })
+        .collect();
+    if w.iter().all(|&x| x == 0.0) {
+        let i = rng.below(k as u32) as usize;
+        w[i] = rng.next_f64().max(f64::MIN_POSITIVE);
+    }
+    let state_phi: Vec<Vec<f64>> = (0..n * n)
+        .map(|s| {
+            let (x, y) = (s % n, s / n);
+            let mut f = vec![0.0; k];
+            f[(y / m) * cells + x / m] = 1.0;
+            f
+        })
+        .collect();
+    let actions = 4;
+    let features = pair_features(&state_phi, actions);
+    let reward = features.reward(&w);
+    Ok(Problem {
+        name: "gridworld",
+        mdp: grid_mdp(n, actions, params.noise),
+        features,
+        reward,
+        gamma: params.gamma,
+        size: n,
+    })
+}
+
+/// Levine et al.'s objectworld (see the module docs), seeded.
+pub fn objectworld(params: &ObjectworldParams, seed: u64) -> Result<Problem, GenerateError> {
+    let n = params.size;
+    if n == 0 || params.objects > n * n || params.colours < 2 || params.max_distance == 0 {
+        return Err(GenerateError::Params(
+            "objects must fit the grid, at least 2 colours and distance 1".into(),
+        ));
+    }
+    if !(0.0..=1.0).contains(&params.noise) || !(0.0..1.0).contains(&params.gamma) {
+        return Err(GenerateError::Params(
+            "noise in [0, 1], gamma in [0, 1)".into(),
+        ));
+    }
+    let mut rng = Rng::new(seed);
+    // Distinct cells by a partial Fisher-Yates shuffle.
+    let mut cells: Vec<usize> = (0..n * n).collect();
+    for i in 0..params.objects {
+        let j = i + rng.below((n * n - i) as u32) as usize;
+        cells.swap(i, j);
+    }
+    let c = params.colours as u32;
+    let objects: Vec<(usize, usize, usize)> = cells[..params.objects]
+        .iter()
+        .map(|&cell| (cell, rng.below(c) as usize, rng.below(c) as usize))
+        .collect();
+    let dist = |a: usize, b: usize| -> f64 {
+        let (ax, ay) = ((a % n) as f64, (a / n) as f64);
+        let (bx, by) = ((b % n) as f64, (b / n) as f64);
+        ((ax - bx).powi(2) + (ay - by).powi(2)).sqrt()
+    };
+    // nearest[s][layer][colour]: distance to the nearest object with that outer (layer 0)
+    // or inner (layer 1) colour.
+    let nearest = |s: usize, layer: usize, colour: usize| -> f64 {
+        objects
+            .iter()
+            .filter(|o| {
+                if layer == 0 {
+                    o.1 == colour
+                } else {
+                    o.2 == colour
+                }
+            })
+            .map(|o| dist(s, o.0))
+            .fold(f64::INFINITY, f64::min)
+    };
+    let d_max = params.max_distance;
+    let state_phi: Vec<Vec<f64>> = (0..n * n)
+        .map(|s| {
+            let mut f = Vec::with_capacity(2 * params.colours * d_max);
+            for layer in 0..2 {
+                for colour in 0..params.colours {
+                    let near = nearest(s, layer, colour);
+                    f.extend((1..=d_max).map(|d| f64::from(u8::from(near <= d as f64))));
+                }
+            }
+            f
+        })
+        .collect();
+    let actions = 5;
+    let state_reward: Vec<f64> = (0..n * n)
+        .map(|s| {
+            let near0 = nearest(s, 0, 0) <= 3.0;
+            let near1 = nearest(s, 0, 1) <= 2.0;
+            match (near0, near1) {
+                (true, true) => 1.0,
+                (true, false) => -1.0,
+                _ => 0.0,
+            }
+        })
+        .collect();
+    let reward = state_reward
+        .iter()
+        .flat_map(|&r| std::iter::repeat_n(r, actions))
+        .collect();
+    Ok(Problem {
+        name: "objectworld",
+        mdp: grid_mdp(n, actions, params.noise),
+        features: pair_features(&state_phi, actions),
+        reward,
+        gamma: params.gamma,
+        size: n,
+    })
+}
+
+impl Problem {
+    fn vi(&self, reward: &[f64]) -> crate::solve::ViSolution {
+        let r = Reward::new(reward.to_vec(), self.mdp.num_actions());
+        let scale = r.max_abs().max(f64::MIN_POSITIVE) / (1.0 - self.gamma);
+        let config = ViConfig {
+            gamma: self.gamma,
+            tolerance: 1e-10 * scale,
+            max_sweeps: 1_000_000,
+        };
+        value_iteration(&self.mdp, &r, &config, None)
+    }
+
+    /// The optimal policy for the true reward and its value from the start distribution.
+    pub fn optimal(&self) -> (Vec<u8>, f64) {
+        let sol = self.vi(&self.reward);
+        let value = dot(self.mdp.start(), &sol.values);
+        (sol.policy, value)
+    }
+
+    /// The exact true value of a policy from the start distribution.
+    pub fn value(&self, policy: PolicyRef<'_>) -> f64 {
+        let occ = occupancy(
+            &self.mdp,
+            policy,
+            &OccupancyConfig {
+                gamma: self.gamma,
+                tolerance: 1e-12,
+                max_steps: 10_000_000,
+            },
+        );
+        dot(&occ.zeta, &self.reward) / (1.0 - self.gamma)
+    }
+
+    /// `episodes` demonstrations of `steps` steps of the deterministic `policy`, each
+    /// from a start state drawn from the start distribution, seeded.
+    pub fn demonstrate(
+        &self,
+        policy: &[u8],
+        episodes: usize,
+        steps: usize,
+        seed: u64,
+    ) -> Vec<Vec<(usize, usize)>> {
+        let na = self.mdp.num_actions();
+        let mut rng = Rng::new(seed);
+        let draw = |rng: &mut Rng, dist: &mut dyn Iterator<Item = (usize, f64)>| -> usize {
+            let u = rng.next_f64();
+            let mut acc = 0.0;
+            let mut last = 0;
+            for (s, p) in dist {
+                acc += p;
+                last = s;
+                if u < acc {
+                    return s;
+                }
+            }
+            last
+        };
+        (0..episodes)
+            .map(|_| {
+                let mut s = draw(&mut rng, &mut self.mdp.start().iter().copied().enumerate());
+                (0..steps)
+                    .map(|_| {
+                        let a = usize::from(policy[s]);
+                        let here = (s, a);
+                        s = draw(&mut rng, &mut self.mdp.successors(s * na + a));
+                        here
+                    })
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Manhattan distance between two cells, for behaviour cloning.
+    pub fn cell_distance(&self, a: usize, b: usize) -> u32 {
+        let n = self.size;
+        ((a % n).abs_diff(b % n) + (a / n).abs_diff(b / n)) as u32
+    }
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// The learners of the benchmark (no PCA here: the features are the problem's own).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BenchLearner {
+    /// Abbeel and Ng's projection method.
+    Projection,
+    /// Their max-margin method.
+    MaxMargin,
+    /// Maximum causal entropy IRL.
+    MaxEnt,
+    /// Behaviour cloning (nearest visited cell by Manhattan distance).
+    Bc,
+}
+
+impl BenchLearner {
+    /// All, in report order.
+    pub const ALL: [BenchLearner; 4] = [
+        BenchLearner::Projection,
+        BenchLearner::MaxMargin,
+        BenchLearner::MaxEnt,
+        BenchLearner::Bc,
+    ];
+
+    /// The name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            BenchLearner::Projection => "projection",
+            BenchLearner::MaxMargin => "max-margin",
+            BenchLearner::MaxEnt => "maxent",
+            BenchLearner::Bc => "bc",
+        }
+    }
+}
+
+/// Why a benchmark run failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BenchError {
+    /// A generator refused its parameters.
+    #[error(transparent)]
+    Generate(#[from] GenerateError),
+    /// Projection or max-margin failed.
+    #[error("{problem}, seed {seed}: {error}")]
+    Irl {
+        /// The problem.
+        problem: &'static str,
+        /// The seed.
+        seed: u64,
+        /// The error.
+        error: IrlError,
+    },
+    /// Maximum causal entropy failed.
+    #[error("{problem}, seed {seed}: {error}")]
+    MaxEnt {
+        /// The problem.
+        problem: &'static str,
+        /// The seed.
+        seed: u64,
+        /// The error.
+        error: MaxEntError,
+    },
+    /// Behaviour cloning failed.
+    #[error("{problem}, seed {seed}: {error}")]
+    Clone {
+        /// The problem.
+        problem: &'static str,
+        /// The seed.
+        seed: u64,
+        /// The error.
+        error: crate::bc::CloneError,
+    },
+    /// No seeds.
+    #[error("at least one seed")]
+    NoSeeds,
+}
+
+/// Everything `hwirl bench-irl` runs with.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BenchConfig {
+    /// The first seed (seeds `seed..seed + seeds` run).
+    pub seed: u64,
+    /// Number of seeds.
+    pub seeds: u64,
+    /// Expert demonstrations per problem.
+    pub episodes: usize,
+    /// Steps per demonstration.
+    pub steps: usize,
+    /// The gridworld.
+    pub gridworld: GridworldParams,
+    /// The objectworld.
+    pub objectworld: ObjectworldParams,
+    /// Projection and max-margin settings (`gamma` and `seed` are set per problem).
+    pub irl: IrlConfig,
+    /// Maximum causal entropy settings (`gamma` is set per problem).
+    pub maxent: MaxEntConfig,
+}
+
+impl Default for BenchConfig {
+    /// 100 demonstrations of 500 steps (`0.99^500 < 0.007`: the discounted tail beyond
+    /// them is negligible).
+    fn default() -> Self {
+        BenchConfig {
+            seed: 1,
+            seeds: 1,
+            episodes: 100,
+            steps: 500,
+            gridworld: GridworldParams::default(),
+            objectworld: ObjectworldParams::default(),
+            irl: IrlConfig::default(),
+            maxent: MaxEntConfig::default(),
+        }
+    }
+}
+
+/// One learner on one problem instance.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BenchRun {
+    /// The problem.
+    pub problem: &'static str,
+    /// The seed.
+    pub seed: u64,
+    /// The learner.
+    pub learner: BenchLearner,
+    /// `rho . V*` minus the learned policy's true value.
+    pub evd: f64,
+    /// `evd` over `rho . V*` minus the uniform policy's true value.
+    pub normalized_evd: f64,
+    /// Wall time of the learning call, in seconds.
+    pub train_seconds: f64,
+}
+
+/// Learn `problem` with every learner from `episodes x steps` expert demonstrations.
+pub fn bench_problem(
+    problem: &Problem,
+    config: &BenchConfig,
+    seed: u64,
+) -> Result<Vec<BenchRun>, BenchError> {
+    let (expert, optimal) = problem.optimal();
+    let na = problem.mdp.num_actions();
+    let uniform = vec![1.0 / na as f64; problem.mdp.num_pairs()];
+    let random = problem.value(PolicyRef::Stochastic(&uniform));
+    let demos = problem.demonstrate(&expert, config.episodes, config.steps, seed ^ 0xde70);
+    let zeta_e = empirical_zeta(
+        demos.iter().cloned(),
+        na,
+        problem.mdp.num_pairs(),
+        problem.gamma,
+    );
+    let mu_e = problem.features.expectation(&zeta_e);
+    let name = problem.name;
+    BenchLearner::ALL
+        .par_iter()
+        .map(|&learner| {
+            let started = Instant::now();
+            let policy: Vec<u8> = match learner {
+                BenchLearner::Projection | BenchLearner::MaxMargin => {
+                    let irl_config = IrlConfig {
+                        algorithm: if learner == BenchLearner::Projection {
+                            Algorithm::Projection
+                        } else {
+                            Algorithm::MaxMargin
+                        },
+                        gamma: problem.gamma,
+                        seed,
+                        ..config.irl
+                    };
+                    irl(&problem.mdp, &problem.features, &mu_e, &irl_config)
+                        .map_err(|error| BenchError::Irl {
+                            problem: name,
+                            seed,
+                            error,
+                        })?
+                        .policy()
+                        .to_vec()
+                }
+                BenchLearner::MaxEnt => {
+                    let me = MaxEntConfig {
+                        gamma: problem.gamma,
+                        ..config.maxent
+                    };
+                    maxent(&problem.mdp, &problem.features, &mu_e, &me)
+                        .map_err(|error| BenchError::MaxEnt {
+                            problem: name,
+                            seed,
+                            error,
+                        })?
+                        .policy
+                }
+                BenchLearner::Bc => {
+                    clone_policy(
+                        problem.mdp.num_states(),
+                        na,
+                        demos.iter().flatten().copied(),
+                        |a, b| problem.cell_distance(a, b),
+                    )
+                    .map_err(|error| BenchError::Clone {
+                        problem: name,
+                        seed,
+                        error,
+                    })?
+                    .policy
+                }
+            };
+            let train_seconds = started.elapsed().as_secs_f64();
+            let evd = optimal - problem.value(PolicyRef::Deterministic(&policy));
+            Ok(BenchRun {
+                problem: name,
+                seed,
+                learner,
+                evd,
+                normalized_evd: evd / (optimal - random),
+                train_seconds,
+            })
+        })
+        .collect()
+}
+
+/// Statistics of one learner on one problem over seeds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct BenchStats {
+    /// The problem.
+    pub problem: &'static str,
+    /// The learner.
+    pub learner: BenchLearner,
+    /// EVD.
+    pub evd: Stat,
+    /// Normalized EVD.
+    pub normalized_evd: Stat,
+    /// Training time in seconds.
+    pub train_seconds: Stat,
+}
+
+/// The whole benchmark, as `bench-irl.json` holds it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BenchReport {
+    /// The configuration.
+    pub config: BenchConfig,
+    /// Per problem and learner.
+    pub stats: Vec<BenchStats>,
+    /// Every run.
+    pub runs: Vec<BenchRun>,
+}
+
+/// Run the benchmark over every seed: for seed `s`, the gridworld and objectworld are
+/// generated with seed `s` and their demonstrations sampled with a seed derived from it.
+pub fn bench(
+    config: &BenchConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<BenchReport, BenchError> {
+    if config.seeds == 0 {
+        return Err(BenchError::NoSeeds);
+    }
+    let mut runs = Vec::new();
+    for k in 0..config.seeds {
+        let seed = config.seed.wrapping_add(k);
+        for problem in [
+            gridworld(&config.gridworld, seed)?,
+            objectworld(&config.objectworld, seed)?,
+        ] {
+            runs.extend(bench_problem(&problem, config, seed)?);
+            progress();
+        }
+    }
+    let mut stats = Vec::new();
+    for problem in ["gridworld", "objectworld"] {
+        for learner in BenchLearner::ALL {
+            let mine: Vec<&BenchRun> = runs
+                .iter()
+                .filter(|r| r.problem == problem && r.learner == learner)
+                .collect();
+            let col =
+                |f: fn(&BenchRun) -> f64| Stat::of(&mine.iter().map(|r| f(r)).collect::<Vec<_>>());
+            stats.push(BenchStats {
+                problem,
+                learner,
+                evd: col(|r| r.evd),
+                normalized_evd: col(|r| r.normalized_evd),
+                train_seconds: col(|r| r.train_seconds),
+            });
+        }
+    }
+    Ok(BenchReport {
+        config: *config,
+        stats,
+        runs,
+    })
+}
+
+/// Number of progress ticks of [`bench`].
+pub fn progress_total(config: &BenchConfig) -> u64 {
+    2 * config.seeds
+}
+
+impl BenchReport {
+    /// The text table.
+    pub fn text(&self) -> String {
+        let seeds = self.config.seeds;
+        let pm = |s: Stat, k: f64, digits: usize| match s.sd {
+            Some(sd) => format!("{:.digits$} ± {:.digits$}", k * s.mean, k * sd),
+            None => format!("{:.digits$}", k * s.mean),
+        };
+        let mut out = format!(
+            "hwirl bench-irl: {seeds} seed(s) from {}, {} expert demonstrations of {} steps; \
+             mean{} over seeds\n\n{:<12} {:<11} {:>18} {:>20} {:>14}\n",
+            self.config.seed,
+            self.config.episodes,
+            self.config.steps,
+            if seeds >= 2 { " ± sd" } else { "" },
+            "problem",
+            "learner",
+            "EVD",
+            "normalized EVD (%)",
+            "train (s)"
+        );
+        for s in &self.stats {
+            out.push_str(&format!(
+                "{:<12} {:<11} {:>18} {:>20} {:>14}\n",
+                s.problem,
+                s.learner.name(),
+                pm(s.evd, 1.0, 4),
+                pm(s.normalized_evd, 100.0, 2),
+                pm(s.train_seconds, 1.0, 3)
+            ));
+        }
+        out
+    }
+
+    /// Write `bench-irl.json` and `bench-irl.csv` into `dir`, each atomically.
+    pub fn write(&self, dir: &std::path::Path) -> std::io::Result<()> {
+        let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        crate::files::write_atomically(&dir.join("bench-irl.json"), |w| {
+            w.write_all(json.as_bytes())
+        })?;
+        crate::files::write_atomically(&dir.join("bench-irl.csv"), |w| {
+            writeln!(w, "problem,seed,learner,evd,normalized_evd,train_seconds")?;
+            for r in &self.runs {
+                writeln!(
+                    w,
+                    "{},{},{},{},{},{}",
+                    r.problem,
+                    r.seed,
+                    r.learner.name(),
+                    r.evd,
+                    r.normalized_evd,
+                    r.train_seconds
+                )?;
+            }
+            Ok(())
+        })
+    }
+}
