@@ -746,3 +746,87 @@ impl CompareReport {
         Ok(svg)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn seed_of(seed: u64, offset: f64) -> SeedComparison {
+        let runs = Style::ALL
+            .iter()
+            .enumerate()
+            .flat_map(|(i, &style)| {
+                Learner::ALL
+                    .iter()
+                    .enumerate()
+                    .map(move |(j, &learner)| Run {
+                        seed,
+                        style,
+                        learner,
+                        score: Score {
+                            similarity_all: 0.5 + 0.01 * j as f64 + offset,
+                            similarity_visited: 0.6,
+                            collision_rate: 0.001 * i as f64,
+                            off_road_fraction: 0.25,
+                            train_seconds: 1.0 + offset,
+                        },
+                    })
+            })
+            .collect();
+        SeedComparison {
+            seed,
+            d: 16,
+            runs,
+            own_drives: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn summaries_are_means_and_sample_sds_over_seeds() {
+        let config = CompareConfig {
+            seeds: 2,
+            ..CompareConfig::default()
+        };
+        let report = summarize(&config, &[seed_of(1, 0.0), seed_of(2, 0.1)]);
+        assert_eq!(report.seeds, vec![1, 2]);
+        let lm3 = &report.styles[10];
+        assert_eq!(lm3.style, Style::LM3);
+        assert!(lm3.test_style);
+        let bc = lm3.learners[6];
+        assert_eq!(bc.learner, Learner::Bc);
+        assert!((bc.stats.similarity_all.mean - 0.61).abs() < 1e-12);
+        // Two values 0.1 apart: sample sd 0.1 / sqrt(2).
+        let sd = bc.stats.similarity_all.sd.unwrap();
+        assert!((sd - 0.1 / 2f64.sqrt()).abs() < 1e-12, "{sd}");
+        // The mean over styles of collision_rate 0.001 * i, i = 0..19, is 0.009.
+        assert!((report.mean[0].stats.collision_rate.mean - 0.009).abs() < 1e-12);
+        assert_eq!(report.mean[0].stats.collision_rate.sd, Some(0.0));
+        assert_eq!(Stat::of(&[3.0]).sd, None);
+        assert_eq!(report.runs.len(), 2 * 19 * 7);
+    }
+
+    #[test]
+    fn report_files_hold_every_style_and_learner() {
+        let config = CompareConfig::default();
+        let report = summarize(&config, &[seed_of(1, 0.0)]);
+        let dir = tempfile::tempdir().unwrap();
+        report.write(dir.path()).unwrap();
+        let csv = std::fs::read_to_string(dir.path().join("compare.csv")).unwrap();
+        let mut lines = csv.lines();
+        let header = lines.next().unwrap();
+        assert!(header.starts_with("learner,style,similarity_all_mean,similarity_all_sd,"));
+        assert_eq!(header.split(',').count(), 2 + 2 * 5);
+        assert_eq!(lines.clone().count(), 7 * 20);
+        assert!(lines.any(|l| l.starts_with("maxent-modified,mean,0.55,,")));
+        let json: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("compare.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(json["styles"].as_array().unwrap().len(), 19);
+        assert_eq!(json["mean"][6]["learner"], "bc");
+        assert!(json["mean"][6]["similarity_all"]["sd"].is_null());
+        let svg = std::fs::read_to_string(dir.path().join("compare.svg")).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("maxent-original") && svg.contains("LM3"));
+        assert!(report.text().contains("maxent-modified"));
+    }
+}

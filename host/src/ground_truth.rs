@@ -746,3 +746,73 @@ impl BenchReport {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every IRL learner recovers a near-optimal policy on a 16 x 16 gridworld (16
+    /// macrocells) from 60 expert demonstrations of 300 steps: normalized EVD below 10% on
+    /// each of three seeds. Behaviour cloning is reported beside them.
+    #[test]
+    fn every_irl_learner_is_near_optimal_on_the_gridworld_with_enough_demonstrations() {
+        let config = BenchConfig {
+            episodes: 60,
+            steps: 300,
+            gridworld: GridworldParams {
+                size: 16,
+                ..GridworldParams::default()
+            },
+            ..BenchConfig::default()
+        };
+        for seed in 1..=3 {
+            let problem = gridworld(&config.gridworld, seed).unwrap();
+            let runs = bench_problem(&problem, &config, seed).unwrap();
+            for r in &runs {
+                eprintln!(
+                    "gridworld seed {seed} {:<10} normalized EVD {:.4}",
+                    r.learner.name(),
+                    r.normalized_evd
+                );
+                assert!(r.normalized_evd > -1e-9, "{r:?}");
+                if r.learner != BenchLearner::Bc {
+                    assert!(r.normalized_evd < 0.10, "{r:?}");
+                }
+            }
+            assert_eq!(runs.len(), 4);
+        }
+    }
+
+    #[test]
+    fn generators_are_seeded_and_well_formed() {
+        let p = GridworldParams {
+            size: 8,
+            ..GridworldParams::default()
+        };
+        let a = gridworld(&p, 5).unwrap();
+        let b = gridworld(&p, 5).unwrap();
+        assert_eq!(a.reward, b.reward);
+        assert_eq!(a.features.k(), 4);
+        assert!(a.reward.iter().any(|&r| r > 0.0));
+        // Noise 0.3: the chosen move gets 0.7 + 0.3 / 4, unless it runs into the wall.
+        let (s, east) = (8 * 3 + 3, 1);
+        let p_east: f64 = a
+            .mdp
+            .successors(s * 4 + east)
+            .filter(|&(n, _)| n == s + 1)
+            .map(|(_, p)| p)
+            .sum();
+        assert!((p_east - 0.775).abs() < 1e-12);
+        let o = ObjectworldParams::default();
+        let x = objectworld(&o, 9).unwrap();
+        assert_eq!(x.features.k(), 2 * 2 * 8);
+        assert_eq!(x.reward, objectworld(&o, 9).unwrap().reward);
+        assert!(x.reward.iter().all(|r| [-1.0, 0.0, 1.0].contains(r)));
+        assert!(gridworld(&GridworldParams { macrocell: 3, ..p }, 1).is_err());
+        // The optimal policy is at least as good as the uniform one, by the exact values.
+        let (policy, best) = x.optimal();
+        let uniform = vec![0.2; x.mdp.num_pairs()];
+        assert!(best >= x.value(PolicyRef::Stochastic(&uniform)));
+        assert!((x.value(PolicyRef::Deterministic(&policy)) - best).abs() < 1e-6);
+    }
+}

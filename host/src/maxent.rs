@@ -698,6 +698,228 @@ pub fn maxent<M: SoftBackup + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::solve::{ViConfig, value_iteration};
+    use hwirl_core::simulator::Rng;
+
+    const TIGHT: SoftViConfig = SoftViConfig {
+        gamma: 0.9,
+        tolerance: 1e-12,
+        max_sweeps: 100_000,
+    };
+
+    /// State 0: both actions lead to state 1, with rewards 0 and ln 3. State 1 is
+    /// absorbing with reward 1 for both actions. By hand:
+    /// `V(1) = log(2 e^(1 + g V(1)))`, so `V(1) = (1 + ln 2) / (1 - g)`;
+    /// `V(0) = log(e^(g V(1)) + e^(ln 3 + g V(1))) = g V(1) + ln 4`; `pi(1 | 0) = 3/4`.
+    #[test]
+    fn soft_value_iteration_matches_a_hand_computed_soft_value() {
+        let mdp = SparseMdp::new(
+            2,
+            2,
+            vec![0, 1, 2, 3, 4],
+            vec![1, 1, 1, 1],
+            vec![1.0; 4],
+            vec![1.0, 0.0],
+        )
+        .unwrap();
+        let r = [0.0, 3f64.ln(), 1.0, 1.0];
+        let sol = soft_value_iteration(&mdp, &r, &TIGHT, None);
+        assert!(sol.converged);
+        let v1 = (1.0 + 2f64.ln()) / (1.0 - 0.9);
+        let v0 = 0.9 * v1 + 4f64.ln();
+        assert!((sol.values[1] - v1).abs() < 1e-9, "{:?}", sol.values);
+        assert!((sol.values[0] - v0).abs() < 1e-9, "{:?}", sol.values);
+        let pi = sol.policy(2);
+        assert!(
+            (pi[1] - 0.75).abs() < 1e-12 && (pi[0] - 0.25).abs() < 1e-12,
+            "{pi:?}"
+        );
+        assert_eq!(sol.greedy_policy(2), vec![1, 0]);
+        // A warm start from the answer stops at once.
+        let warm = soft_value_iteration(&mdp, &r, &TIGHT, Some(&sol.values));
+        assert!(warm.sweeps <= 2, "{}", warm.sweeps);
+    }
+
+    /// A random MDP: `states` x `actions`, three successors per pair, uniform start.
+    fn random_mdp(states: usize, actions: usize, seed: u64) -> SparseMdp {
+        let mut rng = Rng::new(seed);
+        let mut row_start = vec![0];
+        let (mut next, mut prob) = (Vec::new(), Vec::new());
+        for _ in 0..states * actions {
+            let w: Vec<f64> = (0..3).map(|_| rng.next_f64() + 0.1).collect();
+            let total: f64 = w.iter().sum();
+            for x in w {
+                next.push(rng.below(states as u32));
+                prob.push(x / total);
+            }
+            row_start.push(next.len());
+        }
+        SparseMdp::new(
+            states,
+            actions,
+            row_start,
+            next,
+            prob,
+            vec![1.0 / states as f64; states],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn soft_policy_approaches_the_hard_max_as_the_reward_scale_grows() {
+        let mdp = random_mdp(8, 3, 7);
+        let mut rng = Rng::new(8);
+        let r: Vec<f64> = (0..24).map(|_| rng.next_f64()).collect();
+        let hard = value_iteration(
+            &mdp,
+            &crate::mdp::Reward::new(r.clone(), 3),
+            &ViConfig {
+                gamma: 0.9,
+                tolerance: 1e-12,
+                max_sweeps: 100_000,
+            },
+            None,
+        );
+        let mut previous = 0.0;
+        for scale in [1.0, 10.0, 100.0, 1000.0] {
+            let scaled: Vec<f64> = r.iter().map(|x| x * scale).collect();
+            let sol = soft_value_iteration(&mdp, &scaled, &TIGHT, None);
+            let pi = sol.policy(3);
+            // The least probability any state gives the hard-max action.
+            let worst = (0..8)
+                .map(|s| pi[s * 3 + usize::from(hard.policy[s])])
+                .fold(1.0f64, f64::min);
+            assert!(worst >= previous, "scale {scale}: {worst} < {previous}");
+            previous = worst;
+            if scale >= 100.0 {
+                // (At small scales the entropy bonus may still change the greedy action.)
+                assert_eq!(sol.greedy_policy(3), hard.policy, "scale {scale}");
+            }
+            // Soft values over the scale approach the hard values.
+            let gap = (0..8)
+                .map(|s| (sol.values[s] / scale - hard.values[s]).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                gap <= 3f64.ln() / (1.0 - 0.9) / scale + 1e-9,
+                "scale {scale}: {gap}"
+            );
+        }
+        assert!(previous > 1.0 - 1e-9, "{previous}");
+    }
+
+    #[test]
+    fn factored_highway_backup_agrees_with_the_generic_one() {
+        let highway = HighwayMdp::default();
+        let sparse = SparseMdp::from_highway(&hwirl_core::highway::TrafficModel::DEFAULT);
+        let mut rng = Rng::new(3);
+        // Rewards up to 800 nats apart within a row also exercise the underflow fallback.
+        let r: Vec<f64> = (0..PAIRS)
+            .map(|i| {
+                if i % 7 == 0 {
+                    -800.0 * rng.next_f64()
+                } else {
+                    rng.next_f64() - 0.5
+                }
+            })
+            .collect();
+        let v: Vec<f64> = (0..STATES).map(|_| 50.0 * rng.next_f64()).collect();
+        let prepared = SoftReward::new(r, ACTIONS);
+        let mut q = vec![0.0; PAIRS];
+        let (mut a, mut b) = (vec![0.0; STATES], vec![0.0; STATES]);
+        highway.soft_backup(&v, &prepared, 0.999, &mut q, &mut a);
+        sparse.soft_backup(&v, &prepared, 0.999, &mut q, &mut b);
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() <= 1e-12 * (1.0 + y.abs()), "{x} vs {y}");
+        }
+    }
+
+    /// With a feasible `mu_E` (the exact feature expectation of some stochastic policy) and
+    /// no prior, the optimum matches it: `|mu_E - mu(w)| <= 1e-6 |mu_E - mu(0)|`.
+    #[test]
+    fn maxent_matches_a_feasible_expert_feature_expectation() {
+        let (states, actions, k) = (10, 3, 4);
+        let mdp = random_mdp(states, actions, 11);
+        let mut rng = Rng::new(12);
+        let phi: Vec<f64> = (0..states * actions * k).map(|_| rng.next_f64()).collect();
+        let features = FeatureMap::dense(states * actions, k, phi).unwrap();
+        // The expert: a fixed random stochastic policy.
+        let mut pi: Vec<f64> = (0..states * actions)
+            .map(|_| rng.next_f64() + 0.05)
+            .collect();
+        for row in pi.chunks_exact_mut(actions) {
+            let t: f64 = row.iter().sum();
+            row.iter_mut().for_each(|x| *x /= t);
+        }
+        let config = MaxEntConfig {
+            gamma: 0.9,
+            gradient_tolerance: 1e-6,
+            l2: 0.0,
+            soft_vi_tolerance: 1e-12,
+            occupancy_tolerance: 1e-14,
+            ..MaxEntConfig::default()
+        };
+        let occ = occupancy(
+            &mdp,
+            PolicyRef::Stochastic(&pi),
+            &OccupancyConfig {
+                gamma: 0.9,
+                tolerance: 1e-14,
+                max_steps: 1_000_000,
+            },
+        );
+        let mu_e = features.expectation(&occ.zeta);
+        let out = maxent(&mdp, &features, &mu_e, &config).unwrap();
+        assert!(out.converged, "{}", out.stop_reason);
+        let best = out.best_evaluation();
+        let start = out.evaluations[0].distance;
+        assert!(
+            best.distance <= 1e-6 * start,
+            "{} vs {start}",
+            best.distance
+        );
+        let matched: f64 = out
+            .mu
+            .iter()
+            .zip(&mu_e)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!((matched - best.distance).abs() < 1e-15);
+        // The soft policy is a distribution in every state.
+        for row in out.soft_policy.chunks_exact(actions) {
+            assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn maxent_refuses_mismatched_inputs() {
+        let mdp = random_mdp(4, 2, 1);
+        let features = FeatureMap::dense(8, 2, vec![1.0; 16]).unwrap();
+        let config = MaxEntConfig::default();
+        assert_eq!(
+            maxent(&mdp, &features, &[0.0], &config).unwrap_err(),
+            MaxEntError::Dimension {
+                found: 1,
+                expected: 2
+            }
+        );
+        let bad = MaxEntConfig {
+            gamma: 1.0,
+            ..config
+        };
+        assert!(matches!(
+            maxent(&mdp, &features, &[0.0, 0.0], &bad),
+            Err(MaxEntError::Config(_))
+        ));
+        let other = FeatureMap::dense(6, 2, vec![1.0; 12]).unwrap();
+        assert!(matches!(
+            maxent(&mdp, &other, &[0.0, 0.0], &config),
+            Err(MaxEntError::Pairs {
+                found: 6,
+                expected: 8
+            })
+        ));
+    }
 
     #[test]
     fn vectorized_exp_matches_the_standard_one() {

@@ -203,3 +203,13 @@ fn render_errors_are_one_line_naming_what_and_where() {
     assert!(err.contains("x.png: unknown picture format"), "{err}");
     assert!(!out.exists() && !png.exists());
 }
+
+#[test]
+fn compare_and_bench_irl_refuse_zero_seeds_with_one_line() {
+    for cmd in ["compare", "bench-irl"] {
+        let (ok, out, err) = hwirl(&[cmd, "--seeds", "0"]);
+        assert!(!ok, "{cmd}");
+        assert!(out.is_empty(), "{cmd}: {out}");
+        assert!(err.contains("--seeds"), "{cmd}: {err}");
+    }
+}
