@@ -692,7 +692,7 @@ impl CompareReport {
                     .map_err(err)?;
                 root.draw(&Text::new(name, (x + 14, 28), font(11.0)))
                     .map_err(err)?;
-                x += 14 + 7 * name.len() as i32 + 12;
+                x += 14 + 6 * name.len() as i32 + 12;
             }
             for panel in 0..2 {
                 let y0 = top + panel * (panel_h + gap);

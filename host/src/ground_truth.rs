@@ -147,13 +147,13 @@ fn grid_mdp(size: usize, actions: usize, noise: f64) -> SparseMdp {
     let mut next = Vec::new();
     let mut prob = Vec::new();
     for s in 0..states {
-        for a in 0..actions {
+        for &chosen in &MOVES[..actions] {
             let mut out: Vec<(usize, f64)> = Vec::new();
             let mut add = |n: usize, p: f64| match out.iter_mut().find(|(m, _)| *m == n) {
                 Some(e) => e.1 += p,
                 None => out.push((n, p)),
             };
-            add(step(s, MOVES[a]), 1.0 - noise);
+            add(step(s, chosen), 1.0 - noise);
             for m in &MOVES[..4] {
                 add(step(s, *m), noise / 4.0);
             }

@@ -101,7 +101,7 @@ impl SoftSolution {
 /// `log sum exp` of a row, shifted by its maximum.
 fn log_sum_exp(row: &[f64]) -> f64 {
     let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY || max == f64::INFINITY {
+    if max.is_infinite() {
         return max;
     }
     let sum: f64 = row.iter().map(|&x| (x - max).exp()).sum();
@@ -231,7 +231,7 @@ fn exp_nonpositive(xs: &mut [f64]) {
     // 1.5 * 2^52 rounding trick, ln 2 in two parts (Cody and Waite), exp(y) by its Taylor
     // polynomial of degree 13 (remainder below 4e-18), 2^k by building the exponent bits.
     const MAGIC: f64 = 6_755_399_441_055_744.0;
-    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_HI: f64 = 6.931_471_803_691_238e-1;
     const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
     const INV_FACT: [f64; 14] = [
         1.0,
