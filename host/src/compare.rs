@@ -20,6 +20,10 @@
 //! ([`ExperimentConfig::eval_steps`] steps) of the learned policy; plus the training time
 //! (wall time of the learning call alone, measured inside its parallel job).
 //! Over seeds every figure is reported as mean and sample standard deviation (`n - 1`).
+//! A learning call that fails (the max-margin step's cone solver can stop without a
+//! solution) does not stop the comparison: it is listed in the report's `failures` and
+//! left out of the statistics, so that style's figures for that learner are over fewer
+//! seeds and that seed's mean over styles is over the 18 styles it learned.
 
 use std::io;
 use std::path::Path;
@@ -216,6 +220,21 @@ pub struct Run {
     pub score: Score,
 }
 
+/// A (seed, style, learner) whose learning call failed (for example the cone solver of a
+/// max-margin step stopping without a solution). It is left out of the statistics and
+/// listed in the report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Failure {
+    /// The seed.
+    pub seed: u64,
+    /// The style.
+    pub style: Style,
+    /// The learner.
+    pub learner: Learner,
+    /// What went wrong.
+    pub error: String,
+}
+
 /// The results of one seed: 19 styles x 7 learners, style-major in Table 1 order, plus
 /// the styles' own evaluation drives.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -224,8 +243,10 @@ pub struct SeedComparison {
     pub seed: u64,
     /// Number of abstract features of this seed's basis.
     pub d: usize,
-    /// Every run.
+    /// Every successful run.
     pub runs: Vec<Run>,
+    /// Every failed one.
+    pub failures: Vec<Failure>,
     /// Each style's own evaluation drive, in Table 1 order.
     pub own_drives: Vec<DriveStats>,
 }
@@ -320,12 +341,20 @@ pub fn compare_seed(
     let jobs: Vec<(usize, Learner)> = (0..Style::ALL.len())
         .flat_map(|i| Learner::ALL.map(|l| (i, l)))
         .collect();
-    let runs: Vec<Result<Run, CompareError>> = jobs
+    let results: Vec<Result<Run, Failure>> = jobs
         .par_iter()
         .map(|&(i, learner)| {
             let style = Style::ALL[i];
             let started = Instant::now();
-            let actions = train(learner, &ctx, i)?;
+            let actions = train(learner, &ctx, i).map_err(|e| {
+                progress();
+                Failure {
+                    seed,
+                    style,
+                    learner,
+                    error: e.to_string(),
+                }
+            })?;
             let train_seconds = started.elapsed().as_secs_f64();
             let policy = TabularPolicy::from_actions(actions).expect("one action per state");
             let truth = TabularPolicy::from_policy(&style);
@@ -350,17 +379,28 @@ pub fn compare_seed(
         .enumerate()
         .map(|(i, s)| evaluate(s, experiment, derived_seed(seed, 2000 + i as u64)))
         .collect();
+    let (mut runs, mut failures) = (Vec::new(), Vec::new());
+    for r in results {
+        match r {
+            Ok(run) => runs.push(run),
+            Err(failure) => failures.push(failure),
+        }
+    }
     Ok(SeedComparison {
         seed,
         d: pca.d(),
-        runs: runs.into_iter().collect::<Result<_, _>>()?,
+        runs,
+        failures,
         own_drives,
     })
 }
 
-/// Mean and sample standard deviation (`None` for fewer than two values).
+/// Mean and sample standard deviation (`None` for fewer than two values; the mean is NaN,
+/// `null` in JSON, for none).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Stat {
+    /// Number of values.
+    pub n: usize,
     /// The mean.
     pub mean: f64,
     /// The sample standard deviation (`n - 1`), if `n >= 2`.
@@ -374,7 +414,11 @@ impl Stat {
         let mean = values.iter().sum::<f64>() / n;
         let sd = (values.len() >= 2)
             .then(|| (values.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
-        Stat { mean, sd }
+        Stat {
+            n: values.len(),
+            mean,
+            sd,
+        }
     }
 }
 
@@ -435,6 +479,10 @@ pub struct StyleStats {
     pub test_style: bool,
     /// Per learner, in report order.
     pub learners: Vec<LearnerStats>,
+    /// The style's own evaluation drive over seeds: collisions per step.
+    pub own_collision_rate: Stat,
+    /// The style's own evaluation drive over seeds: off-road share.
+    pub own_off_road_fraction: Stat,
 }
 
 /// The whole comparison, as `compare.json` holds it.
@@ -452,8 +500,10 @@ pub struct CompareReport {
     pub styles: Vec<StyleStats>,
     /// Per learner: the mean over the 19 styles of each seed, then mean and sd over seeds.
     pub mean: Vec<LearnerStats>,
-    /// Every single run, so every figure can be recomputed.
+    /// Every single successful run, so every figure can be recomputed.
     pub runs: Vec<Run>,
+    /// Every failed run (left out of the statistics).
+    pub failures: Vec<Failure>,
 }
 
 /// Summarize seeds into the report.
@@ -461,9 +511,22 @@ pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareRep
     let all: Vec<Run> = seeds.iter().flat_map(|s| s.runs.iter().copied()).collect();
     let styles = Style::ALL
         .iter()
-        .map(|&style| StyleStats {
+        .enumerate()
+        .map(|(i, &style)| StyleStats {
             style,
             test_style: style.is_test_style(),
+            own_collision_rate: Stat::of(
+                &seeds
+                    .iter()
+                    .filter_map(|s| s.own_drives.get(i).map(|d| d.collision_rate))
+                    .collect::<Vec<_>>(),
+            ),
+            own_off_road_fraction: Stat::of(
+                &seeds
+                    .iter()
+                    .filter_map(|s| s.own_drives.get(i).map(|d| d.off_road_fraction))
+                    .collect::<Vec<_>>(),
+            ),
             learners: Learner::ALL
                 .iter()
                 .map(|&learner| {
@@ -483,9 +546,11 @@ pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareRep
     let mean = Learner::ALL
         .iter()
         .map(|&learner| {
-            // Per seed, the mean over styles; then statistics over seeds.
+            // Per seed, the mean over the styles it learned (all 19 unless one failed); then
+            // statistics over seeds.
             let per_seed: Vec<Score> = seeds
                 .iter()
+                .filter(|s| s.runs.iter().any(|r| r.learner == learner))
                 .map(|s| {
                     let mine: Vec<&Run> = s.runs.iter().filter(|r| r.learner == learner).collect();
                     let n = mine.len() as f64;
@@ -513,6 +578,10 @@ pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareRep
         styles,
         mean,
         runs: all,
+        failures: seeds
+            .iter()
+            .flat_map(|s| s.failures.iter().cloned())
+            .collect(),
     }
 }
 
@@ -541,6 +610,9 @@ pub fn progress_total(config: &CompareConfig) -> u64 {
 }
 
 fn fmt_stat(s: Stat, percent: bool) -> String {
+    if s.n == 0 {
+        return "failed".to_owned();
+    }
     let k = if percent { 100.0 } else { 1.0 };
     match s.sd {
         Some(sd) if percent => format!("{:.2} ± {:.2}", k * s.mean, k * sd),
@@ -575,6 +647,21 @@ impl CompareReport {
                 out.push_str(&format!(" {:>20}", fmt_stat(l.stats.similarity_all, true)));
             }
             out.push('\n');
+        }
+        if !self.failures.is_empty() {
+            out.push_str(&format!(
+                "\n{} run(s) failed and are left out of the statistics:\n",
+                self.failures.len()
+            ));
+            for f in &self.failures {
+                out.push_str(&format!(
+                    "  seed {}, {}, {}: {}\n",
+                    f.seed,
+                    f.style,
+                    f.learner.name(),
+                    f.error
+                ));
+            }
         }
         out.push_str("\nMeans over the 19 styles:\n");
         out.push_str(&format!(
@@ -722,6 +809,9 @@ impl CompareReport {
                     let gx = left + g as i32 * group_w + 4;
                     for (j, ((all, visited), c)) in stats.iter().zip(colours).enumerate() {
                         let s = if panel == 0 { all } else { visited };
+                        if s.n == 0 {
+                            continue; // every seed failed: no bar
+                        }
                         let bx = gx + j as i32 * bar;
                         root.draw(&Rectangle::new(
                             [(bx, y_of(s.mean)), (bx + bar - 1, y0 + panel_h)],
@@ -777,6 +867,7 @@ mod tests {
             seed,
             d: 16,
             runs,
+            failures: Vec::new(),
             own_drives: Vec::new(),
         }
     }
@@ -803,6 +894,32 @@ mod tests {
         assert_eq!(report.mean[0].stats.collision_rate.sd, Some(0.0));
         assert_eq!(Stat::of(&[3.0]).sd, None);
         assert_eq!(report.runs.len(), 2 * 19 * 7);
+    }
+
+    #[test]
+    fn failed_runs_are_listed_and_left_out() {
+        let mut one = seed_of(1, 0.0);
+        let lost = one
+            .runs
+            .iter()
+            .position(|r| r.style == Style::MM2 && r.learner == Learner::MaxMarginOriginal)
+            .unwrap();
+        let run = one.runs.remove(lost);
+        one.failures.push(Failure {
+            seed: 1,
+            style: run.style,
+            learner: run.learner,
+            error: "max-margin step 16: the cone solver stopped".into(),
+        });
+        let report = summarize(&CompareConfig::default(), &[one, seed_of(2, 0.1)]);
+        let mm2 = &report.styles[12];
+        assert_eq!(mm2.style, Style::MM2);
+        assert_eq!(mm2.learners[2].stats.similarity_all.n, 1);
+        assert!((mm2.learners[2].stats.similarity_all.mean - 0.62).abs() < 1e-12);
+        assert_eq!(report.mean[2].stats.similarity_all.n, 2);
+        assert_eq!(report.failures.len(), 1);
+        assert!(report.text().contains("1 run(s) failed"));
+        assert!(report.svg().is_ok());
     }
 
     #[test]

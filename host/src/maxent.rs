@@ -26,23 +26,41 @@
 //!
 //! where `V_w` are the soft values of the reward `phi w` and `mu(w)` is the feature
 //! expectation of its soft policy, computed exactly by [`occupancy`] with
-//! [`PolicyRef::Stochastic`]. Both `f` and its gradient are exact (up to the solver
-//! tolerances), so instead of a fixed-step method this uses L-BFGS with a More-Thuente
-//! line search from the `argmin` crate: the line search makes it free of step sizes, which
-//! matters here because the importance rating rescales feature `i` by `sqrt(ev_i)`, so the
-//! right scale of `w` differs by orders of magnitude between the two variants (a fixed-step
-//! Adam needs a step size per variant and hundreds of iterations; L-BFGS converges in tens
-//! of evaluations on the highway, see BENCHMARKS.md).
+//! [`PolicyRef::Stochastic`].
 //!
-//! It stops when `|mu_E - mu(w)| <= gradient_tolerance * |mu_E - mu(0)|` (relative to the
-//! uniform policy's distance, so that it means the same with and without the importance
-//! rating), when the line search can make no more progress, or after `max_iterations`
-//! L-BFGS iterations. The output is the evaluated `w` with the smallest gradient norm; the
-//! learned deterministic policy is the greedy policy of its soft `Q`.
+//! **A prior is needed.** `f` is bounded below only if some policy reaches `mu_E`. On the
+//! highway it is not: the PCA basis is built from the demonstrations themselves, and one
+//! 1200-step demonstration's `mu_E` lies outside the set of feature expectations any
+//! policy reaches from the start distribution (measured on seed 1: without a prior, LN's
+//! `|mu_E - mu(w)|` levelled off at 58% of its start while `|w|` grew by 4x per line-search
+//! step, to 3e5 after 13 evaluations, where one soft value iteration took 32000 sweeps
+//! instead of 300; with the prior, all 17 basis styles end at 50-65% of their starting
+//! distance, the two held-out styles LM3 and RM3 at 3-5%). So
+//! hwirl minimizes the dual with a Gaussian prior on the weights (Ziebart's thesis uses
+//! one too), in a scaled variable that makes the problem dimensionless:
 //!
-//! Without regularization the optimum depends only on the span of the features and on
-//! `mu_E`, so rescaling features (the importance rating) changes the path of the optimizer
-//! but not the policy it converges to.
+//! `F(u) = f(w) + (l2 / 2) |u|^2` with `w = u / |g0|`, `g0 = mu(0) - mu_E`,
+//!
+//! `grad F(u) = (mu(w) - mu_E) / |g0| + l2 u`, which has norm 1 at `u = 0` (the uniform
+//! policy). In `w` this is the prior `(lambda / 2) |w|^2` with `lambda = l2 |g0|^2`, and its
+//! optimum satisfies `mu_E - mu(w) = lambda w`. Because the prior is isotropic in the
+//! variant's own features, the importance rating (feature `i` scaled by `sqrt(ev_i)`) now
+//! changes the optimum: it is the same as a prior on the unscaled weights with variance
+//! proportional to `ev_i`, so components that explain more of the demonstrations are
+//! penalized less. (With `l2 = 0` and a reachable `mu_E`, the rating would change only
+//! the optimizer's path, not its limit.)
+//!
+//! `F` and its gradient are exact up to the solver tolerances, so instead of a fixed-step
+//! method this uses L-BFGS with a More-Thuente line search from the `argmin` crate: the
+//! line search needs no step size, and L-BFGS reaches the tolerance in 6 to 12
+//! evaluations per style on the highway (a fixed-step Adam needs a step size tuned to the
+//! curvature and typically hundreds of steps, each a soft value iteration).
+//!
+//! It stops when `|grad F(u)| <= gradient_tolerance` (default 0.01, i.e. 1% of the
+//! uniform policy's gradient), when the line search can make no more progress, after
+//! `max_iterations` L-BFGS iterations or after `max_evaluations` evaluations. The output is
+//! the evaluated point with the smallest `F`; the learned deterministic policy is the
+//! greedy policy of its soft `Q`.
 
 use std::cell::RefCell;
 
@@ -317,7 +335,7 @@ pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
 pub struct MaxEntConfig {
     /// Discount factor. Default 0.999, as for projection and max-margin.
     pub gamma: f64,
-    /// Stop when `|mu_E - mu(w)| <= gradient_tolerance * |mu_E - mu(0)|`. Default 0.01,
+    /// Stop when `|grad F(u)| <= gradient_tolerance`, where `|grad F(0)| = 1`. Default 0.01,
     /// the same relative 1% as the projection method's `epsilon`.
     pub gradient_tolerance: f64,
     /// L-BFGS iteration cap (each iteration is a line search of one or more evaluations).
@@ -328,8 +346,11 @@ pub struct MaxEntConfig {
     pub max_evaluations: usize,
     /// L-BFGS memory (correction pairs kept). Default 7.
     pub memory: usize,
-    /// Strength `l2` of the Gaussian prior on the weights, relative to the problem's own
-    /// scale (see the module docs). Default 0.01.
+    /// Strength `l2` of the Gaussian prior on the scaled weights `u = |g0| w` (see the
+    /// module docs; `lambda = l2 |g0|^2` in `w`). Default 0.01: the prior's pull `l2 |u|`
+    /// balances a feature gap of 1% of the uniform policy's at `|u| = 1`; on the highway
+    /// the optima (`|u| = remaining gap / l2`) lie at `|u|` of about 4 (held-out styles)
+    /// to 65 (basis styles).
     pub l2: f64,
     /// Sup-norm tolerance of every soft value iteration, in nats. Default 1e-4: `f` is
     /// then accurate to `1e-7` (times `1 - gamma` from the values), below the decreases the
