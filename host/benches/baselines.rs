@@ -1,19 +1,23 @@
 //! Benchmarks of the baselines on the highway (issue 8): one soft value iteration, one
-//! maximum causal entropy run, and one seed of `hwirl compare` beside one seed of the
-//! paper's experiment (`experiment::run_seed`, what `hwirl reproduce` runs per seed).
+//! soft sweep (factored against generic), one maximum causal entropy run, and one seed of
+//! `hwirl compare` beside one seed of the paper's experiment (`experiment::run_seed`, what
+//! `hwirl reproduce` runs per seed).
 //!
-//! `cargo bench -p hwirl --bench baselines -- soft_vi` (or `maxent`, or `one_seed`; the
-//! last takes several minutes: ten samples of each whole seed).
+//! `cargo bench -p hwirl --bench baselines -- soft_vi` (or `soft_backup`, `maxent`,
+//! `one_seed`; the last takes several minutes: ten samples of each whole seed).
 
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hwirl::compare::{CompareConfig, compare_seed};
+use hwirl::core::highway::{ACTIONS, PAIRS, STATES};
 use hwirl::core::style::Style;
 use hwirl::experiment::{ExperimentConfig, basis, demonstrations, run_seed};
 use hwirl::features::FeatureMap;
-use hwirl::maxent::{MaxEntConfig, SoftViConfig, maxent, soft_value_iteration};
-use hwirl::mdp::HighwayMdp;
+use hwirl::maxent::{
+    MaxEntConfig, SoftBackup, SoftReward, SoftViConfig, maxent, soft_value_iteration,
+};
+use hwirl::mdp::{HighwayMdp, SparseMdp};
 
 /// The LM3 demonstration's `mu_E` on the importance-rated features of seed 1.
 fn lm3_problem() -> (HighwayMdp, FeatureMap, Vec<f64>) {
@@ -46,6 +50,23 @@ fn soft_vi(c: &mut Criterion) {
     });
 }
 
+fn soft_backup(c: &mut Criterion) {
+    let (highway, features, mu_e) = lm3_problem();
+    let sparse = SparseMdp::from_highway(highway.traffic());
+    let out = maxent(&highway, &features, &mu_e, &MaxEntConfig::default()).expect("maxent");
+    let r = SoftReward::new(features.reward(&out.w), ACTIONS);
+    let v = vec![0.0; STATES];
+    let (mut q, mut v_out) = (vec![0.0; PAIRS], vec![0.0; STATES]);
+    let mut group = c.benchmark_group("soft_backup");
+    group.bench_function("highway factored", |b| {
+        b.iter(|| highway.soft_backup(black_box(&v), &r, 0.999, &mut q, &mut v_out))
+    });
+    group.bench_function("generic on the exported highway (SparseMdp)", |b| {
+        b.iter(|| sparse.soft_backup(black_box(&v), &r, 0.999, &mut q, &mut v_out))
+    });
+    group.finish();
+}
+
 fn maxent_run(c: &mut Criterion) {
     let (mdp, features, mu_e) = lm3_problem();
     let mut group = c.benchmark_group("maxent");
@@ -68,5 +89,5 @@ fn one_seed(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, soft_vi, maxent_run, one_seed);
+criterion_group!(benches, soft_vi, soft_backup, maxent_run, one_seed);
 criterion_main!(benches);

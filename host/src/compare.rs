@@ -172,6 +172,19 @@ pub enum CompareError {
     Config(String),
 }
 
+impl CompareError {
+    /// What went wrong, without the seed, style and learner it happened to.
+    fn cause(&self) -> String {
+        match self {
+            CompareError::Irl { error, .. } => error.to_string(),
+            CompareError::MaxEnt { error, .. } => error.to_string(),
+            CompareError::Clone { error, .. } => error.to_string(),
+            CompareError::Pca { error, .. } => error.to_string(),
+            CompareError::Config(e) => e.clone(),
+        }
+    }
+}
+
 /// The scores of one learned policy.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Score {
@@ -352,7 +365,7 @@ pub fn compare_seed(
                     seed,
                     style,
                     learner,
-                    error: e.to_string(),
+                    error: e.cause(),
                 }
             })?;
             let train_seconds = started.elapsed().as_secs_f64();
