@@ -698,6 +698,17 @@ impl CompareReport {
                 fmt_stat(t, false)
             ));
         }
+        let n = self.styles.len().max(1) as f64;
+        let own = |f: fn(&StyleStats) -> f64| self.styles.iter().map(f).sum::<f64>() / n;
+        out.push_str(&format!(
+            "{:<20} {:>16} {:>16} {:>16.2} {:>16.2} {:>16}\n",
+            "(the styles' rules)",
+            "100",
+            "100",
+            100.0 * own(|s| s.own_collision_rate.mean),
+            100.0 * own(|s| s.own_off_road_fraction.mean),
+            "-"
+        ));
         out
     }
 
