@@ -349,6 +349,26 @@ pub fn max_margin_step(
 ) -> Result<(Vec<f64>, f64), IrlError> {
     let k = mu_e.len();
     let m = mus.len();
+    // The differences d_j = mu_E - mu_j, scaled to a largest norm of 1: feature
+    // expectations with the importance rating are ~1e-4, and the cone solver converges
+    // reliably only on well-scaled data. The optimal w does not change with the scale; the
+    // margin is recomputed from w in the original units below.
+    let diffs: Vec<Vec<f64>> = mus
+        .iter()
+        .map(|mu| mu_e.iter().zip(*mu).map(|(e, x)| e - x).collect())
+        .collect();
+    let scale = diffs
+        .iter()
+        .map(|d| dot(d, d).sqrt())
+        .fold(0.0f64, f64::max);
+    if !(scale.is_finite() && scale > 0.0) {
+        // mu_E coincides with every policy found: any unit w has margin 0.
+        let mut w = vec![0.0; k];
+        if let Some(first) = w.first_mut() {
+            *first = 1.0;
+        }
+        return Ok((w, 0.0));
+    }
     // Variables z = [w_1..w_k, t]; minimise -t.
     let n = k + 1;
     let p = CscMatrix::<f64>::zeros((n, n));
@@ -362,8 +382,8 @@ pub fn max_margin_step(
     let mut nzval = Vec::new();
     colptr.push(0);
     for col in 0..k {
-        for (j, mu) in mus.iter().enumerate() {
-            let c = -(mu_e[col] - mu[col]);
+        for (j, d) in diffs.iter().enumerate() {
+            let c = -d[col] / scale;
             if c != 0.0 {
                 rowval.push(j);
                 nzval.push(c);
@@ -395,16 +415,34 @@ pub fn max_margin_step(
             status: format!("{e:?}"),
         })?;
     solver.solve();
-    match solver.solution.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {
-            let x = &solver.solution.x;
-            Ok((x[..k].to_vec(), x[k]))
-        }
-        status => Err(IrlError::Solver {
+    let status = solver.solution.status;
+    // A solve that stopped short (insufficient progress, iteration cap) still returns a
+    // feasible direction in practice; it is used if it is finite and non-zero, projected
+    // onto the unit ball, with the margin it really achieves.
+    let usable = matches!(
+        status,
+        SolverStatus::Solved
+            | SolverStatus::AlmostSolved
+            | SolverStatus::InsufficientProgress
+            | SolverStatus::MaxIterations
+            | SolverStatus::MaxTime
+    );
+    let mut w = solver.solution.x[..k].to_vec();
+    let norm = dot(&w, &w).sqrt();
+    if !usable || !norm.is_finite() || norm == 0.0 {
+        return Err(IrlError::Solver {
             iteration,
             status: format!("{status:?}"),
-        }),
+        });
     }
+    if norm > 1.0 {
+        w.iter_mut().for_each(|x| *x /= norm);
+    }
+    let margin = diffs
+        .iter()
+        .map(|d| dot(&w, d))
+        .fold(f64::INFINITY, f64::min);
+    Ok((w, margin))
 }
 
 #[cfg(test)]
@@ -513,6 +551,26 @@ mod tests {
         // Two policies on either side: the margin is the distance to the segment.
         let (_, t) = max_margin_step(&[0.0, 1.0], &[&[1.0, 0.0], &[-1.0, 0.0]], 1).unwrap();
         assert!((t - 1.0).abs() < 1e-6, "{t}");
+    }
+
+    /// Regression: with importance-rated features (differences ~1e-5) clarabel stopped
+    /// with `InsufficientProgress` on some styles; the step now works on scaled data.
+    #[test]
+    fn max_margin_step_handles_tiny_feature_expectations() {
+        let tiny = 1e-6;
+        let mu_e = [tiny, 0.0, 0.5 * tiny];
+        let others: Vec<Vec<f64>> = (0..30)
+            .map(|j| {
+                let a = f64::from(j) * 0.2;
+                vec![tiny * a.cos() * 0.3, tiny * a.sin() * 0.3, 0.5 * tiny]
+            })
+            .collect();
+        let refs: Vec<&[f64]> = others.iter().map(Vec::as_slice).collect();
+        let (w, t) = max_margin_step(&mu_e, &refs, 3).unwrap();
+        assert!(dot(&w, &w) <= 1.0 + 1e-9);
+        // The best direction is (1, 0, 0) with margin 0.7e-6.
+        assert!((t - 0.7 * tiny).abs() < 1e-3 * tiny, "{t}");
+        assert!((w[0] - 1.0).abs() < 1e-3, "{w:?}");
     }
 
     #[test]
