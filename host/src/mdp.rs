@@ -36,6 +36,18 @@ pub trait Mdp: Sync {
     /// Push a mass `x` on pairs one step forward: `out[s'] = sum_i x[i] P(s' | pair i)`.
     fn push_pairs(&self, x: &[f64], out: &mut [f64]);
 
+    /// Push a state distribution `p` one step forward under a deterministic `policy`
+    /// (one action per state): `out[s'] = sum_s p[s] P(s' | s, policy[s])`. The default
+    /// goes through [`Mdp::push_pairs`].
+    fn push_policy(&self, p: &[f64], policy: &[u8], out: &mut [f64]) {
+        let na = self.num_actions();
+        let mut x = vec![0.0; self.num_pairs()];
+        for ((row, &ps), &a) in x.chunks_exact_mut(na).zip(p).zip(policy) {
+            row[usize::from(a)] = ps;
+        }
+        self.push_pairs(&x, out);
+    }
+
     /// One Bellman optimality sweep: `v_out[s] = max_a r(s,a) + gamma E[v(s') | s, a]`.
     /// The default goes through [`Mdp::q_values`]; an MDP may use `r`'s sparsity.
     fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {
@@ -110,8 +122,9 @@ impl LaneKernel {
     /// Backwards along an axis of stride `S`: `out[d] = E[in(d') | d]`, with
     /// `d = 0, 9 -> 8 (p) | 9 (1 - p)` and `1 <= d <= 8 -> d - 1 (v) | d (1 - v)`
     /// (the dynamics of [`TrafficModel::lane_successors`]; a test checks the two agree).
-    fn expect<const S: usize>(self, input: &[f64], out: &mut [f64]) {
-        let (p, v) = (self.arrival, self.closing);
+    fn expect<const S: usize>(self, input: &[f64], out: &mut [f64], scale: f64) {
+        let (p, v) = (self.arrival * scale, self.closing * scale);
+        let (q, u) = ((1.0 - self.arrival) * scale, (1.0 - self.closing) * scale);
         for (ib, ob) in input
             .chunks_exact(GRIDS * S)
             .zip(out.chunks_exact_mut(GRIDS * S))
@@ -119,8 +132,8 @@ impl LaneKernel {
             let r = rows::<S>(ib);
             for (d, o) in ob.chunks_exact_mut(S).enumerate() {
                 let (a, wa, b, wb) = match d {
-                    0 | 9 => (r[8], p, r[9], 1.0 - p),
-                    _ => (r[d - 1], v, r[d], 1.0 - v),
+                    0 | 9 => (r[8], p, r[9], q),
+                    _ => (r[d - 1], v, r[d], u),
                 };
                 for ((y, &x0), &x1) in o.iter_mut().zip(a).zip(b) {
                     *y = wa * x0 + wb * x1;
@@ -207,30 +220,25 @@ impl HighwayMdp {
         &self.traffic
     }
 
-    /// `gamma W(a, d)` in pair order (`d * 5 + a`), `W(a, d) = E[v(a, d') | d]`: the
-    /// expected discounted next value of steering to lane `a` in traffic `d`.
-    fn discounted_next(&self, v: &[f64], gamma: f64) -> Vec<f64> {
-        let mut w = vec![[0.0; BLOCK]; LANES];
-        let mut scratch = vec![0.0; BLOCK];
-        for (v_lane, w_lane) in v.chunks_exact(BLOCK).zip(w.iter_mut()) {
-            self.expected_block(v_lane, w_lane, &mut scratch);
-        }
-        let mut gw = vec![0.0; BLOCK * ACTIONS];
-        for (g, d) in gw.chunks_exact_mut(ACTIONS).zip(0..BLOCK) {
-            for (ga, w_lane) in g.iter_mut().zip(&w) {
-                *ga = gamma * w_lane[d];
-            }
+    /// `gw[a][d] = gamma W(a, d)`, `W(a, d) = E[v(a, d') | d]`: the expected discounted
+    /// next value of steering to lane `a` in traffic `d`.
+    fn discounted_next(&self, v: &[f64], gamma: f64) -> [[f64; BLOCK]; LANES] {
+        let mut gw = [[0.0; BLOCK]; LANES];
+        let mut scratch = [0.0; BLOCK];
+        for (v_lane, g) in v.chunks_exact(BLOCK).zip(gw.iter_mut()) {
+            self.expected_block(v_lane, g, &mut scratch, gamma);
         }
         gw
     }
 
-    /// `W(d) = E[v(d') | d]` for one 1000-block of values `v` (one ego lane).
-    fn expected_block(&self, v: &[f64], w: &mut [f64], scratch: &mut [f64]) {
+    /// `scale * W(d)`, `W(d) = E[v(d') | d]`, for one 1000-block of values `v` (one ego
+    /// lane).
+    fn expected_block(&self, v: &[f64], w: &mut [f64], scratch: &mut [f64], scale: f64) {
         // Block index d1 * 100 + d2 * 10 + d3: lane 3 has stride 1, lane 2 stride 10,
-        // lane 1 stride 100.
+        // lane 1 stride 100; the scale rides on the last pass.
         self.kernels[2].expect_contiguous(v, w);
-        self.kernels[1].expect::<10>(w, scratch);
-        self.kernels[0].expect::<100>(scratch, w);
+        self.kernels[1].expect::<10>(w, scratch, 1.0);
+        self.kernels[0].expect::<100>(scratch, w, scale);
     }
 }
 
@@ -255,24 +263,32 @@ impl Mdp for HighwayMdp {
 
     fn q_values(&self, v: &[f64], r: &[f64], gamma: f64, q: &mut [f64]) {
         let gw = self.discounted_next(v, gamma);
-        // q(s, a) = r(s, a) + gamma W(a, d(s)): one contiguous pass per ego lane, since the
-        // current lane only enters through r.
+        // q(s, a) = r(s, a) + gamma W(a, d(s)): the current lane only enters through r.
         for (q_lane, r_lane) in q
             .chunks_exact_mut(BLOCK * ACTIONS)
             .zip(r.chunks_exact(BLOCK * ACTIONS))
         {
-            for ((qi, &ri), &g) in q_lane.iter_mut().zip(r_lane).zip(&gw) {
-                *qi = ri + g;
+            for (d, (qs, rs)) in q_lane
+                .chunks_exact_mut(ACTIONS)
+                .zip(r_lane.chunks_exact(ACTIONS))
+                .enumerate()
+            {
+                for ((qa, &ra), g) in qs.iter_mut().zip(rs).zip(&gw) {
+                    *qa = ra + g[d];
+                }
             }
         }
     }
 
     fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {
         let gw = self.discounted_next(v, gamma);
-        // Where r(s, .) = 0 the backup depends on the traffic d alone: max_a gamma W(a, d).
-        let mut plain = [0.0; BLOCK];
-        for (m, row) in plain.iter_mut().zip(gw.chunks_exact(ACTIONS)) {
-            *m = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        // Where r(s, .) = 0 the backup depends on the traffic d alone: max_a gamma W(a, d),
+        // an element-wise maximum of the five lanes' blocks.
+        let mut plain = gw[0];
+        for g in &gw[1..] {
+            for (m, &x) in plain.iter_mut().zip(g) {
+                *m = if x > *m { x } else { *m };
+            }
         }
         for lane in v_out.chunks_exact_mut(BLOCK) {
             lane.copy_from_slice(&plain);
@@ -282,18 +298,18 @@ impl Mdp for HighwayMdp {
             let s = s as usize;
             let d = s % BLOCK;
             let rs = &values[s * ACTIONS..(s + 1) * ACTIONS];
-            let gs = &gw[d * ACTIONS..(d + 1) * ACTIONS];
-            v_out[s] = rs
-                .iter()
-                .zip(gs)
-                .map(|(r, g)| r + g)
-                .fold(f64::NEG_INFINITY, f64::max);
+            let mut best = f64::NEG_INFINITY;
+            for (&ra, g) in rs.iter().zip(&gw) {
+                let q = ra + g[d];
+                best = if q > best { q } else { best };
+            }
+            v_out[s] = best;
         }
     }
 
     fn push_pairs(&self, x: &[f64], out: &mut [f64]) {
         // Mass arriving in lane a with the current traffic d, before the traffic moves.
-        let mut m = vec![[0.0; BLOCK]; LANES];
+        let mut m = [[0.0; BLOCK]; LANES];
         for x_lane in x.chunks_exact(BLOCK * ACTIONS) {
             for (d, xs) in x_lane.chunks_exact(ACTIONS).enumerate() {
                 for (a, &xa) in xs.iter().enumerate() {
@@ -301,7 +317,24 @@ impl Mdp for HighwayMdp {
                 }
             }
         }
-        let mut scratch = vec![0.0; BLOCK];
+        self.push_arrivals(&m, out);
+    }
+
+    fn push_policy(&self, p: &[f64], policy: &[u8], out: &mut [f64]) {
+        let mut m = [[0.0; BLOCK]; LANES];
+        for (p_lane, pi_lane) in p.chunks_exact(BLOCK).zip(policy.chunks_exact(BLOCK)) {
+            for (d, (&ps, &a)) in p_lane.iter().zip(pi_lane).enumerate() {
+                m[usize::from(a) % LANES][d] += ps;
+            }
+        }
+        self.push_arrivals(&m, out);
+    }
+}
+
+impl HighwayMdp {
+    /// Move the traffic of the mass `m[lane][d]` (arrived in `lane`, traffic `d`) one step.
+    fn push_arrivals(&self, m: &[[f64; BLOCK]; LANES], out: &mut [f64]) {
+        let mut scratch = [0.0; BLOCK];
         for (m_lane, dst) in m.iter().zip(out.chunks_exact_mut(BLOCK)) {
             self.kernels[0].push::<100>(m_lane, dst);
             self.kernels[1].push::<10>(dst, &mut scratch);
@@ -484,6 +517,20 @@ impl Mdp for SparseMdp {
         }
     }
 
+    fn push_policy(&self, p: &[f64], policy: &[u8], out: &mut [f64]) {
+        out.fill(0.0);
+        for (s, (&ps, &a)) in p.iter().zip(policy).enumerate() {
+            if ps == 0.0 {
+                continue;
+            }
+            let i = s * self.actions + usize::from(a);
+            let (lo, hi) = (self.row_start[i], self.row_start[i + 1]);
+            for (&n, &pr) in self.next[lo..hi].iter().zip(&self.prob[lo..hi]) {
+                out[n as usize] += ps * pr;
+            }
+        }
+    }
+
     fn push_pairs(&self, x: &[f64], out: &mut [f64]) {
         out.fill(0.0);
         for (i, &xi) in x.iter().enumerate() {
@@ -538,6 +585,29 @@ mod tests {
         }
         let mass: f64 = x.iter().sum();
         assert!((ph.iter().sum::<f64>() - mass).abs() < 1e-9);
+    }
+
+    #[test]
+    fn pushing_a_policy_equals_pushing_its_pairs() {
+        let h = HighwayMdp::default();
+        let s = SparseMdp::from_highway(&TrafficModel::DEFAULT);
+        let p: Vec<f64> = random_vec(STATES, 6).iter().map(|v| v + 0.5).collect();
+        let policy: Vec<u8> = (0..STATES)
+            .map(|i| ((i * 7 + i / 13) % ACTIONS) as u8)
+            .collect();
+        let mut x = vec![0.0; STATES * ACTIONS];
+        for (i, (&ps, &a)) in p.iter().zip(&policy).enumerate() {
+            x[i * ACTIONS + usize::from(a)] = ps;
+        }
+        let mut want = vec![0.0; STATES];
+        h.push_pairs(&x, &mut want);
+        for mdp in [&h as &dyn Mdp, &s as &dyn Mdp] {
+            let mut got = vec![0.0; STATES];
+            mdp.push_policy(&p, &policy, &mut got);
+            for (a, b) in got.iter().zip(&want) {
+                assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+            }
+        }
     }
 
     #[test]

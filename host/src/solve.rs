@@ -87,12 +87,7 @@ pub fn value_iteration<M: Mdp + ?Sized>(
     while sweeps < config.max_sweeps {
         mdp.backup_max(&v, r, gamma, &mut next);
         sweeps += 1;
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (&n, &old) in next.iter().zip(&v) {
-            let d = n - old;
-            lo = lo.min(d);
-            hi = hi.max(d);
-        }
+        let (lo, hi) = span_of_difference(&next, &v);
         std::mem::swap(&mut v, &mut next);
         error_bound = scale * (hi - lo) / 2.0;
         if error_bound <= config.tolerance {
@@ -113,6 +108,31 @@ pub fn value_iteration<M: Mdp + ?Sized>(
         converged: error_bound <= config.tolerance,
         error_bound,
     }
+}
+
+/// `(min, max)` of `a - b`, in eight independent lanes so the loop vectorizes.
+fn span_of_difference(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let mut lo = [f64::INFINITY; 8];
+    let mut hi = [f64::NEG_INFINITY; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            let d = x[k] - y[k];
+            lo[k] = if d < lo[k] { d } else { lo[k] };
+            hi[k] = if d > hi[k] { d } else { hi[k] };
+        }
+    }
+    let (mut l, mut h) = (f64::INFINITY, f64::NEG_INFINITY);
+    for k in 0..8 {
+        l = l.min(lo[k]);
+        h = h.max(hi[k]);
+    }
+    for (x, y) in ra.iter().zip(rb) {
+        l = l.min(x - y);
+        h = h.max(x - y);
+    }
+    (l, h)
 }
 
 /// Settings of [`occupancy`].
@@ -179,26 +199,32 @@ pub fn occupancy<M: Mdp + ?Sized>(
     let gamma = config.gamma;
     let mut p = mdp.start().to_vec();
     let mut next = vec![0.0; ns];
+    // The discounted state occupancy; zeta is the policy's split of it over actions.
+    let mut sigma = vec![0.0; ns];
     let mut x = vec![0.0; ns * na];
-    let mut zeta = vec![0.0; ns * na];
     // weight = (1 - gamma) gamma^t; tail = gamma^(t+1) is the mass of all steps after t.
     let mut weight = 1.0 - gamma;
     let mut tail = 1.0;
     let mut steps = 0;
     loop {
-        policy.spread(&p, na, &mut x);
         tail *= gamma;
-        let last = steps >= config.max_steps || tail <= config.tolerance;
-        if last {
+        if steps >= config.max_steps || tail <= config.tolerance {
             // Give the remaining mass to the current distribution: error <= 2 tail.
             let w = weight + tail;
-            zeta.iter_mut().zip(&x).for_each(|(z, &xi)| *z += w * xi);
+            sigma.iter_mut().zip(&p).for_each(|(z, &pi)| *z += w * pi);
             break;
         }
-        zeta.iter_mut()
-            .zip(&x)
-            .for_each(|(z, &xi)| *z += weight * xi);
-        mdp.push_pairs(&x, &mut next);
+        sigma
+            .iter_mut()
+            .zip(&p)
+            .for_each(|(z, &pi)| *z += weight * pi);
+        match policy {
+            PolicyRef::Deterministic(pi) => mdp.push_policy(&p, pi, &mut next),
+            PolicyRef::Stochastic(_) => {
+                policy.spread(&p, na, &mut x);
+                mdp.push_pairs(&x, &mut next);
+            }
+        }
         steps += 1;
         let moved: f64 = next.iter().zip(&p).map(|(a, b)| (a - b).abs()).sum();
         std::mem::swap(&mut p, &mut next);
@@ -207,12 +233,15 @@ pub fn occupancy<M: Mdp + ?Sized>(
         // (total weight `tail`) goes to it at once. `moved` bounds the next step's change
         // only when convergence is monotone; the threshold keeps a wide margin.
         if moved * tail <= config.tolerance * 1e-3 {
-            policy.spread(&p, na, &mut x);
-            zeta.iter_mut().zip(&x).for_each(|(z, &xi)| *z += tail * xi);
+            sigma
+                .iter_mut()
+                .zip(&p)
+                .for_each(|(z, &pi)| *z += tail * pi);
             break;
         }
     }
-    Occupancy { zeta, steps }
+    policy.spread(&sigma, na, &mut x);
+    Occupancy { zeta: x, steps }
 }
 
 /// The expert's zeta from trajectories of `(state index, action)` pairs: each visit at time
