@@ -70,7 +70,7 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::Serialize;
 
 use crate::features::FeatureMap;
-use hwirl_core::highway::{ACTIONS, LANES, PAIRS, STATES};
+use hwirl_core::highway::{ACTIONS, LANES, STATES};
 
 use crate::mdp::{HighwayMdp, Mdp, SparseMdp};
 use crate::solve::{OccupancyConfig, PolicyRef, greedy, occupancy};
@@ -149,6 +149,8 @@ pub struct SoftReward {
     values: Vec<f64>,
     row_max: Vec<f64>,
     exp_shifted: Vec<f64>,
+    /// States with a non-zero reward for some action (ascending).
+    active: Vec<u32>,
 }
 
 impl SoftReward {
@@ -163,10 +165,17 @@ impl SoftReward {
             .zip(&row_max)
             .flat_map(|(row, &m)| row.iter().map(move |&x| (x - m).exp()))
             .collect();
+        let active = values
+            .chunks_exact(actions)
+            .enumerate()
+            .filter(|(_, row)| row.iter().any(|&x| x != 0.0))
+            .map(|(s, _)| s as u32)
+            .collect();
         SoftReward {
             values,
             row_max,
             exp_shifted,
+            active,
         }
     }
 
@@ -202,41 +211,109 @@ impl SoftBackup for HighwayMdp {
     /// `v(s) = max_a r(s, a) + m(d) + log sum_a exp(r(s, a) - max r) exp(gamma W(a, d) - m(d))`.
     ///
     /// The first factor is prepared once per reward, the second is 5 exponentials per
-    /// traffic configuration (5000, not 25000, per sweep). Both lie in `(0, 1]`; a state
-    /// whose sum underflows (the two maxima far apart) is redone by the plain log-sum-exp.
-    fn soft_backup(&self, v: &[f64], r: &SoftReward, gamma: f64, q: &mut [f64], v_out: &mut [f64]) {
+    /// traffic configuration (5000, not 25000, per sweep). Where the reward is zero the
+    /// value depends on the traffic alone (1000 logarithms shared by the five lanes); the
+    /// states with a reward take one more each. Exponentials and logarithms run in
+    /// vectorizable loops. A state whose sum underflows (the two maxima far apart) is redone
+    /// by the plain log-sum-exp.
+    fn soft_backup(
+        &self,
+        v: &[f64],
+        r: &SoftReward,
+        gamma: f64,
+        _q: &mut [f64],
+        v_out: &mut [f64],
+    ) {
         const BLOCK: usize = STATES / LANES;
-        // With a zero reward, the first lane's block of q holds gamma W(a, d) at d * 5 + a.
-        q.fill(0.0);
-        self.q_values(v, &ZERO_REWARD, gamma, q);
-        let gw = &q[..BLOCK * ACTIONS];
-        let mut top = [0.0; BLOCK];
-        let mut e = vec![0.0; BLOCK * ACTIONS];
-        for ((t, row), er) in top
-            .iter_mut()
-            .zip(gw.chunks_exact(ACTIONS))
-            .zip(e.chunks_exact_mut(ACTIONS))
-        {
-            *t = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            for (x, &g) in er.iter_mut().zip(row) {
-                *x = g - *t;
+        let gw = self.discounted_next(v, gamma);
+        let mut top = gw[0];
+        for g in &gw[1..] {
+            for (t, &x) in top.iter_mut().zip(g) {
+                *t = if x > *t { x } else { *t };
             }
         }
-        exp_nonpositive(&mut e);
-        let rows = r.exp_shifted.chunks_exact(ACTIONS);
-        for (s, (o, er)) in v_out.iter_mut().zip(rows).enumerate() {
-            let d = s % BLOCK;
-            let ew = &e[d * ACTIONS..(d + 1) * ACTIONS];
-            let sum: f64 = er.iter().zip(ew).map(|(a, b)| a * b).sum();
-            *o = if sum > UNDERFLOW {
-                r.row_max[s] + top[d] + sum.ln()
-            } else {
+        // e[a][d] = exp(gamma W(a, d) - m(d)), in (0, 1].
+        let mut e = [[0.0; BLOCK]; LANES];
+        for (ea, g) in e.iter_mut().zip(&gw) {
+            for ((x, &w), &t) in ea.iter_mut().zip(g).zip(&top) {
+                *x = w - t;
+            }
+            exp_nonpositive(ea);
+        }
+        // States without reward: v = m(d) + log sum_a e[a][d], the same in every lane.
+        let mut plain = [0.0; BLOCK];
+        for ea in &e {
+            plain.iter_mut().zip(ea).for_each(|(p, &x)| *p += x);
+        }
+        ln_positive(&mut plain);
+        plain.iter_mut().zip(&top).for_each(|(p, &t)| *p += t);
+        for lane in v_out.chunks_exact_mut(BLOCK) {
+            lane.copy_from_slice(&plain);
+        }
+        // States with a reward.
+        let mut sums: Vec<f64> = r
+            .active
+            .iter()
+            .map(|&s| {
+                let (s, d) = (s as usize, s as usize % BLOCK);
+                let er = &r.exp_shifted[s * ACTIONS..(s + 1) * ACTIONS];
+                er.iter().zip(&e).map(|(&x, ea)| x * ea[d]).sum()
+            })
+            .collect();
+        let underflow: Vec<bool> = sums.iter().map(|&x| x <= UNDERFLOW).collect();
+        sums.iter_mut().zip(&underflow).for_each(|(x, &u)| {
+            if u {
+                *x = 1.0;
+            }
+        });
+        ln_positive(&mut sums);
+        for ((&s, &l), &u) in r.active.iter().zip(&sums).zip(&underflow) {
+            let (s, d) = (s as usize, s as usize % BLOCK);
+            v_out[s] = if u {
                 let rs = &r.values[s * ACTIONS..(s + 1) * ACTIONS];
-                let g = &gw[d * ACTIONS..(d + 1) * ACTIONS];
-                let row: [f64; ACTIONS] = std::array::from_fn(|a| rs[a] + g[a]);
+                let row: [f64; ACTIONS] = std::array::from_fn(|a| rs[a] + gw[a][d]);
                 log_sum_exp(&row)
+            } else {
+                r.row_max[s] + top[d] + l
             };
         }
+    }
+}
+
+/// `x <- ln(x)` for every positive, normal `x` of `xs`, to about 1e-16 relative, in one
+/// loop the compiler vectorizes: `x = 2^k m` with `m` in `[sqrt(1/2), sqrt(2))`, and
+/// `ln m = 2 atanh(s)`, `s = (m - 1) / (m + 1)`, `|s| <= 0.172`, by its series to `s^19`
+/// (remainder below 1e-17).
+fn ln_positive(xs: &mut [f64]) {
+    const MANTISSA: u64 = (1 << 52) - 1;
+    const ONE_BITS: u64 = 1023 << 52;
+    // 1 / (2i + 1) for the atanh series.
+    const INV_ODD: [f64; 10] = [
+        1.0,
+        1.0 / 3.0,
+        1.0 / 5.0,
+        1.0 / 7.0,
+        1.0 / 9.0,
+        1.0 / 11.0,
+        1.0 / 13.0,
+        1.0 / 15.0,
+        1.0 / 17.0,
+        1.0 / 19.0,
+    ];
+    for x in xs.iter_mut() {
+        let bits = x.to_bits();
+        let mut k = ((bits >> 52) & 0x7ff) as f64 - 1023.0;
+        let mut m = f64::from_bits((bits & MANTISSA) | ONE_BITS);
+        let big = m > std::f64::consts::SQRT_2;
+        m = if big { m * 0.5 } else { m };
+        k = if big { k + 1.0 } else { k };
+        let s = (m - 1.0) / (m + 1.0);
+        let s2 = s * s;
+        let mut p = INV_ODD[9];
+        for c in INV_ODD[..9].iter().rev() {
+            p = p * s2 + c;
+        }
+        *x = k * std::f64::consts::LN_2 + 2.0 * s * p;
     }
 }
 
@@ -282,9 +359,6 @@ fn exp_nonpositive(xs: &mut [f64]) {
         *x = p * scale;
     }
 }
-
-/// A zero reward over all highway pairs, for extracting `gamma W` from `q_values`.
-static ZERO_REWARD: [f64; PAIRS] = [0.0; PAIRS];
 
 /// Soft value iteration for the reward `r` (one value per pair, in nats), optionally
 /// warm-started from `warm` values (one per state). See the module docs.
@@ -719,6 +793,28 @@ pub fn maxent<M: SoftBackup + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn vectorized_ln_matches_the_standard_one() {
+        let mut rng = hwirl_core::simulator::Rng::new(3);
+        let xs: Vec<f64> = (0..20_000)
+            .map(|i| match i % 4 {
+                0 => rng.next_f64() * 5.0 + 1e-300,
+                1 => 1.0 + (rng.next_f64() - 0.5) * 1e-6,
+                2 => (rng.next_f64() * 1400.0 - 700.0).exp(),
+                _ => 1.0 + rng.next_f64() * 4.0,
+            })
+            .collect();
+        let mut ys = xs.clone();
+        ln_positive(&mut ys);
+        for (x, y) in xs.iter().zip(&ys) {
+            let want = x.ln();
+            assert!(
+                (y - want).abs() <= 4e-16 * want.abs().max(1.0),
+                "ln {x}: {y} vs {want}"
+            );
+        }
+    }
     use crate::solve::{ViConfig, value_iteration};
     use hwirl_core::simulator::Rng;
 

@@ -222,7 +222,7 @@ impl HighwayMdp {
 
     /// `gw[a][d] = gamma W(a, d)`, `W(a, d) = E[v(a, d') | d]`: the expected discounted
     /// next value of steering to lane `a` in traffic `d`.
-    fn discounted_next(&self, v: &[f64], gamma: f64) -> [[f64; BLOCK]; LANES] {
+    pub(crate) fn discounted_next(&self, v: &[f64], gamma: f64) -> [[f64; BLOCK]; LANES] {
         let mut gw = [[0.0; BLOCK]; LANES];
         let mut scratch = [0.0; BLOCK];
         for (v_lane, g) in v.chunks_exact(BLOCK).zip(gw.iter_mut()) {
