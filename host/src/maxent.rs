@@ -793,6 +793,7 @@ pub fn maxent<M: SoftBackup + ?Sized>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use hwirl_core::highway::PAIRS;
 
     #[test]
     fn vectorized_ln_matches_the_standard_one() {
