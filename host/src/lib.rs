@@ -6,6 +6,10 @@
 //!
 //! | module | what it holds |
 //! | --- | --- |
+//! | [`maxent`] | maximum causal entropy IRL: soft value iteration, L-BFGS on the dual |
+//! | [`bc`] | behaviour cloning, the paper's "direct policy learning" |
+//! | [`compare`] | every learner on the paper's experiment, side by side (`hwirl compare`) |
+//! | [`ground_truth`] | gridworld and objectworld with known rewards, expected value difference (`hwirl bench-irl`) |
 //! | [`drive`] | simulated drives of a style or a learned policy, trajectories and summaries |
 //! | [`policy`] | tabular policies (one action per state) and their CSV form |
 //! | [`files`] | atomic output files and the typed error for bad input files |
@@ -35,6 +39,8 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod bc;
+pub mod compare;
 pub mod drive;
 pub mod experiment;
 pub mod export;
@@ -43,9 +49,11 @@ pub mod figures;
 pub mod files;
 pub mod flash;
 pub mod generic;
+pub mod ground_truth;
 pub mod inspect;
 pub mod irl;
 pub mod keys;
+pub mod maxent;
 pub mod mdp;
 pub mod mdp_folder;
 pub mod pca;

@@ -384,3 +384,13 @@ fn export_errors_name_the_problem() {
     assert!(!ok);
     assert!(err.contains("missing.hwi: cannot read"), "{err}");
 }
+
+#[test]
+fn compare_and_bench_irl_refuse_zero_seeds_with_one_line() {
+    for cmd in ["compare", "bench-irl"] {
+        let (ok, out, err) = hwirl(&[cmd, "--seeds", "0"]);
+        assert!(!ok, "{cmd}");
+        assert!(out.is_empty(), "{cmd}: {out}");
+        assert!(err.contains("--seeds"), "{cmd}: {err}");
+    }
+}
