@@ -729,7 +729,7 @@ fn random_double_and_triple_power_cuts() {
 /// 500 random double and triple cuts each. Slow in a debug build: `.ci/run` runs it with
 /// `cargo test --release -p hwirl-fw -- --ignored --nocapture`.
 #[test]
-#[ignore = "the full matrix; run in release by .ci/run"]
+#[ignore = "the full matrix (about 70 s); run by .ci/run"]
 fn power_cut_sweep_full_matrix() {
     fn one<const W: usize>(erased: u8) {
         let (total, s) = sweep::<W>(erased, 1);
