@@ -726,10 +726,11 @@ fn random_double_and_triple_power_cuts() {
 }
 
 /// The full matrix: erased 0xFF and 0x00, write sizes 1, 4 and 8, every cut point, and
-/// 500 random double and triple cuts each. Slow in a debug build: `.ci/run` runs it with
-/// `cargo test --release -p hwirl-fw -- --ignored --nocapture`.
+/// 500 random double and triple cuts each; one thread per erased value (the
+/// configurations share nothing). `.ci/run` runs it with `cargo test --workspace --lib --
+/// --ignored --nocapture power_cut_sweep_full_matrix`.
 #[test]
-#[ignore = "the full matrix (about 70 s); run by .ci/run"]
+#[ignore = "the full matrix (about a minute); run by .ci/run"]
 fn power_cut_sweep_full_matrix() {
     fn one<const W: usize>(erased: u8) {
         let (total, s) = sweep::<W>(erased, 1);
@@ -749,9 +750,13 @@ fn power_cut_sweep_full_matrix() {
             t.new
         );
     }
-    for erased in [0xff, 0x00] {
-        one::<1>(erased);
-        one::<4>(erased);
-        one::<8>(erased);
-    }
+    std::thread::scope(|scope| {
+        for erased in [0xff, 0x00] {
+            scope.spawn(move || {
+                one::<1>(erased);
+                one::<4>(erased);
+                one::<8>(erased);
+            });
+        }
+    });
 }
