@@ -189,23 +189,29 @@ pub fn serve(
     with_write_size!(config.model, serve_with(config, listener, log))
 }
 
+/// Opens the flash file (created erased when missing) and boots the firmware from it, with
+/// `buf` as its image buffer: what `serve` and `drive` both start with.
+fn boot_file<const W: usize>(
+    path: &Path,
+    model: FlashModel,
+    key: PublicKey,
+    buf: &mut [u8],
+) -> Result<Firmware<SimFlash<W>>, SimError> {
+    let flash = SimFlash::<W>::open(path, FLASH_LEN, model.erased, model.seed)?;
+    let platform = Platform {
+        key,
+        erased: model.erased,
+    };
+    Ok(Firmware::start(flash, platform, buf)?)
+}
+
 fn serve_with<const W: usize>(
     config: &ServeConfig,
     listener: &TcpListener,
     log: &mut dyn Write,
 ) -> Result<(), SimError> {
-    let flash = SimFlash::<W>::open(
-        &config.flash,
-        FLASH_LEN,
-        config.model.erased,
-        config.model.seed,
-    )?;
-    let platform = Platform {
-        key: config.key,
-        erased: config.model.erased,
-    };
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    let mut fw = Firmware::start(flash, platform, &mut buf)?;
+    let mut fw = boot_file::<W>(&config.flash, config.model, config.key, &mut buf)?;
     let mut clock = StdClock::new();
     let addr = listener.local_addr().map_err(io("listener address"))?;
     let logw = |log: &mut dyn Write, line: String| {
@@ -371,18 +377,8 @@ pub fn drive(config: &DriveConfig) -> Result<DriveRun, SimError> {
 }
 
 fn drive_with<const W: usize>(config: &DriveConfig) -> Result<DriveRun, SimError> {
-    let flash = SimFlash::<W>::open(
-        &config.flash,
-        FLASH_LEN,
-        config.model.erased,
-        config.model.seed,
-    )?;
-    let platform = Platform {
-        key: config.key,
-        erased: config.model.erased,
-    };
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    let fw = Firmware::start(flash, platform, &mut buf)?;
+    let fw = boot_file::<W>(&config.flash, config.model, config.key, &mut buf)?;
     drive_firmware(fw, &mut buf, config.ticks, config.seed)
 }
 
