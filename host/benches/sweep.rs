@@ -13,6 +13,12 @@
 //! * `sweep_NAME/hwirl_1_thread`: the same on a pool of one thread;
 //! * `sweep_NAME/q_then_max`: the sweep before issue 17 (all q-values into a vector
 //!   allocated per sweep, then the maximum over each state's row);
+//! * `sweep_scale/gridN_table` and `sweep_scale/gridN_f64`: `backup_max` on the N x N
+//!   slippery gridworld (N = 256, 1024; built in memory, not read from a folder) with its
+//!   probabilities stored as byte indices into a table of the distinct values (what
+//!   `SparseMdp` does when there are at most 256) and as `f64`s (the layout before); the
+//!   same bits either way. Per transition, 1024 x 1024 against 256 x 256 is the cost
+//!   curve's flatness (issue 17, item 4);
 //! * `read_folder/grid512`: `read_folder` of the 512 x 512 gridworld.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -142,6 +148,31 @@ fn sweeps(c: &mut Criterion) {
     }
 }
 
+fn scale(c: &mut Criterion) {
+    let mut g = c.benchmark_group("sweep_scale");
+    g.sample_size(20);
+    for side in [256, 1024] {
+        let grid = slippery_gridworld(side, 0.3, 1).expect("a gridworld");
+        let table = grid.mdp;
+        let r = grid.reward;
+        let plain = table.clone().with_f64_probabilities();
+        let v = start_values(table.num_states());
+        let mut out = vec![0.0; table.num_states()];
+        println!(
+            "grid{side}: {} transitions, {} bytes as a table, {} as f64s",
+            table.num_entries(),
+            table.transition_bytes(),
+            plain.transition_bytes()
+        );
+        for (form, mdp) in [("table", &table), ("f64", &plain)] {
+            g.bench_function(format!("grid{side}_{form}"), |b| {
+                b.iter(|| mdp.backup_max(black_box(&v), &r, GAMMA, &mut out))
+            });
+        }
+    }
+    g.finish();
+}
+
 fn reading(c: &mut Criterion) {
     let dir = ensure_folder("grid512");
     let rows = count_rows(&dir.join("transitions.csv"));
@@ -159,5 +190,5 @@ fn count_rows(path: &Path) -> usize {
     text.iter().filter(|&&b| b == b'\n').count() - 1
 }
 
-criterion_group!(benches, sweeps, reading);
+criterion_group!(benches, sweeps, scale, reading);
 criterion_main!(benches);

@@ -64,6 +64,20 @@ pub trait Mdp: Sync {
         self.push_pairs(&x, out);
     }
 
+    /// The fixed-policy expectation: `out[s] = 0 + gamma * E[y(s') | s, policy[s]]`,
+    /// bit for bit `q_values(y, 0, gamma)` at each state's action (the `0 +` turns a
+    /// `-0.0` into `0.0` as that sum does). The default goes through [`Mdp::q_values`];
+    /// an MDP may read only the chosen rows.
+    fn expect_policy(&self, y: &[f64], policy: &[u8], gamma: f64, out: &mut [f64]) {
+        let na = self.num_actions();
+        let zeros = vec![0.0; self.num_pairs()];
+        let mut q = vec![0.0; self.num_pairs()];
+        self.q_values(y, &zeros, gamma, &mut q);
+        for ((o, row), &a) in out.iter_mut().zip(q.chunks_exact(na)).zip(policy) {
+            *o = row[usize::from(a)];
+        }
+    }
+
     /// One Bellman optimality sweep: `v_out[s] = max_a r(s,a) + gamma E[v(s') | s, a]`.
     /// The default goes through [`Mdp::q_values`]; an MDP may use `r`'s sparsity.
     fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {

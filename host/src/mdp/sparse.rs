@@ -17,35 +17,165 @@ const SWEEP_BLOCK: usize = 512;
 /// and join (a few microseconds) would cost more than the second core saves.
 const PARALLEL_ENTRIES: usize = 1 << 15;
 
-/// `sum_k prob[k] v[next[k]]`, summed from 0 in stored order. Rows of up to eight
-/// entries (the highway's and a gridworld's) take an unrolled path: one predictable branch
-/// on the length instead of a loop whose exit mispredicts; the sum is the same.
-#[inline(always)]
-fn expect_row(next: &[u32], prob: &[f64], v: &[f64]) -> f64 {
+/// The stored probabilities of a [`SparseMdp`]: the `f64`s themselves, or, when the
+/// transitions use at most [`TABLE_SIZE`] distinct values (gridworlds and the highway
+/// use a handful), one byte per transition indexing a table of those values. The table
+/// holds the exact `f64`s, so every sum is bit-identical either way; a byte instead of
+/// eight cuts a sweep's memory traffic from 12 to 5 bytes per transition, which is what
+/// bounds a sweep once the rows no longer fit in the caches.
+#[derive(Debug, Clone, PartialEq)]
+enum Probabilities {
+    Values(Vec<f64>),
+    Table {
+        values: Box<[f64; TABLE_SIZE]>,
+        index: Vec<u8>,
+    },
+}
+
+/// Most distinct probabilities a [`SparseMdp`] stores as byte indices.
+pub const TABLE_SIZE: usize = 256;
+
+impl Probabilities {
+    /// The table form when `prob` has at most [`TABLE_SIZE`] distinct values (told apart
+    /// by their bits, so `0.0` and `-0.0` stay distinct), else the values as they are.
+    fn new(prob: Vec<f64>) -> Probabilities {
+        let mut values = Box::new([0.0; TABLE_SIZE]);
+        let mut seen: std::collections::HashMap<u64, u8> = std::collections::HashMap::new();
+        let mut index = Vec::with_capacity(prob.len());
+        for &p in &prob {
+            let next = seen.len();
+            let i = match seen.get(&p.to_bits()) {
+                Some(&i) => i,
+                None if next < TABLE_SIZE => {
+                    // `next` < 256 fits in a byte.
+                    let i = next as u8;
+                    values[next] = p;
+                    seen.insert(p.to_bits(), i);
+                    i
+                }
+                None => return Probabilities::Values(prob),
+            };
+            index.push(i);
+        }
+        Probabilities::Table { values, index }
+    }
+
+    /// The probability of entry `k`.
     #[inline(always)]
-    fn fixed<const L: usize>(next: &[u32], prob: &[f64], v: &[f64]) -> f64 {
-        let (Ok(n), Ok(p)) = (<&[u32; L]>::try_from(next), <&[f64; L]>::try_from(prob)) else {
+    fn get(&self, k: usize) -> f64 {
+        match self {
+            Probabilities::Values(p) => p[k],
+            Probabilities::Table { values, index } => values[usize::from(index[k])],
+        }
+    }
+
+    /// Bytes stored per transition.
+    fn bytes_per_entry(&self) -> usize {
+        match self {
+            Probabilities::Values(_) => 8,
+            Probabilities::Table { .. } => 1,
+        }
+    }
+}
+
+/// How a sweep reads the stored probabilities: a slice of elements and the probability
+/// of one element. Monomorphised per storage form, so the inner loops have no branch on it.
+trait Lookup: Copy + Sync {
+    /// The element stored per transition.
+    type Elem: Copy;
+    /// All stored elements, in entry order.
+    fn elems(&self) -> &[Self::Elem];
+    /// The probability an element stands for.
+    fn at(self, e: Self::Elem) -> f64;
+}
+
+/// The probabilities stored as `f64`s.
+#[derive(Clone, Copy)]
+struct Direct<'a>(&'a [f64]);
+
+impl Lookup for Direct<'_> {
+    type Elem = f64;
+    #[inline(always)]
+    fn elems(&self) -> &[f64] {
+        self.0
+    }
+    #[inline(always)]
+    fn at(self, e: f64) -> f64 {
+        e
+    }
+}
+
+/// The probabilities stored as byte indices into a table of [`TABLE_SIZE`] values (a
+/// byte cannot index past it, so the lookup has no bounds check).
+#[derive(Clone, Copy)]
+struct Indexed<'a> {
+    values: &'a [f64; TABLE_SIZE],
+    index: &'a [u8],
+}
+
+impl Lookup for Indexed<'_> {
+    type Elem = u8;
+    #[inline(always)]
+    fn elems(&self) -> &[u8] {
+        self.index
+    }
+    #[inline(always)]
+    fn at(self, e: u8) -> f64 {
+        self.values[usize::from(e)]
+    }
+}
+
+/// Run `$body` with `$l` bound to the [`Lookup`] of the probabilities `$probs`.
+macro_rules! with_lookup {
+    ($probs:expr, $l:ident => $body:expr) => {
+        match $probs {
+            Probabilities::Values(p) => {
+                let $l = Direct(p);
+                $body
+            }
+            Probabilities::Table { values, index } => {
+                let $l = Indexed { values, index };
+                $body
+            }
+        }
+    };
+}
+
+/// `sum_k prob[k] v[next[k]]`, summed from 0 in stored order, with `prob[k]` read by
+/// `at`. Rows of up to eight entries (the highway's and a gridworld's) take an unrolled
+/// path: one predictable branch on the length instead of a loop whose exit mispredicts;
+/// the sum is the same.
+#[inline(always)]
+fn expect_row<E: Copy>(next: &[u32], prob: &[E], at: impl Fn(E) -> f64, v: &[f64]) -> f64 {
+    #[inline(always)]
+    fn fixed<const L: usize, E: Copy>(
+        next: &[u32],
+        prob: &[E],
+        at: impl Fn(E) -> f64,
+        v: &[f64],
+    ) -> f64 {
+        let (Ok(n), Ok(p)) = (<&[u32; L]>::try_from(next), <&[E; L]>::try_from(prob)) else {
             unreachable!("rows of {L} entries")
         };
         let mut e = 0.0;
         for k in 0..L {
-            e += p[k] * v[n[k] as usize];
+            e += at(p[k]) * v[n[k] as usize];
         }
         e
     }
     match next.len() {
-        1 => fixed::<1>(next, prob, v),
-        2 => fixed::<2>(next, prob, v),
-        3 => fixed::<3>(next, prob, v),
-        4 => fixed::<4>(next, prob, v),
-        5 => fixed::<5>(next, prob, v),
-        6 => fixed::<6>(next, prob, v),
-        7 => fixed::<7>(next, prob, v),
-        8 => fixed::<8>(next, prob, v),
+        1 => fixed::<1, E>(next, prob, at, v),
+        2 => fixed::<2, E>(next, prob, at, v),
+        3 => fixed::<3, E>(next, prob, at, v),
+        4 => fixed::<4, E>(next, prob, at, v),
+        5 => fixed::<5, E>(next, prob, at, v),
+        6 => fixed::<6, E>(next, prob, at, v),
+        7 => fixed::<7, E>(next, prob, at, v),
+        8 => fixed::<8, E>(next, prob, at, v),
         _ => {
             let mut e = 0.0;
             for (&n, &p) in next.iter().zip(prob) {
-                e += p * v[n as usize];
+                e += at(p) * v[n as usize];
             }
             e
         }
@@ -55,15 +185,16 @@ fn expect_row(next: &[u32], prob: &[f64], v: &[f64]) -> f64 {
 /// A finite MDP with transitions in compressed sparse rows: row `i` (a pair) lists its
 /// successor states and probabilities.
 ///
-/// Row offsets and successor states are `u32` (12 bytes per stored transition with its
-/// `f64` probability, plus 4 per pair), so at most `u32::MAX` transitions.
+/// Row offsets and successor states are `u32`, so at most `u32::MAX` transitions; a
+/// transition takes 5 bytes when the MDP has at most [`TABLE_SIZE`] distinct
+/// probabilities (a byte indexing a table of them) and 12 otherwise, plus 4 per pair.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SparseMdp {
     states: usize,
     actions: usize,
     row_start: Vec<u32>,
     next: Vec<u32>,
-    prob: Vec<f64>,
+    prob: Probabilities,
     start: Vec<f64>,
 }
 
@@ -172,7 +303,7 @@ impl SparseMdp {
             // Every offset is at most `entries`, checked above to fit.
             row_start: row_start.iter().map(|&x| x as u32).collect(),
             next,
-            prob,
+            prob: Probabilities::new(prob),
             start,
         })
     }
@@ -198,7 +329,7 @@ impl SparseMdp {
             actions: ACTIONS,
             row_start,
             next,
-            prob,
+            prob: Probabilities::new(prob),
             start: State::all().map(|s| traffic.start_probability(s)).collect(),
         }
     }
@@ -208,13 +339,34 @@ impl SparseMdp {
         let range = self.row(i);
         self.next[range.clone()]
             .iter()
-            .zip(&self.prob[range])
-            .map(|(&n, &p)| (n as usize, p))
+            .zip(range)
+            .map(|(&n, k)| (n as usize, self.prob.get(k)))
     }
 
     /// Number of stored transition entries.
     pub fn num_entries(&self) -> usize {
         self.next.len()
+    }
+
+    /// The same MDP with its probabilities stored as `f64`s even when a table of them
+    /// would do: the layout before the table, kept to measure what the table saves
+    /// (`cargo bench -p hwirl --bench sweep -- sweep_scale`). Sweeps give the same bits.
+    pub fn with_f64_probabilities(self) -> SparseMdp {
+        let prob = (0..self.num_entries()).map(|k| self.prob.get(k)).collect();
+        SparseMdp {
+            prob: Probabilities::Values(prob),
+            ..self
+        }
+    }
+
+    /// Bytes the transitions take: row offsets, successors and probabilities (or their
+    /// byte indices and the table).
+    pub fn transition_bytes(&self) -> usize {
+        let table = match self.prob {
+            Probabilities::Values(_) => 0,
+            Probabilities::Table { .. } => TABLE_SIZE * 8,
+        };
+        self.row_start.len() * 4 + self.next.len() * (4 + self.prob.bytes_per_entry()) + table
     }
 
     /// The entries of pair `i`.
@@ -230,12 +382,21 @@ impl SparseMdp {
     /// [`Mdp::backup_max`] for the states `first..first + out.len()`: for each state, each
     /// action's row summed in stored order, `r + gamma * e`, and the maximum folded from
     /// `-inf` in action order, exactly as `q_values` and a fold over its rows would.
-    fn backup_block(&self, first: usize, v: &[f64], r: &[f64], gamma: f64, out: &mut [f64]) {
+    fn backup_block<L: Lookup>(
+        &self,
+        probs: L,
+        first: usize,
+        v: &[f64],
+        r: &[f64],
+        gamma: f64,
+        out: &mut [f64],
+    ) {
         let na = self.actions;
         let p0 = first * na;
         let pairs = out.len() * na;
         let offsets = &self.row_start[p0 + 1..=p0 + pairs];
         let r = &r[p0..p0 + pairs];
+        let elems = probs.elems();
         let mut lo = self.row_start[p0] as usize;
         for ((o, his), rs) in out
             .iter_mut()
@@ -245,7 +406,7 @@ impl SparseMdp {
             let mut best = f64::NEG_INFINITY;
             for (&hi, &ra) in his.iter().zip(rs) {
                 let hi = hi as usize;
-                let e = expect_row(&self.next[lo..hi], &self.prob[lo..hi], v);
+                let e = expect_row(&self.next[lo..hi], &elems[lo..hi], |x| probs.at(x), v);
                 lo = hi;
                 best = best.max(ra + gamma * e);
             }
@@ -254,14 +415,42 @@ impl SparseMdp {
     }
 
     /// [`Mdp::q_values`] for the pairs `first..first + q.len()`, rows summed in stored order.
-    fn q_block(&self, first: usize, v: &[f64], r: &[f64], gamma: f64, q: &mut [f64]) {
+    fn q_block<L: Lookup>(
+        &self,
+        probs: L,
+        first: usize,
+        v: &[f64],
+        r: &[f64],
+        gamma: f64,
+        q: &mut [f64],
+    ) {
         let offsets = &self.row_start[first + 1..=first + q.len()];
+        let elems = probs.elems();
         let mut lo = self.row_start[first] as usize;
         for ((qi, &ri), &hi) in q.iter_mut().zip(&r[first..]).zip(offsets) {
             let hi = hi as usize;
-            let e = expect_row(&self.next[lo..hi], &self.prob[lo..hi], v);
+            let e = expect_row(&self.next[lo..hi], &elems[lo..hi], |x| probs.at(x), v);
             lo = hi;
             *qi = ri + gamma * e;
+        }
+    }
+
+    /// [`Mdp::expect_policy`] for the states `first..first + out.len()`: only each state's
+    /// chosen row is read.
+    fn policy_block<L: Lookup>(
+        &self,
+        probs: L,
+        first: usize,
+        y: &[f64],
+        policy: &[u8],
+        gamma: f64,
+        out: &mut [f64],
+    ) {
+        let elems = probs.elems();
+        for (s, (o, &a)) in (first..).zip(out.iter_mut().zip(&policy[first..])) {
+            let range = self.row(s * self.actions + usize::from(a));
+            let e = expect_row(&self.next[range.clone()], &elems[range], |x| probs.at(x), y);
+            *o = 0.0 + gamma * e;
         }
     }
 
@@ -291,25 +480,43 @@ impl Mdp for SparseMdp {
 
     fn q_values(&self, v: &[f64], r: &[f64], gamma: f64, q: &mut [f64]) {
         self.check_lengths(v, r, q.len(), 1);
-        if !self.parallel() {
-            return self.q_block(0, v, r, gamma, q);
-        }
-        let block = SWEEP_BLOCK * self.actions;
-        q.par_chunks_mut(block)
-            .enumerate()
-            .for_each(|(b, q)| self.q_block(b * block, v, r, gamma, q));
+        with_lookup!(&self.prob, probs => {
+            if !self.parallel() {
+                return self.q_block(probs, 0, v, r, gamma, q);
+            }
+            let block = SWEEP_BLOCK * self.actions;
+            q.par_chunks_mut(block)
+                .enumerate()
+                .for_each(|(b, q)| self.q_block(probs, b * block, v, r, gamma, q));
+        })
     }
 
     fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {
         let r = r.values();
         self.check_lengths(v, r, v_out.len(), self.actions);
-        if !self.parallel() {
-            return self.backup_block(0, v, r, gamma, v_out);
-        }
-        v_out
-            .par_chunks_mut(SWEEP_BLOCK)
-            .enumerate()
-            .for_each(|(b, out)| self.backup_block(b * SWEEP_BLOCK, v, r, gamma, out));
+        with_lookup!(&self.prob, probs => {
+            if !self.parallel() {
+                return self.backup_block(probs, 0, v, r, gamma, v_out);
+            }
+            v_out.par_chunks_mut(SWEEP_BLOCK).enumerate().for_each(|(b, out)| {
+                self.backup_block(probs, b * SWEEP_BLOCK, v, r, gamma, out)
+            });
+        })
+    }
+
+    fn expect_policy(&self, y: &[f64], policy: &[u8], gamma: f64, out: &mut [f64]) {
+        assert_eq!(y.len(), self.states, "one value per state");
+        assert_eq!(policy.len(), self.states, "one action per state");
+        assert_eq!(out.len(), self.states, "one output per state");
+        with_lookup!(&self.prob, probs => {
+            // A policy reads one row in `actions`: parallel from that many more entries.
+            if self.next.len() < PARALLEL_ENTRIES * self.actions {
+                return self.policy_block(probs, 0, y, policy, gamma, out);
+            }
+            out.par_chunks_mut(SWEEP_BLOCK).enumerate().for_each(|(b, out)| {
+                self.policy_block(probs, b * SWEEP_BLOCK, y, policy, gamma, out)
+            });
+        })
     }
 
     fn push_policy(&self, p: &[f64], policy: &[u8], out: &mut [f64]) {
@@ -319,8 +526,8 @@ impl Mdp for SparseMdp {
                 continue;
             }
             let range = self.row(s * self.actions + usize::from(a));
-            for (&n, &pr) in self.next[range.clone()].iter().zip(&self.prob[range]) {
-                out[n as usize] += ps * pr;
+            for (&n, k) in self.next[range.clone()].iter().zip(range) {
+                out[n as usize] += ps * self.prob.get(k);
             }
         }
     }
@@ -332,9 +539,101 @@ impl Mdp for SparseMdp {
                 continue;
             }
             let range = self.row(i);
-            for (&n, &p) in self.next[range.clone()].iter().zip(&self.prob[range]) {
-                out[n as usize] += xi * p;
+            for (&n, k) in self.next[range.clone()].iter().zip(range) {
+                out[n as usize] += xi * self.prob.get(k);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::ground_truth::slippery_gridworld;
+
+    fn bits(x: &[f64]) -> Vec<u64> {
+        x.iter().map(|v| v.to_bits()).collect()
+    }
+
+    fn wave(n: usize, phase: f64) -> Vec<f64> {
+        (0..n).map(|i| (i as f64 * 0.37 + phase).sin()).collect()
+    }
+
+    fn as_values(mdp: &SparseMdp) -> SparseMdp {
+        let plain = mdp.clone().with_f64_probabilities();
+        assert!(matches!(plain.prob, Probabilities::Values(_)));
+        plain
+    }
+
+    #[test]
+    fn few_distinct_probabilities_are_stored_as_a_table_of_the_exact_values() {
+        let probs = vec![0.7, 0.1, 0.1, 0.1, 1.0, 0.0, -0.0, 0.25, 0.75];
+        let table = Probabilities::new(probs.clone());
+        assert!(matches!(table, Probabilities::Table { .. }));
+        let back: Vec<f64> = (0..probs.len()).map(|k| table.get(k)).collect();
+        assert_eq!(bits(&back), bits(&probs));
+        let many: Vec<f64> = (0..=TABLE_SIZE).map(|i| i as f64 / 1e3).collect();
+        assert!(matches!(
+            Probabilities::new(many.clone()),
+            Probabilities::Values(p) if p == many
+        ));
+        let grid = slippery_gridworld(64, 0.3, 1).unwrap().mdp;
+        assert!(matches!(grid.prob, Probabilities::Table { .. }));
+        assert!(grid.transition_bytes() < as_values(&grid).transition_bytes() / 2);
+    }
+
+    #[test]
+    fn table_and_values_sweeps_are_bit_identical() {
+        // 128 x 128: parallel sweeps; the highway: its own few probabilities.
+        for mdp in [
+            slippery_gridworld(128, 0.3, 2).unwrap().mdp,
+            SparseMdp::from_highway(&TrafficModel::DEFAULT),
+        ] {
+            assert!(matches!(mdp.prob, Probabilities::Table { .. }));
+            let plain = as_values(&mdp);
+            let (ns, np) = (mdp.num_states(), mdp.num_pairs());
+            let v = wave(ns, 0.5);
+            let r = Reward::new(wave(np, 1.5), mdp.num_actions());
+            let policy: Vec<u8> = (0..ns).map(|s| (s % mdp.num_actions()) as u8).collect();
+            let sweep = |m: &SparseMdp| {
+                let (mut out, mut q, mut e) = (vec![0.0; ns], vec![0.0; np], vec![0.0; ns]);
+                m.backup_max(&v, &r, 0.99, &mut out);
+                m.q_values(&v, r.values(), 0.99, &mut q);
+                m.expect_policy(&v, &policy, 0.99, &mut e);
+                let (mut pushed, mut pairs) = (vec![0.0; ns], vec![0.0; ns]);
+                m.push_policy(&v, &policy, &mut pushed);
+                m.push_pairs(r.values(), &mut pairs);
+                [out, q, e, pushed, pairs].map(|x| bits(&x))
+            };
+            assert_eq!(sweep(&mdp), sweep(&plain));
+        }
+    }
+
+    #[test]
+    fn the_policy_expectation_is_the_zero_reward_q_value_of_each_action_taken() {
+        for mdp in [
+            slippery_gridworld(200, 0.3, 3).unwrap().mdp,
+            as_values(&slippery_gridworld(40, 0.2, 4).unwrap().mdp),
+        ] {
+            let (ns, na) = (mdp.num_states(), mdp.num_actions());
+            let y = wave(ns, 2.5);
+            let policy: Vec<u8> = (0..ns).map(|s| ((s * 7) % na) as u8).collect();
+            let mut q = vec![0.0; mdp.num_pairs()];
+            mdp.q_values(&y, &vec![0.0; mdp.num_pairs()], 0.95, &mut q);
+            let picked: Vec<f64> = (0..ns)
+                .map(|s| q[s * na + usize::from(policy[s])])
+                .collect();
+            let run = || {
+                let mut e = vec![0.0; ns];
+                mdp.expect_policy(&y, &policy, 0.95, &mut e);
+                bits(&e)
+            };
+            assert_eq!(run(), bits(&picked));
+            let one = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .unwrap();
+            assert_eq!(one.install(run), run(), "any thread count");
         }
     }
 }

@@ -7,8 +7,8 @@
 //!    greedy with [`greedy`] (ties to the lowest action within [`TIE_TOLERANCE`](super::TIE_TOLERANCE)).
 //! 2. **Evaluation**: solve `(I - gamma P_pi) V = r_pi` for the current policy with
 //!    BiCGSTAB ([`super::krylov`]), matrix-free, warm-started from the last values. The
-//!    operator `P_pi y` is built from [`Mdp::q_values`] with a zero reward
-//!    (`q(s, a) = gamma E[y(s') | s, a]`), taking each state's action.
+//!    operator `gamma P_pi y` is [`Mdp::expect_policy`], which reads only each state's
+//!    chosen row (a sparse MDP's costs `1 / actions` of a sweep).
 //! 3. **Improvement**: one Bellman backup `T V` of the evaluated values, its greedy policy,
 //!    and MacQueen's bounds from `T V - V`, exactly as [`value_iteration`](super::value_iteration)
 //!    computes them. Stop when the policy is stable and the bound is within the
@@ -47,10 +47,12 @@
 //!
 //! # Counting
 //!
-//! `sweeps` counts Bellman-operator-equivalent applications: every [`Mdp::q_values`] over
-//! all pairs is one (each operator application of BiCGSTAB, each fallback sweep, each
-//! improvement backup, the first backup), so `sweeps` compares with value iteration's in
-//! cost. As in value iteration, the final `q` of the returned values is not counted.
+//! `sweeps` counts operator applications: every [`Mdp::q_values`] over all pairs (each
+//! improvement backup, the first backup) and every fixed-policy expectation (each
+//! operator application of BiCGSTAB, each fallback sweep) is one. A fixed-policy
+//! application reads one row in `actions`, so `sweeps` overstates policy iteration's cost
+//! against value iteration's; compare times. As in value iteration, the final `q` of the
+//! returned values is not counted.
 
 use super::krylov::{Bicgstab, Stop, bicgstab};
 use super::{ViConfig, ViSolution, greedy, span_of_difference};
@@ -228,9 +230,10 @@ fn center(x: &mut [f64]) {
 
 /// Scratch of the evaluation step, allocated once.
 struct Scratch {
-    zeros: Vec<f64>,
-    q: Vec<f64>,
+    /// `r_pi`, then centered as the right-hand side.
     b: Vec<f64>,
+    /// `r_pi` as it is, for the fallback sweeps.
+    r_pi: Vec<f64>,
     next: Vec<f64>,
 }
 
@@ -251,8 +254,9 @@ fn evaluate<M: Mdp + ?Sized>(
 ) -> usize {
     let na = mdp.num_actions();
     let gamma = config.gamma;
-    let Scratch { zeros, q, b, next } = scratch;
-    pick(r.values(), na, policy, b);
+    let Scratch { b, r_pi, next } = scratch;
+    pick(r.values(), na, policy, r_pi);
+    b.copy_from_slice(r_pi);
     center(b);
     center(v);
     let window = config.stall_window;
@@ -264,9 +268,9 @@ fn evaluate<M: Mdp + ?Sized>(
         stall_factor: gamma.powf(2.0 * window as f64),
     };
     let apply = |y: &[f64], out: &mut [f64]| {
-        mdp.q_values(y, zeros, gamma, q);
-        for ((o, &ys), (row, &a)) in out.iter_mut().zip(y).zip(q.chunks_exact(na).zip(policy)) {
-            *o = ys - row[usize::from(a)];
+        mdp.expect_policy(y, policy, gamma, out);
+        for (o, &ys) in out.iter_mut().zip(y) {
+            *o = ys - *o;
         }
         center(out);
     };
@@ -281,8 +285,10 @@ fn evaluate<M: Mdp + ?Sized>(
     stats.fallbacks += 1;
     let goal = target.max(forcing * outcome.residual);
     for _ in 0..config.mpi_sweeps.min(budget.saturating_sub(used)) {
-        mdp.q_values(v, r.values(), gamma, q);
-        pick(q, na, policy, next);
+        mdp.expect_policy(v, policy, gamma, next);
+        for (n, &rs) in next.iter_mut().zip(r_pi.iter()) {
+            *n += rs;
+        }
         used += 1;
         stats.fallback_sweeps += 1;
         let (lo, hi) = span_of_difference(next, v);
@@ -328,9 +334,8 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
     // The residual span of an evaluation whose stable policy's bound is tolerance / 2.
     let target = config.tolerance / scale;
     let mut scratch = Scratch {
-        zeros: vec![0.0; ns * na],
-        q: vec![0.0; ns * na],
         b: vec![0.0; ns],
+        r_pi: vec![0.0; ns],
         next: vec![0.0; ns],
     };
     let mut stats = PiStats::default();
