@@ -13,12 +13,13 @@
 //! * `sweep_NAME/hwirl_1_thread`: the same on a pool of one thread;
 //! * `sweep_NAME/q_then_max`: the sweep before issue 17 (all q-values into a vector
 //!   allocated per sweep, then the maximum over each state's row);
-//! * `sweep_scale/gridN_table` and `sweep_scale/gridN_f64`: `backup_max` on the N x N
-//!   slippery gridworld (N = 256, 1024; built in memory, not read from a folder) with its
-//!   probabilities stored as byte indices into a table of the distinct values (what
-//!   `SparseMdp` does when there are at most 256) and as `f64`s (the layout before); the
-//!   same bits either way. Per transition, 1024 x 1024 against 256 x 256 is the cost
-//!   curve's flatness (issue 17, item 4);
+//! * `sweep_scale/gridN_compact` and `sweep_scale/gridN_plain`: `backup_max` on the N x N
+//!   slippery gridworld (N = 256, 1024; built in memory, not read from a folder) in
+//!   `SparseMdp`'s compact layout (successors as `i16` differences from their state,
+//!   probabilities as byte indices into a table of the distinct values: 3 bytes a
+//!   transition) and in the plain one (`u32` and `f64`: 12 bytes); the same bits either
+//!   way. Per transition, 1024 x 1024 against 256 x 256 is the cost curve's flatness
+//!   (issue 17, item 4);
 //! * `read_folder/grid512`: `read_folder` of the 512 x 512 gridworld.
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -155,16 +156,16 @@ fn scale(c: &mut Criterion) {
         let grid = slippery_gridworld(side, 0.3, 1).expect("a gridworld");
         let table = grid.mdp;
         let r = grid.reward;
-        let plain = table.clone().with_f64_probabilities();
+        let plain = table.clone().with_plain_layout();
         let v = start_values(table.num_states());
         let mut out = vec![0.0; table.num_states()];
         println!(
-            "grid{side}: {} transitions, {} bytes as a table, {} as f64s",
+            "grid{side}: {} transitions, {} bytes compact, {} plain",
             table.num_entries(),
             table.transition_bytes(),
             plain.transition_bytes()
         );
-        for (form, mdp) in [("table", &table), ("f64", &plain)] {
+        for (form, mdp) in [("compact", &table), ("plain", &plain)] {
             g.bench_function(format!("grid{side}_{form}"), |b| {
                 b.iter(|| mdp.backup_max(black_box(&v), &r, GAMMA, &mut out))
             });

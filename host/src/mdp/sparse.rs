@@ -78,6 +78,98 @@ impl Probabilities {
     }
 }
 
+/// The stored successor states of a [`SparseMdp`]: each as its index, or, when every
+/// successor is within `i16` of its own state (a gridworld's neighbours, every state of
+/// an MDP of at most 32,768 states), as that difference: 2 bytes a transition instead of 4.
+#[derive(Debug, Clone, PartialEq)]
+enum Successors {
+    Index(Vec<u32>),
+    Delta(Vec<i16>),
+}
+
+impl Successors {
+    /// The difference form when every successor fits it, else the indices as they are.
+    fn new(next: Vec<u32>, row_start: &[u32], actions: usize) -> Successors {
+        let mut delta = Vec::with_capacity(next.len());
+        for (pair, w) in row_start.windows(2).enumerate() {
+            let s = (pair / actions) as i64;
+            for &n in &next[w[0] as usize..w[1] as usize] {
+                match i16::try_from(i64::from(n) - s) {
+                    Ok(d) => delta.push(d),
+                    Err(_) => return Successors::Index(next),
+                }
+            }
+        }
+        Successors::Delta(delta)
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            Successors::Index(n) => n.len(),
+            Successors::Delta(d) => d.len(),
+        }
+    }
+
+    /// The successor of entry `k`, a transition of state `s`.
+    #[inline(always)]
+    fn get(&self, k: usize, s: usize) -> usize {
+        match self {
+            Successors::Index(n) => n[k] as usize,
+            Successors::Delta(d) => s.wrapping_add_signed(isize::from(d[k])),
+        }
+    }
+
+    fn bytes_per_entry(&self) -> usize {
+        match self {
+            Successors::Index(_) => 4,
+            Successors::Delta(_) => 2,
+        }
+    }
+}
+
+/// How a sweep reads the stored successors: a slice of elements and the state an element
+/// of a row of state `s` stands for. Monomorphised per storage form.
+trait Targets: Copy + Sync {
+    /// The element stored per transition.
+    type Elem: Copy;
+    /// All stored elements, in entry order.
+    fn elems(&self) -> &[Self::Elem];
+    /// The successor state an element of a row of state `s` stands for.
+    fn at(self, e: Self::Elem, s: usize) -> usize;
+}
+
+/// Successors stored as indices.
+#[derive(Clone, Copy)]
+struct Indices<'a>(&'a [u32]);
+
+impl Targets for Indices<'_> {
+    type Elem = u32;
+    #[inline(always)]
+    fn elems(&self) -> &[u32] {
+        self.0
+    }
+    #[inline(always)]
+    fn at(self, e: u32, _s: usize) -> usize {
+        e as usize
+    }
+}
+
+/// Successors stored as their difference from the row's state.
+#[derive(Clone, Copy)]
+struct Deltas<'a>(&'a [i16]);
+
+impl Targets for Deltas<'_> {
+    type Elem = i16;
+    #[inline(always)]
+    fn elems(&self) -> &[i16] {
+        self.0
+    }
+    #[inline(always)]
+    fn at(self, e: i16, s: usize) -> usize {
+        s.wrapping_add_signed(isize::from(e))
+    }
+}
+
 /// How a sweep reads the stored probabilities: a slice of elements and the probability
 /// of one element. Monomorphised per storage form, so the inner loops have no branch on it.
 trait Lookup: Copy + Sync {
@@ -141,41 +233,72 @@ macro_rules! with_lookup {
     };
 }
 
-/// `sum_k prob[k] v[next[k]]`, summed from 0 in stored order, with `prob[k]` read by
-/// `at`. Rows of up to eight entries (the highway's and a gridworld's) take an unrolled
-/// path: one predictable branch on the length instead of a loop whose exit mispredicts;
-/// the sum is the same.
+/// Run `$body` with `$t` bound to the [`Targets`] of `$mdp`'s successors and `$l` to the
+/// [`Lookup`] of its probabilities: one monomorphised copy per storage pair.
+macro_rules! with_layout {
+    ($mdp:expr, $t:ident, $l:ident => $body:expr) => {
+        match &$mdp.next {
+            Successors::Index(n) => {
+                let $t = Indices(n);
+                with_lookup!(&$mdp.prob, $l => $body)
+            }
+            Successors::Delta(d) => {
+                let $t = Deltas(d);
+                with_lookup!(&$mdp.prob, $l => $body)
+            }
+        }
+    };
+}
+
+/// `sum_k prob[k] v[next[k]]` over one row of state `s`, summed from 0 in stored order.
+/// Rows of up to eight entries (the highway's and a gridworld's) take an unrolled path: one
+/// predictable branch on the length instead of a loop whose exit mispredicts; the sum is
+/// the same.
 #[inline(always)]
-fn expect_row<E: Copy>(next: &[u32], prob: &[E], at: impl Fn(E) -> f64, v: &[f64]) -> f64 {
+fn expect_row<T: Targets, L: Lookup>(
+    targets: T,
+    probs: L,
+    range: std::ops::Range<usize>,
+    s: usize,
+    v: &[f64],
+) -> f64 {
     #[inline(always)]
-    fn fixed<const L: usize, E: Copy>(
-        next: &[u32],
-        prob: &[E],
-        at: impl Fn(E) -> f64,
+    fn fixed<const N: usize, T: Targets, L: Lookup>(
+        targets: T,
+        probs: L,
+        range: std::ops::Range<usize>,
+        s: usize,
         v: &[f64],
     ) -> f64 {
-        let (Ok(n), Ok(p)) = (<&[u32; L]>::try_from(next), <&[E; L]>::try_from(prob)) else {
-            unreachable!("rows of {L} entries")
+        let next = &targets.elems()[range.clone()];
+        let prob = &probs.elems()[range];
+        let (Ok(n), Ok(p)) = (
+            <&[T::Elem; N]>::try_from(next),
+            <&[L::Elem; N]>::try_from(prob),
+        ) else {
+            unreachable!("rows of {N} entries")
         };
         let mut e = 0.0;
-        for k in 0..L {
-            e += at(p[k]) * v[n[k] as usize];
+        for k in 0..N {
+            e += probs.at(p[k]) * v[targets.at(n[k], s)];
         }
         e
     }
-    match next.len() {
-        1 => fixed::<1, E>(next, prob, at, v),
-        2 => fixed::<2, E>(next, prob, at, v),
-        3 => fixed::<3, E>(next, prob, at, v),
-        4 => fixed::<4, E>(next, prob, at, v),
-        5 => fixed::<5, E>(next, prob, at, v),
-        6 => fixed::<6, E>(next, prob, at, v),
-        7 => fixed::<7, E>(next, prob, at, v),
-        8 => fixed::<8, E>(next, prob, at, v),
+    match range.len() {
+        1 => fixed::<1, T, L>(targets, probs, range, s, v),
+        2 => fixed::<2, T, L>(targets, probs, range, s, v),
+        3 => fixed::<3, T, L>(targets, probs, range, s, v),
+        4 => fixed::<4, T, L>(targets, probs, range, s, v),
+        5 => fixed::<5, T, L>(targets, probs, range, s, v),
+        6 => fixed::<6, T, L>(targets, probs, range, s, v),
+        7 => fixed::<7, T, L>(targets, probs, range, s, v),
+        8 => fixed::<8, T, L>(targets, probs, range, s, v),
         _ => {
+            let next = &targets.elems()[range.clone()];
+            let prob = &probs.elems()[range];
             let mut e = 0.0;
             for (&n, &p) in next.iter().zip(prob) {
-                e += at(p) * v[n as usize];
+                e += probs.at(p) * v[targets.at(n, s)];
             }
             e
         }
@@ -185,15 +308,18 @@ fn expect_row<E: Copy>(next: &[u32], prob: &[E], at: impl Fn(E) -> f64, v: &[f64
 /// A finite MDP with transitions in compressed sparse rows: row `i` (a pair) lists its
 /// successor states and probabilities.
 ///
-/// Row offsets and successor states are `u32`, so at most `u32::MAX` transitions; a
-/// transition takes 5 bytes when the MDP has at most [`TABLE_SIZE`] distinct
-/// probabilities (a byte indexing a table of them) and 12 otherwise, plus 4 per pair.
+/// Row offsets are `u32`, so at most `u32::MAX` transitions. A transition takes 12 bytes
+/// (`u32` successor, `f64` probability), plus 4 per pair, less in the compact forms the
+/// constructors choose by themselves: a successor within `i16` of its state as that
+/// difference (2 bytes), and at most [`TABLE_SIZE`] distinct probabilities as a byte
+/// indexing a table of them (1 byte); a gridworld's transitions take 3 bytes. Every sweep
+/// gives the same bits in any form.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SparseMdp {
     states: usize,
     actions: usize,
     row_start: Vec<u32>,
-    next: Vec<u32>,
+    next: Successors,
     prob: Probabilities,
     start: Vec<f64>,
 }
@@ -297,12 +423,13 @@ impl SparseMdp {
         if start.iter().any(|&p| p.is_nan() || p < 0.0) || (total - 1.0).abs() > SUM_TOLERANCE {
             return Err(SparseMdpError::Start(format!("sums to {total}, not 1")));
         }
+        // Every offset is at most `entries`, checked above to fit.
+        let row_start: Vec<u32> = row_start.iter().map(|&x| x as u32).collect();
         Ok(SparseMdp {
             states,
             actions,
-            // Every offset is at most `entries`, checked above to fit.
-            row_start: row_start.iter().map(|&x| x as u32).collect(),
-            next,
+            next: Successors::new(next, &row_start, actions),
+            row_start,
             prob: Probabilities::new(prob),
             start,
         })
@@ -327,8 +454,8 @@ impl SparseMdp {
         SparseMdp {
             states: STATES,
             actions: ACTIONS,
+            next: Successors::new(next, &row_start, ACTIONS),
             row_start,
-            next,
             prob: Probabilities::new(prob),
             start: State::all().map(|s| traffic.start_probability(s)).collect(),
         }
@@ -336,11 +463,9 @@ impl SparseMdp {
 
     /// The successors of pair `i` with their probabilities.
     pub fn successors(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
-        let range = self.row(i);
-        self.next[range.clone()]
-            .iter()
-            .zip(range)
-            .map(|(&n, k)| (n as usize, self.prob.get(k)))
+        let s = i / self.actions;
+        self.row(i)
+            .map(move |k| (self.next.get(k, s), self.prob.get(k)))
     }
 
     /// Number of stored transition entries.
@@ -348,13 +473,19 @@ impl SparseMdp {
         self.next.len()
     }
 
-    /// The same MDP with its probabilities stored as `f64`s even when a table of them
-    /// would do: the layout before the table, kept to measure what the table saves
-    /// (`cargo bench -p hwirl --bench sweep -- sweep_scale`). Sweeps give the same bits.
-    pub fn with_f64_probabilities(self) -> SparseMdp {
+    /// The same MDP stored in the plain layout, `u32` successors and `f64` probabilities,
+    /// even where differences and a table would do: kept to measure what the compact
+    /// layout saves (`cargo bench -p hwirl --bench sweep -- sweep_scale`). Sweeps give
+    /// the same bits in either.
+    pub fn with_plain_layout(self) -> SparseMdp {
         let prob = (0..self.num_entries()).map(|k| self.prob.get(k)).collect();
+        let next = (0..self.num_pairs())
+            .flat_map(|i| self.row(i).map(move |k| (k, i / self.actions)))
+            .map(|(k, s)| self.next.get(k, s) as u32)
+            .collect();
         SparseMdp {
             prob: Probabilities::Values(prob),
+            next: Successors::Index(next),
             ..self
         }
     }
@@ -366,7 +497,8 @@ impl SparseMdp {
             Probabilities::Values(_) => 0,
             Probabilities::Table { .. } => TABLE_SIZE * 8,
         };
-        self.row_start.len() * 4 + self.next.len() * (4 + self.prob.bytes_per_entry()) + table
+        let per_entry = self.next.bytes_per_entry() + self.prob.bytes_per_entry();
+        self.row_start.len() * 4 + self.next.len() * per_entry + table
     }
 
     /// The entries of pair `i`.
@@ -382,9 +514,9 @@ impl SparseMdp {
     /// [`Mdp::backup_max`] for the states `first..first + out.len()`: for each state, each
     /// action's row summed in stored order, `r + gamma * e`, and the maximum folded from
     /// `-inf` in action order, exactly as `q_values` and a fold over its rows would.
-    fn backup_block<L: Lookup>(
+    fn backup_block<T: Targets, L: Lookup>(
         &self,
-        probs: L,
+        (targets, probs): (T, L),
         first: usize,
         v: &[f64],
         r: &[f64],
@@ -396,17 +528,16 @@ impl SparseMdp {
         let pairs = out.len() * na;
         let offsets = &self.row_start[p0 + 1..=p0 + pairs];
         let r = &r[p0..p0 + pairs];
-        let elems = probs.elems();
         let mut lo = self.row_start[p0] as usize;
-        for ((o, his), rs) in out
-            .iter_mut()
-            .zip(offsets.chunks_exact(na))
-            .zip(r.chunks_exact(na))
-        {
+        for (s, ((o, his), rs)) in (first..).zip(
+            out.iter_mut()
+                .zip(offsets.chunks_exact(na))
+                .zip(r.chunks_exact(na)),
+        ) {
             let mut best = f64::NEG_INFINITY;
             for (&hi, &ra) in his.iter().zip(rs) {
                 let hi = hi as usize;
-                let e = expect_row(&self.next[lo..hi], &elems[lo..hi], |x| probs.at(x), v);
+                let e = expect_row(targets, probs, lo..hi, s, v);
                 lo = hi;
                 best = best.max(ra + gamma * e);
             }
@@ -415,9 +546,9 @@ impl SparseMdp {
     }
 
     /// [`Mdp::q_values`] for the pairs `first..first + q.len()`, rows summed in stored order.
-    fn q_block<L: Lookup>(
+    fn q_block<T: Targets, L: Lookup>(
         &self,
-        probs: L,
+        (targets, probs): (T, L),
         first: usize,
         v: &[f64],
         r: &[f64],
@@ -425,11 +556,10 @@ impl SparseMdp {
         q: &mut [f64],
     ) {
         let offsets = &self.row_start[first + 1..=first + q.len()];
-        let elems = probs.elems();
         let mut lo = self.row_start[first] as usize;
-        for ((qi, &ri), &hi) in q.iter_mut().zip(&r[first..]).zip(offsets) {
+        for (i, ((qi, &ri), &hi)) in (first..).zip(q.iter_mut().zip(&r[first..]).zip(offsets)) {
             let hi = hi as usize;
-            let e = expect_row(&self.next[lo..hi], &elems[lo..hi], |x| probs.at(x), v);
+            let e = expect_row(targets, probs, lo..hi, i / self.actions, v);
             lo = hi;
             *qi = ri + gamma * e;
         }
@@ -437,19 +567,18 @@ impl SparseMdp {
 
     /// [`Mdp::expect_policy`] for the states `first..first + out.len()`: only each state's
     /// chosen row is read.
-    fn policy_block<L: Lookup>(
+    fn policy_block<T: Targets, L: Lookup>(
         &self,
-        probs: L,
+        (targets, probs): (T, L),
         first: usize,
         y: &[f64],
         policy: &[u8],
         gamma: f64,
         out: &mut [f64],
     ) {
-        let elems = probs.elems();
         for (s, (o, &a)) in (first..).zip(out.iter_mut().zip(&policy[first..])) {
             let range = self.row(s * self.actions + usize::from(a));
-            let e = expect_row(&self.next[range.clone()], &elems[range], |x| probs.at(x), y);
+            let e = expect_row(targets, probs, range, s, y);
             *o = 0.0 + gamma * e;
         }
     }
@@ -480,26 +609,28 @@ impl Mdp for SparseMdp {
 
     fn q_values(&self, v: &[f64], r: &[f64], gamma: f64, q: &mut [f64]) {
         self.check_lengths(v, r, q.len(), 1);
-        with_lookup!(&self.prob, probs => {
+        with_layout!(self, targets, probs => {
+            let layout = (targets, probs);
             if !self.parallel() {
-                return self.q_block(probs, 0, v, r, gamma, q);
+                return self.q_block(layout, 0, v, r, gamma, q);
             }
             let block = SWEEP_BLOCK * self.actions;
             q.par_chunks_mut(block)
                 .enumerate()
-                .for_each(|(b, q)| self.q_block(probs, b * block, v, r, gamma, q));
+                .for_each(|(b, q)| self.q_block(layout, b * block, v, r, gamma, q));
         })
     }
 
     fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {
         let r = r.values();
         self.check_lengths(v, r, v_out.len(), self.actions);
-        with_lookup!(&self.prob, probs => {
+        with_layout!(self, targets, probs => {
+            let layout = (targets, probs);
             if !self.parallel() {
-                return self.backup_block(probs, 0, v, r, gamma, v_out);
+                return self.backup_block(layout, 0, v, r, gamma, v_out);
             }
             v_out.par_chunks_mut(SWEEP_BLOCK).enumerate().for_each(|(b, out)| {
-                self.backup_block(probs, b * SWEEP_BLOCK, v, r, gamma, out)
+                self.backup_block(layout, b * SWEEP_BLOCK, v, r, gamma, out)
             });
         })
     }
@@ -508,13 +639,14 @@ impl Mdp for SparseMdp {
         assert_eq!(y.len(), self.states, "one value per state");
         assert_eq!(policy.len(), self.states, "one action per state");
         assert_eq!(out.len(), self.states, "one output per state");
-        with_lookup!(&self.prob, probs => {
+        with_layout!(self, targets, probs => {
+            let layout = (targets, probs);
             // A policy reads one row in `actions`: parallel from that many more entries.
             if self.next.len() < PARALLEL_ENTRIES * self.actions {
-                return self.policy_block(probs, 0, y, policy, gamma, out);
+                return self.policy_block(layout, 0, y, policy, gamma, out);
             }
             out.par_chunks_mut(SWEEP_BLOCK).enumerate().for_each(|(b, out)| {
-                self.policy_block(probs, b * SWEEP_BLOCK, y, policy, gamma, out)
+                self.policy_block(layout, b * SWEEP_BLOCK, y, policy, gamma, out)
             });
         })
     }
@@ -525,9 +657,8 @@ impl Mdp for SparseMdp {
             if ps == 0.0 {
                 continue;
             }
-            let range = self.row(s * self.actions + usize::from(a));
-            for (&n, k) in self.next[range.clone()].iter().zip(range) {
-                out[n as usize] += ps * self.prob.get(k);
+            for k in self.row(s * self.actions + usize::from(a)) {
+                out[self.next.get(k, s)] += ps * self.prob.get(k);
             }
         }
     }
@@ -538,9 +669,9 @@ impl Mdp for SparseMdp {
             if xi == 0.0 {
                 continue;
             }
-            let range = self.row(i);
-            for (&n, k) in self.next[range.clone()].iter().zip(range) {
-                out[n as usize] += xi * self.prob.get(k);
+            let s = i / self.actions;
+            for k in self.row(i) {
+                out[self.next.get(k, s)] += xi * self.prob.get(k);
             }
         }
     }
@@ -560,9 +691,39 @@ mod tests {
     }
 
     fn as_values(mdp: &SparseMdp) -> SparseMdp {
-        let plain = mdp.clone().with_f64_probabilities();
+        let plain = mdp.clone().with_plain_layout();
         assert!(matches!(plain.prob, Probabilities::Values(_)));
+        assert!(matches!(plain.next, Successors::Index(_)));
         plain
+    }
+
+    /// `mdp` in all four layouts: successors as indices or differences, probabilities as
+    /// `f64`s or a table.
+    fn layouts(mdp: &SparseMdp) -> Vec<SparseMdp> {
+        let plain = as_values(mdp);
+        let Successors::Index(index) = plain.next.clone() else {
+            unreachable!()
+        };
+        let Probabilities::Values(values) = plain.prob.clone() else {
+            unreachable!()
+        };
+        let deltas = Successors::new(index.clone(), &plain.row_start, plain.actions);
+        let table = Probabilities::new(values.clone());
+        assert!(matches!(deltas, Successors::Delta(_)));
+        assert!(matches!(table, Probabilities::Table { .. }));
+        [
+            (Successors::Index(index.clone()), table.clone()),
+            (deltas.clone(), Probabilities::Values(values)),
+            (deltas, table),
+        ]
+        .into_iter()
+        .map(|(next, prob)| SparseMdp {
+            next,
+            prob,
+            ..plain.clone()
+        })
+        .chain([plain.clone()])
+        .collect()
     }
 
     #[test]
@@ -579,18 +740,31 @@ mod tests {
         ));
         let grid = slippery_gridworld(64, 0.3, 1).unwrap().mdp;
         assert!(matches!(grid.prob, Probabilities::Table { .. }));
+        assert!(matches!(grid.next, Successors::Delta(_)));
         assert!(grid.transition_bytes() < as_values(&grid).transition_bytes() / 2);
+        // A successor 40,000 states away does not fit a difference: indices are kept.
+        let far = SparseMdp::new(
+            40_001,
+            1,
+            (0..=40_001).collect(),
+            (0..40_001)
+                .map(|s| if s == 0 { 40_000 } else { s })
+                .collect(),
+            vec![1.0; 40_001],
+            vec![1.0 / 40_001.0; 40_001],
+        )
+        .unwrap();
+        assert!(matches!(far.next, Successors::Index(_)));
+        assert_eq!(far.successors(0).collect::<Vec<_>>(), [(40_000, 1.0)]);
     }
 
     #[test]
-    fn table_and_values_sweeps_are_bit_identical() {
+    fn every_layout_sweeps_to_the_same_bits() {
         // 128 x 128: parallel sweeps; the highway: its own few probabilities.
         for mdp in [
             slippery_gridworld(128, 0.3, 2).unwrap().mdp,
             SparseMdp::from_highway(&TrafficModel::DEFAULT),
         ] {
-            assert!(matches!(mdp.prob, Probabilities::Table { .. }));
-            let plain = as_values(&mdp);
             let (ns, np) = (mdp.num_states(), mdp.num_pairs());
             let v = wave(ns, 0.5);
             let r = Reward::new(wave(np, 1.5), mdp.num_actions());
@@ -605,16 +779,20 @@ mod tests {
                 m.push_pairs(r.values(), &mut pairs);
                 [out, q, e, pushed, pairs].map(|x| bits(&x))
             };
-            assert_eq!(sweep(&mdp), sweep(&plain));
+            let expected = sweep(&as_values(&mdp));
+            for other in layouts(&mdp) {
+                assert_eq!(sweep(&other), expected);
+            }
         }
     }
 
     #[test]
     fn the_policy_expectation_is_the_zero_reward_q_value_of_each_action_taken() {
-        for mdp in [
-            slippery_gridworld(200, 0.3, 3).unwrap().mdp,
-            as_values(&slippery_gridworld(40, 0.2, 4).unwrap().mdp),
-        ] {
+        let small = slippery_gridworld(40, 0.2, 4).unwrap().mdp;
+        for mdp in [slippery_gridworld(200, 0.3, 3).unwrap().mdp]
+            .into_iter()
+            .chain(layouts(&small))
+        {
             let (ns, na) = (mdp.num_states(), mdp.num_actions());
             let y = wave(ns, 2.5);
             let policy: Vec<u8> = (0..ns).map(|s| ((s * 7) % na) as u8).collect();
