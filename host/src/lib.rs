@@ -68,8 +68,8 @@ pub use hwirl_core::simulator::DriveSummary;
 pub use io::files::{CsvFile, InputError, Row, write_atomically, write_bytes_atomically};
 pub use io::mdp_folder::{
     HIGHWAY_FEATURES, MAX_STATES, MdpFolder, highway_state_features, read_demonstrations,
-    read_features, read_folder, read_mdp, read_reward, write_demonstrations, write_highway,
-    write_mdp, write_policy, write_reward, write_values,
+    read_features, read_folder, read_mdp, read_reward, write_demonstrations, write_episode_names,
+    write_highway, write_mdp, write_policy, write_reward, write_values,
 };
 
 // The problem and planning.
@@ -126,7 +126,10 @@ pub use eval::ground_truth::{
 pub use eval::scale::{
     SCALE_CSV_HEADER, ScaleConfig, ScaleError, ScaleReport, ScaleRow, bench_scale,
 };
-pub use eval::score::{Similarity, evaluate, pooled, score, visit_weights};
+pub use eval::score::{
+    Reference, ScoreReport, ScoreRequest, Similarity, agreement, evaluate, policy_visit_weights,
+    pooled, score, score_files, visit_weights,
+};
 pub use eval::seeds;
 pub use eval::stats::Stat;
 
@@ -136,12 +139,13 @@ pub use experiment::compare::{
     Run as CompareRun, Score as CompareScore, SeedComparison, compare_seed,
 };
 pub use experiment::generic::{
-    GenericError, IrlFolderConfig, IrlReport, MdpSource, SOLVE_TOLERANCE, SolveReport, irl_folder,
+    FeatureReport, FolderFeatures, GenericError, IrlFolderConfig, IrlInputs, IrlReport, MdpSource,
+    SOLVE_MAX_SWEEPS, SOLVE_TOLERANCE, SolveReport, SolveTolerance, export_highway, irl_folder,
     solve,
 };
 pub use experiment::train::{
     Expert, ExportRequest, TrainError, TrainReport, Trained, demonstration_of, export_line,
-    projection_data, train,
+    mean_zeta, projection_data, train,
 };
 pub use experiment::{
     Demonstration, ExperimentConfig, ExperimentError, LearnedStyle, SeedResult, StyleResult, basis,

@@ -1,6 +1,6 @@
 //! The highway as an MDP folder (`hwirl export-mdp`).
 
-use hwirl::{DriveConfig, drive};
+use hwirl::ExperimentConfig;
 
 use super::prelude::*;
 
@@ -9,43 +9,57 @@ pub(crate) struct ExportMdpArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// Also write `demonstrations.csv`: one 1200-step drive of this style (seeded).
-    #[arg(long, value_parser = parse_style)]
-    demo_style: Option<Style>,
-    /// Seed of that demonstration's traffic.
-    #[arg(long, default_value_t = 0)]
+    /// Also write `demonstrations.csv` with one 1200-step episode per style and
+    /// `episodes.csv` (`episode,style`) naming them: a style, a comma list
+    /// (`LN,MN,RN`) or `all` (the 19 in Table 1 order). The episodes are the
+    /// demonstrations `hwirl reproduce --seed SEED` records.
+    #[arg(long, value_name = "STYLE[,STYLE...]|all", value_parser = parse_styles)]
+    demo_style: Option<StyleList>,
+    /// The experiment's master seed the demonstrations come from (as `reproduce --seed`).
+    #[arg(long, default_value_t = ExperimentConfig::default().seed)]
     seed: u64,
+}
+
+/// The styles of `--demo-style`, in the order given.
+#[derive(Debug, Clone)]
+struct StyleList(Vec<Style>);
+
+/// `all` or a comma list of styles.
+fn parse_styles(s: &str) -> Result<StyleList, String> {
+    if s.eq_ignore_ascii_case("all") {
+        return Ok(StyleList(Style::ALL.to_vec()));
+    }
+    s.split(',')
+        .map(|name| parse_style(name.trim()))
+        .collect::<Result<_, _>>()
+        .map(StyleList)
 }
 
 /// Run the command.
 pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
-    hwirl::write_highway(&args.out, &TrafficModel::DEFAULT)
-        .with_context(|| format!("cannot write {}", args.out.display()))?;
-    if let Some(style) = args.demo_style {
-        let run = drive(
-            &style,
-            &DriveConfig {
-                seed: args.seed,
-                ..DriveConfig::default()
-            },
-        );
-        let episode: Vec<(usize, usize)> = run
-            .trajectory
-            .iter()
-            .map(|s| (usize::from(s.state.index()), usize::from(s.action.index())))
-            .collect();
-        let path = args.out.join("demonstrations.csv");
-        hwirl::write_demonstrations(&path, &[episode])
-            .with_context(|| format!("cannot write {}", path.display()))?;
-    }
+    let config = ExperimentConfig {
+        seed: args.seed,
+        ..ExperimentConfig::default()
+    };
+    let styles = args.demo_style.map_or_else(Vec::new, |l| l.0);
+    hwirl::export_highway(&config, &styles, &args.out)?;
     writeln!(
         out,
         "wrote {}: transitions.csv, start.csv, features.csv{}",
         args.out.display(),
-        if args.demo_style.is_some() {
-            ", demonstrations.csv"
+        if styles.is_empty() {
+            String::new()
         } else {
-            ""
+            format!(
+                ", demonstrations.csv ({} episode{}: {}), episodes.csv",
+                styles.len(),
+                if styles.len() == 1 { "" } else { "s" },
+                styles
+                    .iter()
+                    .map(|s| s.name())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            )
         }
     )?;
     Ok(())

@@ -1,17 +1,32 @@
 //! Learning on an MDP folder (`hwirl irl`).
 
-use hwirl::IrlFolderConfig;
+use hwirl::{FolderFeatures, IrlFolderConfig, IrlInputs};
 
 use super::prelude::*;
 
 #[derive(Debug, Args)]
 pub(crate) struct IrlArgs {
-    /// An MDP folder with features.csv.
+    /// An MDP folder (transitions.csv, start.csv; features.csv for --features folder).
     #[arg(long, value_name = "DIR")]
     mdp: PathBuf,
-    /// Demonstrations: `episode,t,state,action`.
-    #[arg(long, value_name = "FILE.csv")]
-    demos: PathBuf,
+    /// The expert's demonstrations: `episode,t,state,action`. Repeat it to pool the
+    /// episodes of several files.
+    #[arg(long, value_name = "FILE.csv", action = ArgAction::Append, required = true)]
+    demos: Vec<PathBuf>,
+    /// The features the reward is linear in: `folder` (the folder's features.csv) or
+    /// `pca` (the paper's abstract features: the zeta of every episode of the --basis
+    /// files on this MDP, their PCA keeping 99.9% of the eigenvalue sum, as `reproduce`
+    /// does on the highway).
+    #[arg(long, value_name = "folder|pca", default_value_t = FolderFeatures::Folder)]
+    features: FolderFeatures,
+    /// With --features pca: the demonstrations whose episodes make the PCA basis, one
+    /// sample per episode (default: the --demos files). Repeatable.
+    #[arg(long, value_name = "BASIS.csv", action = ArgAction::Append)]
+    basis: Vec<PathBuf>,
+    /// With --features pca: scale each abstract feature by the square root of its
+    /// eigenvalue (the paper's importance rating, its "modified" algorithm).
+    #[arg(long)]
+    importance: bool,
     /// Discount factor in [0, 1).
     #[arg(long, default_value_t = IrlFolderConfig::default().gamma)]
     gamma: f64,
@@ -33,21 +48,37 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
         learner: args.learner,
         gamma: args.gamma,
         seed: args.seed,
+        features: args.features,
+        importance: args.importance,
         ..IrlFolderConfig::default()
     };
-    let report = hwirl::irl_folder(&args.mdp, &args.demos, &config, &args.out)?;
+    let inputs = IrlInputs {
+        mdp: args.mdp,
+        demos: args.demos,
+        basis: args.basis,
+    };
+    let report = hwirl::irl_folder(&inputs, &config, &args.out)?;
     let t = report
         .final_t
         .map_or_else(String::new, |t| format!(", final t = {t:.3e}"));
+    let f = &report.features;
+    let features = match f.basis_episodes {
+        Some(n) => format!(
+            "d = {} abstract features (PCA of {n} basis episodes, {} importance rating)",
+            f.k,
+            if f.importance { "with" } else { "without" }
+        ),
+        None => format!("{} folder features", f.k),
+    };
     writeln!(
         out,
-        "{}: {} iterations{}{t}, output policy from iteration {}; wrote {}",
+        "{} on {features}: {} iterations{}{t}, output policy from iteration {}; wrote {}",
         args.learner.name(),
         report.iterations,
         if report.converged {
             ""
         } else {
-            " (stopped at its cap, not converged)"
+            " (NOT CONVERGED: stopped at its iteration cap)"
         },
         report.best_iteration,
         args.out.display()

@@ -18,6 +18,7 @@ mod learners;
 mod play;
 mod render;
 mod reproduce;
+mod score;
 mod solve;
 mod sources;
 mod styles;
@@ -123,12 +124,14 @@ pub(crate) enum Command {
     #[command(after_help = "Examples:\n  hwirl train --style LM3 --out out/lm3\n  \
         hwirl train --demo me.csv --out out/me                 # learn from your own drive\n  \
         hwirl train --demo me.csv --style LN --out out/me-ln   # ... and score it against LN\n  \
+        hwirl train --demo a.csv --demo b.csv --out out/ab      # several drives of one style (mean zeta)\n  \
         hwirl train --style MB --no-importance --learner max-margin --out out/mb")]
     Train(train::TrainArgs),
     /// Write the highway MDP in the generic folder format (transitions, start, features;
-    /// optionally one style's demonstration).
+    /// optionally the styles' demonstrations, one episode each).
     #[command(after_help = "Examples:\n  hwirl export-mdp --out highway\n  \
-        hwirl export-mdp --out highway --demo-style LM3   # also highway/demonstrations.csv")]
+        hwirl export-mdp --out highway --demo-style LM3   # also highway/demonstrations.csv, episodes.csv\n  \
+        hwirl export-mdp --out highway-all --demo-style all   # one episode per style (19)")]
     ExportMdp(export_mdp::ExportMdpArgs),
     /// Solve an MDP for a given reward by value or policy iteration: policy.csv,
     /// values.csv, report.json.
@@ -138,13 +141,38 @@ pub(crate) enum Command {
         hwirl solve --mdp grid --reward grid/reward.csv --gamma 0.999 --method pi --out solved-pi"
     )]
     Solve(solve::SolveArgs),
-    /// Inverse RL on an MDP folder with its features and demonstrations: policy.csv,
-    /// reward.csv, report.json.
+    /// Inverse RL on an MDP folder, on its own features or the paper's abstract (PCA)
+    /// features: policy.csv, reward.csv, report.json.
     #[command(
-        after_help = "Example:\n  hwirl export-mdp --out highway --demo-style LM3\n  \
-        hwirl irl --mdp highway --demos highway/demonstrations.csv --out irl-lm3"
+        long_about = "Inverse RL on an MDP folder from demonstrations (episode,t,state,action): \
+        on the folder's features.csv (--features folder, the default), or on the paper's \
+        abstract features (--features pca): the zeta of every episode of the --basis files \
+        (default: the --demos files) is computed on this MDP, their PCA keeps the leading \
+        components that make up 99.9% of the eigenvalue sum, and with --importance each \
+        feature is scaled by the square root of its eigenvalue, exactly as `hwirl reproduce` \
+        does on the highway. Writes policy.csv, reward.csv (for a learner that learns a \
+        reward) and report.json (features, eigenvalues, every iteration).",
+        after_help = "Examples:\n  hwirl export-mdp --out highway --demo-style LM3\n  \
+        hwirl irl --mdp highway --demos highway/demonstrations.csv --out irl-lm3\n  \
+        hwirl export-mdp --out basis --demo-style LN,MN,RN,LA,MA,RA,LOA,ROA,LM1,LM2,MM1,MM2,RM1,RM2,LOB,MB,ROB\n  \
+        hwirl irl --mdp highway --demos highway/demonstrations.csv --features pca \\\n      \
+        --basis basis/demonstrations.csv --importance --out irl-lm3-pca"
     )]
     Irl(irl::IrlArgs),
+    /// Score a policy file against a style's rule or another policy: the share of states
+    /// where both choose the same action, over all states and weighted by visits.
+    #[command(
+        long_about = "Score a policy file against a style's rule (--style) or another policy \
+        file (--reference): the share of the 5000 highway states where both choose the same \
+        action (the paper's policy similarity), and the same share weighted by the \
+        discounted (gamma 0.999) visit frequency of the style or reference policy from the \
+        start distribution, or of a recorded demonstration with --visits. The same scoring \
+        function as `reproduce`, `compare` and `train`.",
+        after_help = "Examples:\n  hwirl score --policy out/lm3/policy.csv --style LM3\n  \
+        hwirl score --policy out/me/policy.csv --reference out/lm3/policy.csv --visits me.csv\n  \
+        hwirl score --policy irl/policy.csv --style LM3 --json"
+    )]
+    Score(score::ScoreArgs),
     /// Write a new Ed25519 key pair for signing images (the secret key file gets mode
     /// 0600; an existing secret key is never overwritten).
     #[command(after_help = "Example:\n  hwirl keygen --out keys")]
@@ -238,6 +266,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::ExportMdp(args) => export_mdp::run(args, out),
         Command::Solve(args) => solve::run(args, out),
         Command::Irl(args) => irl::run(args, out),
+        Command::Score(args) => score::run(args, out),
         Command::Keygen(args) => keygen::run(args, out),
         Command::Export(args) => export::run(args, out),
         Command::Flash(args) => flash::run(args, out),

@@ -17,9 +17,16 @@ pub(crate) struct SolveArgs {
     /// Discount factor in [0, 1).
     #[arg(long, default_value_t = 0.999)]
     gamma: f64,
-    /// Sup-norm tolerance on the values.
-    #[arg(long, default_value_t = hwirl::SOLVE_TOLERANCE)]
+    /// Sup-norm tolerance on the values, relative to the reward's value scale
+    /// max|r|/(1 - gamma): the values end within tolerance x max|r|/(1 - gamma) of the
+    /// optimal ones, whatever the reward's units. A positive finite number.
+    #[arg(long, default_value_t = hwirl::SOLVE_TOLERANCE, conflicts_with = "absolute_tolerance", allow_hyphen_values = true)]
     tolerance: f64,
+    /// Sup-norm tolerance on the values in the reward's own units, instead of
+    /// --tolerance's relative one. A positive finite number. Example:
+    /// `--absolute-tolerance 1e-9`.
+    #[arg(long, value_name = "TOLERANCE", allow_hyphen_values = true)]
+    absolute_tolerance: Option<f64>,
     /// The method: `vi` (value iteration) or `pi` (policy iteration: each policy's values
     /// by a Krylov solve, BiCGSTAB, far fewer sweeps on slowly mixing MDPs at gamma near
     /// 1); both report the same error bound. Example: `--method pi`.
@@ -36,23 +43,18 @@ pub(crate) fn run(args: SolveArgs, out: &mut dyn Write) -> Result<()> {
         Some(dir) => hwirl::MdpSource::Folder(dir.clone()),
         None => hwirl::MdpSource::Highway,
     };
+    let tolerance = match args.absolute_tolerance {
+        Some(t) => hwirl::SolveTolerance::Absolute(t),
+        None => hwirl::SolveTolerance::Relative(args.tolerance),
+    };
     let report = hwirl::solve(
         &source,
         &args.reward,
         args.gamma,
-        args.tolerance,
+        tolerance,
         args.method,
         &args.out,
     )?;
-    writeln!(
-        out,
-        "{} solver, {}: {} sweeps in {:.3} s (values within {:.1e}); wrote {}",
-        report.solver,
-        report.method,
-        report.sweeps,
-        report.solve_seconds,
-        report.error_bound,
-        args.out.display()
-    )?;
+    writeln!(out, "{}; wrote {}", report.line(), args.out.display())?;
     Ok(())
 }

@@ -11,9 +11,12 @@ pub(crate) struct TrainArgs {
     #[arg(long, value_parser = parse_style)]
     style: Option<Style>,
     /// Learn from this recorded drive (`t,lane,d1,d2,d3,action`, as `hwirl play --record`
-    /// and `hwirl drive --csv` write) instead of the style's rule.
-    #[arg(long, value_name = "FILE.csv")]
-    demo: Option<PathBuf>,
+    /// and `hwirl drive --csv` write) instead of the style's rule. Repeat it for several
+    /// drives of one style: the expert's feature expectation is the mean of their zetas
+    /// (each drive counts equally), and each drive is one episode for the learners that
+    /// read episodes (behaviour cloning).
+    #[arg(long, value_name = "FILE.csv", action = ArgAction::Append)]
+    demo: Vec<PathBuf>,
     /// Without the importance rating (the paper's "original" algorithm).
     #[arg(long)]
     no_importance: bool,
@@ -36,12 +39,17 @@ pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
         learner: args.learner,
         ..ExperimentConfig::default()
     };
-    let expert = match &args.demo {
-        Some(path) => Expert::Recording {
-            trajectory: hwirl::read_trajectory_csv(path)?,
+    let expert = if args.demo.is_empty() {
+        Expert::Style(args.style.context("give --style or --demo")?)
+    } else {
+        Expert::Recording {
+            trajectories: args
+                .demo
+                .iter()
+                .map(|path| hwirl::read_trajectory_csv(path))
+                .collect::<Result<_, _>>()?,
             style: args.style,
-        },
-        None => Expert::Style(args.style.context("give --style or --demo")?),
+        }
     };
     let trained = train(&config, &expert, !args.no_importance)?;
     trained.write(&args.out)?;
@@ -52,10 +60,12 @@ pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
     writeln!(
         out,
         "trained on {} ({}, {} rating): d = {}, {} iterations{}, output policy from iteration {}{distance}",
-        args.demo.as_ref().map_or_else(
-            || format!("the {} rule", trained.style.map_or("?", Style::name)),
-            |p| p.display().to_string()
-        ),
+        if args.demo.is_empty() {
+            format!("the {} rule", trained.style.map_or("?", Style::name))
+        } else {
+            let names: Vec<String> = args.demo.iter().map(|p| p.display().to_string()).collect();
+            names.join(" + ")
+        },
         args.learner.name(),
         if args.no_importance {
             "without importance"

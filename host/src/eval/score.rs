@@ -14,15 +14,20 @@
 //! assert_eq!((s.similarity_all, s.similarity_visited), (1.0, 1.0));
 //! ```
 
-use hwirl_core::highway::{ACTIONS, State, TrafficModel};
+use hwirl_core::highway::{ACTIONS, PAIRS, STATES, TrafficModel};
 use hwirl_core::simulator::DriveSummary;
 use hwirl_core::style::{Policy, Style};
 use serde::Serialize;
 
-use crate::demo::drive::{DriveConfig, drive};
+use std::path::{Path, PathBuf};
+
+use crate::demo::drive::{DriveConfig, drive, parse_trajectory};
+use crate::experiment::episode_of;
+use crate::io::files::{CsvFile, InputError};
+use crate::io::mdp_folder::read_demonstrations;
 use crate::mdp::HighwayMdp;
 use crate::policy::TabularPolicy;
-use crate::solve::{OccupancyConfig, PolicyRef, occupancy};
+use crate::solve::{OccupancyConfig, PolicyRef, empirical_zeta, occupancy};
 
 /// The two similarities of one learned policy to a style (or their means).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -36,10 +41,15 @@ pub struct Similarity {
 /// The similarities of `policy` to `style`'s rule; `weights` are the style's visit
 /// frequencies ([`visit_weights`]).
 pub fn score(policy: &TabularPolicy, style: Style, weights: &[f64]) -> Similarity {
-    let truth = TabularPolicy::from_policy(&style);
+    agreement(policy, &TabularPolicy::from_policy(&style), weights)
+}
+
+/// The similarities of `policy` to any `reference` policy: the share of all states where
+/// both choose the same action, and the same weighted by `weights` (one per state).
+pub fn agreement(policy: &TabularPolicy, reference: &TabularPolicy, weights: &[f64]) -> Similarity {
     Similarity {
-        similarity_all: policy.similarity(&truth),
-        similarity_visited: policy.weighted_similarity(&truth, weights),
+        similarity_all: policy.similarity(reference),
+        similarity_visited: policy.weighted_similarity(reference, weights),
     }
 }
 
@@ -75,7 +85,13 @@ pub fn evaluate<P: Policy + ?Sized>(
 
 /// The discounted state-visit frequency of a style's rule policy (exact).
 pub fn visit_weights(mdp: &HighwayMdp, style: Style, gamma: f64) -> Vec<f64> {
-    let policy: Vec<u8> = State::all().map(|s| style.action(s).index()).collect();
+    policy_visit_weights(mdp, &TabularPolicy::from_policy(&style), gamma)
+}
+
+/// The discounted state-visit frequency of any highway policy from the start
+/// distribution (exact), summing to 1.
+pub fn policy_visit_weights(mdp: &HighwayMdp, policy: &TabularPolicy, gamma: f64) -> Vec<f64> {
+    let policy = policy.indices();
     let occ = occupancy(
         mdp,
         PolicyRef::Deterministic(&policy),
@@ -89,6 +105,124 @@ pub fn visit_weights(mdp: &HighwayMdp, style: Style, gamma: f64) -> Vec<f64> {
         .chunks_exact(ACTIONS)
         .map(|row| row.iter().sum())
         .collect()
+}
+
+/// What `hwirl score` compares a policy with.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reference {
+    /// A style's rule.
+    Style(Style),
+    /// Another policy file (`state,action`, every highway state).
+    Policy(PathBuf),
+}
+
+/// `hwirl score`: a policy file against a style or another policy file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScoreRequest {
+    /// The policy scored (`state,action`, every highway state).
+    pub policy: PathBuf,
+    /// What it is compared with.
+    pub reference: Reference,
+    /// Weigh the states by the discounted visit frequency of this demonstration (a drive,
+    /// `t,lane,d1,d2,d3,action`, or generic demonstrations, `episode,t,state,action`)
+    /// instead of the reference's own exact visit frequency.
+    pub visits: Option<PathBuf>,
+    /// Discount of the visit frequencies.
+    pub gamma: f64,
+    /// Traffic model of the reference's exact visit frequencies.
+    pub traffic: TrafficModel,
+}
+
+/// What `hwirl score` prints (`--json`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ScoreReport {
+    /// The policy file scored.
+    pub policy: String,
+    /// The reference: a style's name or a policy file.
+    pub reference: String,
+    /// Where the visit weights come from: `reference` (its exact discounted visits from
+    /// the start distribution) or the demonstration file.
+    pub weights: String,
+    /// States where both policies choose the same action.
+    pub agreeing_states: usize,
+    /// States in all.
+    pub states: usize,
+    /// The two similarities.
+    #[serde(flatten)]
+    pub similarity: Similarity,
+}
+
+impl ScoreReport {
+    /// The one-line summary.
+    pub fn line(&self) -> String {
+        format!(
+            "{} vs {}: same action in {} of {} states ({:.1}%), {:.1}% weighted by {}",
+            self.policy,
+            self.reference,
+            self.agreeing_states,
+            self.states,
+            100.0 * self.similarity.similarity_all,
+            100.0 * self.similarity.similarity_visited,
+            if self.weights == "reference" {
+                format!("{}'s own visits", self.reference)
+            } else {
+                format!("the visits of {}", self.weights)
+            }
+        )
+    }
+}
+
+/// Score a policy file with [`agreement`] (the scoring function every experiment uses).
+///
+/// # Errors
+/// An [`InputError`] naming the file and line of a bad policy or demonstration file.
+pub fn score_files(request: &ScoreRequest) -> Result<ScoreReport, InputError> {
+    let policy = TabularPolicy::read_csv(&request.policy)?;
+    let (reference, name) = match &request.reference {
+        Reference::Style(style) => (TabularPolicy::from_policy(style), style.name().to_owned()),
+        Reference::Policy(path) => (TabularPolicy::read_csv(path)?, path.display().to_string()),
+    };
+    let (weights, source) = match &request.visits {
+        Some(path) => (
+            demonstration_visits(path, request.gamma)?,
+            path.display().to_string(),
+        ),
+        None => (
+            policy_visit_weights(&HighwayMdp::new(request.traffic), &reference, request.gamma),
+            "reference".to_owned(),
+        ),
+    };
+    let similarity = agreement(&policy, &reference, &weights);
+    Ok(ScoreReport {
+        policy: request.policy.display().to_string(),
+        reference: name,
+        weights: source,
+        agreeing_states: (similarity.similarity_all * STATES as f64).round() as usize,
+        states: STATES,
+        similarity,
+    })
+}
+
+/// The discounted state-visit frequency of a demonstration file: a drive
+/// (`t,lane,d1,d2,d3,action`) or generic demonstrations (`episode,t,state,action`) on the
+/// highway's state indices, told apart by the header.
+fn demonstration_visits(path: &Path, gamma: f64) -> Result<Vec<f64>, InputError> {
+    let csv = CsvFile::read(path)?;
+    let episodes = if csv.header().first().is_some_and(|h| h == "episode") {
+        read_demonstrations(&csv, STATES, ACTIONS)?
+    } else {
+        vec![episode_of(&parse_trajectory(&csv)?)]
+    };
+    let zeta = empirical_zeta(
+        episodes.iter().map(|e| e.iter().copied()),
+        ACTIONS,
+        PAIRS,
+        gamma,
+    );
+    Ok(zeta
+        .chunks_exact(ACTIONS)
+        .map(|row| row.iter().sum())
+        .collect())
 }
 
 #[cfg(test)]

@@ -7,9 +7,14 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use crate::eval::seeds;
+use crate::experiment::{ExperimentConfig, demonstrate};
+use crate::features::map::FeatureMap;
+use crate::features::pca::{PcaError, PcaParams};
 use crate::io::files::{CsvFile, InputError, write_bytes_atomically};
 use crate::io::mdp_folder::{
-    read_demonstrations, read_folder, read_reward, write_policy, write_reward, write_values,
+    read_demonstrations, read_folder, read_reward, write_demonstrations, write_episode_names,
+    write_highway, write_policy, write_reward, write_values,
 };
 use crate::learn::registry::LearnerRef;
 use crate::learn::{LearnError, Problem, Settings, Trace};
@@ -18,6 +23,7 @@ use crate::solve::{
     PiConfig, PiStats, SolveError, SolveMethod, ViConfig, empirical_zeta, policy_iteration,
     solve_mdp,
 };
+use hwirl_core::style::Style;
 
 /// Why a generic command failed.
 #[derive(Debug, thiserror::Error)]
@@ -28,8 +34,18 @@ pub enum GenericError {
     /// The learner failed.
     #[error(transparent)]
     Learn(#[from] LearnError),
-    /// The MDP folder has no features.csv, which IRL needs.
-    #[error("{}: no features.csv (IRL needs the features the reward is linear in)", .0.display())]
+    /// The PCA of the basis episodes failed.
+    #[error(
+        "PCA of the {episodes} basis episode(s): {error} (--features pca needs at least two different episodes: give --basis with one episode per style)"
+    )]
+    Pca {
+        /// Episodes in the basis.
+        episodes: usize,
+        /// The error.
+        error: PcaError,
+    },
+    /// The MDP folder has no features.csv, which IRL on the folder's features needs.
+    #[error("{}: no features.csv (IRL needs the features the reward is linear in; or learn on --features pca)", .0.display())]
     NoFeatures(PathBuf),
     /// A setting is out of range.
     #[error("{0}")]
@@ -76,8 +92,15 @@ pub struct SolveReport {
     pub actions: usize,
     /// Discount.
     pub gamma: f64,
-    /// Sup-norm tolerance on the values.
+    /// The tolerance as asked for (relative to `value_scale` by default, or absolute).
+    pub tolerance_asked: SolveTolerance,
+    /// The reward's value scale `max|r| / (1 - gamma)`.
+    pub value_scale: f64,
+    /// Sup-norm tolerance on the values in reward units, as the solver ran with it.
     pub tolerance: f64,
+    /// The sweep cap: a run that reaches it without meeting `tolerance` reports
+    /// `converged: false`.
+    pub max_sweeps: usize,
     /// Bellman sweeps (for policy iteration, Bellman-operator-equivalent applications:
     /// each Krylov operator application, fallback sweep and improvement backup).
     pub sweeps: usize,
@@ -93,8 +116,81 @@ pub struct SolveReport {
     pub policy_iteration: Option<PiStats>,
 }
 
-/// Default sup-norm tolerance of `hwirl solve` (absolute, in reward units).
+impl SolveReport {
+    /// The one-line summary `hwirl solve` prints: sweeps, time, the error bound against
+    /// the tolerance, and, for a run that stopped at its cap, that it did not converge.
+    pub fn line(&self) -> String {
+        let mut line = format!(
+            "{} solver, {}: {} sweeps in {:.3} s (values within {:.1e} of the optimal, tolerance {:.1e})",
+            self.solver,
+            self.method,
+            self.sweeps,
+            self.solve_seconds,
+            self.error_bound,
+            self.tolerance
+        );
+        if !self.converged {
+            line.push_str(&format!(
+                "; NOT CONVERGED: stopped at its cap of {} sweeps with the bound above the tolerance",
+                self.max_sweeps
+            ));
+        }
+        line
+    }
+}
+
+/// Default tolerance of `hwirl solve`, relative to the reward's value scale
+/// `max|r| / (1 - gamma)` (as the IRL learners' value iteration's is): the values are
+/// within `1e-9 max|r| / (1 - gamma)` of the optimal values in the sup norm, whatever the
+/// reward's units (learned rewards are often ~1e-9 in size, where an absolute 1e-9 would
+/// mean nothing). Well above the rounding floor, about `1.1e-16 / (1 - gamma)` of the
+/// scale.
 pub const SOLVE_TOLERANCE: f64 = 1e-9;
+
+/// The sweep cap of `hwirl solve`.
+pub const SOLVE_MAX_SWEEPS: usize = 10_000_000;
+
+/// How `hwirl solve` bounds the values' sup-norm error.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SolveTolerance {
+    /// A fraction of the reward's value scale `max|r| / (1 - gamma)` (`--tolerance`, the
+    /// default, [`SOLVE_TOLERANCE`]).
+    Relative(f64),
+    /// In the reward's units (`--absolute-tolerance`).
+    Absolute(f64),
+}
+
+impl Default for SolveTolerance {
+    fn default() -> Self {
+        SolveTolerance::Relative(SOLVE_TOLERANCE)
+    }
+}
+
+impl SolveTolerance {
+    /// The tolerance in reward units for a reward of largest magnitude `max_abs` at
+    /// discount `gamma` (never below the smallest positive float, so that an all-zero
+    /// reward converges in one sweep).
+    ///
+    /// # Errors
+    /// [`GenericError::Config`] (naming the flag) when the number is NaN, infinite, zero
+    /// or negative.
+    pub fn absolute(self, max_abs: f64, gamma: f64) -> Result<f64, GenericError> {
+        let (flag, t) = match self {
+            SolveTolerance::Relative(t) => ("--tolerance", t),
+            SolveTolerance::Absolute(t) => ("--absolute-tolerance", t),
+        };
+        if !(t.is_finite() && t > 0.0) {
+            return Err(GenericError::Config(format!(
+                "{flag} must be a positive finite number, got {t}"
+            )));
+        }
+        Ok(match self {
+            SolveTolerance::Relative(t) => (t * max_abs / (1.0 - gamma)).max(f64::MIN_POSITIVE),
+            SolveTolerance::Absolute(t) => t,
+        })
+    }
+}
 
 fn check_gamma(gamma: f64) -> Result<(), GenericError> {
     if (0.0..1.0).contains(&gamma) {
@@ -116,11 +212,13 @@ pub fn solve(
     source: &MdpSource,
     reward: &Path,
     gamma: f64,
-    tolerance: f64,
+    tolerance: SolveTolerance,
     method: SolveMethod,
     out: &Path,
 ) -> Result<SolveReport, GenericError> {
     check_gamma(gamma)?;
+    // Refuse a bad tolerance before reading any file.
+    tolerance.absolute(1.0, gamma)?;
     let highway;
     let folder;
     let (mdp, solver): (&dyn Mdp, &'static str) = match source {
@@ -135,10 +233,11 @@ pub fn solve(
     };
     let r = read_reward(&CsvFile::read(reward)?, mdp.num_states(), mdp.num_actions())?;
     let r = Reward::new(r, mdp.num_actions());
+    let value_scale = r.max_abs() / (1.0 - gamma);
     let config = ViConfig {
         gamma,
-        tolerance,
-        max_sweeps: 10_000_000,
+        tolerance: tolerance.absolute(r.max_abs(), gamma)?,
+        max_sweeps: SOLVE_MAX_SWEEPS,
     };
     let start = Instant::now();
     let (sol, stats) = match method {
@@ -155,7 +254,10 @@ pub fn solve(
         states: mdp.num_states(),
         actions: mdp.num_actions(),
         gamma,
-        tolerance,
+        tolerance_asked: tolerance,
+        value_scale,
+        tolerance: config.tolerance,
+        max_sweeps: config.max_sweeps,
         sweeps: sol.sweeps,
         error_bound: sol.error_bound,
         converged: sol.converged,
@@ -175,6 +277,48 @@ fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), GenericError> 
     write_bytes_atomically(path, json.as_bytes()).map_err(write_err(path))
 }
 
+/// The features `hwirl irl` learns on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FolderFeatures {
+    /// The folder's own `features.csv`.
+    #[default]
+    Folder,
+    /// The paper's abstract features: the PCA of the basis episodes' zetas on this MDP
+    /// ([`FeatureMap::from_basis`]), exactly as `reproduce` builds them on the highway.
+    Pca,
+}
+
+impl FolderFeatures {
+    /// Every choice, in the order of the names in help texts.
+    pub const ALL: [FolderFeatures; 2] = [FolderFeatures::Folder, FolderFeatures::Pca];
+
+    /// The name: `folder` or `pca`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FolderFeatures::Folder => "folder",
+            FolderFeatures::Pca => "pca",
+        }
+    }
+}
+
+impl std::fmt::Display for FolderFeatures {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for FolderFeatures {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        FolderFeatures::ALL
+            .into_iter()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| format!("unknown features {s:?} (expected folder or pca)"))
+    }
+}
+
 /// What `hwirl irl` runs with.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct IrlFolderConfig {
@@ -184,6 +328,13 @@ pub struct IrlFolderConfig {
     pub gamma: f64,
     /// Seed of the learner's random draws (the projection method's initial policy).
     pub seed: u64,
+    /// Which features: the folder's own (default) or the PCA of basis episodes.
+    pub features: FolderFeatures,
+    /// With [`FolderFeatures::Pca`]: scale each abstract feature by the square root of its
+    /// eigenvalue (the paper's importance rating). Default off.
+    pub importance: bool,
+    /// With [`FolderFeatures::Pca`]: the PCA's parameters (the paper's 99.9% share).
+    pub pca: PcaParams,
     /// Every learner's settings.
     pub learn: Settings,
 }
@@ -194,9 +345,42 @@ impl Default for IrlFolderConfig {
             learner: LearnerRef::default(),
             gamma: 0.999,
             seed: 0,
+            features: FolderFeatures::Folder,
+            importance: false,
+            pca: PcaParams::default(),
             learn: Settings::default(),
         }
     }
+}
+
+/// The files `hwirl irl` learns from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct IrlInputs {
+    /// The MDP folder.
+    pub mdp: PathBuf,
+    /// The expert's demonstrations (`episode,t,state,action`), one or more files whose
+    /// episodes are pooled.
+    pub demos: Vec<PathBuf>,
+    /// With [`FolderFeatures::Pca`]: the basis demonstrations, every episode one sample
+    /// of the PCA (empty: the expert's episodes).
+    pub basis: Vec<PathBuf>,
+}
+
+/// The features of an `hwirl irl` run, in `report.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FeatureReport {
+    /// `folder` or `pca`.
+    pub source: FolderFeatures,
+    /// Number of features (`d` for the PCA).
+    pub k: usize,
+    /// With the importance rating (PCA only).
+    pub importance: bool,
+    /// Episodes of the PCA basis (PCA only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub basis_episodes: Option<usize>,
+    /// Every eigenvalue of the PCA, largest first (PCA only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub eigenvalues: Option<Vec<f64>>,
 }
 
 /// `report.json` of `hwirl irl`.
@@ -204,6 +388,8 @@ impl Default for IrlFolderConfig {
 pub struct IrlReport {
     /// The settings.
     pub config: IrlFolderConfig,
+    /// The features learned on.
+    pub features: FeatureReport,
     /// Episodes and steps of the demonstrations.
     pub episodes: usize,
     /// Total steps.
@@ -224,27 +410,90 @@ pub struct IrlReport {
     pub history: Trace,
 }
 
-/// Learn from the demonstrations `demos` on the MDP folder `dir` with its features;
-/// writes `policy.csv`, `reward.csv` (for a learner that learns a reward) and
-/// `report.json` into `out`.
+/// Learn from the demonstrations of `inputs` on their MDP folder, on the folder's own
+/// features or (with [`FolderFeatures::Pca`]) on the abstract features of the basis
+/// episodes, with or without the importance rating; writes `policy.csv`, `reward.csv`
+/// (for a learner that learns a reward) and `report.json` into `out`.
 ///
 /// # Errors
-/// [`GenericError`] for a bad input file, a folder without features, a bad setting, a
-/// failed learner or an output that cannot be written.
+/// [`GenericError`] for a bad input file, a folder without features (for
+/// [`FolderFeatures::Folder`]), a bad setting, a failed PCA or learner, or an output that
+/// cannot be written.
 pub fn irl_folder(
-    dir: &Path,
-    demos: &Path,
+    inputs: &IrlInputs,
     config: &IrlFolderConfig,
     out: &Path,
 ) -> Result<IrlReport, GenericError> {
     check_gamma(config.gamma)?;
+    let folder_features = config.features == FolderFeatures::Folder;
+    if folder_features && config.importance {
+        return Err(GenericError::Config(
+            "--importance needs --features pca (the folder's own features have no eigenvalues)"
+                .into(),
+        ));
+    }
+    if folder_features && !inputs.basis.is_empty() {
+        return Err(GenericError::Config("--basis needs --features pca".into()));
+    }
+    if inputs.demos.is_empty() {
+        return Err(GenericError::Config(
+            "give at least one --demos file".into(),
+        ));
+    }
+    let dir = &inputs.mdp;
     let folder = read_folder(dir)?;
-    let features = folder
-        .features
-        .ok_or_else(|| GenericError::NoFeatures(dir.to_path_buf()))?;
     let mdp = folder.mdp;
-    let episodes =
-        read_demonstrations(&CsvFile::read(demos)?, mdp.num_states(), mdp.num_actions())?;
+    let read_episodes = |files: &[PathBuf]| -> Result<Vec<Vec<(usize, usize)>>, GenericError> {
+        let mut all = Vec::new();
+        for f in files {
+            all.extend(read_demonstrations(
+                &CsvFile::read(f)?,
+                mdp.num_states(),
+                mdp.num_actions(),
+            )?);
+        }
+        Ok(all)
+    };
+    let episodes = read_episodes(&inputs.demos)?;
+    let (features, feature_report) = if folder_features {
+        let features = folder
+            .features
+            .ok_or_else(|| GenericError::NoFeatures(dir.to_path_buf()))?;
+        let report = FeatureReport {
+            source: FolderFeatures::Folder,
+            k: features.k(),
+            importance: false,
+            basis_episodes: None,
+            eigenvalues: None,
+        };
+        (features, report)
+    } else {
+        let basis = if inputs.basis.is_empty() {
+            episodes.clone()
+        } else {
+            read_episodes(&inputs.basis)?
+        };
+        let (features, pca) = FeatureMap::from_basis(
+            &basis,
+            mdp.num_actions(),
+            mdp.num_pairs(),
+            config.gamma,
+            &config.pca,
+            config.importance,
+        )
+        .map_err(|error| GenericError::Pca {
+            episodes: basis.len(),
+            error,
+        })?;
+        let report = FeatureReport {
+            source: FolderFeatures::Pca,
+            k: features.k(),
+            importance: config.importance,
+            basis_episodes: Some(basis.len()),
+            eigenvalues: Some(pca.eigenvalues().to_vec()),
+        };
+        (features, report)
+    };
     let steps = episodes.iter().map(Vec::len).sum();
     let zeta = empirical_zeta(
         episodes.iter().map(|e| e.iter().copied()),
@@ -274,6 +523,7 @@ pub fn irl_folder(
     let d = &learned.diagnostics;
     let report = IrlReport {
         config: *config,
+        features: feature_report,
         episodes: episodes.len(),
         steps,
         mu_e,
@@ -288,12 +538,97 @@ pub fn irl_folder(
     Ok(report)
 }
 
+/// Write the highway MDP of `config.traffic` into `out` in the folder format
+/// (`transitions.csv`, `start.csv`, `features.csv`) and, for `styles`, `demonstrations.csv`
+/// with one episode per style, in the order given, and `episodes.csv` naming each
+/// episode's style. The episodes are the very demonstrations that `reproduce`, `train` and
+/// `compare` record for `config.seed` (each style demonstrated with the traffic seed of
+/// its place in Table 1), so PCA features built from them on the folder are the
+/// experiment's.
+///
+/// # Errors
+/// [`GenericError::Config`] for a style given twice; [`GenericError::Write`] for a file
+/// that cannot be written.
+pub fn export_highway(
+    config: &ExperimentConfig,
+    styles: &[Style],
+    out: &Path,
+) -> Result<(), GenericError> {
+    if let Some((i, s)) = styles
+        .iter()
+        .enumerate()
+        .find(|(i, s)| styles[..*i].contains(s))
+    {
+        return Err(GenericError::Config(format!(
+            "--demo-style names {s} twice (at {} and {})",
+            styles.iter().position(|x| x == s).unwrap_or(0) + 1,
+            i + 1
+        )));
+    }
+    write_highway(out, &config.traffic).map_err(write_err(out))?;
+    if styles.is_empty() {
+        return Ok(());
+    }
+    let episodes: Vec<Vec<(usize, usize)>> = styles
+        .iter()
+        .map(|&style| {
+            let i = Style::ALL.iter().position(|&s| s == style).unwrap_or(0);
+            demonstrate(style, config, seeds::demonstration(config.seed, i)).episode()
+        })
+        .collect();
+    let d = out.join("demonstrations.csv");
+    write_demonstrations(&d, &episodes).map_err(write_err(&d))?;
+    let e = out.join("episodes.csv");
+    let names: Vec<&str> = styles.iter().map(|s| s.name()).collect();
+    write_episode_names(&e, &names).map_err(write_err(&e))?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::mdp_folder::write_highway;
     use hwirl_core::highway::{ACTIONS, PAIRS, TrafficModel};
     use hwirl_core::simulator::Rng;
+
+    /// The PCA features built on the exported highway folder from its episodes are the
+    /// experiment's, exactly: the same demonstrations, the same zetas, the same PCA.
+    #[test]
+    fn pca_features_on_the_exported_highway_are_the_experiments() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = ExperimentConfig::default();
+        export_highway(&config, &Style::ALL, dir.path()).unwrap();
+        let folder = read_folder(dir.path()).unwrap();
+        let episodes = read_demonstrations(
+            &CsvFile::read(&dir.path().join("demonstrations.csv")).unwrap(),
+            folder.mdp.num_states(),
+            folder.mdp.num_actions(),
+        )
+        .unwrap();
+        let training: Vec<Vec<(usize, usize)>> = episodes
+            .into_iter()
+            .zip(Style::ALL)
+            .filter(|(_, s)| !s.is_test_style())
+            .map(|(e, _)| e)
+            .collect();
+        let pca =
+            crate::experiment::basis(&crate::experiment::demonstrations(&config), &config.pca)
+                .unwrap();
+        for importance in [false, true] {
+            let (map, fitted) = FeatureMap::from_basis(
+                &training,
+                ACTIONS,
+                PAIRS,
+                config.gamma,
+                &config.pca,
+                importance,
+            )
+            .unwrap();
+            assert_eq!(fitted.eigenvalues(), pca.eigenvalues());
+            assert_eq!(map, FeatureMap::from_pca(&pca, importance));
+        }
+        let names = std::fs::read_to_string(dir.path().join("episodes.csv")).unwrap();
+        assert_eq!(names.lines().nth(11), Some("10,LM3"));
+    }
 
     /// `hwirl solve` by either method on the highway folder: the same policy file, and
     /// both reports within the tolerance; policy iteration's report says what it did.
@@ -320,7 +655,8 @@ mod tests {
         for method in SolveMethod::ALL {
             let out = dir.path().join(method.name());
             std::fs::create_dir(&out).unwrap();
-            let report = solve(&source, &reward, 0.99, 1e-9, method, &out).unwrap();
+            let tolerance = SolveTolerance::Absolute(1e-9);
+            let report = solve(&source, &reward, 0.99, tolerance, method, &out).unwrap();
             assert_eq!(report.method, method);
             assert!(report.converged && report.error_bound <= 1e-9, "{report:?}");
             assert_eq!(report.policy_iteration.is_some(), method == SolveMethod::Pi);
@@ -332,10 +668,49 @@ mod tests {
             policies.push(std::fs::read_to_string(out.join("policy.csv")).unwrap());
         }
         assert_eq!(policies[0], policies[1]);
-        let err = solve(&source, &reward, 0.99, 0.0, SolveMethod::Pi, dir.path()).unwrap_err();
-        assert_eq!(
-            err.to_string(),
-            "the tolerance must be positive and finite, got 0"
+        // A run that stops at its cap says so in its line, not only in report.json.
+        let capped = SolveReport {
+            sweeps: 3,
+            max_sweeps: 3,
+            error_bound: 0.5,
+            converged: false,
+            ..solve(
+                &source,
+                &reward,
+                0.99,
+                SolveTolerance::default(),
+                SolveMethod::Vi,
+                dir.path(),
+            )
+            .unwrap()
+        };
+        assert!(
+            capped.line().ends_with(
+                "NOT CONVERGED: stopped at its cap of 3 sweeps with the bound above the tolerance"
+            ),
+            "{}",
+            capped.line()
         );
+        for (bad, text) in [
+            (
+                SolveTolerance::Absolute(0.0),
+                "--absolute-tolerance must be a positive finite number, got 0",
+            ),
+            (
+                SolveTolerance::Relative(f64::NAN),
+                "--tolerance must be a positive finite number, got NaN",
+            ),
+            (
+                SolveTolerance::Relative(-1.0),
+                "--tolerance must be a positive finite number, got -1",
+            ),
+            (
+                SolveTolerance::Relative(f64::INFINITY),
+                "--tolerance must be a positive finite number, got inf",
+            ),
+        ] {
+            let err = solve(&source, &reward, 0.99, bad, SolveMethod::Pi, dir.path()).unwrap_err();
+            assert_eq!(err.to_string(), text);
+        }
     }
 }

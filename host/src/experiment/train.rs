@@ -3,9 +3,11 @@
 //!
 //! The abstract features are always those of the paper's experiment: the PCA basis of the
 //! 17 non-test styles' demonstrations of the master seed. The expert is either a style
-//! (demonstrated by its rule for 1200 steps, exactly as in `hwirl reproduce`) or a
-//! recorded trajectory (`hwirl play --record`, `hwirl drive --csv`), whose zeta is its
-//! discounted, normalized visit frequency.
+//! (demonstrated by its rule for 1200 steps, exactly as in `hwirl reproduce`) or one or
+//! more recorded trajectories of one style (`hwirl play --record`, `hwirl drive --csv`).
+//! A recording's zeta is its discounted, normalized visit frequency; with several, the
+//! expert's zeta is the mean of theirs (each demonstration counts equally, whatever its
+//! length) and every recording is one episode for the learners that read episodes.
 //!
 //! The learner is the configuration's (`--learner`, default projection); a learner that
 //! learns no reward (behaviour cloning) trains a policy only, and `reward.csv` is then not
@@ -50,11 +52,11 @@ use hwirl_core::image::SigningKey;
 pub enum Expert {
     /// A style, demonstrated by its rule (1200 steps, the experiment's traffic seed).
     Style(Style),
-    /// A recorded trajectory; `style`, if given, is what the learned policy is scored
-    /// against.
+    /// Recorded trajectories of one style (at least one): the expert's zeta is the mean
+    /// of their zetas. `style`, if given, is what the learned policy is scored against.
     Recording {
-        /// The drive.
-        trajectory: Vec<Step>,
+        /// The drives.
+        trajectories: Vec<Vec<Step>>,
         /// The style it is meant to show, if any.
         style: Option<Style>,
     },
@@ -79,6 +81,9 @@ pub enum TrainError {
     /// The learner failed.
     #[error(transparent)]
     Learn(#[from] LearnError),
+    /// A recording expert without any drive.
+    #[error("no demonstration to learn from")]
+    NoDemonstration,
     /// Writing an output failed.
     #[error("cannot write {}: {source}", path.display())]
     Write {
@@ -98,6 +103,8 @@ pub struct Trained {
     pub style: Option<Style>,
     /// With importance rating.
     pub importance: bool,
+    /// Number of demonstrations of the expert (1 for a style's rule).
+    pub demonstrations: usize,
     /// The PCA basis.
     pub pca: Pca,
     /// The feature map used (scaled by `sqrt(ev)` with importance rating).
@@ -127,18 +134,23 @@ pub fn train(
             let i = Style::ALL.iter().position(|s| s == style).unwrap_or(0);
             (demos[i].zeta.clone(), i)
         }
-        Expert::Recording { trajectory, style } => (
-            zeta_of(trajectory, config.gamma),
+        Expert::Recording {
+            trajectories,
+            style,
+        } => (
+            mean_zeta(trajectories, config.gamma).ok_or(TrainError::NoDemonstration)?,
             style
                 .and_then(|s| Style::ALL.iter().position(|&x| x == s))
                 .unwrap_or(0),
         ),
     };
     let mu_e = features.expectation(&zeta);
-    let episodes = [match expert {
-        Expert::Style(_) => demos[index].episode(),
-        Expert::Recording { trajectory, .. } => episode_of(trajectory),
-    }];
+    let episodes: Vec<Vec<(usize, usize)>> = match expert {
+        Expert::Style(_) => vec![demos[index].episode()],
+        Expert::Recording { trajectories, .. } => {
+            trajectories.iter().map(|t| episode_of(t)).collect()
+        }
+    };
     let problem = Problem::new(&mdp, &features, &mu_e, config.gamma)
         .with_demos(&episodes)
         .with_state_distance(&highway_index_distance)
@@ -154,6 +166,7 @@ pub fn train(
         config: *config,
         style: expert.style(),
         importance,
+        demonstrations: episodes.len(),
         pca,
         features,
         mu_e,
@@ -161,6 +174,18 @@ pub fn train(
         policy,
         similarity,
     })
+}
+
+/// The mean of the demonstrations' zetas ([`zeta_of`] each), or `None` for none.
+pub fn mean_zeta(trajectories: &[Vec<Step>], gamma: f64) -> Option<Vec<f64>> {
+    let mut zetas = trajectories.iter().map(|t| zeta_of(t, gamma));
+    let mut sum = zetas.next()?;
+    for z in zetas {
+        sum.iter_mut().zip(&z).for_each(|(a, b)| *a += b);
+    }
+    let n = trajectories.len() as f64;
+    sum.iter_mut().for_each(|z| *z /= n);
+    Some(sum)
 }
 
 /// Demonstrate `style` once with the experiment's traffic seed (what [`train`] uses for
@@ -265,6 +290,8 @@ pub struct TrainReport<'a> {
     pub style: Option<&'a str>,
     /// With importance rating.
     pub importance: bool,
+    /// Number of demonstrations (their zetas averaged).
+    pub demonstrations: usize,
     /// Number of abstract features.
     pub d: usize,
     /// Similarity to the style, if one was given.
@@ -307,6 +334,7 @@ impl Trained {
         TrainReport {
             style: self.style.map(Style::name),
             importance: self.importance,
+            demonstrations: self.demonstrations,
             d: self.pca.d(),
             similarity: self.similarity,
             learner: self.config.learner.name(),
@@ -407,5 +435,25 @@ impl Trained {
         let json = serde_json::to_string_pretty(&self.report()).unwrap_or_default();
         write_bytes_atomically(&j, json.as_bytes()).map_err(err(j.clone()))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_expert_zeta_of_several_drives_is_the_mean_of_theirs() {
+        let config = ExperimentConfig::default();
+        let a = demonstration_of(Style::LA, &config);
+        let b = demonstration_of(Style::RA, &config);
+        let mean = mean_zeta(&[a.clone(), b.clone()], config.gamma).unwrap();
+        let (za, zb) = (zeta_of(&a, config.gamma), zeta_of(&b, config.gamma));
+        for ((m, x), y) in mean.iter().zip(&za).zip(&zb) {
+            assert!((m - (x + y) / 2.0).abs() < 1e-15);
+        }
+        assert!((mean.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert_eq!(mean_zeta(std::slice::from_ref(&a), config.gamma), Some(za));
+        assert_eq!(mean_zeta(&[], config.gamma), None);
     }
 }

@@ -8,6 +8,7 @@
 //! | `start.csv` | `state,probability` | the start distribution (unlisted states: 0), summing to 1 |
 //! | `features.csv` | `state,f0,f1,...` or `state,action,f0,f1,...` | state or state-action features, every state (pair) exactly once |
 //! | demonstrations | `episode,t,state,action` | expert trajectories; `t` counts 0, 1, 2, ... within each episode |
+//! | `episodes.csv` | `episode,style` | optional, beside `demonstrations.csv`: what each episode demonstrates (`hwirl export-mdp --demo-style` names the paper's styles); no reader needs it |
 //!
 //! The number of states is one more than the largest state in `transitions.csv` (as a
 //! state or a next state) and the number of actions one more than the largest action.
@@ -384,6 +385,18 @@ pub fn write_mdp(dir: &Path, mdp: &SparseMdp) -> io::Result<()> {
             if p > 0.0 {
                 writeln!(w, "{s},{p:?}")?;
             }
+        }
+        Ok(())
+    })
+}
+
+/// Write `episodes.csv` (`episode,style`): the name of what episode `i` of the
+/// demonstrations beside it demonstrates, one row per episode.
+pub fn write_episode_names(path: &Path, names: &[&str]) -> io::Result<()> {
+    write_atomically(path, |w| {
+        writeln!(w, "episode,style")?;
+        for (e, name) in names.iter().enumerate() {
+            writeln!(w, "{e},{name}")?;
         }
         Ok(())
     })

@@ -464,6 +464,7 @@ pub fn table_text(report: &Report) -> String {
         "\n* held out of the PCA basis (test styles). coll = collisions per step over a {}-step drive: the style's own, then the learned policies'.",
         c.eval_steps
     );
+    let _ = writeln!(out, "{}", convergence_line(report));
     if !c.learner.get().learns_reward() {
         let _ = writeln!(
             out,
@@ -497,6 +498,32 @@ pub fn table_text(report: &Report) -> String {
         );
     }
     out
+}
+
+/// Whether every learning run reached its tolerance, or which stopped at the cap.
+fn convergence_line(report: &Report) -> String {
+    let mut runs = 0;
+    let mut capped = Vec::new();
+    for s in &report.styles {
+        for (variant, v) in [("original", &s.original), ("modified", &s.modified)] {
+            for (&seed, &converged) in report.seeds.iter().zip(&v.converged) {
+                runs += 1;
+                if !converged {
+                    capped.push(format!("{} {variant} seed {seed}", s.style));
+                }
+            }
+        }
+    }
+    let learner = report.config.learner.name();
+    if capped.is_empty() {
+        format!("{learner}: all {runs} learning runs converged")
+    } else {
+        format!(
+            "{learner}: NOT CONVERGED in {} of {runs} learning runs (stopped at the learner's iteration cap; each output the best policy found so far): {}",
+            capped.len(),
+            capped.join(", ")
+        )
+    }
 }
 
 /// `table2.csv`: one row per style and the mean row.
