@@ -127,8 +127,8 @@ pub use eval::scale::{
     SCALE_CSV_HEADER, ScaleConfig, ScaleError, ScaleReport, ScaleRow, bench_scale,
 };
 pub use eval::score::{
-    Reference, ScoreReport, ScoreRequest, Similarity, agreement, evaluate, policy_visit_weights,
-    pooled, score, score_files, visit_weights,
+    ScoreReference, ScoreReport, ScoreRequest, Similarity, agreement, evaluate,
+    policy_visit_weights, pooled, score, score_files, visit_weights,
 };
 pub use eval::seeds;
 pub use eval::stats::Stat;

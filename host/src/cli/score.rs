@@ -1,6 +1,6 @@
 //! Scoring a policy file (`hwirl score`).
 
-use hwirl::{ExperimentConfig, Reference, ScoreRequest, score_files};
+use hwirl::{ExperimentConfig, ScoreReference, ScoreRequest, score_files};
 
 use super::prelude::*;
 
@@ -31,8 +31,8 @@ pub(crate) struct ScoreArgs {
 pub(crate) fn run(args: ScoreArgs, out: &mut dyn Write) -> Result<()> {
     let experiment = ExperimentConfig::default();
     let reference = match (args.style, args.reference) {
-        (Some(style), None) => Reference::Style(style),
-        (None, Some(path)) => Reference::Policy(path),
+        (Some(style), None) => ScoreReference::Style(style),
+        (None, Some(path)) => ScoreReference::Policy(path),
         _ => bail!("give exactly one of --style and --reference"),
     };
     let report = score_files(&ScoreRequest {

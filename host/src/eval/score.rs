@@ -109,7 +109,7 @@ pub fn policy_visit_weights(mdp: &HighwayMdp, policy: &TabularPolicy, gamma: f64
 
 /// What `hwirl score` compares a policy with.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Reference {
+pub enum ScoreReference {
     /// A style's rule.
     Style(Style),
     /// Another policy file (`state,action`, every highway state).
@@ -122,7 +122,7 @@ pub struct ScoreRequest {
     /// The policy scored (`state,action`, every highway state).
     pub policy: PathBuf,
     /// What it is compared with.
-    pub reference: Reference,
+    pub reference: ScoreReference,
     /// Weigh the states by the discounted visit frequency of this demonstration (a drive,
     /// `t,lane,d1,d2,d3,action`, or generic demonstrations, `episode,t,state,action`)
     /// instead of the reference's own exact visit frequency.
@@ -179,8 +179,12 @@ impl ScoreReport {
 pub fn score_files(request: &ScoreRequest) -> Result<ScoreReport, InputError> {
     let policy = TabularPolicy::read_csv(&request.policy)?;
     let (reference, name) = match &request.reference {
-        Reference::Style(style) => (TabularPolicy::from_policy(style), style.name().to_owned()),
-        Reference::Policy(path) => (TabularPolicy::read_csv(path)?, path.display().to_string()),
+        ScoreReference::Style(style) => {
+            (TabularPolicy::from_policy(style), style.name().to_owned())
+        }
+        ScoreReference::Policy(path) => {
+            (TabularPolicy::read_csv(path)?, path.display().to_string())
+        }
     };
     let (weights, source) = match &request.visits {
         Some(path) => (

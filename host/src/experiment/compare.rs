@@ -65,6 +65,19 @@ impl Entry {
             .collect()
     }
 
+    /// The full name in figures: the learner's method (its summary up to the colon) and
+    /// the variant's features, e.g. `Abbeel and Ng (2004), projection method; original
+    /// features`.
+    pub fn title(&self) -> String {
+        let summary = self.learner.get().summary();
+        let method = summary.split(':').next().unwrap_or(summary);
+        match self.importance {
+            Some(false) => format!("{method}; original features"),
+            Some(true) => format!("{method}; importance-rated features"),
+            None => method.to_owned(),
+        }
+    }
+
     /// The name in reports: `projection-original`, `projection-modified`, `bc`, ...
     pub fn name(&self) -> String {
         match self.importance {

@@ -9,6 +9,8 @@ use hwirl_core::highway::STATES;
 use hwirl_core::style::Style;
 #[cfg(feature = "plots")]
 use plotters::prelude::*;
+#[cfg(feature = "plots")]
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::Serialize;
 
 use crate::eval::stats::Stat;
@@ -366,7 +368,11 @@ impl CompareReport {
         {
             let bar = 5i32;
             let group_w = bar * self.learners.len() as i32 + 8;
-            let (left, top, panel_h, gap) = (48i32, 60i32, 200i32, 50i32);
+            let entries = self.config.entries();
+            // The legend: every learner's full name, in two columns.
+            let legend_rows = entries.len().div_ceil(2) as i32;
+            let (left, panel_h, gap) = (70i32, 200i32, 50i32);
+            let top = 44 + 15 * legend_rows + 20;
             let width = left + group_w * groups.len() as i32 + 16;
             let height = top + 2 * panel_h + gap + 40;
             let root = SVGBackend::with_string(&mut svg, (width as u32, height as u32))
@@ -392,13 +398,14 @@ impl CompareReport {
                 RGBColor(0xc5, 0xb0, 0xd5),
                 RGBColor(0x7f, 0x7f, 0x7f),
             ];
-            let mut x = 8;
-            for (name, c) in self.learners.iter().zip(colours) {
-                root.draw(&Rectangle::new([(x, 28), (x + 10, 38)], c.filled()))
+            let column = (width - 16) / 2;
+            for (i, (entry, c)) in entries.iter().zip(colours).enumerate() {
+                let (x, y) = (8 + column * (i as i32 % 2), 28 + 15 * (i as i32 / 2));
+                root.draw(&Rectangle::new([(x, y), (x + 10, y + 10)], c.filled()))
                     .map_err(err)?;
-                root.draw(&Text::new(name.as_str(), (x + 14, 28), font(11.0)))
+                let text = format!("{}: {}", entry.name(), entry.title());
+                root.draw(&Text::new(text, (x + 14, y), font(11.0)))
                     .map_err(err)?;
-                x += 14 + 6 * name.len() as i32 + 12;
             }
             for panel in 0..2 {
                 let y0 = top + panel * (panel_h + gap);
@@ -409,6 +416,17 @@ impl CompareReport {
                 };
                 root.draw(&Text::new(label, (left, y0 - 14), font(12.0)))
                     .map_err(err)?;
+                let title = ("sans-serif", 12.0)
+                    .into_font()
+                    .transform(FontTransform::Rotate270)
+                    .color(&BLACK)
+                    .pos(Pos::new(HPos::Center, VPos::Center));
+                root.draw(&Text::new(
+                    "policy similarity",
+                    (12, y0 + panel_h / 2),
+                    title,
+                ))
+                .map_err(err)?;
                 let y_of = |v: f64| y0 + panel_h - (v.clamp(0.0, 1.0) * f64::from(panel_h)) as i32;
                 for tick in [0.0, 0.25, 0.5, 0.75, 1.0] {
                     let y = y_of(tick);
@@ -419,7 +437,7 @@ impl CompareReport {
                     .map_err(err)?;
                     root.draw(&Text::new(
                         format!("{:.0}%", 100.0 * tick),
-                        (8, y - 6),
+                        (30, y - 6),
                         font(10.0),
                     ))
                     .map_err(err)?;

@@ -10,6 +10,7 @@ use hwirl_core::highway::STATES;
 use crate::eval::stats::Stat;
 use crate::report::table2::{Report, StyleReport, pct};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 /// One series of a grouped bar chart.
 #[derive(Debug, Clone)]
@@ -33,6 +34,44 @@ pub struct Reference {
     pub value: f64,
     /// Its colour.
     pub colour: RGBColor,
+    /// Drawn dashed (to tell measured lines from the paper's solid ones).
+    pub dashed: bool,
+}
+
+impl Reference {
+    /// Draw the line across the plot area at height `y`.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+        y: i32,
+        right: i32,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let style = self.colour.stroke_width(2);
+        line(root, (LEFT, y), (right, y), style, self.dashed)
+    }
+}
+
+/// A share in [0, 1] per category, drawn as a line with dots on its own 0-100% axis on
+/// the right (Fig. 2's cumulative share of the eigenvalue sum).
+#[derive(Debug, Clone)]
+pub struct ShareLine {
+    /// Legend name, also the right axis' title.
+    pub name: String,
+    /// Its colour.
+    pub colour: RGBColor,
+    /// One share per category, in [0, 1].
+    pub values: Vec<f64>,
+    /// Horizontal lines on the share axis (Fig. 2's 99.9%).
+    pub references: Vec<Reference>,
+}
+
+/// A vertical dashed line after the first `after` categories (Fig. 2's cut-off d).
+#[derive(Debug, Clone)]
+pub struct Cut {
+    /// Categories before the line.
+    pub after: usize,
+    /// Legend text.
+    pub label: String,
 }
 
 /// A grouped bar chart.
@@ -40,48 +79,170 @@ pub struct Reference {
 pub struct BarChart {
     /// Title on top.
     pub title: String,
-    /// The y axis' label.
+    /// The y axis' title (drawn along the axis).
     pub y_label: String,
+    /// The x axis' title (empty: none).
+    pub x_label: String,
     /// Category names along the x axis.
     pub categories: Vec<String>,
     /// The series, drawn side by side in each category.
     pub series: Vec<Series>,
     /// Reference lines.
     pub references: Vec<Reference>,
+    /// A share line on its own right-hand 0-100% axis.
+    pub share: Option<ShareLine>,
+    /// A vertical cut between categories.
+    pub cut: Option<Cut>,
+    /// Categories drawn on a tinted background, with this legend text (e.g. the styles
+    /// held out of the PCA).
+    pub marked: Option<(Vec<usize>, String)>,
     /// The y axis range.
     pub y_range: (f64, f64),
     /// Format of the y tick labels.
     pub percent: bool,
 }
 
-const LEFT: i32 = 70;
+const LEFT: i32 = 80;
 const RIGHT: i32 = 20;
-const TOP: i32 = 60;
-const BOTTOM: i32 = 50;
+const RIGHT_AXIS: i32 = 70;
+const BOTTOM: i32 = 64;
 const HEIGHT: i32 = 360;
+const MARK: RGBColor = RGBColor(255, 236, 200);
+
+/// What a legend entry shows before its text.
+enum Swatch {
+    Box(RGBColor),
+    Line(RGBColor, bool),
+    Dots(RGBColor),
+}
+
+/// Draw a horizontal or vertical line, dashed or solid.
+fn line<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    from: (i32, i32),
+    to: (i32, i32),
+    style: ShapeStyle,
+    dashed: bool,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    if !dashed {
+        return root.draw(&PathElement::new(vec![from, to], style));
+    }
+    let len = (to.0 - from.0).abs().max((to.1 - from.1).abs()).max(1);
+    let mut t = 0;
+    while t < len {
+        let u = (t + 6).min(len);
+        let at = |k: i32| {
+            (
+                from.0 + (to.0 - from.0) * k / len,
+                from.1 + (to.1 - from.1) * k / len,
+            )
+        };
+        root.draw(&PathElement::new(vec![at(t), at(u)], style))?;
+        t += 10;
+    }
+    Ok(())
+}
+
+/// A y axis title, written along the axis (rotated) with its centre at `(x, y)`.
+fn axis_title<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    text: &str,
+    (x, y): (i32, i32),
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let style = ("sans-serif", 12.0)
+        .into_font()
+        .transform(FontTransform::Rotate270)
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    root.draw(&Text::new(text.to_owned(), (x, y), style))
+}
 
 impl BarChart {
+    fn right(&self) -> i32 {
+        if self.share.is_some() {
+            RIGHT_AXIS
+        } else {
+            RIGHT
+        }
+    }
+
+    fn legend(&self) -> Vec<(Swatch, String)> {
+        let mut items: Vec<(Swatch, String)> = self
+            .series
+            .iter()
+            .map(|s| (Swatch::Box(s.colour), s.name.clone()))
+            .collect();
+        if let Some(share) = &self.share {
+            items.push((Swatch::Dots(share.colour), share.name.clone()));
+        }
+        let share_refs = self.share.iter().flat_map(|s| &s.references);
+        for r in self.references.iter().chain(share_refs) {
+            items.push((Swatch::Line(r.colour, r.dashed), r.label.clone()));
+        }
+        if let Some(cut) = &self.cut {
+            items.push((Swatch::Line(BLACK, true), cut.label.clone()));
+        }
+        if let Some((_, label)) = &self.marked {
+            items.push((Swatch::Box(MARK), label.clone()));
+        }
+        items
+    }
+
+    /// The legend's entries placed in rows that fit `width`: `(x, row)` per entry.
+    fn legend_layout(&self, width: i32) -> Vec<(i32, i32)> {
+        let mut out = Vec::new();
+        let (mut x, mut row) = (LEFT, 0);
+        for (_, text) in self.legend() {
+            let w = 26 + 7 * text.chars().count() as i32;
+            if x > LEFT && x + w > width - RIGHT {
+                x = LEFT;
+                row += 1;
+            }
+            out.push((x, row));
+            x += w;
+        }
+        out
+    }
+
+    fn top(&self, width: i32) -> i32 {
+        let rows = self.legend_layout(width).last().map_or(0, |&(_, r)| r + 1);
+        46 + 16 * rows
+    }
+
+    /// The width of one category: room for its bars, widened so that the chart is as
+    /// wide as its title (16 px text, about 8.5 px a character).
+    fn per_group(&self) -> i32 {
+        let groups = self.categories.len().max(1) as i32;
+        let bars = (self.series.len() as i32 * 14 + 10).max(30);
+        let title = 17 * self.title.chars().count() as i32 / 2 + RIGHT;
+        bars.max((title - self.right()) / groups)
+    }
+
+    fn width(&self, per_group: i32) -> i32 {
+        LEFT + self.right() + self.categories.len().max(1) as i32 * per_group
+    }
+
     /// The chart as SVG text.
     pub fn to_svg(&self) -> Result<String, String> {
-        let groups = self.categories.len().max(1) as i32;
-        let per_group = (self.series.len() as i32 * 14 + 10).max(30);
-        let width = LEFT + RIGHT + groups * per_group;
+        let per_group = self.per_group();
+        let width = self.width(per_group);
+        let top = self.top(width);
         let mut svg = String::new();
         {
             let root =
-                SVGBackend::with_string(&mut svg, (width as u32, (TOP + HEIGHT + BOTTOM) as u32))
+                SVGBackend::with_string(&mut svg, (width as u32, (top + HEIGHT + BOTTOM) as u32))
                     .into_drawing_area();
-            self.draw(&root, per_group, width)
+            self.draw(&root, per_group, width, top)
                 .map_err(|e| e.to_string())?;
             root.present().map_err(|e| e.to_string())?;
         }
         Ok(svg)
     }
 
-    fn y(&self, value: f64) -> i32 {
+    fn y(&self, value: f64, top: i32) -> i32 {
         let (lo, hi) = self.y_range;
         let f = ((value - lo) / (hi - lo)).clamp(0.0, 1.0);
-        TOP + HEIGHT - (f * f64::from(HEIGHT)).round() as i32
+        top + HEIGHT - (f * f64::from(HEIGHT)).round() as i32
     }
 
     fn draw<DB: DrawingBackend>(
@@ -89,31 +250,45 @@ impl BarChart {
         root: &DrawingArea<DB, plotters::coord::Shift>,
         per_group: i32,
         width: i32,
+        top: i32,
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
         let font = |size: f64| ("sans-serif", size).into_font().color(&BLACK);
         root.fill(&WHITE)?;
-        root.draw(&Text::new(self.title.clone(), (LEFT, 20), font(16.0)))?;
-        // Legend.
-        let mut x = LEFT;
-        for s in &self.series {
-            root.draw(&Rectangle::new([(x, 32), (x + 12, 44)], s.colour.filled()))?;
-            root.draw(&Text::new(s.name.clone(), (x + 16, 34), font(12.0)))?;
-            x += 20 + 8 * s.name.len() as i32;
+        root.draw(&Text::new(self.title.clone(), (LEFT, 18), font(16.0)))?;
+        let right = width - self.right();
+        let bottom = top + HEIGHT;
+        // Marked categories behind everything.
+        if let Some((marked, _)) = &self.marked {
+            for &g in marked {
+                let x = LEFT + g as i32 * per_group;
+                root.draw(&Rectangle::new(
+                    [(x, top), (x + per_group, bottom)],
+                    MARK.filled(),
+                ))?;
+            }
         }
-        for r in &self.references {
-            root.draw(&PathElement::new(
-                vec![(x, 38), (x + 14, 38)],
-                r.colour.stroke_width(2),
-            ))?;
-            root.draw(&Text::new(r.label.clone(), (x + 18, 34), font(12.0)))?;
-            x += 24 + 7 * r.label.len() as i32;
+        // Legend.
+        for ((swatch, text), (x, row)) in self.legend().iter().zip(self.legend_layout(width)) {
+            let y = 34 + 16 * row;
+            match *swatch {
+                Swatch::Box(c) => {
+                    root.draw(&Rectangle::new([(x, y), (x + 12, y + 12)], c.filled()))?;
+                }
+                Swatch::Line(c, dashed) => {
+                    line(root, (x, y + 6), (x + 18, y + 6), c.stroke_width(2), dashed)?;
+                }
+                Swatch::Dots(c) => {
+                    line(root, (x, y + 6), (x + 18, y + 6), c.stroke_width(2), false)?;
+                    root.draw(&Circle::new((x + 9, y + 6), 3, c.filled()))?;
+                }
+            }
+            root.draw(&Text::new(text.clone(), (x + 22, y), font(12.0)))?;
         }
         // Axes and grid.
-        let right = width - RIGHT;
         let (lo, hi) = self.y_range;
         for i in 0..=5 {
             let v = lo + (hi - lo) * f64::from(i) / 5.0;
-            let y = self.y(v);
+            let y = self.y(v, top);
             root.draw(&PathElement::new(
                 vec![(LEFT, y), (right, y)],
                 RGBColor(225, 225, 225),
@@ -123,38 +298,99 @@ impl BarChart {
             } else {
                 format!("{v:.2e}")
             };
-            root.draw(&Text::new(label, (4, y - 6), font(11.0)))?;
+            root.draw(&Text::new(label, (LEFT - 52, y - 6), font(11.0)))?;
         }
-        root.draw(&Text::new(self.y_label.clone(), (4, TOP - 14), font(11.0)))?;
+        axis_title(root, &self.y_label, (12, top + HEIGHT / 2))?;
         root.draw(&PathElement::new(
-            vec![(LEFT, TOP), (LEFT, TOP + HEIGHT), (right, TOP + HEIGHT)],
+            vec![(LEFT, top), (LEFT, bottom), (right, bottom)],
             BLACK,
         ))?;
         // Bars.
-        let base = self.y(lo.max(0.0).min(hi));
+        let base = self.y(lo.max(0.0).min(hi), top);
         for (g, name) in self.categories.iter().enumerate() {
-            let gx = LEFT + g as i32 * per_group + 5;
+            // The group's bars, centred in its width.
+            let bars = self.series.len() as i32 * 14 - 2;
+            let gx = LEFT + g as i32 * per_group + (per_group - bars) / 2;
             for (k, s) in self.series.iter().enumerate() {
                 let Some(&v) = s.values.get(g) else { continue };
                 let x0 = gx + k as i32 * 14;
-                let top = self.y(v);
+                let y = self.y(v, top);
                 root.draw(&Rectangle::new(
-                    [(x0, top.min(base)), (x0 + 12, top.max(base))],
+                    [(x0, y.min(base)), (x0 + 12, y.max(base))],
                     s.colour.filled(),
                 ))?;
                 if let Some(e) = s.errors.as_ref().and_then(|e| e.get(g)) {
-                    let (a, b) = (self.y(v - e), self.y(v + e));
+                    let (a, b) = (self.y(v - e, top), self.y(v + e, top));
                     root.draw(&PathElement::new(vec![(x0 + 6, a), (x0 + 6, b)], BLACK))?;
                 }
             }
-            root.draw(&Text::new(name.clone(), (gx, TOP + HEIGHT + 8), font(11.0)))?;
+            let centre = LEFT + g as i32 * per_group + per_group / 2;
+            let style = font(11.0).pos(Pos::new(HPos::Center, VPos::Top));
+            root.draw(&Text::new(name.clone(), (centre, bottom + 6), style))?;
+        }
+        if !self.x_label.is_empty() {
+            let style = font(12.0).pos(Pos::new(HPos::Center, VPos::Top));
+            let centre = (LEFT + right) / 2;
+            root.draw(&Text::new(
+                self.x_label.clone(),
+                (centre, bottom + 30),
+                style,
+            ))?;
         }
         for r in &self.references {
-            let y = self.y(r.value);
-            root.draw(&PathElement::new(
-                vec![(LEFT, y), (right, y)],
-                r.colour.stroke_width(2),
+            r.draw(root, self.y(r.value, top), right)?;
+        }
+        if let Some(cut) = &self.cut {
+            let x = LEFT + cut.after as i32 * per_group;
+            line(root, (x, top), (x, bottom), BLACK.stroke_width(1), true)?;
+        }
+        if let Some(share) = &self.share {
+            self.draw_share(root, share, per_group, right, top)?;
+        }
+        Ok(())
+    }
+
+    /// The share line and its 0-100% axis on the right.
+    fn draw_share<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+        share: &ShareLine,
+        per_group: i32,
+        right: i32,
+        top: i32,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let font = |size: f64| ("sans-serif", size).into_font().color(&BLACK);
+        let y_of = |v: f64| top + HEIGHT - (v.clamp(0.0, 1.0) * f64::from(HEIGHT)).round() as i32;
+        root.draw(&PathElement::new(
+            vec![(right, top), (right, top + HEIGHT)],
+            BLACK,
+        ))?;
+        for i in 0..=5 {
+            let v = f64::from(i) / 5.0;
+            let y = y_of(v);
+            root.draw(&PathElement::new(vec![(right, y), (right + 4, y)], BLACK))?;
+            root.draw(&Text::new(
+                format!("{:.0}%", 100.0 * v),
+                (right + 6, y - 6),
+                font(11.0),
             ))?;
+        }
+        axis_title(root, &share.name, (right + 52, top + HEIGHT / 2))?;
+        for r in &share.references {
+            r.draw(root, y_of(r.value), right)?;
+        }
+        let points: Vec<(i32, i32)> = share
+            .values
+            .iter()
+            .enumerate()
+            .map(|(g, &v)| (LEFT + g as i32 * per_group + per_group / 2, y_of(v)))
+            .collect();
+        root.draw(&PathElement::new(
+            points.clone(),
+            share.colour.stroke_width(2),
+        ))?;
+        for p in points {
+            root.draw(&Circle::new(p, 3, share.colour.filled()))?;
         }
         Ok(())
     }
@@ -162,48 +398,62 @@ impl BarChart {
 
 // The paper's figures of `hwirl reproduce`.
 
-/// Fig. 2 as SVG: the PCA's eigenvalues and their cumulative share.
+/// Fig. 2 as SVG: the PCA's eigenvalues (bars) and their cumulative share of the sum (a
+/// line on its own 0-100% axis), with the kept share (99.9%) and the cut-off after the
+/// `d` kept components marked.
 pub fn eigenvalue_figure(report: &Report) -> Result<String, String> {
     let ev = &report.eigenvalues;
-    let total: f64 = ev.iter().sum();
+    let total: f64 = ev.iter().sum::<f64>().max(f64::MIN_POSITIVE);
     let top = ev.first().copied().unwrap_or(1.0).max(f64::MIN_POSITIVE);
-    let mut cumulative = Vec::with_capacity(ev.len());
-    let mut acc = 0.0;
-    for e in ev {
-        acc += e;
-        cumulative.push(acc / total * top);
-    }
+    let cumulative: Vec<f64> = ev
+        .iter()
+        .scan(0.0, |acc, e| {
+            *acc += e;
+            Some(*acc / total)
+        })
+        .collect();
+    let share = report.config.pca.variance_share;
     BarChart {
         title: format!(
             "Fig. 2: eigenvalues of the PCA over 17 demonstrations (d = {} kept for {:.1}%; paper: d = {})",
             report.d,
-            100.0 * report.config.pca.variance_share,
+            100.0 * share,
             report.paper_d
         ),
         y_label: "eigenvalue".into(),
+        x_label: "principal component, largest eigenvalue first".into(),
         categories: (1..=ev.len()).map(|i| i.to_string()).collect(),
-        series: vec![
-            Series {
-                name: "eigenvalue".into(),
-                colour: RGBColor(70, 110, 180),
-                values: ev.clone(),
-                errors: None,
-            },
-            Series {
-                name: "cumulative share (scaled to the first)".into(),
-                colour: RGBColor(200, 200, 200),
-                values: cumulative,
-                errors: None,
-            },
-        ],
+        series: vec![Series {
+            name: "eigenvalue".into(),
+            colour: RGBColor(70, 110, 180),
+            values: ev.clone(),
+            errors: None,
+        }],
         references: Vec::new(),
+        share: Some(ShareLine {
+            name: "cumulative share of the eigenvalue sum".into(),
+            colour: RGBColor(200, 90, 40),
+            values: cumulative,
+            references: vec![Reference {
+                label: format!("{:.1}% of the sum", 100.0 * share),
+                value: share,
+                colour: RGBColor(200, 90, 40),
+                dashed: true,
+            }],
+        }),
+        cut: Some(Cut {
+            after: report.d,
+            label: format!("cut-off: d = {} components kept", report.d),
+        }),
+        marked: None,
         y_range: (0.0, top * 1.05),
         percent: false,
     }
     .to_svg()
 }
 
-/// Fig. 3 as SVG: similarity per style, without and with the importance rating.
+/// Fig. 3 as SVG: similarity per style, without and with the importance rating, with the
+/// paper's means (solid) and hwirl's own (dashed) and the held-out styles marked.
 pub fn similarity_figure(report: &Report) -> Result<String, String> {
     let k = report.seeds.len() > 1;
     let series = |name: &str, colour, f: &dyn Fn(&StyleReport) -> Stat| Series {
@@ -218,11 +468,25 @@ pub fn similarity_figure(report: &Report) -> Result<String, String> {
                 .collect()
         }),
     };
+    let (grey, blue) = (RGBColor(120, 120, 120), RGBColor(20, 80, 160));
+    let reference = |label: String, value: f64, colour, dashed| Reference {
+        label,
+        value,
+        colour,
+        dashed,
+    };
+    let m = &report.mean;
     BarChart {
         title: format!(
-            "Fig. 3: policy similarity per style (all {STATES} states), without and with importance rating"
+            "Fig. 3: policy similarity per style (all {STATES} states), without and with importance rating{}",
+            if k {
+                format!(" (mean ± sd over {} seeds)", report.seeds.len())
+            } else {
+                String::new()
+            }
         ),
-        y_label: "similarity".into(),
+        y_label: "policy similarity".into(),
+        x_label: "driving style (paper's Table 1)".into(),
         categories: report.styles.iter().map(|s| s.style.clone()).collect(),
         series: vec![
             series("original", RGBColor(150, 150, 150), &|s| {
@@ -233,17 +497,40 @@ pub fn similarity_figure(report: &Report) -> Result<String, String> {
             }),
         ],
         references: vec![
-            Reference {
-                label: format!("paper mean original {}", pct(report.paper_mean.original)),
-                value: report.paper_mean.original,
-                colour: RGBColor(120, 120, 120),
-            },
-            Reference {
-                label: format!("paper mean modified {}", pct(report.paper_mean.modified)),
-                value: report.paper_mean.modified,
-                colour: RGBColor(20, 80, 160),
-            },
+            reference(
+                format!("paper mean original {}", pct(report.paper_mean.original)),
+                report.paper_mean.original,
+                grey,
+                false,
+            ),
+            reference(
+                format!("paper mean modified {}", pct(report.paper_mean.modified)),
+                report.paper_mean.modified,
+                blue,
+                false,
+            ),
+            reference(
+                format!("hwirl mean original {}", pct(m.original.similarity_all.mean)),
+                m.original.similarity_all.mean,
+                grey,
+                true,
+            ),
+            reference(
+                format!("hwirl mean modified {}", pct(m.modified.similarity_all.mean)),
+                m.modified.similarity_all.mean,
+                blue,
+                true,
+            ),
         ],
+        share: None,
+        cut: None,
+        marked: Some((
+            (report.styles.iter().enumerate())
+                .filter(|(_, s)| s.test_style)
+                .map(|(i, _)| i)
+                .collect(),
+            "held out of the PCA (test styles)".into(),
+        )),
         y_range: (0.0, 1.0),
         percent: true,
     }
@@ -418,7 +705,12 @@ mod tests {
                 label: "paper".into(),
                 value: 0.76,
                 colour: RED,
+                dashed: false,
             }],
+            x_label: "style".into(),
+            share: None,
+            cut: None,
+            marked: None,
             y_range: (0.0, 1.0),
             percent: true,
         };
@@ -430,5 +722,61 @@ mod tests {
         for label in ["LN", "MN", "RN", "original", "modified", "paper", "100%"] {
             assert!(svg.contains(&format!(">\n{label}\n</text>")), "{label}");
         }
+    }
+
+    #[test]
+    fn share_axis_cut_marks_and_axis_titles_are_drawn() {
+        let chart = BarChart {
+            title: "Fig".into(),
+            y_label: "eigenvalue".into(),
+            x_label: "principal component".into(),
+            categories: vec!["1".into(), "2".into(), "3".into()],
+            series: vec![Series {
+                name: "ev".into(),
+                colour: RGBColor(1, 2, 3),
+                values: vec![3.0, 2.0, 1.0],
+                errors: None,
+            }],
+            references: vec![Reference {
+                label: "mean".into(),
+                value: 2.0,
+                colour: RGBColor(7, 8, 9),
+                dashed: true,
+            }],
+            share: Some(ShareLine {
+                name: "cumulative share".into(),
+                colour: RGBColor(4, 5, 6),
+                values: vec![0.5, 0.83, 1.0],
+                references: vec![Reference {
+                    label: "99.9% of the sum".into(),
+                    value: 0.999,
+                    colour: RGBColor(4, 5, 6),
+                    dashed: true,
+                }],
+            }),
+            cut: Some(Cut {
+                after: 2,
+                label: "cut-off: d = 2".into(),
+            }),
+            marked: Some((vec![2], "held out".into())),
+            y_range: (0.0, 3.0),
+            percent: false,
+        };
+        let svg = chart.to_svg().unwrap();
+        for label in [
+            "principal component",
+            "eigenvalue",
+            "cumulative share",
+            "99.9% of the sum",
+            "cut-off: d = 2",
+            "held out",
+            "100%",
+            "0%",
+        ] {
+            assert!(svg.contains(&format!(">\n{label}\n</text>")), "{label}");
+        }
+        // The axis titles are rotated; three share dots plus the legend's.
+        assert!(svg.contains("rotate(270"), "{svg}");
+        assert_eq!(svg.matches("<circle").count(), 4);
     }
 }
