@@ -192,6 +192,8 @@ pub struct Run {
     pub learner: Entry,
     /// Its scores.
     pub score: Score,
+    /// Whether the learner reached its tolerance (else it stopped at its iteration cap).
+    pub converged: bool,
 }
 
 /// A (seed, style, entry) whose learning call failed (for example the cone solver of a
@@ -276,6 +278,7 @@ pub fn compare_seed(
                         off_road_fraction: l.drive.off_road_fraction(),
                         train_seconds: l.train_seconds,
                     },
+                    converged: l.learned.diagnostics.converged,
                 }),
                 Err(e) => Err(Failure {
                     seed,

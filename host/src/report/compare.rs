@@ -266,6 +266,18 @@ impl CompareReport {
                 ));
             }
         }
+        out.push('\n');
+        for entry in self.config.entries() {
+            let runs: Vec<&Run> = self.runs.iter().filter(|r| r.learner == entry).collect();
+            let capped = runs.iter().filter(|r| !r.converged).count();
+            if capped > 0 {
+                out.push_str(&format!(
+                    "{}: NOT CONVERGED in {capped} of {} runs (stopped at the learner's iteration cap; each output the best policy found so far)\n",
+                    entry.name(),
+                    runs.len()
+                ));
+            }
+        }
         out.push_str("\nMeans over the 19 styles:\n");
         out.push_str(&format!(
             "{:<20} {:>16} {:>16} {:>16} {:>16} {:>16}\n",
@@ -499,6 +511,7 @@ mod tests {
                             off_road_fraction: 0.25,
                             train_seconds: 1.0 + offset,
                         },
+                        converged: j % 2 == 0,
                     })
             })
             .collect();
@@ -535,6 +548,14 @@ mod tests {
         assert_eq!(report.mean[0].stats.collision_rate.sd, Some(0.0));
         assert_eq!(Stat::of(&[3.0]).sd, None);
         assert_eq!(report.runs.len(), 2 * 19 * report.learners.len());
+        // Runs that stopped at their cap are said in the text, per learner.
+        let text = report.text();
+        let entries = config.entries();
+        assert!(!text.contains(&format!("{}: NOT CONVERGED", entries[0].name())));
+        assert!(text.contains(&format!(
+            "{}: NOT CONVERGED in 38 of 38 runs",
+            entries[1].name()
+        )));
     }
 
     #[test]
