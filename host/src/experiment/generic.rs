@@ -1,5 +1,9 @@
 //! Solving and IRL on any MDP in the folder format (`hwirl solve`, `hwirl irl`), so other
-//! tools can check hwirl's solvers on the same problem.
+//! tools can check hwirl's solvers on the same problem, and the highway with the
+//! experiment's demonstrations written as such a folder (`hwirl export-mdp`). `irl` learns
+//! on the folder's own features or on the paper's abstract features of the basis
+//! episodes (PCA, optionally importance-rated), built by the same functions as on the
+//! highway.
 
 use std::io;
 use std::path::{Path, PathBuf};
