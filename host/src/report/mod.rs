@@ -7,9 +7,12 @@
 //! | [`reproduce`] | `hwirl reproduce`: the seeds, then every file (report, figures, policies, strips, images) |
 //! | [`table2`] | `report.json`, `table2.csv` and the text of `hwirl reproduce` |
 //! | [`compare`] | `hwirl compare` over seeds: statistics, text, CSV, JSON and the bar chart |
-//! | [`figures`] | report figures as SVG: bar charts, the paper's Fig. 2 and 3 (`plots`) |
+//! | [`chart`] | the grouped bar chart as SVG (`plots`) |
+//! | [`figures`] | report figures as SVG: the paper's Fig. 2 and 3, `scale.svg` (`plots`) |
 //! | [`strip`] | time-space strips of drives as SVG or GIF (`plots`) |
 
+#[cfg(feature = "plots")]
+pub(crate) mod chart;
 pub(crate) mod compare;
 #[cfg(feature = "plots")]
 pub(crate) mod figures;
