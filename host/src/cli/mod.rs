@@ -138,7 +138,8 @@ pub(crate) enum Command {
     #[command(
         after_help = "Examples:\n  hwirl solve --mdp highway --reward out/lm3/reward.csv --out solved\n  \
         hwirl solve --highway --reward out/lm3/reward.csv --out solved-factored\n  \
-        hwirl solve --mdp grid --reward grid/reward.csv --gamma 0.999 --method pi --out solved-pi"
+        hwirl solve --mdp grid --reward grid/reward.csv --gamma 0.999 --method pi --out solved-pi\n  \
+        hwirl solve --highway --reward out/lm3/reward.csv --absolute-tolerance 1e-12 --out solved-abs"
     )]
     Solve(solve::SolveArgs),
     /// Inverse RL on an MDP folder, on its own features or the paper's abstract (PCA)
