@@ -65,6 +65,19 @@ impl Entry {
             .collect()
     }
 
+    /// The full name in figures: the learner's method (its summary up to the colon) and
+    /// the variant's features, e.g. `Abbeel and Ng (2004), projection method; original
+    /// features`.
+    pub fn title(&self) -> String {
+        let summary = self.learner.get().summary();
+        let method = summary.split(':').next().unwrap_or(summary);
+        match self.importance {
+            Some(false) => format!("{method}; original features"),
+            Some(true) => format!("{method}; importance-rated features"),
+            None => method.to_owned(),
+        }
+    }
+
     /// The name in reports: `projection-original`, `projection-modified`, `bc`, ...
     pub fn name(&self) -> String {
         match self.importance {
@@ -179,6 +192,8 @@ pub struct Run {
     pub learner: Entry,
     /// Its scores.
     pub score: Score,
+    /// Whether the learner reached its tolerance (else it stopped at its iteration cap).
+    pub converged: bool,
 }
 
 /// A (seed, style, entry) whose learning call failed (for example the cone solver of a
@@ -263,6 +278,7 @@ pub fn compare_seed(
                         off_road_fraction: l.drive.off_road_fraction(),
                         train_seconds: l.train_seconds,
                     },
+                    converged: l.learned.diagnostics.converged,
                 }),
                 Err(e) => Err(Failure {
                     seed,
