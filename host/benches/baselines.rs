@@ -21,7 +21,7 @@ use hwirl::{MaxEntConfig, SoftBackup, SoftReward, SoftViConfig, maxent, soft_val
 fn lm3_problem() -> (HighwayMdp, FeatureMap, Vec<f64>) {
     let config = ExperimentConfig::default();
     let demos = demonstrations(&config);
-    let pca = basis(&demos, &config.pca).expect("PCA of the 17 styles");
+    let pca = basis(&demos, &config.pca, config.test_styles).expect("PCA of the 17 styles");
     let features = FeatureMap::from_pca(&pca, true);
     let i = Style::ALL
         .iter()

@@ -15,7 +15,7 @@ use hwirl_core::style::Style;
 /// The learned reward of the paper's experiment for LM3 (a realistic sparse reward).
 fn lm3_reward(config: &ExperimentConfig) -> Reward {
     let demos = demonstrations(config);
-    let pca = basis(&demos, &config.pca).expect("pca");
+    let pca = basis(&demos, &config.pca, config.test_styles).expect("pca");
     let features = FeatureMap::from_pca(&pca, true);
     let i = Style::ALL
         .iter()
@@ -71,7 +71,7 @@ fn projection_run(c: &mut Criterion) {
     let config = ExperimentConfig::default();
     let mdp = HighwayMdp::new(config.traffic);
     let demos = demonstrations(&config);
-    let pca = basis(&demos, &config.pca).expect("pca");
+    let pca = basis(&demos, &config.pca, config.test_styles).expect("pca");
     let features = FeatureMap::from_pca(&pca, true);
     let mut g = c.benchmark_group("projection_run");
     g.sample_size(10);

@@ -14,6 +14,7 @@
 //!
 //! | module | stage | what it holds |
 //! | --- | --- | --- |
+//! | `config` | settings | the TOML form of every experiment setting: `--config` files, `--set` overrides, `config.toml`, range checks |
 //! | `io` | files | atomic outputs, the typed error for bad input files, the generic MDP folder format |
 //! | `mdp` | the problem | tabular MDPs: the factored highway and generic sparse transitions |
 //! | `solve` | planning | value iteration (MacQueen bounds), policy iteration (BiCGSTAB evaluation, modified policy iteration as fallback), exact discounted occupancies, empirical zeta |
@@ -23,7 +24,7 @@
 //! | `learn` | learners | the [`Learner`] trait, its registry ([`LEARNERS`]) and every learner: projection, max-margin, maxent, MWAL, behaviour cloning |
 //! | `eval` | scoring | one scoring function, statistics over seeds, the named seed streams, known-reward benchmarks |
 //! | `experiment` | experiments | the paper's experiment for one seed, `compare`'s runs, `train`, solve and IRL on folders |
-//! | `report` | reports | `reproduce` over seeds and its files, Table 2, `compare` over seeds and its report, figures and strips (`plots`) |
+//! | `report` | reports | `reproduce` over seeds and its files, Table 2, `compare` over seeds and its report, `sweep` over a grid of settings, figures and strips (`plots`) |
 //! | `image` | images | keys, export (quantize, pack, sign), inspect |
 //! | `flash` | flashing | the flashing client: the core's wire protocol over loopback TCP, retries, resume |
 //! | `tui` | terminal | `hwirl play` and `hwirl watch` (`tui`) |
@@ -46,6 +47,7 @@
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
+mod config;
 mod demo;
 mod eval;
 mod experiment;
@@ -63,6 +65,13 @@ mod tui;
 
 pub use hwirl_core as core;
 pub use hwirl_core::simulator::DriveSummary;
+
+// Configurations.
+pub use config::{
+    CONFIG_FILE, ConfigError, Origin as ConfigOrigin, OutputOptions, StyleSet, apply_set,
+    config_toml, load_config, parse_config, parse_value, parse_values, read_config, set_value,
+    split_set, validate as validate_config, write_config,
+};
 
 // Files.
 pub use io::files::{CsvFile, InputError, Row, write_atomically, write_bytes_atomically};
@@ -153,6 +162,9 @@ pub use report::reproduce::{ReproduceConfig, ReproduceError, reproduce};
 #[cfg(feature = "plots")]
 pub use report::strip::{
     Format as StripFormat, ROW_STEPS, RenderError, Strip, render_strip, strip_svg,
+};
+pub use report::sweep::{
+    Axis as SweepAxis, Cell as SweepCell, SweepConfig, SweepError, SweepReport, sweep,
 };
 pub use report::table2::{
     ImageReport, PAPER_D, PAPER_MEAN, PairedTest, Report as ReproduceReport, Similarity2Doc,

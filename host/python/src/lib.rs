@@ -15,6 +15,7 @@ use hwirl::core::highway::{
 use hwirl::core::simulator::Simulator as CoreSimulator;
 use hwirl::core::style::Style;
 use hwirl::{
+    apply_set, parse_config,
     DriveConfig, ExperimentConfig, ExportInput, FeatureMap, HighwayMdp, LearnSettings, LearnerRef,
     Mdp as _, OccupancyConfig, PcaParams, PolicyRef, Problem, ReproduceConfig, Reward, RoadPane,
     SoftBackup, SolveMethod, SparseMdp, TabularPolicy, UnknownMethod, ViConfig, build_image,

@@ -2,48 +2,28 @@
 
 use super::*;
 
-/// `hwirl reproduce`: the report dict `report.json` holds.
+/// `hwirl reproduce`: the report dict `report.json` holds. `config` is the text of a
+/// configuration file (TOML, as `config.toml`), `sets` are `KEY=VALUE` overrides applied
+/// after it, as `--config` and `--set` do.
 #[pyfunction]
-#[pyo3(signature = (out, seed, seeds, learner, noise, strips, images, key=None, demo_steps=None, eval_steps=None, gamma=None, variance_share=None))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (out, config=None, sets=Vec::new(), key=None))]
 pub(crate) fn reproduce(
     py: Python<'_>,
     out: PathBuf,
-    seed: u64,
-    seeds: usize,
-    learner: &str,
-    noise: f64,
-    strips: bool,
-    images: bool,
+    config: Option<&str>,
+    sets: Vec<String>,
     key: Option<PathBuf>,
-    demo_steps: Option<u32>,
-    eval_steps: Option<u32>,
-    gamma: Option<f64>,
-    variance_share: Option<f64>,
 ) -> PyResult<Py<PyAny>> {
-    let defaults = ExperimentConfig::default();
-    let gamma = gamma.unwrap_or(defaults.gamma);
-    check_gamma(gamma)?;
-    if !(0.0..=1.0).contains(&noise) {
-        return Err(value_error(format!("noise must be in [0, 1], got {noise}")));
+    let mut experiment = match config {
+        Some(text) => parse_config(text, None).map_err(value_error)?,
+        None => ExperimentConfig::default(),
+    };
+    for set in &sets {
+        experiment = apply_set(&experiment, set).map_err(value_error)?;
     }
     let config = ReproduceConfig {
-        seeds,
-        experiment: ExperimentConfig {
-            seed,
-            gamma,
-            demo_steps: demo_steps.unwrap_or(defaults.demo_steps),
-            eval_steps: eval_steps.unwrap_or(defaults.eval_steps),
-            demo_noise: noise,
-            pca: PcaParams {
-                variance_share: variance_share.unwrap_or(defaults.pca.variance_share),
-            },
-            learner: LearnerRef(parse_learner(learner).map_err(value_error)?),
-            ..defaults
-        },
+        experiment,
         out,
-        strips,
-        images,
         key,
     };
     let report = py

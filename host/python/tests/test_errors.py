@@ -66,7 +66,9 @@ def test_highway_errors():
         hwirl.highway.transitions(traffic=([0.1], [0.2]))
     with pytest.raises(ValueError):
         hwirl.highway.transitions(traffic=([1.5, 0.1, 0.1], [0.2, 0.2, 0.2]))
-    with pytest.raises(ValueError, match="--seeds must be at least 1"):
+    with pytest.raises(ValueError, match="seeds: must be at least 1"):
         hwirl.reproduce(seeds=0)
-    with pytest.raises(ValueError, match="unknown reproduce setting"):
+    with pytest.raises(ValueError, match="colour: unknown field"):
         hwirl.reproduce(colour="red")
+    with pytest.raises(ValueError, match=r"gamma: must be in \[0, 1\)"):
+        hwirl.reproduce(gamma=1.0)

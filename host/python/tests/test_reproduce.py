@@ -81,3 +81,12 @@ def test_images_export_and_inspect(reproduced, tmp_path):
         hwirl.image.export(np.full(5000, 7), keys / "hwirl.key")
     with pytest.raises(ValueError):
         hwirl.image.export(policy, tmp_path / "missing.key")
+
+
+def test_config_toml_reproduces_the_run(reproduced, tmp_path):
+    out, ours = reproduced
+    config = out / "config.toml"
+    assert "gamma = 0.999" in config.read_text()
+    again = hwirl.reproduce(config=config, out=tmp_path / "again", images=False)
+    assert means(again) == means(ours)
+    assert again["config"] == {**ours["config"], "output": {"strips": False, "images": False}}

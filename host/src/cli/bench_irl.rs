@@ -16,14 +16,23 @@ pub(crate) struct BenchIrlArgs {
     /// Expert demonstrations per problem.
     #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
     demos: u64,
-    /// Output folder for bench-irl.json and bench-irl.csv.
+    /// `--config`, `--set`: the learners' settings (`learn.*`) apply; each generated
+    /// problem has its own discount, so `gamma` does not.
+    #[command(flatten)]
+    settings: super::settings::SettingsArgs,
+    /// Output folder for bench-irl.json, bench-irl.csv and config.toml.
     #[arg(long, value_name = "DIR", default_value = "out/bench-irl")]
     out: PathBuf,
 }
 
 /// Run the command.
 pub(crate) fn run(args: BenchIrlArgs, out: &mut dyn Write) -> Result<()> {
+    let settings = args.settings.load([])?;
+    if settings.gamma != hwirl::ExperimentConfig::default().gamma {
+        bail!("gamma does not apply to bench-irl: every generated problem has its own discount");
+    }
     let mut config = hwirl::BenchConfig {
+        learn: settings.learn,
         seed: args.seed,
         seeds: args.seeds,
         episodes: usize::try_from(args.demos).context("--demos is too large")?,
@@ -38,8 +47,11 @@ pub(crate) fn run(args: BenchIrlArgs, out: &mut dyn Write) -> Result<()> {
     write_report(
         out,
         &args.out,
-        "bench-irl.json, bench-irl.csv",
+        "bench-irl.json, bench-irl.csv, config.toml",
         &report.text(),
-        |dir| report.write(dir),
+        |dir| {
+            report.write(dir)?;
+            hwirl::write_config(dir, &settings)
+        },
     )
 }

@@ -1,15 +1,18 @@
 //! Every learner on the experiment (`hwirl compare`).
 
 use super::prelude::*;
+use super::settings::{SettingsArgs, flag};
 
 #[derive(Debug, Args)]
 pub(crate) struct CompareArgs {
-    /// Number of seeds (seed, seed + 1, ...).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
-    seeds: u64,
-    /// The first seed.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    settings: SettingsArgs,
+    /// Number of seeds (seed, seed + 1, ...): the same as `--set seeds=K` (default 1).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    seeds: Option<u64>,
+    /// The first seed: the same as `--set seed=N` (default 1).
+    #[arg(long)]
+    seed: Option<u64>,
     /// Only these learners (repeat the flag; default: every learner of `hwirl learners`).
     #[arg(long = "learner", value_name = "NAME", value_parser = parse_learner, action = ArgAction::Append)]
     learners: Vec<LearnerRef>,
@@ -21,21 +24,25 @@ pub(crate) struct CompareArgs {
 /// Run the command.
 pub(crate) fn run(args: CompareArgs, out: &mut dyn Write) -> Result<()> {
     let mut config = hwirl::CompareConfig {
-        seeds: args.seeds,
+        experiment: args
+            .settings
+            .load([flag("seed", args.seed), flag("seeds", args.seeds)])?,
         ..Default::default()
     };
     if !args.learners.is_empty() {
         config.learners = args.learners;
     }
-    config.experiment.seed = args.seed;
     let bar = progress_bar(config.progress_total(), "compare");
     let report = hwirl::compare(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
     write_report(
         out,
         &args.out,
-        "compare.json, compare.csv, compare.svg",
+        "compare.json, compare.csv, compare.svg, config.toml",
         &report.text(),
-        |dir| report.write(dir),
+        |dir| {
+            report.write(dir)?;
+            hwirl::write_config(dir, &config.experiment)
+        },
     )
 }

@@ -15,18 +15,24 @@ pub(crate) struct ExportMdpArgs {
     /// Seed of that demonstration's traffic.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// `--config`, `--set`: the traffic model and the demonstration's steps and noise apply.
+    #[command(flatten)]
+    settings: super::settings::SettingsArgs,
 }
 
 /// Run the command.
 pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
-    hwirl::write_highway(&args.out, &TrafficModel::DEFAULT)
+    let settings = args.settings.load([])?;
+    hwirl::write_highway(&args.out, &settings.traffic)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     if let Some(style) = args.demo_style {
         let run = drive(
             &style,
             &DriveConfig {
                 seed: args.seed,
-                ..DriveConfig::default()
+                steps: settings.demo_steps,
+                noise: settings.demo_noise,
+                traffic: settings.traffic,
             },
         );
         let episode: Vec<(usize, usize)> = run
@@ -38,9 +44,10 @@ pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
         hwirl::write_demonstrations(&path, &[episode])
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
+    hwirl::write_config(&args.out, &settings)?;
     writeln!(
         out,
-        "wrote {}: transitions.csv, start.csv, features.csv{}",
+        "wrote {}: transitions.csv, start.csv, features.csv, config.toml{}",
         args.out.display(),
         if args.demo_style.is_some() {
             ", demonstrations.csv"

@@ -12,9 +12,10 @@ pub(crate) struct IrlArgs {
     /// Demonstrations: `episode,t,state,action`.
     #[arg(long, value_name = "FILE.csv")]
     demos: PathBuf,
-    /// Discount factor in [0, 1).
-    #[arg(long, default_value_t = IrlFolderConfig::default().gamma)]
-    gamma: f64,
+    /// `--config`, `--set`, `--gamma`: the discount and the learners' settings (`learn.*`)
+    /// apply.
+    #[command(flatten)]
+    settings: super::settings::SettingsArgs,
     /// The learner (`hwirl learners` lists them; `--algorithm` is the old name of this
     /// flag).
     #[arg(long, alias = "algorithm", value_name = "NAME", default_value = "projection", value_parser = parse_learner)]
@@ -29,13 +30,15 @@ pub(crate) struct IrlArgs {
 
 /// Run the command.
 pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
+    let settings = args.settings.load([])?;
     let config = IrlFolderConfig {
         learner: args.learner,
-        gamma: args.gamma,
+        gamma: settings.gamma,
+        learn: settings.learn,
         seed: args.seed,
-        ..IrlFolderConfig::default()
     };
     let report = hwirl::irl_folder(&args.mdp, &args.demos, &config, &args.out)?;
+    hwirl::write_config(&args.out, &settings)?;
     let t = report
         .final_t
         .map_or_else(String::new, |t| format!(", final t = {t:.3e}"));

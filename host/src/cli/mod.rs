@@ -18,9 +18,11 @@ mod learners;
 mod play;
 mod render;
 mod reproduce;
+mod settings;
 mod solve;
 mod sources;
 mod styles;
+mod sweep;
 mod train;
 mod watch;
 
@@ -112,12 +114,38 @@ pub(crate) enum Command {
     /// Reproduce the paper's experiment: 19 styles, PCA over 17, IRL with and without the
     /// importance rating; print Table 2 beside the paper's and write every figure and file.
     #[command(
-        long_about = "Reproduce the paper's experiment (Chen et al., 2010): record one         1200-step demonstration of each of the 19 styles, build the PCA basis of abstract         features from the 17 non-test styles (LM3 and RM3 held out), learn a policy for every         style with and without the importance rating, and compare each with the style's own         rule. Prints Table 2 beside the paper's means and writes into --out: table2.csv,         report.json, fig2-eigenvalues.svg, fig3-similarity.svg, policies/<STYLE>-{original,        modified,style}.csv (from the first seed) and strips/<STYLE>.svg.",
+        long_about = "Reproduce the paper's experiment (Chen et al., 2010): record one \
+        1200-step demonstration of each of the 19 styles, build the PCA basis of abstract \
+        features from the 17 non-test styles (LM3 and RM3 held out), learn a policy for every \
+        style with and without the importance rating, and compare each with the style's own \
+        rule. Prints Table 2 beside the paper's means and writes into --out: config.toml (every \
+        setting it ran with; --config reads it back), table2.csv, report.json, \
+        fig2-eigenvalues.svg, fig3-similarity.svg, policies/<STYLE>-{original,modified,style}.csv \
+        (from the first seed) and strips/<STYLE>.svg. Every setting can be changed with --config \
+        FILE and --set KEY=VALUE (dotted keys of config.toml).",
         after_help = "Examples:\n  hwirl reproduce\n  \
         hwirl reproduce --seeds 5 --out out/five-seeds\n  \
-        hwirl reproduce --learner max-margin --seed 3"
+        hwirl reproduce --learner max-margin --seed 3\n  \
+        hwirl reproduce --gamma 0.99 --set demo_steps=4800 --out out/long\n  \
+        hwirl reproduce --config out/config.toml --out out/again   # the same run again"
     )]
     Reproduce(reproduce::ReproduceArgs),
+    /// Run the experiment over a grid of one or two settings (in parallel) and write
+    /// sweep.csv, sweep.json and sweep.svg: which settings drive the importance rating's gain.
+    #[command(
+        long_about = "Run the paper's experiment over a grid of one or two settings: every \
+        value of each --vary KEY=V1,V2,... (any key of config.toml, dotted: gamma, demo_steps, \
+        demos_per_style, demo_noise, traffic.p, pca.variance_share, learn.irl.epsilon, ...) on \
+        top of --config and --set, each cell over --seeds seeds, all cells in parallel. Prints \
+        one line per cell (Table 2 means ± sd over seeds, the gain, d, the sign test) and writes \
+        sweep.csv, sweep.json (every cell's configuration and statistics), sweep.svg (similarity \
+        and gain against the swept value beside the paper's, one column per value of a second \
+        --vary) and the base config.toml into --out.",
+        after_help = "Examples:\n  hwirl sweep --vary gamma=0.9,0.95,0.99,0.999 --seeds 5 --out out/sweep-gamma\n  \
+        hwirl sweep --vary 'traffic.p=[0.1,0.15,0.2],[0.2,0.3,0.4],[0.4,0.5,0.6]' --seeds 5 --out out/sweep-traffic\n  \
+        hwirl sweep --vary demo_steps=600,1200 --vary demos_per_style=1,3 --out out/sweep-demos"
+    )]
+    Sweep(sweep::SweepArgs),
     /// Learn one style, from its built-in rule or a recorded drive, and write the policy,
     /// the learned reward and a report.
     #[command(after_help = "Examples:\n  hwirl train --style LM3 --out out/lm3\n  \
@@ -234,6 +262,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Watch(args) => watch::run(args, out),
         Command::Render(args) => render::run(args, out),
         Command::Reproduce(args) => reproduce::run(args, out),
+        Command::Sweep(args) => sweep::run(args, out),
         Command::Train(args) => train::run(args, out),
         Command::ExportMdp(args) => export_mdp::run(args, out),
         Command::Solve(args) => solve::run(args, out),

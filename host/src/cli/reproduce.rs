@@ -1,31 +1,37 @@
 //! The paper's experiment (`hwirl reproduce`).
 
-use hwirl::{ExperimentConfig, ReproduceConfig, reproduce, table_text};
+use hwirl::{ReproduceConfig, reproduce, table_text};
 
 use super::prelude::*;
+use super::settings::{SettingsArgs, flag};
 
 #[derive(Debug, Args)]
 pub(crate) struct ReproduceArgs {
-    /// First master seed (demonstrations, initial policies, evaluation drives).
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Number of seeds: seed, seed + 1, ... (means and standard deviations over them).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=1000))]
-    seeds: u64,
+    #[command(flatten)]
+    settings: SettingsArgs,
+    /// First master seed (demonstrations, initial policies, evaluation drives); the same
+    /// as `--set seed=N` (default 1).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Number of seeds: seed, seed + 1, ... (means and standard deviations over them);
+    /// the same as `--set seeds=K` (default 1).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    seeds: Option<u64>,
     /// Output folder.
     #[arg(long, default_value = "out")]
     out: PathBuf,
     /// The learner (`hwirl learners` lists them; `--algorithm` is the old name of this
-    /// flag).
-    #[arg(long, alias = "algorithm", value_name = "NAME", default_value = "projection", value_parser = parse_learner)]
-    learner: LearnerRef,
-    /// Probability of a random action in the demonstrations (human imperfection).
-    #[arg(long, default_value_t = 0.0, value_parser = parse_probability)]
-    noise: f64,
-    /// Do not draw the per-style time-space strips.
+    /// flag); the same as `--set learner=NAME` (default projection).
+    #[arg(long, alias = "algorithm", value_name = "NAME", value_parser = parse_learner)]
+    learner: Option<LearnerRef>,
+    /// Probability of a random action in the demonstrations (human imperfection); the
+    /// same as `--set demo_noise=P` (default 0).
+    #[arg(long, value_parser = parse_probability)]
+    noise: Option<f64>,
+    /// Do not draw the per-style time-space strips (`--set output.strips=false`).
     #[arg(long)]
     no_strips: bool,
-    /// Do not export signed images of the learned policies.
+    /// Do not export signed images of the learned policies (`--set output.images=false`).
     #[arg(long)]
     no_images: bool,
     /// Secret key that signs the images (default: OUT/keys/hwirl.key, generated if missing).
@@ -35,28 +41,21 @@ pub(crate) struct ReproduceArgs {
 
 /// Run the command.
 pub(crate) fn run(args: ReproduceArgs, out: &mut dyn Write) -> Result<()> {
+    let experiment = args.settings.load([
+        flag("seed", args.seed),
+        flag("seeds", args.seeds),
+        flag("learner", args.learner.map(LearnerRef::name)),
+        flag("demo_noise", args.noise),
+        args.no_strips.then(|| "output.strips=false".to_owned()),
+        args.no_images.then(|| "output.images=false".to_owned()),
+    ])?;
     let config = ReproduceConfig {
-        seeds: args.seeds as usize,
-        experiment: ExperimentConfig {
-            seed: args.seed,
-            demo_noise: args.noise,
-            learner: args.learner,
-            ..ExperimentConfig::default()
-        },
+        experiment,
         out: args.out.clone(),
-        strips: !args.no_strips,
-        images: !args.no_images,
         key: args.key.clone(),
     };
-    let jobs = args.seeds * 2 * Style::ALL.len() as u64;
-    // Drawn on stderr only when it is a terminal: piped output is just the result.
-    let bar = indicatif::ProgressBar::new(jobs).with_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} policies learned",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
-    );
+    let jobs = experiment.seeds as u64 * 2 * Style::ALL.len() as u64;
+    let bar = progress_bar(jobs, "policies learned");
     let report = reproduce(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
     write!(out, "{}", table_text(&report))?;

@@ -1,6 +1,6 @@
 //! Learning one style (`hwirl train`).
 
-use hwirl::{ExperimentConfig, Expert, train};
+use hwirl::{Expert, train};
 
 use super::prelude::*;
 
@@ -19,23 +19,25 @@ pub(crate) struct TrainArgs {
     no_importance: bool,
     /// The learner (`hwirl learners` lists them; `--algorithm` is the old name of this
     /// flag).
-    #[arg(long, alias = "algorithm", value_name = "NAME", default_value = "projection", value_parser = parse_learner)]
-    learner: LearnerRef,
-    /// Master seed of the demonstrations that make the PCA basis.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
-    /// Output folder: policy.csv, reward.csv, report.json.
+    #[arg(long, alias = "algorithm", value_name = "NAME", value_parser = parse_learner)]
+    learner: Option<LearnerRef>,
+    /// Master seed of the demonstrations that make the PCA basis (default 1).
+    #[arg(long)]
+    seed: Option<u64>,
+    #[command(flatten)]
+    settings: super::settings::SettingsArgs,
+    /// Output folder: policy.csv, reward.csv, report.json, config.toml.
     #[arg(long)]
     out: PathBuf,
 }
 
 /// Run the command.
 pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
-    let config = ExperimentConfig {
-        seed: args.seed,
-        learner: args.learner,
-        ..ExperimentConfig::default()
-    };
+    use super::settings::flag;
+    let config = args.settings.load([
+        flag("seed", args.seed),
+        flag("learner", args.learner.map(LearnerRef::name)),
+    ])?;
     let expert = match &args.demo {
         Some(path) => Expert::Recording {
             trajectory: hwirl::read_trajectory_csv(path)?,
@@ -56,7 +58,7 @@ pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
             || format!("the {} rule", trained.style.map_or("?", Style::name)),
             |p| p.display().to_string()
         ),
-        args.learner.name(),
+        config.learner.name(),
         if args.no_importance {
             "without importance"
         } else {

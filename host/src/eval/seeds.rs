@@ -11,6 +11,9 @@
 //! | [`evaluation_drive`] | `2000 + i` | the traffic of the long evaluation drive of style `i` and of its learned policies |
 //! | [`driver_noise`] | `0x6e6f697365` ("noise") | a drive's random actions, apart from its traffic |
 //!
+//! A style with several demonstrations drives the first with [`demonstration`]'s seed `t`
+//! and the `k`-th further one with [`further_demonstration`]`(t, k)`: stream `k` of `t`.
+//!
 //! The known-reward benchmark (`hwirl bench-irl`) generates problem instance `s` from seed
 //! `s` itself and samples its expert demonstrations with [`bench_demonstrations`].
 //!
@@ -39,6 +42,12 @@ pub fn derived(seed: u64, stream: u64) -> u64 {
 /// The traffic seed of style `style`'s demonstration.
 pub fn demonstration(seed: u64, style: usize) -> u64 {
     derived(seed, style as u64)
+}
+
+/// The traffic seed of the `k`-th further demonstration (`k >= 1`) of a style whose first
+/// demonstration has traffic seed `first`.
+pub fn further_demonstration(first: u64, k: u64) -> u64 {
+    derived(first, k)
 }
 
 /// The seed of a learner's random draws for style `style`.

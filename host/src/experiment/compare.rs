@@ -87,8 +87,6 @@ pub struct CompareConfig {
     /// The experiment (its `seed` is the first seed; seeds `seed..seed + seeds` run; its
     /// `learn` settings are every learner's; its `learner` is not used).
     pub experiment: ExperimentConfig,
-    /// Number of seeds.
-    pub seeds: u64,
     /// The learners compared (default: the whole registry).
     pub learners: Vec<LearnerRef>,
 }
@@ -97,7 +95,6 @@ impl Default for CompareConfig {
     fn default() -> Self {
         CompareConfig {
             experiment: ExperimentConfig::default(),
-            seeds: 1,
             learners: LEARNERS.iter().map(|&l| LearnerRef(l)).collect(),
         }
     }
@@ -111,7 +108,7 @@ impl CompareConfig {
 
     /// Number of progress ticks of [`compare`]: one per (seed, style, entry).
     pub fn progress_total(&self) -> u64 {
-        self.seeds * (Style::ALL.len() * self.entries().len()) as u64
+        self.experiment.seeds as u64 * (Style::ALL.len() * self.entries().len()) as u64
     }
 }
 
@@ -225,7 +222,8 @@ pub fn compare_seed(
     let seed = experiment.seed;
     let mdp = HighwayMdp::new(experiment.traffic);
     let demos = demonstrations(experiment);
-    let pca = basis(&demos, &experiment.pca).map_err(|error| CompareError::Pca { seed, error })?;
+    let pca = basis(&demos, &experiment.pca, experiment.test_styles)
+        .map_err(|error| CompareError::Pca { seed, error })?;
     let maps = feature_maps(&pca);
     let weights: Vec<Vec<f64>> = Style::ALL
         .par_iter()

@@ -23,8 +23,9 @@ pub(crate) mod train;
 use hwirl_core::highway::{ACTIONS, PAIRS, TrafficModel};
 use hwirl_core::style::Style;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
+use crate::config::{OutputOptions, StyleSet};
 use crate::demo::drive::{DriveConfig, Step, drive};
 use crate::eval::score::{Similarity, evaluate, score, visit_weights};
 use crate::eval::seeds;
@@ -38,44 +39,64 @@ use crate::policy::TabularPolicy;
 use crate::solve::empirical_zeta;
 use hwirl_core::simulator::DriveSummary;
 
-/// Everything the experiment runs with.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+/// Everything the experiment runs with: the one source of its settings. Its TOML form
+/// ([`crate::config`]) is what `--config` files hold and `config.toml` records; the keys
+/// are the field names below (tables for `traffic`, `pca`, `learn`, `output`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ExperimentConfig {
     /// Master seed: demonstrations, initial policies and evaluation drives derive from it
-    /// ([`crate::eval::seeds`]).
+    /// ([`crate::eval::seeds`]). A run over several seeds starts at this one.
     pub seed: u64,
-    /// Discount factor of the MDP, of every zeta and of the learners. Default 0.999: a
-    /// horizon of 1000 steps, about the length of one 1200-step demonstration, so that
-    /// every step of it counts.
+    /// Number of seeds a command runs: `seed, seed + 1, ..., seed + seeds - 1` (one run of
+    /// [`run_seed`] is always the one seed `seed`). Default 1.
+    pub seeds: usize,
+    /// Discount factor of the MDP, of every zeta and of the learners, in `[0, 1)`.
+    /// Default 0.999: a horizon of 1000 steps, about the length of one 1200-step
+    /// demonstration, so that every step of it counts.
     pub gamma: f64,
     /// Length of each demonstration (the paper: 1200 steps, 2 minutes at 10 Hz).
     pub demo_steps: u32,
-    /// Length of the evaluation drive of every learned policy and style.
-    pub eval_steps: u32,
+    /// Demonstrations per style (default 1, as in the paper); with more, the style's zeta
+    /// is the visit frequency over all of them (each weighs the same) and learners that
+    /// read demonstrations get all of them.
+    pub demos_per_style: u32,
     /// Probability of a random action in the demonstrations (0: the rules exactly).
     pub demo_noise: f64,
-    /// PCA parameters.
-    pub pca: PcaParams,
+    /// Length of the evaluation drive of every learned policy and style.
+    pub eval_steps: u32,
+    /// The styles held out of the PCA basis (default the paper's LM3 and RM3); they are
+    /// learned and scored like the others.
+    pub test_styles: StyleSet,
     /// The learner (default: the projection method, the paper's).
     pub learner: LearnerRef,
+    /// The traffic model: `p` (arrival) and `v` (closing) per road lane 1, 2, 3.
+    #[serde(with = "crate::config::traffic")]
+    pub traffic: TrafficModel,
+    /// PCA parameters.
+    pub pca: PcaParams,
     /// Every learner's settings (gamma and seed come from this configuration).
     pub learn: Settings,
-    /// The traffic model.
-    pub traffic: TrafficModel,
+    /// What a run writes besides its report.
+    pub output: OutputOptions,
 }
 
 impl Default for ExperimentConfig {
     fn default() -> Self {
         ExperimentConfig {
             seed: 1,
+            seeds: 1,
             gamma: 0.999,
             demo_steps: 1200,
-            eval_steps: 12_000,
+            demos_per_style: 1,
             demo_noise: 0.0,
-            pca: PcaParams::default(),
+            eval_steps: 12_000,
+            test_styles: StyleSet::paper(),
             learner: LearnerRef::default(),
-            learn: Settings::default(),
             traffic: TrafficModel::DEFAULT,
+            pca: PcaParams::default(),
+            learn: Settings::default(),
+            output: OutputOptions::default(),
         }
     }
 }
@@ -85,9 +106,10 @@ impl ExperimentConfig {
     /// learned policy, in a layout fixed on purpose, so that a fingerprint (and an image's
     /// bytes) depends on what was trained, not on how this struct is laid out: `seed`,
     /// `demo_steps`, `eval_steps`, `demo_noise`, `pca`, `irl` (the learner's name as
-    /// `algorithm`, `gamma`, then the projection and max-margin settings), `traffic`; and
-    /// for a learner with settings of its own, those (`settings`, from
-    /// [`Learner::settings_record`]).
+    /// `algorithm`, `gamma`, then the projection and max-margin settings), `traffic`; for
+    /// a learner with settings of its own, those (`settings`, from
+    /// [`Learner::settings_record`]); and `demos_per_style` and `test_styles` where they
+    /// are not the defaults. (`seeds` and `output` decide no policy.)
     pub fn fingerprint_record(&self) -> impl Serialize + '_ {
         #[derive(Serialize)]
         struct Irl<'a> {
@@ -110,6 +132,12 @@ impl ExperimentConfig {
             traffic: &'a TrafficModel,
             #[serde(skip_serializing_if = "Option::is_none")]
             settings: Option<serde_json::Value>,
+            // Settings added later, recorded only when not the default, so that
+            // fingerprints of default runs stay what they were.
+            #[serde(skip_serializing_if = "Option::is_none")]
+            demos_per_style: Option<u32>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            test_styles: Option<StyleSet>,
         }
         let irl = &self.learn.irl;
         Record {
@@ -129,6 +157,8 @@ impl ExperimentConfig {
             },
             traffic: &self.traffic,
             settings: self.learner.get().settings_record(&self.learn),
+            demos_per_style: (self.demos_per_style != 1).then_some(self.demos_per_style),
+            test_styles: (self.test_styles != StyleSet::paper()).then_some(self.test_styles),
         }
     }
 }
@@ -151,21 +181,32 @@ pub enum ExperimentError {
     },
 }
 
-/// One demonstration: a style's drive and its zeta.
+/// A style's demonstration: its drive (or drives, [`ExperimentConfig::demos_per_style`])
+/// and their zeta.
 #[derive(Debug, Clone)]
 pub struct Demonstration {
     /// The style.
     pub style: Style,
-    /// The drive.
+    /// The (first) drive.
     pub trajectory: Vec<Step>,
-    /// Its discounted, normalized state-action visit frequency.
+    /// The further drives when a style has more than one demonstration (empty by default).
+    pub more: Vec<Vec<Step>>,
+    /// The discounted, normalized state-action visit frequency of all of its drives.
     pub zeta: Vec<f64>,
 }
 
 impl Demonstration {
-    /// The drive as one episode of `(state, action)` indices, as learners take it.
+    /// The first drive as one episode of `(state, action)` indices, as learners take it.
     pub fn episode(&self) -> Vec<(usize, usize)> {
         episode_of(&self.trajectory)
+    }
+
+    /// Every drive as an episode of `(state, action)` indices.
+    pub fn episodes(&self) -> Vec<Vec<(usize, usize)>> {
+        std::iter::once(&self.trajectory)
+            .chain(&self.more)
+            .map(|t| episode_of(t))
+            .collect()
     }
 }
 
@@ -177,21 +218,42 @@ pub fn episode_of(trajectory: &[Step]) -> Vec<(usize, usize)> {
         .collect()
 }
 
-/// Record one demonstration of `style` and its zeta.
+/// Record the demonstration of `style` and its zeta: one drive with traffic seed
+/// `traffic_seed`, and with [`ExperimentConfig::demos_per_style`] `k > 1` the drives of
+/// [`seeds::further_demonstration`]`(traffic_seed, 1..k)` too.
 pub fn demonstrate(style: Style, config: &ExperimentConfig, traffic_seed: u64) -> Demonstration {
-    let run = drive(
-        &style,
-        &DriveConfig {
-            steps: config.demo_steps,
-            seed: traffic_seed,
-            noise: config.demo_noise,
-            traffic: config.traffic,
-        },
-    );
-    let zeta = zeta_of(&run.trajectory, config.gamma);
+    let run = |seed| {
+        drive(
+            &style,
+            &DriveConfig {
+                steps: config.demo_steps,
+                seed,
+                noise: config.demo_noise,
+                traffic: config.traffic,
+            },
+        )
+        .trajectory
+    };
+    let trajectory = run(traffic_seed);
+    let more: Vec<Vec<Step>> = (1..u64::from(config.demos_per_style.max(1)))
+        .map(|k| run(seeds::further_demonstration(traffic_seed, k)))
+        .collect();
+    let zeta = if more.is_empty() {
+        zeta_of(&trajectory, config.gamma)
+    } else {
+        empirical_zeta(
+            std::iter::once(&trajectory)
+                .chain(&more)
+                .map(|t| episode_of(t)),
+            ACTIONS,
+            PAIRS,
+            config.gamma,
+        )
+    };
     Demonstration {
         style,
-        trajectory: run.trajectory,
+        trajectory,
+        more,
         zeta,
     }
 }
@@ -210,11 +272,15 @@ pub fn demonstrations(config: &ExperimentConfig) -> Vec<Demonstration> {
         .collect()
 }
 
-/// The PCA basis from the demonstrations of the non-test styles.
-pub fn basis(demos: &[Demonstration], params: &PcaParams) -> Result<Pca, PcaError> {
+/// The PCA basis from the demonstrations of the styles that are not test styles.
+pub fn basis(
+    demos: &[Demonstration],
+    params: &PcaParams,
+    test_styles: StyleSet,
+) -> Result<Pca, PcaError> {
     let samples: Vec<Vec<f64>> = demos
         .iter()
-        .filter(|d| !d.style.is_test_style())
+        .filter(|d| !test_styles.contains(d.style))
         .map(|d| d.zeta.clone())
         .collect();
     params.fit(&samples)
@@ -265,7 +331,7 @@ pub fn learn_style(
     learner: &dyn Learner,
 ) -> Result<LearnedStyle, LearnError> {
     let mu_e = features.expectation(&demo.zeta);
-    let episodes = [demo.episode()];
+    let episodes = demo.episodes();
     let problem = Problem::new(mdp, features, &mu_e, config.gamma)
         .with_demos(&episodes)
         .with_state_distance(&highway_index_distance)
@@ -337,7 +403,7 @@ pub fn run_seed(
 ) -> Result<SeedResult, ExperimentError> {
     let mdp = HighwayMdp::new(config.traffic);
     let demos = demonstrations(config);
-    let pca = basis(&demos, &config.pca)?;
+    let pca = basis(&demos, &config.pca, config.test_styles)?;
     let maps = feature_maps(&pca);
     let jobs: Vec<(usize, usize)> = (0..Style::ALL.len())
         .flat_map(|i| [(i, 0), (i, 1)])
@@ -367,7 +433,7 @@ pub fn run_seed(
         let modified = learned.next().expect("two jobs per style")?;
         styles.push(StyleResult {
             style,
-            test_style: style.is_test_style(),
+            test_style: config.test_styles.contains(style),
             original,
             modified,
             own_drive: own_drive(style, i, config),

@@ -120,7 +120,7 @@ pub fn train(
 ) -> Result<Trained, TrainError> {
     let mdp = HighwayMdp::new(config.traffic);
     let demos = demonstrations(config);
-    let pca = basis(&demos, &config.pca)?;
+    let pca = basis(&demos, &config.pca, config.test_styles)?;
     let features = FeatureMap::from_pca(&pca, importance);
     let (zeta, index) = match expert {
         Expert::Style(style) => {
@@ -406,6 +406,8 @@ impl Trained {
         let j = dir.join("report.json");
         let json = serde_json::to_string_pretty(&self.report()).unwrap_or_default();
         write_bytes_atomically(&j, json.as_bytes()).map_err(err(j.clone()))?;
+        let c = dir.join(crate::config::CONFIG_FILE);
+        crate::config::write_config(dir, &self.config).map_err(err(c))?;
         Ok(())
     }
 }

@@ -50,7 +50,8 @@ impl Algorithm {
 }
 
 /// Settings of an IRL run. The defaults are the documented ones of hwirl.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct IrlConfig {
     /// Discount factor of the MDP. Default 0.999: a horizon of 1000 steps, about the
     /// length of one 1200-step demonstration, so that every step of it counts.

@@ -134,7 +134,8 @@ impl<'a> Problem<'a> {
 
 /// The settings of every learner, each learner reading its own part. The discount and the
 /// seed come from the [`Problem`]: the `gamma` and `seed` fields inside are replaced.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct Settings {
     /// Projection and max-margin.
     pub irl: IrlConfig,

@@ -81,7 +81,8 @@ use crate::learn::{Diagnostics, LearnError, Learned, Learner, Problem, Settings,
 use crate::mdp::Mdp;
 
 /// Settings of an MWAL run. The defaults are the documented ones of hwirl.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct MwalConfig {
     /// Discount factor of the MDP. Default 0.999, as [`IrlConfig::gamma`].
     /// As a [`crate::Learner`] the discount comes from the problem, so it is not written
@@ -675,7 +676,7 @@ mod tests {
         let config = ExperimentConfig::default();
         let mdp = HighwayMdp::new(config.traffic);
         let demos = demonstrations(&config);
-        let pca = basis(&demos, &config.pca).unwrap();
+        let pca = basis(&demos, &config.pca, config.test_styles).unwrap();
         let i = Style::ALL.iter().position(|&s| s == Style::LM3).unwrap();
         let truth = TabularPolicy::from_policy(&Style::LM3);
         let similarity = |p: &[u8]| {

@@ -82,6 +82,15 @@ impl Serialize for LearnerRef {
     }
 }
 
+impl<'de> serde::Deserialize<'de> for LearnerRef {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let name = String::deserialize(d)?;
+        parse_learner(&name)
+            .map(LearnerRef)
+            .map_err(serde::de::Error::custom)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -112,7 +112,7 @@ pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareRep
         .enumerate()
         .map(|(i, &style)| StyleStats {
             style,
-            test_style: style.is_test_style(),
+            test_style: config.experiment.test_styles.contains(style),
             own_collision_rate: Stat::of(
                 &seeds
                     .iter()
@@ -183,7 +183,7 @@ pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareRep
     }
 }
 
-/// Run the whole comparison: `config.seeds` seeds from `config.experiment.seed`;
+/// Run the whole comparison: `config.experiment.seeds` seeds from `config.experiment.seed`;
 /// `progress` is called once per finished (seed, style, entry).
 ///
 /// # Errors
@@ -192,7 +192,7 @@ pub fn compare(
     config: &CompareConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<CompareReport, CompareError> {
-    if config.seeds == 0 {
+    if config.experiment.seeds == 0 {
         return Err(CompareError::Config("at least one seed".into()));
     }
     if config.learners.is_empty() {
@@ -200,7 +200,7 @@ pub fn compare(
     }
     let first = config.experiment.seed;
     let mut seeds = Vec::new();
-    for k in 0..config.seeds {
+    for k in 0..config.experiment.seeds as u64 {
         let mut c = config.clone();
         c.experiment.seed = first.wrapping_add(k);
         seeds.push(compare_seed(&c, progress)?);
@@ -495,10 +495,8 @@ mod tests {
 
     #[test]
     fn summaries_are_means_and_sample_sds_over_seeds() {
-        let config = CompareConfig {
-            seeds: 2,
-            ..CompareConfig::default()
-        };
+        let mut config = CompareConfig::default();
+        config.experiment.seeds = 2;
         let report = summarize(&config, &[seed_of(1, 0.0), seed_of(2, 0.1)]);
         assert_eq!(report.seeds, vec![1, 2]);
         let lm3 = &report.styles[10];

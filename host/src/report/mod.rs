@@ -7,6 +7,8 @@
 //! | [`reproduce`] | `hwirl reproduce`: the seeds, then every file (report, figures, policies, strips, images) |
 //! | [`table2`] | `report.json`, `table2.csv` and the text of `hwirl reproduce` |
 //! | [`compare`] | `hwirl compare` over seeds: statistics, text, CSV, JSON and the bar chart |
+//! | [`sweep`] | `hwirl sweep`: the experiment over a grid of one or two settings, its CSV, JSON and figure |
+//! | [`sweep_figure`] | `sweep.svg`: similarity and gain against the swept value (`plots`) |
 //! | [`figures`] | report figures as SVG: bar charts, the paper's Fig. 2 and 3 (`plots`) |
 //! | [`strip`] | time-space strips of drives as SVG or GIF (`plots`) |
 
@@ -16,4 +18,7 @@ pub(crate) mod figures;
 pub(crate) mod reproduce;
 #[cfg(feature = "plots")]
 pub(crate) mod strip;
+pub(crate) mod sweep;
+#[cfg(feature = "plots")]
+pub(crate) mod sweep_figure;
 pub(crate) mod table2;

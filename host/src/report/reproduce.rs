@@ -1,5 +1,6 @@
 //! `hwirl reproduce`: the paper's experiment over one or more seeds, and every file needed
-//! to check it: `report.json` and `table2.csv` (built by [`crate::report::table2`]), the
+//! to check it: `config.toml` (the configuration it ran with; `--config` reads it back),
+//! `report.json` and `table2.csv` (built by [`crate::report::table2`]), the
 //! figures, the learned policies, one time-space strip per style and signed images of
 //! every learned policy.
 
@@ -19,16 +20,11 @@ use crate::report::table2::{ImageReport, Report, summarize, table_csv};
 /// What `hwirl reproduce` runs with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReproduceConfig {
-    /// Seeds `seed, seed + 1, ..., seed + seeds - 1` are run.
-    pub seeds: usize,
-    /// The experiment (its `seed` is the first seed).
+    /// The experiment: seeds `seed, seed + 1, ..., seed + seeds - 1` are run; its
+    /// `output` says whether strips and images are written.
     pub experiment: ExperimentConfig,
     /// Output folder.
     pub out: PathBuf,
-    /// Whether to draw one time-space strip per style beside its learned policy.
-    pub strips: bool,
-    /// Whether to export a signed image of every learned policy (first seed).
-    pub images: bool,
     /// The secret key that signs them; `None`: `<out>/keys/hwirl.key`, generated if missing.
     pub key: Option<PathBuf>,
 }
@@ -90,13 +86,14 @@ pub fn reproduce(
     config: &ReproduceConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Report, ReproduceError> {
-    if config.seeds == 0 {
+    let seeds = config.experiment.seeds;
+    if seeds == 0 {
         return Err(ReproduceError::NoSeeds);
     }
     let first = config.experiment.seed;
-    let mut results = Vec::with_capacity(config.seeds);
-    let mut seconds = Vec::with_capacity(config.seeds);
-    for k in 0..config.seeds as u64 {
+    let mut results = Vec::with_capacity(seeds);
+    let mut seconds = Vec::with_capacity(seeds);
+    for k in 0..seeds as u64 {
         let experiment = ExperimentConfig {
             seed: first.wrapping_add(k),
             ..config.experiment
@@ -108,7 +105,7 @@ pub fn reproduce(
     let mut report = summarize(&config.experiment, &results, seconds);
     // A learner without a reward has no reward or projection section to export; its
     // policies are in policies/ (and `hwirl export --policy` packs one).
-    if config.images && config.experiment.learner.get().learns_reward() {
+    if config.experiment.output.images && config.experiment.learner.get().learns_reward() {
         report.images = export_images(config, &results[0])?;
     }
     write_outputs(config, &report, &results[0])?;
@@ -233,13 +230,17 @@ fn export_images(
         .collect()
 }
 
-/// Write table2.csv, report.json, the figures, the policies and the strips.
+/// Write config.toml, table2.csv, report.json, the figures, the policies and the strips.
 fn write_outputs(
     config: &ReproduceConfig,
     report: &Report,
     first: &SeedResult,
 ) -> Result<(), ReproduceError> {
     let out = &config.out;
+    write(
+        &out.join(crate::config::CONFIG_FILE),
+        crate::config::config_toml(&config.experiment).as_bytes(),
+    )?;
     write(&out.join("table2.csv"), table_csv(report).as_bytes())?;
     let json =
         serde_json::to_string_pretty(report).map_err(|e| ReproduceError::Draw(e.to_string()))?;
@@ -272,7 +273,7 @@ fn write_outputs(
         save("style", &TabularPolicy::from_policy(&s.style))?;
     }
     #[cfg(feature = "plots")]
-    if config.strips {
+    if config.experiment.output.strips {
         write_strips(&out.join("strips"), first)?;
     }
     Ok(())

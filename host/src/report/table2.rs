@@ -268,7 +268,7 @@ pub fn summarize(config: &ExperimentConfig, results: &[SeedResult], seconds: Vec
         .enumerate()
         .map(|(i, &style)| StyleReport {
             style: style.name().to_owned(),
-            test_style: style.is_test_style(),
+            test_style: config.test_styles.contains(style),
             original: variant_report(results, i, false),
             modified: variant_report(results, i, true),
             style_drive: pooled(results.iter().map(|r| &r.styles[i].own_drive)),

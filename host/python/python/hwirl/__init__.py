@@ -320,44 +320,71 @@ def learn(
     return _native.learn(mdp, eps, float(gamma), str(learner), **kwargs)
 
 
-def reproduce(config: Mapping[str, Any] | None = None, **overrides: Any) -> dict[str, Any]:
+#: Older keyword names of :func:`reproduce` and the configuration key each one sets.
+_REPRODUCE_ALIASES = {
+    "noise": "demo_noise",
+    "variance_share": "pca.variance_share",
+    "strips": "output.strips",
+    "images": "output.images",
+}
+
+
+def _toml_value(value: Any) -> str:
+    """A Python value as a TOML value (what ``--set KEY=VALUE`` takes after the ``=``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, (str, os.PathLike)):
+        text = os.fspath(value)
+        return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise ValueError(f"cannot write {value!r} as a setting")
+
+
+def _settings(prefix: str, values: Mapping[str, Any]) -> list[str]:
+    """``KEY=VALUE`` overrides of a (nested) mapping of settings, keys dotted."""
+    sets = []
+    for name, value in values.items():
+        key = f"{prefix}{_REPRODUCE_ALIASES.get(name, name) if not prefix else name}"
+        if isinstance(value, Mapping):
+            sets.extend(_settings(f"{key}.", value))
+        else:
+            sets.append(f"{key}={_toml_value(value)}")
+    return sets
+
+
+def reproduce(config: Mapping[str, Any] | str | os.PathLike | None = None, **overrides: Any) -> dict[str, Any]:
     """Run the paper's experiment, as ``hwirl reproduce``, and return its report.
 
-    The returned dict is exactly what ``report.json`` holds. Settings (in ``config`` or as
-    keyword arguments, keywords winning): ``seed`` (1), ``seeds`` (1), ``learner``
-    ("projection"), ``noise`` (0.0), ``out`` (a temporary folder, removed afterwards,
-    unless given), ``strips`` (False: this module draws no figures), ``images`` (True),
-    ``key`` (the signing key file), ``demo_steps`` (1200), ``eval_steps`` (12000),
-    ``gamma`` (0.999), ``variance_share`` (0.999).
+    The returned dict is exactly what ``report.json`` holds. ``config`` is a configuration
+    file (a path to TOML, such as the ``config.toml`` every run writes) or a dict of
+    settings; keyword arguments override it. Settings are the keys of ``config.toml``
+    (``seed``, ``seeds``, ``gamma``, ``demo_steps``, ``demos_per_style``, ``demo_noise``,
+    ``eval_steps``, ``test_styles``, ``learner``, ``traffic={"p": [...], "v": [...]}``,
+    ``pca``, ``learn``, ``output``; nested dicts or dotted names such as
+    ``**{"learn.irl.epsilon": 0.02}``), with the older names ``noise`` (``demo_noise``),
+    ``variance_share`` (``pca.variance_share``), ``strips`` and ``images``
+    (``output.*``); besides them ``out`` (a temporary folder, removed afterwards, unless
+    given) and ``key`` (the signing key file). Unlike the command, strips are off unless
+    asked for (this module draws no figures). Unknown keys and values out of range raise
+    ``ValueError`` naming the key.
     """
-    settings: dict[str, Any] = dict(config or {})
+    text = None
+    settings: dict[str, Any] = {"strips": False}
+    if isinstance(config, (str, os.PathLike)):
+        with open(config, encoding="utf-8") as f:
+            text = f.read()
+        settings = {}
+    elif config is not None:
+        settings.update(config)
     settings.update(overrides)
-    known = {"seed", "seeds", "learner", "noise", "out", "strips", "images", "key",
-             "demo_steps", "eval_steps", "gamma", "variance_share"}
-    unknown = sorted(set(settings) - known)
-    if unknown:
-        raise ValueError(f"unknown reproduce setting(s) {', '.join(unknown)} (settings: {', '.join(sorted(known))})")
-    seeds = int(settings.pop("seeds", 1))
-    if seeds < 1:
-        raise ValueError("--seeds must be at least 1")
-    args = dict(
-        seed=int(settings.pop("seed", 1)),
-        seeds=seeds,
-        learner=str(settings.pop("learner", "projection")),
-        noise=float(settings.pop("noise", 0.0)),
-        strips=bool(settings.pop("strips", False)),
-        images=bool(settings.pop("images", True)),
-    )
-    key = settings.pop("key", None)
-    args["key"] = None if key is None else os.fspath(key)
-    for name in ("demo_steps", "eval_steps"):
-        if name in settings:
-            args[name] = int(settings.pop(name))
-    for name in ("gamma", "variance_share"):
-        if name in settings:
-            args[name] = float(settings.pop(name))
     out = settings.pop("out", None)
+    key = settings.pop("key", None)
+    sets = _settings("", settings)
+    key = None if key is None else os.fspath(key)
     if out is not None:
-        return _native.reproduce(os.fspath(out), **args)
+        return _native.reproduce(os.fspath(out), text, sets, key)
     with tempfile.TemporaryDirectory(prefix="hwirl-reproduce-") as tmp:
-        return _native.reproduce(tmp, **args)
+        return _native.reproduce(tmp, text, sets, key)

@@ -51,17 +51,9 @@ def rule_policy(name: str) -> _I: ...
 def drive(policy: _I, steps: int, seed: int, noise: float = 0.0, traffic: _Traffic = None) -> dict[str, Any]: ...
 def reproduce(
     out: str,
-    seed: int,
-    seeds: int,
-    learner: str,
-    noise: float,
-    strips: bool,
-    images: bool,
+    config: Optional[str] = None,
+    sets: Sequence[str] = (),
     key: Optional[str] = None,
-    demo_steps: Optional[int] = None,
-    eval_steps: Optional[int] = None,
-    gamma: Optional[float] = None,
-    variance_share: Optional[float] = None,
 ) -> dict[str, Any]: ...
 def export_image(policy: _I, key_file: str, style: str, sequence: int, reward: Optional[_F] = None) -> bytes: ...
 def inspect(bytes: bytes, public_key_file: Optional[str] = None) -> dict[str, Any]: ...

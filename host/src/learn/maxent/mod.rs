@@ -68,7 +68,8 @@ pub use soft::{
 };
 
 /// Settings of [`maxent`]. The defaults are the documented ones of hwirl.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct MaxEntConfig {
     /// Discount factor. Default 0.999, as for projection and max-margin.
     /// As a [`crate::Learner`] the discount comes from the problem, so it is not written

@@ -1,0 +1,430 @@
+//! `hwirl sweep`: the paper's experiment over a grid of one or two settings, to see which
+//! of them drive the importance rating's gain.
+//!
+//! Every cell of the grid is the base configuration with the swept keys set (as
+//! `--set KEY=VALUE` would, so every value is checked and an error names the key); every
+//! cell runs over the same seeds `seed..seed + seeds`. All (cell, seed) runs go in
+//! parallel (each is deterministic in its seed, so the result does not depend on the
+//! order). Per cell the report holds its configuration, d, the Table 2 means (original and
+//! modified, over all states and visit-weighted) as mean ± sd over seeds, the gain
+//! (modified minus original, per seed) and the tests of "modified beats original" of
+//! [`crate::report::table2`]; `sweep.csv`, `sweep.json` and `sweep.svg`
+//! ([`crate::report::sweep_figure`]) are written atomically.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::config::{ConfigError, parse_values, set_value, write_config};
+use crate::eval::stats::Stat;
+use crate::experiment::{ExperimentConfig, ExperimentError, SeedResult, run_seed};
+use crate::io::files::write_bytes_atomically;
+use crate::report::table2::{
+    PAPER_D, PAPER_MEAN, PairedTest, SimilarityStats, Variants, summarize,
+};
+
+/// One swept setting: a dotted key and its values.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Axis {
+    /// The dotted key (`gamma`, `traffic.p`, ...).
+    pub key: String,
+    /// Its values, as TOML values.
+    #[serde(skip)]
+    pub values: Vec<toml::Value>,
+    /// The values as written in reports (TOML syntax: `0.99`, `[0.1, 0.2, 0.3]`).
+    pub labels: Vec<String>,
+}
+
+impl Axis {
+    /// An axis from `KEY=V1,V2,...` (`traffic.p=[0.1,0.2,0.3],[0.2,0.3,0.4]` for list
+    /// values).
+    ///
+    /// # Errors
+    /// A message when there is no `=`, no key or no value.
+    pub fn parse(vary: &str) -> Result<Axis, String> {
+        let (key, values) = crate::config::split_set(vary)?;
+        let values = parse_values(values);
+        if values.is_empty() || values.iter().any(|v| v.as_str() == Some("")) {
+            return Err(format!("{key}: no value to sweep in {vary:?}"));
+        }
+        let labels = values.iter().map(label).collect();
+        Ok(Axis {
+            key: key.to_owned(),
+            values,
+            labels,
+        })
+    }
+}
+
+/// A TOML value as one short label.
+fn label(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Array(a) => {
+            format!("[{}]", a.iter().map(label).collect::<Vec<_>>().join(", "))
+        }
+        other => other.to_string(),
+    }
+}
+
+/// What `hwirl sweep` runs with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepConfig {
+    /// The base configuration (its `seed` and `seeds` are every cell's).
+    pub base: ExperimentConfig,
+    /// One or two swept settings.
+    pub axes: Vec<Axis>,
+}
+
+/// Why a sweep failed.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// Not one or two axes.
+    #[error("give one or two --vary KEY=V1,V2,... (got {0})")]
+    Axes(usize),
+    /// A key is swept twice.
+    #[error("--vary {0} is given twice")]
+    Twice(String),
+    /// A swept value is not a valid setting.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A run failed.
+    #[error("cell {cell}, seed {seed}: {error}")]
+    Run {
+        /// The cell, as `key=value`.
+        cell: String,
+        /// The seed.
+        seed: u64,
+        /// The error.
+        error: ExperimentError,
+    },
+}
+
+/// One cell of the grid over its seeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Cell {
+    /// The swept values (one per axis, as labels).
+    pub values: Vec<String>,
+    /// The cell's whole configuration.
+    pub config: ExperimentConfig,
+    /// Seeds run.
+    pub seeds: Vec<u64>,
+    /// Number of abstract features, over seeds.
+    pub d: Stat,
+    /// Means over the 19 styles, over seeds (Table 2).
+    pub mean: Variants<SimilarityStats>,
+    /// Modified minus original similarity over all states, per-seed means, over seeds.
+    pub gain: Stat,
+    /// The same over visit-weighted similarity.
+    pub gain_visited: Stat,
+    /// Tests of "modified beats original" (sign test over (style, seed) pairs; with two
+    /// or more seeds the paired t-test over per-seed means).
+    pub tests: Vec<PairedTest>,
+}
+
+/// Everything `sweep.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepReport {
+    /// The swept settings.
+    pub axes: Vec<Axis>,
+    /// The base configuration.
+    pub base: ExperimentConfig,
+    /// The cells, the last axis varying fastest.
+    pub cells: Vec<Cell>,
+    /// The paper's means (Table 2).
+    pub paper_mean: Variants<f64>,
+    /// The paper's d.
+    pub paper_d: usize,
+    /// Wall time of the whole sweep, seconds.
+    pub seconds: f64,
+}
+
+impl SweepConfig {
+    /// The configuration of every cell, the last axis varying fastest, with its labels.
+    ///
+    /// # Errors
+    /// [`SweepError`] for a bad grid or a value that is not a valid setting.
+    pub fn cells(&self) -> Result<Vec<(Vec<String>, ExperimentConfig)>, SweepError> {
+        if self.axes.is_empty() || self.axes.len() > 2 {
+            return Err(SweepError::Axes(self.axes.len()));
+        }
+        if self.axes.len() == 2 && self.axes[0].key == self.axes[1].key {
+            return Err(SweepError::Twice(self.axes[0].key.clone()));
+        }
+        let mut cells = vec![(Vec::new(), self.base)];
+        for axis in &self.axes {
+            let mut next = Vec::with_capacity(cells.len() * axis.values.len());
+            for (labels, config) in &cells {
+                for (value, name) in axis.values.iter().zip(&axis.labels) {
+                    let origin = format!("--vary {}={name}", axis.key);
+                    let config = set_value(config, &axis.key, value.clone(), &origin)?;
+                    let mut labels = labels.clone();
+                    labels.push(name.clone());
+                    next.push((labels, config));
+                }
+            }
+            cells = next;
+        }
+        Ok(cells)
+    }
+
+    /// Progress ticks of [`sweep`]: one per learned (style, variant, seed, cell).
+    pub fn progress_total(&self) -> u64 {
+        let cells: usize = self.axes.iter().map(|a| a.values.len()).product();
+        (cells * self.base.seeds * 2 * hwirl_core::style::Style::ALL.len()) as u64
+    }
+}
+
+/// Run the sweep; `progress` is called once per learned (style, variant) of every run.
+///
+/// # Errors
+/// [`SweepError`] for a bad grid or a failed run.
+pub fn sweep(
+    config: &SweepConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<SweepReport, SweepError> {
+    let started = std::time::Instant::now();
+    let cells = config.cells()?;
+    let seeds = config.base.seeds as u64;
+    let jobs: Vec<(usize, u64)> = (0..cells.len())
+        .flat_map(|c| (0..seeds).map(move |k| (c, k)))
+        .collect();
+    let runs: Vec<Result<(SeedResult, f64), SweepError>> = jobs
+        .par_iter()
+        .map(|&(c, k)| {
+            let (labels, cell) = &cells[c];
+            let experiment = ExperimentConfig {
+                seed: cell.seed.wrapping_add(k),
+                ..*cell
+            };
+            let start = std::time::Instant::now();
+            let mut result = run_seed(&experiment, progress).map_err(|error| SweepError::Run {
+                cell: config
+                    .axes
+                    .iter()
+                    .zip(labels)
+                    .map(|(a, l)| format!("{}={l}", a.key))
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                seed: experiment.seed,
+                error,
+            })?;
+            // The report needs neither the drives nor their zetas: keep memory flat.
+            result.demos = Vec::new();
+            Ok((result, start.elapsed().as_secs_f64()))
+        })
+        .collect();
+    let mut runs = runs.into_iter();
+    let mut out = Vec::with_capacity(cells.len());
+    for (values, cell) in cells {
+        let mut results = Vec::with_capacity(config.base.seeds);
+        let mut seconds = Vec::with_capacity(config.base.seeds);
+        for _ in 0..seeds {
+            let (r, s) = runs.next().expect("one run per (cell, seed)")?;
+            results.push(r);
+            seconds.push(s);
+        }
+        let report = summarize(&cell, &results, seconds);
+        let d: Vec<f64> = report.d_per_seed.iter().map(|&d| d as f64).collect();
+        let gain = |visited: bool| -> Stat {
+            let per_seed: Vec<f64> = results
+                .iter()
+                .map(|r| {
+                    r.styles
+                        .iter()
+                        .map(|s| {
+                            let (o, m) = (&s.original.similarity, &s.modified.similarity);
+                            if visited {
+                                m.similarity_visited - o.similarity_visited
+                            } else {
+                                m.similarity_all - o.similarity_all
+                            }
+                        })
+                        .sum::<f64>()
+                        / r.styles.len() as f64
+                })
+                .collect();
+            Stat::of(&per_seed)
+        };
+        out.push(Cell {
+            values,
+            config: cell,
+            seeds: report.seeds.clone(),
+            d: Stat::of(&d),
+            mean: report.mean,
+            gain: gain(false),
+            gain_visited: gain(true),
+            tests: report.tests,
+        });
+    }
+    Ok(SweepReport {
+        axes: config.axes.clone(),
+        base: config.base,
+        cells: out,
+        paper_mean: PAPER_MEAN,
+        paper_d: PAPER_D,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// A statistic as `mean ± sd` in percent.
+fn pct(s: Stat) -> String {
+    match s.sd {
+        Some(sd) => format!("{:.2} ± {:.2}", 100.0 * s.mean, 100.0 * sd),
+        None => format!("{:.2}", 100.0 * s.mean),
+    }
+}
+
+/// A CSV cell of a standard deviation (empty without one).
+fn sd_cell(s: Stat, k: f64) -> String {
+    s.sd.map_or_else(String::new, |sd| format!("{:.6}", k * sd))
+}
+
+impl SweepReport {
+    /// The sign test over (style, seed) pairs of similarity over all states.
+    fn sign(cell: &Cell) -> Option<&PairedTest> {
+        cell.tests.first()
+    }
+
+    /// The text printed by `hwirl sweep`: one line per cell.
+    pub fn text(&self) -> String {
+        let mut out = String::new();
+        let keys: Vec<&str> = self.axes.iter().map(|a| a.key.as_str()).collect();
+        let _ = writeln!(
+            out,
+            "hwirl sweep over {} ({} cells x {} seeds from {}, {:.1} s); similarity over all states, % (mean ± sd over seeds); paper: {:.2} / {:.2}, gain +{:.2}, d = {}",
+            keys.join(" x "),
+            self.cells.len(),
+            self.base.seeds,
+            self.base.seed,
+            self.seconds,
+            100.0 * self.paper_mean.original,
+            100.0 * self.paper_mean.modified,
+            100.0 * (self.paper_mean.modified - self.paper_mean.original),
+            self.paper_d
+        );
+        let _ = writeln!(
+            out,
+            "{} | original | modified | gain (points) | d | sign test better/worse/ties, p",
+            keys.join(" | ")
+        );
+        for c in &self.cells {
+            let sign = Self::sign(c).map_or_else(String::new, |t| {
+                format!("{}/{}/{}, p = {:.1e}", t.better, t.worse, t.ties, t.p_value)
+            });
+            let _ = writeln!(
+                out,
+                "{} | {} | {} | {} | {:.1} | {sign}",
+                c.values.join(" | "),
+                pct(c.mean.original.similarity_all),
+                pct(c.mean.modified.similarity_all),
+                pct(c.gain),
+                c.d.mean
+            );
+        }
+        out
+    }
+
+    /// `sweep.csv`: one row per cell; similarities and gains as fractions.
+    pub fn csv(&self) -> String {
+        let mut out = String::new();
+        for a in &self.axes {
+            let _ = write!(out, "{},", a.key);
+        }
+        out.push_str(
+            "seeds,d_mean,d_sd,original_mean,original_sd,modified_mean,modified_sd,gain_mean,gain_sd,\
+             visited_original_mean,visited_original_sd,visited_modified_mean,visited_modified_sd,\
+             gain_visited_mean,gain_visited_sd,sign_better,sign_worse,sign_ties,sign_p\n",
+        );
+        let quote = |s: &str| {
+            if s.contains([',', '"']) {
+                format!("\"{}\"", s.replace('"', "\"\""))
+            } else {
+                s.to_owned()
+            }
+        };
+        for c in &self.cells {
+            for v in &c.values {
+                let _ = write!(out, "{},", quote(v));
+            }
+            let m = &c.mean;
+            let stat = |s: Stat| format!("{:.6},{}", s.mean, sd_cell(s, 1.0));
+            let sign = Self::sign(c).map_or_else(
+                || ",,,".to_owned(),
+                |t| format!("{},{},{},{:.6e}", t.better, t.worse, t.ties, t.p_value),
+            );
+            let _ = writeln!(
+                out,
+                "{},{},{},{},{},{},{},{},{sign}",
+                c.seeds.len(),
+                stat(c.d),
+                stat(m.original.similarity_all),
+                stat(m.modified.similarity_all),
+                stat(c.gain),
+                stat(m.original.similarity_visited),
+                stat(m.modified.similarity_visited),
+                stat(c.gain_visited),
+            );
+        }
+        out
+    }
+
+    /// Write `sweep.csv`, `sweep.json`, `sweep.svg` (with `plots`) and the base
+    /// `config.toml` into `dir`, each atomically.
+    ///
+    /// # Errors
+    /// The first write error.
+    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
+        write_bytes_atomically(&dir.join("sweep.csv"), self.csv().as_bytes())?;
+        let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+        write_bytes_atomically(&dir.join("sweep.json"), json.as_bytes())?;
+        #[cfg(feature = "plots")]
+        {
+            let svg =
+                crate::report::sweep_figure::sweep_figure(self).map_err(std::io::Error::other)?;
+            write_bytes_atomically(&dir.join("sweep.svg"), svg.as_bytes())?;
+        }
+        write_config(dir, &self.base)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_parse_numbers_lists_and_names() {
+        let a = Axis::parse("gamma=0.9,0.99").unwrap();
+        assert_eq!(a.labels, ["0.9", "0.99"]);
+        let t = Axis::parse("traffic.p=[0.1,0.2,0.3],[0.2,0.3,0.4]").unwrap();
+        assert_eq!(t.labels, ["[0.1, 0.2, 0.3]", "[0.2, 0.3, 0.4]"]);
+        assert!(Axis::parse("gamma").is_err());
+    }
+
+    #[test]
+    fn cells_vary_the_last_axis_fastest_and_check_every_value() {
+        let base = ExperimentConfig::default();
+        let config = SweepConfig {
+            base,
+            axes: vec![
+                Axis::parse("gamma=0.9,0.99").unwrap(),
+                Axis::parse("demo_steps=600,1200,4800").unwrap(),
+            ],
+        };
+        let cells = config.cells().unwrap();
+        assert_eq!(cells.len(), 6);
+        assert_eq!(cells[1].0, ["0.9", "1200"]);
+        assert_eq!(cells[1].1.gamma, 0.9);
+        assert_eq!(cells[5].1.demo_steps, 4800);
+        let bad = SweepConfig {
+            base,
+            axes: vec![Axis::parse("gamma=0.9,1.5").unwrap()],
+        };
+        let e = bad.cells().unwrap_err().to_string();
+        assert!(e.contains("gamma: must be in [0, 1), got 1.5"), "{e}");
+        let none = SweepConfig { base, axes: vec![] };
+        assert!(matches!(none.cells(), Err(SweepError::Axes(0))));
+    }
+}

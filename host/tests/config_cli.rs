@@ -1,0 +1,226 @@
+//! Experiment settings as data, through the `hwirl` binary: every run writes the
+//! `config.toml` it ran with, `--config` reads it back to the same figures, `--set` and
+//! `--gamma` land in it, bad settings are one line naming the key, and `hwirl sweep` writes
+//! its three files. The experiment is shrunk by `--set` (short drives, few iterations) so
+//! that the whole file runs in seconds.
+
+use std::path::Path;
+use std::process::Command;
+
+/// Settings that make one seed of the experiment cheap.
+const TINY: [&str; 6] = [
+    "--set",
+    "demo_steps=300",
+    "--set",
+    "eval_steps=200",
+    "--set",
+    "learn.irl.max_iterations=4",
+];
+
+/// Run hwirl; return (success, stdout, stderr).
+fn hwirl(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_hwirl"))
+        .args(args)
+        .output()
+        .expect("run hwirl");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn run_ok(args: &[&str]) -> String {
+    let (ok, out, err) = hwirl(args);
+    assert!(ok, "hwirl {args:?} failed: {err}");
+    out
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// report.json without its wall times (which differ from run to run).
+fn report_without_times(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(&read(&dir.join("report.json"))).unwrap();
+    v.as_object_mut().unwrap().remove("seconds_per_seed");
+    v
+}
+
+#[test]
+fn reproduce_from_its_own_config_toml_gives_the_same_figures() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b, c) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("c"),
+    );
+    let s = |p: &Path| p.to_str().unwrap().to_owned();
+    let mut first = vec!["reproduce", "--no-strips", "--no-images", "--seed", "3"];
+    first.extend(TINY);
+    let out_a = s(&a);
+    first.extend(["--out", &out_a]);
+    run_ok(&first);
+    let config = a.join("config.toml");
+    let text = read(&config);
+    assert!(
+        text.contains("seed = 3") && text.contains("demo_steps = 300"),
+        "{text}"
+    );
+    assert!(text.contains("strips = false"), "{text}");
+
+    let (config_s, out_b) = (s(&config), s(&b));
+    run_ok(&["reproduce", "--config", &config_s, "--out", &out_b]);
+    for file in [
+        "config.toml",
+        "table2.csv",
+        "fig2-eigenvalues.svg",
+        "fig3-similarity.svg",
+    ] {
+        assert_eq!(read(&a.join(file)), read(&b.join(file)), "{file} differs");
+    }
+    assert_eq!(report_without_times(&a), report_without_times(&b));
+    assert!(!b.join("strips").exists() && !b.join("images").exists());
+
+    // --gamma and --set land in the config.toml of the run, and --set wins over the file.
+    let out_c = s(&c);
+    run_ok(&[
+        "reproduce",
+        "--config",
+        &config_s,
+        "--gamma",
+        "0.95",
+        "--set",
+        "demo_noise=0.1",
+        "--set",
+        "traffic.p=0.1,0.2,0.3",
+        "--seed",
+        "4",
+        "--out",
+        &out_c,
+    ]);
+    let text = read(&c.join("config.toml"));
+    for line in [
+        "gamma = 0.95",
+        "demo_noise = 0.1",
+        "p = [0.1, 0.2, 0.3]",
+        "seed = 4",
+        "demo_steps = 300",
+    ] {
+        assert!(text.contains(line), "`{line}` missing from\n{text}");
+    }
+    let report = report_without_times(&c);
+    assert_eq!(report["config"]["gamma"], 0.95);
+    assert_eq!(report["seeds"], serde_json::json!([4]));
+}
+
+#[test]
+fn bad_settings_are_one_line_naming_the_key_and_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("bad.toml");
+    let out = tmp.path().join("o");
+    let out = out.to_str().unwrap();
+    let f = file.to_str().unwrap();
+    for (text, fragments) in [
+        (
+            "seed = 2\n\n[learn.irl]\nepsilom = 0.1\n",
+            &["bad.toml:4:", "learn.irl.epsilom", "unknown field"][..],
+        ),
+        (
+            "gamma = 1.0\n",
+            &["bad.toml:1:", "gamma: must be in [0, 1), got 1"][..],
+        ),
+        (
+            "demo_steps = 0\n",
+            &["bad.toml:1:", "demo_steps: must be at least 1"][..],
+        ),
+        (
+            "[traffic]\np = [0.2, 0.3]\nv = [0.3, 0.5, 0.7]\n",
+            &["bad.toml:2:", "traffic.p"][..],
+        ),
+        (
+            "demo_noise = \"lots\"\n",
+            &["bad.toml:1:", "demo_noise", "invalid type"][..],
+        ),
+    ] {
+        std::fs::write(&file, text).unwrap();
+        let (ok, _, err) = hwirl(&["reproduce", "--config", f, "--out", out]);
+        assert!(!ok, "{text} was accepted");
+        assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+        for frag in fragments {
+            assert!(err.contains(frag), "`{err}` lacks `{frag}`");
+        }
+    }
+    for (args, fragment) in [
+        (
+            &["train", "--style", "LN", "--gamma", "1.5", "--out", out][..],
+            "--set gamma=1.5: gamma: must be in [0, 1)",
+        ),
+        (
+            &["compare", "--set", "learn.mwal.beta=2", "--out", out][..],
+            "learn.mwal.beta: must be in (0, 1)",
+        ),
+        (
+            &["sweep", "--vary", "demo_noise=0.1,1.5", "--out", out][..],
+            "--vary demo_noise=1.5: demo_noise: must be in [0, 1]",
+        ),
+        (
+            &["reproduce", "--set", "test_styles=LM3,XX", "--out", out][..],
+            "unknown style",
+        ),
+    ] {
+        let (ok, _, err) = hwirl(args);
+        assert!(!ok, "{args:?} was accepted");
+        assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+        assert!(err.contains(fragment), "`{err}` lacks `{fragment}`");
+    }
+    assert!(!Path::new(out).exists(), "a refused run wrote output");
+}
+
+#[test]
+fn a_tiny_sweep_writes_csv_json_svg_and_its_config() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("sweep");
+    let d = dir.to_str().unwrap();
+    let mut args = vec![
+        "sweep",
+        "--vary",
+        "gamma=0.9,0.95",
+        "--seeds",
+        "1",
+        "--out",
+        d,
+    ];
+    args.extend(TINY);
+    let text = run_ok(&args);
+    assert!(
+        text.contains("hwirl sweep over gamma (2 cells x 1 seeds"),
+        "{text}"
+    );
+    let csv = read(&dir.join("sweep.csv"));
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows.len(), 3, "{csv}");
+    assert!(rows[0].starts_with("gamma,seeds,d_mean"), "{csv}");
+    assert!(rows[2].starts_with("0.95,1,"), "{csv}");
+    let json: serde_json::Value = serde_json::from_str(&read(&dir.join("sweep.json"))).unwrap();
+    let cells = json["cells"].as_array().unwrap();
+    assert_eq!(cells.len(), 2);
+    assert_eq!(cells[1]["config"]["gamma"], 0.95);
+    assert_eq!(cells[1]["config"]["demo_steps"], 300);
+    let mean = cells[0]["mean"]["modified"]["similarity_all"]["mean"]
+        .as_f64()
+        .unwrap();
+    assert!((0.0..=1.0).contains(&mean));
+    assert_eq!(
+        cells[0]["tests"][0]["better"].as_u64().unwrap()
+            + cells[0]["tests"][0]["worse"].as_u64().unwrap()
+            + cells[0]["tests"][0]["ties"].as_u64().unwrap(),
+        19
+    );
+    let svg = read(&dir.join("sweep.svg"));
+    assert!(
+        svg.contains("paper original 75.95%") && svg.contains("0.95\n</text>"),
+        "svg lacks its labels"
+    );
+    assert!(read(&dir.join("config.toml")).contains("demo_steps = 300"));
+}
