@@ -209,20 +209,32 @@ impl Default for OutputOptions {
 pub(crate) mod traffic {
     use super::*;
 
+    /// A missing `p` or `v` keeps the default model's.
     #[derive(Serialize, Deserialize)]
-    #[serde(deny_unknown_fields)]
+    #[serde(deny_unknown_fields, default)]
     struct Lanes {
         p: [f64; 3],
         v: [f64; 3],
     }
 
-    pub(crate) fn serialize<S: Serializer>(t: &TrafficModel, s: S) -> Result<S::Ok, S::Error> {
-        let lanes = t.lanes();
-        Lanes {
-            p: lanes.map(|l| l.arrival),
-            v: lanes.map(|l| l.closing),
+    impl From<&TrafficModel> for Lanes {
+        fn from(t: &TrafficModel) -> Lanes {
+            let lanes = t.lanes();
+            Lanes {
+                p: lanes.map(|l| l.arrival),
+                v: lanes.map(|l| l.closing),
+            }
         }
-        .serialize(s)
+    }
+
+    impl Default for Lanes {
+        fn default() -> Lanes {
+            Lanes::from(&TrafficModel::DEFAULT)
+        }
+    }
+
+    pub(crate) fn serialize<S: Serializer>(t: &TrafficModel, s: S) -> Result<S::Ok, S::Error> {
+        Lanes::from(t).serialize(s)
     }
 
     pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<TrafficModel, D::Error> {
@@ -672,7 +684,7 @@ mod tests {
             e("demo_steps = 0\n"),
             "c.toml:1: demo_steps: must be at least 1, got 0"
         );
-        let p = e("[traffic]\np = [0.2, 1.5, 0.3]\nv = [0.3, 0.5, 0.7]\n");
+        let p = e("[traffic]\np = [0.2, 1.5, 0.3]\n");
         assert!(
             p.contains("arrival probability of lane 2 must be in (0, 1]"),
             "{p}"

@@ -15,12 +15,12 @@ use hwirl::core::highway::{
 use hwirl::core::simulator::Simulator as CoreSimulator;
 use hwirl::core::style::Style;
 use hwirl::{
-    apply_set, parse_config,
-    DriveConfig, ExperimentConfig, ExportInput, FeatureMap, HighwayMdp, LearnSettings, LearnerRef,
-    Mdp as _, OccupancyConfig, PcaParams, PolicyRef, Problem, ReproduceConfig, Reward, RoadPane,
-    SoftBackup, SolveMethod, SparseMdp, TabularPolicy, UnknownMethod, ViConfig, build_image,
+    DriveConfig, ExperimentConfig, ExportInput, FeatureMap, HighwayMdp, LearnSettings, Mdp as _,
+    OccupancyConfig, PcaParams, PolicyRef, Problem, ReproduceConfig, Reward, RoadPane, SoftBackup,
+    SolveMethod, SparseMdp, TabularPolicy, UnknownMethod, ViConfig, apply_set, build_image,
     empirical_zeta, highway_index_distance, inspect as inspect_image, occupancy as occupancy_of,
-    parse_learner, read_public_key, read_signing_key, reproduce as reproduce_report, solve_mdp,
+    parse_config, parse_learner, read_public_key, read_signing_key, reproduce as reproduce_report,
+    solve_mdp,
 };
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
