@@ -1,7 +1,5 @@
 //! The highway as an MDP folder (`hwirl export-mdp`).
 
-use hwirl::ExperimentConfig;
-
 use super::prelude::*;
 
 #[derive(Debug, Args)]
@@ -15,9 +13,14 @@ pub(crate) struct ExportMdpArgs {
     /// demonstrations `hwirl reproduce --seed SEED` records.
     #[arg(long, value_name = "STYLE[,STYLE...]|all", value_parser = parse_styles)]
     demo_style: Option<StyleList>,
-    /// The experiment's master seed the demonstrations come from (as `reproduce --seed`).
-    #[arg(long, default_value_t = ExperimentConfig::default().seed)]
-    seed: u64,
+    /// The experiment's master seed the demonstrations come from (as `reproduce --seed`;
+    /// default: the configuration's `seed`, 1 without one).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// `--config`, `--set`, `--gamma`: the traffic model and the demonstrations' steps and
+    /// noise apply.
+    #[command(flatten)]
+    settings: super::settings::SettingsArgs,
 }
 
 /// The styles of `--demo-style`, in the order given.
@@ -37,15 +40,14 @@ fn parse_styles(s: &str) -> Result<StyleList, String> {
 
 /// Run the command.
 pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
-    let config = ExperimentConfig {
-        seed: args.seed,
-        ..ExperimentConfig::default()
-    };
+    use super::settings::flag;
+    let config = args.settings.load([flag("seed", args.seed)])?;
     let styles = args.demo_style.map_or_else(Vec::new, |l| l.0);
     hwirl::export_highway(&config, &styles, &args.out)?;
+    hwirl::write_config(&args.out, &config)?;
     writeln!(
         out,
-        "wrote {}: transitions.csv, start.csv, features.csv{}",
+        "wrote {}: transitions.csv, start.csv, features.csv, config.toml{}",
         args.out.display(),
         if styles.is_empty() {
             String::new()

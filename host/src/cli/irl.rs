@@ -15,8 +15,8 @@ pub(crate) struct IrlArgs {
     demos: Vec<PathBuf>,
     /// The features the reward is linear in: `folder` (the folder's features.csv) or
     /// `pca` (the paper's abstract features: the zeta of every episode of the --basis
-    /// files on this MDP, their PCA keeping 99.9% of the eigenvalue sum, as `reproduce`
-    /// does on the highway).
+    /// files on this MDP, their PCA keeping the configuration's share of the eigenvalue
+    /// sum, 99.9% by default, as `reproduce` does on the highway).
     #[arg(long, value_name = "folder|pca", default_value_t = FolderFeatures::Folder)]
     features: FolderFeatures,
     /// With --features pca: the demonstrations whose episodes make the PCA basis, one
@@ -27,9 +27,10 @@ pub(crate) struct IrlArgs {
     /// eigenvalue (the paper's importance rating, its "modified" algorithm).
     #[arg(long)]
     importance: bool,
-    /// Discount factor in [0, 1).
-    #[arg(long, default_value_t = IrlFolderConfig::default().gamma)]
-    gamma: f64,
+    /// `--config`, `--set`, `--gamma`: the discount, the PCA share (`pca.*`) and the
+    /// learners' settings (`learn.*`) apply.
+    #[command(flatten)]
+    settings: super::settings::SettingsArgs,
     /// The learner (`hwirl learners` lists them; `--algorithm` is the old name of this
     /// flag).
     #[arg(long, alias = "algorithm", value_name = "NAME", default_value = "projection", value_parser = parse_learner)]
@@ -44,13 +45,15 @@ pub(crate) struct IrlArgs {
 
 /// Run the command.
 pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
+    let settings = args.settings.load([])?;
     let config = IrlFolderConfig {
         learner: args.learner,
-        gamma: args.gamma,
+        gamma: settings.gamma,
+        learn: settings.learn,
         seed: args.seed,
         features: args.features,
         importance: args.importance,
-        ..IrlFolderConfig::default()
+        pca: settings.pca,
     };
     let inputs = IrlInputs {
         mdp: args.mdp,
@@ -58,6 +61,7 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
         basis: args.basis,
     };
     let report = hwirl::irl_folder(&inputs, &config, &args.out)?;
+    hwirl::write_config(&args.out, &settings)?;
     let t = report
         .final_t
         .map_or_else(String::new, |t| format!(", final t = {t:.3e}"));
