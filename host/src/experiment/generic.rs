@@ -614,9 +614,12 @@ mod tests {
             .filter(|(_, s)| !s.is_test_style())
             .map(|(e, _)| e)
             .collect();
-        let pca =
-            crate::experiment::basis(&crate::experiment::demonstrations(&config), &config.pca)
-                .unwrap();
+        let pca = crate::experiment::basis(
+            &crate::experiment::demonstrations(&config),
+            &config.pca,
+            config.test_styles,
+        )
+        .unwrap();
         for importance in [false, true] {
             let (map, fitted) = FeatureMap::from_basis(
                 &training,
