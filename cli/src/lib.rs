@@ -67,12 +67,63 @@ pub fn run_main<C>(
 }
 
 /// The line [`run_main`] prints for a command's outcome: `None` for success or a closed
-/// pipe, else `error: {e:#}`.
+/// pipe, else `error: ` and the error's chain joined by `: ` (as `{e:#}`), each cause
+/// once (a cause whose text its context already ends with is not repeated: "Is a
+/// directory (os error 21)" once, not twice), and every control character escaped
+/// ([`escape`]), since file names and fields in it come from the user.
 pub fn error_line(result: &anyhow::Result<()>) -> Option<String> {
     match result {
         Ok(()) => None,
         Err(e) if is_broken_pipe(e) => None,
-        Err(e) => Some(format!("error: {e:#}")),
+        Err(e) => {
+            let mut line = String::new();
+            for cause in e.chain() {
+                let text = cause.to_string();
+                if line.is_empty() {
+                    line = text;
+                } else if !line.ends_with(&text) {
+                    line.push_str(": ");
+                    line.push_str(&text);
+                }
+            }
+            Some(format!("error: {}", escape(&line)))
+        }
+    }
+}
+
+/// `text` with every control character (C0, DEL and C1, newlines and tabs too) shown as
+/// `\x1b`, so that a file name or a CSV field echoed in a
+/// message cannot move the cursor, clear the terminal or split the line.
+///
+/// ```
+/// assert_eq!(hwirl_cli::escape("a\x1b[2Jb\n"), "a\\x1b[2Jb\\x0a");
+/// ```
+pub fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        // Control characters (Unicode's Cc) are U+0000..=U+001F and U+007F..=U+009F.
+        if c.is_control() {
+            out.push_str(&format!("\\x{:02x}", u32::from(c)));
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// A drive length in control steps, `1..=MAX_DRIVE_STEPS` (`hwirl drive --steps`,
+/// `hwirl-fw drive --ticks`): the budget both binaries share.
+pub fn parse_drive_steps(s: &str) -> Result<u32, String> {
+    use hwirl_core::simulator::MAX_DRIVE_STEPS;
+    let n: u64 = s
+        .parse()
+        .map_err(|_| format!("expected a number of steps, found `{}`", escape(s)))?;
+    if (1..=u64::from(MAX_DRIVE_STEPS)).contains(&n) {
+        Ok(n as u32)
+    } else {
+        Err(format!(
+            "{n} steps is outside 1..={MAX_DRIVE_STEPS} (the limit of a drive)"
+        ))
     }
 }
 
@@ -155,6 +206,36 @@ pub fn parse_style(s: &str) -> Result<Style, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn error_lines_escape_control_characters_and_name_each_cause_once() {
+        let io = std::io::Error::from_raw_os_error(21);
+        let text = io.to_string();
+        let e = anyhow::Error::new(io).context(format!("cannot write out/values.csv: {text}"));
+        assert_eq!(
+            error_line(&Err(e)).unwrap(),
+            format!("error: cannot write out/values.csv: {text}")
+        );
+        let e = anyhow::anyhow!("x.csv:2: found `\x1b[2J`\u{9b}");
+        assert_eq!(
+            error_line(&Err(e)).unwrap(),
+            "error: x.csv:2: found `\\x1b[2J`\\x9b"
+        );
+        let e = anyhow::anyhow!("inner").context("outer");
+        assert_eq!(error_line(&Err(e)).unwrap(), "error: outer: inner");
+    }
+
+    #[test]
+    fn drive_lengths_are_bounded() {
+        assert_eq!(parse_drive_steps("1200"), Ok(1200));
+        assert!(parse_drive_steps("0").is_err());
+        assert!(
+            parse_drive_steps("4294967295")
+                .unwrap_err()
+                .contains("outside 1..=5000000")
+        );
+        assert!(parse_drive_steps("-1").is_err());
+    }
     use clap::{Arg, Command};
 
     fn command() -> Command {

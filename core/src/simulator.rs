@@ -164,6 +164,12 @@ impl Simulator {
     }
 }
 
+/// The longest drive the host and the firmware simulator run or read back, in control
+/// steps: 5,000,000 steps are 5.8 days at 10 Hz, and a trajectory CSV of that length
+/// (about 17 bytes a step, 85 MB) stays under the host's CSV size limit. A drive is summarised as
+/// it runs, so its length costs time, not memory.
+pub const MAX_DRIVE_STEPS: u32 = 5_000_000;
+
 /// Running summary of a drive: steps, collisions and time per lane.
 ///
 /// Each call to [`DriveSummary::record`] takes the state the ego arrived in after an

@@ -14,7 +14,7 @@
 //!
 //! | module | stage | what it holds |
 //! | --- | --- | --- |
-//! | `io` | files | atomic outputs, the typed error for bad input files, the generic MDP folder format |
+//! | `io` | files | the readers' resource budget, bounded reads, atomic outputs and output sets, the typed error for bad input files, the generic MDP folder format |
 //! | `mdp` | the problem | tabular MDPs: the factored highway and generic sparse transitions |
 //! | `solve` | planning | value iteration (MacQueen bounds), policy iteration (BiCGSTAB evaluation, modified policy iteration as fallback), exact discounted occupancies, empirical zeta |
 //! | `demo` | demonstrations | simulated drives and trajectories, where a driver comes from, drivers side by side on one traffic |
@@ -65,7 +65,11 @@ pub use hwirl_core as core;
 pub use hwirl_core::simulator::DriveSummary;
 
 // Files.
-pub use io::files::{CsvFile, InputError, Row, write_atomically, write_bytes_atomically};
+pub use io::budget::{MAX_CSV_BYTES, MAX_EPISODES, MAX_PAIR_FEATURES, MAX_TEXT_BYTES};
+pub use io::files::{
+    CsvFile, InputError, OutputSet, Row, WriteError, is_secret_key, read_bounded, refuse_input,
+    write_atomically, write_bytes_atomically,
+};
 pub use io::mdp_folder::{
     HIGHWAY_FEATURES, MAX_STATES, MdpFolder, highway_state_features, read_demonstrations,
     read_features, read_folder, read_mdp, read_reward, write_demonstrations, write_highway,
@@ -82,8 +86,8 @@ pub use solve::{
 
 // Demonstrations, drives and policies.
 pub use demo::drive::{
-    Drive, DriveConfig, Step, SummaryJson, TRAJECTORY_HEADER, drive, parse_trajectory,
-    read_trajectory_csv, write_trajectory_csv,
+    Drive, DriveConfig, Step, SummaryJson, TRAJECTORY_HEADER, drive, drive_steps, drive_to_csv,
+    parse_trajectory, read_trajectory_csv, write_trajectory_csv,
 };
 pub use demo::side_by_side::{
     Agreement, Track, Traffic, TrafficMismatch, TrafficOrigin, drive_through, shared_traffic,

@@ -80,6 +80,7 @@ fn fw_drive(flash: &Path, key: PublicKey, ticks: u32, seed: u64) -> hwirl_fw::si
         model: FlashModel::default(),
         ticks,
         seed,
+        record_trajectory: true,
     })
     .unwrap()
 }

@@ -95,8 +95,8 @@ struct ServeArgs {
 struct DriveArgs {
     #[command(flatten)]
     flash: FlashArgs,
-    /// Control steps to drive (10 per simulated second).
-    #[arg(long, default_value_t = 12000)]
+    /// Control steps to drive (10 per simulated second), at most 5,000,000.
+    #[arg(long, default_value_t = 12000, value_parser = hwirl_cli::parse_drive_steps)]
     ticks: u32,
     /// Seed of the traffic simulator.
     #[arg(long, default_value_t = 0)]
@@ -148,6 +148,7 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 model: args.flash.model(),
                 ticks: args.ticks,
                 seed: args.seed,
+                record_trajectory: false,
             };
             let run = drive(&config).map_err(|e| name_the_file(e, &config.flash))?;
             if args.json {

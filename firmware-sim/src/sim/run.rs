@@ -273,6 +273,10 @@ pub struct DriveConfig {
     pub ticks: u32,
     /// Traffic seed.
     pub seed: u64,
+    /// Keep every step's state and action in [`DriveRun::trajectory`] (tests compare it
+    /// with the host's drive); without it the drive is summarised as it runs and holds no
+    /// trajectory, whatever its length.
+    pub record_trajectory: bool,
 }
 
 /// The telemetry `hwirl-fw drive` prints. `seed` and the fields of [`DriveSummary`]'s
@@ -360,7 +364,8 @@ impl Telemetry {
 pub struct DriveRun {
     /// The telemetry.
     pub telemetry: Telemetry,
-    /// The state and action of every step.
+    /// The state and action of every step (empty unless
+    /// [`DriveConfig::record_trajectory`]).
     pub trajectory: Vec<(State, Action)>,
 }
 
@@ -375,12 +380,19 @@ pub fn drive(config: &DriveConfig) -> Result<DriveRun, SimError> {
 fn drive_with<const W: usize>(config: &DriveConfig) -> Result<DriveRun, SimError> {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let fw = boot_file::<W>(&config.flash, config.model, config.key, &mut buf)?;
-    drive_firmware(fw, &mut buf, config.ticks, config.seed)
+    drive_firmware(
+        fw,
+        &mut buf,
+        config.ticks,
+        config.seed,
+        config.record_trajectory,
+    )
 }
 
 /// Drive with a started firmware: the first [`SELF_TEST_STEPS`] steps of a new image are
 /// its self-test (timed against the control period); it is confirmed when they pass, and
-/// reverted (the drive starts over with what boots then) when one overruns.
+/// reverted (the drive starts over with what boots then) when one overruns. The
+/// trajectory is kept only when `record` is set.
 ///
 /// # Errors
 /// A flash error while confirming or rebooting.
@@ -389,6 +401,7 @@ pub fn drive_firmware<F: NorFlash>(
     buf: &mut [u8],
     ticks: u32,
     seed: u64,
+    record: bool,
 ) -> Result<DriveRun, SimError>
 where
     SimError: From<F::Error>,
@@ -403,7 +416,12 @@ where
                 ..
             }
         );
-        let mut trajectory = Vec::with_capacity(ticks as usize);
+        let mut trajectory = Vec::new();
+        let mut keep = |sa| {
+            if record {
+                trajectory.push(sa);
+            }
+        };
         let mut overran = false;
         let (summary, deviation, steps_per_second, lookups_per_second, controller_bytes) = {
             let pilot = fw.pilot(buf);
@@ -412,14 +430,14 @@ where
             for t in 0..ticks {
                 if testing && t < SELF_TEST_STEPS {
                     match timed_step(&mut c, &mut clock) {
-                        Ok(sa) => trajectory.push(sa),
+                        Ok(sa) => keep(sa),
                         Err(_) => {
                             overran = true;
                             break;
                         }
                     }
                 } else {
-                    trajectory.push(c.step());
+                    keep(c.step());
                 }
             }
             let secs = start.elapsed().as_secs_f64().max(1e-9);

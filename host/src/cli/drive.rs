@@ -1,6 +1,6 @@
 //! One simulated drive and its summary (`hwirl drive`).
 
-use hwirl::{DriveConfig, SummaryJson, drive, read_image_policy, write_trajectory_csv};
+use hwirl::{DriveConfig, SummaryJson, drive_steps, drive_to_csv, read_image_policy};
 
 use super::prelude::*;
 
@@ -21,8 +21,8 @@ pub(crate) struct DriveArgs {
     /// and a note says the signature was not checked).
     #[arg(long, value_name = "KEY.pub", requires = "image")]
     pubkey: Option<PathBuf>,
-    /// Number of control steps (10 per simulated second).
-    #[arg(long, default_value_t = 1200)]
+    /// Number of control steps (10 per simulated second), at most 5,000,000.
+    #[arg(long, default_value_t = 1200, value_parser = hwirl_cli::parse_drive_steps)]
     steps: u32,
     /// Seed of the traffic simulator.
     #[arg(long, default_value_t = 0)]
@@ -71,12 +71,28 @@ pub(crate) fn run(args: DriveArgs, out: &mut dyn Write) -> Result<()> {
         noise: args.noise,
         ..DriveConfig::default()
     };
-    let result = drive(policy.as_ref(), &config);
-    if let Some(path) = &args.csv {
-        write_trajectory_csv(path, &result.trajectory)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-    }
-    let summary = SummaryJson::new(&name, args.seed, &result.summary);
+    // Summarised as it runs: the trajectory is streamed to --csv, or not kept at all.
+    let summary = match &args.csv {
+        Some(path) => {
+            let inputs: Vec<&std::path::Path> = [&args.policy, &args.image, &args.pubkey]
+                .into_iter()
+                .flatten()
+                .map(PathBuf::as_path)
+                .collect();
+            hwirl::refuse_input(path, &inputs)?;
+            drive_to_csv(policy.as_ref(), &config, path).map_err(|error| hwirl::WriteError {
+                path: path.clone(),
+                error,
+            })?
+        }
+        None => {
+            let Ok(summary) = drive_steps(policy.as_ref(), &config, |_| {
+                Ok::<(), std::convert::Infallible>(())
+            });
+            summary
+        }
+    };
+    let summary = SummaryJson::new(&name, args.seed, &summary);
     if args.json {
         writeln!(out, "{}", serde_json::to_string(&summary)?)?;
     } else {

@@ -54,6 +54,15 @@ pub(crate) struct ExportArgs {
 
 /// Run the command.
 pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
+    // The image never replaces what the command reads (nor any secret key).
+    hwirl::refuse_input(
+        &args.out,
+        &[Some(&args.key), args.policy.as_ref()]
+            .into_iter()
+            .flatten()
+            .map(PathBuf::as_path)
+            .collect::<Vec<_>>(),
+    )?;
     if let Some(style) = args.train_style {
         let key = hwirl::read_signing_key(&args.key)?;
         let config = ExperimentConfig {
@@ -97,12 +106,20 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
         fingerprint,
         ..hwirl::ExportInput::policy_only(&policy, &style, args.seq)
     };
-    let exported = hwirl::export_image(&args.out, &input, &key).with_context(|| {
-        if args.style.is_none() {
-            format!("style name `{style}` from the policy file's name (give --style NAME)")
-        } else {
-            format!("style name `{style}`")
-        }
+    let exported = hwirl::export_image(&args.out, &input, &key).map_err(|e| {
+        // The hint about the style name only where the name is what was refused.
+        let hint = match &e {
+            hwirl::ExportError::Build(hwirl::core::image::BuildError::StyleName)
+                if args.style.is_none() =>
+            {
+                format!("style name `{style}` from the policy file's name (give --style NAME)")
+            }
+            hwirl::ExportError::Build(hwirl::core::image::BuildError::StyleName) => {
+                format!("style name `{style}`")
+            }
+            _ => return anyhow::Error::new(e),
+        };
+        anyhow::Error::new(e).context(hint)
     })?;
     writeln!(
         out,

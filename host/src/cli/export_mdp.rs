@@ -19,7 +19,9 @@ pub(crate) struct ExportMdpArgs {
 
 /// Run the command.
 pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
-    hwirl::write_highway(&args.out, &TrafficModel::DEFAULT)
+    // Written as a set: all files or none.
+    let set = hwirl::OutputSet::begin(&args.out, &[])?;
+    hwirl::write_highway(set.dir(), &TrafficModel::DEFAULT)
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     if let Some(style) = args.demo_style {
         let run = drive(
@@ -35,9 +37,10 @@ pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
             .map(|s| (usize::from(s.state.index()), usize::from(s.action.index())))
             .collect();
         let path = args.out.join("demonstrations.csv");
-        hwirl::write_demonstrations(&path, &[episode])
+        hwirl::write_demonstrations(&set.dir().join("demonstrations.csv"), &[episode])
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
+    set.commit(&[])?;
     writeln!(
         out,
         "wrote {}: transitions.csv, start.csv, features.csv{}",

@@ -17,8 +17,7 @@ pub(crate) struct FlashArgs {
 
 /// Run the command.
 pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
-    let bytes = std::fs::read(&args.image)
-        .with_context(|| format!("{}: cannot read", args.image.display()))?;
+    let bytes = hwirl::read_bounded(&args.image, hwirl::core::image::MAX_IMAGE_LEN as u64)?;
     // Refuse what is not an image before talking to the vehicle (the firmware checks the
     // signature against its own key).
     let image = hwirl::core::image::ValidImage::validate_unauthenticated(&bytes)

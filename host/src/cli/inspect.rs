@@ -18,8 +18,7 @@ pub(crate) struct InspectArgs {
 
 /// Run the command.
 pub(crate) fn run(args: InspectArgs, out: &mut dyn Write) -> Result<()> {
-    let bytes = std::fs::read(&args.image)
-        .with_context(|| format!("{}: cannot read", args.image.display()))?;
+    let bytes = hwirl::read_bounded(&args.image, hwirl::core::image::MAX_IMAGE_LEN as u64)?;
     let key = args
         .pubkey
         .as_deref()

@@ -248,7 +248,9 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
     }
 }
 
-/// Write a report's files into `dir`, then print its text and which files went where.
+/// Write a report's files into `dir` as a set ([`hwirl::OutputSet`]: all of them or
+/// none, `last` moved in after the others), then print its text and which files went
+/// where.
 pub(crate) fn write_report(
     out: &mut dyn Write,
     dir: &std::path::Path,
@@ -257,7 +259,9 @@ pub(crate) fn write_report(
     write: impl FnOnce(&std::path::Path) -> io::Result<()>,
 ) -> anyhow::Result<()> {
     use anyhow::Context as _;
-    write(dir).with_context(|| format!("cannot write into {}", dir.display()))?;
+    let set = hwirl::OutputSet::begin(dir, &[])?;
+    write(set.dir()).with_context(|| format!("cannot write into {}", dir.display()))?;
+    set.commit(&[])?;
     write!(out, "{text}")?;
     writeln!(out, "\nwrote {files} into {}", dir.display())?;
     Ok(())

@@ -35,6 +35,20 @@ pub(crate) struct ReproduceArgs {
 
 /// Run the command.
 pub(crate) fn run(args: ReproduceArgs, out: &mut dyn Write) -> Result<()> {
+    // Every output goes into a temporary folder beside --out and is moved in at the end,
+    // report.json last; an existing OUT/keys/hwirl.key stays where it is and signs.
+    let set = hwirl::OutputSet::begin(
+        &args.out,
+        &[args.key.as_deref()]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>(),
+    )?;
+    let existing_key = args.out.join("keys").join(hwirl::SECRET_KEY_FILE);
+    let key = args
+        .key
+        .clone()
+        .or_else(|| existing_key.exists().then_some(existing_key));
     let config = ReproduceConfig {
         seeds: args.seeds as usize,
         experiment: ExperimentConfig {
@@ -43,10 +57,10 @@ pub(crate) fn run(args: ReproduceArgs, out: &mut dyn Write) -> Result<()> {
             learner: args.learner,
             ..ExperimentConfig::default()
         },
-        out: args.out.clone(),
+        out: set.dir().to_path_buf(),
         strips: !args.no_strips,
         images: !args.no_images,
-        key: args.key.clone(),
+        key,
     };
     let jobs = args.seeds * 2 * Style::ALL.len() as u64;
     // Drawn on stderr only when it is a terminal: piped output is just the result.
@@ -59,6 +73,7 @@ pub(crate) fn run(args: ReproduceArgs, out: &mut dyn Write) -> Result<()> {
     );
     let report = reproduce(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
+    set.commit(&["report.json"])?;
     write!(out, "{}", table_text(&report))?;
     writeln!(out, "\nwrote {}", args.out.display())?;
     Ok(())

@@ -43,8 +43,17 @@ pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
         },
         None => Expert::Style(args.style.context("give --style or --demo")?),
     };
+    let set = hwirl::OutputSet::begin(
+        &args.out,
+        &[args.demo.as_deref()]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>(),
+    )?;
     let trained = train(&config, &expert, !args.no_importance)?;
-    trained.write(&args.out)?;
+    // As a set: policy.csv, reward.csv, then report.json, or nothing.
+    trained.write(set.dir())?;
+    set.commit(&["report.json"])?;
     let d = &trained.learned.diagnostics;
     let distance = d
         .distance

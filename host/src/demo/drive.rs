@@ -18,7 +18,7 @@ use std::io;
 use std::path::Path;
 
 use hwirl_core::highway::{Action, Lane, State, TrafficModel};
-use hwirl_core::simulator::{DriveSummary, Simulator};
+use hwirl_core::simulator::{DriveSummary, MAX_DRIVE_STEPS, Simulator};
 use hwirl_core::style::{Noisy, Policy};
 use serde::Serialize;
 
@@ -70,23 +70,43 @@ pub struct Drive {
 
 /// Drive `policy` for `config.steps` steps from the simulator's start distribution.
 pub fn drive<P: Policy + ?Sized>(policy: &P, config: &DriveConfig) -> Drive {
+    let capacity = config.steps.min(MAX_DRIVE_STEPS) as usize;
+    let mut trajectory = Vec::with_capacity(capacity);
+    let summary = drive_steps(policy, config, |step| {
+        trajectory.push(step);
+        Ok::<(), std::convert::Infallible>(())
+    });
+    let Ok(summary) = summary;
+    Drive {
+        trajectory,
+        summary,
+    }
+}
+
+/// The drive of [`drive`], summarised as it runs: each step goes to `each` as it happens
+/// and only the summary is kept, so a drive of any length costs no memory for its
+/// trajectory (`hwirl drive` without `--csv`, or with it, streaming the rows to the file).
+///
+/// # Errors
+/// The first error of `each`, which ends the drive.
+pub fn drive_steps<P: Policy + ?Sized, E>(
+    policy: &P,
+    config: &DriveConfig,
+    mut each: impl FnMut(Step) -> Result<(), E>,
+) -> Result<DriveSummary, E> {
     let mut sim = Simulator::new(config.traffic, config.seed);
     // The driver noise has its own stream, apart from the traffic's random numbers, so a
     // noisy and an exact drive see the same traffic.
     let noise_seed = crate::eval::seeds::driver_noise(config.seed);
     let mut noisy = Noisy::new(|s| policy.action(s), config.noise, noise_seed);
     let mut summary = DriveSummary::new();
-    let mut trajectory = Vec::with_capacity(config.steps as usize);
     for t in 0..config.steps {
         let state = sim.state();
         let action = noisy.act(state);
-        trajectory.push(Step { t, state, action });
+        each(Step { t, state, action })?;
         summary.record(sim.step(action));
     }
-    Drive {
-        trajectory,
-        summary,
-    }
+    Ok(summary)
 }
 
 /// The machine-readable summary of a drive, as `hwirl drive --json` prints it: the driver
@@ -143,18 +163,39 @@ pub const TRAJECTORY_HEADER: [&str; 6] = ["t", "lane", "d1", "d2", "d3", "action
 pub fn write_trajectory_csv(path: &Path, trajectory: &[Step]) -> io::Result<()> {
     write_atomically(path, |w| {
         writeln!(w, "{}", TRAJECTORY_HEADER.join(","))?;
-        for step in trajectory {
-            let [d1, d2, d3] = step.state.distances();
-            writeln!(
-                w,
-                "{},{},{d1},{d2},{d3},{}",
-                step.t,
-                step.state.lane().index(),
-                step.action.index()
-            )?;
-        }
-        Ok(())
+        trajectory.iter().try_for_each(|step| write_step(w, step))
     })
+}
+
+/// Drive as [`drive_steps`] and write the trajectory CSV of [`write_trajectory_csv`] to
+/// `path` as it runs (atomically: the file appears only once the drive is complete).
+///
+/// # Errors
+/// The file cannot be written.
+pub fn drive_to_csv<P: Policy + ?Sized>(
+    policy: &P,
+    config: &DriveConfig,
+    path: &Path,
+) -> io::Result<DriveSummary> {
+    let mut summary = None;
+    write_atomically(path, |w| {
+        writeln!(w, "{}", TRAJECTORY_HEADER.join(","))?;
+        summary = Some(drive_steps(policy, config, |step| write_step(w, &step))?);
+        Ok(())
+    })?;
+    Ok(summary.unwrap_or_default())
+}
+
+/// One row of the trajectory CSV.
+fn write_step(w: &mut dyn io::Write, step: &Step) -> io::Result<()> {
+    let [d1, d2, d3] = step.state.distances();
+    writeln!(
+        w,
+        "{},{},{d1},{d2},{d3},{}",
+        step.t,
+        step.state.lane().index(),
+        step.action.index()
+    )
 }
 
 /// Read a trajectory CSV (`t,lane,d1,d2,d3,action`), checking every field's range and
@@ -169,6 +210,11 @@ pub fn parse_trajectory(csv: &CsvFile) -> Result<Vec<Step>, InputError> {
     let mut out = Vec::with_capacity(csv.len());
     for (expected_t, row) in (0u64..).zip(csv.rows()) {
         let t = row.integer(0)?;
+        if t >= u64::from(MAX_DRIVE_STEPS) {
+            return Err(row.error(format!(
+                "more than the limit of {MAX_DRIVE_STEPS} steps in a recording"
+            )));
+        }
         if t != expected_t {
             return Err(row.error(format!("field `t`: expected {expected_t}, found {t}")));
         }
@@ -208,6 +254,11 @@ mod tests {
         let p = dir.path().join("t.csv");
         write_trajectory_csv(&p, &a.trajectory).unwrap();
         assert_eq!(read_trajectory_csv(&p).unwrap(), a.trajectory);
+        // Streamed to the file as it runs: the same rows and the same summary.
+        let q = dir.path().join("streamed.csv");
+        let summary = drive_to_csv(&Style::LM2, &cfg, &q).unwrap();
+        assert_eq!(std::fs::read(&q).unwrap(), std::fs::read(&p).unwrap());
+        assert_eq!(summary, a.summary);
     }
 
     #[test]

@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::io::files::{CsvFile, InputError, write_bytes_atomically};
+use crate::io::files::{CsvFile, InputError, OutputSet, WriteError, write_bytes_atomically};
 use crate::io::mdp_folder::{
     read_demonstrations, read_folder, read_reward, write_policy, write_reward, write_values,
 };
@@ -45,6 +45,25 @@ pub enum GenericError {
         /// The error.
         source: io::Error,
     },
+}
+
+impl From<WriteError> for GenericError {
+    fn from(e: WriteError) -> GenericError {
+        GenericError::Write {
+            path: e.path,
+            source: e.error,
+        }
+    }
+}
+
+/// The input files of a command on `source`, which its outputs must not replace.
+fn inputs_of(source: &MdpSource) -> Vec<PathBuf> {
+    match source {
+        MdpSource::Highway => Vec::new(),
+        MdpSource::Folder(dir) => ["transitions.csv", "start.csv", "features.csv"]
+            .map(|f| dir.join(f))
+            .to_vec(),
+    }
 }
 
 fn write_err(path: &Path) -> impl FnOnce(io::Error) -> GenericError + '_ {
@@ -121,6 +140,12 @@ pub fn solve(
     out: &Path,
 ) -> Result<SolveReport, GenericError> {
     check_gamma(gamma)?;
+    let mut inputs = inputs_of(source);
+    inputs.push(reward.to_path_buf());
+    let set = OutputSet::begin(
+        out,
+        &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
     let highway;
     let folder;
     let (mdp, solver): (&dyn Mdp, &'static str) = match source {
@@ -162,11 +187,13 @@ pub fn solve(
         solve_seconds,
         policy_iteration: stats,
     };
+    let out = set.dir();
     let p = out.join("policy.csv");
     write_policy(&p, &sol.policy).map_err(write_err(&p))?;
     let v = out.join("values.csv");
     write_values(&v, &sol.values).map_err(write_err(&v))?;
     write_json(&out.join("report.json"), &report)?;
+    set.commit(&["report.json"])?;
     Ok(report)
 }
 
@@ -238,6 +265,12 @@ pub fn irl_folder(
     out: &Path,
 ) -> Result<IrlReport, GenericError> {
     check_gamma(config.gamma)?;
+    let mut inputs = inputs_of(&MdpSource::Folder(dir.to_path_buf()));
+    inputs.push(demos.to_path_buf());
+    let set = OutputSet::begin(
+        out,
+        &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
     let folder = read_folder(dir)?;
     let features = folder
         .features
@@ -257,6 +290,7 @@ pub fn irl_folder(
         .with_demos(&episodes)
         .with_seed(config.seed);
     let learned = config.learner.get().learn(&problem, &config.learn)?;
+    let out = set.dir();
     let p = out.join("policy.csv");
     write_policy(&p, &learned.policy).map_err(write_err(&p))?;
     // The random initial policy of the projection method has no weights: its reward is 0.
@@ -285,6 +319,7 @@ pub fn irl_folder(
         history: learned.trace,
     };
     write_json(&out.join("report.json"), &report)?;
+    set.commit(&["report.json"])?;
     Ok(report)
 }
 

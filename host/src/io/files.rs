@@ -8,6 +8,8 @@ use std::fmt;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
+use crate::io::budget::{MAX_CSV_BYTES, MAX_TEXT_BYTES};
+
 /// A problem with an input file: which file, which line (1-based, when known) and what.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub struct InputError {
@@ -48,29 +50,36 @@ impl fmt::Display for InputError {
     }
 }
 
-/// Write `path` atomically: `fill` writes into a temporary file in the same directory,
-/// which is synced and renamed over `path` only if `fill` succeeds. Missing parent
-/// directories are created.
-pub fn write_atomically<F>(path: &Path, fill: F) -> io::Result<()>
-where
-    F: FnOnce(&mut dyn Write) -> io::Result<()>,
-{
+/// A temporary file beside `path` (in its directory, created if missing), for a write that
+/// is renamed over `path` once complete. It is created with mode 0666 less the umask, as
+/// any file a program creates, so outputs get the same permissions however they are
+/// written.
+pub fn temp_file_beside(path: &Path) -> io::Result<tempfile::NamedTempFile> {
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&dir)?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".hwirl-")
-        .suffix(".tmp")
-        .tempfile_in(&dir)?;
-    // tempfile creates 0600 files; outputs are ordinary files (0644), not secrets.
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".hwirl-").suffix(".tmp");
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))?;
+        // Passed to open(2), which applies the umask (tempfile's default is 0600).
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
+    builder.tempfile_in(&dir)
+}
+
+/// Write `path` atomically: `fill` writes into a temporary file in the same directory,
+/// which is synced and renamed over `path` only if `fill` succeeds. Missing parent
+/// directories are created. A secret key is never overwritten.
+pub fn write_atomically<F>(path: &Path, fill: F) -> io::Result<()>
+where
+    F: FnOnce(&mut dyn Write) -> io::Result<()>,
+{
+    refuse_secret_key(path)?;
+    let mut tmp = temp_file_beside(path)?;
     {
         let mut w = io::BufWriter::new(tmp.as_file_mut());
         fill(&mut w)?;
@@ -86,9 +95,317 @@ pub fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomically(path, |w| w.write_all(bytes))
 }
 
-/// Read a whole file, naming it in the error.
+/// Whether `path` is a secret key file: a regular file whose first line is a key label
+/// (`ed25519-secret-key ...`, `-----BEGIN ... PRIVATE KEY-----`).
+pub fn is_secret_key(path: &Path) -> bool {
+    use std::io::Read;
+    if !std::fs::metadata(path).is_ok_and(|m| m.is_file()) {
+        return false;
+    }
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .unwrap_or(0);
+    let first = String::from_utf8_lossy(&head[..n]);
+    let first = first.lines().next().unwrap_or("");
+    first.starts_with("ed25519-secret-key") || first.contains("PRIVATE KEY-----")
+}
+
+/// Refuse to write over a secret key: an output written there would destroy it.
+fn refuse_secret_key(path: &Path) -> io::Result<()> {
+    if is_secret_key(path) {
+        return Err(io::Error::new(
+            io::ErrorKind::AlreadyExists,
+            "a secret key is there; refusing to overwrite it",
+        ));
+    }
+    Ok(())
+}
+
+/// Whether `a` and `b` are the same existing file (or directory).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// An output that cannot be written: which file, and why.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {}: {error}", path.display())]
+pub struct WriteError {
+    /// The file (its final place, not a temporary one).
+    pub path: PathBuf,
+    /// What went wrong.
+    pub error: io::Error,
+}
+
+impl WriteError {
+    fn new(path: &Path, error: io::Error) -> WriteError {
+        WriteError {
+            path: path.to_path_buf(),
+            error,
+        }
+    }
+}
+
+/// Refuse `out` as an output when it is one of the command's `inputs` (or a secret key):
+/// writing it would destroy what the command read.
+pub fn refuse_input(out: &Path, inputs: &[&Path]) -> Result<(), WriteError> {
+    if let Some(input) = inputs.iter().find(|i| same_file(out, i)) {
+        return Err(WriteError::new(
+            out,
+            io::Error::new(
+                io::ErrorKind::AlreadyExists,
+                format!(
+                    "it is an input of this command ({}); refusing to overwrite it",
+                    input.display()
+                ),
+            ),
+        ));
+    }
+    refuse_secret_key(out).map_err(|e| WriteError::new(out, e))
+}
+
+/// A set of output files written as one: into a temporary folder beside the target
+/// folder, then moved in, with the report last, so that a failed run adds no file and
+/// replaces none.
+///
+/// ```
+/// use hwirl::OutputSet;
+///
+/// let tmp = tempfile::tempdir().unwrap();
+/// let out = tmp.path().join("out");
+/// let set = OutputSet::begin(&out, &[]).unwrap();
+/// std::fs::write(set.dir().join("policy.csv"), "state,action\n").unwrap();
+/// std::fs::write(set.dir().join("report.json"), "{}").unwrap();
+/// set.commit(&["report.json"]).unwrap();
+/// assert!(out.join("policy.csv").exists() && out.join("report.json").exists());
+/// ```
+#[derive(Debug)]
+pub struct OutputSet {
+    target: PathBuf,
+    stage: tempfile::TempDir,
+    inputs: Vec<PathBuf>,
+}
+
+impl OutputSet {
+    /// Begin a set of outputs for the folder `target`, refusing at commit any file that is
+    /// one of `inputs` (or a secret key).
+    ///
+    /// # Errors
+    /// The temporary folder cannot be made beside `target`.
+    pub fn begin(target: &Path, inputs: &[&Path]) -> Result<OutputSet, WriteError> {
+        let parent = match target.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        if target.exists() && !target.is_dir() {
+            return Err(WriteError::new(
+                target,
+                io::Error::new(io::ErrorKind::AlreadyExists, "not a folder"),
+            ));
+        }
+        std::fs::create_dir_all(&parent).map_err(|e| WriteError::new(&parent, e))?;
+        let stage = tempfile::Builder::new()
+            .prefix(".hwirl-out-")
+            .tempdir_in(&parent)
+            .map_err(|e| WriteError::new(target, e))?;
+        Ok(OutputSet {
+            target: target.to_path_buf(),
+            stage,
+            inputs: inputs.iter().map(|p| p.to_path_buf()).collect(),
+        })
+    }
+
+    /// The temporary folder to write the outputs into (with sub-folders if need be).
+    pub fn dir(&self) -> &Path {
+        self.stage.path()
+    }
+
+    /// Move every file written into [`OutputSet::dir`] to the same place under the
+    /// target, the files named in `last` (relative paths, e.g. `report.json`) after all
+    /// others. All or nothing: every destination is checked first (not an input, not a
+    /// secret key, not a folder), and if a move still fails the files moved so far are
+    /// put back as they were.
+    ///
+    /// # Errors
+    /// The first file that cannot be written, named by its final path.
+    pub fn commit(self, last: &[&str]) -> Result<(), WriteError> {
+        let mut files = Vec::new();
+        collect_files(self.stage.path(), Path::new(""), &mut files)
+            .map_err(|e| WriteError::new(&self.target, e))?;
+        files.sort_by_key(|rel| last.iter().position(|l| rel == Path::new(l)));
+        let inputs: Vec<&Path> = self.inputs.iter().map(PathBuf::as_path).collect();
+        for rel in &files {
+            let dest = self.target.join(rel);
+            refuse_input(&dest, &inputs)?;
+            if dest.is_dir() {
+                return Err(WriteError::new(
+                    &dest,
+                    io::Error::new(io::ErrorKind::IsADirectory, "a folder is in the way"),
+                ));
+            }
+        }
+        let backup = tempfile::Builder::new()
+            .prefix(".hwirl-old-")
+            .tempdir_in(self.stage.path().parent().unwrap_or(Path::new(".")))
+            .map_err(|e| WriteError::new(&self.target, e))?;
+        let created_target = !self.target.exists();
+        let mut done: Vec<(PathBuf, Option<PathBuf>)> = Vec::new();
+        let mut made_dirs: Vec<PathBuf> = Vec::new();
+        let result = (|| {
+            for (i, rel) in files.iter().enumerate() {
+                let dest = self.target.join(rel);
+                if let Some(dir) = dest.parent() {
+                    make_dirs(dir, &mut made_dirs).map_err(|e| WriteError::new(&dest, e))?;
+                }
+                let old = if dest.exists() {
+                    let keep = backup.path().join(i.to_string());
+                    std::fs::rename(&dest, &keep).map_err(|e| WriteError::new(&dest, e))?;
+                    Some(keep)
+                } else {
+                    None
+                };
+                done.push((dest.clone(), old));
+                std::fs::rename(self.stage.path().join(rel), &dest)
+                    .map_err(|e| WriteError::new(&dest, e))?;
+            }
+            Ok(())
+        })();
+        if result.is_err() {
+            // Put back what was there, newest first; best effort, the error is the first one.
+            for (dest, old) in done.iter().rev() {
+                let _ = std::fs::remove_file(dest);
+                if let Some(old) = old {
+                    let _ = std::fs::rename(old, dest);
+                }
+            }
+            for dir in made_dirs.iter().rev() {
+                let _ = std::fs::remove_dir(dir);
+            }
+            if created_target {
+                let _ = std::fs::remove_dir(&self.target);
+            }
+        }
+        result
+    }
+}
+
+/// Every file under `dir` (relative to the stage root, as `rel`), depth first.
+fn collect_files(dir: &Path, rel: &Path, out: &mut Vec<PathBuf>) -> io::Result<()> {
+    let mut entries: Vec<_> = std::fs::read_dir(dir.join(rel))?.collect::<Result<_, _>>()?;
+    entries.sort_by_key(std::fs::DirEntry::file_name);
+    for entry in entries {
+        let path = rel.join(entry.file_name());
+        if entry.file_type()?.is_dir() {
+            collect_files(dir, &path, out)?;
+        } else {
+            out.push(path);
+        }
+    }
+    Ok(())
+}
+
+/// Create `dir` and its missing parents, recording each one made (outermost first).
+fn make_dirs(dir: &Path, made: &mut Vec<PathBuf>) -> io::Result<()> {
+    if dir.as_os_str().is_empty() || dir.is_dir() {
+        return Ok(());
+    }
+    if let Some(parent) = dir.parent() {
+        make_dirs(parent, made)?;
+    }
+    std::fs::create_dir(dir)?;
+    made.push(dir.to_path_buf());
+    Ok(())
+}
+
+/// Read a whole file of at most `limit` bytes, naming it in the error. The file is
+/// checked before it is read: a folder, a FIFO or a device (`/dev/zero`) is refused
+/// without opening it, and so is a file larger than `limit`; a file that grows while it is
+/// read is cut off at `limit + 1` bytes and refused.
+pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, InputError> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path)
+        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() {
+            "a folder"
+        } else {
+            kind_of_special(&meta)
+        };
+        return Err(InputError::whole(
+            path,
+            format!("cannot read: {what}, not a regular file"),
+        ));
+    }
+    let too_big = |size: u64| {
+        InputError::whole(
+            path,
+            format!("{size} bytes is more than the limit of {limit} bytes for this file"),
+        )
+    };
+    if meta.len() > limit {
+        return Err(too_big(meta.len()));
+    }
+    let file = std::fs::File::open(path)
+        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
+    let mut bytes = Vec::with_capacity(usize::try_from(meta.len()).unwrap_or(0));
+    file.take(limit.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
+    if bytes.len() as u64 > limit {
+        return Err(too_big(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// What a special file is, for a message.
+fn kind_of_special(meta: &std::fs::Metadata) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    let _ = meta;
+    "a special file"
+}
+
+/// Read a text file of at most `limit` bytes (UTF-8, without a byte-order mark), naming it
+/// in the error.
+pub fn read_text(path: &Path, limit: u64) -> Result<String, InputError> {
+    let bytes = read_bounded(path, limit)?;
+    if bytes.starts_with(b"\xef\xbb\xbf") {
+        return Err(InputError::at(
+            path,
+            1,
+            "starts with a byte-order mark (U+FEFF); save it as UTF-8 without one",
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() as u64 + 1;
+        InputError::at(
+            path,
+            line,
+            format!("not UTF-8 text (byte {at} is not UTF-8: a binary file?)"),
+        )
+    })
+}
+
+/// Read a small text file (a key: at most [`MAX_TEXT_BYTES`] bytes), naming it in the
+/// error.
 pub fn read_to_string(path: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(path).map_err(|e| InputError::whole(path, format!("cannot read: {e}")))
+    read_text(path, MAX_TEXT_BYTES)
 }
 
 #[cfg(test)]
@@ -110,20 +427,29 @@ mod tests {
         assert_eq!(leftovers, 1, "temporary file left behind");
     }
 
+    /// The process's umask, from `/proc/self/status` (reading it needs no system call
+    /// that changes it).
+    #[cfg(target_os = "linux")]
+    pub(crate) fn umask() -> u32 {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        let line = status.lines().find(|l| l.starts_with("Umask:")).unwrap();
+        u32::from_str_radix(line["Umask:".len()..].trim(), 8).unwrap()
+    }
+
     #[test]
     fn successful_write_replaces_and_creates_parents() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("a/b/c.txt");
         write_bytes_atomically(&out, b"new").unwrap();
         assert_eq!(std::fs::read(&out).unwrap(), b"new");
-        #[cfg(unix)]
+        #[cfg(target_os = "linux")]
         {
             use std::os::unix::fs::PermissionsExt;
             let mode = std::fs::metadata(&out).unwrap().permissions().mode();
             assert_eq!(
                 mode & 0o777,
-                0o644,
-                "outputs are readable by all, like any file"
+                0o666 & !umask(),
+                "outputs respect the umask, like any file"
             );
         }
     }
@@ -192,16 +518,18 @@ pub struct CsvFile {
     header: Vec<String>,
     /// Every data field's text, trimmed, concatenated.
     text: String,
-    /// `ends[i * width + j]`: where field `j` of data row `i` ends in `text`.
-    ends: Vec<usize>,
+    /// `ends[i * width + j]`: where field `j` of data row `i` ends in `text` (`u32`: a file
+    /// is at most [`MAX_CSV_BYTES`] long, and four bytes a field keep a file of short
+    /// fields within the memory budget).
+    ends: Vec<u32>,
     /// The 1-based line of each data row.
-    lines: Vec<u64>,
+    lines: Vec<u32>,
 }
 
 impl CsvFile {
     /// Read `path`; refuse a missing or empty file, a missing header and ragged rows.
     pub fn read(path: &Path) -> Result<CsvFile, InputError> {
-        let text = read_to_string(path)?;
+        let text = read_text(path, MAX_CSV_BYTES)?;
         CsvFile::parse(path, &text)
     }
 
@@ -263,11 +591,14 @@ impl CsvFile {
                 ),
             ));
         }
+        let too_long = || InputError::at(&self.path, line, "too long to index");
         for f in fields {
             self.text.push_str(f.trim());
-            self.ends.push(self.text.len());
+            self.ends
+                .push(u32::try_from(self.text.len()).map_err(|_| too_long())?);
         }
-        self.lines.push(line);
+        self.lines
+            .push(u32::try_from(line).map_err(|_| too_long())?);
         Ok(())
     }
 
@@ -376,8 +707,8 @@ impl CsvFile {
             return "";
         }
         let k = index * width + col;
-        let start = if k == 0 { 0 } else { self.ends[k - 1] };
-        &self.text[start..self.ends[k]]
+        let start = if k == 0 { 0 } else { self.ends[k - 1] as usize };
+        &self.text[start..self.ends[k] as usize]
     }
 }
 
@@ -391,7 +722,7 @@ pub struct Row<'a> {
 impl<'a> Row<'a> {
     /// The row's 1-based line number.
     pub fn line(&self) -> u64 {
-        self.file.lines[self.index]
+        u64::from(self.file.lines[self.index])
     }
 
     /// An error at this row.

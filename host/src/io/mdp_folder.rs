@@ -20,12 +20,10 @@ use std::path::Path;
 use hwirl_core::highway::{Action, State, TrafficModel};
 
 use crate::features::map::FeatureMap;
+pub use crate::io::budget::MAX_STATES;
+use crate::io::budget::{MAX_EPISODES, MAX_PAIR_FEATURES};
 use crate::io::files::{CsvFile, InputError, write_atomically};
 use crate::mdp::{Mdp, SUM_TOLERANCE, SparseMdp};
-
-/// Largest number of states or actions accepted from a file (keeps a typo such as
-/// `4000000000` from allocating gigabytes).
-pub const MAX_STATES: usize = 10_000_000;
 
 /// An MDP read from a folder, with its features if the folder has them.
 #[derive(Debug, Clone)]
@@ -207,6 +205,19 @@ pub fn read_features(
         ));
     }
     let k = header.len() - skip;
+    // The budget before the matrix: a header of 100,000 columns over a million states
+    // would otherwise ask for 800 GB before the first row is read.
+    let pairs = states * actions;
+    if pairs.saturating_mul(k) > MAX_PAIR_FEATURES {
+        return Err(InputError::at(
+            csv.path(),
+            1,
+            format!(
+                "{k} features x {pairs} state-action pairs is more than the limit of \
+                 {MAX_PAIR_FEATURES} (pairs x features)"
+            ),
+        ));
+    }
     let rows_expected = if per_action { states * actions } else { states };
     let mut phi = vec![0.0; states * actions * k];
     let mut seen = vec![false; rows_expected];
@@ -262,6 +273,9 @@ pub fn read_demonstrations(
 ) -> Result<Vec<Vec<(usize, usize)>>, InputError> {
     csv.expect_header(&["episode", "t", "state", "action"])?;
     let mut episodes: Vec<(u64, Vec<(usize, usize)>)> = Vec::new();
+    // The episode numbers seen, to refuse one that comes back (a set: a scan of the list
+    // per new episode made 320,000 one-step episodes take a minute).
+    let mut seen = std::collections::HashSet::new();
     for row in csv.rows() {
         let episode = row.integer(0)?;
         let t = row.integer(1)?;
@@ -278,7 +292,7 @@ pub fn read_demonstrations(
                 steps.push((s, a));
             }
             _ => {
-                if episodes.iter().any(|(e, _)| *e == episode) {
+                if !seen.insert(episode) {
                     return Err(row.error(format!(
                         "episode {episode} appears again after another episode (rows of an episode must be together)"
                     )));
@@ -287,6 +301,11 @@ pub fn read_demonstrations(
                     return Err(row.error(format!(
                         "field `t`: episode {episode} must start at t = 0, found {t}"
                     )));
+                }
+                if episodes.len() == MAX_EPISODES {
+                    return Err(
+                        row.error(format!("more than the limit of {MAX_EPISODES} episodes"))
+                    );
                 }
                 episodes.push((episode, vec![(s, a)]));
             }

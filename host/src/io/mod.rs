@@ -3,8 +3,10 @@
 //!
 //! | module | what it holds |
 //! | --- | --- |
+//! | [`budget`] | the resource budget of every reader: the largest file, state count, features, episodes |
 //! | [`files`] | atomic writes (temporary file, sync, rename), [`files::InputError`], the CSV reader with line positions |
 //! | [`mdp_folder`] | the MDP folder format (`transitions.csv`, `start.csv`, `features.csv`, demonstrations), read and written |
 
+pub(crate) mod budget;
 pub(crate) mod files;
 pub(crate) mod mdp_folder;

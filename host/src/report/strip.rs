@@ -31,7 +31,7 @@ use plotters::prelude::*;
 
 use crate::demo::drive::Step;
 use crate::demo::side_by_side::Agreement;
-use crate::io::files::write_atomically;
+use crate::io::files::{temp_file_beside, write_atomically};
 
 /// Steps per row of a strip: 300 steps, 30 simulated seconds at 10 Hz.
 pub const ROW_STEPS: usize = 300;
@@ -420,16 +420,8 @@ fn write_gif(path: &Path, geometry: Geometry, strips: &[Strip<'_>]) -> Result<()
         path: path.to_path_buf(),
         error,
     };
-    let dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&dir).map_err(io)?;
-    let tmp = tempfile::Builder::new()
-        .prefix(".hwirl-")
-        .suffix(".gif.tmp")
-        .tempfile_in(&dir)
-        .map_err(io)?;
+    // Beside `path`, with the umask's permissions like every other output.
+    let tmp = temp_file_beside(path).map_err(io)?;
     let draw_error = |e: &dyn fmt::Display| RenderError::Draw {
         path: path.to_path_buf(),
         message: e.to_string(),
