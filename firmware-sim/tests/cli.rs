@@ -243,3 +243,15 @@ fn an_empty_flash_drives_the_fallback_and_reports_it() {
         assert!(v[field].is_number(), "{field}");
     }
 }
+
+#[test]
+fn a_drive_longer_than_the_budget_is_a_usage_error() {
+    // It asked for 21.5 GB of trajectory before the first step.
+    let (ok, _, err) = fw(&["drive", "--flash", "f.bin", "--ticks", "4294967295"]);
+    assert!(!ok);
+    assert_eq!(
+        err,
+        "error: invalid value '4294967295' for '--ticks <TICKS>': 4294967295 steps is outside \
+         1..=5000000 (the limit of a drive) (see --help)\n"
+    );
+}

@@ -455,6 +455,95 @@ mod tests {
     }
 
     #[test]
+    fn an_output_set_moves_in_whole_or_not_at_all() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        std::fs::create_dir(&out).unwrap();
+        std::fs::write(out.join("a.csv"), "old a").unwrap();
+        // b.csv is blocked by a folder: a.csv keeps its old text, c.csv never appears.
+        std::fs::create_dir(out.join("b.csv")).unwrap();
+        let set = OutputSet::begin(&out, &[]).unwrap();
+        for name in ["a.csv", "b.csv", "c.csv"] {
+            std::fs::write(set.dir().join(name), "new").unwrap();
+        }
+        let e = set.commit(&["c.csv"]).unwrap_err();
+        assert_eq!(e.path, out.join("b.csv"));
+        assert_eq!(std::fs::read_to_string(out.join("a.csv")).unwrap(), "old a");
+        assert!(!out.join("c.csv").exists());
+        // Nothing is left beside the target.
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+        // A target that did not exist and a sub-folder: all moved in, the report last.
+        let fresh = dir.path().join("fresh");
+        let set = OutputSet::begin(&fresh, &[]).unwrap();
+        std::fs::create_dir(set.dir().join("policies")).unwrap();
+        std::fs::write(set.dir().join("policies/x.csv"), "x").unwrap();
+        std::fs::write(set.dir().join("report.json"), "{}").unwrap();
+        set.commit(&["report.json"]).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(fresh.join("policies/x.csv")).unwrap(),
+            "x"
+        );
+        assert!(fresh.join("report.json").exists());
+        // A set dropped without a commit (a failed run) adds nothing.
+        let never = dir.path().join("never");
+        let set = OutputSet::begin(&never, &[]).unwrap();
+        std::fs::write(set.dir().join("k.key"), "new").unwrap();
+        drop(set);
+        assert!(!never.exists());
+    }
+
+    #[test]
+    fn no_output_replaces_a_secret_key_or_an_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let key = dir.path().join("hwirl.key");
+        std::fs::write(&key, format!("ed25519-secret-key {}\n", "0".repeat(64))).unwrap();
+        let pem = dir.path().join("k.pem");
+        std::fs::write(&pem, "-----BEGIN PRIVATE KEY-----\nMC4CAQ==\n").unwrap();
+        for path in [&key, &pem] {
+            assert!(is_secret_key(path));
+            let e = write_bytes_atomically(path, b"image").unwrap_err();
+            assert!(e.to_string().contains("secret key"), "{e}");
+        }
+        let input = dir.path().join("p.csv");
+        std::fs::write(&input, "state,action\n").unwrap();
+        let e = refuse_input(&dir.path().join("./p.csv"), &[&input]).unwrap_err();
+        assert!(e.to_string().contains("input of this command"), "{e}");
+        assert!(refuse_input(&dir.path().join("q.csv"), &[&input]).is_ok());
+    }
+
+    #[test]
+    fn bounded_reads_refuse_special_and_oversized_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f");
+        std::fs::write(&p, "12345").unwrap();
+        assert_eq!(read_bounded(&p, 5).unwrap(), b"12345");
+        let e = read_bounded(&p, 4).unwrap_err().to_string();
+        assert!(
+            e.ends_with("5 bytes is more than the limit of 4 bytes for this file"),
+            "{e}"
+        );
+        let e = read_bounded(dir.path(), 4).unwrap_err().to_string();
+        assert!(
+            e.ends_with("cannot read: a folder, not a regular file"),
+            "{e}"
+        );
+        let e = read_bounded(Path::new("/dev/zero"), 4)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.ends_with("cannot read: a device, not a regular file"),
+            "{e}"
+        );
+        std::fs::write(&p, b"\xef\xbb\xbfstate\n").unwrap();
+        let e = read_text(&p, 100).unwrap_err().to_string();
+        assert!(e.contains(":1: starts with a byte-order mark"), "{e}");
+        std::fs::write(&p, b"a\nb\xff\n").unwrap();
+        let e = read_text(&p, 100).unwrap_err().to_string();
+        assert!(e.contains(":2: not UTF-8 text"), "{e}");
+    }
+
+    #[test]
     fn plain_and_csv_parsing_agree() {
         let texts = [
             "a,b\n1,2\n3,4\n",

@@ -641,6 +641,33 @@ mod tests {
     }
 
     #[test]
+    fn demonstrations_read_in_linear_time_and_within_their_budget() {
+        use std::fmt::Write as _;
+        // 320,000 one-step episodes (4 MB) took 55 s with a scan per new episode.
+        let mut text = String::from("episode,t,state,action\n");
+        for e in 0..320_000 {
+            writeln!(text, "{e},0,0,0").unwrap();
+        }
+        let start = std::time::Instant::now();
+        let d = read_demonstrations(&csv("d.csv", &text), 2, 2).unwrap();
+        assert_eq!(d.len(), 320_000);
+        assert!(start.elapsed().as_secs_f64() < 5.0, "{:?}", start.elapsed());
+        // One more episode than the budget is refused at its line.
+        let mut text = String::from("episode,t,state,action\n");
+        for e in 0..=MAX_EPISODES {
+            writeln!(text, "{e},0,0,0").unwrap();
+        }
+        let e = read_demonstrations(&csv("d.csv", &text), 2, 2).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "d.csv:{}: more than the limit of 1000000 episodes",
+                MAX_EPISODES + 2
+            )
+        );
+    }
+
+    #[test]
     fn a_written_gridworld_reads_back_as_the_same_mdp() {
         let dir = tempfile::tempdir().unwrap();
         let grid = crate::eval::ground_truth::slippery_gridworld(7, 0.3, 2).unwrap();
