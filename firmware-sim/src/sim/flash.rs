@@ -172,6 +172,16 @@ impl<const W: usize> SimFlash<W> {
             path: path.display().to_string(),
             error,
         };
+        // A folder, a FIFO or a device (`/dev/zero`) is not a flash file: refused before
+        // it is opened (opening a FIFO can block; a device accepts the erase and "works").
+        if let Ok(meta) = std::fs::metadata(path)
+            && !meta.is_file()
+        {
+            return Err(io(std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "not a regular file",
+            )));
+        }
         let mut file = File::options()
             .read(true)
             .write(true)

@@ -101,7 +101,18 @@ pub fn read_public_key(path: &Path) -> Result<PublicKey, SimError> {
         path: path.to_path_buf(),
         problem: problem.to_string(),
     };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(&format!("cannot read: {e}")))?;
+    // At most 4 KiB of a regular file: a key is one line, and `/dev/zero` never ends.
+    let text = match std::fs::metadata(path) {
+        Ok(meta) if !meta.is_file() => return Err(bad("cannot read: not a regular file")),
+        _ => {
+            use std::io::Read;
+            let mut text = String::new();
+            std::fs::File::open(path)
+                .and_then(|f| f.take(4096).read_to_string(&mut text))
+                .map_err(|e| bad(&format!("cannot read: {e}")))?;
+            text
+        }
+    };
     let text = text.trim();
     if text.starts_with("ed25519-secret-key ") {
         return Err(bad(

@@ -437,6 +437,13 @@ pub fn read_reward(csv: &CsvFile, states: usize, actions: usize) -> Result<Vec<f
         }
         r[i] = v;
     }
+    if csv.is_empty() {
+        // A reward of 0 everywhere makes every policy optimal: surely not what was meant.
+        return Err(InputError::whole(
+            csv.path(),
+            "no rewards (only a header; list at least one pair, unlisted pairs have reward 0)",
+        ));
+    }
     Ok(r)
 }
 
@@ -633,6 +640,10 @@ mod tests {
         assert_eq!(
             rew("state,action,reward\n0,0,1\n0,0,2\n").unwrap_err(),
             "r.csv:3: state 0 action 0 appears twice"
+        );
+        assert_eq!(
+            rew("state,action,reward\n").unwrap_err(),
+            "r.csv: no rewards (only a header; list at least one pair, unlisted pairs have reward 0)"
         );
         assert_eq!(
             rew("state,action,reward\n0,0,-inf\n").unwrap_err(),
