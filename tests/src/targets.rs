@@ -237,9 +237,64 @@ impl RoundTrip {
     }
 }
 
+/// The largest single allocation any host reader may make, whatever its input: the
+/// feature matrix at its budget ([`hwirl::MAX_PAIR_FEATURES`] `f64`s, 256 MiB). Every
+/// other table is smaller (a row start per state-action pair, [`hwirl::MAX_STATES`] of
+/// them, is 80 MB), and the text of a fuzz input is far smaller.
+pub const READER_ALLOCATION_BUDGET: usize = hwirl::MAX_PAIR_FEATURES * std::mem::size_of::<f64>();
+
+/// The system allocator, refusing (with a message, then an abort the fuzzer records as a
+/// crash) any single allocation above [`READER_ALLOCATION_BUDGET`]: the `csv_readers` fuzz
+/// target and the corpus replay run under it (`#[global_allocator]`), so a reader that
+/// sizes a table from its input before checking the budget is caught even when the
+/// machine could have given it the memory.
+pub struct BudgetAllocator;
+
+impl BudgetAllocator {
+    fn check(size: usize) {
+        if size > READER_ALLOCATION_BUDGET {
+            // No allocation here: a fixed message straight to stderr.
+            use std::io::Write;
+            let _ = std::io::stderr()
+                .write_all(b"BudgetAllocator: an allocation above the readers' budget (256 MiB)\n");
+            std::process::abort();
+        }
+    }
+}
+
+// SAFETY: every call is passed unchanged to the system allocator, after a size check
+// that allocates nothing.
+unsafe impl std::alloc::GlobalAlloc for BudgetAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        Self::check(layout.size());
+        // SAFETY: the caller's contract, forwarded.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: std::alloc::Layout) -> *mut u8 {
+        Self::check(layout.size());
+        // SAFETY: the caller's contract, forwarded.
+        unsafe { std::alloc::System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: the caller's contract, forwarded.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
+        Self::check(new_size);
+        // SAFETY: the caller's contract, forwarded.
+        unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
+    }
+}
+
 /// Arbitrary bytes -> every host file reader (MDP folder files, demonstrations, policy and
 /// trajectory CSV, rewards): each returns a value or an error whose message starts with
-/// the file's name, and names a line when it has one.
+/// the file's name, and names a line when it has one. The features are also read for a
+/// million state-action pairs, where a header of more than 32 features breaks the budget
+/// of pairs x features (the allocation that used to come first, under
+/// [`BudgetAllocator`], aborts).
 pub fn csv_readers(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
@@ -291,6 +346,11 @@ pub fn csv_readers(data: &[u8]) {
             .and_then(|c| hwirl::read_features(&c, 2, 2))
             .map(drop),
     );
+    let wide = parse("features.csv").and_then(|c| hwirl::read_features(&c, 1000, 1000));
+    if let Ok(f) = &wide {
+        assert!(f.k() * 1_000_000 <= hwirl::MAX_PAIR_FEATURES);
+    }
+    check("features.csv", wide.map(drop));
     check(
         "demos.csv",
         parse("demos.csv")

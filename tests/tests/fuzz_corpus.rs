@@ -3,6 +3,10 @@
 
 use std::path::Path;
 
+// The corpus replays under the readers' allocation budget, as the fuzzer runs them.
+#[global_allocator]
+static BUDGET: hwirl_tests::targets::BudgetAllocator = hwirl_tests::targets::BudgetAllocator;
+
 #[test]
 fn every_committed_corpus_and_artifact_passes_its_target() {
     let fuzz = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz");
