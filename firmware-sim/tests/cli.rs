@@ -166,9 +166,17 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
         assert_eq!(err.matches("short.bin").count(), 1, "{err}");
     }
     std::fs::create_dir(p("folder")).unwrap();
-    fails_with(&["drive", "--flash", &p("folder")], 1, &["folder: "]);
+    fails_with(
+        &["drive", "--flash", &p("folder")],
+        1,
+        &["folder: not a regular file"],
+    );
     let (_, _, err) = fw(&["drive", "--flash", &p("folder")]);
-    assert_eq!(err.matches("os error").count(), 1, "said twice: {err}");
+    assert_eq!(
+        err.matches("not a regular file").count(),
+        1,
+        "said twice: {err}"
+    );
     fails_with(
         &["drive", "--flash", &p("missing/flash.bin")],
         1,

@@ -56,7 +56,7 @@ pub(crate) fn run(args: DriveArgs, out: &mut dyn Write) -> Result<()> {
             if !image.signature_checked {
                 eprintln!(
                     "note: {}: signature not checked (no --pubkey)",
-                    path.display()
+                    hwirl_cli::escape(&path.display().to_string())
                 );
             }
             (path.display().to_string(), Box::new(image.policy))
