@@ -291,10 +291,10 @@ unsafe impl std::alloc::GlobalAlloc for BudgetAllocator {
 
 /// Arbitrary bytes -> every host file reader (MDP folder files, demonstrations, policy and
 /// trajectory CSV, rewards): each returns a value or an error whose message starts with
-/// the file's name, and names a line when it has one. The features are also read for a
-/// million state-action pairs, where a header of more than 32 features breaks the budget
-/// of pairs x features (the allocation that used to come first, under
-/// [`BudgetAllocator`], aborts).
+/// the file's name, and names a line when it has one. A features header of more than 32
+/// features is also read for a million state-action pairs, where it breaks the budget of
+/// pairs x features and must be refused (the allocation that used to come first aborts
+/// under [`BudgetAllocator`]).
 pub fn csv_readers(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
@@ -346,11 +346,19 @@ pub fn csv_readers(data: &[u8]) {
             .and_then(|c| hwirl::read_features(&c, 2, 2))
             .map(drop),
     );
-    let wide = parse("features.csv").and_then(|c| hwirl::read_features(&c, 1000, 1000));
-    if let Ok(f) = &wide {
-        assert!(f.k() * 1_000_000 <= hwirl::MAX_PAIR_FEATURES);
+    // A header too wide for a million pairs, read for a million pairs: refused before the
+    // matrix (only such headers, so that ordinary inputs stay fast to fuzz).
+    if let Ok(c) = parse("features.csv")
+        && c.header().len() > 2 + hwirl::MAX_PAIR_FEATURES / 1_000_000
+    {
+        let wide = hwirl::read_features(&c, 1000, 1000);
+        assert!(
+            wide.is_err(),
+            "a header of {} columns fits no budget",
+            c.header().len()
+        );
+        check("features.csv", wide.map(drop));
     }
-    check("features.csv", wide.map(drop));
     check(
         "demos.csv",
         parse("demos.csv")
