@@ -53,8 +53,9 @@ impl fmt::Display for InputError {
 /// A temporary file beside `path` (in its directory, created if missing), for a write that
 /// is renamed over `path` once complete. It is created with mode 0666 less the umask, as
 /// any file a program creates, so outputs get the same permissions however they are
-/// written.
+/// written. Refused when `path` is a secret key, which no output replaces.
 pub fn temp_file_beside(path: &Path) -> io::Result<tempfile::NamedTempFile> {
+    refuse_secret_key(path)?;
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -78,7 +79,6 @@ pub fn write_atomically<F>(path: &Path, fill: F) -> io::Result<()>
 where
     F: FnOnce(&mut dyn Write) -> io::Result<()>,
 {
-    refuse_secret_key(path)?;
     let mut tmp = temp_file_beside(path)?;
     {
         let mut w = io::BufWriter::new(tmp.as_file_mut());
