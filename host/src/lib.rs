@@ -67,14 +67,14 @@ pub use hwirl_core::simulator::DriveSummary;
 // Files.
 pub use io::budget::{MAX_CSV_BYTES, MAX_EPISODES, MAX_PAIR_FEATURES, MAX_TEXT_BYTES};
 pub use io::files::{
-    CsvFile, InputError, OutputSet, Row, WriteError, is_secret_key, read_bounded, refuse_input,
-    write_atomically, write_bytes_atomically,
+    CsvFile, InputError, Row, is_secret_key, read_bounded, write_atomically, write_bytes_atomically,
 };
 pub use io::mdp_folder::{
     HIGHWAY_FEATURES, MAX_STATES, MdpFolder, highway_state_features, read_demonstrations,
     read_features, read_folder, read_mdp, read_reward, write_demonstrations, write_highway,
     write_mdp, write_policy, write_reward, write_values,
 };
+pub use io::output_set::{OutputSet, WriteError, refuse_input};
 
 // The problem and planning.
 pub use mdp::{HighwayMdp, Mdp, Reward, SUM_TOLERANCE, SparseMdp, SparseMdpError};

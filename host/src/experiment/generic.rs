@@ -7,10 +7,11 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::io::files::{CsvFile, InputError, OutputSet, WriteError, write_bytes_atomically};
+use crate::io::files::{CsvFile, InputError, write_bytes_atomically};
 use crate::io::mdp_folder::{
     read_demonstrations, read_folder, read_reward, write_policy, write_reward, write_values,
 };
+use crate::io::output_set::{OutputSet, WriteError};
 use crate::learn::registry::LearnerRef;
 use crate::learn::{LearnError, Problem, Settings, Trace};
 use crate::mdp::{HighwayMdp, Mdp, Reward};
