@@ -166,9 +166,17 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
         assert_eq!(err.matches("short.bin").count(), 1, "{err}");
     }
     std::fs::create_dir(p("folder")).unwrap();
-    fails_with(&["drive", "--flash", &p("folder")], 1, &["folder: "]);
+    fails_with(
+        &["drive", "--flash", &p("folder")],
+        1,
+        &["folder: not a regular file"],
+    );
     let (_, _, err) = fw(&["drive", "--flash", &p("folder")]);
-    assert_eq!(err.matches("os error").count(), 1, "said twice: {err}");
+    assert_eq!(
+        err.matches("not a regular file").count(),
+        1,
+        "said twice: {err}"
+    );
     fails_with(
         &["drive", "--flash", &p("missing/flash.bin")],
         1,
@@ -242,4 +250,16 @@ fn an_empty_flash_drives_the_fallback_and_reports_it() {
     ] {
         assert!(v[field].is_number(), "{field}");
     }
+}
+
+#[test]
+fn a_drive_longer_than_the_budget_is_a_usage_error() {
+    // It asked for 21.5 GB of trajectory before the first step.
+    let (ok, _, err) = fw(&["drive", "--flash", "f.bin", "--ticks", "4294967295"]);
+    assert!(!ok);
+    assert_eq!(
+        err,
+        "error: invalid value '4294967295' for '--ticks <TICKS>': 4294967295 steps is outside \
+         1..=5000000 (the limit of a drive) (see --help)\n"
+    );
 }

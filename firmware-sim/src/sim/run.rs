@@ -101,7 +101,18 @@ pub fn read_public_key(path: &Path) -> Result<PublicKey, SimError> {
         path: path.to_path_buf(),
         problem: problem.to_string(),
     };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(&format!("cannot read: {e}")))?;
+    // At most 4 KiB of a regular file: a key is one line, and `/dev/zero` never ends.
+    let text = match std::fs::metadata(path) {
+        Ok(meta) if !meta.is_file() => return Err(bad("cannot read: not a regular file")),
+        _ => {
+            use std::io::Read;
+            let mut text = String::new();
+            std::fs::File::open(path)
+                .and_then(|f| f.take(4096).read_to_string(&mut text))
+                .map_err(|e| bad(&format!("cannot read: {e}")))?;
+            text
+        }
+    };
     let text = text.trim();
     if text.starts_with("ed25519-secret-key ") {
         return Err(bad(
@@ -273,6 +284,10 @@ pub struct DriveConfig {
     pub ticks: u32,
     /// Traffic seed.
     pub seed: u64,
+    /// Keep every step's state and action in [`DriveRun::trajectory`] (tests compare it
+    /// with the host's drive); without it the drive is summarised as it runs and holds no
+    /// trajectory, whatever its length.
+    pub record_trajectory: bool,
 }
 
 /// The telemetry `hwirl-fw drive` prints. `seed` and the fields of [`DriveSummary`]'s
@@ -360,7 +375,8 @@ impl Telemetry {
 pub struct DriveRun {
     /// The telemetry.
     pub telemetry: Telemetry,
-    /// The state and action of every step.
+    /// The state and action of every step (empty unless
+    /// [`DriveConfig::record_trajectory`]).
     pub trajectory: Vec<(State, Action)>,
 }
 
@@ -375,12 +391,19 @@ pub fn drive(config: &DriveConfig) -> Result<DriveRun, SimError> {
 fn drive_with<const W: usize>(config: &DriveConfig) -> Result<DriveRun, SimError> {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let fw = boot_file::<W>(&config.flash, config.model, config.key, &mut buf)?;
-    drive_firmware(fw, &mut buf, config.ticks, config.seed)
+    drive_firmware(
+        fw,
+        &mut buf,
+        config.ticks,
+        config.seed,
+        config.record_trajectory,
+    )
 }
 
 /// Drive with a started firmware: the first [`SELF_TEST_STEPS`] steps of a new image are
 /// its self-test (timed against the control period); it is confirmed when they pass, and
-/// reverted (the drive starts over with what boots then) when one overruns.
+/// reverted (the drive starts over with what boots then) when one overruns. The
+/// trajectory is kept only when `record` is set.
 ///
 /// # Errors
 /// A flash error while confirming or rebooting.
@@ -389,6 +412,7 @@ pub fn drive_firmware<F: NorFlash>(
     buf: &mut [u8],
     ticks: u32,
     seed: u64,
+    record: bool,
 ) -> Result<DriveRun, SimError>
 where
     SimError: From<F::Error>,
@@ -403,7 +427,12 @@ where
                 ..
             }
         );
-        let mut trajectory = Vec::with_capacity(ticks as usize);
+        let mut trajectory = Vec::new();
+        let mut keep = |sa| {
+            if record {
+                trajectory.push(sa);
+            }
+        };
         let mut overran = false;
         let (summary, deviation, steps_per_second, lookups_per_second, controller_bytes) = {
             let pilot = fw.pilot(buf);
@@ -412,14 +441,14 @@ where
             for t in 0..ticks {
                 if testing && t < SELF_TEST_STEPS {
                     match timed_step(&mut c, &mut clock) {
-                        Ok(sa) => trajectory.push(sa),
+                        Ok(sa) => keep(sa),
                         Err(_) => {
                             overran = true;
                             break;
                         }
                     }
                 } else {
-                    trajectory.push(c.step());
+                    keep(c.step());
                 }
             }
             let secs = start.elapsed().as_secs_f64().max(1e-9);

@@ -43,8 +43,11 @@ pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
     use super::settings::flag;
     let config = args.settings.load([flag("seed", args.seed)])?;
     let styles = args.demo_style.map_or_else(Vec::new, |l| l.0);
-    hwirl::export_highway(&config, &styles, &args.out)?;
-    hwirl::write_config(&args.out, &config)?;
+    // Written as a set: all files or none.
+    let set = hwirl::OutputSet::begin(&args.out, &[])?;
+    hwirl::export_highway(&config, &styles, set.dir())?;
+    hwirl::write_config(set.dir(), &config)?;
+    set.commit(&[])?;
     writeln!(
         out,
         "wrote {}: transitions.csv, start.csv, features.csv, config.toml{}",

@@ -49,15 +49,30 @@ pub(crate) fn run(args: ReproduceArgs, out: &mut dyn Write) -> Result<()> {
         args.no_strips.then(|| "output.strips=false".to_owned()),
         args.no_images.then(|| "output.images=false".to_owned()),
     ])?;
+    // Every output goes into a temporary folder beside --out and is moved in at the end,
+    // report.json last; an existing OUT/keys/hwirl.key stays where it is and signs.
+    let set = hwirl::OutputSet::begin(
+        &args.out,
+        &[args.key.as_deref()]
+            .into_iter()
+            .flatten()
+            .collect::<Vec<_>>(),
+    )?;
+    let existing_key = args.out.join("keys").join(hwirl::SECRET_KEY_FILE);
+    let key = args
+        .key
+        .clone()
+        .or_else(|| existing_key.exists().then_some(existing_key));
     let config = ReproduceConfig {
         experiment,
-        out: args.out.clone(),
-        key: args.key.clone(),
+        out: set.dir().to_path_buf(),
+        key,
     };
     let jobs = experiment.seeds as u64 * 2 * Style::ALL.len() as u64;
     let bar = progress_bar(jobs, "policies learned");
     let report = reproduce(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
+    set.commit(&["report.json"])?;
     write!(out, "{}", table_text(&report))?;
     writeln!(out, "\nwrote {}", args.out.display())?;
     Ok(())

@@ -53,8 +53,14 @@ pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
             style: args.style,
         }
     };
+    let set = hwirl::OutputSet::begin(
+        &args.out,
+        &args.demo.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
     let trained = train(&config, &expert, !args.no_importance)?;
-    trained.write(&args.out)?;
+    // As a set: policy.csv, reward.csv, then report.json, or nothing.
+    trained.write(set.dir())?;
+    set.commit(&["report.json"])?;
     let d = &trained.learned.diagnostics;
     let distance = d
         .distance

@@ -20,6 +20,7 @@ use crate::io::mdp_folder::{
     read_demonstrations, read_folder, read_reward, write_demonstrations, write_episode_names,
     write_highway, write_policy, write_reward, write_values,
 };
+use crate::io::output_set::{OutputSet, WriteError};
 use crate::learn::registry::LearnerRef;
 use crate::learn::{LearnError, Problem, Settings, Trace};
 use crate::mdp::{HighwayMdp, Mdp, Reward};
@@ -65,6 +66,25 @@ pub enum GenericError {
         /// The error.
         source: io::Error,
     },
+}
+
+impl From<WriteError> for GenericError {
+    fn from(e: WriteError) -> GenericError {
+        GenericError::Write {
+            path: e.path,
+            source: e.error,
+        }
+    }
+}
+
+/// The input files of a command on `source`, which its outputs must not replace.
+fn inputs_of(source: &MdpSource) -> Vec<PathBuf> {
+    match source {
+        MdpSource::Highway => Vec::new(),
+        MdpSource::Folder(dir) => ["transitions.csv", "start.csv", "features.csv"]
+            .map(|f| dir.join(f))
+            .to_vec(),
+    }
 }
 
 fn write_err(path: &Path) -> impl FnOnce(io::Error) -> GenericError + '_ {
@@ -223,6 +243,12 @@ pub fn solve(
     check_gamma(gamma)?;
     // Refuse a bad tolerance before reading any file.
     tolerance.absolute(1.0, gamma)?;
+    let mut inputs = inputs_of(source);
+    inputs.push(reward.to_path_buf());
+    let set = OutputSet::begin(
+        out,
+        &inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
     let highway;
     let folder;
     let (mdp, solver): (&dyn Mdp, &'static str) = match source {
@@ -268,11 +294,13 @@ pub fn solve(
         solve_seconds,
         policy_iteration: stats,
     };
+    let out = set.dir();
     let p = out.join("policy.csv");
     write_policy(&p, &sol.policy).map_err(write_err(&p))?;
     let v = out.join("values.csv");
     write_values(&v, &sol.values).map_err(write_err(&v))?;
     write_json(&out.join("report.json"), &report)?;
+    set.commit(&["report.json"])?;
     Ok(report)
 }
 
@@ -445,6 +473,12 @@ pub fn irl_folder(
         ));
     }
     let dir = &inputs.mdp;
+    let mut input_paths = inputs_of(&MdpSource::Folder(dir.to_path_buf()));
+    input_paths.extend(inputs.demos.iter().chain(&inputs.basis).cloned());
+    let set = OutputSet::begin(
+        out,
+        &input_paths.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
+    )?;
     let folder = read_folder(dir)?;
     let mdp = folder.mdp;
     let read_episodes = |files: &[PathBuf]| -> Result<Vec<Vec<(usize, usize)>>, GenericError> {
@@ -510,6 +544,7 @@ pub fn irl_folder(
         .with_demos(&episodes)
         .with_seed(config.seed);
     let learned = config.learner.get().learn(&problem, &config.learn)?;
+    let out = set.dir();
     let p = out.join("policy.csv");
     write_policy(&p, &learned.policy).map_err(write_err(&p))?;
     // The random initial policy of the projection method has no weights: its reward is 0.
@@ -539,6 +574,7 @@ pub fn irl_folder(
         history: learned.trace,
     };
     write_json(&out.join("report.json"), &report)?;
+    set.commit(&["report.json"])?;
     Ok(report)
 }
 

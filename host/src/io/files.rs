@@ -1,12 +1,17 @@
-//! Output files written atomically, and the error for bad input files.
+//! Output files written atomically, bounded reads, and the error for bad input files.
 //!
 //! Every output goes to a temporary file in the destination's own directory, is flushed
 //! and synced, and is then renamed over the destination, so an interrupted or failed run
-//! never leaves a truncated file behind.
+//! never leaves a truncated file behind; no output replaces a secret key. Every input is
+//! checked before it is read: a regular file, within its size limit
+//! ([`crate::io::budget`]). Several outputs written as one are an
+//! [`OutputSet`](crate::io::output_set::OutputSet).
 
 use std::fmt;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
+
+use crate::io::budget::{MAX_CSV_BYTES, MAX_TEXT_BYTES};
 
 /// A problem with an input file: which file, which line (1-based, when known) and what.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -48,29 +53,36 @@ impl fmt::Display for InputError {
     }
 }
 
-/// Write `path` atomically: `fill` writes into a temporary file in the same directory,
-/// which is synced and renamed over `path` only if `fill` succeeds. Missing parent
-/// directories are created.
-pub fn write_atomically<F>(path: &Path, fill: F) -> io::Result<()>
-where
-    F: FnOnce(&mut dyn Write) -> io::Result<()>,
-{
+/// A temporary file beside `path` (in its directory, created if missing), for a write that
+/// is renamed over `path` once complete. It is created with mode 0666 less the umask, as
+/// any file a program creates, so outputs get the same permissions however they are
+/// written. Refused when `path` is a secret key, which no output replaces.
+pub fn temp_file_beside(path: &Path) -> io::Result<tempfile::NamedTempFile> {
+    refuse_secret_key(path)?;
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
     std::fs::create_dir_all(&dir)?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".hwirl-")
-        .suffix(".tmp")
-        .tempfile_in(&dir)?;
-    // tempfile creates 0600 files; outputs are ordinary files (0644), not secrets.
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".hwirl-").suffix(".tmp");
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
-        tmp.as_file()
-            .set_permissions(std::fs::Permissions::from_mode(0o644))?;
+        // Passed to open(2), which applies the umask (tempfile's default is 0600).
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
+    builder.tempfile_in(&dir)
+}
+
+/// Write `path` atomically: `fill` writes into a temporary file in the same directory,
+/// which is synced and renamed over `path` only if `fill` succeeds. Missing parent
+/// directories are created. A secret key is never overwritten.
+pub fn write_atomically<F>(path: &Path, fill: F) -> io::Result<()>
+where
+    F: FnOnce(&mut dyn Write) -> io::Result<()>,
+{
+    let mut tmp = temp_file_beside(path)?;
     {
         let mut w = io::BufWriter::new(tmp.as_file_mut());
         fill(&mut w)?;
@@ -86,9 +98,119 @@ pub fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomically(path, |w| w.write_all(bytes))
 }
 
-/// Read a whole file, naming it in the error.
+/// Whether `path` is a secret key file: a regular file whose first line is a key label
+/// (`ed25519-secret-key ...`, `-----BEGIN ... PRIVATE KEY-----`).
+pub fn is_secret_key(path: &Path) -> bool {
+    use std::io::Read;
+    if !std::fs::metadata(path).is_ok_and(|m| m.is_file()) {
+        return false;
+    }
+    let mut head = [0u8; 64];
+    let n = std::fs::File::open(path)
+        .and_then(|mut f| f.read(&mut head))
+        .unwrap_or(0);
+    let first = String::from_utf8_lossy(&head[..n]);
+    let first = first.lines().next().unwrap_or("");
+    first.starts_with("ed25519-secret-key") || first.contains("PRIVATE KEY-----")
+}
+
+/// Refuse to write over a secret key: an output written there would destroy it.
+pub(crate) fn refuse_secret_key(path: &Path) -> io::Result<()> {
+    if is_secret_key(path) {
+        return Err(io::Error::new(
+            io::ErrorKind::AlreadyExists,
+            "a secret key is there; refusing to overwrite it",
+        ));
+    }
+    Ok(())
+}
+
+/// Read a whole file of at most `limit` bytes, naming it in the error. The file is
+/// checked before it is read: a folder, a FIFO or a device (`/dev/zero`) is refused
+/// without opening it, and so is a file larger than `limit`; a file that grows while it is
+/// read is cut off at `limit + 1` bytes and refused.
+pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, InputError> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path)
+        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() {
+            "a folder"
+        } else {
+            kind_of_special(&meta)
+        };
+        return Err(InputError::whole(
+            path,
+            format!("cannot read: {what}, not a regular file"),
+        ));
+    }
+    let too_big = |size: u64| {
+        InputError::whole(
+            path,
+            format!("{size} bytes is more than the limit of {limit} bytes for this file"),
+        )
+    };
+    if meta.len() > limit {
+        return Err(too_big(meta.len()));
+    }
+    let file = std::fs::File::open(path)
+        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
+    let mut bytes = Vec::with_capacity(usize::try_from(meta.len()).unwrap_or(0));
+    file.take(limit.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
+    if bytes.len() as u64 > limit {
+        return Err(too_big(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
+/// What a special file is, for a message.
+fn kind_of_special(meta: &std::fs::Metadata) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        if t.is_fifo() {
+            return "a FIFO";
+        }
+        if t.is_char_device() || t.is_block_device() {
+            return "a device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    let _ = meta;
+    "a special file"
+}
+
+/// Read a text file of at most `limit` bytes (UTF-8, without a byte-order mark), naming it
+/// in the error.
+pub fn read_text(path: &Path, limit: u64) -> Result<String, InputError> {
+    let bytes = read_bounded(path, limit)?;
+    if bytes.starts_with(b"\xef\xbb\xbf") {
+        return Err(InputError::at(
+            path,
+            1,
+            "starts with a byte-order mark (U+FEFF); save it as UTF-8 without one",
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() as u64 + 1;
+        InputError::at(
+            path,
+            line,
+            format!("not UTF-8 text (byte {at} is not UTF-8: a binary file?)"),
+        )
+    })
+}
+
+/// Read a small text file (a key: at most [`MAX_TEXT_BYTES`] bytes), naming it in the
+/// error.
 pub fn read_to_string(path: &Path) -> Result<String, InputError> {
-    std::fs::read_to_string(path).map_err(|e| InputError::whole(path, format!("cannot read: {e}")))
+    read_text(path, MAX_TEXT_BYTES)
 }
 
 #[cfg(test)]
@@ -110,22 +232,62 @@ mod tests {
         assert_eq!(leftovers, 1, "temporary file left behind");
     }
 
+    /// The process's umask, from `/proc/self/status` (reading it needs no system call
+    /// that changes it).
+    #[cfg(target_os = "linux")]
+    pub(crate) fn umask() -> u32 {
+        let status = std::fs::read_to_string("/proc/self/status").unwrap();
+        let line = status.lines().find(|l| l.starts_with("Umask:")).unwrap();
+        u32::from_str_radix(line["Umask:".len()..].trim(), 8).unwrap()
+    }
+
     #[test]
     fn successful_write_replaces_and_creates_parents() {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("a/b/c.txt");
         write_bytes_atomically(&out, b"new").unwrap();
         assert_eq!(std::fs::read(&out).unwrap(), b"new");
-        #[cfg(unix)]
+        #[cfg(target_os = "linux")]
         {
             use std::os::unix::fs::PermissionsExt;
             let mode = std::fs::metadata(&out).unwrap().permissions().mode();
             assert_eq!(
                 mode & 0o777,
-                0o644,
-                "outputs are readable by all, like any file"
+                0o666 & !umask(),
+                "outputs respect the umask, like any file"
             );
         }
+    }
+
+    #[test]
+    fn bounded_reads_refuse_special_and_oversized_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f");
+        std::fs::write(&p, "12345").unwrap();
+        assert_eq!(read_bounded(&p, 5).unwrap(), b"12345");
+        let e = read_bounded(&p, 4).unwrap_err().to_string();
+        assert!(
+            e.ends_with("5 bytes is more than the limit of 4 bytes for this file"),
+            "{e}"
+        );
+        let e = read_bounded(dir.path(), 4).unwrap_err().to_string();
+        assert!(
+            e.ends_with("cannot read: a folder, not a regular file"),
+            "{e}"
+        );
+        let e = read_bounded(Path::new("/dev/zero"), 4)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.ends_with("cannot read: a device, not a regular file"),
+            "{e}"
+        );
+        std::fs::write(&p, b"\xef\xbb\xbfstate\n").unwrap();
+        let e = read_text(&p, 100).unwrap_err().to_string();
+        assert!(e.contains(":1: starts with a byte-order mark"), "{e}");
+        std::fs::write(&p, b"a\nb\xff\n").unwrap();
+        let e = read_text(&p, 100).unwrap_err().to_string();
+        assert!(e.contains(":2: not UTF-8 text"), "{e}");
     }
 
     #[test]
@@ -192,16 +354,18 @@ pub struct CsvFile {
     header: Vec<String>,
     /// Every data field's text, trimmed, concatenated.
     text: String,
-    /// `ends[i * width + j]`: where field `j` of data row `i` ends in `text`.
-    ends: Vec<usize>,
+    /// `ends[i * width + j]`: where field `j` of data row `i` ends in `text` (`u32`: a file
+    /// is at most [`MAX_CSV_BYTES`] long, and four bytes a field keep a file of short
+    /// fields within the memory budget).
+    ends: Vec<u32>,
     /// The 1-based line of each data row.
-    lines: Vec<u64>,
+    lines: Vec<u32>,
 }
 
 impl CsvFile {
     /// Read `path`; refuse a missing or empty file, a missing header and ragged rows.
     pub fn read(path: &Path) -> Result<CsvFile, InputError> {
-        let text = read_to_string(path)?;
+        let text = read_text(path, MAX_CSV_BYTES)?;
         CsvFile::parse(path, &text)
     }
 
@@ -263,11 +427,14 @@ impl CsvFile {
                 ),
             ));
         }
+        let too_long = || InputError::at(&self.path, line, "too long to index");
         for f in fields {
             self.text.push_str(f.trim());
-            self.ends.push(self.text.len());
+            self.ends
+                .push(u32::try_from(self.text.len()).map_err(|_| too_long())?);
         }
-        self.lines.push(line);
+        self.lines
+            .push(u32::try_from(line).map_err(|_| too_long())?);
         Ok(())
     }
 
@@ -376,8 +543,8 @@ impl CsvFile {
             return "";
         }
         let k = index * width + col;
-        let start = if k == 0 { 0 } else { self.ends[k - 1] };
-        &self.text[start..self.ends[k]]
+        let start = if k == 0 { 0 } else { self.ends[k - 1] as usize };
+        &self.text[start..self.ends[k] as usize]
     }
 }
 
@@ -391,7 +558,7 @@ pub struct Row<'a> {
 impl<'a> Row<'a> {
     /// The row's 1-based line number.
     pub fn line(&self) -> u64 {
-        self.file.lines[self.index]
+        u64::from(self.file.lines[self.index])
     }
 
     /// An error at this row.

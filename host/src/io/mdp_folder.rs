@@ -21,12 +21,10 @@ use std::path::Path;
 use hwirl_core::highway::{Action, State, TrafficModel};
 
 use crate::features::map::FeatureMap;
+pub use crate::io::budget::MAX_STATES;
+use crate::io::budget::{MAX_EPISODES, MAX_PAIR_FEATURES};
 use crate::io::files::{CsvFile, InputError, write_atomically};
 use crate::mdp::{Mdp, SUM_TOLERANCE, SparseMdp};
-
-/// Largest number of states or actions accepted from a file (keeps a typo such as
-/// `4000000000` from allocating gigabytes).
-pub const MAX_STATES: usize = 10_000_000;
 
 /// An MDP read from a folder, with its features if the folder has them.
 #[derive(Debug, Clone)]
@@ -208,6 +206,19 @@ pub fn read_features(
         ));
     }
     let k = header.len() - skip;
+    // The budget before the matrix: a header of 100,000 columns over a million states
+    // would otherwise ask for 800 GB before the first row is read.
+    let pairs = states * actions;
+    if pairs.saturating_mul(k) > MAX_PAIR_FEATURES {
+        return Err(InputError::at(
+            csv.path(),
+            1,
+            format!(
+                "{k} features x {pairs} state-action pairs is more than the limit of \
+                 {MAX_PAIR_FEATURES} (pairs x features)"
+            ),
+        ));
+    }
     let rows_expected = if per_action { states * actions } else { states };
     let mut phi = vec![0.0; states * actions * k];
     let mut seen = vec![false; rows_expected];
@@ -263,6 +274,9 @@ pub fn read_demonstrations(
 ) -> Result<Vec<Vec<(usize, usize)>>, InputError> {
     csv.expect_header(&["episode", "t", "state", "action"])?;
     let mut episodes: Vec<(u64, Vec<(usize, usize)>)> = Vec::new();
+    // The episode numbers seen, to refuse one that comes back (a set: a scan of the list
+    // per new episode made 320,000 one-step episodes take a minute).
+    let mut seen = std::collections::HashSet::new();
     for row in csv.rows() {
         let episode = row.integer(0)?;
         let t = row.integer(1)?;
@@ -279,7 +293,7 @@ pub fn read_demonstrations(
                 steps.push((s, a));
             }
             _ => {
-                if episodes.iter().any(|(e, _)| *e == episode) {
+                if !seen.insert(episode) {
                     return Err(row.error(format!(
                         "episode {episode} appears again after another episode (rows of an episode must be together)"
                     )));
@@ -288,6 +302,11 @@ pub fn read_demonstrations(
                     return Err(row.error(format!(
                         "field `t`: episode {episode} must start at t = 0, found {t}"
                     )));
+                }
+                if episodes.len() == MAX_EPISODES {
+                    return Err(
+                        row.error(format!("more than the limit of {MAX_EPISODES} episodes"))
+                    );
                 }
                 episodes.push((episode, vec![(s, a)]));
             }
@@ -430,6 +449,13 @@ pub fn read_reward(csv: &CsvFile, states: usize, actions: usize) -> Result<Vec<f
             return Err(row.error(format!("state {s} action {a} appears twice")));
         }
         r[i] = v;
+    }
+    if csv.is_empty() {
+        // A reward of 0 everywhere makes every policy optimal: surely not what was meant.
+        return Err(InputError::whole(
+            csv.path(),
+            "no rewards (only a header; list at least one pair, unlisted pairs have reward 0)",
+        ));
     }
     Ok(r)
 }
@@ -629,8 +655,39 @@ mod tests {
             "r.csv:3: state 0 action 0 appears twice"
         );
         assert_eq!(
+            rew("state,action,reward\n").unwrap_err(),
+            "r.csv: no rewards (only a header; list at least one pair, unlisted pairs have reward 0)"
+        );
+        assert_eq!(
             rew("state,action,reward\n0,0,-inf\n").unwrap_err(),
             "r.csv:2: field `reward`: expected a finite number, found `-inf`"
+        );
+    }
+
+    #[test]
+    fn demonstrations_read_in_linear_time_and_within_their_budget() {
+        use std::fmt::Write as _;
+        // 320,000 one-step episodes (4 MB) took 55 s with a scan per new episode.
+        let mut text = String::from("episode,t,state,action\n");
+        for e in 0..320_000 {
+            writeln!(text, "{e},0,0,0").unwrap();
+        }
+        let start = std::time::Instant::now();
+        let d = read_demonstrations(&csv("d.csv", &text), 2, 2).unwrap();
+        assert_eq!(d.len(), 320_000);
+        assert!(start.elapsed().as_secs_f64() < 5.0, "{:?}", start.elapsed());
+        // One more episode than the budget is refused at its line.
+        let mut text = String::from("episode,t,state,action\n");
+        for e in 0..=MAX_EPISODES {
+            writeln!(text, "{e},0,0,0").unwrap();
+        }
+        let e = read_demonstrations(&csv("d.csv", &text), 2, 2).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "d.csv:{}: more than the limit of 1000000 episodes",
+                MAX_EPISODES + 2
+            )
         );
     }
 
