@@ -2,24 +2,14 @@
 //! exit status and one line on stderr naming what was wrong and where.
 
 use std::path::Path;
-use std::process::Command;
 
-/// Run hwirl in `dir`; return (success, stderr).
-fn hwirl(dir: &Path, args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_hwirl"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run hwirl");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+
+use common::hwirl_in as hwirl;
 
 /// Assert the command fails with one stderr line containing every fragment.
 fn fails_with(dir: &Path, args: &[&str], fragments: &[&str]) {
-    let (ok, err) = hwirl(dir, args);
+    let (ok, _, err) = hwirl(dir, args);
     assert!(!ok, "hwirl {args:?} succeeded");
     let err = err.trim_end();
     assert_eq!(

@@ -1,18 +1,8 @@
 //! The `hwirl` binary as a user runs it: exit codes, output shapes, error messages.
 
-use std::process::Command;
+mod common;
 
-fn hwirl(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_hwirl"))
-        .args(args)
-        .output()
-        .expect("run hwirl");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::hwirl;
 
 #[test]
 fn styles_lists_all_nineteen() {

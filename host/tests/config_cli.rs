@@ -5,7 +5,9 @@
 //! that the whole file runs in seconds.
 
 use std::path::Path;
-use std::process::Command;
+mod common;
+
+use common::hwirl;
 
 /// Settings that make one seed of the experiment cheap.
 const TINY: [&str; 6] = [
@@ -16,19 +18,6 @@ const TINY: [&str; 6] = [
     "--set",
     "learn.irl.max_iterations=4",
 ];
-
-/// Run hwirl; return (success, stdout, stderr).
-fn hwirl(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_hwirl"))
-        .args(args)
-        .output()
-        .expect("run hwirl");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
 
 fn run_ok(args: &[&str]) -> String {
     let (ok, out, err) = hwirl(args);

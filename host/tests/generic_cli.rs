@@ -3,23 +3,12 @@
 //! drives, `score`, and `solve`'s tolerances.
 
 use std::path::Path;
-use std::process::Command;
 
 use hwirl::core::style::Style;
 
-/// Run hwirl in `dir`; return (success, stdout, stderr).
-fn hwirl(dir: &Path, args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_hwirl"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run hwirl");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod common;
+
+use common::hwirl_in as hwirl;
 
 /// Run hwirl in `dir` (the arguments split at spaces) and insist that it succeeds;
 /// return its stdout.
