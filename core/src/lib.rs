@@ -15,7 +15,7 @@
 //! | [`table`] | the packed policy table (10 actions in 3 bytes, 1,500 bytes) with O(1) total lookup |
 //! | [`projection`] | the int8 feature projection, its quantizer, the fixed-point reward and the style deviation a vehicle reports (folder: `quantize`, `features`, `reward`, `deviation`) |
 //! | [`image`] | the signed image format (`core/IMAGE.md`): one checking constructor, a no-alloc builder (folder: `layout` (private offsets), `error`, `section`, `header`, `validate`, `build`, `example`) |
-//! | [`wire`] | the flashing protocol shared by `hwirl flash` and the firmware: messages, COBS frames with a CRC-32, version and schema hash |
+//! | [`wire`] | the management protocol shared by `hwirl flash` and the firmware: SMP (MCUmgr) packets, their CBOR bodies, serial framing |
 //!
 //! Everything has a fixed size known at compile time ([`highway::STATES`],
 //! [`highway::MAX_SUCCESSORS`], ...): transition lists are fixed-capacity

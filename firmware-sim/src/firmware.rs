@@ -1,5 +1,17 @@
-//! The firmware: boot, the flashing endpoint on a serial link, and the control loop's
-//! start, over any [`NorFlash`].
+//! The firmware: boot, the SMP management endpoint, and the control loop's start, over
+//! any [`NorFlash`].
+//!
+//! [`Firmware::handle`] answers one SMP packet, whatever carried it (a UDP datagram, a
+//! serial frame through [`SerialEndpoint`]):
+//!
+//! | command | what the firmware does |
+//! | --- | --- |
+//! | OS echo, MCUmgr parameters | answers |
+//! | OS reset | answers, then [`Firmware::reset`]: reboot; a pending image boots in its test state, runs its self-test and is confirmed, or reverted when it fails |
+//! | image state read | both slots' images: hash, version, bootable, pending, confirmed, active |
+//! | image state write | `confirm` without a hash (or with the running one's) confirms the running image; `confirm` with the other slot's hash makes its pending image permanent; a test of a pending image is already set |
+//! | image upload | see [`crate::update`]; the last chunk commits the image as pending |
+//! | image erase | erases the slot that is not running (unless another client uploads to it) |
 //!
 //! The image buffer is the caller's (a `static` on a vehicle; [`MAX_IMAGE_LEN`] bytes holds
 //! any image), passed to each call that needs it, so that the control loop can borrow the
@@ -10,32 +22,78 @@
 use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::highway::TrafficModel;
 use hwirl_core::image::ValidImage;
-use hwirl_core::wire::{
-    Boot, Command, FIRMWARE_NAME_LEN, FrameDecoder, Info, MAX_FRAME_LEN, NakReason,
-    PROTOCOL_VERSION, Refusal, Reply, Request, Response, SCHEMA_HASH, SlotState, UNKNOWN_ID,
-    encode_frame, key_id,
+use hwirl_core::wire::serial::{SerialDecoder, encode_frame};
+use hwirl_core::wire::smp::{
+    BUF_COUNT, BUF_SIZE, Header, ImageState, ImageStates, Request, Response, SmpError, VERSION_LEN,
+    rc,
 };
+use hwirl_core::wire::{Boot, Digest, Slot, SlotState, image_digest};
 
-use crate::boot::{self, BootOutcome, Platform};
+use crate::boot::{self, BootOutcome, Platform, read_commit};
 use crate::control::{Controller, Pilot, SELF_TEST_SEED, SELF_TEST_STEPS, self_test};
-use crate::layout::{self, SLOT_LEN};
+use crate::layout::{self, CommitField, SLOT_LEN};
 use crate::serial::{Clock, Serial, SerialError};
-use crate::update::{Session, Step, Updater};
+use crate::update::{self, ClientId, Refusal, Session, Step, Updater, target_slot};
 
-/// The firmware's name and version, as reported in [`Info`].
+/// The firmware's name and version.
 pub const FIRMWARE_NAME: &str = concat!("hwirl-fw ", env!("CARGO_PKG_VERSION"));
 
-const _: () = assert!(FIRMWARE_NAME.len() <= FIRMWARE_NAME_LEN);
+/// What SMP calls an image's identity: its hash and version.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ImageId {
+    /// The image hash (`image state-read`'s `hash`, what `state-write` names).
+    pub hash: Digest,
+    /// The version, `major.minor.revision.build`.
+    pub version: heapless::String<VERSION_LEN>,
+}
 
-/// The firmware state: flash, platform, what booted, the protocol state machine and the
-/// frame decoder. Fixed size, no heap.
+/// The one place that says what an image's SMP hash and version are. Until the MCUboot
+/// container lands: the SHA-256 of the whole image and `0.0.0.<sequence>`.
+pub fn image_id(image: &ValidImage<'_>) -> ImageId {
+    let mut version = heapless::String::new();
+    let _ = core::fmt::write(
+        &mut Truncate(&mut version),
+        format_args!("0.0.0.{}", image.sequence()),
+    );
+    ImageId {
+        hash: image_digest(image.as_bytes()),
+        version,
+    }
+}
+
+/// A `fmt::Write` into a `heapless::String` that keeps what fits.
+struct Truncate<'a, const N: usize>(&'a mut heapless::String<N>);
+
+impl<const N: usize> core::fmt::Write for Truncate<'_, N> {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        for c in s.chars() {
+            if self.0.push(c).is_err() {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What answering a packet led to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Answered {
+    /// Bytes of the answer in the output buffer (0: no answer, the packet had no
+    /// readable header).
+    pub len: usize,
+    /// A reset was asked for: send the answer, then call [`Firmware::reset`].
+    pub reset: bool,
+}
+
+/// The firmware state: flash, platform, what booted, the identities of both slots'
+/// images and the upload state machine. Fixed size, no heap.
 #[derive(Debug)]
 pub struct Firmware<F> {
     flash: F,
     platform: Platform,
     booted: BootOutcome,
+    ids: [Option<ImageId>; 2],
     updater: Updater,
-    decoder: FrameDecoder,
 }
 
 impl<F: NorFlash> Firmware<F> {
@@ -50,8 +108,8 @@ impl<F: NorFlash> Firmware<F> {
                 slots: [SlotState::Empty; 2],
                 image_len: 0,
             },
+            ids: [None, None],
             updater: Updater::new(),
-            decoder: FrameDecoder::new(),
         }
     }
 
@@ -65,15 +123,48 @@ impl<F: NorFlash> Firmware<F> {
         Ok(fw)
     }
 
-    /// Boot again (a reset without losing power): the protocol session is dropped.
+    /// Boot again (a reset without losing power): an upload in progress is dropped.
     ///
     /// # Errors
     /// A flash error during boot.
     pub fn reboot(&mut self, buf: &mut [u8]) -> Result<(), F::Error> {
-        self.booted = boot::boot(&mut self.flash, &self.platform, buf)?;
         self.updater = Updater::new();
-        self.decoder.reset();
+        self.booted = boot::boot(&mut self.flash, &self.platform, buf)?;
+        // The other slot's identity: read it into the buffer, then the booted image back.
+        let booted = self.booted.slot();
+        self.ids = [None, None];
+        for slot in Slot::ALL {
+            if Some(slot) != booted {
+                self.ids[slot.index()] = self.scan_id(slot, buf)?;
+            }
+        }
+        self.reload(buf)?;
+        if let Some(slot) = booted {
+            self.ids[slot.index()] = buf
+                .get(..self.booted.image_len)
+                .and_then(|b| ValidImage::validate(b, &self.platform.key).ok())
+                .map(|v| image_id(&v));
+        }
         Ok(())
+    }
+
+    /// The identity of the valid image in `slot`, read through `buf`.
+    fn scan_id(&mut self, slot: Slot, buf: &mut [u8]) -> Result<Option<ImageId>, F::Error> {
+        let state = self.booted.slots.get(slot.index()).copied();
+        if state.and_then(SlotState::sequence).is_none() {
+            return Ok(None);
+        }
+        let CommitField::Valid(c) = read_commit(&mut self.flash, slot, self.platform.erased)?
+        else {
+            return Ok(None);
+        };
+        let Some(image) = buf.get_mut(..c.len as usize) else {
+            return Ok(None);
+        };
+        self.flash.read(layout::slot_start(slot), image)?;
+        Ok(ValidImage::validate(image, &self.platform.key)
+            .ok()
+            .map(|v| image_id(&v)))
     }
 
     /// What booted.
@@ -81,7 +172,12 @@ impl<F: NorFlash> Firmware<F> {
         &self.booted
     }
 
-    /// The update being received, if any (what the protocol state machine expects next).
+    /// The identities of the images in slots A and B (`None`: no valid image).
+    pub const fn image_ids(&self) -> &[Option<ImageId>; 2] {
+        &self.ids
+    }
+
+    /// The upload being received, if any.
     pub const fn session(&self) -> Option<&Session> {
         self.updater.session()
     }
@@ -150,75 +246,6 @@ impl<F: NorFlash> Firmware<F> {
         Ok(ok)
     }
 
-    /// What the firmware reports in the hello exchange.
-    pub fn info(&self) -> Info {
-        let mut firmware = heapless::String::new();
-        // FIRMWARE_NAME fits (checked at compile time).
-        let _ = firmware.push_str(FIRMWARE_NAME);
-        Info {
-            version: PROTOCOL_VERSION,
-            schema: SCHEMA_HASH,
-            firmware,
-            key_id: key_id(&self.platform.key),
-            write_size: F::WRITE_SIZE as u32,
-            slot_capacity: SLOT_LEN as u32,
-            slots: self.booted.slots,
-            boot: self.booted.boot.clone(),
-        }
-    }
-
-    /// Answer one request. A committed update reboots into the new image, runs its
-    /// self-test on `clock` and confirms it before the answer ([`Reply::Booted`]).
-    ///
-    /// An update that begins while the running image is still in its test state settles
-    /// the test first (self-test, then confirm or revert): the update erases the other
-    /// slot, which holds the image a failed test reverts to, so it must not be erased
-    /// while that image may still be needed.
-    pub fn handle<C: Clock>(
-        &mut self,
-        request: &Request,
-        buf: &mut [u8],
-        clock: &mut C,
-    ) -> Response {
-        let reply = self.reply(&request.command, buf, clock);
-        Response {
-            id: request.id,
-            reply,
-        }
-    }
-
-    fn reply<C: Clock>(&mut self, command: &Command, buf: &mut [u8], clock: &mut C) -> Reply {
-        if matches!(command, Command::Begin { .. }) && self.updater.has_hello() && self.testing() {
-            let hello = self.updater.clone();
-            match self.test_and_confirm(buf, clock) {
-                Ok(true) => {}
-                // Reverted (a reboot): keep the hello; no session can exist in a test boot.
-                Ok(false) => self.updater = hello.without_session(),
-                Err(_) => return Reply::Refused(Refusal::Flash),
-            }
-        }
-        let step = self.updater.handle(
-            command,
-            &mut self.flash,
-            &self.platform,
-            &self.booted.boot,
-            buf,
-        );
-        match step {
-            Step::Reply(r) if matches!(command, Command::Finish) => {
-                // Finish read the received image into `buf`, over the running one: put
-                // the running image back, so the control loop keeps driving with it.
-                match self.reload(buf) {
-                    Ok(()) => r,
-                    Err(_) => Reply::Refused(Refusal::Flash),
-                }
-            }
-            Step::Reply(r) => r,
-            Step::Info => Reply::Info(self.info()),
-            Step::Committed { .. } => self.boot_new(buf, clock),
-        }
-    }
-
     /// Whether the running image is in its test state (booted, not yet confirmed).
     fn testing(&self) -> bool {
         matches!(
@@ -237,25 +264,6 @@ impl<F: NorFlash> Firmware<F> {
             return Ok(());
         };
         self.flash.read(layout::slot_start(slot), image)
-    }
-
-    /// Reboot into a committed image, self-test it and confirm it.
-    fn boot_new<C: Clock>(&mut self, buf: &mut [u8], clock: &mut C) -> Reply {
-        // Keep the protocol state (hello, the committed flag) across the simulated reset,
-        // so a retransmitted Finish is answered.
-        let updater = self.updater.clone();
-        if self.reboot(buf).is_err() {
-            return Reply::Refused(Refusal::Flash);
-        }
-        self.updater = updater;
-        match self.test_and_confirm(buf, clock) {
-            Ok(true) => Reply::Booted(self.booted.boot.clone()),
-            Ok(false) => {
-                self.updater = Updater::new();
-                Reply::Refused(Refusal::SelfTest)
-            }
-            Err(_) => Reply::Refused(Refusal::Flash),
-        }
     }
 
     /// If the booted image runs in its test state: drive its self-test (on its own
@@ -282,20 +290,304 @@ impl<F: NorFlash> Firmware<F> {
         self.confirm()
     }
 
-    /// A new serial connection: forget a partial frame, expect a new hello. An update in
-    /// progress is kept, so the host can resume it.
+    /// The reset an SMP `os reset` asks for (after its answer went out): reboot; a
+    /// pending image boots in its test state, runs its self-test and is confirmed, or
+    /// reverted when the self-test fails.
+    ///
+    /// # Errors
+    /// A flash error.
+    pub fn reset<C: Clock>(&mut self, buf: &mut [u8], clock: &mut C) -> Result<(), F::Error> {
+        self.reboot(buf)?;
+        self.test_and_confirm(buf, clock)?;
+        Ok(())
+    }
+
+    /// Answer one SMP packet from `client` into `out` (at least [`BUF_SIZE`] bytes).
+    pub fn handle<C: Clock>(
+        &mut self,
+        packet: &[u8],
+        client: ClientId,
+        out: &mut [u8],
+        buf: &mut [u8],
+        clock: &mut C,
+    ) -> Answered {
+        let none = Answered {
+            len: 0,
+            reset: false,
+        };
+        let Ok(header) = Header::decode(packet) else {
+            return none;
+        };
+        let (response, reset) = match Request::decode(packet) {
+            Ok((_, request)) => {
+                let reset = request == Request::Reset;
+                (self.respond(&request, client, buf, clock), reset)
+            }
+            Err(e) => (Response::error(e.rc(), e), false),
+        };
+        let len = match response.encode(&header, out) {
+            Ok(n) => n,
+            Err(_) => Response::error(rc::ENOMEM, SmpError::TooLong)
+                .encode(&header, out)
+                .unwrap_or(0),
+        };
+        Answered { len, reset }
+    }
+
+    fn respond<'r, C: Clock>(
+        &mut self,
+        request: &Request<'r>,
+        client: ClientId,
+        buf: &mut [u8],
+        clock: &mut C,
+    ) -> Response<'r> {
+        let now = clock.now_us();
+        match request {
+            Request::Echo { d } => Response::Echo { r: d },
+            Request::Reset => Response::Done,
+            Request::Params => Response::Params {
+                buf_size: BUF_SIZE as u32,
+                buf_count: BUF_COUNT,
+            },
+            Request::StateRead => Response::States(self.states()),
+            Request::StateWrite { hash, confirm } => self.state_write(*hash, *confirm),
+            Request::Erase { slot } => self.erase(*slot, client, now),
+            Request::Upload(u) => {
+                if u.image != 0 {
+                    return Response::error(rc::EINVAL, "hwirl has one image (image 0)");
+                }
+                if u.off == 0 && self.testing() && self.updater.free_for(client, now) {
+                    // The upload erases the other slot, which holds the image a failed
+                    // test reverts to: settle the test first.
+                    if self.test_and_confirm(buf, clock).is_err() {
+                        return Response::error(rc::EUNKNOWN, Refusal::Flash);
+                    }
+                }
+                let step = self.updater.upload(
+                    u,
+                    client,
+                    now,
+                    &mut self.flash,
+                    &self.platform,
+                    &self.booted.boot,
+                    &self.booted.slots,
+                    buf,
+                );
+                self.upload_answer(step, buf)
+            }
+        }
+    }
+
+    fn upload_answer<'r>(&mut self, step: Step, buf: &mut [u8]) -> Response<'r> {
+        let answer = match step {
+            Step::Next(off) => {
+                return Response::Upload { off, matched: None };
+            }
+            Step::Committed {
+                slot,
+                len,
+                sequence,
+                matched,
+            } => {
+                let id = buf
+                    .get(..len as usize)
+                    .and_then(|b| ValidImage::validate(b, &self.platform.key).ok())
+                    .map(|v| image_id(&v));
+                if let Some(dst) = self.ids.get_mut(slot.index()) {
+                    *dst = id;
+                }
+                if let Some(s) = self.booted.slots.get_mut(slot.index()) {
+                    *s = SlotState::Pending { sequence };
+                }
+                Response::Upload {
+                    off: len,
+                    matched: matched.then_some(true),
+                }
+            }
+            Step::Refused(r) => {
+                let code = match r {
+                    Refusal::Busy => rc::EBUSY,
+                    Refusal::Digest => rc::ECORRUPT,
+                    Refusal::Image(_) | Refusal::Stale { .. } | Refusal::CounterTooLarge { .. } => {
+                        rc::EACCESSDENIED
+                    }
+                    Refusal::TooLong { .. } | Refusal::NoSession => rc::EINVAL,
+                    Refusal::Flash => rc::EUNKNOWN,
+                };
+                Response::error(code, r)
+            }
+        };
+        // The last chunk read the received image into `buf`, over the running one: put
+        // the running image back, so the control loop keeps driving with it.
+        if !matches!(step, Step::Refused(Refusal::Busy)) && self.reload(buf).is_err() {
+            return Response::error(rc::EUNKNOWN, Refusal::Flash);
+        }
+        answer
+    }
+
+    /// The SMP slot number of `slot`: 0 for the running one (A when none runs).
+    fn smp_slot(&self, slot: Slot) -> u8 {
+        let primary = self.booted.slot().unwrap_or(Slot::A);
+        u8::from(slot != primary)
+    }
+
+    /// The image states of both slots, the running (primary) one first.
+    pub fn states(&self) -> ImageStates {
+        let mut out = ImageStates::new();
+        let primary = self.booted.slot().unwrap_or(Slot::A);
+        for slot in [primary, primary.other()] {
+            let (Some(Some(id)), Some(state)) = (
+                self.ids.get(slot.index()),
+                self.booted.slots.get(slot.index()),
+            ) else {
+                continue;
+            };
+            let active = self.booted.slot() == Some(slot);
+            let pending = matches!(state, SlotState::Pending { .. });
+            let confirmed = matches!(state, SlotState::Confirmed { .. });
+            let _ = out.push(ImageState {
+                slot: self.smp_slot(slot),
+                version: id.version.clone(),
+                hash: id.hash,
+                bootable: !matches!(state, SlotState::Attempted { .. }),
+                pending,
+                confirmed,
+                active,
+                permanent: false,
+            });
+        }
+        out
+    }
+
+    fn slot_of(&self, hash: &Digest) -> Option<Slot> {
+        Slot::ALL
+            .into_iter()
+            .find(|s| matches!(self.ids.get(s.index()), Some(Some(id)) if id.hash == *hash))
+    }
+
+    fn state_write<'r>(&mut self, hash: Option<Digest>, confirm: bool) -> Response<'r> {
+        let running = self.booted.slot();
+        let slot = match hash {
+            Some(h) => match self.slot_of(&h) {
+                Some(s) => Some(s),
+                None => return Response::error(rc::ENOENT, "no image with this hash"),
+            },
+            None if confirm => running,
+            None => return Response::error(rc::EINVAL, "a test needs the image's hash"),
+        };
+        let Some(slot) = slot else {
+            return Response::error(rc::EBADSTATE, "no image runs (the fallback drives)");
+        };
+        let state = self.booted.slots.get(slot.index()).copied();
+        if Some(slot) == running {
+            if confirm && self.confirm().is_err() {
+                return Response::error(rc::EUNKNOWN, Refusal::Flash);
+            }
+            return Response::States(self.states());
+        }
+        match state {
+            Some(SlotState::Pending { .. }) if confirm => {
+                match boot::confirm(&mut self.flash, slot, self.platform.erased) {
+                    Ok(true) => {}
+                    Ok(false) => {
+                        return Response::error(rc::EBADSTATE, "the confirm flag is damaged");
+                    }
+                    Err(_) => return Response::error(rc::EUNKNOWN, Refusal::Flash),
+                }
+                let mut states = self.states();
+                for s in states.iter_mut() {
+                    if s.slot == self.smp_slot(slot) {
+                        s.permanent = true;
+                    }
+                }
+                Response::States(states)
+            }
+            // Committed images are pending already: the next reset tests them.
+            Some(SlotState::Pending { .. }) => Response::States(self.states()),
+            Some(SlotState::Attempted { .. }) => Response::error(
+                rc::EBADSTATE,
+                "this image failed its test and was reverted: upload it again",
+            ),
+            _ => Response::error(
+                rc::EBADSTATE,
+                "the firmware boots the highest sequence number: this image is older",
+            ),
+        }
+    }
+
+    fn erase<'r>(&mut self, slot: Option<u32>, client: ClientId, now: u64) -> Response<'r> {
+        if slot == Some(0) {
+            return Response::error(rc::EBADSTATE, "slot 0 runs: only slot 1 can be erased");
+        }
+        if !self.updater.free_for(client, now) {
+            return Response::error(rc::EBUSY, Refusal::Busy);
+        }
+        let target = target_slot(&self.booted.boot, &self.booted.slots);
+        if Some(target) == self.booted.slot() {
+            return Response::error(rc::EBADSTATE, "the running slot cannot be erased");
+        }
+        self.updater.clear();
+        if let Err(r) = update::erase_slot(&mut self.flash, target, SLOT_LEN) {
+            return Response::error(rc::EUNKNOWN, r);
+        }
+        if let Some(s) = self.booted.slots.get_mut(target.index()) {
+            *s = SlotState::Empty;
+        }
+        if let Some(id) = self.ids.get_mut(target.index()) {
+            *id = None;
+        }
+        Response::Done
+    }
+}
+
+/// The SMP serial transport's state: the frame decoder and an answer buffer. One serial
+/// port is one client.
+#[derive(Debug)]
+pub struct SerialEndpoint {
+    decoder: SerialDecoder,
+    resets: u32,
+    out: [u8; BUF_SIZE],
+    packet: [u8; BUF_SIZE],
+}
+
+impl Default for SerialEndpoint {
+    fn default() -> Self {
+        SerialEndpoint::new()
+    }
+}
+
+/// The client id of the serial port.
+pub const SERIAL_CLIENT: ClientId = 0;
+
+impl SerialEndpoint {
+    /// An idle endpoint.
+    pub const fn new() -> SerialEndpoint {
+        SerialEndpoint {
+            decoder: SerialDecoder::new(),
+            resets: 0,
+            out: [0; BUF_SIZE],
+            packet: [0; BUF_SIZE],
+        }
+    }
+
+    /// Resets done on this port's request so far.
+    pub const fn resets(&self) -> u32 {
+        self.resets
+    }
+
+    /// Forget a partly received frame (a new connection).
     pub fn link_reset(&mut self) {
-        self.updater.link_reset();
         self.decoder.reset();
     }
 
-    /// Serve the flashing protocol: read what arrived on `serial`, answer every complete
-    /// frame (an undecodable one with a NAK). Returns when no more bytes are waiting.
+    /// Read what arrived on `serial` and answer every complete frame (a damaged one is
+    /// dropped: the client times out and sends again). Returns the bytes read.
     ///
     /// # Errors
-    /// The serial link failed or closed.
-    pub fn poll<S: Serial, C: Clock>(
+    /// The serial link failed or closed, or the flash failed during a reset.
+    pub fn poll<F: NorFlash, S: Serial, C: Clock>(
         &mut self,
+        fw: &mut Firmware<F>,
         serial: &mut S,
         buf: &mut [u8],
         clock: &mut C,
@@ -303,20 +595,28 @@ impl<F: NorFlash> Firmware<F> {
         let mut input = [0u8; 256];
         let n = serial.read(&mut input)?;
         for &byte in input.get(..n).unwrap_or(&[]) {
-            let response = match self.decoder.push::<Request>(byte) {
-                None => continue,
-                Some(Ok(request)) => self.handle(&request, buf, clock),
-                Some(Err(_)) => Response {
-                    id: UNKNOWN_ID,
-                    reply: Reply::Nak {
-                        reason: NakReason::BadFrame,
-                        next: self.updater.session().map_or(0, |s| s.next),
-                    },
-                },
+            let len = match self.decoder.push(byte) {
+                Some(Ok(packet)) => {
+                    let len = packet.len();
+                    match self.packet.get_mut(..len) {
+                        Some(dst) => dst.copy_from_slice(packet),
+                        None => continue,
+                    }
+                    len
+                }
+                _ => continue,
             };
-            let mut frame = [0u8; MAX_FRAME_LEN];
-            let len = encode_frame(&response, &mut frame).map_err(|_| SerialError::Io)?;
-            serial.write_all(frame.get(..len).unwrap_or(&[]))?;
+            let packet = self.packet.get(..len).unwrap_or(&[]);
+            let answered = fw.handle(packet, SERIAL_CLIENT, &mut self.out, buf, clock);
+            let answer = self.out.get(..answered.len).unwrap_or(&[]);
+            if !answer.is_empty() {
+                encode_frame(answer, &mut |line| serial.write_all(line))
+                    .map_err(|e| e.unwrap_or(SerialError::Io))?;
+            }
+            if answered.reset {
+                self.resets = self.resets.saturating_add(1);
+                fw.reset(buf, clock).map_err(|_| SerialError::Io)?;
+            }
         }
         Ok(n)
     }

@@ -10,14 +10,14 @@
 //! | --- | --- |
 //! | [`layout`] | where things are in flash: two record sectors, slots A and B, the write-once boot record |
 //! | [`boot`] | boot selection: the valid slot with the highest sequence, test -> confirm -> revert |
-//! | [`update`] | the flashing protocol's state machine (Hello, Begin, Chunk, Finish), resumable, idempotent |
+//! | [`update`] | the SMP image upload's state machine: resumable from the offset it answers, one client at a time |
 //! | [`control`] | the control loop: table lookup, style deviation, the simulated highway, the self-test |
 //! | [`fallback`] | the built-in policy when no image is valid: stay in lane, leave it when a collision is imminent |
-//! | [`firmware`] | the whole: boot, the serial endpoint, confirm |
+//! | [`firmware`] | the whole: boot, the SMP server (OS and image groups), the serial endpoint, confirm |
 //! | [`serial`] | the serial and clock traits |
-//! | `sim` (feature `std`) | the simulated hardware: file-backed NOR flash with power cuts, a faulty link, loopback TCP, a clock; `serve` and `drive` |
+//! | `sim` (feature `std`) | the simulated hardware: file-backed NOR flash with power cuts and a lock, a faulty link, SMP over loopback UDP and a pseudo-terminal, a clock; `serve` and `drive` |
 //!
-//! The wire protocol and the image format are not here: they are defined once in
+//! The management protocol (SMP) and the image format are not here: they are defined once in
 //! [`hwirl_core::wire`] and [`hwirl_core::image`], which the host's `hwirl flash` uses too.
 //!
 //! The firmware's public key is built in: [`BUILT_IN_KEY`], 64 hex digits taken from the

@@ -1,5 +1,5 @@
-//! The byte stream the flashing protocol runs over (a UART on a vehicle, a loopback TCP
-//! socket in the simulator), and the clock the control loop is timed by.
+//! The byte stream SMP serial framing runs over (a UART on a vehicle, a pseudo-terminal
+//! in the simulator), and the clock the control loop is timed by.
 //!
 //! Both are deliberately small, so a real driver implements them in a few lines.
 
@@ -9,7 +9,7 @@ use core::fmt;
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum SerialError {
-    /// The peer went away (a closed socket; a UART never reports it).
+    /// The peer went away (a closed pseudo-terminal; a UART never reports it).
     Closed,
     /// The driver reported an error.
     Io,

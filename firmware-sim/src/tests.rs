@@ -1,6 +1,7 @@
-//! Tests of the firmware logic on the simulated flash: the protocol, boot selection,
-//! test -> confirm -> revert, and the power-cut sweeps.
+//! Tests of the firmware logic on the simulated flash: the SMP server (upload, state,
+//! reset, erase), boot selection, test -> confirm -> revert, and the power-cut sweeps.
 
+use std::string::{String, ToString};
 use std::vec::Vec;
 
 use embedded_storage::nor_flash::NorFlash;
@@ -11,9 +12,8 @@ use hwirl_core::image::{
 use hwirl_core::simulator::Rng;
 use hwirl_core::style::Style;
 use hwirl_core::table::PackedPolicy;
-use hwirl_core::wire::{
-    Boot, Command, NakReason, Refusal, Reply, Request, SCHEMA_HASH, Slot, SlotState, image_digest,
-};
+use hwirl_core::wire::smp::{BUF_SIZE, Request, Response, Upload, rc};
+use hwirl_core::wire::{Boot, MAX_SEQUENCE, Slot, SlotState, image_digest};
 
 use crate::boot::Platform;
 use crate::control::Pilot;
@@ -21,6 +21,7 @@ use crate::firmware::Firmware;
 use crate::layout::FLASH_LEN;
 use crate::serial::Clock;
 use crate::sim::flash::SimFlash;
+use crate::update::SESSION_IDLE_US;
 
 /// A clock that advances by `step_us` at every reading.
 struct FakeClock {
@@ -58,58 +59,102 @@ fn image(style: Style, sequence: u64) -> Vec<u8> {
     buf
 }
 
-/// Sends commands with increasing ids.
+/// An answer, owned.
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum Got {
+    /// Upload progress (`off`).
+    Off(u32),
+    /// An error code and its reason.
+    Err(u16, String),
+    /// Anything else that succeeded.
+    Ok,
+}
+
+/// The outcome of a whole update (upload, then reset).
+#[derive(Clone, Debug, PartialEq, Eq)]
+enum Outcome {
+    /// What booted after the reset.
+    Booted(Boot),
+    /// The upload was refused.
+    Refused(u16, String),
+}
+
+/// Sends SMP packets as client `client`, as smpclient does.
 struct Host {
-    id: u16,
+    seq: u8,
+    client: u64,
     clock: FakeClock,
+    chunk: usize,
 }
 
 impl Host {
     fn new() -> Host {
-        Host { id: 0, clock: FAST }
+        Host {
+            seq: 0,
+            client: 1,
+            clock: FAST,
+            chunk: 512,
+        }
     }
 
-    fn send<F: NorFlash>(
+    fn send<F: NorFlash>(&mut self, fw: &mut Firmware<F>, r: Request<'_>, buf: &mut [u8]) -> Got {
+        self.seq = self.seq.wrapping_add(1);
+        let mut packet = [0u8; BUF_SIZE];
+        let n = r.encode(self.seq, &mut packet).unwrap();
+        let mut out = [0u8; BUF_SIZE];
+        let a = fw.handle(&packet[..n], self.client, &mut out, buf, &mut self.clock);
+        let (h, resp) = Response::decode(&out[..a.len]).unwrap();
+        assert_eq!(h.seq, self.seq);
+        if a.reset && fw.reset(buf, &mut self.clock).is_err() {
+            // The power was cut during the reset.
+            return Got::Err(0, "reset failed".to_string());
+        }
+        match resp {
+            Response::Upload { off, .. } => Got::Off(off),
+            Response::Error { rc, rsn } => Got::Err(rc, rsn.to_string()),
+            _ => Got::Ok,
+        }
+    }
+
+    /// Upload `img` from offset `off` on (announcing `sha`); the last answer.
+    fn upload<F: NorFlash>(
         &mut self,
         fw: &mut Firmware<F>,
-        command: Command,
+        img: &[u8],
+        sha: [u8; 32],
         buf: &mut [u8],
-    ) -> Reply {
-        self.id += 1;
-        let r = fw.handle(
-            &Request {
-                id: self.id,
-                command,
-            },
-            buf,
-            &mut self.clock,
-        );
-        assert_eq!(r.id, self.id);
-        r.reply
-    }
-
-    /// The whole update; the last reply (or the first refusal).
-    fn update<F: NorFlash>(&mut self, fw: &mut Firmware<F>, img: &[u8], buf: &mut [u8]) -> Reply {
-        let r = self.send(fw, Command::hello(), buf);
-        if !matches!(r, Reply::Info(_)) {
-            return r;
-        }
-        let begin = Command::Begin {
-            len: img.len() as u32,
-            digest: image_digest(img),
-        };
-        let Reply::Ack { next } = self.send(fw, begin, buf) else {
-            return Reply::Refused(Refusal::Flash);
-        };
-        for (i, c) in img.chunks(512).enumerate().skip(next as usize / 512) {
-            let data = heapless::Vec::from_slice(c).unwrap();
-            let offset = (i * 512) as u32;
-            match self.send(fw, Command::Chunk { offset, data }, buf) {
-                Reply::Ack { .. } => {}
+    ) -> Got {
+        let mut off = 0usize;
+        loop {
+            let end = (off + self.chunk).min(img.len());
+            let u = Upload {
+                image: 0,
+                off: off as u32,
+                data: &img[off..end],
+                len: (off == 0).then_some(img.len() as u32),
+                sha: (off == 0).then_some(sha),
+                upgrade: false,
+            };
+            match self.send(fw, Request::Upload(u), buf) {
+                Got::Off(n) if n as usize == img.len() => return Got::Off(n),
+                Got::Off(n) => off = n as usize,
                 other => return other,
             }
         }
-        self.send(fw, Command::Finish, buf)
+    }
+
+    /// The whole update: upload, then reset (which boots and self-tests the new image).
+    fn update<F: NorFlash>(&mut self, fw: &mut Firmware<F>, img: &[u8], buf: &mut [u8]) -> Outcome {
+        match self.upload(fw, img, image_digest(img), buf) {
+            Got::Off(_) => {}
+            Got::Err(rc, rsn) => return Outcome::Refused(rc, rsn),
+            Got::Ok => panic!("an upload answered without an offset"),
+        }
+        match self.send(fw, Request::Reset, buf) {
+            Got::Ok => Outcome::Booted(fw.booted().boot.clone()),
+            Got::Err(rc, rsn) => Outcome::Refused(rc, rsn),
+            Got::Off(_) => panic!("a reset answered with an offset"),
+        }
     }
 }
 
@@ -128,7 +173,7 @@ fn flashed<const W: usize>(erased: u8, images: &[Vec<u8>]) -> Vec<u8> {
         assert!(
             matches!(
                 r,
-                Reply::Booted(Boot::Image {
+                Outcome::Booted(Boot::Image {
                     confirmed: true,
                     ..
                 })
@@ -139,6 +184,19 @@ fn flashed<const W: usize>(erased: u8, images: &[Vec<u8>]) -> Vec<u8> {
     fw.into_flash().contents().to_vec()
 }
 
+fn start(contents: Vec<u8>, buf: &mut [u8]) -> Firmware<SimFlash<4>> {
+    Firmware::start(
+        SimFlash::<4>::from_bytes(contents, 0xff, 1),
+        platform(0xff),
+        buf,
+    )
+    .unwrap()
+}
+
+fn refused(rc: u16, reason: &str) -> impl Fn(&Outcome) -> bool + '_ {
+    move |o| matches!(o, Outcome::Refused(c, r) if *c == rc && r.contains(reason))
+}
+
 #[test]
 fn an_empty_flash_boots_the_fallback_and_says_so() {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
@@ -147,7 +205,7 @@ fn an_empty_flash_boots_the_fallback_and_says_so() {
     assert_eq!(fw.booted().boot, Boot::Fallback);
     assert_eq!(fw.booted().slots, [SlotState::Empty; 2]);
     assert_eq!(fw.pilot(&buf), Pilot::Fallback);
-    assert_eq!(fw.info().boot, Boot::Fallback);
+    assert!(fw.states().is_empty());
 }
 
 #[test]
@@ -162,7 +220,7 @@ fn updates_alternate_slots_and_boot_the_highest_sequence() {
         (5, Style::RN, Slot::A),
     ] {
         let r = host.update(&mut fw, &image(style, seq), &mut buf);
-        let Reply::Booted(Boot::Image {
+        let Outcome::Booted(Boot::Image {
             slot: s,
             sequence,
             style: name,
@@ -176,11 +234,17 @@ fn updates_alternate_slots_and_boot_the_highest_sequence() {
             (slot, seq, style.name(), true)
         );
     }
+    // Image states: the running image first (slot 0), each with its hash.
+    let states = fw.states();
+    assert_eq!(states.len(), 2);
+    assert!(states[0].active && states[0].confirmed && states[0].slot == 0);
+    assert_eq!(states[0].hash, image_digest(&image(Style::RN, 5)));
+    assert_eq!(states[0].version.as_str(), "0.0.0.5");
+    assert!(!states[1].active && states[1].slot == 1);
     // A power cycle boots the same image without writing anything.
     let contents = fw.into_flash().contents().to_vec();
     let mut flash = SimFlash::<4>::from_bytes(contents, 0xff, 1);
     flash.set_power_budget(Some(0));
-    // Boot of confirmed images only reads: a zero budget does not disturb it.
     let fw = Firmware::start(flash, platform(0xff), &mut buf).unwrap();
     assert_eq!(booted_seq(&fw), Some(5));
     assert_eq!(
@@ -190,22 +254,12 @@ fn updates_alternate_slots_and_boot_the_highest_sequence() {
             SlotState::Confirmed { sequence: 2 }
         ]
     );
-    match fw.pilot(&buf) {
-        Pilot::Image(i) => assert_eq!(i.style_name(), "RN"),
-        Pilot::Fallback => panic!("fallback"),
-    }
 }
 
 #[test]
 fn a_tampered_image_is_refused_and_never_booted() {
-    let contents = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    let mut fw = Firmware::start(
-        SimFlash::<4>::from_bytes(contents, 0xff, 1),
-        platform(0xff),
-        &mut buf,
-    )
-    .unwrap();
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
     // One bit of the policy changed, the CRC recomputed, the signature left alone.
     let mut bad = image(Style::MN, 2);
     bad[300] ^= 0x01;
@@ -213,7 +267,7 @@ fn a_tampered_image_is_refused_and_never_booted() {
     let crc = crc32(&bad[..body]);
     bad[body..body + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
     let r = Host::new().update(&mut fw, &bad, &mut buf);
-    assert_eq!(r, Reply::Refused(Refusal::Image(ImageError::Signature)));
+    assert!(refused(rc::EACCESSDENIED, "signature")(&r), "{r:?}");
     assert_eq!(booted_seq(&fw), Some(1));
     fw.reboot(&mut buf).unwrap();
     assert_eq!(booted_seq(&fw), Some(1));
@@ -222,89 +276,68 @@ fn a_tampered_image_is_refused_and_never_booted() {
 
 #[test]
 fn refusals_name_the_problem() {
-    let contents = flashed::<4>(0xff, &[image(Style::LM3, 3)]);
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    let mut fw = Firmware::start(
-        SimFlash::<4>::from_bytes(contents, 0xff, 1),
-        platform(0xff),
-        &mut buf,
-    )
-    .unwrap();
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 3)]), &mut buf);
     let mut host = Host::new();
-    assert_eq!(
-        host.send(&mut fw, Command::Finish, &mut buf),
-        Reply::Refused(Refusal::NoHello)
-    );
-    let r = host.send(
-        &mut fw,
-        Command::Hello {
-            version: 9,
-            schema: SCHEMA_HASH,
-        },
-        &mut buf,
-    );
-    assert_eq!(r, Reply::Refused(Refusal::Version { firmware: 1 }));
-    let r = host.send(
-        &mut fw,
-        Command::Hello {
-            version: 1,
-            schema: 1,
-        },
-        &mut buf,
-    );
-    assert_eq!(
-        r,
-        Reply::Refused(Refusal::Schema {
-            firmware: SCHEMA_HASH
-        })
+    // A chunk with no upload begun.
+    let u = Upload {
+        image: 0,
+        off: 512,
+        data: &[0; 16],
+        len: None,
+        sha: None,
+        upgrade: false,
+    };
+    assert!(
+        matches!(host.send(&mut fw, Request::Upload(u), &mut buf), Got::Err(c, _) if c == rc::EINVAL)
     );
     // A stale sequence number.
     let r = host.update(&mut fw, &image(Style::MN, 3), &mut buf);
-    assert_eq!(r, Reply::Refused(Refusal::Stale { booted: 3 }));
-    // Bytes that are not the announced digest.
+    assert!(refused(rc::EACCESSDENIED, "not above")(&r), "{r:?}");
+    // Bytes that are not the announced sha.
     let img = image(Style::MN, 4);
-    host.send(&mut fw, Command::hello(), &mut buf);
-    let begin = Command::Begin {
-        len: img.len() as u32,
-        digest: [0; 32],
-    };
-    assert_eq!(host.send(&mut fw, begin, &mut buf), Reply::Ack { next: 0 });
-    for (i, c) in img.chunks(512).enumerate() {
-        let data = heapless::Vec::from_slice(c).unwrap();
-        host.send(
-            &mut fw,
-            Command::Chunk {
-                offset: (i * 512) as u32,
-                data,
-            },
-            &mut buf,
+    let r = host.upload(&mut fw, &img, [0; 32], &mut buf);
+    assert!(matches!(r, Got::Err(c, _) if c == rc::ECORRUPT), "{r:?}");
+    // Too long, and empty.
+    for len in [10_000_000, 0] {
+        let u = Upload {
+            image: 0,
+            off: 0,
+            data: &[],
+            len: Some(len),
+            sha: None,
+            upgrade: false,
+        };
+        assert!(
+            matches!(host.send(&mut fw, Request::Upload(u), &mut buf), Got::Err(c, _) if c == rc::EINVAL)
         );
     }
-    assert_eq!(
-        host.send(&mut fw, Command::Finish, &mut buf),
-        Reply::Refused(Refusal::Digest)
-    );
-    let chunk = Command::Chunk {
-        offset: 0,
-        data: heapless::Vec::new(),
+    // An unknown hash in a state write; a test without a hash.
+    let w = Request::StateWrite {
+        hash: Some([1; 32]),
+        confirm: false,
     };
-    assert_eq!(
-        host.send(&mut fw, chunk, &mut buf),
-        Reply::Refused(Refusal::NoSession)
-    );
-    let too_long = Command::Begin {
-        len: 10_000_000,
-        digest: [0; 32],
-    };
-    assert!(matches!(
-        host.send(&mut fw, too_long, &mut buf),
-        Reply::Refused(Refusal::TooLong { .. })
-    ));
+    assert!(matches!(host.send(&mut fw, w, &mut buf), Got::Err(c, _) if c == rc::ENOENT));
     assert_eq!(booted_seq(&fw), Some(3));
 }
 
+/// Finding: `--seq 18446744073709551615` was accepted, after which no update could be
+/// installed. The security counter has a documented maximum ([`MAX_SEQUENCE`]).
 #[test]
-fn chunks_are_idempotent_and_a_session_resumes_after_a_reconnect() {
+fn a_sequence_above_the_maximum_is_refused_and_the_maximum_still_installs() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
+    let r = Host::new().update(&mut fw, &image(Style::MN, u64::MAX), &mut buf);
+    assert!(refused(rc::EACCESSDENIED, "above the maximum")(&r), "{r:?}");
+    let r = Host::new().update(&mut fw, &image(Style::MN, MAX_SEQUENCE + 1), &mut buf);
+    assert!(matches!(r, Outcome::Refused(..)));
+    assert_eq!(booted_seq(&fw), Some(1));
+    let r = Host::new().update(&mut fw, &image(Style::MN, MAX_SEQUENCE), &mut buf);
+    assert!(matches!(r, Outcome::Booted(Boot::Image { sequence, .. }) if sequence == MAX_SEQUENCE));
+}
+
+#[test]
+fn chunks_are_idempotent_and_an_upload_resumes_from_the_offset_answered() {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let mut fw = Firmware::start(
         SimFlash::<8>::in_memory(FLASH_LEN, 0x00, 1),
@@ -313,111 +346,276 @@ fn chunks_are_idempotent_and_a_session_resumes_after_a_reconnect() {
     )
     .unwrap();
     let img = image(Style::LM2, 1);
+    let sha = image_digest(&img);
     let mut host = Host::new();
-    host.send(&mut fw, Command::hello(), &mut buf);
-    let begin = Command::Begin {
-        len: img.len() as u32,
-        digest: image_digest(&img),
+    let up = |off: usize, len: usize, first: bool| {
+        Request::Upload(Upload {
+            image: 0,
+            off: off as u32,
+            data: &img[off..off + len],
+            len: first.then_some(img.len() as u32),
+            sha: first.then_some(sha),
+            upgrade: false,
+        })
     };
     assert_eq!(
-        host.send(&mut fw, begin.clone(), &mut buf),
-        Reply::Ack { next: 0 }
+        host.send(&mut fw, up(0, 512, true), &mut buf),
+        Got::Off(512)
     );
-    let chunk = |offset: usize, len: usize| Command::Chunk {
-        offset: offset as u32,
-        data: heapless::Vec::from_slice(&img[offset..offset + len]).unwrap(),
-    };
+    // The same chunk again: answered, not written twice.
     assert_eq!(
-        host.send(&mut fw, chunk(0, 512), &mut buf),
-        Reply::Ack { next: 512 }
+        host.send(&mut fw, up(0, 512, false), &mut buf),
+        Got::Off(512)
     );
-    // The same chunk again: acknowledged, not written twice.
+    // A gap: answered with the offset expected.
     assert_eq!(
-        host.send(&mut fw, chunk(0, 512), &mut buf),
-        Reply::Ack { next: 512 }
+        host.send(&mut fw, up(1024, 512, false), &mut buf),
+        Got::Off(512)
     );
-    // A gap: NAKed with the offset expected.
-    let r = host.send(&mut fw, chunk(1024, 512), &mut buf);
+    // A chunk that is not whole words: the whole words are written, the rest waits.
     assert_eq!(
-        r,
-        Reply::Nak {
-            reason: NakReason::OutOfOrder,
-            next: 512
-        }
-    );
-    // A chunk that is not whole words and does not end the image.
-    let r = host.send(&mut fw, chunk(512, 13), &mut buf);
-    assert_eq!(
-        r,
-        Reply::Nak {
-            reason: NakReason::Misaligned,
-            next: 512
-        }
+        host.send(&mut fw, up(512, 13, false), &mut buf),
+        Got::Off(520)
     );
     // An overlapping chunk writes only the new part.
     assert_eq!(
-        host.send(&mut fw, chunk(256, 512), &mut buf),
-        Reply::Ack { next: 768 }
+        host.send(&mut fw, up(256, 512, false), &mut buf),
+        Got::Off(768)
     );
-    // The link breaks; a new connection says hello and resumes with the same Begin.
-    fw.link_reset();
+    // The link breaks; the client starts again at offset 0 with the same sha and is
+    // told where to go on.
     assert_eq!(
-        host.send(&mut fw, Command::Status, &mut buf),
-        Reply::Refused(Refusal::NoHello)
-    );
-    host.send(&mut fw, Command::hello(), &mut buf);
-    assert_eq!(
-        host.send(&mut fw, begin, &mut buf),
-        Reply::Ack { next: 768 }
+        host.send(&mut fw, up(0, 512, true), &mut buf),
+        Got::Off(768)
     );
     assert_eq!(
-        host.send(&mut fw, chunk(768, 512), &mut buf),
-        Reply::Ack { next: 1280 }
+        host.send(&mut fw, up(768, 512, false), &mut buf),
+        Got::Off(1280)
     );
     let last = img.len() - 1280;
     assert_eq!(
-        host.send(&mut fw, chunk(1280, last), &mut buf),
-        Reply::Ack {
-            next: img.len() as u32
-        }
+        host.send(&mut fw, up(1280, last, false), &mut buf),
+        Got::Off(img.len() as u32)
     );
-    let r = host.send(&mut fw, Command::Finish, &mut buf);
+    assert_eq!(fw.booted().slots[0], SlotState::Pending { sequence: 1 });
+    assert_eq!(host.send(&mut fw, Request::Reset, &mut buf), Got::Ok);
+    assert!(matches!(
+        fw.booted().boot,
+        Boot::Image {
+            sequence: 1,
+            confirmed: true,
+            ..
+        }
+    ));
+}
+
+/// Finding: after a dropped client, another client could append chunks to the paused
+/// update. An upload belongs to the client that began it until it completes or that
+/// client has been silent for `SESSION_IDLE_US`.
+#[test]
+fn an_upload_belongs_to_its_client_until_it_times_out() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
+    let img = image(Style::MN, 2);
+    let mut first = Host::new();
+    let u = Upload {
+        image: 0,
+        off: 0,
+        data: &img[..512],
+        len: Some(img.len() as u32),
+        sha: Some(image_digest(&img)),
+        upgrade: false,
+    };
+    assert_eq!(
+        first.send(&mut fw, Request::Upload(u), &mut buf),
+        Got::Off(512)
+    );
+    let mut other = Host::new();
+    other.client = 2;
+    other.clock.now = first.clock.now;
+    let next = Upload {
+        off: 512,
+        data: &img[512..1024],
+        len: None,
+        sha: None,
+        ..u
+    };
+    let busy = other.send(&mut fw, Request::Upload(next), &mut buf);
+    assert!(matches!(busy, Got::Err(c, _) if c == rc::EBUSY), "{busy:?}");
     assert!(
-        matches!(
-            r,
-            Reply::Booted(Boot::Image {
-                sequence: 1,
-                confirmed: true,
-                ..
-            })
-        ),
+        matches!(other.send(&mut fw, Request::Erase { slot: None }, &mut buf), Got::Err(c, _) if c == rc::EBUSY)
+    );
+    // Its own client goes on.
+    assert_eq!(
+        first.send(&mut fw, Request::Upload(next), &mut buf),
+        Got::Off(1024)
+    );
+    // Silent past the timeout: the other client may take the upload over and resume it.
+    other.clock.now = first.clock.now + SESSION_IDLE_US;
+    assert_eq!(
+        other.send(&mut fw, Request::Upload(u), &mut buf),
+        Got::Off(1024)
+    );
+    let r = other.update(&mut fw, &img, &mut buf);
+    assert!(
+        matches!(r, Outcome::Booted(Boot::Image { sequence: 2, .. })),
         "{r:?}"
     );
-    // A retransmitted Finish is answered with what runs.
-    assert_eq!(host.send(&mut fw, Command::Finish, &mut buf), r);
+}
+
+/// Finding: with a wrong `--pubkey`, a refused update erased the only valid image (a
+/// fallback boot treated slot A as the running slot), so the vehicle then drove the
+/// fallback even with the right key.
+#[test]
+fn a_refused_update_never_erases_the_only_valid_image() {
+    let contents = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let wrong = Platform {
+        key: SigningKey::from_bytes(&[5; 32]).verifying_key(),
+        erased: 0xff,
+    };
+    let flash = SimFlash::<4>::from_bytes(contents, 0xff, 1);
+    let mut fw = Firmware::start(flash, wrong, &mut buf).unwrap();
+    assert_eq!(fw.booted().boot, Boot::Fallback);
+    let r = Host::new().update(&mut fw, &image(Style::MN, 2), &mut buf);
+    assert!(refused(rc::EACCESSDENIED, "signature")(&r), "{r:?}");
+    // With the right key, the first image still boots.
+    let fw = start(fw.into_flash().contents().to_vec(), &mut buf);
+    assert_eq!(booted_seq(&fw), Some(1));
+}
+
+#[test]
+fn state_write_confirms_and_erase_clears_the_other_slot() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
+    let mut host = Host::new();
+    let img = image(Style::MN, 2);
+    assert!(matches!(
+        host.upload(&mut fw, &img, image_digest(&img), &mut buf),
+        Got::Off(_)
+    ));
+    let states = fw.states();
+    assert!(states[1].pending && !states[1].active);
+    // Test by hash: already pending. Confirm by hash: permanent.
+    let test = Request::StateWrite {
+        hash: Some(image_digest(&img)),
+        confirm: false,
+    };
+    assert_eq!(host.send(&mut fw, test, &mut buf), Got::Ok);
+    let permanent = Request::StateWrite {
+        hash: Some(image_digest(&img)),
+        confirm: true,
+    };
+    assert_eq!(host.send(&mut fw, permanent, &mut buf), Got::Ok);
+    fw.reboot(&mut buf).unwrap();
+    assert!(matches!(
+        fw.booted().boot,
+        Boot::Image {
+            sequence: 2,
+            confirmed: true,
+            ..
+        }
+    ));
+    // The older image cannot be marked for test: the highest sequence boots.
+    let old = Request::StateWrite {
+        hash: Some(image_digest(&image(Style::LM3, 1))),
+        confirm: false,
+    };
+    assert!(matches!(host.send(&mut fw, old, &mut buf), Got::Err(c, _) if c == rc::EBADSTATE));
+    assert_eq!(
+        host.send(&mut fw, Request::Erase { slot: None }, &mut buf),
+        Got::Ok
+    );
+    assert_eq!(fw.states().len(), 1);
+    assert!(matches!(
+        host.send(&mut fw, Request::Erase { slot: Some(0) }, &mut buf),
+        Got::Err(..)
+    ));
+    fw.reboot(&mut buf).unwrap();
+    assert_eq!(fw.booted().slots[0], SlotState::Empty);
+    assert_eq!(booted_seq(&fw), Some(2));
+}
+
+#[test]
+fn a_tested_image_that_is_not_confirmed_reverts_and_state_write_confirms_it() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
+    let mut host = Host::new();
+    let img = image(Style::MN, 2);
+    host.upload(&mut fw, &img, image_digest(&img), &mut buf);
+    // A reboot without the self-test: the image runs in its test state.
+    fw.reboot(&mut buf).unwrap();
+    assert!(matches!(
+        fw.booted().boot,
+        Boot::Image {
+            sequence: 2,
+            confirmed: false,
+            ..
+        }
+    ));
+    // Not confirmed: the next boot reverts.
+    fw.reboot(&mut buf).unwrap();
+    assert_eq!(booted_seq(&fw), Some(1));
+    assert_eq!(fw.booted().slots[1], SlotState::Attempted { sequence: 2 });
+    // Again, now confirmed over SMP while it runs its test.
+    let img = image(Style::MN, 3);
+    host.upload(&mut fw, &img, image_digest(&img), &mut buf);
+    fw.reboot(&mut buf).unwrap();
+    let confirm = Request::StateWrite {
+        hash: None,
+        confirm: true,
+    };
+    assert_eq!(host.send(&mut fw, confirm, &mut buf), Got::Ok);
+    fw.reboot(&mut buf).unwrap();
+    assert!(matches!(
+        fw.booted().boot,
+        Boot::Image {
+            sequence: 3,
+            confirmed: true,
+            ..
+        }
+    ));
+}
+
+#[test]
+fn echo_parameters_and_bad_packets() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[]), &mut buf);
+    let mut out = [0u8; BUF_SIZE];
+    let mut clock = FAST;
+    let mut packet = [0u8; 64];
+    let n = Request::Echo { d: "hi" }.encode(3, &mut packet).unwrap();
+    let a = fw.handle(&packet[..n], 1, &mut out, &mut buf, &mut clock);
+    assert_eq!(
+        Response::decode(&out[..a.len]).unwrap().1,
+        Response::Echo { r: "hi" }
+    );
+    let n = Request::Params.encode(4, &mut packet).unwrap();
+    let a = fw.handle(&packet[..n], 1, &mut out, &mut buf, &mut clock);
+    assert!(
+        matches!(Response::decode(&out[..a.len]).unwrap().1, Response::Params { buf_size, .. } if buf_size as usize == BUF_SIZE)
+    );
+    // An unknown command is answered ENOTSUP; a short packet is not answered.
+    let stats = [0u8, 0, 0, 1, 0, 2, 9, 0, 0xa0];
+    let a = fw.handle(&stats, 1, &mut out, &mut buf, &mut clock);
+    assert!(
+        matches!(Response::decode(&out[..a.len]).unwrap().1, Response::Error { rc: c, .. } if c == rc::ENOTSUP)
+    );
+    assert_eq!(fw.handle(&[1, 2], 1, &mut out, &mut buf, &mut clock).len, 0);
 }
 
 #[test]
 fn an_image_that_fails_its_self_test_is_reverted() {
-    let contents = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    let mut fw = Firmware::start(
-        SimFlash::<4>::from_bytes(contents, 0xff, 1),
-        platform(0xff),
-        &mut buf,
-    )
-    .unwrap();
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
     // A clock on which every control step takes 0.2 s: the self-test overruns.
-    let mut host = Host {
-        id: 0,
-        clock: FakeClock {
-            now: 0,
-            step_us: 200_000,
-        },
-    };
+    let mut host = Host::new();
+    host.clock.step_us = 200_000;
     let r = host.update(&mut fw, &image(Style::MN, 2), &mut buf);
-    assert_eq!(r, Reply::Refused(Refusal::SelfTest));
-    assert_eq!(booted_seq(&fw), Some(1));
+    assert!(
+        matches!(r, Outcome::Booted(Boot::Image { sequence: 1, .. })),
+        "{r:?}"
+    );
     assert_eq!(fw.booted().slots[1], SlotState::Attempted { sequence: 2 });
     // And it stays reverted over a power cycle.
     fw.reboot(&mut buf).unwrap();
@@ -427,7 +625,7 @@ fn an_image_that_fails_its_self_test_is_reverted() {
     assert!(
         matches!(
             r,
-            Reply::Booted(Boot::Image {
+            Outcome::Booted(Boot::Image {
                 sequence: 3,
                 slot: Slot::B,
                 ..
@@ -444,12 +642,7 @@ fn a_damaged_slot_is_never_used() {
     let b = crate::layout::slot_start(Slot::B) as usize;
     contents[b + 500] ^= 0x40;
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    let fw = Firmware::start(
-        SimFlash::<4>::from_bytes(contents.clone(), 0xff, 1),
-        platform(0xff),
-        &mut buf,
-    )
-    .unwrap();
+    let fw = start(contents.clone(), &mut buf);
     assert_eq!(booted_seq(&fw), Some(1));
     assert_eq!(
         fw.booted().slots[1],
@@ -460,57 +653,24 @@ fn a_damaged_slot_is_never_used() {
     // Both damaged: the fallback.
     let a = crate::layout::slot_start(Slot::A) as usize;
     contents[a + 20] ^= 0x01;
-    let fw = Firmware::start(
-        SimFlash::<4>::from_bytes(contents, 0xff, 1),
-        platform(0xff),
-        &mut buf,
-    )
-    .unwrap();
+    let fw = start(contents, &mut buf);
     assert_eq!(fw.booted().boot, Boot::Fallback);
-    // Images signed with another key are not booted either.
-    let other = Platform {
-        key: SigningKey::from_bytes(&[5; 32]).verifying_key(),
-        erased: 0xff,
-    };
-    let contents = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
-    let fw = Firmware::start(
-        SimFlash::<4>::from_bytes(contents, 0xff, 1),
-        other,
-        &mut buf,
-    )
-    .unwrap();
-    assert_eq!(fw.booted().boot, Boot::Fallback);
-    assert_eq!(
-        fw.booted().slots[0],
-        SlotState::Invalid {
-            error: ImageError::Signature
-        }
-    );
 }
 
-/// Found while writing the `frame_decode` fuzz target (its recorded `stale-update` seed
-/// reproduces it: the booted image in the buffer fails its check): Finish reads the
-/// received image into the image buffer to validate it, over the running image, and a
-/// refused update left it there, so the control loop would have driven with the refused
-/// (here: stale, but validly signed) image while reporting the running one.
+/// Found while writing the `frame_decode` fuzz target: the last chunk reads the received
+/// image into the image buffer to validate it, over the running image, and a refused
+/// update left it there, so the control loop would have driven with the refused image
+/// while reporting the running one.
 #[test]
 fn a_refused_update_leaves_the_running_image_in_the_buffer() {
     let contents = flashed::<4>(0xff, &[image(Style::LM3, 1), image(Style::MN, 2)]);
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    let mut fw = Firmware::start(
-        SimFlash::<4>::from_bytes(contents, 0xff, 1),
-        platform(0xff),
-        &mut buf,
-    )
-    .unwrap();
+    let mut fw = start(contents, &mut buf);
     let mut tampered = image(Style::RN, 3);
     tampered[400] ^= 0x02;
-    for (img, refusal) in [
-        (image(Style::LM3, 1), Refusal::Stale { booted: 2 }),
-        (tampered, Refusal::Image(ImageError::Crc)),
-    ] {
+    for img in [image(Style::LM3, 1), tampered] {
         let r = Host::new().update(&mut fw, &img, &mut buf);
-        assert_eq!(r, Reply::Refused(refusal));
+        assert!(matches!(r, Outcome::Refused(..)), "{r:?}");
         match fw.pilot(&buf) {
             Pilot::Image(i) => assert_eq!((i.sequence(), i.style_name()), (2, "MN")),
             Pilot::Fallback => panic!("the running image is gone from the buffer"),
@@ -518,29 +678,19 @@ fn a_refused_update_leaves_the_running_image_in_the_buffer() {
     }
 }
 
-/// Found while writing the `flash_session` fuzz target (its seed
-/// `pending-then-update-before-self-test` reproduces it: "nothing booted although the old
-/// image existed"): a power cut right after an update's commit record leaves the new image
-/// pending; the next boot runs it in its test state, and `hwirl-fw serve` takes commands
-/// before any self-test. An update begun then erased the other slot, the confirmed image
-/// the test would revert to, so a second cut left nothing bootable.
+/// Found while writing the `flash_session` fuzz target: a power cut right after an
+/// update's commit record leaves the new image pending; the next boot runs it in its test
+/// state before any self-test. An upload begun then erased the other slot, the confirmed
+/// image the test would revert to, so a second cut left nothing bootable.
 #[test]
 fn an_update_begun_during_a_test_boot_settles_the_test_first() {
     let old = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    // Cut the update of sequence 2 right after its commit record (9,904 byte operations).
-    let mut fw = Firmware::start(
-        SimFlash::<4>::from_bytes(old, 0xff, 1),
-        platform(0xff),
-        &mut buf,
-    )
-    .unwrap();
-    fw.flash_mut().set_power_budget(Some(9_904));
-    Host::new().update(&mut fw, &image(Style::MN, 2), &mut buf);
-    let mut flash = fw.into_flash();
-    assert!(flash.is_off());
-    flash.power_on();
-    let mut fw = Firmware::start(flash, platform(0xff), &mut buf).unwrap();
+    let mut fw = start(old, &mut buf);
+    let img = image(Style::MN, 2);
+    Host::new().upload(&mut fw, &img, image_digest(&img), &mut buf);
+    // A power cycle (no self-test yet): the new image runs in its test state.
+    let mut fw = start(fw.into_flash().contents().to_vec(), &mut buf);
     assert!(matches!(
         fw.booted().boot,
         Boot::Image {
@@ -549,21 +699,15 @@ fn an_update_begun_during_a_test_boot_settles_the_test_first() {
             ..
         }
     ));
-    // No self-test yet: an update begins, and the power fails while it erases slot A.
-    let mut host = Host::new();
-    host.send(&mut fw, Command::hello(), &mut buf);
+    // An upload begins, and the power fails while it erases slot A.
     fw.flash_mut().set_power_budget(Some(6_000));
     let img = image(Style::RN, 3);
-    let begin = Command::Begin {
-        len: img.len() as u32,
-        digest: image_digest(&img),
-    };
-    host.send(&mut fw, begin, &mut buf);
+    Host::new().upload(&mut fw, &img, image_digest(&img), &mut buf);
     let mut flash = fw.into_flash();
     assert!(flash.is_off());
     flash.power_on();
     let fw = Firmware::start(flash, platform(0xff), &mut buf).unwrap();
-    // Begin confirmed the running image before erasing the other slot.
+    // The upload confirmed the running image before erasing the other slot.
     assert_eq!(fw.booted().slots[1], SlotState::Confirmed { sequence: 2 });
     assert_eq!(booted_seq(&fw), Some(2));
 }

@@ -1,301 +1,378 @@
-//! The receiving side of the flashing protocol ([`hwirl_core::wire`]): a state machine that
-//! turns commands into flash operations and replies.
+//! The receiving side of an SMP image upload ([`hwirl_core::wire::smp::Upload`]): a state
+//! machine that turns upload chunks into flash operations.
 //!
 //! ```text
-//!            Hello ok             Begin (erase record, erase sectors)
-//! [no hello] --------> [ready] ----------------------------------> [receiving len, digest, next]
-//!                         ^                                           |  Chunk at next: write, next += n
-//!                         |   Finish: digest, validate, seq, commit   |  Chunk below next: ack (idempotent)
-//!                         +-------------------------------------------+  Begin, same digest: ack next (resume)
+//!            off 0, len, sha (erase record, erase sectors)
+//! [no upload] -------------------------------------------> [receiving slot, len, sha, next]
+//!      ^                                                      | chunk at next: write whole words, next += n
+//!      |   next == len: sha, validate, counter, commit        | chunk below or beyond next: answer next
+//!      +------------------------------------------------------+ off 0 with the same sha: answer next (resume)
 //! ```
 //!
-//! An update goes into the slot that is not running. [`Command::Begin`] first erases that
-//! slot's record sector (so a half-written slot can never look committed), then the
-//! sectors the image needs. [`Command::Finish`] reads the slot back and checks the SHA-256
-//! digest announced in Begin, validates the image in full against the firmware's key, and
-//! refuses an image whose sequence number is not above the running one; only then does it
-//! write the commit record, as the last write of the update.
+//! An upload goes into the slot that is not running; when the fallback runs, into the
+//! slot of least worth ([`SlotState::worth`]), so an image this firmware refuses (say,
+//! one signed for another key) is never erased while an empty slot is free. The start
+//! erases that slot's record sector (so a half-written slot can never look committed),
+//! then the sectors the image needs. The last chunk reads the slot back and checks the
+//! SHA-256 announced at the start, validates the image in full against the firmware's
+//! key, and refuses an image whose sequence number (its security counter) is not above
+//! the running one or above [`MAX_SEQUENCE`]; only then does it write the commit record,
+//! as the last write of the upload. A committed image is pending: the next reset boots
+//! it in its test state (MCUboot's test -> confirm -> revert).
 //!
-//! The session lives in RAM: it survives a broken link (the host reconnects and resumes
-//! with the same Begin), not a reset (the next Begin starts over, erasing again).
+//! An upload belongs to the client that began it until it completes or that client has
+//! been silent for [`SESSION_IDLE_US`]; another client is answered busy meanwhile. The
+//! session lives in RAM: it survives a lost link (the client resumes with the same
+//! `sha` from the offset the firmware answers), not a reset.
+
+use core::fmt;
 
 use embedded_storage::nor_flash::NorFlash;
-use hwirl_core::image::ValidImage;
-use hwirl_core::wire::{
-    Boot, Command, Digest, ImageHasher, NakReason, PROTOCOL_VERSION, Refusal, Reply, SCHEMA_HASH,
-    Slot,
-};
+use hwirl_core::image::{ImageError, ValidImage};
+use hwirl_core::wire::smp::Upload;
+use hwirl_core::wire::{Boot, Digest, ImageHasher, MAX_SEQUENCE, Slot, SlotState};
 
 use crate::boot::Platform;
 use crate::layout::{self, COMMIT_AT, Commit, ERASE_SIZE, MAX_WRITE_SIZE, SLOT_LEN};
 
-/// An update being received.
+/// How long an upload stays its client's while that client is silent (10 s).
+pub const SESSION_IDLE_US: u64 = 10_000_000;
+
+/// Who sent a request: a transport's name for a client (a UDP peer address, a serial
+/// port), compared for equality only.
+pub type ClientId = u64;
+
+/// An upload being received.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Session {
     /// The slot being written.
     pub slot: Slot,
     /// The image length.
     pub len: u32,
-    /// The announced SHA-256.
-    pub digest: Digest,
+    /// The announced SHA-256, if the client sent one (without it no resume).
+    pub digest: Option<Digest>,
     /// The next offset expected.
     pub next: u32,
+    /// The client the upload belongs to.
+    pub owner: ClientId,
+    /// When that client was last heard, in microseconds.
+    pub last_us: u64,
 }
 
-/// What handling a command led to.
-#[derive(Clone, Debug, PartialEq, Eq)]
+/// Why an upload was refused.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Refusal {
+    /// The image does not fit a slot (or is empty).
+    TooLong {
+        /// The largest image a slot holds.
+        max: u32,
+    },
+    /// A chunk without an upload (start at offset 0 with the length).
+    NoSession,
+    /// Another client's upload is in progress.
+    Busy,
+    /// The received bytes do not have the announced SHA-256.
+    Digest,
+    /// The image fails validation (CRC, signature, contents): never booted.
+    Image(ImageError),
+    /// The image's sequence number is not above the running image's.
+    Stale {
+        /// The running image's sequence number.
+        booted: u64,
+    },
+    /// The image's sequence number is above [`MAX_SEQUENCE`].
+    CounterTooLarge {
+        /// The image's sequence number.
+        sequence: u64,
+    },
+    /// The flash reported an error.
+    Flash,
+}
+
+impl fmt::Display for Refusal {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Refusal::TooLong { max } => {
+                write!(f, "image length must be 1 to {max} bytes (a slot)")
+            }
+            Refusal::NoSession => f.write_str("no upload in progress: start at offset 0"),
+            Refusal::Busy => f.write_str("another client's upload is in progress"),
+            Refusal::Digest => f.write_str("received bytes do not match the announced sha"),
+            Refusal::Image(e) => write!(f, "image refused: {e}"),
+            Refusal::Stale { booted } => write!(
+                f,
+                "image sequence number is not above the running image's ({booted})"
+            ),
+            Refusal::CounterTooLarge { sequence } => write!(
+                f,
+                "image sequence number {sequence} is above the maximum {MAX_SEQUENCE}"
+            ),
+            Refusal::Flash => f.write_str("flash error on the vehicle"),
+        }
+    }
+}
+
+/// What a chunk led to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Step {
-    /// Answer with this reply.
-    Reply(Reply),
-    /// The image in `slot` is committed: reboot into it, self-test it, then answer.
+    /// Accepted (or not needed); the next offset expected.
+    Next(u32),
+    /// The whole image is in, valid and committed to `slot` (pending); the image is in
+    /// the buffer.
     Committed {
         /// The slot written.
         slot: Slot,
+        /// The image length.
+        len: u32,
+        /// The image's sequence number.
+        sequence: u64,
+        /// Whether a `sha` was announced (and matched).
+        matched: bool,
     },
-    /// Answer with the firmware's info (Hello accepted, or Status).
-    Info,
+    /// Refused; any upload in progress is dropped unless it is another client's.
+    Refused(Refusal),
 }
 
-/// The protocol state machine (see the module docs).
+/// The upload state machine (see the module docs).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Updater {
-    hello: bool,
     session: Option<Session>,
-    committed: bool,
 }
 
 /// Bytes read from flash at a time while hashing.
 const READ_BLOCK: usize = 256;
 
-impl Updater {
-    /// No hello yet, no session.
-    pub const fn new() -> Updater {
-        Updater {
-            hello: false,
-            session: None,
-            committed: false,
+/// The slot an upload overwrites: the one not running, or the one of least worth when
+/// the fallback runs.
+pub fn target_slot(running: &Boot, slots: &[SlotState; 2]) -> Slot {
+    match running {
+        Boot::Image { slot, .. } => slot.other(),
+        Boot::Fallback => {
+            let [a, b] = *slots;
+            if b.worth() < a.worth() {
+                Slot::B
+            } else {
+                Slot::A
+            }
         }
     }
+}
 
-    /// A new link (a reconnect): a new hello is needed; the session is kept for resuming.
-    pub fn link_reset(&mut self) {
-        self.hello = false;
+impl Updater {
+    /// No upload.
+    pub const fn new() -> Updater {
+        Updater { session: None }
     }
 
-    /// The update being received, if any.
+    /// The upload being received, if any.
     pub const fn session(&self) -> Option<&Session> {
         self.session.as_ref()
     }
 
-    /// Whether the hello exchange succeeded on this link.
-    pub const fn has_hello(&self) -> bool {
-        self.hello
+    /// Whether `client` may act on the upload now (it is its own, or there is none, or
+    /// its owner has been silent too long).
+    pub fn free_for(&self, client: ClientId, now_us: u64) -> bool {
+        self.session.is_none_or(|s| {
+            s.owner == client || now_us.saturating_sub(s.last_us) >= SESSION_IDLE_US
+        })
     }
 
-    /// The same link state (hello) without an update in progress, e.g. after the running
-    /// image changed under the session.
-    pub const fn without_session(self) -> Updater {
-        Updater {
-            hello: self.hello,
-            session: None,
-            committed: false,
-        }
+    /// Forget the upload (an erase).
+    pub fn clear(&mut self) {
+        self.session = None;
     }
 
-    /// Handle one command. `running` is what the firmware booted; `buf` is the image
-    /// buffer (its length bounds the image length), used by Finish to validate.
-    pub fn handle<F: NorFlash>(
+    /// Handle one upload chunk from `client` at `now_us`. `running` and `slots` are what
+    /// booted; `buf` is the image buffer (its length bounds the image length): the last
+    /// chunk reads the image into it to validate it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn upload<F: NorFlash>(
         &mut self,
-        command: &Command,
+        u: &Upload<'_>,
+        client: ClientId,
+        now_us: u64,
         flash: &mut F,
         platform: &Platform,
         running: &Boot,
+        slots: &[SlotState; 2],
         buf: &mut [u8],
     ) -> Step {
         const { assert!(F::WRITE_SIZE <= MAX_WRITE_SIZE) };
-        let refuse = |r| Step::Reply(Reply::Refused(r));
-        match command {
-            Command::Hello { version, schema } => {
-                if *version != PROTOCOL_VERSION {
-                    return refuse(Refusal::Version {
-                        firmware: PROTOCOL_VERSION,
-                    });
-                }
-                if *schema != SCHEMA_HASH {
-                    return refuse(Refusal::Schema {
-                        firmware: SCHEMA_HASH,
-                    });
-                }
-                self.hello = true;
-                Step::Info
-            }
-            _ if !self.hello => refuse(Refusal::NoHello),
-            Command::Status => Step::Info,
-            Command::Begin { len, digest } => self.begin(*len, *digest, flash, running, buf),
-            Command::Chunk { offset, data } => {
-                let Some(s) = self.session.as_mut() else {
-                    return refuse(Refusal::NoSession);
-                };
-                let step = chunk(s, *offset, data, flash, platform);
-                if step == Step::Reply(Reply::Refused(Refusal::Flash)) {
-                    // A failed write may have left words half-written: start over.
+        if !self.free_for(client, now_us) {
+            return Step::Refused(Refusal::Busy);
+        }
+        if u.off == 0
+            && let Some(len) = u.len
+        {
+            let resume = self
+                .session
+                .is_some_and(|s| s.digest.is_some() && s.digest == u.sha && s.len == len);
+            if !resume {
+                if let Err(r) = self.begin(len, u.sha, client, flash, running, slots, buf) {
                     self.session = None;
+                    return Step::Refused(r);
                 }
-                step
             }
-            Command::Finish => self.finish(flash, platform, running, buf),
+        }
+        let Some(s) = self.session.as_mut() else {
+            return Step::Refused(Refusal::NoSession);
+        };
+        s.owner = client;
+        s.last_us = now_us;
+        if let Err(r) = chunk(s, u.off, u.data, flash, platform) {
+            // A failed write may have left words half-written: start over.
+            self.session = None;
+            return Step::Refused(r);
+        }
+        if s.next < s.len {
+            return Step::Next(s.next);
+        }
+        let s = *s;
+        // Any outcome below ends the upload: the next start erases and begins again.
+        self.session = None;
+        match finish(&s, flash, platform, running, buf) {
+            Ok(sequence) => Step::Committed {
+                slot: s.slot,
+                len: s.len,
+                sequence,
+                matched: s.digest.is_some(),
+            },
+            Err(r) => Step::Refused(r),
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn begin<F: NorFlash>(
         &mut self,
         len: u32,
-        digest: Digest,
+        digest: Option<Digest>,
+        client: ClientId,
         flash: &mut F,
         running: &Boot,
+        slots: &[SlotState; 2],
         buf: &[u8],
-    ) -> Step {
+    ) -> Result<(), Refusal> {
         let max = SLOT_LEN.min(buf.len());
-        if len as usize > max {
-            return Step::Reply(Reply::Refused(Refusal::TooLong { max: max as u32 }));
-        }
-        if let Some(s) = &self.session
-            && s.digest == digest
-            && s.len == len
-        {
-            return Step::Reply(Reply::Ack { next: s.next });
+        if len == 0 || len as usize > max {
+            return Err(Refusal::TooLong { max: max as u32 });
         }
         self.session = None;
-        self.committed = false;
-        let slot = match running {
-            Boot::Image { slot, .. } => slot.other(),
-            Boot::Fallback => Slot::A,
-        };
-        let record = layout::record_sector(slot);
-        let start = layout::slot_start(slot);
-        let sectors = (len as usize).div_ceil(ERASE_SIZE);
-        let end = start.saturating_add(sectors.saturating_mul(ERASE_SIZE) as u32);
-        let erased = flash
-            .erase(record, record.saturating_add(ERASE_SIZE as u32))
-            .and_then(|()| flash.erase(start, end));
-        if erased.is_err() {
-            return Step::Reply(Reply::Refused(Refusal::Flash));
-        }
+        let slot = target_slot(running, slots);
+        erase_slot(flash, slot, len as usize)?;
         self.session = Some(Session {
             slot,
             len,
             digest,
             next: 0,
+            owner: client,
+            last_us: 0,
         });
-        Step::Reply(Reply::Ack { next: 0 })
+        Ok(())
     }
+}
 
-    fn finish<F: NorFlash>(
-        &mut self,
-        flash: &mut F,
-        platform: &Platform,
-        running: &Boot,
-        buf: &mut [u8],
-    ) -> Step {
-        let refuse = |r| Step::Reply(Reply::Refused(r));
-        let Some(s) = self.session else {
-            // A retransmitted Finish after a commit: answer what runs.
-            return if self.committed {
-                Step::Reply(Reply::Booted(running.clone()))
-            } else {
-                refuse(Refusal::NoSession)
-            };
-        };
-        if s.next != s.len {
-            return Step::Reply(Reply::Nak {
-                reason: NakReason::OutOfOrder,
-                next: s.next,
-            });
-        }
-        // Any failure below ends the session: the next Begin erases and starts over.
-        self.session = None;
-        let start = layout::slot_start(s.slot);
-        let len = s.len as usize;
-        let Some(image) = buf.get_mut(..len) else {
-            return refuse(Refusal::TooLong {
-                max: buf.len() as u32,
-            });
-        };
-        if flash.read(start, image).is_err() {
-            return refuse(Refusal::Flash);
-        }
+/// Erase `slot`'s record sector, then the sectors `len` image bytes need.
+///
+/// # Errors
+/// A flash error ([`Refusal::Flash`]).
+pub fn erase_slot<F: NorFlash>(flash: &mut F, slot: Slot, len: usize) -> Result<(), Refusal> {
+    let record = layout::record_sector(slot);
+    let start = layout::slot_start(slot);
+    let sectors = len.min(SLOT_LEN).div_ceil(ERASE_SIZE);
+    let end = start.saturating_add(sectors.saturating_mul(ERASE_SIZE) as u32);
+    flash
+        .erase(record, record.saturating_add(ERASE_SIZE as u32))
+        .and_then(|()| flash.erase(start, end))
+        .map_err(|_| Refusal::Flash)
+}
+
+/// Check and commit a fully received image; returns its sequence number.
+fn finish<F: NorFlash>(
+    s: &Session,
+    flash: &mut F,
+    platform: &Platform,
+    running: &Boot,
+    buf: &mut [u8],
+) -> Result<u64, Refusal> {
+    let start = layout::slot_start(s.slot);
+    let image = buf.get_mut(..s.len as usize).ok_or(Refusal::TooLong {
+        max: SLOT_LEN as u32,
+    })?;
+    flash.read(start, image).map_err(|_| Refusal::Flash)?;
+    if let Some(digest) = s.digest {
         let mut hasher = ImageHasher::new();
         for block in image.chunks(READ_BLOCK) {
             hasher.update(block);
         }
-        if hasher.finish() != s.digest {
-            return refuse(Refusal::Digest);
+        if hasher.finish() != digest {
+            return Err(Refusal::Digest);
         }
-        let valid = match ValidImage::validate(image, &platform.key) {
-            Ok(v) => v,
-            Err(e) => return refuse(Refusal::Image(e)),
-        };
-        if let Boot::Image { sequence, .. } = running
-            && valid.sequence() <= *sequence
-        {
-            return refuse(Refusal::Stale { booted: *sequence });
-        }
-        let commit = Commit {
-            len: s.len,
-            image_crc: valid.crc(),
-            sequence: valid.sequence(),
-        };
-        let record = layout::record_sector(s.slot).saturating_add(COMMIT_AT);
-        if flash.write(record, &commit.encode(s.slot)).is_err() {
-            return refuse(Refusal::Flash);
-        }
-        self.committed = true;
-        Step::Committed { slot: s.slot }
     }
+    let valid = ValidImage::validate(image, &platform.key).map_err(Refusal::Image)?;
+    let sequence = valid.sequence();
+    if sequence > MAX_SEQUENCE {
+        return Err(Refusal::CounterTooLarge { sequence });
+    }
+    if let Boot::Image { sequence: b, .. } = running
+        && sequence <= *b
+    {
+        return Err(Refusal::Stale { booted: *b });
+    }
+    let commit = Commit {
+        len: s.len,
+        image_crc: valid.crc(),
+        sequence,
+    };
+    let record = layout::record_sector(s.slot).saturating_add(COMMIT_AT);
+    flash
+        .write(record, &commit.encode(s.slot))
+        .map_err(|_| Refusal::Flash)?;
+    Ok(sequence)
 }
 
+/// Write the part of `data` (at `offset`) that starts at the next expected offset: whole
+/// words, and the image's last partial word padded with the erased value. A chunk
+/// beyond the next offset, or already written, changes nothing: the answer names the
+/// next offset and the client goes on from there.
 fn chunk<F: NorFlash>(
     s: &mut Session,
     offset: u32,
     data: &[u8],
     flash: &mut F,
     platform: &Platform,
-) -> Step {
-    let nak = |reason, next| Step::Reply(Reply::Nak { reason, next });
+) -> Result<(), Refusal> {
     let Some(end) = offset.checked_add(data.len() as u32) else {
-        return nak(NakReason::OutOfOrder, s.next);
+        return Ok(());
     };
-    if end > s.len || offset > s.next {
-        return nak(NakReason::OutOfOrder, s.next);
-    }
-    if end <= s.next {
-        // Already written: chunks are idempotent.
-        return Step::Reply(Reply::Ack { next: s.next });
+    let end = end.min(s.len);
+    if offset > s.next || end <= s.next {
+        return Ok(());
     }
     let skip = s.next.saturating_sub(offset) as usize;
-    let part = data.get(skip..).unwrap_or(&[]);
+    let keep = end.saturating_sub(offset) as usize;
+    let part = data.get(skip..keep).unwrap_or(&[]);
     let w = F::WRITE_SIZE.max(1);
     let whole = part
         .len()
         .saturating_sub(part.len().checked_rem(w).unwrap_or(0));
     let (words, tail) = part.split_at(whole);
-    if !tail.is_empty() && end != s.len {
-        return nak(NakReason::Misaligned, s.next);
-    }
     let at = layout::slot_start(s.slot).saturating_add(s.next);
-    let mut ok = words.is_empty() || flash.write(at, words).is_ok();
-    if ok && !tail.is_empty() {
-        // The image's last partial word, padded with the erased value.
-        let mut last = [platform.erased; MAX_WRITE_SIZE];
-        for (d, b) in last.iter_mut().zip(tail) {
-            *d = *b;
-        }
-        let word = last.get(..w).unwrap_or(&[]);
-        ok = flash.write(at.saturating_add(whole as u32), word).is_ok();
+    if !words.is_empty() {
+        flash.write(at, words).map_err(|_| Refusal::Flash)?;
     }
-    if !ok {
-        return Step::Reply(Reply::Refused(Refusal::Flash));
+    if tail.is_empty() || end != s.len {
+        // A partial word before the end waits for the next chunk.
+        s.next = s.next.saturating_add(whole as u32);
+        return Ok(());
     }
+    let mut last = [platform.erased; MAX_WRITE_SIZE];
+    for (d, b) in last.iter_mut().zip(tail) {
+        *d = *b;
+    }
+    let word = last.get(..w).unwrap_or(&[]);
+    flash
+        .write(at.saturating_add(whole as u32), word)
+        .map_err(|_| Refusal::Flash)?;
     s.next = end;
-    Step::Reply(Reply::Ack { next: s.next })
+    Ok(())
 }

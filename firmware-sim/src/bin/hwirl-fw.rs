@@ -11,11 +11,12 @@ use clap::{Args, Parser, Subcommand};
 use hwirl_cli::parse_probability;
 use hwirl_fw::sim::link::LinkFaults;
 use hwirl_fw::sim::run::{
-    DriveConfig, FlashModel, ServeConfig, SimError, bind_loopback, drive, firmware_key, serve,
+    DEV_KEY_WARNING, DriveConfig, FlashModel, ServeConfig, SimError, Transport, drive,
+    firmware_key, serve,
 };
 
-/// hwirl-fw: a simulated vehicle computer with two image slots in NOR flash, a serial
-/// flashing endpoint and a 10 Hz control loop driving the simulated highway.
+/// hwirl-fw: a simulated vehicle computer with two image slots in NOR flash, an SMP
+/// (MCUmgr) management endpoint and a 10 Hz control loop driving the simulated highway.
 #[derive(Debug, Parser)]
 #[command(name = "hwirl-fw", version, about, long_about = None)]
 struct Cli {
@@ -25,11 +26,13 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
-    /// Boot, then serve the flashing protocol on a loopback TCP port (what `hwirl flash`
-    /// talks to).
+    /// Boot, then serve SMP (MCUmgr: smpmgr, smpclient, `hwirl flash`) over loopback UDP
+    /// or a pseudo-terminal.
     #[command(
-        after_help = "Examples:\n  hwirl-fw serve --flash flash.bin --listen 127.0.0.1:7878 --pubkey keys/hwirl.pub\n  \
-        hwirl-fw serve --flash flash.bin --listen 127.0.0.1:7878 --link-drop 0.01 --link-corrupt 0.01"
+        after_help = "Examples:\n  hwirl-fw serve --flash flash.bin --udp 127.0.0.1:1337 --pubkey keys/hwirl.pub\n  \
+        smpmgr --ip 127.0.0.1 upgrade --format any lm3.hwi\n  \
+        hwirl-fw serve --flash flash.bin --serial-pty --pubkey keys/hwirl.pub --link-drop 0.01\n  \
+        smpmgr --port /dev/pts/N image state-read"
     )]
     Serve(ServeArgs),
     /// Boot, then drive the simulated highway with the booted image and print telemetry.
@@ -46,9 +49,13 @@ struct FlashArgs {
     #[arg(long, value_name = "FILE")]
     flash: PathBuf,
     /// Public key file images must be signed for (default: the key built into the
-    /// firmware, from HWIRL_FW_PUBKEY at build time or the RFC 8032 development key).
+    /// firmware with HWIRL_FW_PUBKEY at build time).
     #[arg(long, value_name = "KEY.pub")]
     pubkey: Option<PathBuf>,
+    /// Without --pubkey or a built-in key: accept images signed with the RFC 8032
+    /// development key, whose secret is public (a warning at every boot).
+    #[arg(long, conflicts_with = "pubkey")]
+    dev_key: bool,
     /// Flash write size in bytes.
     #[arg(long, default_value_t = 4, value_parser = parse_write_size)]
     write_size: usize,
@@ -71,10 +78,14 @@ impl FlashArgs {
 struct ServeArgs {
     #[command(flatten)]
     flash: FlashArgs,
-    /// Loopback address to listen on (127.0.0.0/8 or ::1 only).
-    #[arg(long, value_name = "ADDR:PORT")]
-    listen: SocketAddr,
-    /// Probability that the link drops a byte (each direction).
+    /// Serve SMP over UDP on this loopback address (127.0.0.0/8 or ::1; smpmgr uses port
+    /// 1337).
+    #[arg(long, value_name = "ADDR:PORT", required_unless_present = "serial_pty")]
+    udp: Option<SocketAddr>,
+    /// Serve SMP serial framing on a new pseudo-terminal, whose path is printed.
+    #[arg(long, conflicts_with = "udp")]
+    serial_pty: bool,
+    /// Probability that the link drops a byte (serial) or a datagram (UDP), each way.
     #[arg(long, default_value_t = 0.0, value_parser = parse_probability)]
     link_drop: f64,
     /// Probability that the link duplicates a byte.
@@ -86,9 +97,10 @@ struct ServeArgs {
     /// Seed of the link faults.
     #[arg(long, default_value_t = 1)]
     link_seed: u64,
-    /// Exit after this many connections (default: serve until killed).
+    /// Exit after this many resets (`smpmgr os reset`, the end of `upgrade`; default:
+    /// serve until killed).
     #[arg(long, value_name = "N")]
-    connections: Option<u32>,
+    resets: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -126,9 +138,16 @@ fn parse_erased(s: &str) -> Result<u8, String> {
 fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
     match cli.command {
         Command::Serve(args) => {
+            let (key, dev_key) = firmware_key(args.flash.pubkey.as_deref(), args.flash.dev_key)?;
+            let transport = match args.udp {
+                Some(addr) => Transport::Udp(addr),
+                None => Transport::SerialPty,
+            };
             let config = ServeConfig {
                 flash: args.flash.flash.clone(),
-                key: firmware_key(args.flash.pubkey.as_deref())?,
+                key,
+                dev_key,
+                transport,
                 model: args.flash.model(),
                 faults: LinkFaults {
                     drop: args.link_drop,
@@ -136,15 +155,18 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                     corrupt: args.link_corrupt,
                     seed: args.link_seed,
                 },
-                connections: args.connections,
+                resets: args.resets,
             };
-            let listener = bind_loopback(args.listen)?;
-            serve(&config, &listener, out).map_err(|e| name_the_file(e, &config.flash))?;
+            serve(&config, out).map_err(|e| name_the_file(e, &config.flash))?;
         }
         Command::Drive(args) => {
+            let (key, dev_key) = firmware_key(args.flash.pubkey.as_deref(), args.flash.dev_key)?;
+            if dev_key {
+                eprintln!("{DEV_KEY_WARNING}");
+            }
             let config = DriveConfig {
                 flash: args.flash.flash.clone(),
-                key: firmware_key(args.flash.pubkey.as_deref())?,
+                key,
                 model: args.flash.model(),
                 ticks: args.ticks,
                 seed: args.seed,

@@ -122,6 +122,12 @@ pub enum OpenError {
         /// The error.
         error: std::io::Error,
     },
+    /// Another process holds the file's lock (another `hwirl-fw` runs on it).
+    #[error("{path}: in use by another hwirl-fw (the flash file is locked)")]
+    Locked {
+        /// The file.
+        path: String,
+    },
     /// The file is not a flash of the expected size.
     #[error("{path}: {found} bytes, expected a flash file of {expected} bytes")]
     Size {
@@ -163,24 +169,46 @@ impl<const W: usize> SimFlash<W> {
         }
     }
 
-    /// Open the flash file at `path` (`len` bytes), creating it erased if it is missing.
+    /// Open the flash file at `path` (`len` bytes), creating it erased if it is missing,
+    /// and lock it exclusively for as long as the flash lives (a second process gets
+    /// [`OpenError::Locked`]: two firmwares on one flash could undo each other's updates).
     ///
     /// # Errors
-    /// The file cannot be read or created, or has another size.
+    /// The file cannot be read or created, is locked by another process, or has another
+    /// size (an existing empty file too: it is not a flash, and is never re-initialised).
     pub fn open(path: &Path, len: usize, erased: u8, seed: u64) -> Result<SimFlash<W>, OpenError> {
         let io = |error| OpenError::Io {
             path: path.display().to_string(),
             error,
         };
-        let mut file = File::options()
+        let created = File::options()
             .read(true)
             .write(true)
-            .create(true)
-            .truncate(false)
-            .open(path)
-            .map_err(io)?;
+            .create_new(true)
+            .open(path);
+        let (mut file, new) = match created {
+            Ok(f) => (f, true),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => (
+                File::options()
+                    .read(true)
+                    .write(true)
+                    .open(path)
+                    .map_err(io)?,
+                false,
+            ),
+            Err(e) => return Err(io(e)),
+        };
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(OpenError::Locked {
+                    path: path.display().to_string(),
+                });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+        }
         let found = file.metadata().map_err(io)?.len();
-        let data = if found == 0 {
+        let data = if new && found == 0 {
             let data = std::vec![erased; len];
             file.write_all_at(&data, 0).map_err(io)?;
             file.sync_all().map_err(io)?;
@@ -426,11 +454,28 @@ mod tests {
         }
         let f = SimFlash::<4>::open(&path, 8192, 0xff, 1).unwrap();
         assert_eq!(&f.contents()[4096..4102], &[1, 2, 3, 4, 5, 6]);
+        // Finding: two firmwares on one flash file accepted a rollback. The file is
+        // locked while a flash lives.
+        let err = SimFlash::<4>::open(&path, 8192, 0xff, 1).unwrap_err();
+        assert!(matches!(err, OpenError::Locked { .. }), "{err}");
+        assert!(err.to_string().contains("in use by another hwirl-fw"));
+        drop(f);
         let err = SimFlash::<4>::open(&path, 4096, 0xff, 1).unwrap_err();
         assert!(
             err.to_string()
                 .contains("8192 bytes, expected a flash file of 4096")
         );
+        // Finding (issue 15): an existing empty file was silently re-initialised as an
+        // erased flash. It is refused; only a missing file is created.
+        let empty = dir.join("empty.bin");
+        std::fs::write(&empty, b"").unwrap();
+        let err = SimFlash::<4>::open(&empty, 8192, 0xff, 1).unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("0 bytes, expected a flash file of 8192"),
+            "{err}"
+        );
+        assert_eq!(std::fs::metadata(&empty).unwrap().len(), 0);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -5,7 +5,8 @@
 //! | --- | --- |
 //! | [`flash`] | NOR flash backed by a file: 4096-byte sectors, configurable write size and erased value, refusals like a real chip, byte-granular power cuts with torn words and sectors |
 //! | [`link`] | a faulty serial link: seeded drops, duplicates and corruption |
-//! | [`tcp`] | a serial port over a loopback TCP socket, and the wall clock |
+//! | [`pty`] | a serial port on a pseudo-terminal, and the wall clock |
+//! | [`udp`] | SMP over a loopback UDP socket |
 //! | [`run`] | `hwirl-fw serve` and `hwirl-fw drive` as library functions |
 //!
 //! This is test equipment, not vehicle code: it may allocate and use std. Offsets and
@@ -15,5 +16,6 @@
 
 pub mod flash;
 pub mod link;
+pub mod pty;
 pub mod run;
-pub mod tcp;
+pub mod udp;

@@ -1,8 +1,8 @@
-//! `hwirl-fw serve` and `hwirl-fw drive` as library functions: the binary only parses
-//! arguments and calls these.
+//! `hwirl-fw serve` (SMP over UDP or a pseudo-terminal) and `hwirl-fw drive` as library
+//! functions: the binary only parses arguments and calls these.
 
 use std::io::Write;
-use std::net::{SocketAddr, TcpListener};
+use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 #[allow(unused_imports)]
 use std::prelude::rust_2024::*;
@@ -22,11 +22,13 @@ use serde::Serialize;
 
 use crate::boot::Platform;
 use crate::control::{Controller, SELF_TEST_STEPS, timed_step};
-use crate::firmware::Firmware;
+use crate::firmware::{Firmware, SerialEndpoint};
 use crate::layout::FLASH_LEN;
+use crate::serial::SerialError;
 use crate::sim::flash::{FlashError, OpenError, SimFlash};
 use crate::sim::link::{FaultyLink, LinkFaults};
-use crate::sim::tcp::{StdClock, TcpSerial};
+use crate::sim::pty::{Pty, StdClock};
+use crate::sim::udp::UdpEndpoint;
 
 /// The flash model's parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -82,6 +84,15 @@ pub enum SimError {
         /// What is wrong.
         problem: String,
     },
+    /// No key was given and only the development key is built in.
+    #[error(
+        "no public key: give --pubkey KEY.pub (or --dev-key to accept images signed with the \
+         development key, whose secret is public)"
+    )]
+    NoKey,
+    /// The serial port closed.
+    #[error("the serial port closed")]
+    Closed,
     /// The built-in key is not a valid Ed25519 key.
     #[error("the built-in public key is not a valid Ed25519 key (rebuild with HWIRL_FW_PUBKEY)")]
     BuiltInKey,
@@ -128,16 +139,28 @@ pub fn read_public_key(path: &Path) -> Result<PublicKey, SimError> {
     Ok(key)
 }
 
-/// The key to check images with: `--pubkey` if given, else the built-in one.
+/// The key to check images with: `--pubkey` if given; else the key built in with
+/// `HWIRL_FW_PUBKEY`; else the development key, only with `dev_key` (its secret is
+/// public: any image signed with it would boot). Returns the key and whether it is the
+/// development key.
 ///
 /// # Errors
-/// A bad key file, or an invalid built-in key.
-pub fn firmware_key(pubkey: Option<&Path>) -> Result<PublicKey, SimError> {
-    match pubkey {
-        Some(p) => read_public_key(p),
-        None => crate::built_in_key().ok_or(SimError::BuiltInKey),
+/// A bad key file, no key without `dev_key`, or an invalid built-in key.
+pub fn firmware_key(pubkey: Option<&Path>, dev_key: bool) -> Result<(PublicKey, bool), SimError> {
+    if let Some(p) = pubkey {
+        return Ok((read_public_key(p)?, false));
     }
+    let key = crate::built_in_key().ok_or(SimError::BuiltInKey)?;
+    let is_dev = crate::BUILT_IN_KEY == *hwirl_core::image::example_public_key().as_bytes();
+    if is_dev && !dev_key {
+        return Err(SimError::NoKey);
+    }
+    Ok((key, is_dev))
 }
+
+/// The warning every boot with the development key prints.
+pub const DEV_KEY_WARNING: &str = "hwirl-fw: WARNING: images are checked against the development key, \
+whose secret is public: any image signed with it boots (give --pubkey KEY.pub)";
 
 /// Call `$f::<W>` with the model's write size as the const parameter.
 macro_rules! with_write_size {
@@ -151,6 +174,15 @@ macro_rules! with_write_size {
     };
 }
 
+/// Where `hwirl-fw serve` listens.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Transport {
+    /// SMP over UDP on a loopback address.
+    Udp(SocketAddr),
+    /// SMP serial framing on a new pseudo-terminal (its path is logged).
+    SerialPty,
+}
+
 /// What `hwirl-fw serve` runs with.
 #[derive(Clone, Debug)]
 pub struct ServeConfig {
@@ -158,36 +190,37 @@ pub struct ServeConfig {
     pub flash: PathBuf,
     /// The key images are checked with.
     pub key: PublicKey,
+    /// Whether it is the development key (a warning at every boot).
+    pub dev_key: bool,
     /// The flash model.
     pub model: FlashModel,
     /// Faults injected into the link.
     pub faults: LinkFaults,
-    /// Stop after this many connections (`None`: serve forever).
-    pub connections: Option<u32>,
+    /// Where to listen.
+    pub transport: Transport,
+    /// Stop after this many resets (`None`: serve until killed).
+    pub resets: Option<u32>,
 }
 
-/// Bind `addr`, refusing anything but a loopback address.
+/// Bind a UDP socket on `addr`, refusing anything but a loopback address.
 ///
 /// # Errors
 /// A non-loopback address, or the bind failed.
-pub fn bind_loopback(addr: SocketAddr) -> Result<TcpListener, SimError> {
+pub fn bind_loopback(addr: SocketAddr) -> Result<UdpSocket, SimError> {
     if !addr.ip().is_loopback() {
         return Err(SimError::NotLoopback(addr));
     }
-    TcpListener::bind(addr).map_err(io(format!("cannot listen on {addr}")))
+    UdpSocket::bind(addr).map_err(io(format!("cannot listen on udp {addr}")))
 }
 
-/// Serve the flashing protocol on `listener`, one connection at a time, logging each boot
-/// and connection to `log`.
+/// Serve SMP as `config` says, logging each boot, the pty path and each reset to `log`.
+/// The flash file stays locked while this runs.
 ///
 /// # Errors
-/// The flash file cannot be opened, or a socket or log write fails.
-pub fn serve(
-    config: &ServeConfig,
-    listener: &TcpListener,
-    log: &mut dyn Write,
-) -> Result<(), SimError> {
-    with_write_size!(config.model, serve_with(config, listener, log))
+/// The flash file cannot be opened (or is locked), the address cannot be bound, a
+/// socket, pty or log write fails.
+pub fn serve(config: &ServeConfig, log: &mut dyn Write) -> Result<(), SimError> {
+    with_write_size!(config.model, serve_with(config, log))
 }
 
 /// Opens the flash file (created erased when missing) and boots the firmware from it, with
@@ -206,56 +239,80 @@ fn boot_file<const W: usize>(
     Ok(Firmware::start(flash, platform, buf)?)
 }
 
-fn serve_with<const W: usize>(
-    config: &ServeConfig,
-    listener: &TcpListener,
+fn logw(log: &mut dyn Write, line: &str) -> Result<(), SimError> {
+    writeln!(log, "{line}")
+        .and_then(|()| log.flush())
+        .map_err(io("log"))
+}
+
+fn log_boot<F: NorFlash>(
     log: &mut dyn Write,
+    config: &ServeConfig,
+    fw: &Firmware<F>,
 ) -> Result<(), SimError> {
+    if config.dev_key {
+        logw(log, DEV_KEY_WARNING)?;
+    }
+    logw(log, &format!("hwirl-fw: booted {}", fw.booted().boot))
+}
+
+fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Result<(), SimError> {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let mut fw = boot_file::<W>(&config.flash, config.model, config.key, &mut buf)?;
     let mut clock = StdClock::new();
-    let addr = listener.local_addr().map_err(io("listener address"))?;
-    let logw = |log: &mut dyn Write, line: String| {
-        writeln!(log, "{line}")
-            .and_then(|()| log.flush())
-            .map_err(io("log"))
-    };
-    logw(
-        log,
-        format!("hwirl-fw: booted {}; listening on {addr}", fw.booted().boot),
-    )?;
-    let mut served = 0u32;
-    while config.connections.is_none_or(|n| served < n) {
-        let (stream, peer) = listener.accept().map_err(io("accept"))?;
-        served += 1;
-        let serial = TcpSerial::new(stream).map_err(io("socket options"))?;
-        let mut link = FaultyLink::new(
-            serial,
-            LinkFaults {
-                seed: config.faults.seed.wrapping_add(u64::from(served)),
-                ..config.faults
-            },
-        );
-        fw.link_reset();
-        logw(log, format!("hwirl-fw: connection from {peer}"))?;
-        // Serve until the link closes (or fails, which ends the connection too).
-        while fw.poll(&mut link, &mut buf, &mut clock).is_ok() {}
-        let f = link.counts();
-        let faults = if config.faults.is_none() {
-            String::new()
-        } else {
-            format!(
-                " (link faults injected: {} dropped, {} duplicated, {} corrupted)",
-                f.dropped, f.duplicated, f.corrupted
-            )
-        };
-        logw(
-            log,
-            format!(
-                "hwirl-fw: connection closed; running {}{faults}",
-                fw.booted().boot
-            ),
-        )?;
+    log_boot(log, config, &fw)?;
+    let mut resets = 0u32;
+    let done = |resets: u32| config.resets.is_some_and(|n| resets >= n);
+    match &config.transport {
+        Transport::Udp(addr) => {
+            let socket = bind_loopback(*addr)?;
+            let mut udp = UdpEndpoint::new(socket, config.faults).map_err(io("socket options"))?;
+            let at = udp.local_addr().map_err(io("socket address"))?;
+            logw(log, &format!("hwirl-fw: SMP over UDP on {at}"))?;
+            while !done(resets) {
+                let Some(served) = udp
+                    .poll(&mut fw, &mut buf, &mut clock)
+                    .map_err(io(format!("udp {at}")))?
+                else {
+                    continue;
+                };
+                if served.answered.reset {
+                    resets += 1;
+                    logw(log, &format!("hwirl-fw: reset by {}", served.peer))?;
+                    log_boot(log, config, &fw)?;
+                }
+            }
+            if udp.dropped() > 0 {
+                logw(
+                    log,
+                    &format!("hwirl-fw: link faults dropped {} datagrams", udp.dropped()),
+                )?;
+            }
+        }
+        Transport::SerialPty => {
+            let pty = Pty::open().map_err(io("cannot open a pseudo-terminal"))?;
+            logw(
+                log,
+                &format!("hwirl-fw: SMP serial on {}", pty.path().display()),
+            )?;
+            let mut link = FaultyLink::new(pty, config.faults);
+            let mut endpoint = SerialEndpoint::new();
+            while !done(resets) {
+                match endpoint.poll(&mut fw, &mut link, &mut buf, &mut clock) {
+                    Ok(_) => {}
+                    // A client that stopped reading: its answer is dropped, the port stays.
+                    Err(SerialError::Io) => endpoint.link_reset(),
+                    Err(_) => return Err(SimError::Closed),
+                }
+                if endpoint.resets() > resets {
+                    resets = endpoint.resets();
+                    logw(log, "hwirl-fw: reset over the serial port")?;
+                    log_boot(log, config, &fw)?;
+                }
+            }
+            // Let the client read the last answer before the terminal goes away.
+            std::thread::sleep(std::time::Duration::from_millis(500));
+        }
     }
     Ok(())
 }
