@@ -15,13 +15,14 @@ use hwirl_core::image::{
 use hwirl_core::simulator::Rng;
 use hwirl_core::style::{Policy, Style};
 use hwirl_core::table::PackedPolicy;
-use hwirl_core::wire::{Command, Request, image_digest};
+use hwirl_core::wire::image_digest;
+use hwirl_core::wire::smp::{BUF_SIZE, Request, Upload};
 use hwirl_fw::boot::{Platform, boot};
 use hwirl_fw::control::Controller;
 use hwirl_fw::firmware::Firmware;
 use hwirl_fw::layout::FLASH_LEN;
 use hwirl_fw::sim::flash::SimFlash;
-use hwirl_fw::sim::tcp::StdClock;
+use hwirl_fw::sim::pty::StdClock;
 
 fn image(style: Style, sequence: u64) -> Vec<u8> {
     let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
@@ -49,33 +50,23 @@ fn flashed(images: &[Vec<u8>]) -> Vec<u8> {
     )
     .unwrap();
     let mut clock = StdClock::new();
-    let mut id = 0u16;
-    let mut send = |fw: &mut Firmware<SimFlash<4>>, command, buf: &mut [u8]| {
-        id += 1;
-        fw.handle(&Request { id, command }, buf, &mut clock)
-    };
+    let mut out = vec![0u8; BUF_SIZE];
+    let mut packet = vec![0u8; BUF_SIZE];
     for img in images {
-        send(&mut fw, Command::hello(), &mut buf);
-        send(
-            &mut fw,
-            Command::Begin {
-                len: img.len() as u32,
-                digest: image_digest(img),
-            },
-            &mut buf,
-        );
-        for (i, c) in img.chunks(512).enumerate() {
-            let data = heapless::Vec::from_slice(c).unwrap();
-            send(
-                &mut fw,
-                Command::Chunk {
-                    offset: (i * 512) as u32,
-                    data,
-                },
-                &mut buf,
-            );
+        for (i, c) in img.chunks(1024).enumerate() {
+            let first = i == 0;
+            let u = Upload {
+                image: 0,
+                off: (i * 1024) as u32,
+                data: c,
+                len: first.then_some(img.len() as u32),
+                sha: first.then(|| image_digest(img)),
+                upgrade: false,
+            };
+            let n = Request::Upload(u).encode(i as u8, &mut packet).unwrap();
+            fw.handle(&packet[..n], 1, &mut out, &mut buf, &mut clock);
         }
-        send(&mut fw, Command::Finish, &mut buf);
+        fw.reset(&mut buf, &mut clock).unwrap();
     }
     fw.into_flash().contents().to_vec()
 }

@@ -351,7 +351,7 @@ impl<F: NorFlash> Firmware<F> {
             },
             Request::StateRead => Response::States(self.states()),
             Request::StateWrite { hash, confirm } => self.state_write(*hash, *confirm),
-            Request::Erase { slot } => self.erase(*slot, client, now),
+            Request::Erase { slot } => self.erase(*slot, client, now, buf, clock),
             Request::Upload(u) => {
                 if u.image != 0 {
                     return Response::error(rc::EINVAL, "hwirl has one image (image 0)");
@@ -515,12 +515,23 @@ impl<F: NorFlash> Firmware<F> {
         }
     }
 
-    fn erase<'r>(&mut self, slot: Option<u32>, client: ClientId, now: u64) -> Response<'r> {
+    fn erase<'r, C: Clock>(
+        &mut self,
+        slot: Option<u32>,
+        client: ClientId,
+        now: u64,
+        buf: &mut [u8],
+        clock: &mut C,
+    ) -> Response<'r> {
         if slot == Some(0) {
             return Response::error(rc::EBADSTATE, "slot 0 runs: only slot 1 can be erased");
         }
         if !self.updater.free_for(client, now) {
             return Response::error(rc::EBUSY, Refusal::Busy);
+        }
+        // The other slot holds what a failed test reverts to: settle the test first.
+        if self.test_and_confirm(buf, clock).is_err() {
+            return Response::error(rc::EUNKNOWN, Refusal::Flash);
         }
         let target = target_slot(&self.booted.boot, &self.booted.slots);
         if Some(target) == self.booted.slot() {

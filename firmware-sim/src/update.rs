@@ -137,6 +137,9 @@ pub enum Step {
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Updater {
     session: Option<Session>,
+    /// The last upload that completed (length and sha), so that a chunk sent again after
+    /// its answer was lost is answered "complete", not refused.
+    done: Option<(u32, Option<Digest>)>,
 }
 
 /// Bytes read from flash at a time while hashing.
@@ -161,7 +164,10 @@ pub fn target_slot(running: &Boot, slots: &[SlotState; 2]) -> Slot {
 impl Updater {
     /// No upload.
     pub const fn new() -> Updater {
-        Updater { session: None }
+        Updater {
+            session: None,
+            done: None,
+        }
     }
 
     /// The upload being received, if any.
@@ -180,6 +186,7 @@ impl Updater {
     /// Forget the upload (an erase).
     pub fn clear(&mut self) {
         self.session = None;
+        self.done = None;
     }
 
     /// Handle one upload chunk from `client` at `now_us`. `running` and `slots` are what
@@ -200,6 +207,15 @@ impl Updater {
         const { assert!(F::WRITE_SIZE <= MAX_WRITE_SIZE) };
         if !self.free_for(client, now_us) {
             return Step::Refused(Refusal::Busy);
+        }
+        if self.session.is_none()
+            && let Some((len, sha)) = self.done
+        {
+            // A retransmission of the completed upload's chunk: it is complete.
+            let same_start = u.off == 0 && u.len == Some(len) && sha.is_some() && u.sha == sha;
+            if same_start || (u.off > 0 && u.off <= len && u.len.is_none()) {
+                return Step::Next(len);
+            }
         }
         if u.off == 0
             && let Some(len) = u.len
@@ -231,12 +247,15 @@ impl Updater {
         // Any outcome below ends the upload: the next start erases and begins again.
         self.session = None;
         match finish(&s, flash, platform, running, buf) {
-            Ok(sequence) => Step::Committed {
-                slot: s.slot,
-                len: s.len,
-                sequence,
-                matched: s.digest.is_some(),
-            },
+            Ok(sequence) => {
+                self.done = Some((s.len, s.digest));
+                Step::Committed {
+                    slot: s.slot,
+                    len: s.len,
+                    sequence,
+                    matched: s.digest.is_some(),
+                }
+            }
             Err(r) => Step::Refused(r),
         }
     }
@@ -257,6 +276,7 @@ impl Updater {
             return Err(Refusal::TooLong { max: max as u32 });
         }
         self.session = None;
+        self.done = None;
         let slot = target_slot(running, slots);
         erase_slot(flash, slot, len as usize)?;
         self.session = Some(Session {

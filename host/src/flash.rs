@@ -1,35 +1,49 @@
-//! `hwirl flash`: send an image to a vehicle's firmware over the flashing protocol of
-//! [`hwirl_core::wire`] (the one definition the firmware uses too), and report what it
-//! booted.
+//! The flashing client (`hwirl flash`): an SMP (MCUmgr) client over UDP or a serial
+//! line, speaking the core's SMP types ([`hwirl_core::wire`]) as `hwirl-fw serve` and
+//! Zephyr's MCUmgr do, so it talks to both, and `smpmgr` talks to `hwirl-fw`.
 //!
-//! The client says hello (protocol version and schema hash; a mismatched firmware is
-//! refused with a clear error either way), begins the update with the image's length and
-//! SHA-256 (the firmware answers where to continue, so an interrupted update resumes),
-//! sends chunks from there and finishes; the firmware validates, commits, boots,
-//! self-tests and confirms the image before it answers.
-//!
-//! Every request waits for the answer with its id. A lost, damaged or NAKed exchange is
-//! sent again after a backoff that doubles up to [`FlashOptions::max_backoff`]; chunks
-//! shrink on failures (down to [`MIN_CHUNK`]) and grow back after a run of successes, so
-//! a noisy link still gets through. After [`FlashOptions::retries`] consecutive failures
-//! the flash gives up with a [`FlashError::Timeout`].
-//!
-//! The simulator listens on loopback TCP only (`hwirl-fw serve`), and so does this client.
+//! An update is: MCUmgr parameters (the firmware's buffer size), the upload (offset 0
+//! with the length and SHA-256, then chunks from the offset the firmware answers: an
+//! interrupted upload resumes there), a reset (the firmware boots the new image in its
+//! test state, self-tests and confirms it), and an image state read (what runs now).
+//! Every exchange is retried a bounded number of times with a doubling backoff; an upload
+//! whose offset does not advance for as many answers is given up, so no firmware can keep
+//! the client busy forever.
 
+use std::fs::File;
 use std::io::{self, Read, Write};
-use std::net::{SocketAddr, TcpStream};
+use std::net::{SocketAddr, UdpSocket};
+use std::os::fd::AsFd;
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use hwirl_core::wire::{
-    Boot, CHUNK_LEN, Command, FrameDecoder, Info, MAX_FRAME_LEN, NakReason, PROTOCOL_VERSION,
-    Refusal, Reply, Request, Response, SCHEMA_HASH, UNKNOWN_ID, encode_frame, image_digest,
-};
+use hwirl_core::wire::image_digest;
+use hwirl_core::wire::serial::{SerialDecoder, encode_frame};
+use hwirl_core::wire::smp::{BUF_SIZE, Header, ImageState, ImageStates, Request, Response, Upload};
 
-/// Smallest chunk the client shrinks to on a noisy link.
-pub const MIN_CHUNK: usize = 32;
+/// The largest UDP payload smpclient sends (an Ethernet MTU less the IP and UDP headers).
+pub const UDP_PAYLOAD: usize = 1472;
 
-/// Successes in a row after which the chunk size doubles again.
-const GROW_AFTER: u32 = 8;
+/// Room for the header and the upload's other CBOR fields in a packet.
+const UPLOAD_OVERHEAD: usize = 96;
+
+/// Where the firmware is.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Target {
+    /// SMP over UDP (loopback only).
+    Udp(SocketAddr),
+    /// SMP serial framing on a serial device or pseudo-terminal.
+    Serial(PathBuf),
+}
+
+impl std::fmt::Display for Target {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Target::Udp(a) => write!(f, "udp {a}"),
+            Target::Serial(p) => write!(f, "serial {}", p.display()),
+        }
+    }
+}
 
 /// How the client retries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -40,20 +54,17 @@ pub struct FlashOptions {
     pub backoff: Duration,
     /// The largest pause.
     pub max_backoff: Duration,
-    /// Consecutive failed exchanges before giving up.
+    /// Consecutive failed exchanges (or answers without progress) before giving up.
     pub retries: u32,
-    /// The first chunk size (at most [`CHUNK_LEN`]).
-    pub chunk: usize,
 }
 
 impl Default for FlashOptions {
     fn default() -> Self {
         FlashOptions {
-            timeout: Duration::from_millis(250),
+            timeout: Duration::from_millis(1000),
             backoff: Duration::from_millis(5),
             max_backoff: Duration::from_millis(500),
-            retries: 24,
-            chunk: CHUNK_LEN,
+            retries: 16,
         }
     }
 }
@@ -61,14 +72,22 @@ impl Default for FlashOptions {
 /// What happened.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FlashReport {
-    /// The firmware's hello answer (before the update).
-    pub info: Info,
-    /// Where the update started: 0, or the offset an interrupted update had reached.
+    /// The firmware's buffer size (its MCUmgr parameters).
+    pub buf_size: u32,
+    /// Where the upload went on from: 0, or the offset an interrupted upload of the same
+    /// image had reached (when it was beyond the first chunk).
     pub resumed_at: u32,
-    /// Exchanges sent again (lost, damaged or NAKed).
+    /// Exchanges sent again (lost, damaged or unanswered).
     pub retransmissions: u32,
-    /// What the firmware booted after the update.
-    pub booted: Boot,
+    /// The image states after the reset.
+    pub states: ImageStates,
+}
+
+impl FlashReport {
+    /// The running image's state, if an image runs.
+    pub fn active(&self) -> Option<&ImageState> {
+        self.states.iter().find(|s| s.active)
+    }
 }
 
 /// Why flashing failed.
@@ -79,16 +98,16 @@ pub enum FlashError {
         "{0}: only loopback addresses are allowed (the simulator listens on 127.0.0.0/8 or ::1)"
     )]
     NotLoopback(SocketAddr),
-    /// The connection failed.
-    #[error("cannot connect to the firmware at {addr}: {source}")]
-    Connect {
-        /// The address.
-        addr: SocketAddr,
+    /// The transport could not be opened.
+    #[error("cannot open {target}: {source}")]
+    Open {
+        /// Where.
+        target: String,
         /// The error.
         source: io::Error,
     },
     /// The link failed.
-    #[error("serial link: {0}")]
+    #[error("link: {0}")]
     Io(#[from] io::Error),
     /// No answer after the retries.
     #[error("no answer from the firmware to {what} after {tries} tries")]
@@ -98,295 +117,330 @@ pub enum FlashError {
         /// How often it was sent.
         tries: u32,
     },
+    /// The upload did not advance.
+    #[error("the firmware accepted nothing beyond offset {off} in {tries} answers")]
+    Stalled {
+        /// Where it stopped.
+        off: u32,
+        /// The answers without progress.
+        tries: u32,
+    },
     /// The firmware refused.
-    #[error("the firmware refused {what}: {refusal}")]
+    #[error("the firmware refused {what}: {reason} (SMP rc {rc})")]
     Refused {
         /// The request.
         what: &'static str,
-        /// Why.
-        refusal: Refusal,
-    },
-    /// The firmware speaks another protocol.
-    #[error(
-        "protocol mismatch: the firmware speaks version {version} (schema {schema:016x}), \
-         this host version {PROTOCOL_VERSION} (schema {SCHEMA_HASH:016x})"
-    )]
-    Mismatch {
-        /// The firmware's version.
-        version: u16,
-        /// The firmware's schema hash.
-        schema: u64,
+        /// The `MGMT_ERR` code.
+        rc: u16,
+        /// The firmware's reason.
+        reason: String,
     },
     /// An answer that does not fit the request.
-    #[error("unexpected answer to {what}: {reply:?}")]
+    #[error("unexpected answer to {what}")]
     Unexpected {
         /// The request.
         what: &'static str,
-        /// The answer.
-        reply: Box<Reply>,
     },
     /// The image does not fit the protocol.
     #[error("image of {0} bytes is too long to flash")]
     TooLong(usize),
 }
 
-/// Progress of the chunks: bytes acknowledged and the image length.
+/// Progress of the upload: bytes acknowledged and the image length.
 pub type Progress<'a> = &'a mut dyn FnMut(u64, u64);
 
+/// A packet transport: send one packet, receive one (or none by the deadline).
+trait Link {
+    fn send(&mut self, packet: &[u8]) -> io::Result<()>;
+    fn recv(&mut self, deadline: Instant) -> io::Result<Option<Vec<u8>>>;
+    /// The largest packet this transport carries.
+    fn max_packet(&self) -> usize;
+}
+
+struct Udp(UdpSocket);
+
+impl Link for Udp {
+    fn send(&mut self, packet: &[u8]) -> io::Result<()> {
+        self.0.send(packet).map(|_| ())
+    }
+
+    fn recv(&mut self, deadline: Instant) -> io::Result<Option<Vec<u8>>> {
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Ok(None);
+        }
+        self.0.set_read_timeout(Some(left))?;
+        let mut buf = vec![0u8; BUF_SIZE];
+        match self.0.recv(&mut buf) {
+            Ok(n) => {
+                buf.truncate(n);
+                Ok(Some(buf))
+            }
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    io::ErrorKind::WouldBlock
+                        | io::ErrorKind::TimedOut
+                        | io::ErrorKind::ConnectionRefused
+                ) =>
+            {
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    fn max_packet(&self) -> usize {
+        UDP_PAYLOAD
+    }
+}
+
+struct Serial {
+    port: File,
+    decoder: Box<SerialDecoder>,
+}
+
+impl Link for Serial {
+    fn send(&mut self, packet: &[u8]) -> io::Result<()> {
+        let port = &mut self.port;
+        encode_frame(packet, &mut |line| port.write_all(line))
+            .map_err(|e| e.unwrap_or_else(|| io::Error::other("packet too long")))
+    }
+
+    fn recv(&mut self, deadline: Instant) -> io::Result<Option<Vec<u8>>> {
+        let mut byte = [0u8; 256];
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            let mut fds = [rustix::event::PollFd::new(
+                &self.port,
+                rustix::event::PollFlags::IN,
+            )];
+            let ts = rustix::event::Timespec {
+                tv_sec: left.as_secs() as _,
+                tv_nsec: left.subsec_nanos() as _,
+            };
+            if rustix::event::poll(&mut fds, Some(&ts)).map_err(io::Error::from)? == 0 {
+                return Ok(None);
+            }
+            let n = match self.port.read(&mut byte) {
+                Ok(n) => n,
+                Err(e) if e.kind() == io::ErrorKind::WouldBlock => 0,
+                Err(e) => return Err(e),
+            };
+            for &b in &byte[..n] {
+                if let Some(Ok(packet)) = self.decoder.push(b) {
+                    return Ok(Some(packet.to_vec()));
+                }
+            }
+        }
+    }
+
+    fn max_packet(&self) -> usize {
+        // The serial frame's length and CRC share the firmware's buffer.
+        BUF_SIZE - 4
+    }
+}
+
+fn open(target: &Target) -> Result<Box<dyn Link>, FlashError> {
+    let open_err = |source| FlashError::Open {
+        target: target.to_string(),
+        source,
+    };
+    match target {
+        Target::Udp(addr) => {
+            if !addr.ip().is_loopback() {
+                return Err(FlashError::NotLoopback(*addr));
+            }
+            let local: SocketAddr = if addr.is_ipv4() {
+                "127.0.0.1:0".parse().expect("a valid address")
+            } else {
+                "[::1]:0".parse().expect("a valid address")
+            };
+            let socket = UdpSocket::bind(local).map_err(open_err)?;
+            socket.connect(addr).map_err(open_err)?;
+            Ok(Box::new(Udp(socket)))
+        }
+        Target::Serial(path) => {
+            let port = File::options()
+                .read(true)
+                .write(true)
+                .open(path)
+                .map_err(open_err)?;
+            // Raw mode: no echo, no line editing, 8-bit clean.
+            if let Ok(mut t) = rustix::termios::tcgetattr(port.as_fd()) {
+                t.make_raw();
+                rustix::termios::tcsetattr(port.as_fd(), rustix::termios::OptionalActions::Now, &t)
+                    .map_err(|e| open_err(e.into()))?;
+            }
+            Ok(Box::new(Serial {
+                port,
+                decoder: Box::new(SerialDecoder::new()),
+            }))
+        }
+    }
+}
+
 struct Client {
-    stream: TcpStream,
-    decoder: FrameDecoder,
-    id: u16,
+    link: Box<dyn Link>,
+    seq: u8,
     options: FlashOptions,
     retransmissions: u32,
 }
 
-/// The answer to one send, if any came.
+/// An answer, owned.
 enum Answer {
-    Reply(Reply),
-    BadFrame,
-    Nothing,
+    Upload(u32),
+    States(ImageStates),
+    Params(u32),
+    Done,
 }
 
 impl Client {
-    fn connect(addr: SocketAddr, options: FlashOptions) -> Result<Client, FlashError> {
-        if !addr.ip().is_loopback() {
-            return Err(FlashError::NotLoopback(addr));
-        }
-        let stream = TcpStream::connect_timeout(&addr, Duration::from_secs(5))
-            .map_err(|source| FlashError::Connect { addr, source })?;
-        stream.set_nodelay(true)?;
-        stream.set_read_timeout(Some(Duration::from_millis(2)))?;
-        Ok(Client {
-            stream,
-            decoder: FrameDecoder::new(),
-            id: 0,
-            options,
-            retransmissions: 0,
-        })
-    }
-
-    /// Send `command` once under a new id and wait for its answer.
-    fn send(&mut self, command: &Command) -> Result<Answer, FlashError> {
-        self.id = self.id.wrapping_add(1) % UNKNOWN_ID;
-        let request = Request {
-            id: self.id,
-            command: command.clone(),
-        };
-        let mut frame = [0u8; MAX_FRAME_LEN];
-        let n =
-            encode_frame(&request, &mut frame).map_err(|_| FlashError::TooLong(MAX_FRAME_LEN))?;
-        self.stream.write_all(&frame[..n])?;
-        let deadline = Instant::now() + self.options.timeout;
-        let mut buf = [0u8; 512];
-        while Instant::now() < deadline {
-            let got = match self.stream.read(&mut buf) {
-                Ok(0) => return Err(io::Error::from(io::ErrorKind::ConnectionAborted).into()),
-                Ok(n) => n,
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        io::ErrorKind::WouldBlock | io::ErrorKind::TimedOut
-                    ) =>
-                {
-                    0
-                }
-                Err(e) => return Err(e.into()),
-            };
-            for &b in &buf[..got] {
-                match self.decoder.push::<Response>(b) {
-                    Some(Ok(r)) if r.id == self.id => return Ok(Answer::Reply(r.reply)),
-                    Some(Ok(Response {
-                        id: UNKNOWN_ID,
-                        reply:
-                            Reply::Nak {
-                                reason: NakReason::BadFrame,
-                                ..
-                            },
-                    })) => return Ok(Answer::BadFrame),
-                    // Late answers to earlier ids, and damaged frames: ignored.
-                    _ => {}
-                }
-            }
-        }
-        Ok(Answer::Nothing)
-    }
-
     /// The pause before the `failures`-th consecutive retransmission.
     fn backoff(&self, failures: u32) -> Duration {
         let factor = 1u32 << failures.min(16);
         (self.options.backoff * factor).min(self.options.max_backoff)
     }
 
-    /// Send `command` until it is answered.
-    fn exchange(&mut self, what: &'static str, command: &Command) -> Result<Reply, FlashError> {
+    /// Send `request` until it is answered (at most `retries` + 1 times).
+    fn exchange(
+        &mut self,
+        what: &'static str,
+        request: &Request<'_>,
+    ) -> Result<Answer, FlashError> {
+        let mut packet = vec![0u8; BUF_SIZE];
         let mut failures = 0;
         loop {
-            match self.send(command)? {
-                Answer::Reply(r) => return Ok(r),
-                Answer::BadFrame | Answer::Nothing => {
-                    failures += 1;
-                    if failures > self.options.retries {
-                        return Err(FlashError::Timeout {
-                            what,
-                            tries: failures,
-                        });
-                    }
-                    self.retransmissions += 1;
-                    std::thread::sleep(self.backoff(failures));
+            self.seq = self.seq.wrapping_add(1);
+            let n = request
+                .encode(self.seq, &mut packet)
+                .map_err(|_| FlashError::TooLong(packet.len()))?;
+            self.link.send(&packet[..n])?;
+            let deadline = Instant::now() + self.options.timeout;
+            while let Some(bytes) = self.link.recv(deadline)? {
+                let Ok((header, response)) = Response::decode(&bytes) else {
+                    continue;
+                };
+                if header.seq != self.seq || !answers(&header, request) {
+                    // A late answer to an earlier try: ignored.
+                    continue;
                 }
+                return match response {
+                    Response::Upload { off, .. } => Ok(Answer::Upload(off)),
+                    Response::States(s) => Ok(Answer::States(s)),
+                    Response::Params { buf_size, .. } => Ok(Answer::Params(buf_size)),
+                    Response::Error { rc, rsn } => Err(FlashError::Refused {
+                        what,
+                        rc,
+                        reason: rsn.to_string(),
+                    }),
+                    Response::Echo { .. } | Response::Done => Ok(Answer::Done),
+                };
             }
+            failures += 1;
+            if failures > self.options.retries {
+                return Err(FlashError::Timeout {
+                    what,
+                    tries: failures,
+                });
+            }
+            self.retransmissions += 1;
+            std::thread::sleep(self.backoff(failures));
         }
     }
 }
 
-/// Flash `image` to the firmware at `addr`.
+fn answers(header: &Header, request: &Request<'_>) -> bool {
+    let (_, group, id) = request.route();
+    header.group == group && header.id == id
+}
+
+/// Flash `image` to the firmware at `target`.
 ///
 /// # Errors
-/// See [`FlashError`]: connection, timeouts after the retries, refusals (with the
-/// firmware's reason), a protocol mismatch.
+/// See [`FlashError`]: the transport, timeouts after the retries, an upload that stalls,
+/// refusals (with the firmware's reason).
 pub fn flash(
-    addr: SocketAddr,
+    target: &Target,
     image: &[u8],
     options: &FlashOptions,
     progress: Progress<'_>,
 ) -> Result<FlashReport, FlashError> {
     let len = u32::try_from(image.len()).map_err(|_| FlashError::TooLong(image.len()))?;
-    let mut c = Client::connect(addr, *options)?;
-    let info = match c.exchange("hello", &Command::hello())? {
-        Reply::Info(info) if info.version == PROTOCOL_VERSION && info.schema == SCHEMA_HASH => info,
-        Reply::Info(info) => {
-            return Err(FlashError::Mismatch {
-                version: info.version,
-                schema: info.schema,
-            });
-        }
-        Reply::Refused(refusal) => {
-            return Err(FlashError::Refused {
-                what: "hello",
-                refusal,
-            });
-        }
-        reply => {
+    let mut c = Client {
+        link: open(target)?,
+        seq: 0,
+        options: *options,
+        retransmissions: 0,
+    };
+    let buf_size = match c.exchange("the MCUmgr parameters", &Request::Params)? {
+        Answer::Params(b) => b,
+        _ => {
             return Err(FlashError::Unexpected {
-                what: "hello",
-                reply: Box::new(reply),
+                what: "the MCUmgr parameters",
             });
         }
     };
-    let begin = Command::Begin {
-        len,
-        digest: image_digest(image),
-    };
-    let resumed_at = match c.exchange("begin", &begin)? {
-        Reply::Ack { next } if next <= len => next,
-        Reply::Refused(refusal) => {
-            return Err(FlashError::Refused {
-                what: "begin",
-                refusal,
-            });
-        }
-        reply => {
-            return Err(FlashError::Unexpected {
-                what: "begin",
-                reply: Box::new(reply),
-            });
-        }
-    };
-    let write_size = (info.write_size as usize).clamp(1, MIN_CHUNK);
-    let mut offset = resumed_at;
-    progress(u64::from(offset), u64::from(len));
+    let packet = c.link.max_packet().min(buf_size as usize);
+    // Whole 8-byte words, so every chunk ends on a flash word.
+    let chunk = (packet.saturating_sub(UPLOAD_OVERHEAD) / 8 * 8).max(8);
+    let sha = image_digest(image);
+    let mut off = 0u32;
+    let mut resumed_at = None;
+    let mut stalled = 0;
+    progress(0, u64::from(len));
     loop {
-        send_chunks(&mut c, image, offset, write_size, progress)?;
-        match c.exchange("finish", &Command::Finish)? {
-            Reply::Booted(booted) => {
-                return Ok(FlashReport {
-                    info,
-                    resumed_at,
-                    retransmissions: c.retransmissions,
-                    booted,
+        let end = (off as usize + chunk).min(image.len());
+        let first = off == 0;
+        let u = Upload {
+            image: 0,
+            off,
+            data: &image[off as usize..end],
+            len: first.then_some(len),
+            sha: first.then_some(sha),
+            upgrade: false,
+        };
+        let next = match c.exchange("the upload", &Request::Upload(u))? {
+            Answer::Upload(n) if n <= len => n,
+            _ => return Err(FlashError::Unexpected { what: "the upload" }),
+        };
+        if first && resumed_at.is_none() {
+            // An interrupted upload of the same image answers beyond the first chunk.
+            resumed_at = Some(if next > end as u32 { next } else { 0 });
+        }
+        if next > off {
+            stalled = 0;
+        } else {
+            stalled += 1;
+            if stalled > options.retries {
+                return Err(FlashError::Stalled {
+                    off,
+                    tries: stalled,
                 });
             }
-            // The firmware is missing bytes: send from where it says.
-            Reply::Nak { next, .. } if next < len => offset = next,
-            Reply::Refused(refusal) => {
-                return Err(FlashError::Refused {
-                    what: "finish",
-                    refusal,
-                });
-            }
-            reply => {
-                return Err(FlashError::Unexpected {
-                    what: "finish",
-                    reply: Box::new(reply),
-                });
-            }
+        }
+        off = next;
+        progress(u64::from(off), u64::from(len));
+        if off == len {
+            break;
         }
     }
-}
-
-/// Send the chunks from `offset` to the end.
-fn send_chunks(
-    c: &mut Client,
-    image: &[u8],
-    mut offset: u32,
-    write_size: usize,
-    progress: Progress<'_>,
-) -> Result<(), FlashError> {
-    let len = image.len() as u32;
-    let mut chunk = c.options.chunk.clamp(MIN_CHUNK, CHUNK_LEN);
-    let (mut failures, mut streak) = (0u32, 0u32);
-    while offset < len {
-        // Whole words, except for the image's last bytes.
-        let size = chunk / write_size * write_size;
-        let end = (offset as usize + size).min(image.len());
-        let data = heapless::Vec::from_slice(&image[offset as usize..end])
-            .map_err(|_| FlashError::TooLong(image.len()))?;
-        let answer = c.send(&Command::Chunk { offset, data })?;
-        match answer {
-            Answer::Reply(Reply::Ack { next }) if next > offset && next <= len => {
-                offset = next;
-                failures = 0;
-                streak += 1;
-                if streak >= GROW_AFTER {
-                    chunk = (chunk * 2).min(CHUNK_LEN);
-                    streak = 0;
-                }
-                progress(u64::from(offset), u64::from(len));
-                continue;
-            }
-            Answer::Reply(Reply::Nak {
-                reason: NakReason::OutOfOrder | NakReason::Misaligned,
-                next,
-            }) if next <= len => offset = next,
-            Answer::Reply(Reply::Refused(refusal)) => {
-                return Err(FlashError::Refused {
-                    what: "a chunk",
-                    refusal,
-                });
-            }
-            Answer::Reply(Reply::Ack { .. } | Reply::Nak { .. })
-            | Answer::BadFrame
-            | Answer::Nothing => {}
-            Answer::Reply(reply) => {
-                return Err(FlashError::Unexpected {
-                    what: "a chunk",
-                    reply: Box::new(reply),
-                });
-            }
-        }
-        // No progress: back off, shrink the chunk, send again.
-        failures += 1;
-        streak = 0;
-        if failures > c.options.retries {
-            return Err(FlashError::Timeout {
-                what: "a chunk",
-                tries: failures,
+    c.exchange("the reset", &Request::Reset)?;
+    let states = match c.exchange("the image state read", &Request::StateRead)? {
+        Answer::States(s) => s,
+        _ => {
+            return Err(FlashError::Unexpected {
+                what: "the image state read",
             });
         }
-        c.retransmissions += 1;
-        chunk = (chunk / 2).max(MIN_CHUNK);
-        std::thread::sleep(c.backoff(failures));
-    }
-    Ok(())
+    };
+    Ok(FlashReport {
+        buf_size,
+        resumed_at: resumed_at.unwrap_or(0),
+        retransmissions: c.retransmissions,
+        states,
+    })
 }

@@ -25,7 +25,7 @@
 //! | `experiment` | experiments | the paper's experiment for one seed, `compare`'s runs, `train`, solve and IRL on folders |
 //! | `report` | reports | `reproduce` over seeds and its files, Table 2, `compare` over seeds and its report, figures and strips (`plots`) |
 //! | `image` | images | keys, export (quantize, pack, sign), inspect |
-//! | `flash` | flashing | the flashing client: the core's wire protocol over loopback TCP, retries, resume |
+//! | `flash` | flashing | the flashing client: SMP (MCUmgr) over loopback UDP or a serial line, bounded retries, resume |
 //! | `tui` | terminal | `hwirl play` and `hwirl watch` (`tui`) |
 //!
 //! ## Cargo features
@@ -160,7 +160,7 @@ pub use report::table2::{
 };
 
 // Images and flashing.
-pub use flash::{FlashError, FlashOptions, FlashReport, MIN_CHUNK, Progress, flash};
+pub use flash::{FlashError, FlashOptions, FlashReport, Progress, Target, UDP_PAYLOAD, flash};
 pub use image::export::{
     ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, QuantizationFigures,
     QuantizationReport, build_image, export_image, fingerprint,

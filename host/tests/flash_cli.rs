@@ -32,22 +32,36 @@ fn image(dir: &std::path::Path) -> String {
 fn flash_help_has_an_example_and_errors_are_one_line() {
     let (ok, out, _) = hwirl(&["flash", "--help"]);
     assert!(
-        ok && out.contains("Example:\n  hwirl flash lm3.hwi --port 127.0.0.1:7878"),
+        ok && out.contains("Examples:\n  hwirl flash lm3.hwi --udp 127.0.0.1:1337"),
         "{out}"
     );
     let dir = tempfile::tempdir().unwrap();
     let img = image(dir.path());
-    // Nothing listens on port 9 of loopback.
-    let (ok, _, err) = hwirl(&["flash", &img, "--port", "127.0.0.1:9"]);
+    // Nothing answers on port 9 of loopback: a bounded number of tries.
+    let (ok, _, err) = hwirl(&[
+        "flash",
+        &img,
+        "--udp",
+        "127.0.0.1:9",
+        "--timeout-ms",
+        "20",
+        "--retries",
+        "2",
+    ]);
     assert!(!ok);
     assert_eq!(err.lines().count(), 1, "{err}");
+    assert_eq!(
+        err,
+        format!(
+            "error: flashing {img}: no answer from the firmware to the MCUmgr parameters after 3 tries\n"
+        )
+    );
+    let (ok, _, err) = hwirl(&["flash", &img, "--serial", "/nonexistent/tty"]);
     assert!(
-        err.starts_with(&format!(
-            "error: flashing {img}: cannot connect to the firmware at 127.0.0.1:9"
-        )),
+        !ok && err.contains("cannot open serial /nonexistent/tty"),
         "{err}"
     );
-    let (ok, _, err) = hwirl(&["flash", &img, "--port", "192.0.2.1:7878"]);
+    let (ok, _, err) = hwirl(&["flash", &img, "--udp", "192.0.2.1:1337"]);
     assert!(
         !ok && err.contains("only loopback addresses are allowed"),
         "{err}"
@@ -55,7 +69,7 @@ fn flash_help_has_an_example_and_errors_are_one_line() {
     let junk = dir.path().join("junk.hwi");
     std::fs::write(&junk, b"not an image").unwrap();
     let junk = junk.to_str().unwrap();
-    let (ok, _, err) = hwirl(&["flash", junk, "--port", "127.0.0.1:9"]);
+    let (ok, _, err) = hwirl(&["flash", junk, "--udp", "127.0.0.1:9"]);
     assert!(!ok);
     assert_eq!(
         err,

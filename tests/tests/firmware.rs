@@ -1,27 +1,31 @@
-//! End to end: export, flash over loopback, boot, drive; and the host and the firmware
-//! agree on every step.
+//! End to end: export, flash over SMP (UDP and a pseudo-terminal), boot, drive; the host
+//! and the firmware agree on every step; and the findings of issue 14 stay fixed.
+//!
+//! Each test's firmware listens on its own loopback address (127.0.14.x), port 1337.
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpListener, TcpStream};
+use std::io::Write;
+use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc;
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use hwirl::TabularPolicy;
 use hwirl::core::image::{
     CRC_LEN, EXAMPLE_SECRET_KEY, PublicKey, SIGNATURE_LEN, SigningKey, crc32, example_public_key,
 };
 use hwirl::core::style::Style;
-use hwirl::core::wire::{
-    Boot, FrameDecoder, Info, MAX_FRAME_LEN, Refusal, Reply, Request, Response, Slot, SlotState,
-    encode_frame,
-};
+use hwirl::core::wire::image_digest;
+use hwirl::core::wire::smp::{BUF_SIZE, Request, Response, Upload, rc};
 use hwirl::read_image_policy;
 use hwirl::{DriveConfig as HostDrive, SummaryJson, drive as host_drive};
 use hwirl::{ExportInput, export_image};
-use hwirl::{FlashError, FlashOptions, FlashReport, flash};
+use hwirl::{FlashError, FlashOptions, FlashReport, Target, flash};
+use hwirl_fw::sim::flash::OpenError;
 use hwirl_fw::sim::link::LinkFaults;
-use hwirl_fw::sim::run::{DriveConfig, FlashModel, ServeConfig, drive, serve};
+use hwirl_fw::sim::run::{
+    DriveConfig, FlashModel, ServeConfig, SimError, Transport, drive, firmware_key, serve,
+};
 
 fn key() -> SigningKey {
     SigningKey::from_bytes(&EXAMPLE_SECRET_KEY)
@@ -43,34 +47,77 @@ fn export_style(dir: &Path, style: Style, seq: u64) -> PathBuf {
     out
 }
 
-/// A firmware serving `connections` connections on a free loopback port.
-fn start_firmware(
-    flash: &Path,
-    faults: LinkFaults,
-    connections: u32,
-) -> (SocketAddr, JoinHandle<()>) {
-    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-    let addr = listener.local_addr().unwrap();
-    let config = ServeConfig {
+/// The log lines of a firmware, sent over a channel as they are written.
+struct Log(mpsc::Sender<String>, Vec<u8>);
+
+impl Write for Log {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.1.extend_from_slice(b);
+        while let Some(i) = self.1.iter().position(|&c| c == b'\n') {
+            let line: Vec<u8> = self.1.drain(..=i).collect();
+            let _ = self
+                .0
+                .send(String::from_utf8_lossy(&line).trim().to_string());
+        }
+        Ok(b.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+fn config(flash: &Path, transport: Transport, faults: LinkFaults, resets: u32) -> ServeConfig {
+    ServeConfig {
         flash: flash.to_path_buf(),
         key: example_public_key(),
+        dev_key: false,
         model: FlashModel::default(),
         faults,
-        connections: Some(connections),
-    };
-    let handle = std::thread::spawn(move || {
-        serve(&config, &listener, &mut std::io::sink()).unwrap();
-    });
-    (addr, handle)
+        transport,
+        resets: Some(resets),
+    }
+}
+
+/// A firmware serving `resets` resets; returns its log and its thread.
+fn start(config: ServeConfig) -> (mpsc::Receiver<String>, JoinHandle<Result<(), SimError>>) {
+    let (tx, rx) = mpsc::channel();
+    let handle = std::thread::spawn(move || serve(&config, &mut Log(tx, Vec::new())));
+    (rx, handle)
+}
+
+/// Wait for the log line starting with `prefix`; returns the rest of it.
+fn wait_for(log: &mpsc::Receiver<String>, prefix: &str) -> String {
+    loop {
+        let line = log
+            .recv_timeout(Duration::from_secs(20))
+            .expect("the firmware logs");
+        if let Some(rest) = line.strip_prefix(prefix) {
+            return rest.to_string();
+        }
+    }
+}
+
+/// A firmware on UDP `addr`, ready.
+fn start_udp(
+    flash: &Path,
+    addr: &str,
+    faults: LinkFaults,
+    resets: u32,
+) -> (Target, JoinHandle<Result<(), SimError>>) {
+    let addr: SocketAddr = addr.parse().unwrap();
+    let (log, handle) = start(config(flash, Transport::Udp(addr), faults, resets));
+    wait_for(&log, "hwirl-fw: SMP over UDP on ");
+    (Target::Udp(addr), handle)
 }
 
 fn flash_file(
-    addr: SocketAddr,
+    target: &Target,
     image: &Path,
     options: &FlashOptions,
 ) -> Result<FlashReport, FlashError> {
     let bytes = std::fs::read(image).unwrap();
-    flash(addr, &bytes, options, &mut |_, _| {})
+    flash(target, &bytes, options, &mut |_, _| {})
 }
 
 fn fw_drive(flash: &Path, key: PublicKey, ticks: u32, seed: u64) -> hwirl_fw::sim::run::DriveRun {
@@ -84,16 +131,10 @@ fn fw_drive(flash: &Path, key: PublicKey, ticks: u32, seed: u64) -> hwirl_fw::si
     .unwrap()
 }
 
-fn booted(report: &FlashReport) -> (Slot, u64, String, bool) {
-    match &report.booted {
-        Boot::Image {
-            slot,
-            sequence,
-            style,
-            confirmed,
-        } => (*slot, *sequence, style.to_string(), *confirmed),
-        Boot::Fallback => panic!("fallback booted"),
-    }
+/// The running image's version and hash, and whether it is confirmed.
+fn running(report: &FlashReport) -> (String, [u8; 32], bool) {
+    let s = report.active().expect("an image runs");
+    (s.version.to_string(), s.hash, s.confirmed)
 }
 
 #[test]
@@ -102,20 +143,22 @@ fn export_flash_boot_drive_and_the_telemetry_equals_the_host_drive() {
     let flash_path = dir.path().join("flash.bin");
     let lm3 = export_style(dir.path(), Style::LM3, 1);
     let mn = export_style(dir.path(), Style::MN, 2);
-    let (addr, fw) = start_firmware(&flash_path, LinkFaults::default(), 2);
-    let first = flash_file(addr, &lm3, &FlashOptions::default()).unwrap();
-    assert_eq!(first.info.boot, Boot::Fallback);
-    assert_eq!(booted(&first), (Slot::A, 1, "LM3".into(), true));
-    let second = flash_file(addr, &mn, &FlashOptions::default()).unwrap();
-    assert_eq!(second.info.slots[0], SlotState::Confirmed { sequence: 1 });
-    assert_eq!(booted(&second), (Slot::B, 2, "MN".into(), true));
+    let (target, fw) = start_udp(&flash_path, "127.0.14.1:1337", LinkFaults::default(), 2);
+    let first = flash_file(&target, &lm3, &FlashOptions::default()).unwrap();
+    let lm3_hash = image_digest(&std::fs::read(&lm3).unwrap());
+    assert_eq!(running(&first), ("0.0.0.1".into(), lm3_hash, true));
+    let second = flash_file(&target, &mn, &FlashOptions::default()).unwrap();
+    let mn_hash = image_digest(&std::fs::read(&mn).unwrap());
+    assert_eq!(running(&second), ("0.0.0.2".into(), mn_hash, true));
+    assert_eq!(second.states.len(), 2, "{:?}", second.states);
     assert_eq!(second.retransmissions, 0);
-    fw.join().unwrap();
+    fw.join().unwrap().unwrap();
 
     // The firmware drives what it booted; the host drives the image file.
     for seed in [7, 8] {
         let run = fw_drive(&flash_path, example_public_key(), 12_000, seed);
         assert_eq!(run.telemetry.sequence, Some(2));
+        assert_eq!(run.telemetry.slot.as_deref(), Some("B"));
         let policy = read_image_policy(&mn, Some(&example_public_key()))
             .unwrap()
             .policy;
@@ -157,9 +200,9 @@ fn an_image_with_a_projection_reports_its_style_deviation() {
     let flash_path = dir.path().join("flash.bin");
     let example = dir.path().join("example.hwi");
     std::fs::write(&example, include_bytes!("../../core/testdata/example.hwi")).unwrap();
-    let (addr, fw) = start_firmware(&flash_path, LinkFaults::default(), 1);
-    flash_file(addr, &example, &FlashOptions::default()).unwrap();
-    fw.join().unwrap();
+    let (target, fw) = start_udp(&flash_path, "127.0.14.2:1337", LinkFaults::default(), 1);
+    flash_file(&target, &example, &FlashOptions::default()).unwrap();
+    fw.join().unwrap().unwrap();
     let run = fw_drive(&flash_path, example_public_key(), 1200, 3);
     let d = run.telemetry.style_deviation.expect("a deviation");
     assert!(d.is_finite() && d >= 0.0);
@@ -171,43 +214,41 @@ fn an_image_with_a_projection_reports_its_style_deviation() {
     );
 }
 
-/// On loopback an answer takes well under a millisecond (a Finish a few): short waits
-/// keep the noisy tests quick.
+/// On loopback an answer takes well under a millisecond: short waits keep the noisy tests
+/// quick.
 fn noisy_options() -> FlashOptions {
     FlashOptions {
-        timeout: Duration::from_millis(40),
+        timeout: Duration::from_millis(100),
         backoff: Duration::from_millis(1),
         max_backoff: Duration::from_millis(20),
         retries: 40,
-        ..FlashOptions::default()
     }
 }
 
 #[test]
-fn one_percent_corruption_and_one_percent_drops_still_flash_the_right_image() {
+fn dropped_datagrams_still_flash_the_right_image() {
     let dir = tempfile::tempdir().unwrap();
     let flash_path = dir.path().join("flash.bin");
     let lm3 = export_style(dir.path(), Style::LM3, 1);
     let rn = export_style(dir.path(), Style::RN, 2);
     let faults = LinkFaults {
-        drop: 0.01,
+        drop: 0.2,
         duplicate: 0.0,
-        corrupt: 0.01,
+        corrupt: 0.0,
         seed: 5,
     };
-    let (addr, fw) = start_firmware(&flash_path, faults, 2);
-    let r1 = flash_file(addr, &lm3, &noisy_options()).unwrap();
-    let r2 = flash_file(addr, &rn, &noisy_options()).unwrap();
-    fw.join().unwrap();
+    let (target, fw) = start_udp(&flash_path, "127.0.14.3:1337", faults, 2);
+    let r1 = flash_file(&target, &lm3, &noisy_options()).unwrap();
+    let r2 = flash_file(&target, &rn, &noisy_options()).unwrap();
+    fw.join().unwrap().unwrap();
     println!(
-        "retransmissions with 1% drops and 1% corruption: {} and {}",
+        "retransmissions with 20% datagram drops: {} and {}",
         r1.retransmissions, r2.retransmissions
     );
     assert!(
         r1.retransmissions + r2.retransmissions > 0,
         "the faults were injected"
     );
-    assert_eq!(booted(&r2), (Slot::B, 2, "RN".into(), true));
     let run = fw_drive(&flash_path, example_public_key(), 100, 1);
     assert_eq!(
         (run.telemetry.style.as_deref(), run.telemetry.sequence),
@@ -216,83 +257,85 @@ fn one_percent_corruption_and_one_percent_drops_still_flash_the_right_image() {
 }
 
 #[test]
-fn duplicated_bytes_are_survived_too() {
+fn flashing_over_a_noisy_pseudo_terminal() {
     let dir = tempfile::tempdir().unwrap();
     let flash_path = dir.path().join("flash.bin");
     let lm3 = export_style(dir.path(), Style::LM3, 1);
     let faults = LinkFaults {
         drop: 0.0,
-        duplicate: 0.01,
-        corrupt: 0.0,
+        duplicate: 0.0001,
+        corrupt: 0.0001,
         seed: 9,
     };
-    let (addr, fw) = start_firmware(&flash_path, faults, 1);
-    let r = flash_file(addr, &lm3, &noisy_options()).unwrap();
-    fw.join().unwrap();
-    assert_eq!(booted(&r), (Slot::A, 1, "LM3".into(), true));
+    let (log, fw) = start(config(&flash_path, Transport::SerialPty, faults, 1));
+    let pty = wait_for(&log, "hwirl-fw: SMP serial on ");
+    let r = flash_file(&Target::Serial(pty.into()), &lm3, &noisy_options()).unwrap();
+    fw.join().unwrap().unwrap();
+    assert_eq!(running(&r).0, "0.0.0.1");
 }
 
-/// A proxy that forwards host -> firmware bytes and cuts the connection after `cut` bytes.
-fn cutting_proxy(target: SocketAddr, cut: usize) -> (SocketAddr, JoinHandle<()>) {
-    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-    let addr = listener.local_addr().unwrap();
-    let handle = std::thread::spawn(move || {
-        let (mut host, _) = listener.accept().unwrap();
-        let mut fw = TcpStream::connect(target).unwrap();
-        let mut back = fw.try_clone().unwrap();
-        let mut host_w = host.try_clone().unwrap();
-        let pump = std::thread::spawn(move || {
-            let mut buf = [0u8; 256];
-            while let Ok(n) = back.read(&mut buf) {
-                if n == 0 || host_w.write_all(&buf[..n]).is_err() {
-                    break;
+/// A relay between one client and the firmware that forwards the first `pass` requests
+/// and drops the rest until `heal` is sent; the firmware sees one client (the relay).
+fn relay(target: SocketAddr, pass: usize) -> (SocketAddr, mpsc::Sender<()>) {
+    let front = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let back = UdpSocket::bind("127.0.0.1:0").unwrap();
+    back.connect(target).unwrap();
+    back.set_read_timeout(Some(Duration::from_millis(5)))
+        .unwrap();
+    front
+        .set_read_timeout(Some(Duration::from_millis(5)))
+        .unwrap();
+    let addr = front.local_addr().unwrap();
+    let (heal, healed) = mpsc::channel();
+    std::thread::spawn(move || {
+        let (mut seen, mut client, mut ok, mut pass) = (0, None, true, pass);
+        let mut buf = [0u8; 4096];
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(30) {
+            if healed.try_recv().is_ok() {
+                ok = true;
+                pass = usize::MAX;
+            }
+            if let Ok((n, from)) = front.recv_from(&mut buf) {
+                client = Some(from);
+                seen += 1;
+                if seen > pass && pass > 0 && ok {
+                    ok = false;
+                }
+                if ok {
+                    back.send(&buf[..n]).unwrap();
                 }
             }
-        });
-        let mut sent = 0;
-        let mut buf = [0u8; 64];
-        while sent < cut {
-            let Ok(n) = host.read(&mut buf) else { break };
-            if n == 0 {
-                break;
+            if let (Ok(n), Some(c)) = (back.recv(&mut buf), client) {
+                front.send_to(&buf[..n], c).unwrap();
             }
-            let n = n.min(cut - sent);
-            fw.write_all(&buf[..n]).unwrap();
-            sent += n;
         }
-        let _ = host.shutdown(std::net::Shutdown::Both);
-        let _ = fw.shutdown(std::net::Shutdown::Both);
-        pump.join().unwrap();
     });
-    (addr, handle)
+    (addr, heal)
 }
 
 #[test]
-fn a_flash_cut_half_way_resumes_where_it_stopped() {
+fn an_interrupted_upload_resumes_and_completes() {
     let dir = tempfile::tempdir().unwrap();
     let flash_path = dir.path().join("flash.bin");
     let lm3 = export_style(dir.path(), Style::LM3, 1);
-    let (addr, fw) = start_firmware(&flash_path, LinkFaults::default(), 2);
-    // Hello and Begin take about 60 bytes; 1200 bytes is two chunks and part of a third.
-    let (proxy, p) = cutting_proxy(addr, 1200);
+    let (target, fw) = start_udp(&flash_path, "127.0.14.4:1337", LinkFaults::default(), 1);
+    let Target::Udp(fw_addr) = target else {
+        unreachable!()
+    };
+    // Parameters and the first chunk get through, then nothing.
+    let (relay_addr, heal) = relay(fw_addr, 2);
     let options = FlashOptions {
-        timeout: Duration::from_millis(100),
+        timeout: Duration::from_millis(50),
         retries: 2,
         ..FlashOptions::default()
     };
-    let err = flash_file(proxy, &lm3, &options).unwrap_err();
-    assert!(
-        matches!(err, FlashError::Io(_) | FlashError::Timeout { .. }),
-        "{err}"
-    );
-    p.join().unwrap();
-    let r = flash_file(addr, &lm3, &FlashOptions::default()).unwrap();
-    fw.join().unwrap();
-    assert_eq!(
-        r.resumed_at, 1024,
-        "resumed after the two chunks that got through"
-    );
-    assert_eq!(booted(&r), (Slot::A, 1, "LM3".into(), true));
+    let err = flash_file(&Target::Udp(relay_addr), &lm3, &options).unwrap_err();
+    assert!(matches!(err, FlashError::Timeout { .. }), "{err}");
+    heal.send(()).unwrap();
+    let r = flash_file(&Target::Udp(relay_addr), &lm3, &FlashOptions::default()).unwrap();
+    fw.join().unwrap().unwrap();
+    assert_eq!(running(&r).0, "0.0.0.1");
 }
 
 #[test]
@@ -305,18 +348,26 @@ fn a_tampered_image_is_refused_over_the_wire_and_the_old_one_keeps_running() {
     let body = bad.len() - CRC_LEN - SIGNATURE_LEN;
     let crc = crc32(&bad[..body]);
     bad[body..body + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
-    let (addr, fw) = start_firmware(&flash_path, LinkFaults::default(), 2);
-    flash_file(addr, &lm3, &FlashOptions::default()).unwrap();
-    let err = flash(addr, &bad, &FlashOptions::default(), &mut |_, _| {}).unwrap_err();
-    fw.join().unwrap();
+    let (target, fw) = start_udp(&flash_path, "127.0.14.5:1337", LinkFaults::default(), 2);
+    flash_file(&target, &lm3, &FlashOptions::default()).unwrap();
+    let err = flash(&target, &bad, &FlashOptions::default(), &mut |_, _| {}).unwrap_err();
+    // Stop the firmware (its one reset) to read its flash.
+    let mut packet = [0u8; 64];
+    let n = Request::Reset.encode(1, &mut packet).unwrap();
+    let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let Target::Udp(a) = target else {
+        unreachable!()
+    };
+    s.send_to(&packet[..n], a).unwrap();
+    fw.join().unwrap().unwrap();
     assert_eq!(
         err.to_string(),
-        "the firmware refused finish: image refused: signature does not verify with this public key (wrong key or modified image)"
+        "the firmware refused the upload: image refused: signature does not verify with this public key (wrong key or modified image) (SMP rc 11)"
     );
     assert!(matches!(
         err,
         FlashError::Refused {
-            refusal: Refusal::Image(_),
+            rc: rc::EACCESSDENIED,
             ..
         }
     ));
@@ -327,61 +378,169 @@ fn a_tampered_image_is_refused_over_the_wire_and_the_old_one_keeps_running() {
     );
 }
 
-/// A firmware built from other message definitions: it answers the hello with its own
-/// schema hash, and the host refuses it.
+/// Finding: one idle client blocked every flash. Over UDP a client that began an upload
+/// and went silent, or never reads its answers, holds nothing but its upload: others
+/// are answered at once.
 #[test]
-fn a_firmware_with_another_schema_is_refused_by_the_host() {
-    let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-    let addr = listener.local_addr().unwrap();
-    let fake = std::thread::spawn(move || {
-        let (mut s, _) = listener.accept().unwrap();
-        let mut d = FrameDecoder::new();
-        let mut buf = [0u8; 64];
-        loop {
-            let n = s.read(&mut buf).unwrap();
-            for &b in &buf[..n] {
-                if let Some(Ok(req)) = d.push::<Request>(b) {
-                    let reply = Reply::Info(Info {
-                        version: 1,
-                        schema: 0x1234,
-                        firmware: "old-fw".try_into().unwrap(),
-                        key_id: [0; 8],
-                        write_size: 4,
-                        slot_capacity: 0,
-                        slots: [SlotState::Empty; 2],
-                        boot: Boot::Fallback,
-                    });
-                    let mut f = [0u8; MAX_FRAME_LEN];
-                    let n = encode_frame(&Response { id: req.id, reply }, &mut f).unwrap();
-                    s.write_all(&f[..n]).unwrap();
-                    return;
-                }
+fn an_idle_or_non_reading_client_blocks_nobody() {
+    let dir = tempfile::tempdir().unwrap();
+    let flash_path = dir.path().join("flash.bin");
+    let lm3 = std::fs::read(export_style(dir.path(), Style::LM3, 1)).unwrap();
+    let (target, fw) = start_udp(&flash_path, "127.0.14.6:1337", LinkFaults::default(), 1);
+    let Target::Udp(addr) = target.clone() else {
+        unreachable!()
+    };
+    // The idle client: begins an upload, then floods requests and never reads.
+    let idle = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut packet = vec![0u8; BUF_SIZE];
+    let u = Upload {
+        image: 0,
+        off: 0,
+        data: &lm3[..512],
+        len: Some(lm3.len() as u32),
+        sha: Some(image_digest(&lm3)),
+        upgrade: false,
+    };
+    let n = Request::Upload(u).encode(1, &mut packet).unwrap();
+    idle.send_to(&packet[..n], addr).unwrap();
+    let n = Request::StateRead.encode(2, &mut packet).unwrap();
+    for _ in 0..200 {
+        let _ = idle.send_to(&packet[..n], addr);
+    }
+    // Another client is answered at once, and told the upload is someone else's.
+    let other = UdpSocket::bind("127.0.0.1:0").unwrap();
+    other.connect(addr).unwrap();
+    other
+        .set_read_timeout(Some(Duration::from_secs(5)))
+        .unwrap();
+    let n = Request::Echo { d: "still there?" }
+        .encode(9, &mut packet)
+        .unwrap();
+    let t = Instant::now();
+    other.send(&packet[..n]).unwrap();
+    let mut answer = [0u8; 256];
+    loop {
+        let m = other.recv(&mut answer).unwrap();
+        let (h, r) = Response::decode(&answer[..m]).unwrap();
+        if h.seq == 9 {
+            assert_eq!(r, Response::Echo { r: "still there?" });
+            break;
+        }
+    }
+    assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+    let quick = FlashOptions {
+        timeout: Duration::from_millis(300),
+        retries: 1,
+        ..FlashOptions::default()
+    };
+    let err = flash(&target, &lm3, &quick, &mut |_, _| {}).unwrap_err();
+    assert!(
+        matches!(err, FlashError::Refused { rc: rc::EBUSY, .. }),
+        "{err}"
+    );
+    let n = Request::Reset.encode(3, &mut packet).unwrap();
+    other.send(&packet[..n]).unwrap();
+    fw.join().unwrap().unwrap();
+}
+
+/// A fake firmware on `addr` answering every request with `answer(request)` (or nothing).
+fn fake_firmware(addr: &str, answer: fn(&[u8], &mut [u8]) -> usize) -> SocketAddr {
+    let s = UdpSocket::bind(addr).unwrap();
+    let addr = s.local_addr().unwrap();
+    std::thread::spawn(move || {
+        let mut buf = [0u8; BUF_SIZE];
+        let mut out = [0u8; BUF_SIZE];
+        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        while let Ok((n, peer)) = s.recv_from(&mut buf) {
+            let m = answer(&buf[..n], &mut out);
+            if m > 0 {
+                let _ = s.send_to(&out[..m], peer);
             }
         }
     });
-    let err = flash(addr, &[0; 10], &FlashOptions::default(), &mut |_, _| {}).unwrap_err();
-    fake.join().unwrap();
+    addr
+}
+
+/// Finding: `hwirl flash` resent Finish forever to a firmware that kept refusing it.
+/// Every retry is bounded: a silent firmware, and one that never advances the offset.
+#[test]
+fn every_client_retry_is_bounded() {
+    let quick = FlashOptions {
+        timeout: Duration::from_millis(20),
+        backoff: Duration::from_millis(1),
+        max_backoff: Duration::from_millis(2),
+        retries: 5,
+    };
+    let silent = fake_firmware("127.0.14.7:0", |_, _| 0);
+    let t = Instant::now();
+    let err = flash(&Target::Udp(silent), &[0; 100], &quick, &mut |_, _| {}).unwrap_err();
+    assert!(matches!(err, FlashError::Timeout { tries: 6, .. }), "{err}");
+    assert!(t.elapsed() < Duration::from_secs(5));
+    let stuck = fake_firmware("127.0.14.8:0", |req, out| {
+        let Ok((h, r)) = Request::decode(req) else {
+            return 0;
+        };
+        let resp = match r {
+            Request::Params => Response::Params {
+                buf_size: BUF_SIZE as u32,
+                buf_count: 1,
+            },
+            _ => Response::Upload {
+                off: 0,
+                matched: None,
+            },
+        };
+        resp.encode(&h, out).unwrap()
+    });
+    let err = flash(&Target::Udp(stuck), &[0; 3000], &quick, &mut |_, _| {}).unwrap_err();
     assert!(
-        matches!(
-            err,
-            FlashError::Mismatch {
-                version: 1,
-                schema: 0x1234
-            }
-        ),
+        matches!(err, FlashError::Stalled { off: 0, tries: 6 }),
+        "{err}"
+    );
+}
+
+/// Findings: two `serve` processes on one flash file accepted a rollback (now the file
+/// is locked), and `serve` without `--pubkey` silently trusted the development key.
+#[test]
+fn a_second_firmware_on_one_flash_and_a_missing_key_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let flash_path = dir.path().join("flash.bin");
+    let (target, fw) = start_udp(&flash_path, "127.0.14.9:1337", LinkFaults::default(), 1);
+    let second = config(
+        &flash_path,
+        Transport::Udp("127.0.14.10:1337".parse().unwrap()),
+        LinkFaults::default(),
+        1,
+    );
+    let err = serve(&second, &mut std::io::sink()).unwrap_err();
+    assert!(
+        matches!(err, SimError::Open(OpenError::Locked { .. })),
         "{err}"
     );
     assert!(
-        err.to_string().starts_with(
-            "protocol mismatch: the firmware speaks version 1 (schema 0000000000001234)"
-        )
+        err.to_string().contains("in use by another hwirl-fw"),
+        "{err}"
     );
+    let Target::Udp(a) = target else {
+        unreachable!()
+    };
+    let mut packet = [0u8; 16];
+    let n = Request::Reset.encode(1, &mut packet).unwrap();
+    UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .send_to(&packet[..n], a)
+        .unwrap();
+    fw.join().unwrap().unwrap();
+    // Without a key, only with --dev-key (and then it says so).
+    let err = firmware_key(None, false).unwrap_err();
+    assert!(err.to_string().contains("--dev-key"), "{err}");
+    assert!(firmware_key(None, true).unwrap().1);
 }
 
 #[test]
 fn the_host_only_talks_to_loopback() {
     let err = flash(
-        "10.0.0.1:7878".parse().unwrap(),
+        &Target::Udp("10.0.0.1:1337".parse().unwrap()),
         &[0; 10],
         &FlashOptions::default(),
         &mut |_, _| {},

@@ -15,7 +15,7 @@ fn every_committed_corpus_and_artifact_passes_its_target() {
     println!("replayed {corpus} corpus and {artifacts} artifact files");
 }
 
-/// Regenerates the firmware targets' seed corpus (recorded over loopback TCP, so not run
+/// Regenerates the firmware targets' seed corpus (not run
 /// by default): `cargo test -p hwirl-tests --test fuzz_corpus -- --ignored
 /// write_the_firmware_seed_corpus`.
 #[test]
@@ -51,7 +51,7 @@ fn the_recorded_update_seeds_still_update_the_firmware() {
     ] {
         let bytes = std::fs::read(corpus.join(name)).unwrap();
         let run = hwirl_tests::targets::firmware::frame_run(&bytes);
-        assert!(run.requests >= 6, "{name}: {run:?}");
+        assert!(run.requests >= 4, "{name}: {run:?}");
         assert_eq!(
             run.requests, run.frames,
             "{name}: a recorded frame is damaged"

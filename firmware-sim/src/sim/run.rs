@@ -198,9 +198,12 @@ pub struct ServeConfig {
     pub faults: LinkFaults,
     /// Where to listen.
     pub transport: Transport,
-    /// Stop after this many resets (`None`: serve until killed).
+    /// Stop after this many resets and [`LINGER`] of quiet (`None`: serve until killed).
     pub resets: Option<u32>,
 }
+
+/// How long `serve` goes on answering after its last reset, until its clients are quiet.
+pub const LINGER: std::time::Duration = std::time::Duration::from_millis(500);
 
 /// Bind a UDP socket on `addr`, refusing anything but a loopback address.
 ///
@@ -269,13 +272,22 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
             let mut udp = UdpEndpoint::new(socket, config.faults).map_err(io("socket options"))?;
             let at = udp.local_addr().map_err(io("socket address"))?;
             logw(log, &format!("hwirl-fw: SMP over UDP on {at}"))?;
-            while !done(resets) {
+            let mut quiet = None;
+            // After the last reset, go on answering until the clients are quiet for
+            // `LINGER` (a client reads the state after its reset).
+            while quiet.is_none_or(|q: Instant| q.elapsed() < LINGER) {
+                if quiet.is_none() && done(resets) {
+                    quiet = Some(Instant::now());
+                }
                 let Some(served) = udp
                     .poll(&mut fw, &mut buf, &mut clock)
                     .map_err(io(format!("udp {at}")))?
                 else {
                     continue;
                 };
+                if quiet.is_some() {
+                    quiet = Some(Instant::now());
+                }
                 if served.answered.reset {
                     resets += 1;
                     logw(log, &format!("hwirl-fw: reset by {}", served.peer))?;
@@ -297,8 +309,13 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
             )?;
             let mut link = FaultyLink::new(pty, config.faults);
             let mut endpoint = SerialEndpoint::new();
-            while !done(resets) {
+            let mut quiet = None;
+            while quiet.is_none_or(|q: Instant| q.elapsed() < LINGER) {
+                if quiet.is_none() && done(resets) {
+                    quiet = Some(Instant::now());
+                }
                 match endpoint.poll(&mut fw, &mut link, &mut buf, &mut clock) {
+                    Ok(n) if n > 0 && quiet.is_some() => quiet = Some(Instant::now()),
                     Ok(_) => {}
                     // A client that stopped reading: its answer is dropped, the port stays.
                     Err(SerialError::Io) => endpoint.link_reset(),
@@ -310,8 +327,6 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                     log_boot(log, config, &fw)?;
                 }
             }
-            // Let the client read the last answer before the terminal goes away.
-            std::thread::sleep(std::time::Duration::from_millis(500));
         }
     }
     Ok(())

@@ -7,12 +7,18 @@ pub(crate) struct FlashArgs {
     /// The image file.
     #[arg(value_name = "FILE.hwi")]
     image: PathBuf,
-    /// The firmware's address (loopback only).
-    #[arg(long, value_name = "ADDR:PORT")]
-    port: std::net::SocketAddr,
+    /// The firmware's SMP UDP address (loopback only).
+    #[arg(long, value_name = "ADDR:PORT", required_unless_present = "serial")]
+    udp: Option<std::net::SocketAddr>,
+    /// The firmware's SMP serial port (e.g. the pty `hwirl-fw serve --serial-pty` prints).
+    #[arg(long, value_name = "DEVICE", conflicts_with = "udp")]
+    serial: Option<PathBuf>,
     /// How long to wait for each answer, in milliseconds.
-    #[arg(long, default_value_t = 250, value_name = "MS")]
+    #[arg(long, default_value_t = 1000, value_name = "MS")]
     timeout_ms: u64,
+    /// Tries of each exchange before giving up.
+    #[arg(long, default_value_t = 16, value_name = "N")]
+    retries: u32,
 }
 
 /// Run the command.
@@ -27,6 +33,11 @@ pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
         image.contents().style_name().to_owned(),
         image.contents().sequence(),
     );
+    let target = match (args.udp, args.serial) {
+        (Some(addr), _) => hwirl::Target::Udp(addr),
+        (None, Some(path)) => hwirl::Target::Serial(path),
+        (None, None) => anyhow::bail!("give --udp ADDR:PORT or --serial DEVICE"),
+    };
     let bar = indicatif::ProgressBar::new(bytes.len() as u64).with_style(
         indicatif::ProgressStyle::with_template(
             "{msg} [{bar:40}] {bytes}/{total_bytes} ({bytes_per_sec})",
@@ -37,22 +48,15 @@ pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
     bar.set_message(format!("flashing {}", args.image.display()));
     let options = hwirl::FlashOptions {
         timeout: std::time::Duration::from_millis(args.timeout_ms.max(1)),
+        retries: args.retries,
         ..hwirl::FlashOptions::default()
     };
-    let report = hwirl::flash(args.port, &bytes, &options, &mut |done, total| {
+    let report = hwirl::flash(&target, &bytes, &options, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
     });
     bar.finish_and_clear();
     let report = report.with_context(|| format!("flashing {}", args.image.display()))?;
-    let info = &report.info;
-    writeln!(
-        out,
-        "firmware: {} (protocol {}, key id {})",
-        info.firmware,
-        info.version,
-        hwirl::hex(&info.key_id)
-    )?;
     let resumed = if report.resumed_at > 0 {
         format!(", resumed at byte {}", report.resumed_at)
     } else {
@@ -60,11 +64,24 @@ pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
     };
     writeln!(
         out,
-        "sent {}: {} bytes, style {style}, sequence {sequence}{resumed}, {} retransmissions",
+        "sent {} over {target}: {} bytes, style {style}, sequence {sequence}{resumed}, {} retransmissions",
         args.image.display(),
         bytes.len(),
         report.retransmissions
     )?;
-    writeln!(out, "booted: {}", report.booted)?;
+    match report.active() {
+        Some(s) => writeln!(
+            out,
+            "running: version {}, hash {}{}",
+            s.version,
+            hwirl::hex(&s.hash),
+            if s.confirmed {
+                ", confirmed"
+            } else {
+                ", testing"
+            }
+        )?,
+        None => writeln!(out, "running: no image (the firmware drives its fallback)")?,
+    }
     Ok(())
 }

@@ -159,14 +159,14 @@ pub(crate) enum Command {
     /// Send an image to a vehicle's firmware (the simulator, `hwirl-fw serve`) and report
     /// what it booted.
     #[command(
-        long_about = "Send an image to a vehicle's firmware over the flashing protocol \
-        (COBS frames with a CRC-32, protocol version and schema hash checked in the hello) and \
-        report what it booted. The firmware writes the image into its inactive slot, checks its \
-        digest and signature, commits it, boots it in the test state, self-tests it and \
-        confirms it before it answers. An interrupted flash resumes where it stopped when run \
-        again; damaged or lost frames are sent again with a backoff. The simulator listens on \
-        loopback TCP, so --port is a loopback address.",
-        after_help = "Example:\n  hwirl flash lm3.hwi --port 127.0.0.1:7878"
+        long_about = "Send an image to a vehicle's firmware over SMP (Zephyr's MCUmgr \
+        protocol, as smpmgr speaks it) and report what it booted: the upload (resumed from the \
+        offset the firmware answers when the same image was interrupted), a reset (the firmware \
+        boots the image in its test state, self-tests and confirms it) and an image state \
+        read. Every exchange is retried a bounded number of times. The simulator listens on \
+        loopback UDP (--udp) or a pseudo-terminal (--serial).",
+        after_help = "Examples:\n  hwirl flash lm3.hwi --udp 127.0.0.1:1337\n  \
+        hwirl flash lm3.hwi --serial /dev/pts/3"
     )]
     Flash(flash::FlashArgs),
     /// Show what an image holds and check it; exits non-zero when a check fails.

@@ -13,9 +13,9 @@
 //! verification, CRC, the packed policy lookup and the fixed-point style deviation, on the
 //! committed example image of `core/IMAGE.md` and on an image built here without an
 //! allocator. Then the firmware logic of `hwirl-fw` on an in-RAM NOR flash: boot of an
-//! empty flash (the fallback), a whole update through the wire protocol's frames (hello,
-//! begin, chunks, finish: commit, test boot, self-test, confirm), a reboot into the new
-//! image, a drive with it, and a tampered image refused.
+//! empty flash (the fallback), a whole update through SMP serial frames (image upload
+//! chunks: commit; os reset: test boot, self-test, confirm), a reboot into the new image,
+//! a drive with it, and a tampered image refused.
 #![no_std]
 #![no_main]
 
@@ -31,13 +31,12 @@ use hwirl_core::projection::StyleTracker;
 use hwirl_core::simulator::{DriveSummary, Simulator};
 use hwirl_core::style::{Policy, Style};
 use hwirl_core::table::PackedPolicy;
-use hwirl_core::wire::{
-    Boot, Command, FrameDecoder, MAX_FRAME_LEN, Refusal, Reply, Request, Response, Slot,
-    encode_frame, image_digest,
-};
+use hwirl_core::wire::serial::{SerialDecoder, encode_frame};
+use hwirl_core::wire::smp::{Request, Response, Upload, rc};
+use hwirl_core::wire::{Boot, Slot, image_digest};
 use hwirl_fw::boot::Platform;
 use hwirl_fw::control::{Controller, Pilot};
-use hwirl_fw::firmware::Firmware;
+use hwirl_fw::firmware::{Firmware, SerialEndpoint};
 use hwirl_fw::layout::FLASH_LEN;
 use hwirl_fw::serial::{Clock, Serial, SerialError};
 
@@ -196,26 +195,39 @@ impl NorFlash for RamFlash {
     }
 }
 
+/// The last answer the firmware sent: an upload offset, an error code, or another success.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Last {
+    Off(u32),
+    Err(u16),
+    Ok,
+}
+
 /// A serial port fed from a buffer of frames, collecting what the firmware sends.
 struct Loopback {
-    input: [u8; 4096],
+    input: [u8; 8192],
     len: usize,
     pos: usize,
-    decoder: FrameDecoder,
-    last: Option<Reply>,
+    decoder: SerialDecoder,
+    last: Option<Last>,
 }
 
 impl Serial for Loopback {
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, SerialError> {
-        let n = (self.len - self.pos).min(buf.len()).min(7); // odd sizes: frames split
+        let n = (self.len - self.pos).min(buf.len()).min(7); // odd sizes: lines split
         buf[..n].copy_from_slice(&self.input[self.pos..self.pos + n]);
         self.pos += n;
         Ok(n)
     }
     fn write_all(&mut self, bytes: &[u8]) -> Result<(), SerialError> {
         for &b in bytes {
-            if let Some(Ok(r)) = self.decoder.push::<Response>(b) {
-                self.last = Some(r.reply);
+            if let Some(Ok(packet)) = self.decoder.push(b) {
+                self.last = match Response::decode(packet) {
+                    Ok((_, Response::Upload { off, .. })) => Some(Last::Off(off)),
+                    Ok((_, Response::Error { rc, .. })) => Some(Last::Err(rc)),
+                    Ok(_) => Some(Last::Ok),
+                    Err(_) => None,
+                };
             }
         }
         Ok(())
@@ -223,12 +235,21 @@ impl Serial for Loopback {
 }
 
 impl Loopback {
-    fn send(&mut self, id: u16, command: Command) {
-        let mut frame = [0u8; MAX_FRAME_LEN];
-        if let Ok(n) = encode_frame(&Request { id, command }, &mut frame) {
-            self.input[self.len..self.len + n].copy_from_slice(&frame[..n]);
-            self.len += n;
-        }
+    fn send(&mut self, seq: u8, request: Request<'_>) {
+        let mut packet = [0u8; 1024];
+        let Ok(n) = request.encode(seq, &mut packet) else {
+            return;
+        };
+        let (input, len) = (&mut self.input, &mut self.len);
+        let _ = encode_frame(&packet[..n], &mut |line: &[u8]| {
+            let end = *len + line.len();
+            if end > input.len() {
+                return Err(());
+            }
+            input[*len..end].copy_from_slice(line);
+            *len = end;
+            Ok(())
+        });
     }
 }
 
@@ -242,40 +263,43 @@ impl Clock for Ticks {
     }
 }
 
-/// Flash `image` through frames; the last reply.
-fn update(fw: &mut Firmware<RamFlash>, image: &[u8], buf: &mut [u8]) -> Option<Reply> {
+/// Flash `image` through serial frames (upload, then reset); the answer to the last
+/// upload chunk, and whether the reset was answered.
+fn update(fw: &mut Firmware<RamFlash>, image: &[u8], buf: &mut [u8]) -> Option<(Last, bool)> {
+    let mut endpoint = SerialEndpoint::new();
+    let mut clock = Ticks(0);
     let mut link = Loopback {
-        input: [0; 4096],
+        input: [0; 8192],
         len: 0,
         pos: 0,
-        decoder: FrameDecoder::new(),
+        decoder: SerialDecoder::new(),
         last: None,
     };
-    let digest = image_digest(image);
-    link.send(1, Command::hello());
-    link.send(
-        2,
-        Command::Begin {
-            len: image.len() as u32,
-            digest,
-        },
-    );
+    let sha = image_digest(image);
     for (i, c) in image.chunks(512).enumerate() {
-        let data = heapless::Vec::from_slice(c).ok()?;
-        link.send(
-            3 + i as u16,
-            Command::Chunk {
-                offset: (i * 512) as u32,
-                data,
-            },
-        );
+        let first = i == 0;
+        let u = Upload {
+            image: 0,
+            off: (i * 512) as u32,
+            data: c,
+            len: first.then_some(image.len() as u32),
+            sha: first.then_some(sha),
+            upgrade: false,
+        };
+        link.send(i as u8, Request::Upload(u));
     }
-    link.send(100, Command::Finish);
-    let mut clock = Ticks(0);
     while link.pos < link.len {
-        fw.poll(&mut link, buf, &mut clock).ok()?;
+        endpoint.poll(fw, &mut link, buf, &mut clock).ok()?;
     }
-    link.last
+    let uploaded = link.last?;
+    link.len = 0;
+    link.pos = 0;
+    link.last = None;
+    link.send(100, Request::Reset);
+    while link.pos < link.len {
+        endpoint.poll(fw, &mut link, buf, &mut clock).ok()?;
+    }
+    Some((uploaded, link.last == Some(Last::Ok)))
 }
 
 /// The firmware logic on an in-RAM flash.
@@ -306,14 +330,19 @@ fn firmware_checks() -> i32 {
     {
         return 22;
     }
-    match update(&mut fw, &image, &mut buf) {
-        Some(Reply::Booted(Boot::Image {
+    if update(&mut fw, &image, &mut buf) != Some((Last::Off(POLICY_IMAGE_LEN as u32), true)) {
+        return 23;
+    }
+    if !matches!(
+        fw.booted().boot,
+        Boot::Image {
             slot: Slot::A,
             sequence: 5,
             confirmed: true,
             ..
-        })) => {}
-        _ => return 23,
+        }
+    ) {
+        return 23;
     }
     if fw.reboot(&mut buf).is_err() || fw.booted().sequence() != Some(5) {
         return 24;
@@ -346,7 +375,7 @@ fn firmware_checks() -> i32 {
     let crc = hwirl_core::image::crc32(&bad[..body]);
     bad[body..body + 4].copy_from_slice(&crc.to_le_bytes());
     match update(&mut fw, &bad, &mut buf) {
-        Some(Reply::Refused(Refusal::Image(ImageError::Signature))) => {}
+        Some((Last::Err(rc::EACCESSDENIED), true)) => {}
         _ => return 28,
     }
     if fw.booted().sequence() != Some(5) {

@@ -1,26 +1,19 @@
 //! The seed corpus of the firmware targets, as it is made: `fuzz/corpus/frame_decode/`
-//! holds byte streams recorded on the loopback link between the real `hwirl flash`
-//! client ([`hwirl::flash`]) and the real `hwirl-fw serve` loop
-//! ([`hwirl_fw::sim::run::serve`]); `fuzz/corpus/boot_from_flash/` holds the record and
-//! slot bytes of flashes left by real updates, finished or cut; `fuzz/corpus/flash_session/`
-//! holds updates with cuts at the interesting points (erase, image, commit record,
-//! attempt and confirm flags).
+//! holds SMP serial streams of real updates: the packets `hwirl flash`'s requests are made
+//! of (the core's SMP types, which smpmgr's packets decode to; `.ci/smp.sh` runs smpmgr
+//! itself against the firmware) and the firmware's answers, framed as on a serial line;
+//! `fuzz/corpus/boot_from_flash/` holds the record and slot bytes of flashes left by real
+//! updates, finished or cut; `fuzz/corpus/flash_session/` holds updates with cuts at the
+//! interesting points (erase, image, commit record, attempt and confirm flags).
 //!
 //! Regenerate with
 //! `cargo test -p hwirl-tests --test fuzz_corpus -- --ignored write_the_firmware_seed_corpus`.
 
-use std::io::{Read, Write};
-use std::net::{Shutdown, SocketAddr, TcpListener, TcpStream};
 use std::path::Path;
-use std::sync::atomic::{AtomicU32, Ordering};
-use std::thread;
 
-use hwirl::{FlashOptions, flash};
-use hwirl_core::image::example_public_key;
 use hwirl_core::wire::Boot;
+use hwirl_core::wire::serial::encode_frame;
 use hwirl_fw::sim::flash::SimFlash;
-use hwirl_fw::sim::link::LinkFaults;
-use hwirl_fw::sim::run::{FlashModel, ServeConfig, serve};
 
 use super::firmware::{
     Base, Host, Model, Op, REPAIR_IMAGES, RESEAL_RECORDS, Which, boot_input, frame_input,
@@ -38,77 +31,45 @@ pub struct Seed {
     pub bytes: Vec<u8>,
 }
 
-/// What one update sent over the link, each way.
+/// What one update sent over a serial line, each way.
 #[derive(Debug)]
 pub struct Recorded {
     /// Host to firmware: request frames.
     pub requests: Vec<u8>,
-    /// Firmware to host: response frames.
+    /// Firmware to host: answer frames.
     pub responses: Vec<u8>,
-    /// What the client reported.
-    pub outcome: Result<Boot, hwirl::FlashError>,
+    /// What ran after the update.
+    pub outcome: Boot,
 }
 
-/// Copy `from` to `to`, recording what passes, until `from` closes.
-fn pump(mut from: TcpStream, mut to: TcpStream) -> Vec<u8> {
-    let mut seen = Vec::new();
-    let mut buf = [0u8; 4096];
-    while let Ok(n @ 1..) = from.read(&mut buf) {
-        seen.extend_from_slice(&buf[..n]);
-        if to.write_all(&buf[..n]).is_err() {
-            break;
-        }
+fn framed(packets: impl Iterator<Item = Vec<u8>>) -> Vec<u8> {
+    let mut out = Vec::new();
+    for p in packets.filter(|p| !p.is_empty()) {
+        encode_frame(&p, &mut |line: &[u8]| {
+            out.extend_from_slice(line);
+            Ok::<(), ()>(())
+        })
+        .expect("a packet fits a frame");
     }
-    let _ = to.shutdown(Shutdown::Write);
-    seen
+    out
 }
 
-/// Flash `image` with the real client into the real `serve` loop, whose flash starts as
-/// `contents` (write size 4, erased 0xFF: the simulator's defaults), through a recording
-/// proxy.
+/// Update the firmware whose flash starts as `contents` (write size 4, erased 0xFF: the
+/// simulator's defaults) with `image`, recording the packets both ways as serial frames.
 pub fn record_update(contents: &[u8], image: &[u8]) -> Recorded {
-    static RUN: AtomicU32 = AtomicU32::new(0);
-    let dir = std::env::temp_dir().join(format!(
-        "hwirl-seeds-{}-{}",
-        std::process::id(),
-        RUN.fetch_add(1, Ordering::Relaxed)
-    ));
-    std::fs::create_dir_all(&dir).expect("temporary folder");
-    let path = dir.join("flash.bin");
-    std::fs::write(&path, contents).expect("flash file");
-    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
-    let fw_addr = listener.local_addr().expect("address");
-    let config = ServeConfig {
-        flash: path,
-        key: example_public_key(),
-        model: FlashModel::default(),
-        faults: LinkFaults::default(),
-        connections: Some(1),
-    };
-    let firmware = thread::spawn(move || serve(&config, &listener, &mut std::io::sink()));
-    let proxy = TcpListener::bind("127.0.0.1:0").expect("bind");
-    let proxy_addr: SocketAddr = proxy.local_addr().expect("address");
-    let recorder = thread::spawn(move || {
-        let (client, _) = proxy.accept().expect("accept");
-        let server = TcpStream::connect(fw_addr).expect("connect");
-        let (c2, s2) = (
-            client.try_clone().expect("clone"),
-            server.try_clone().expect("clone"),
-        );
-        let up = thread::spawn(move || pump(c2, s2));
-        let responses = pump(server, client);
-        (up.join().expect("pump"), responses)
-    });
+    let model = Model::from_bits(1);
+    let mut buf = vec![0u8; hwirl_core::image::MAX_IMAGE_LEN];
+    let flash = SimFlash::<4>::from_bytes(contents.to_vec(), model.erased, 5);
+    let mut fw =
+        hwirl_fw::firmware::Firmware::start(flash, platform(model.erased), &mut buf).expect("boot");
+    let mut host = Host::default();
     // A refused update (the stale one) is recorded as it happened.
-    let outcome = flash(proxy_addr, image, &FlashOptions::default(), &mut |_, _| {})
-        .map(|report| report.booted);
-    let (requests, responses) = recorder.join().expect("recorder");
-    firmware.join().expect("firmware").expect("serve");
-    let _ = std::fs::remove_dir_all(&dir);
+    host.update(&mut fw, image, &mut buf);
+    host.send(&mut fw, hwirl_core::wire::smp::Request::StateRead, &mut buf);
     Recorded {
-        requests,
-        responses,
-        outcome,
+        requests: framed(host.record.iter().map(|(q, _)| q.clone())),
+        responses: framed(host.record.iter().map(|(_, a)| a.clone())),
+        outcome: fw.booted().boot.clone(),
     }
 }
 
@@ -121,7 +82,9 @@ pub fn cut_update(cut: Option<u64>) -> Vec<u8> {
     let mut fw =
         hwirl_fw::firmware::Firmware::start(flash, platform(model.erased), &mut buf).expect("boot");
     fw.flash_mut().set_power_budget(cut);
-    Host::default().update(&mut fw, new_image(), &mut buf);
+    let mut host = Host::default();
+    host.update(&mut fw, new_image(), &mut buf);
+    // The new image is confirmed by the control loop's self-test after the reset.
     let mut flash = fw.into_flash();
     flash.power_on();
     flash.contents().to_vec()
@@ -158,9 +121,7 @@ fn adder(seeds: &mut Vec<Seed>) -> impl FnMut(&'static str, String, Vec<u8>) + '
     }
 }
 
-/// The seeds of `frame_decode`: streams recorded on the link (they depend on the
-/// client's timing only if it had to retransmit, which a clean loopback link never
-/// makes it do).
+/// The seeds of `frame_decode`: serial streams of real updates (deterministic).
 pub fn recorded_seeds() -> Vec<Seed> {
     let mut seeds = Vec::new();
     let mut add = adder(&mut seeds);
@@ -207,7 +168,7 @@ pub fn recorded_seeds() -> Vec<Seed> {
             *b ^= 0x21;
         }
     }
-    if let Some(at) = damaged.iter().rposition(|&b| b == 0) {
+    if let Some(at) = damaged.iter().rposition(|&b| b == b'\n') {
         damaged.remove(at);
     }
     add(
@@ -274,7 +235,11 @@ pub fn built_seeds() -> Vec<Seed> {
             m4,
             true,
             None,
-            &[Op::Update(Which::New), Op::Update(Which::Old), Op::Status],
+            &[
+                Op::Update(Which::New),
+                Op::Update(Which::Old),
+                Op::StateRead,
+            ],
         ),
     );
     add(
@@ -286,9 +251,9 @@ pub fn built_seeds() -> Vec<Seed> {
             Some(CUT_POINTS[5].1),
             &[
                 Op::Update(Which::New),
-                Op::Hello,
+                Op::StateRead,
                 Op::Cut(7_000),
-                Op::Begin(Which::New),
+                Op::Start(Which::New),
                 Op::NextChunk(Which::New),
             ],
         ),
@@ -301,21 +266,20 @@ pub fn built_seeds() -> Vec<Seed> {
             true,
             None,
             &[
-                Op::Hello,
-                Op::Begin(Which::New),
-                Op::NextChunk(Which::New),
+                Op::StateRead,
+                Op::Start(Which::New),
                 Op::ChunkAt(Which::New, 100, 300),
-                Op::LinkReset,
-                Op::Hello,
-                Op::Begin(Which::New),
+                Op::OtherClient,
                 Op::NextChunk(Which::New),
+                Op::OtherClient,
+                Op::Start(Which::New),
                 Op::NextChunk(Which::New),
-                Op::NextChunk(Which::New),
-                Op::NextChunk(Which::New),
-                Op::Finish,
+                Op::TestHash(0),
                 Op::Reset,
+                Op::ConfirmRunning,
+                Op::Erase,
                 Op::SelfTest,
-                Op::Status,
+                Op::StateRead,
             ],
         ),
     );
@@ -327,12 +291,13 @@ pub fn built_seeds() -> Vec<Seed> {
             false,
             None,
             &[
-                Op::BogusHello(1, 7),
-                Op::Hello,
-                Op::BogusBegin(70_000, 3),
+                Op::TestHash(7),
+                Op::StateRead,
+                Op::BogusStart(70_000, 3),
                 Op::BogusChunk(0, vec![0xa5; 64]),
-                Op::Finish,
+                Op::ConfirmNew,
                 Op::Update(Which::New),
+                Op::ConfirmNew,
             ],
         ),
     );

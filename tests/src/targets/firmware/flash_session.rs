@@ -24,38 +24,40 @@ impl Which {
 /// One step of a [`flash_session`] input.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum Op {
-    /// This build's hello.
-    Hello,
-    /// Begin with the real image's length and digest.
-    Begin(Which),
+    /// An image state read.
+    StateRead,
+    /// The real image's first upload request (offset 0, length, SHA-256, first chunk).
+    Start(Which),
     /// The real image's next chunk, at the offset the firmware expects.
     NextChunk(Which),
     /// Up to `len` bytes of the real image at `offset`.
     ChunkAt(Which, u16, u16),
-    /// Finish.
-    Finish,
-    /// Status.
-    Status,
-    /// A hello with any version and schema.
-    BogusHello(u16, u64),
-    /// A Begin with any length and a digest of one repeated byte.
-    BogusBegin(u32, u8),
-    /// A chunk of any bytes at any offset.
+    /// A state write confirming the new image by its hash.
+    ConfirmNew,
+    /// A state write confirming the running image (no hash).
+    ConfirmRunning,
+    /// A state write (test) of a hash of one repeated byte (0: the new image's hash).
+    TestHash(u8),
+    /// An upload start with any length and a SHA-256 of one repeated byte.
+    BogusStart(u32, u8),
+    /// An upload chunk of any bytes at any offset.
     BogusChunk(u32, Vec<u8>),
-    /// A reset: boot again, without the control loop's self-test (commands can arrive
+    /// A reset: boot again, without the control loop's self-test (requests can arrive
     /// before it, as in `hwirl-fw serve`).
     Reset,
     /// The control loop's self-test of a test boot, and its confirmation.
     SelfTest,
-    /// The serial link reconnects.
-    LinkReset,
-    /// The whole update of the real image, as `hwirl flash` sends it.
+    /// The requests come from another client from now on.
+    OtherClient,
+    /// The whole update of the real image (upload, `os reset`), as `hwirl flash` sends it.
     Update(Which),
     /// Cut the power after this many more byte operations (modulo [`CUT_RANGE`]).
     Cut(u16),
+    /// An image erase.
+    Erase,
 }
 
-const OPS: u8 = 14;
+const OPS: u8 = 15;
 const MAX_OPS: usize = 32;
 /// Power-cut points are taken modulo this (an update is about 10,000 byte operations).
 pub const CUT_RANGE: u64 = 16_384;
@@ -69,14 +71,14 @@ impl Op {
             Which::Old
         };
         match (b & 0x7f) % OPS {
-            0 => Op::Hello,
-            1 => Op::Begin(which),
+            0 => Op::StateRead,
+            1 => Op::Start(which),
             2 => Op::NextChunk(which),
             3 => Op::ChunkAt(which, input.u16(), input.u16()),
-            4 => Op::Finish,
-            5 => Op::Status,
-            6 => Op::BogusHello(input.u16(), input.u64()),
-            7 => Op::BogusBegin(input.u32(), input.u8()),
+            4 => Op::ConfirmNew,
+            5 => Op::ConfirmRunning,
+            6 => Op::TestHash(input.u8()),
+            7 => Op::BogusStart(input.u32(), input.u8()),
             8 => {
                 let offset = input.u32();
                 let n = usize::from(input.u8()) * 2;
@@ -84,9 +86,10 @@ impl Op {
             }
             9 => Op::Reset,
             10 => Op::SelfTest,
-            11 => Op::LinkReset,
+            11 => Op::OtherClient,
             12 => Op::Update(which),
-            _ => Op::Cut(input.u16()),
+            13 => Op::Cut(input.u16()),
+            _ => Op::Erase,
         }
     }
 
@@ -94,22 +97,18 @@ impl Op {
     pub fn write(&self, out: &mut Vec<u8>) {
         let code = |c: u8, w: &Which| c | if *w == Which::Old { 0x80 } else { 0 };
         match self {
-            Op::Hello => out.push(0),
-            Op::Begin(w) => out.push(code(1, w)),
+            Op::StateRead => out.push(0),
+            Op::Start(w) => out.push(code(1, w)),
             Op::NextChunk(w) => out.push(code(2, w)),
             Op::ChunkAt(w, offset, len) => {
                 out.push(code(3, w));
                 out.extend_from_slice(&offset.to_le_bytes());
                 out.extend_from_slice(&len.to_le_bytes());
             }
-            Op::Finish => out.push(4),
-            Op::Status => out.push(5),
-            Op::BogusHello(v, s) => {
-                out.push(6);
-                out.extend_from_slice(&v.to_le_bytes());
-                out.extend_from_slice(&s.to_le_bytes());
-            }
-            Op::BogusBegin(len, d) => {
+            Op::ConfirmNew => out.push(4),
+            Op::ConfirmRunning => out.push(5),
+            Op::TestHash(b) => out.extend_from_slice(&[6, *b]),
+            Op::BogusStart(len, d) => {
                 out.push(7);
                 out.extend_from_slice(&len.to_le_bytes());
                 out.push(*d);
@@ -123,12 +122,13 @@ impl Op {
             }
             Op::Reset => out.push(9),
             Op::SelfTest => out.push(10),
-            Op::LinkReset => out.push(11),
+            Op::OtherClient => out.push(11),
             Op::Update(w) => out.push(code(12, w)),
             Op::Cut(k) => {
                 out.push(13);
                 out.extend_from_slice(&k.to_le_bytes());
             }
+            Op::Erase => out.push(14),
         }
     }
 }
@@ -157,11 +157,11 @@ pub struct SessionRun {
     pub cuts: usize,
     /// What booted after each cut (`None`: the fallback).
     pub after_cuts: Vec<Option<u64>>,
-    /// Replies the firmware gave.
-    pub replies: Vec<Reply>,
+    /// Answers the firmware gave.
+    pub replies: Vec<Got>,
 }
 
-/// Model-based: a fuzzer-chosen sequence of protocol messages, resets and self-tests
+/// Model-based: a fuzzer-chosen sequence of SMP requests, resets and self-tests
 /// ([`session_input`]) on a flash holding the old image (or none), with fuzzer-chosen
 /// power cuts; after each cut the power comes back (a boot; commands may arrive before
 /// the control loop's self-test, as in `hwirl-fw serve`). Never a panic, and:
@@ -170,8 +170,7 @@ pub struct SessionRun {
 ///   with is the one it reports, validates, and is the old or the new image;
 /// * after every cut, the firmware boots the old or the new image (validated, byte for
 ///   byte one of them), never an invalid one, and never nothing when the old image
-///   existed; once the firmware answered that the new image is confirmed, it boots the
-///   new image;
+///   existed; once the new image ran confirmed, it boots the new image;
 /// * at the end, after a power cycle and the self-test, an uncut update of the new image
 ///   completes (or is refused as stale because the new image already runs), and the next
 ///   power-on boots it.
@@ -260,50 +259,70 @@ fn session<const W: usize>(model: Model, old: bool, cut: Option<u64>, ops: &[Op]
     if fw.reboot(&mut buf).is_err() {
         fw = power_on(fw, &mut buf, &expect, &mut run);
     }
+    let new_hash = image_digest(new_image());
     for op in ops {
         let reply = match op {
-            Op::Hello => Some(host.send(&mut fw, Command::hello(), &mut buf)),
-            Op::Begin(w) => {
+            Op::StateRead => Some(host.send(&mut fw, Request::StateRead, &mut buf)),
+            Op::Start(w) => {
                 let image = w.bytes();
-                let begin = Command::Begin {
-                    len: image.len() as u32,
-                    digest: image_digest(image),
-                };
-                Some(host.send(&mut fw, begin, &mut buf))
+                let r = upload(image, 0, CHUNK, Some(image_digest(image)));
+                Some(host.send(&mut fw, r, &mut buf))
             }
             Op::NextChunk(w) => {
                 let next = fw.session().map_or(0, |s| s.next as usize);
-                Some(host.send(&mut fw, chunk(w.bytes(), next, CHUNK_LEN), &mut buf))
+                let image = w.bytes();
+                let r = upload(image, next, CHUNK, Some(image_digest(image)));
+                Some(host.send(&mut fw, r, &mut buf))
             }
             Op::ChunkAt(w, offset, len) => {
                 let image = w.bytes();
                 let offset = usize::from(*offset) % image.len();
-                let c = chunk(image, offset, usize::from(*len));
-                Some(host.send(&mut fw, c, &mut buf))
+                let r = upload(image, offset, usize::from(*len), Some(image_digest(image)));
+                Some(host.send(&mut fw, r, &mut buf))
             }
-            Op::Finish => Some(host.send(&mut fw, Command::Finish, &mut buf)),
-            Op::Status => Some(host.send(&mut fw, Command::Status, &mut buf)),
-            Op::BogusHello(version, schema) => {
-                let hello = Command::Hello {
-                    version: *version,
-                    schema: *schema,
+            Op::ConfirmNew => {
+                let r = Request::StateWrite {
+                    hash: Some(new_hash),
+                    confirm: true,
                 };
-                Some(host.send(&mut fw, hello, &mut buf))
+                Some(host.send(&mut fw, r, &mut buf))
             }
-            Op::BogusBegin(len, d) => {
-                let begin = Command::Begin {
-                    len: *len,
-                    digest: [*d; 32],
+            Op::ConfirmRunning => {
+                let r = Request::StateWrite {
+                    hash: None,
+                    confirm: true,
                 };
-                Some(host.send(&mut fw, begin, &mut buf))
+                Some(host.send(&mut fw, r, &mut buf))
+            }
+            Op::TestHash(b) => {
+                let hash = if *b == 0 { new_hash } else { [*b; 32] };
+                let r = Request::StateWrite {
+                    hash: Some(hash),
+                    confirm: false,
+                };
+                Some(host.send(&mut fw, r, &mut buf))
+            }
+            Op::BogusStart(len, d) => {
+                let r = Request::Upload(Upload {
+                    image: 0,
+                    off: 0,
+                    data: &[],
+                    len: Some(*len),
+                    sha: Some([*d; 32]),
+                    upgrade: false,
+                });
+                Some(host.send(&mut fw, r, &mut buf))
             }
             Op::BogusChunk(offset, data) => {
-                let data = heapless::Vec::from_slice(data).expect("at most 510 bytes");
-                let c = Command::Chunk {
-                    offset: *offset,
+                let r = Request::Upload(Upload {
+                    image: 0,
+                    off: *offset,
                     data,
-                };
-                Some(host.send(&mut fw, c, &mut buf))
+                    len: None,
+                    sha: None,
+                    upgrade: false,
+                });
+                Some(host.send(&mut fw, r, &mut buf))
             }
             Op::Reset => {
                 // A flash error here is a cut, handled below.
@@ -311,11 +330,11 @@ fn session<const W: usize>(model: Model, old: bool, cut: Option<u64>, ops: &[Op]
                 None
             }
             Op::SelfTest => {
-                let _ = fw.test_and_confirm(&mut buf, &mut host.clock);
+                let _ = fw.test_and_confirm(&mut buf, &mut StepClock::default());
                 None
             }
-            Op::LinkReset => {
-                fw.link_reset();
+            Op::OtherClient => {
+                host.client ^= 1;
                 None
             }
             Op::Update(w) => Some(host.update(&mut fw, w.bytes(), &mut buf)),
@@ -324,29 +343,27 @@ fn session<const W: usize>(model: Model, old: bool, cut: Option<u64>, ops: &[Op]
                     .set_power_budget(Some(u64::from(*k) % CUT_RANGE));
                 None
             }
+            Op::Erase => Some(host.send(&mut fw, Request::Erase { slot: None }, &mut buf)),
         };
         if fw.flash().is_off() {
             // Whatever the firmware answered while the power failed never left it.
             fw = power_on(fw, &mut buf, &expect, &mut run);
             continue;
         }
-        if let Some(reply) = reply {
-            if let Reply::Booted(Boot::Image {
+        if matches!(
+            fw.booted().boot,
+            Boot::Image {
                 sequence: 2,
                 confirmed: true,
                 ..
-            }) = reply
-            {
-                expect.new_confirmed = true;
             }
+        ) {
+            expect.new_confirmed = true;
+        }
+        if let Some(reply) = reply {
             run.replies.push(reply);
         }
-        if matches!(
-            op,
-            Op::Finish | Op::Update(_) | Op::Reset | Op::SelfTest | Op::Begin(_)
-        ) {
-            check_pilot(&fw, &buf);
-        }
+        check_pilot(&fw, &buf);
     }
 
     // A last power cycle (uncut), then the control loop's self-test of a test boot.
@@ -357,19 +374,19 @@ fn session<const W: usize>(model: Model, old: bool, cut: Option<u64>, ops: &[Op]
     assert_eq!(fw.test_and_confirm(&mut buf, &mut clock), Ok(true));
     check_pilot(&fw, &buf);
 
-    // The host retries, uncut: the update completes.
+    // The host retries, uncut: the update completes (or is refused as stale because
+    // the new image runs already).
+    let runs_new = fw.booted().sequence() == Some(2);
     let r = Host::default().update(&mut fw, new_image(), &mut buf);
-    assert!(
-        matches!(
+    if runs_new {
+        assert_eq!(
             r,
-            Reply::Booted(Boot::Image {
-                sequence: 2,
-                confirmed: true,
-                ..
-            }) | Reply::Refused(Refusal::Stale { booted: 2 })
-        ),
-        "the retried update: {r:?}"
-    );
+            Got::Err(hwirl_core::wire::smp::rc::EACCESSDENIED),
+            "stale"
+        );
+    } else {
+        assert_eq!(r, Got::Ok, "the retried update");
+    }
     let fw = Firmware::start(fw.into_flash(), platform, &mut buf).expect("boot after the retry");
     assert!(
         matches!(

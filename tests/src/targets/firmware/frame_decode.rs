@@ -1,5 +1,6 @@
-//! [`frame_decode`](super::frame_decode): arbitrary bytes -> the frame decoder and the
-//! firmware's serial endpoint, in fuzzer-chosen chunk sizes.
+//! [`frame_decode`](super::frame_decode): arbitrary bytes -> SMP serial frames and packets,
+//! the firmware's serial endpoint (in fuzzer-chosen chunk sizes) and its answer to the
+//! bytes as one UDP datagram.
 
 use super::*;
 
@@ -33,11 +34,11 @@ impl Serial for ChunkedSerial<'_> {
 /// What [`frame_decode`] saw: for tests that check a seed still means what it meant.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct FrameRun {
-    /// Frames in the stream decoded as requests (valid or not).
+    /// Serial frames in the stream (valid or not).
     pub frames: usize,
-    /// Of those, valid requests.
+    /// Of those, packets that decode as requests.
     pub requests: usize,
-    /// Frames in the stream that decode as responses.
+    /// Of those, packets that decode as responses.
     pub responses: usize,
     /// What the firmware runs at the end.
     pub booted: Boot,
@@ -62,18 +63,19 @@ pub fn frame_input(model: Model, base: Base, sizes: &[u8], stream: &[u8]) -> Vec
     out
 }
 
-/// Arbitrary bytes -> the frame decoder and the firmware's serial endpoint, in
-/// fuzzer-chosen chunk sizes (layout: [`frame_input`]). Never a panic or a hang, and:
+/// Arbitrary bytes -> SMP serial framing, SMP packets and the firmware (layout:
+/// [`frame_input`]). Never a panic or a hang, and:
 ///
-/// * every frame that decodes (as a request or a response) re-encodes to a valid frame
-///   (delimiters at both ends, no zero inside, at most [`MAX_FRAME_LEN`] bytes) that
-///   decodes to the same message; there are never more frames than delimiters;
-/// * the firmware answers every frame exactly once, in order, with a frame that decodes:
-///   the request's id, or [`UNKNOWN_ID`] and a [`NakReason::BadFrame`] NAK for a bad one;
-/// * after every read, the update session's next expected offset never exceeds the
-///   announced length, the length never exceeds a slot, and the offset is a whole number
-///   of flash words (or the end); no Ack or Nak names an offset beyond the longest
-///   length announced;
+/// * every serial frame that decodes holds a packet that re-encodes to lines of at most
+///   the line length, which decode to the same packet; every packet that decodes as a
+///   request (or a response) re-encodes to a packet that decodes to the same message;
+/// * the firmware answers every frame whose packet has a header exactly once, in order,
+///   with a frame whose packet decodes as a response with the request's sequence number;
+/// * after every read, the upload's next expected offset never exceeds its length, the
+///   length never exceeds a slot, and the offset is a whole number of flash words (or the
+///   end);
+/// * the whole input as one UDP datagram is answered with a decodable response (or not
+///   at all, without a header);
 /// * what the firmware runs at the end is in its image buffer and validates.
 pub fn frame_decode(data: &[u8]) {
     frame_run(data);
@@ -96,45 +98,60 @@ pub fn frame_run(data: &[u8]) -> FrameRun {
         _ => Base::OldAndNew,
     };
     let stream = input.rest();
-    let requests = decode_stream::<Request>(stream);
-    let responses = decode_stream::<Response>(stream);
+    let packets = decode_stream(stream);
     let booted = with_write_size!(
         model.write_size,
-        serve_stream(model, base, &sizes, stream, &requests)
+        serve_stream(model, base, &sizes, stream, &packets)
     );
+    let ok = packets.iter().flatten();
     FrameRun {
-        frames: requests.len(),
-        requests: requests.iter().filter(|r| r.is_ok()).count(),
-        responses: responses.iter().filter(|r| r.is_ok()).count(),
+        frames: packets.len(),
+        requests: ok.clone().filter(|p| Request::decode(p).is_ok()).count(),
+        responses: ok.filter(|p| Response::decode(p).is_ok()).count(),
         booted,
     }
 }
 
-fn decode_stream<T>(stream: &[u8]) -> Vec<Result<T, FrameError>>
-where
-    T: Serialize + DeserializeOwned + PartialEq + Debug,
-{
-    let mut decoder = FrameDecoder::new();
-    let results: Vec<Result<T, FrameError>> =
-        stream.iter().filter_map(|&b| decoder.push(b)).collect();
-    let delimiters = stream.iter().filter(|&&b| b == 0).count();
-    assert!(results.len() <= delimiters);
-    for message in results.iter().flatten() {
-        let mut frame = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(message, &mut frame)
-            .unwrap_or_else(|e| panic!("a decoded {message:?} does not re-encode: {e}"));
-        let frame = &frame[..n];
-        assert!(n >= 3, "{frame:?}");
-        assert_eq!((frame[0], frame[n - 1]), (0, 0));
-        assert!(frame[1..n - 1].iter().all(|&b| b != 0), "{frame:?}");
-        let mut d = FrameDecoder::new();
-        let back: Vec<Result<T, FrameError>> = frame.iter().filter_map(|&b| d.push(b)).collect();
-        assert!(
-            matches!(back.as_slice(), [Ok(m)] if m == message),
-            "{message:?} re-decodes as {back:?}"
-        );
+/// The serial frames of `stream`, each checked to re-encode (see [`frame_decode`]).
+fn decode_stream(stream: &[u8]) -> Vec<Result<Vec<u8>, ()>> {
+    let mut decoder = SerialDecoder::new();
+    let frames: Vec<Result<Vec<u8>, ()>> = stream
+        .iter()
+        .filter_map(|&b| {
+            decoder
+                .push(b)
+                .map(|r| r.map(<[u8]>::to_vec).map_err(|_| ()))
+        })
+        .collect();
+    for packet in frames.iter().flatten() {
+        let mut wire = Vec::new();
+        encode_frame(packet, &mut |line: &[u8]| {
+            assert!(line.len() <= hwirl_core::wire::serial::LINE_LEN);
+            wire.extend_from_slice(line);
+            Ok::<(), ()>(())
+        })
+        .expect("a decoded packet re-encodes");
+        let mut d = SerialDecoder::new();
+        let back: Vec<Vec<u8>> = wire
+            .iter()
+            .filter_map(|&b| d.push(b).and_then(|r| r.ok().map(<[u8]>::to_vec)))
+            .collect();
+        assert_eq!(back, [packet.clone()]);
+        let mut out = vec![0u8; BUF_SIZE];
+        if let Ok((h, r)) = Request::decode(packet) {
+            let n = r
+                .encode(h.seq, &mut out)
+                .expect("a decoded request re-encodes");
+            assert_eq!(Request::decode(&out[..n]).expect("re-decodes").1, r);
+        }
+        if let Ok((h, r)) = Response::decode(packet) {
+            let n = r
+                .encode(&h, &mut out)
+                .expect("a decoded response re-encodes");
+            assert_eq!(Response::decode(&out[..n]).expect("re-decodes").1, r);
+        }
     }
-    results
+    frames
 }
 
 fn serve_stream<const W: usize>(
@@ -142,7 +159,7 @@ fn serve_stream<const W: usize>(
     base: Base,
     sizes: &[usize],
     stream: &[u8],
-    requests: &[Result<Request, FrameError>],
+    packets: &[Result<Vec<u8>, ()>],
 ) -> Boot {
     let mut buf = vec![0u8; MAX_IMAGE_LEN];
     let flash = SimFlash::<W>::from_bytes(template(model, base).to_vec(), model.erased, 1);
@@ -154,8 +171,10 @@ fn serve_stream<const W: usize>(
         output: Vec::new(),
     };
     let mut clock = StepClock::default();
+    let mut endpoint = Box::new(SerialEndpoint::new());
     while !serial.input.is_empty() {
-        fw.poll(&mut serial, &mut buf, &mut clock)
+        endpoint
+            .poll(&mut fw, &mut serial, &mut buf, &mut clock)
             .expect("this serial port never fails");
         if let Some(s) = fw.session() {
             assert!(s.next <= s.len, "{s:?}");
@@ -166,43 +185,38 @@ fn serve_stream<const W: usize>(
             );
         }
     }
-    let mut decoder = FrameDecoder::new();
-    let responses: Vec<Response> = serial
+    let mut decoder = SerialDecoder::new();
+    let answers: Vec<Vec<u8>> = serial
         .output
         .iter()
-        .filter_map(|&b| decoder.push::<Response>(b))
-        .map(|r| r.expect("the firmware sends only valid frames"))
+        .filter_map(|&b| {
+            decoder
+                .push(b)
+                .map(|r| r.expect("the firmware sends only valid frames").to_vec())
+        })
         .collect();
-    assert_eq!(responses.len(), requests.len(), "one answer per frame");
-    let longest = requests
+    let asked: Vec<&Vec<u8>> = packets
         .iter()
         .flatten()
-        .filter_map(|r| match r.command {
-            Command::Begin { len, .. } => Some(len),
-            _ => None,
-        })
-        .max()
-        .unwrap_or(0);
-    for (request, response) in requests.iter().zip(&responses) {
-        match request {
-            Ok(r) => assert_eq!(response.id, r.id),
-            Err(_) => {
-                assert_eq!(response.id, UNKNOWN_ID);
-                assert!(
-                    matches!(
-                        response.reply,
-                        Reply::Nak {
-                            reason: NakReason::BadFrame,
-                            ..
-                        }
-                    ),
-                    "{response:?}"
-                );
-            }
-        }
-        if let Reply::Ack { next } | Reply::Nak { next, .. } = response.reply {
-            assert!(next <= longest, "{response:?} beyond {longest}");
-        }
+        .filter(|p| Header::decode(p).is_ok())
+        .collect();
+    assert_eq!(
+        answers.len(),
+        asked.len(),
+        "one answer per packet with a header"
+    );
+    for (request, answer) in asked.iter().zip(&answers) {
+        let (h, _) = Response::decode(answer).expect("every answer decodes");
+        assert_eq!(h.seq, Header::decode(request).expect("a header").seq);
+    }
+    // The whole input as one datagram.
+    let mut out = vec![0u8; BUF_SIZE];
+    let a = fw.handle(stream, 7, &mut out, &mut buf, &mut clock);
+    if a.len > 0 {
+        Response::decode(&out[..a.len]).expect("the datagram's answer decodes");
+    }
+    if a.reset {
+        fw.reset(&mut buf, &mut clock).expect("an uncut reset");
     }
     booted_image(&fw, &buf);
     fw.booted().boot.clone()

@@ -1,12 +1,13 @@
 //! The firmware's fuzz targets: what a vehicle reads from outside is a byte stream on its
 //! serial port and whatever its flash holds after a power cut or damage.
 //!
-//! * [`frame_decode`]: arbitrary bytes -> the frame decoder (as requests and as responses)
-//!   and the firmware's serial endpoint, fed in fuzzer-chosen chunk sizes.
+//! * [`frame_decode`]: arbitrary bytes -> SMP serial frames, SMP packets (as requests and
+//!   as responses), the firmware's serial endpoint (fed in fuzzer-chosen chunk sizes) and
+//!   its UDP answer to the bytes as one datagram.
 //! * [`boot_from_flash`]: arbitrary flash contents -> boot selection, checked against an
 //!   independent reading of the flash.
-//! * [`flash_session`]: a fuzzer-chosen sequence of protocol messages (a real image's
-//!   Begin, Chunks and Finish mixed with arbitrary ones, resets, self-tests) and a
+//! * [`flash_session`]: a fuzzer-chosen sequence of SMP requests (a real image's upload
+//!   chunks mixed with arbitrary ones, state writes, other clients, resets, self-tests) and a
 //!   fuzzer-chosen power-cut point; after the reboot the firmware boots the old or the new
 //!   image, never an invalid one, never nothing when an old valid image existed.
 //!
@@ -20,7 +21,6 @@
 //! it: `frame_decode.rs`, `boot_from_flash.rs`, `flash_session.rs`. Their public items are
 //! re-exported here.
 
-use std::fmt::Debug;
 use std::ops::Range;
 use std::sync::OnceLock;
 
@@ -30,20 +30,17 @@ use hwirl_core::image::{
 };
 use hwirl_core::style::Style;
 use hwirl_core::table::PackedPolicy;
-use hwirl_core::wire::{
-    Boot, CHUNK_LEN, Command, FrameDecoder, FrameError, MAX_FRAME_LEN, NakReason, Refusal, Reply,
-    Request, Response, Slot, SlotState, UNKNOWN_ID, encode_frame, image_digest,
-};
+use hwirl_core::wire::serial::{SerialDecoder, encode_frame};
+use hwirl_core::wire::smp::{BUF_SIZE, Header, Request, Response, Upload};
+use hwirl_core::wire::{Boot, Digest, Slot, SlotState, image_digest};
 use hwirl_fw::boot::{self, BootOutcome, Platform};
-use hwirl_fw::firmware::Firmware;
+use hwirl_fw::firmware::{Firmware, SerialEndpoint};
 use hwirl_fw::layout::{
     ATTEMPT_AT, ATTEMPT_MAGIC, COMMIT_AT, COMMIT_LEN, CONFIRM_AT, CONFIRM_MAGIC, Commit,
     CommitField, FLAG_LEN, FLASH_LEN, SLOT_LEN, record_sector, slot_start,
 };
 use hwirl_fw::serial::{Clock, Serial, SerialError};
 use hwirl_fw::sim::flash::SimFlash;
-use serde::Serialize;
-use serde::de::DeserializeOwned;
 
 /// Reads an input front to back; past the end every read is zero, so no input is
 /// "too short".
@@ -270,15 +267,17 @@ fn flashed<const W: usize>(erased: u8, images: &[&[u8]]) -> Vec<u8> {
     let mut host = Host::default();
     for image in images {
         let r = host.update(&mut fw, image, &mut buf);
+        assert_eq!(r, Got::Ok);
         assert!(
             matches!(
-                r,
-                Reply::Booted(Boot::Image {
+                fw.booted().boot,
+                Boot::Image {
                     confirmed: true,
                     ..
-                })
+                }
             ),
-            "{r:?}"
+            "{:?}",
+            fw.booted().boot
         );
     }
     fw.into_flash().contents().to_vec()
@@ -295,74 +294,98 @@ impl Clock for StepClock {
     }
 }
 
+/// An SMP answer, owned.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Got {
+    /// Upload progress: the next offset.
+    Off(u32),
+    /// An error: its code.
+    Err(u16),
+    /// Any other success.
+    Ok,
+}
+
+/// Chunk bytes per upload request (what fits a UDP datagram with room to spare).
+pub const CHUNK: usize = 1024;
+
 /// The workstation's side of an update, as `hwirl flash` does it, through
-/// [`Firmware::handle`].
+/// [`Firmware::handle`], as client `client`.
 #[derive(Debug, Default)]
 pub struct Host {
-    id: u16,
+    seq: u8,
+    /// The client id the requests come from.
+    pub client: u64,
     clock: StepClock,
+    /// Every request packet sent and the answer packet it got, in order.
+    pub record: Vec<(Vec<u8>, Vec<u8>)>,
 }
 
 impl Host {
-    /// Send one command; the response must carry its id.
+    /// Send one request; the answer must decode and carry its sequence number. A reset
+    /// it asks for is done (a flash error there is a power cut, seen by the caller).
     pub fn send<const W: usize>(
         &mut self,
         fw: &mut Firmware<SimFlash<W>>,
-        command: Command,
+        request: Request<'_>,
         buf: &mut [u8],
-    ) -> Reply {
-        self.id = self.id.wrapping_add(1) % UNKNOWN_ID;
-        let r = fw.handle(
-            &Request {
-                id: self.id,
-                command,
-            },
-            buf,
-            &mut self.clock,
-        );
-        assert_eq!(r.id, self.id, "a response to another request");
-        r.reply
+    ) -> Got {
+        self.seq = self.seq.wrapping_add(1);
+        let mut packet = vec![0u8; BUF_SIZE];
+        let n = request
+            .encode(self.seq, &mut packet)
+            .expect("a request fits");
+        let mut out = vec![0u8; BUF_SIZE];
+        let a = fw.handle(&packet[..n], self.client, &mut out, buf, &mut self.clock);
+        self.record
+            .push((packet[..n].to_vec(), out[..a.len].to_vec()));
+        let (h, response) = Response::decode(&out[..a.len]).expect("the answer decodes");
+        assert_eq!(h.seq, self.seq, "an answer to another request");
+        if a.reset {
+            let _ = fw.reset(buf, &mut self.clock);
+        }
+        match response {
+            Response::Upload { off, .. } => Got::Off(off),
+            Response::Error { rc, .. } => Got::Err(rc),
+            _ => Got::Ok,
+        }
     }
 
-    /// The whole update of `image`: hello, begin, chunks from where the firmware says,
-    /// finish. Returns the last reply, or the first that ends the update.
+    /// The whole update of `image`: the upload from where the firmware says, then a
+    /// reset. Returns the last answer, or the first that ends the update.
     pub fn update<const W: usize>(
         &mut self,
         fw: &mut Firmware<SimFlash<W>>,
         image: &[u8],
         buf: &mut [u8],
-    ) -> Reply {
-        let r = self.send(fw, Command::hello(), buf);
-        if !matches!(r, Reply::Info(_)) {
-            return r;
-        }
-        let begin = Command::Begin {
-            len: image.len() as u32,
-            digest: image_digest(image),
-        };
-        let mut next = match self.send(fw, begin, buf) {
-            Reply::Ack { next } => next as usize,
-            other => return other,
-        };
-        while next < image.len() {
-            let r = self.send(fw, chunk(image, next, CHUNK_LEN), buf);
+    ) -> Got {
+        let mut off = 0usize;
+        let sha = image_digest(image);
+        loop {
+            let r = self.send(fw, upload(image, off, CHUNK, Some(sha)), buf);
             match r {
-                Reply::Ack { next: n } if n as usize > next => next = n as usize,
+                Got::Off(n) if n as usize == image.len() => break,
+                Got::Off(n) if n as usize > off => off = n as usize,
                 other => return other,
             }
         }
-        self.send(fw, Command::Finish, buf)
+        self.send(fw, Request::Reset, buf)
     }
 }
 
-/// A chunk of `image`: up to `len` bytes at `offset` (clamped to the image).
-fn chunk(image: &[u8], offset: usize, len: usize) -> Command {
+/// An upload request of up to `len` bytes of `image` at `offset` (clamped to the
+/// image); at offset 0 with the length and `sha`.
+pub fn upload(image: &[u8], offset: usize, len: usize, sha: Option<Digest>) -> Request<'_> {
     let start = offset.min(image.len());
-    let end = start.saturating_add(len.min(CHUNK_LEN)).min(image.len());
-    Command::Chunk {
-        offset: start as u32,
-        data: heapless::Vec::from_slice(&image[start..end]).expect("at most CHUNK_LEN bytes"),
-    }
+    let end = start.saturating_add(len.min(CHUNK)).min(image.len());
+    let first = start == 0;
+    Request::Upload(Upload {
+        image: 0,
+        off: start as u32,
+        data: &image[start..end],
+        len: first.then_some(image.len() as u32),
+        sha: if first { sha } else { None },
+        upgrade: false,
+    })
 }
 
 /// The booted image must be in `buf`, validate with the firmware's key, and be the one
