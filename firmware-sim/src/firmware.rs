@@ -31,7 +31,7 @@ use hwirl_core::wire::{Boot, Digest, Slot, SlotState, image_digest};
 
 use crate::boot::{self, BootOutcome, Platform, read_commit};
 use crate::control::{Controller, Pilot, SELF_TEST_SEED, SELF_TEST_STEPS, self_test};
-use crate::layout::{self, CommitField, SLOT_LEN};
+use crate::layout::{self, CommitField};
 use crate::serial::{Clock, Serial, SerialError};
 use crate::update::{self, ClientId, Refusal, Session, Step, Updater, target_slot};
 
@@ -135,15 +135,21 @@ impl<F: NorFlash> Firmware<F> {
         self.ids = [None, None];
         for slot in Slot::ALL {
             if Some(slot) != booted {
-                self.ids[slot.index()] = self.scan_id(slot, buf)?;
+                let id = self.scan_id(slot, buf)?;
+                if let Some(dst) = self.ids.get_mut(slot.index()) {
+                    *dst = id;
+                }
             }
         }
         self.reload(buf)?;
         if let Some(slot) = booted {
-            self.ids[slot.index()] = buf
+            let id = buf
                 .get(..self.booted.image_len)
                 .and_then(|b| ValidImage::validate(b, &self.platform.key).ok())
                 .map(|v| image_id(&v));
+            if let Some(dst) = self.ids.get_mut(slot.index()) {
+                *dst = id;
+            }
         }
         Ok(())
     }
@@ -538,7 +544,7 @@ impl<F: NorFlash> Firmware<F> {
             return Response::error(rc::EBADSTATE, "the running slot cannot be erased");
         }
         self.updater.clear();
-        if let Err(r) = update::erase_slot(&mut self.flash, target, SLOT_LEN) {
+        if let Err(r) = update::erase_used(&mut self.flash, target, self.platform.erased) {
             return Response::error(rc::EUNKNOWN, r);
         }
         if let Some(s) = self.booted.slots.get_mut(target.index()) {

@@ -223,11 +223,9 @@ impl Updater {
             let resume = self
                 .session
                 .is_some_and(|s| s.digest.is_some() && s.digest == u.sha && s.len == len);
-            if !resume {
-                if let Err(r) = self.begin(len, u.sha, client, flash, running, slots, buf) {
-                    self.session = None;
-                    return Step::Refused(r);
-                }
+            if !resume && let Err(r) = self.begin(len, u.sha, client, flash, running, slots, buf) {
+                self.session = None;
+                return Step::Refused(r);
             }
         }
         let Some(s) = self.session.as_mut() else {
@@ -304,6 +302,36 @@ pub fn erase_slot<F: NorFlash>(flash: &mut F, slot: Slot, len: usize) -> Result<
         .erase(record, record.saturating_add(ERASE_SIZE as u32))
         .and_then(|()| flash.erase(start, end))
         .map_err(|_| Refusal::Flash)
+}
+
+/// Erase `slot` (its record sector and image sectors) for an SMP erase, skipping sectors
+/// that read as erased already (a whole slot takes a while on a real chip too).
+///
+/// # Errors
+/// A flash error ([`Refusal::Flash`]).
+pub fn erase_used<F: NorFlash>(flash: &mut F, slot: Slot, erased: u8) -> Result<(), Refusal> {
+    let sectors = core::iter::once(layout::record_sector(slot)).chain(
+        (0..layout::SLOT_SECTORS)
+            .map(|i| layout::slot_start(slot).saturating_add(i.saturating_mul(ERASE_SIZE) as u32)),
+    );
+    let mut block = [0u8; READ_BLOCK];
+    for start in sectors {
+        let mut used = false;
+        for k in 0..ERASE_SIZE / READ_BLOCK {
+            let at = start.saturating_add(k.saturating_mul(READ_BLOCK) as u32);
+            flash.read(at, &mut block).map_err(|_| Refusal::Flash)?;
+            if block.iter().any(|&b| b != erased) {
+                used = true;
+                break;
+            }
+        }
+        if used {
+            flash
+                .erase(start, start.saturating_add(ERASE_SIZE as u32))
+                .map_err(|_| Refusal::Flash)?;
+        }
+    }
+    Ok(())
 }
 
 /// Check and commit a fully received image; returns its sequence number.

@@ -31,7 +31,14 @@ fn errors_are_one_line() {
     let dir = tempfile::tempdir().unwrap();
     let flash = dir.path().join("flash.bin");
     let flash = flash.to_str().unwrap();
-    let (ok, _, err) = fw(&["serve", "--flash", flash, "--listen", "10.1.2.3:7878"]);
+    let (ok, _, err) = fw(&[
+        "serve",
+        "--flash",
+        flash,
+        "--dev-key",
+        "--udp",
+        "10.1.2.3:7878",
+    ]);
     assert!(!ok);
     assert_eq!(
         err,
@@ -39,7 +46,14 @@ fn errors_are_one_line() {
     );
     let short = dir.path().join("short.bin");
     std::fs::write(&short, [0xff; 100]).unwrap();
-    let (ok, _, err) = fw(&["drive", "--flash", short.to_str().unwrap(), "--ticks", "10"]);
+    let (ok, _, err) = fw(&[
+        "drive",
+        "--flash",
+        short.to_str().unwrap(),
+        "--dev-key",
+        "--ticks",
+        "10",
+    ]);
     assert!(!ok);
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
@@ -90,17 +104,17 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
     let flash = p("flash.bin");
     // Usage errors: clap's message on one line.
     fails_with(
-        &["serve", "--flash", &flash, "--listen", "nonsense"],
+        &["serve", "--flash", &flash, "--udp", "nonsense"],
         2,
         &[
-            "invalid value 'nonsense' for '--listen <ADDR:PORT>'",
+            "invalid value 'nonsense' for '--udp <ADDR:PORT>'",
             "(see --help)",
         ],
     );
     fails_with(
         &["serve", "--flash", &flash],
         2,
-        &["required arguments were not provided: --listen <ADDR:PORT>"],
+        &["required arguments were not provided: --udp <ADDR:PORT>"],
     );
     fails_with(
         &["drive", "--flash", &flash, "--erased", "7f"],
@@ -117,7 +131,7 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
             "serve",
             "--flash",
             &flash,
-            "--listen",
+            "--udp",
             "127.0.0.1:0",
             "--link-drop",
             "2",
@@ -130,7 +144,7 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
     // Addresses: not loopback, or in use.
     for addr in ["10.1.2.3:7878", "0.0.0.0:7878", "[::]:7878"] {
         fails_with(
-            &["serve", "--flash", &flash, "--listen", addr],
+            &["serve", "--flash", &flash, "--dev-key", "--udp", addr],
             1,
             &[
                 addr,
@@ -138,22 +152,37 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
             ],
         );
     }
-    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let taken = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let addr = taken.local_addr().unwrap().to_string();
     fails_with(
-        &["serve", "--flash", &flash, "--listen", &addr],
+        &["serve", "--flash", &flash, "--dev-key", "--udp", &addr],
         1,
-        &[&format!("cannot listen on {addr}: "), "in use"],
+        &[&format!("cannot listen on udp {addr}: "), "in use"],
     );
+    // Finding: `serve` without a key silently trusted the development key.
+    fails_with(
+        &["serve", "--flash", &flash, "--udp", "127.0.0.1:0"],
+        1,
+        &["no public key: give --pubkey KEY.pub (or --dev-key"],
+    );
+    // An existing empty flash file is refused, not re-initialised.
+    std::fs::write(p("empty.bin"), b"").unwrap();
+    fails_with(
+        &["drive", "--flash", &p("empty.bin"), "--dev-key"],
+        1,
+        &["empty.bin: 0 bytes, expected a flash file of 917504 bytes"],
+    );
+    assert_eq!(std::fs::metadata(p("empty.bin")).unwrap().len(), 0);
     // Flash files: the wrong size (named once), a folder, a missing folder.
     std::fs::write(p("short.bin"), [0xff; 100]).unwrap();
     for sub in [
-        &["drive", "--flash", &p("short.bin")][..],
+        &["drive", "--flash", &p("short.bin"), "--dev-key"][..],
         &[
             "serve",
             "--flash",
             &p("short.bin"),
-            "--listen",
+            "--dev-key",
+            "--udp",
             "127.0.0.1:0",
         ],
     ] {
@@ -166,11 +195,15 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
         assert_eq!(err.matches("short.bin").count(), 1, "{err}");
     }
     std::fs::create_dir(p("folder")).unwrap();
-    fails_with(&["drive", "--flash", &p("folder")], 1, &["folder: "]);
-    let (_, _, err) = fw(&["drive", "--flash", &p("folder")]);
+    fails_with(
+        &["drive", "--flash", &p("folder"), "--dev-key"],
+        1,
+        &["folder: "],
+    );
+    let (_, _, err) = fw(&["drive", "--flash", &p("folder"), "--dev-key"]);
     assert_eq!(err.matches("os error").count(), 1, "said twice: {err}");
     fails_with(
-        &["drive", "--flash", &p("missing/flash.bin")],
+        &["drive", "--flash", &p("missing/flash.bin"), "--dev-key"],
         1,
         &["missing/flash.bin: No such file or directory"],
     );
@@ -196,7 +229,7 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
             "serve",
             "--flash",
             &flash,
-            "--listen",
+            "--udp",
             "127.0.0.1:0",
             "--pubkey",
             &p("hwirl.key"),
@@ -220,15 +253,37 @@ fn an_empty_flash_drives_the_fallback_and_reports_it() {
     let dir = tempfile::tempdir().unwrap();
     let flash = dir.path().join("flash.bin");
     let flash = flash.to_str().unwrap();
-    let (ok, out, err) = fw(&["drive", "--flash", flash, "--ticks", "2000", "--seed", "3"]);
+    let (ok, out, err) = fw(&[
+        "drive",
+        "--flash",
+        flash,
+        "--dev-key",
+        "--ticks",
+        "2000",
+        "--seed",
+        "3",
+    ]);
     assert!(ok, "{err}");
+    // The development key is never silent.
+    assert!(
+        err.contains("WARNING: images are checked against the development key"),
+        "{err}"
+    );
     assert!(
         out.starts_with("booted: no valid image: fallback policy"),
         "{out}"
     );
     assert!(out.contains("2000 steps, 0 collisions"), "{out}");
     assert_eq!(std::fs::metadata(flash).unwrap().len(), 917_504);
-    let (ok, out, _) = fw(&["drive", "--flash", flash, "--ticks", "50", "--json"]);
+    let (ok, out, _) = fw(&[
+        "drive",
+        "--flash",
+        flash,
+        "--dev-key",
+        "--ticks",
+        "50",
+        "--json",
+    ]);
     assert!(ok);
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["boot"], "fallback");

@@ -18,18 +18,19 @@ use hwirl_core::projection::MAX_FEATURES;
 
 pub mod firmware;
 pub mod seeds;
-pub use firmware::{boot_from_flash, flash_session, frame_decode};
+pub use firmware::{boot_from_flash, flash_session, frame_decode, smp_packet};
 
 /// A fuzz target: arbitrary bytes in, a panic only on a broken invariant.
 pub type Target = fn(&[u8]);
 
 /// Every target by its name in `fuzz/fuzz_targets/`.
-pub const TARGETS: [(&str, Target); 7] = [
+pub const TARGETS: [(&str, Target); 8] = [
     ("state_index", state_index),
     ("image_validate", image_validate),
     ("image_roundtrip", image_roundtrip),
     ("csv_readers", csv_readers),
     ("frame_decode", frame_decode),
+    ("smp_packet", smp_packet),
     ("boot_from_flash", boot_from_flash),
     ("flash_session", flash_session),
 ];

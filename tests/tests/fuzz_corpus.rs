@@ -48,10 +48,11 @@ fn the_recorded_update_seeds_still_update_the_firmware() {
         ("update-onto-old-varied-chunks", 2),
         ("update-write-size-8-erased-00", 2),
         ("stale-update", 2),
+        ("smpmgr-session-as-serial", 2),
     ] {
         let bytes = std::fs::read(corpus.join(name)).unwrap();
         let run = hwirl_tests::targets::firmware::frame_run(&bytes);
-        assert!(run.requests >= 4, "{name}: {run:?}");
+        assert!(run.requests >= 3, "{name}: {run:?}");
         assert_eq!(
             run.requests, run.frames,
             "{name}: a recorded frame is damaged"

@@ -101,10 +101,10 @@ pub fn encode_frame<E>(
     let mut first = true;
     loop {
         let mut chunk = [0u8; LINE_BYTES];
-        let mut n = 0;
+        let mut n = 0usize;
         for (slot, b) in chunk.iter_mut().zip(bytes.by_ref()) {
             *slot = b;
-            n += 1;
+            n = n.saturating_add(1);
         }
         if n == 0 {
             return Ok(());

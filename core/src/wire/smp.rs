@@ -435,7 +435,7 @@ impl<'a> Request<'a> {
                     e.map(0)?;
                 }
                 Request::StateWrite { hash, confirm } => {
-                    e.map(1 + u64::from(hash.is_some()))?;
+                    e.map(u64::from(hash.is_some()).saturating_add(1))?;
                     if let Some(h) = hash {
                         e.str("hash")?.bytes(h)?;
                     }
@@ -443,10 +443,11 @@ impl<'a> Request<'a> {
                 }
                 Request::Upload(u) => {
                     let first = u.off == 0;
-                    let n = 2
-                        + u64::from(u.len.is_some())
-                        + u64::from(u.sha.is_some())
-                        + if first { 2 } else { 0 };
+                    let n = [u.len.is_some(), u.sha.is_some(), first, first]
+                        .iter()
+                        .filter(|&&b| b)
+                        .count() as u64;
+                    let n = n.saturating_add(2);
                     e.map(n)?;
                     if first {
                         e.str("image")?.u32(u.image)?;
@@ -579,7 +580,7 @@ impl<'a> Response<'a> {
                                 ("active", s.active),
                                 ("permanent", s.permanent),
                             ];
-                            e.map(3 + flags.len() as u64)?;
+                            e.map((flags.len() as u64).saturating_add(3))?;
                             e.str("slot")?.u8(s.slot)?;
                             e.str("version")?.str(&s.version)?;
                             e.str("hash")?.bytes(&s.hash)?;
@@ -589,7 +590,7 @@ impl<'a> Response<'a> {
                         }
                     }
                     Response::Upload { off, matched } => {
-                        e.map(1 + u64::from(matched.is_some()))?;
+                        e.map(u64::from(matched.is_some()).saturating_add(1))?;
                         e.str("off")?.u32(*off)?;
                         if let Some(m) = matched {
                             e.str("match")?.bool(*m)?;
@@ -759,7 +760,6 @@ fn digest(d: &mut Decoder<'_>) -> Result<Digest, minicbor::decode::Error> {
     let b = d.bytes()?;
     b.try_into()
         .map_err(|_| minicbor::decode::Error::message("a hash is 32 bytes"))
-        .and_then(|h: [u8; DIGEST_LEN]| Ok(h))
 }
 
 fn image_states(d: &mut Decoder<'_>) -> Result<ImageStates, minicbor::decode::Error> {

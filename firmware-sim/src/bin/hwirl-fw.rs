@@ -37,7 +37,7 @@ enum Command {
     Serve(ServeArgs),
     /// Boot, then drive the simulated highway with the booted image and print telemetry.
     #[command(
-        after_help = "Examples:\n  hwirl-fw drive --flash flash.bin --ticks 12000 --seed 7\n  \
+        after_help = "Examples:\n  hwirl-fw drive --flash flash.bin --ticks 12000 --seed 7 --pubkey keys/hwirl.pub\n  \
         hwirl-fw drive --flash flash.bin --ticks 12000 --seed 7 --json --pubkey keys/hwirl.pub"
     )]
     Drive(DriveArgs),
@@ -161,9 +161,6 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         }
         Command::Drive(args) => {
             let (key, dev_key) = firmware_key(args.flash.pubkey.as_deref(), args.flash.dev_key)?;
-            if dev_key {
-                eprintln!("{DEV_KEY_WARNING}");
-            }
             let config = DriveConfig {
                 flash: args.flash.flash.clone(),
                 key,
@@ -172,6 +169,10 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 seed: args.seed,
             };
             let run = drive(&config).map_err(|e| name_the_file(e, &config.flash))?;
+            // It booted: with the development key, say so.
+            if dev_key {
+                eprintln!("{DEV_KEY_WARNING}");
+            }
             if args.json {
                 writeln!(out, "{}", serde_json::to_string(&run.telemetry)?)?;
             } else {

@@ -260,15 +260,22 @@ fn log_boot<F: NorFlash>(
 }
 
 fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Result<(), SimError> {
+    // The port first: a bad or busy address must not create a flash file.
+    let (mut socket, mut pty) = (None, None);
+    match &config.transport {
+        Transport::Udp(addr) => socket = Some(bind_loopback(*addr)?),
+        Transport::SerialPty => {
+            pty = Some(Pty::open().map_err(io("cannot open a pseudo-terminal"))?);
+        }
+    }
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let mut fw = boot_file::<W>(&config.flash, config.model, config.key, &mut buf)?;
     let mut clock = StdClock::new();
     log_boot(log, config, &fw)?;
     let mut resets = 0u32;
     let done = |resets: u32| config.resets.is_some_and(|n| resets >= n);
-    match &config.transport {
-        Transport::Udp(addr) => {
-            let socket = bind_loopback(*addr)?;
+    if let Some(socket) = socket {
+        {
             let mut udp = UdpEndpoint::new(socket, config.faults).map_err(io("socket options"))?;
             let at = udp.local_addr().map_err(io("socket address"))?;
             logw(log, &format!("hwirl-fw: SMP over UDP on {at}"))?;
@@ -301,8 +308,9 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                 )?;
             }
         }
-        Transport::SerialPty => {
-            let pty = Pty::open().map_err(io("cannot open a pseudo-terminal"))?;
+    }
+    if let Some(pty) = pty {
+        {
             logw(
                 log,
                 &format!("hwirl-fw: SMP serial on {}", pty.path().display()),

@@ -177,6 +177,26 @@ pub fn recorded_seeds() -> Vec<Seed> {
         frame_input(m4, Base::Old, &[0, 13], &damaged),
     );
 
+    // The datagrams of the real smpmgr session (committed in fuzz/corpus/smp_packet/),
+    // framed as on a serial line.
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz/corpus/smp_packet");
+    let mut recorded: Vec<_> = std::fs::read_dir(&dir)
+        .map(|d| d.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    recorded.retain(|p| {
+        p.file_name()
+            .is_some_and(|n| n.to_string_lossy().starts_with("smpmgr-"))
+    });
+    recorded.sort();
+    let packets = recorded
+        .iter()
+        .map(|p| std::fs::read(p).expect("a recorded datagram"));
+    add(
+        fd,
+        "smpmgr-session-as-serial".into(),
+        frame_input(m4, Base::Erased, &[127, 3], &framed(packets)),
+    );
+
     drop(add);
     seeds
 }

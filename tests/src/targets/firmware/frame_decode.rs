@@ -136,20 +136,8 @@ fn decode_stream(stream: &[u8]) -> Vec<Result<Vec<u8>, ()>> {
             .iter()
             .filter_map(|&b| d.push(b).and_then(|r| r.ok().map(<[u8]>::to_vec)))
             .collect();
-        assert_eq!(back, [packet.clone()]);
-        let mut out = vec![0u8; BUF_SIZE];
-        if let Ok((h, r)) = Request::decode(packet) {
-            let n = r
-                .encode(h.seq, &mut out)
-                .expect("a decoded request re-encodes");
-            assert_eq!(Request::decode(&out[..n]).expect("re-decodes").1, r);
-        }
-        if let Ok((h, r)) = Response::decode(packet) {
-            let n = r
-                .encode(&h, &mut out)
-                .expect("a decoded response re-encodes");
-            assert_eq!(Response::decode(&out[..n]).expect("re-decodes").1, r);
-        }
+        assert_eq!(back, std::slice::from_ref(packet));
+        reencodes(packet);
     }
     frames
 }

@@ -4,6 +4,8 @@
 //! * [`frame_decode`]: arbitrary bytes -> SMP serial frames, SMP packets (as requests and
 //!   as responses), the firmware's serial endpoint (fed in fuzzer-chosen chunk sizes) and
 //!   its UDP answer to the bytes as one datagram.
+//! * [`smp_packet`]: arbitrary bytes as one UDP datagram -> the CBOR request and response
+//!   decoders and the firmware's answer.
 //! * [`boot_from_flash`]: arbitrary flash contents -> boot selection, checked against an
 //!   independent reading of the flash.
 //! * [`flash_session`]: a fuzzer-chosen sequence of SMP requests (a real image's upload
@@ -388,6 +390,24 @@ pub fn upload(image: &[u8], offset: usize, len: usize, sha: Option<Digest>) -> R
     })
 }
 
+/// A packet that decodes as a request (or as a response) re-encodes to a packet that
+/// decodes to the same message.
+fn reencodes(packet: &[u8]) {
+    let mut out = vec![0u8; BUF_SIZE];
+    if let Ok((h, r)) = Request::decode(packet) {
+        let n = r
+            .encode(h.seq, &mut out)
+            .expect("a decoded request re-encodes");
+        assert_eq!(Request::decode(&out[..n]).expect("re-decodes").1, r);
+    }
+    if let Ok((h, r)) = Response::decode(packet) {
+        let n = r
+            .encode(&h, &mut out)
+            .expect("a decoded response re-encodes");
+        assert_eq!(Response::decode(&out[..n]).expect("re-decodes").1, r);
+    }
+}
+
 /// The booted image must be in `buf`, validate with the firmware's key, and be the one
 /// reported; returns its bytes (empty for the fallback).
 fn booted_image<'b, const W: usize>(fw: &Firmware<SimFlash<W>>, buf: &'b [u8]) -> &'b [u8] {
@@ -422,6 +442,7 @@ fn booted_image<'b, const W: usize>(fw: &Firmware<SimFlash<W>>, buf: &'b [u8]) -
 mod boot_from_flash;
 mod flash_session;
 mod frame_decode;
+mod smp_packet;
 
 pub use boot_from_flash::{
     RECORD_WINDOW, REPAIR_IMAGES, RESEAL_RECORDS, SLOT_WINDOW, boot_from_flash, boot_input,
@@ -431,3 +452,4 @@ pub use flash_session::{
     CUT_RANGE, Op, SessionRun, Which, flash_session, session_input, session_run,
 };
 pub use frame_decode::{FrameRun, frame_decode, frame_input, frame_run};
+pub use smp_packet::smp_packet;
