@@ -1,7 +1,8 @@
 //! [`smp_packet`](super::smp_packet): arbitrary bytes as one SMP datagram (UDP) -> the CBOR
 //! request and response decoders and the firmware. Its seeds in `fuzz/corpus/smp_packet/`
 //! are datagrams recorded from a real smpmgr 0.19.1 session against `hwirl-fw serve --udp`
-//! (upgrade, image state-read, state-write --confirm, os echo, image erase, os reset).
+//! (upgrade, image state-read, state-write --confirm, os echo, image erase, os reset), with
+//! images signed by the development key the targets' firmware checks against.
 
 use super::*;
 
