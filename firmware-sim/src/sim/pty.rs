@@ -147,3 +147,33 @@ impl Clock for StdClock {
         u64::try_from(self.origin.elapsed().as_micros()).unwrap_or(u64::MAX)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Finding: a client that never reads blocked the server in `write_all`. A write the
+    /// client does not drain fails after [`WRITE_TIMEOUT`] instead.
+    #[test]
+    fn a_client_that_never_reads_cannot_block_a_write() {
+        let mut pty = Pty::open().unwrap();
+        assert!(
+            pty.path().starts_with("/dev/pts"),
+            "{}",
+            pty.path().display()
+        );
+        // Nobody reads the terminal side: the kernel's buffer fills, then the write times out.
+        let flood = std::vec![b'x'; 4 << 20];
+        let t = Instant::now();
+        assert_eq!(pty.write_all(&flood), Err(SerialError::Io));
+        let took = t.elapsed();
+        assert!(
+            took >= WRITE_TIMEOUT && took < WRITE_TIMEOUT * 3,
+            "{took:?}"
+        );
+        // Reading waits at most the poll interval.
+        let t = Instant::now();
+        assert_eq!(pty.read(&mut [0u8; 16]), Ok(0));
+        assert!(t.elapsed() < POLL_INTERVAL * 10);
+    }
+}
