@@ -148,16 +148,12 @@ fn readers() -> Vec<Reader> {
         r(
             "flash file",
             "hwirl-fw",
-            "drive --flash FILE --ticks 10",
+            "drive --flash FILE --dev-key --ticks 10",
             Bytes("flash.bin"),
             hwirl_fw::layout::FLASH_LEN as u64,
         ),
     ]
 }
-
-/// Cases fixed on another branch of issue 15, skipped here until it is merged (then this
-/// list is empty): an existing zero-length flash file is re-initialised as erased.
-const FIXED_ELSEWHERE: &[(&str, &str)] = &[("flash file", "empty")];
 
 /// The classes of bad input.
 fn classes() -> &'static [&'static str] {
@@ -430,9 +426,7 @@ fn every_reader_refuses_every_bad_input_class_in_one_line_quickly_and_in_bounded
         let path = dir.join(file);
         let original = std::fs::read(&path).ok();
         for &class in classes() {
-            if FIXED_ELSEWHERE.contains(&(reader.name, class))
-                || !place(&reader, class, &dir, &path)
-            {
+            if !place(&reader, class, &dir, &path) {
                 continue;
             }
             let args: Vec<String> = reader
