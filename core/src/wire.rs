@@ -107,8 +107,10 @@ Boot=Image{slot:Slot,sequence:u64,style:String<16>,confirmed:bool}|Fallback; Slo
 NakReason=BadFrame|OutOfOrder|Misaligned; \
 Refusal=Version{firmware:u16}|Schema{firmware:u64}|NoHello|TooLong{max:u32}|NoSession|\
 Digest|Image(ImageError)|Stale{booted:u64}|Flash|SelfTest; \
-ImageError=TooShort|TooLong|Magic|Version{found:u16}|Shape|Length{declared:u32}|\
-SectionTable|SectionBounds{kind:u8}|FeatureCount{d:u8}|ProjectionLayout|Crc|Signature|\
+ImageError=TooShort|TooLong|Magic|HeaderSize{found:u16}|LoadAddress|Flags{flags:u32}|\
+BodySize{found:u32}|TlvArea|Length{declared:u32}|Tlv{kind:u16}|MissingTlv{kind:u16}|Hash|KeyHash|\
+Signature|PayloadMagic|Version{found:u16}|Shape|\
+SectionTable|SectionBounds{kind:u8}|FeatureCount{d:u8}|ProjectionLayout|\
 StyleName|PolicyAction{group:u16}|ProjectionParameter|ProjectionScale{feature:u8}|\
 PairIndex{position:u16}|QuantizedValue{kind:u8}|RewardScale";
 

@@ -4,12 +4,13 @@
 
 use ed25519_dalek::Signer;
 
-use super::layout::{self, encoding};
+use super::layout::{self, encoding, tlv};
 use super::validate::style_name;
 use super::{
-    BuildError, FINGERPRINT_LEN, HEADER_LEN, MAGIC, MAX_SECTIONS, REWARD_LEN, SIGNATURE_LEN,
-    STYLE_NAME_LEN, SectionKind, SigningKey, TRAILER_LEN, VERSION, crc32, projection_len,
-    sparse_is_smaller,
+    BuildError, CONTAINER_LEN, FINGERPRINT_LEN, HASH_LEN, HEADER_LEN, IMAGE_MAGIC, ImageVersion,
+    MAGIC, MAX_SECTIONS, PAYLOAD_HEADER_LEN, PROTECTED_TLV_LEN, REWARD_LEN, SIGNATURE_LEN,
+    STYLE_NAME_LEN, SectionKind, SigningKey, TLV_ED25519, TLV_KEYHASH, TLV_LEN, TLV_SEC_CNT,
+    TLV_SHA256, VERSION, key_hash, projection_len, sha256, sparse_is_smaller,
 };
 use crate::highway::{ACTIONS, GRIDS, LANES, PAIRS, ROAD_LANES, STATES};
 use crate::projection::{MAX_FEATURES, is_valid_discount, is_valid_scale};
@@ -64,7 +65,8 @@ pub struct QuantizedReward<'a> {
 pub struct ImageBuilder<'a> {
     policy: &'a PackedPolicy,
     style: &'a str,
-    sequence: u64,
+    sequence: u32,
+    version: ImageVersion,
     fingerprint: [u8; FINGERPRINT_LEN],
     projection: Option<QuantizedProjection<'a>>,
     reward: Option<QuantizedReward<'a>>,
@@ -73,6 +75,9 @@ pub struct ImageBuilder<'a> {
 /// What the builder will write: checked inputs and section sizes.
 struct Plan {
     projection: Option<ProjectionPlan>,
+    /// The payload's size (the MCUboot body).
+    payload_len: usize,
+    /// The image's size.
     len: usize,
 }
 
@@ -119,13 +124,14 @@ impl Writer<'_> {
 }
 
 impl<'a> ImageBuilder<'a> {
-    /// A builder for an image of `policy` (style name "policy", sequence 0, fingerprint
-    /// zero, no projection, no reward).
+    /// A builder for an image of `policy` (style name "policy", security counter 0,
+    /// version 0.0.0+0, fingerprint zero, no projection, no reward).
     pub const fn new(policy: &'a PackedPolicy) -> ImageBuilder<'a> {
         ImageBuilder {
             policy,
             style: "policy",
             sequence: 0,
+            version: ImageVersion::new(0, 0, 0, 0),
             fingerprint: [0; FINGERPRINT_LEN],
             projection: None,
             reward: None,
@@ -138,9 +144,16 @@ impl<'a> ImageBuilder<'a> {
         self
     }
 
-    /// Set the sequence number.
-    pub const fn sequence(mut self, sequence: u64) -> ImageBuilder<'a> {
+    /// Set the sequence number: the security counter (MCUboot's SEC_CNT TLV, protected
+    /// by the signature), which orders images for boot and anti-rollback.
+    pub const fn sequence(mut self, sequence: u32) -> ImageBuilder<'a> {
         self.sequence = sequence;
+        self
+    }
+
+    /// Set the image version of the MCUboot header (shown by `imgtool dumpinfo` and SMP).
+    pub const fn version(mut self, version: ImageVersion) -> ImageBuilder<'a> {
+        self.version = version;
         self
     }
 
@@ -188,21 +201,27 @@ impl<'a> ImageBuilder<'a> {
                 return Err(BuildError::QuantizedValue);
             }
         }
-        let len = HEADER_LEN
+        let payload_len = PAYLOAD_HEADER_LEN
             .saturating_add(POLICY_LEN)
             .saturating_add(projection.map_or(0, |p| p.len))
-            .saturating_add(if self.reward.is_some() { REWARD_LEN } else { 0 })
-            .saturating_add(TRAILER_LEN);
-        Ok(Plan { projection, len })
+            .saturating_add(if self.reward.is_some() { REWARD_LEN } else { 0 });
+        Ok(Plan {
+            projection,
+            payload_len,
+            len: payload_len.saturating_add(CONTAINER_LEN),
+        })
     }
 
-    /// Write the image into `out` and sign it with `sign`, which is given the signed part
-    /// (everything before the signature) and returns the Ed25519 signature. Returns the
-    /// image's length; `out[..len]` is the image.
+    /// Write the image into `out`: the MCUboot header, the payload, the protected TLV
+    /// area (the security counter), and the TLV area with the SHA-256, `key_hash` (the
+    /// signer's [`key_hash`]) and the signature that `sign` returns for the SHA-256 (as
+    /// imgtool signs: Ed25519 of the digest). Returns the image's length; `out[..len]` is
+    /// the image.
     pub fn write(
         &self,
         out: &mut [u8],
-        sign: impl FnOnce(&[u8]) -> [u8; SIGNATURE_LEN],
+        key_hash: &[u8; HASH_LEN],
+        sign: impl FnOnce(&[u8; HASH_LEN]) -> [u8; SIGNATURE_LEN],
     ) -> Result<usize, BuildError> {
         let plan = self.plan()?;
         let len = plan.len;
@@ -211,20 +230,29 @@ impl<'a> ImageBuilder<'a> {
             .ok_or(BuildError::BufferTooSmall { needed: len })?;
         buf.fill(0);
         let mut w = Writer { buf, pos: 0 };
-        // Header.
+        // MCUboot header: no load address, no flags, the padding word 0.
+        w.put(&IMAGE_MAGIC.to_le_bytes());
+        w.put(&0u32.to_le_bytes());
+        w.put(&(HEADER_LEN as u16).to_le_bytes());
+        w.put(&(PROTECTED_TLV_LEN as u16).to_le_bytes());
+        w.put(&(plan.payload_len as u32).to_le_bytes());
+        w.put(&0u32.to_le_bytes());
+        w.put(&[self.version.major, self.version.minor]);
+        w.put(&self.version.revision.to_le_bytes());
+        w.put(&self.version.build.to_le_bytes());
+        // The payload: from here on offsets are the payload's.
+        let base = HEADER_LEN;
         let count = 1usize
             .saturating_add(usize::from(plan.projection.is_some()))
             .saturating_add(usize::from(self.reward.is_some()));
-        w.put(&MAGIC);
+        w.put_at(base, &MAGIC);
         w.put(&VERSION.to_le_bytes());
         w.put(&[count as u8, 0]);
-        w.put(&(len as u32).to_le_bytes());
         w.put(&[LANES as u8, ROAD_LANES as u8, GRIDS as u8, ACTIONS as u8]);
         w.put(&(STATES as u16).to_le_bytes());
         w.put(&(PAIRS as u16).to_le_bytes());
-        w.put(&self.sequence.to_le_bytes());
-        w.put_at(layout::STYLE, self.style.as_bytes());
-        w.put_at(layout::FINGERPRINT, &self.fingerprint);
+        w.put_at(base.saturating_add(layout::STYLE), self.style.as_bytes());
+        w.put_at(base.saturating_add(layout::FINGERPRINT), &self.fingerprint);
         let mut entries = [(0u8, 0u8, 0usize); MAX_SECTIONS];
         let mut n = 0;
         let mut add = |kind: SectionKind, encoding: u8, len: usize| {
@@ -245,16 +273,21 @@ impl<'a> ImageBuilder<'a> {
         if self.reward.is_some() {
             add(SectionKind::Reward, encoding::REWARD_INT16, REWARD_LEN);
         }
-        let mut offset = HEADER_LEN;
+        let mut offset = PAYLOAD_HEADER_LEN;
         for (i, &(kind, enc, section_len)) in entries.iter().enumerate().take(count) {
-            let at = layout::SECTION_TABLE.saturating_add(i.saturating_mul(layout::ENTRY_LEN));
+            let at = base
+                .saturating_add(layout::SECTION_TABLE)
+                .saturating_add(i.saturating_mul(layout::ENTRY_LEN));
             w.put_at(at, &[kind, enc, 0, 0]);
             w.put(&(offset as u32).to_le_bytes());
             w.put(&(section_len as u32).to_le_bytes());
             offset = offset.saturating_add(section_len);
         }
         // Sections.
-        w.put_at(HEADER_LEN, self.policy.as_bytes());
+        w.put_at(
+            base.saturating_add(PAYLOAD_HEADER_LEN),
+            self.policy.as_bytes(),
+        );
         if let (Some(p), Some(q)) = (plan.projection, &self.projection) {
             write_projection(&mut w, p, q);
         }
@@ -264,20 +297,36 @@ impl<'a> ImageBuilder<'a> {
                 w.put(&v.to_le_bytes());
             }
         }
-        // Trailer.
-        let crc_at = len.saturating_sub(TRAILER_LEN);
-        let crc = crc32(w.buf.get(..crc_at).unwrap_or(&[]));
-        w.put_at(crc_at, &crc.to_le_bytes());
-        let sig_at = len.saturating_sub(SIGNATURE_LEN);
-        let signature = sign(w.buf.get(..sig_at).unwrap_or(&[]));
-        w.put_at(sig_at, &signature);
+        // Protected TLV area: the security counter.
+        let protected_at = base.saturating_add(plan.payload_len);
+        w.put_at(protected_at, &tlv::MAGIC_PROTECTED.to_le_bytes());
+        w.put(&(PROTECTED_TLV_LEN as u16).to_le_bytes());
+        put_tlv(&mut w, TLV_SEC_CNT, &self.sequence.to_le_bytes());
+        // Hash what MCUboot hashes: header, body and protected TLVs.
+        let hashed_len = protected_at.saturating_add(PROTECTED_TLV_LEN);
+        let hash = sha256(w.buf.get(..hashed_len).unwrap_or(&[]));
+        let signature = sign(&hash);
+        // TLV area, in imgtool's order.
+        w.put_at(hashed_len, &tlv::MAGIC_UNPROTECTED.to_le_bytes());
+        w.put(&(TLV_LEN as u16).to_le_bytes());
+        put_tlv(&mut w, TLV_SHA256, &hash);
+        put_tlv(&mut w, TLV_KEYHASH, key_hash);
+        put_tlv(&mut w, TLV_ED25519, &signature);
         Ok(len)
     }
 
     /// Write the image into `out`, signed with `key`. Returns the image's length.
     pub fn write_signed(&self, out: &mut [u8], key: &SigningKey) -> Result<usize, BuildError> {
-        self.write(out, |message| key.sign(message).to_bytes())
+        let hash = key_hash(&key.verifying_key());
+        self.write(out, &hash, |digest| key.sign(digest).to_bytes())
     }
+}
+
+/// One TLV entry: kind, length, value.
+fn put_tlv(w: &mut Writer<'_>, kind: u16, value: &[u8]) {
+    w.put(&kind.to_le_bytes());
+    w.put(&(value.len() as u16).to_le_bytes());
+    w.put(value);
 }
 
 fn plan_projection(q: &QuantizedProjection<'_>) -> Result<ProjectionPlan, BuildError> {

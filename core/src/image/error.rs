@@ -4,7 +4,10 @@
 
 use core::fmt;
 
-use super::{MAX_IMAGE_LEN, POLICY_IMAGE_LEN, SectionKind, VERSION};
+use super::{
+    MAX_IMAGE_LEN, MAX_PAYLOAD_LEN, MIN_PAYLOAD_LEN, POLICY_IMAGE_LEN, SectionKind, TLV_ED25519,
+    TLV_KEYHASH, TLV_SEC_CNT, TLV_SHA256, VERSION,
+};
 use crate::highway::{ACTIONS, GRIDS, LANES, PAIRS, ROAD_LANES, STATES};
 use crate::projection::MAX_FEATURES;
 
@@ -28,9 +31,56 @@ pub enum ImageError {
     TooShort,
     /// More bytes than the largest image ([`MAX_IMAGE_LEN`]).
     TooLong,
-    /// The first four bytes are not [`MAGIC`](super::MAGIC): not an image.
+    /// The first four bytes are not MCUboot's image magic: not an MCUboot image.
     Magic,
-    /// A format version this code does not read.
+    /// The MCUboot header size is below the header's 32 bytes.
+    HeaderSize {
+        /// The size found.
+        found: u16,
+    },
+    /// The image has a load address (a RAM-load image): hwirl images are not loaded.
+    LoadAddress,
+    /// The MCUboot header has flags set (encrypted, compressed, RAM-load, non-bootable,
+    /// ...): hwirl images have none.
+    Flags {
+        /// The flags found.
+        flags: u32,
+    },
+    /// The body size is outside what a hwirl payload can be.
+    BodySize {
+        /// The size found.
+        found: u32,
+    },
+    /// A TLV area is malformed: wrong magic, a total size that does not match the
+    /// header's protected size, or an entry that runs past its area.
+    TlvArea,
+    /// The TLV area ends elsewhere than the bytes do (a truncated file or trailing bytes).
+    Length {
+        /// Where the image's TLV area says it ends.
+        declared: u32,
+    },
+    /// A TLV of an unknown kind, in the wrong area, of the wrong length, or repeated.
+    Tlv {
+        /// The TLV's kind.
+        kind: u16,
+    },
+    /// A required TLV is missing (SHA256, KEYHASH, ED25519; SEC_CNT: sign with
+    /// `imgtool sign --security-counter N`).
+    MissingTlv {
+        /// The missing TLV's kind.
+        kind: u16,
+    },
+    /// The SHA-256 of header, body and protected TLVs differs from the SHA256 TLV: the
+    /// image is damaged.
+    Hash,
+    /// The key hash names another key: the image was signed for another firmware.
+    KeyHash,
+    /// The Ed25519 signature does not verify against the public key (the image was
+    /// changed after signing, or signed by another key with a forged key hash).
+    Signature,
+    /// The MCUboot image's body is not a hwirl payload (wrong payload magic).
+    PayloadMagic,
+    /// A payload format version this code does not read.
     Version {
         /// The version found.
         found: u16,
@@ -38,18 +88,12 @@ pub enum ImageError {
     /// The image was made for another MDP (lanes, road lanes, grids, actions, states or
     /// pairs differ from this crate's highway).
     Shape,
-    /// The image length in the header differs from the number of bytes (a truncated file
-    /// or trailing bytes).
-    Length {
-        /// The length the header declares.
-        declared: u32,
-    },
     /// The section table is malformed: a section count outside `1..=3`, an unknown kind
     /// or encoding, kinds not strictly increasing from the required policy section, or a
     /// non-zero reserved byte or unused entry.
     SectionTable,
-    /// A section is not where it must be (sections follow the header back to back and end
-    /// at the CRC) or its length is not the one its kind and contents require.
+    /// A section is not where it must be (sections follow the payload header back to back
+    /// and end where the payload ends) or its length is not the one its kind and contents require.
     SectionBounds {
         /// The section's kind byte.
         kind: u8,
@@ -63,11 +107,6 @@ pub enum ImageError {
     /// bytes, a dense count other than 25000, or sparse storage that is not smaller than
     /// dense.
     ProjectionLayout,
-    /// The CRC-32 does not match: the image is damaged.
-    Crc,
-    /// The Ed25519 signature does not verify against the public key (wrong key, or the
-    /// image was changed after signing).
-    Signature,
     /// The style name is not 1..=16 printable ASCII characters padded with NULs.
     StyleName,
     /// A policy group encodes an action outside `0..5`.
@@ -111,23 +150,68 @@ impl fmt::Display for ImageError {
                 f,
                 "too long to be an image (an image has at most {MAX_IMAGE_LEN} bytes)"
             ),
-            ImageError::Magic => write!(f, "not a hwirl image (wrong magic bytes)"),
+            ImageError::Magic => write!(f, "not an MCUboot image (wrong magic bytes)"),
+            ImageError::HeaderSize { found } => {
+                write!(f, "MCUboot header size {found} is below 32 bytes")
+            }
+            ImageError::LoadAddress => write!(
+                f,
+                "image has a load address (RAM-load images are not supported)"
+            ),
+            ImageError::Flags { flags } => write!(
+                f,
+                "unsupported MCUboot image flags {flags:#x} (encrypted, compressed, RAM-load \
+                 or non-bootable images are not hwirl images)"
+            ),
+            ImageError::BodySize { found } => write!(
+                f,
+                "image body of {found} bytes cannot be a hwirl payload ({MIN_PAYLOAD_LEN}..={MAX_PAYLOAD_LEN})"
+            ),
+            ImageError::TlvArea => write!(f, "malformed MCUboot TLV area"),
+            ImageError::Length { declared } => write!(
+                f,
+                "the TLV area ends at byte {declared} but the image has a different length \
+                 (truncated or trailing bytes)"
+            ),
+            ImageError::Tlv { kind } => write!(
+                f,
+                "unsupported, misplaced, repeated or wrong-sized TLV {kind:#04x} ({})",
+                tlv_name(kind)
+            ),
+            ImageError::MissingTlv { kind } => write!(
+                f,
+                "image has no {} TLV ({kind:#04x}){}",
+                tlv_name(kind),
+                if kind == TLV_SEC_CNT {
+                    " (sign with imgtool sign --security-counter N)"
+                } else {
+                    ""
+                }
+            ),
+            ImageError::Hash => write!(f, "SHA-256 mismatch: the image is damaged"),
+            ImageError::KeyHash => write!(
+                f,
+                "image is signed for another key (its key hash differs from this public key's)"
+            ),
+            ImageError::Signature => write!(
+                f,
+                "signature does not verify with this public key (wrong key or modified image)"
+            ),
+            ImageError::PayloadMagic => {
+                write!(
+                    f,
+                    "the MCUboot image does not carry a hwirl payload (wrong payload magic)"
+                )
+            }
             ImageError::Version { found } => write!(
                 f,
-                "unsupported image format version {found} (this build reads version {VERSION})"
+                "unsupported payload format version {found} (this build reads version {VERSION})"
             ),
             ImageError::Shape => write!(
                 f,
                 "image is for another MDP shape (expected {LANES} lanes, {ROAD_LANES} road \
                  lanes, {GRIDS} grids, {ACTIONS} actions, {STATES} states, {PAIRS} pairs)"
             ),
-            ImageError::Length { declared } => {
-                write!(
-                    f,
-                    "header declares {declared} bytes but the image has a different length \
-                     (truncated or trailing bytes)"
-                )
-            }
             ImageError::SectionTable => write!(f, "malformed section table"),
             ImageError::SectionBounds { kind } => write!(
                 f,
@@ -139,11 +223,6 @@ impl fmt::Display for ImageError {
                 "projection has {d} features (expected 1..={MAX_FEATURES})"
             ),
             ImageError::ProjectionLayout => write!(f, "inconsistent projection section layout"),
-            ImageError::Crc => write!(f, "CRC mismatch: the image is damaged"),
-            ImageError::Signature => write!(
-                f,
-                "signature does not verify with this public key (wrong key or modified image)"
-            ),
             ImageError::StyleName => {
                 write!(f, "style name is not 1..=16 printable ASCII characters")
             }
@@ -171,6 +250,17 @@ impl fmt::Display for ImageError {
             ),
             ImageError::RewardScale => write!(f, "reward scale is not finite and positive"),
         }
+    }
+}
+
+/// imgtool's name of a TLV kind.
+fn tlv_name(kind: u16) -> &'static str {
+    match kind {
+        TLV_KEYHASH => "KEYHASH",
+        TLV_SHA256 => "SHA256",
+        TLV_ED25519 => "ED25519",
+        TLV_SEC_CNT => "SEC_CNT",
+        _ => "unknown",
     }
 }
 

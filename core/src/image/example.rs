@@ -1,8 +1,8 @@
 //! The example image of `core/IMAGE.md` and the public test key that signs it.
 
 use super::{
-    BuildError, Codes, FINGERPRINT_LEN, HEADER_LEN, ImageBuilder, PublicKey, QuantizedProjection,
-    SigningKey, TRAILER_LEN, projection_len,
+    BuildError, CONTAINER_LEN, Codes, FINGERPRINT_LEN, ImageBuilder, ImageVersion,
+    PAYLOAD_HEADER_LEN, PublicKey, QuantizedProjection, SigningKey, projection_len,
 };
 use crate::table::{POLICY_LEN, PackedPolicy};
 
@@ -17,7 +17,8 @@ pub const EXAMPLE_SECRET_KEY: [u8; 32] = [
 pub fn example_public_key() -> PublicKey {
     SigningKey::from_bytes(&EXAMPLE_SECRET_KEY).verifying_key()
 }
-/// The example image of `core/IMAGE.md`: the LM3 policy, style "LM3", sequence 1, a
+/// The example image of `core/IMAGE.md`: the LM3 policy, style "LM3", version 1.2.3+4,
+/// security counter 1, a
 /// fingerprint of bytes 0..32, and a sparse two-feature projection with importance rating
 /// on three pairs; signed with [`EXAMPLE_SECRET_KEY`]. Returns its length
 /// ([`EXAMPLE_IMAGE_LEN`]).
@@ -43,6 +44,7 @@ pub fn write_example_image(out: &mut [u8]) -> Result<usize, BuildError> {
     ImageBuilder::new(&policy)
         .style("LM3")
         .sequence(1)
+        .version(ImageVersion::new(1, 2, 3, 4))
         .fingerprint(fingerprint)
         .projection(projection)
         .write_signed(out, &SigningKey::from_bytes(&EXAMPLE_SECRET_KEY))
@@ -50,4 +52,4 @@ pub fn write_example_image(out: &mut [u8]) -> Result<usize, BuildError> {
 
 /// Size of the example image of `core/IMAGE.md`.
 pub const EXAMPLE_IMAGE_LEN: usize =
-    HEADER_LEN + POLICY_LEN + projection_len(2, true, true, 3) + TRAILER_LEN;
+    CONTAINER_LEN + PAYLOAD_HEADER_LEN + POLICY_LEN + projection_len(2, true, true, 3);

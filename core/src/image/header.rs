@@ -1,37 +1,46 @@
-//! The header and the section table: the first validation stages ([`Header::read`]),
-//! which check length and magic, version, MDP shape, the declared length, the section
-//! table and the section bounds, but not the CRC, the signature or the contents.
+//! The MCUboot container: the first validation stages ([`Header::read`]), which check
+//! the length, MCUboot's header fields and both TLV areas, but not the hash, the key,
+//! the signature or the hwirl payload inside.
 
-use super::layout::{self, array, encoding, u8_at, u16_at, u32_at};
+use super::layout::{array, mcuboot, tlv, u8_at, u16_at, u32_at};
 use super::{
-    FINGERPRINT_LEN, HEADER_LEN, ImageError, MAGIC, MAX_IMAGE_LEN, MAX_SECTIONS, POLICY_IMAGE_LEN,
-    PROJECTION_FIXED_LEN, ProjectionLayout, REWARD_LEN, STYLE_NAME_LEN, Section, SectionKind,
-    TRAILER_LEN, VERSION, projection_len, sparse_is_smaller,
+    HASH_LEN, HEADER_LEN, IMAGE_MAGIC, ImageError, ImageVersion, MAX_IMAGE_LEN, MAX_PAYLOAD_LEN,
+    MIN_PAYLOAD_LEN, POLICY_IMAGE_LEN, SIGNATURE_LEN, TLV_ED25519, TLV_KEYHASH, TLV_SEC_CNT,
+    TLV_SHA256,
 };
-use crate::highway::{ACTIONS, GRIDS, LANES, PAIRS, ROAD_LANES, STATES};
-use crate::projection::MAX_FEATURES;
-use crate::table::POLICY_LEN;
 
-/// The checked header of an image: the first validation stages (length and magic,
-/// version, shape, section table and bounds), without CRC, signature or contents.
+/// The checked MCUboot container of an image: header fields and TLVs, read but not yet
+/// checked against each other (hash, key hash, signature) or the payload.
 ///
-/// [`ValidImage::validate`](super::ValidImage::validate) starts with [`Header::read`]; tools use it alone to show the
-/// header of an image that fails a later check.
+/// [`ValidImage::validate`](super::ValidImage::validate) starts with [`Header::read`];
+/// tools use it alone to show what an image that fails a later check declares.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Header {
-    version: u16,
+    header_len: u16,
+    body_len: u32,
+    protected_tlv_len: u16,
     image_len: u32,
-    pub(super) sequence: u64,
-    style: [u8; STYLE_NAME_LEN],
-    pub(super) fingerprint: [u8; FINGERPRINT_LEN],
-    sections: [Option<Section>; MAX_SECTIONS],
-    pub(super) projection: Option<ProjectionLayout>,
+    version: ImageVersion,
+    security_counter: u32,
+    hash: [u8; HASH_LEN],
+    key_hash: [u8; HASH_LEN],
+    signature: [u8; SIGNATURE_LEN],
+}
+
+/// The TLVs found in both areas (each at most once).
+#[derive(Default)]
+struct Tlvs {
+    security_counter: Option<u32>,
+    hash: Option<[u8; HASH_LEN]>,
+    key_hash: Option<[u8; HASH_LEN]>,
+    signature: Option<[u8; SIGNATURE_LEN]>,
 }
 
 impl Header {
-    /// Read and check the header of `bytes`: length and magic, version, shape, then the
-    /// declared length, the section table and the section bounds (stopping at the first
-    /// failure).
+    /// Read and check the container of `bytes`, stopping at the first failure: length
+    /// and magic, header size, load address and flags, the body's size, both TLV areas
+    /// (magic and total size; the last ends where the bytes end), each TLV (known kind,
+    /// its length, in its area, once), and that the required TLVs are there.
     pub fn read(bytes: &[u8]) -> Result<Header, ImageError> {
         // 1. Length and magic.
         if bytes.len() < POLICY_IMAGE_LEN {
@@ -40,211 +49,183 @@ impl Header {
         if bytes.len() > MAX_IMAGE_LEN {
             return Err(ImageError::TooLong);
         }
-        if array::<4>(bytes, layout::MAGIC) != MAGIC {
+        if u32_at(bytes, mcuboot::MAGIC) != IMAGE_MAGIC {
             return Err(ImageError::Magic);
         }
-        // 2. Version: it fixes the layout of everything after it.
-        let version = u16_at(bytes, layout::VERSION);
-        if version != VERSION {
-            return Err(ImageError::Version { found: version });
+        // 2. Header fields: what MCUboot would do with the image that hwirl cannot.
+        let header_len = u16_at(bytes, mcuboot::HDR_SIZE);
+        if usize::from(header_len) < HEADER_LEN {
+            return Err(ImageError::HeaderSize { found: header_len });
         }
-        // 3. Shape.
-        let shape_ok = usize::from(u8_at(bytes, layout::LANES)) == LANES
-            && usize::from(u8_at(bytes, layout::ROAD_LANES)) == ROAD_LANES
-            && usize::from(u8_at(bytes, layout::GRIDS)) == GRIDS
-            && usize::from(u8_at(bytes, layout::ACTIONS)) == ACTIONS
-            && usize::from(u16_at(bytes, layout::STATES)) == STATES
-            && usize::from(u16_at(bytes, layout::PAIRS)) == PAIRS;
-        if !shape_ok {
-            return Err(ImageError::Shape);
+        if u32_at(bytes, mcuboot::LOAD_ADDR) != 0 {
+            return Err(ImageError::LoadAddress);
         }
-        // 4. Declared length, section table, bounds.
-        let image_len = u32_at(bytes, layout::IMAGE_LEN);
-        if usize::try_from(image_len).ok() != Some(bytes.len()) {
+        let flags = u32_at(bytes, mcuboot::FLAGS);
+        if flags != 0 {
+            return Err(ImageError::Flags { flags });
+        }
+        let body_len = u32_at(bytes, mcuboot::IMG_SIZE);
+        let body = body_len as usize;
+        if !(MIN_PAYLOAD_LEN..=MAX_PAYLOAD_LEN).contains(&body) {
+            return Err(ImageError::BodySize { found: body_len });
+        }
+        // 3. TLV areas: the protected one (if its size is not 0), then the other, which
+        // ends where the image ends.
+        let protected_tlv_len = u16_at(bytes, mcuboot::PROTECT_TLV_SIZE);
+        let protected_at = usize::from(header_len).saturating_add(body);
+        let mut tlvs = Tlvs::default();
+        if protected_tlv_len != 0 {
+            let area = area(bytes, protected_at, tlv::MAGIC_PROTECTED)?;
+            if area.len() != usize::from(protected_tlv_len) {
+                return Err(ImageError::TlvArea);
+            }
+            read_tlvs(area, true, &mut tlvs)?;
+        }
+        let tlv_at = protected_at.saturating_add(usize::from(protected_tlv_len));
+        let unprotected = area(bytes, tlv_at, tlv::MAGIC_UNPROTECTED)?;
+        let end = tlv_at.saturating_add(unprotected.len());
+        if end != bytes.len() {
             return Err(ImageError::Length {
-                declared: image_len,
+                declared: u32::try_from(end).unwrap_or(u32::MAX),
             });
         }
-        let (sections, projection) = read_sections(bytes)?;
+        read_tlvs(unprotected, false, &mut tlvs)?;
+        let missing = |kind: u16| ImageError::MissingTlv { kind };
         Ok(Header {
-            version,
-            image_len,
-            sequence: u64::from_le_bytes(array(bytes, layout::SEQUENCE)),
-            style: array(bytes, layout::STYLE),
-            fingerprint: array(bytes, layout::FINGERPRINT),
-            sections,
-            projection,
+            header_len,
+            body_len,
+            protected_tlv_len,
+            image_len: u32::try_from(bytes.len()).unwrap_or(u32::MAX),
+            version: ImageVersion {
+                major: u8_at(bytes, mcuboot::VERSION_MAJOR),
+                minor: u8_at(bytes, mcuboot::VERSION_MINOR),
+                revision: u16_at(bytes, mcuboot::VERSION_REVISION),
+                build: u32_at(bytes, mcuboot::VERSION_BUILD),
+            },
+            hash: tlvs.hash.ok_or(missing(TLV_SHA256))?,
+            key_hash: tlvs.key_hash.ok_or(missing(TLV_KEYHASH))?,
+            signature: tlvs.signature.ok_or(missing(TLV_ED25519))?,
+            security_counter: tlvs.security_counter.ok_or(missing(TLV_SEC_CNT))?,
         })
     }
 
-    /// The format version.
-    pub const fn version(&self) -> u16 {
+    /// The image version (`imgtool sign --version`).
+    pub const fn version(&self) -> ImageVersion {
         self.version
     }
 
-    /// The image length in bytes, trailer included.
+    /// The security counter (the protected SEC_CNT TLV): the firmware refuses an update
+    /// whose counter is not above the running image's.
+    pub const fn security_counter(&self) -> u32 {
+        self.security_counter
+    }
+
+    /// The security counter as the firmware's boot sequence number: the firmware boots
+    /// the valid image with the highest.
+    pub const fn sequence(&self) -> u64 {
+        self.security_counter as u64
+    }
+
+    /// The SHA-256 the image declares (its SHA256 TLV; [`ValidImage`](super::ValidImage)
+    /// has checked it).
+    pub const fn hash(&self) -> &[u8; HASH_LEN] {
+        &self.hash
+    }
+
+    /// The key hash the image declares: SHA-256 of the signer's public key DER.
+    pub const fn key_hash(&self) -> &[u8; HASH_LEN] {
+        &self.key_hash
+    }
+
+    /// The Ed25519 signature of the hash.
+    pub const fn signature(&self) -> &[u8; SIGNATURE_LEN] {
+        &self.signature
+    }
+
+    /// The MCUboot header's size (where the body starts).
+    pub const fn header_len(&self) -> u16 {
+        self.header_len
+    }
+
+    /// The body's size: the hwirl payload.
+    pub const fn body_len(&self) -> u32 {
+        self.body_len
+    }
+
+    /// The protected TLV area's size, its info header included.
+    pub const fn protected_tlv_len(&self) -> u16 {
+        self.protected_tlv_len
+    }
+
+    /// The image length in bytes, both TLV areas included.
     pub const fn image_len(&self) -> u32 {
         self.image_len
     }
 
-    /// The sequence number: the firmware boots the valid image with the highest.
-    pub const fn sequence(&self) -> u64 {
-        self.sequence
+    /// How many bytes from the start the SHA-256 covers: header, body, protected TLVs.
+    pub const fn hashed_len(&self) -> usize {
+        (self.header_len as usize)
+            .saturating_add(self.body_len as usize)
+            .saturating_add(self.protected_tlv_len as usize)
     }
 
-    /// The raw style name field (not yet checked to be ASCII).
-    pub const fn style_bytes(&self) -> &[u8; STYLE_NAME_LEN] {
-        &self.style
-    }
-
-    /// The training fingerprint.
-    pub const fn fingerprint(&self) -> &[u8; FINGERPRINT_LEN] {
-        &self.fingerprint
-    }
-
-    /// The sections in image order.
-    pub fn sections(&self) -> impl Iterator<Item = Section> + '_ {
-        self.sections.iter().flatten().copied()
-    }
-
-    /// The section of `kind`, if the image has one.
-    pub fn section(&self, kind: SectionKind) -> Option<Section> {
-        self.sections().find(|s| s.kind == kind)
-    }
-
-    /// The projection's fixed part, if the image has a projection.
-    pub const fn projection(&self) -> Option<ProjectionLayout> {
-        self.projection
+    /// The payload's bytes within `image` (empty if `image` is not the one read).
+    pub fn payload<'a>(&self, image: &'a [u8]) -> &'a [u8] {
+        let start = usize::from(self.header_len);
+        image
+            .get(start..start.saturating_add(self.body_len as usize))
+            .unwrap_or(&[])
     }
 }
 
-type SectionTable = ([Option<Section>; MAX_SECTIONS], Option<ProjectionLayout>);
-
-/// Parse the section table and check that the sections tile the image between header and
-/// trailer, each with the length its kind requires.
-fn read_sections(bytes: &[u8]) -> Result<SectionTable, ImageError> {
-    let count = usize::from(u8_at(bytes, layout::SECTION_COUNT));
-    if !(1..=MAX_SECTIONS).contains(&count) || u8_at(bytes, layout::RESERVED) != 0 {
-        return Err(ImageError::SectionTable);
-    }
-    let entry = |i: usize| -> [u8; layout::ENTRY_LEN] {
-        array(
-            bytes,
-            layout::SECTION_TABLE.saturating_add(i.saturating_mul(layout::ENTRY_LEN)),
-        )
-    };
-    // Table structure first, then bounds, so a bad table is reported as such.
-    let mut previous = 0u8;
-    for i in 0..MAX_SECTIONS {
-        let e = entry(i);
-        if i >= count {
-            if e != [0; layout::ENTRY_LEN] {
-                return Err(ImageError::SectionTable);
-            }
-            continue;
-        }
-        let kind_byte = u8_at(&e, layout::ENTRY_KIND);
-        let Some(kind) = SectionKind::from_byte(kind_byte) else {
-            return Err(ImageError::SectionTable);
-        };
-        let first_is_policy = i != 0 || kind == SectionKind::Policy;
-        let encoding_known = match kind {
-            SectionKind::Policy => u8_at(&e, layout::ENTRY_ENCODING) == encoding::POLICY_BASE5,
-            SectionKind::Projection => matches!(
-                u8_at(&e, layout::ENTRY_ENCODING),
-                encoding::PROJECTION_DENSE | encoding::PROJECTION_SPARSE
-            ),
-            SectionKind::Reward => u8_at(&e, layout::ENTRY_ENCODING) == encoding::REWARD_INT16,
-        };
-        if kind_byte <= previous
-            || !first_is_policy
-            || !encoding_known
-            || u16_at(&e, layout::ENTRY_RESERVED) != 0
-        {
-            return Err(ImageError::SectionTable);
-        }
-        previous = kind_byte;
-    }
-    let body_end = bytes.len().saturating_sub(TRAILER_LEN);
-    let mut sections = [None; MAX_SECTIONS];
-    let mut projection = None;
-    let mut expected = HEADER_LEN;
-    for (i, slot) in sections.iter_mut().enumerate().take(count) {
-        let e = entry(i);
-        let kind_byte = u8_at(&e, layout::ENTRY_KIND);
-        let kind = SectionKind::from_byte(kind_byte).unwrap_or(SectionKind::Policy);
-        let encoding = u8_at(&e, layout::ENTRY_ENCODING);
-        let offset = u32_at(&e, layout::ENTRY_OFFSET);
-        let len = u32_at(&e, layout::ENTRY_LENGTH);
-        let out_of_bounds = ImageError::SectionBounds { kind: kind_byte };
-        let start = offset as usize;
-        let end = start.saturating_add(len as usize);
-        if start != expected || end > body_end {
-            return Err(out_of_bounds);
-        }
-        let required = match kind {
-            SectionKind::Policy => POLICY_LEN,
-            SectionKind::Reward => REWARD_LEN,
-            SectionKind::Projection => {
-                let body = bytes.get(start..end).unwrap_or(&[]);
-                if body.len() < PROJECTION_FIXED_LEN {
-                    return Err(out_of_bounds);
-                }
-                let p = read_projection_layout(body, encoding)?;
-                projection = Some(p);
-                projection_len(
-                    usize::from(p.d),
-                    p.importance,
-                    p.sparse,
-                    p.stored_pairs as usize,
-                )
-            }
-        };
-        if len as usize != required {
-            return Err(out_of_bounds);
-        }
-        *slot = Some(Section {
-            kind,
-            encoding,
-            offset,
-            len,
-        });
-        expected = end;
-    }
-    if expected != body_end {
-        let last = sections
-            .iter()
-            .flatten()
-            .last()
-            .map_or(0, |s| s.kind.byte());
-        return Err(ImageError::SectionBounds { kind: last });
-    }
-    Ok((sections, projection))
-}
-
-fn read_projection_layout(body: &[u8], encoding: u8) -> Result<ProjectionLayout, ImageError> {
-    let d = u8_at(body, layout::PROJ_D);
-    if d == 0 || usize::from(d) > MAX_FEATURES {
-        return Err(ImageError::FeatureCount { d });
-    }
-    let flags = u8_at(body, layout::PROJ_FLAGS);
-    let sparse = encoding == encoding::PROJECTION_SPARSE;
-    let stored_pairs = u32_at(body, layout::PROJ_COUNT);
-    let count_ok = if sparse {
-        sparse_is_smaller(usize::from(d), stored_pairs as usize)
-    } else {
-        stored_pairs as usize == PAIRS
-    };
-    if flags & !layout::FLAG_IMPORTANCE != 0
-        || u16_at(body, layout::PROJ_RESERVED) != 0
-        || !count_ok
+/// The TLV area at `at` with `magic`: its bytes, info header included.
+fn area(bytes: &[u8], at: usize, magic: u16) -> Result<&[u8], ImageError> {
+    let total = usize::from(u16_at(bytes, at.saturating_add(tlv::INFO_TOTAL)));
+    if at.saturating_add(tlv::INFO_LEN) > bytes.len()
+        || u16_at(bytes, at.saturating_add(tlv::INFO_MAGIC)) != magic
+        || total < tlv::INFO_LEN
     {
-        return Err(ImageError::ProjectionLayout);
+        return Err(ImageError::TlvArea);
     }
-    Ok(ProjectionLayout {
-        d,
-        importance: flags & layout::FLAG_IMPORTANCE != 0,
-        sparse,
-        stored_pairs,
-    })
+    bytes
+        .get(at..at.saturating_add(total))
+        .ok_or(ImageError::TlvArea)
+}
+
+/// Read the entries of one TLV area into `found`.
+fn read_tlvs(area: &[u8], protected: bool, found: &mut Tlvs) -> Result<(), ImageError> {
+    let mut at = tlv::INFO_LEN;
+    while at < area.len() {
+        let kind = u16_at(area, at.saturating_add(tlv::ENTRY_KIND));
+        let len = usize::from(u16_at(area, at.saturating_add(tlv::ENTRY_LEN_FIELD)));
+        let value_at = at.saturating_add(tlv::ENTRY_HEADER_LEN);
+        let next = value_at.saturating_add(len);
+        if next > area.len() {
+            return Err(ImageError::TlvArea);
+        }
+        let value = area.get(value_at..next).unwrap_or(&[]);
+        let bad = ImageError::Tlv { kind };
+        // Each known kind in its own area, with its own length, once.
+        let fresh = match (kind, protected, len) {
+            (TLV_SEC_CNT, true, 4) => replace(&mut found.security_counter, u32_at(value, 0)),
+            (TLV_SHA256, false, HASH_LEN) => replace(&mut found.hash, array(value, 0)),
+            (TLV_KEYHASH, false, HASH_LEN) => replace(&mut found.key_hash, array(value, 0)),
+            (TLV_ED25519, false, SIGNATURE_LEN) => replace(&mut found.signature, array(value, 0)),
+            _ => false,
+        };
+        if !fresh {
+            return Err(bad);
+        }
+        at = next;
+    }
+    Ok(())
+}
+
+/// Set `slot` to `value` if it was empty; whether it was.
+fn replace<T>(slot: &mut Option<T>, value: T) -> bool {
+    if slot.is_some() {
+        return false;
+    }
+    *slot = Some(value);
+    true
 }

@@ -1,21 +1,53 @@
-//! Byte offsets of the format: the one place they live (see `core/IMAGE.md`), the section
-//! encodings, and the little-endian field readers used with them. Private to `image`.
+//! Byte offsets of the format: the one place they live (see `core/IMAGE.md`), the TLV
+//! kinds, the section encodings, and the little-endian field readers used with them.
+//! Private to `image`.
 
+/// MCUboot's image header (`struct image_header` in bootutil), from the image's start.
+pub mod mcuboot {
+    pub const MAGIC: usize = 0;
+    pub const LOAD_ADDR: usize = 4;
+    pub const HDR_SIZE: usize = 8;
+    pub const PROTECT_TLV_SIZE: usize = 10;
+    pub const IMG_SIZE: usize = 12;
+    pub const FLAGS: usize = 16;
+    pub const VERSION_MAJOR: usize = 20;
+    pub const VERSION_MINOR: usize = 21;
+    pub const VERSION_REVISION: usize = 22;
+    pub const VERSION_BUILD: usize = 24;
+    pub const PAD: usize = 28;
+    /// Size of the fields (what imgtool calls `IMAGE_HEADER_SIZE`).
+    pub const LEN: usize = 32;
+}
+
+/// TLV areas: an info header (magic, total size including itself), then entries of a
+/// 4-byte header (kind, length) and the value.
+pub mod tlv {
+    pub const INFO_MAGIC: usize = 0;
+    pub const INFO_TOTAL: usize = 2;
+    pub const INFO_LEN: usize = 4;
+    pub const ENTRY_KIND: usize = 0;
+    pub const ENTRY_LEN_FIELD: usize = 2;
+    pub const ENTRY_HEADER_LEN: usize = 4;
+    /// Magic of the unprotected TLV area (`IMAGE_TLV_INFO_MAGIC`).
+    pub const MAGIC_UNPROTECTED: u16 = 0x6907;
+    /// Magic of the protected TLV area (`IMAGE_TLV_PROT_INFO_MAGIC`).
+    pub const MAGIC_PROTECTED: u16 = 0x6908;
+}
+
+/// The hwirl payload's header (the MCUboot image body), from the payload's start.
 pub const MAGIC: usize = 0;
 pub const VERSION: usize = 4;
 pub const SECTION_COUNT: usize = 6;
 pub const RESERVED: usize = 7;
-pub const IMAGE_LEN: usize = 8;
-pub const LANES: usize = 12;
-pub const ROAD_LANES: usize = 13;
-pub const GRIDS: usize = 14;
-pub const ACTIONS: usize = 15;
-pub const STATES: usize = 16;
-pub const PAIRS: usize = 18;
-pub const SEQUENCE: usize = 20;
-pub const STYLE: usize = 28;
-pub const FINGERPRINT: usize = 44;
-pub const SECTION_TABLE: usize = 76;
+pub const LANES: usize = 8;
+pub const ROAD_LANES: usize = 9;
+pub const GRIDS: usize = 10;
+pub const ACTIONS: usize = 11;
+pub const STATES: usize = 12;
+pub const PAIRS: usize = 14;
+pub const STYLE: usize = 16;
+pub const FINGERPRINT: usize = 32;
+pub const SECTION_TABLE: usize = 64;
 pub const ENTRY_LEN: usize = 12;
 // Within a section table entry.
 pub const ENTRY_KIND: usize = 0;
@@ -36,7 +68,10 @@ pub const FLAG_IMPORTANCE: u8 = 1;
 pub const REWARD_SCALE: usize = 0;
 pub const REWARD_VALUES: usize = 4;
 
-const _: () = assert!(SECTION_TABLE + super::MAX_SECTIONS * ENTRY_LEN == super::HEADER_LEN);
+const _: () = {
+    assert!(SECTION_TABLE + super::MAX_SECTIONS * ENTRY_LEN == super::PAYLOAD_HEADER_LEN);
+    assert!(mcuboot::PAD + 4 == mcuboot::LEN && mcuboot::LEN == super::HEADER_LEN);
+};
 
 /// Section encodings (the entry's encoding byte).
 pub mod encoding {

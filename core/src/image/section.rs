@@ -59,7 +59,7 @@ impl Section {
         self.encoding
     }
 
-    /// Offset of the section's first byte from the start of the image.
+    /// Offset of the section's first byte from the start of the payload (the MCUboot body).
     pub const fn offset(&self) -> u32 {
         self.offset
     }
@@ -74,16 +74,16 @@ impl Section {
         self.len == 0
     }
 
-    /// The section's bytes within `image` (empty if out of range: never, once checked).
-    pub(super) fn bytes<'a>(&self, image: &'a [u8]) -> &'a [u8] {
+    /// The section's bytes within `payload` (empty if out of range: never, once checked).
+    pub(super) fn bytes<'a>(&self, payload: &'a [u8]) -> &'a [u8] {
         let start = self.offset as usize;
-        image
+        payload
             .get(start..start.saturating_add(self.len as usize))
             .unwrap_or(&[])
     }
 }
 
-/// The fixed part of a projection section, as read by [`Header::read`](super::Header::read).
+/// The fixed part of a projection section, as read by [`PayloadHeader::read`](super::PayloadHeader::read).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct ProjectionLayout {
     /// Number of abstract features, `1..=16`.

@@ -40,14 +40,43 @@ fn validate(bytes: &[u8]) -> Result<ValidImage<'_>, ImageError> {
     ValidImage::validate(bytes, &example_public_key())
 }
 
-/// Recompute the CRC and the signature after an edit, so that checks after them are
-/// reached.
+/// Where the hash ends (the unprotected TLV area starts) in a well-formed container.
+fn hashed_len(bytes: &[u8]) -> usize {
+    let u16_at = |at: usize| usize::from(u16::from_le_bytes([bytes[at], bytes[at + 1]]));
+    let img_size = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    u16_at(8) + img_size + u16_at(10)
+}
+
+/// Recompute the SHA-256 and the signature after an edit (of a container hwirl wrote:
+/// the TLVs in its order), so that checks after them are reached.
 fn reseal(bytes: &mut [u8]) {
-    let n = bytes.len();
-    let crc = crc32(&bytes[..n - TRAILER_LEN]);
-    bytes[n - TRAILER_LEN..n - SIGNATURE_LEN].copy_from_slice(&crc.to_le_bytes());
-    let sig = key().sign(&bytes[..n - SIGNATURE_LEN]).to_bytes();
-    bytes[n - SIGNATURE_LEN..].copy_from_slice(&sig);
+    let at = hashed_len(bytes);
+    let hash = sha256(&bytes[..at]);
+    bytes[at + 8..at + 40].copy_from_slice(&hash);
+    let sig = key().sign(&hash).to_bytes();
+    bytes[at + 80..at + 144].copy_from_slice(&sig);
+}
+
+/// Wrap `payload` in a container hwirl would write (header, security counter 7, TLVs),
+/// signed with the test key: written here by hand, as `core/IMAGE.md` describes it.
+fn seal(payload: &[u8]) -> Vec<u8> {
+    let mut b = Vec::new();
+    b.extend_from_slice(&IMAGE_MAGIC.to_le_bytes());
+    b.extend_from_slice(&0u32.to_le_bytes());
+    b.extend_from_slice(&32u16.to_le_bytes());
+    b.extend_from_slice(&12u16.to_le_bytes());
+    b.extend_from_slice(&(payload.len() as u32).to_le_bytes());
+    b.extend_from_slice(&[0; 16]);
+    b.extend_from_slice(payload);
+    b.extend_from_slice(&[0x08, 0x69, 12, 0, 0x50, 0, 4, 0, 7, 0, 0, 0]);
+    b.extend_from_slice(&[0x07, 0x69, 144, 0, 0x10, 0, 32, 0]);
+    b.extend_from_slice(&[0; 32]);
+    b.extend_from_slice(&[0x01, 0, 32, 0]);
+    b.extend_from_slice(&key_hash(&key().verifying_key()));
+    b.extend_from_slice(&[0x24, 0, 64, 0]);
+    b.extend_from_slice(&[0; 64]);
+    reseal(&mut b);
+    b
 }
 
 /// Everything a test image is made of, owned, so proptest can generate it.
@@ -55,7 +84,7 @@ fn reseal(bytes: &mut [u8]) {
 struct Content {
     actions: Vec<u8>,
     style: std::string::String,
-    sequence: u64,
+    sequence: u32,
     fingerprint: [u8; 32],
     projection: Option<ProjectionContent>,
     reward: Option<(f32, Vec<i16>)>,
@@ -152,7 +181,7 @@ fn content_strategy() -> impl Strategy<Value = Content> {
     (
         proptest::collection::vec(0u8..5, STATES),
         "[A-Za-z0-9 _.-]{1,16}",
-        any::<u64>(),
+        any::<u32>(),
         any::<[u8; 32]>(),
         proptest::option::weighted(0.6, projection_strategy()),
         proptest::option::weighted(0.3, reward_strategy()),
@@ -210,7 +239,7 @@ fn build_content(c: &Content) -> Vec<u8> {
 
 fn assert_content(image: &ValidImage<'_>, c: &Content) {
     assert_eq!(image.style_name(), c.style);
-    assert_eq!(image.sequence(), c.sequence);
+    assert_eq!(image.security_counter(), c.sequence);
     assert_eq!(image.fingerprint(), &c.fingerprint);
     for s in State::all() {
         assert_eq!(
@@ -294,28 +323,26 @@ proptest! {
         prop_assert!(validate(&bytes).is_err());
     }
 
-    /// Random bytes behind a valid header prefix reach the later checks.
+    /// Random bytes behind a valid payload header, sealed in a valid container, reach
+    /// the payload checks.
     #[test]
     fn arbitrary_bodies_behind_a_valid_header_never_panic(
         body in proptest::collection::vec(any::<u8>(), 0..3_000),
-        patch in proptest::collection::vec((0usize..HEADER_LEN, any::<u8>()), 0..4),
+        patch in proptest::collection::vec((0usize..PAYLOAD_HEADER_LEN, any::<u8>()), 0..4),
     ) {
-        let mut bytes = example();
-        bytes.truncate(HEADER_LEN);
-        bytes.extend_from_slice(&body);
+        let example = example();
+        let mut payload = example[HEADER_LEN..HEADER_LEN + PAYLOAD_HEADER_LEN].to_vec();
+        payload.extend_from_slice(&body);
         for (at, b) in patch {
-            bytes[at] = b;
+            payload[at] = b;
         }
-        let len = bytes.len() as u32;
-        bytes[8..12].copy_from_slice(&len.to_le_bytes());
+        let _ = PayloadHeader::read(&payload);
+        let bytes = seal(&payload);
         let _ = Header::read(&bytes);
         let _ = ValidImage::validate_unauthenticated(&bytes);
-        if bytes.len() >= POLICY_IMAGE_LEN {
-            reseal(&mut bytes);
-            // Sealed with the right key: the result depends on the contents only.
-            if let Ok(image) = validate(&bytes) {
-                prop_assert!(image.policy().actions().all(|a| a.index() < 5));
-            }
+        // Sealed with the right key: the result depends on the payload only.
+        if let Ok(image) = validate(&bytes) {
+            prop_assert!(image.policy().actions().all(|a| a.index() < 5));
         }
     }
 }
@@ -341,6 +368,12 @@ fn every_single_bit_flip_and_truncation_of_valid_images_is_rejected() {
                 declared: bytes.len() as u32
             }
         );
+        // The test's hand-written container is the builder's, byte for byte (the test
+        // images have security counter 7 and version 0.0.0+0).
+        let payload = &bytes[HEADER_LEN..hashed_len(&bytes) - PROTECTED_TLV_LEN];
+        if validate(&bytes).unwrap().sequence() == 7 {
+            assert_eq!(seal(payload), bytes);
+        }
     }
 }
 
@@ -349,16 +382,17 @@ fn policy_section_and_policy_only_image_sizes() {
     for style in Style::ALL {
         let bytes = policy_only(style);
         let image = validate(&bytes).unwrap();
-        let section = image.header().section(SectionKind::Policy).unwrap();
+        let section = image.payload_header().section(SectionKind::Policy).unwrap();
         assert_eq!(section.len(), 1_500);
-        assert_eq!(section.offset() as usize, HEADER_LEN);
+        assert_eq!(section.offset() as usize, PAYLOAD_HEADER_LEN);
         assert_eq!(bytes.len(), POLICY_IMAGE_LEN);
-        assert!(bytes.len() <= 1_700);
+        assert!(bytes.len() <= 1_800);
         assert!(State::all().all(|s| image.action(s) == style.action(s)));
     }
-    assert_eq!(POLICY_IMAGE_LEN, 1_680);
+    assert_eq!(POLICY_IMAGE_LEN, 1_788);
+    assert_eq!(CONTAINER_LEN, 188);
     assert_eq!(MAX_PROJECTION_LEN, 400_332);
-    assert_eq!(MAX_IMAGE_LEN, 452_016);
+    assert_eq!(MAX_IMAGE_LEN, 452_124);
 }
 
 #[test]
@@ -366,7 +400,7 @@ fn largest_image_has_the_largest_size() {
     let c = Content {
         actions: vec![4; STATES],
         style: "XXXXXXXXXXXXXXXX".into(),
-        sequence: u64::MAX,
+        sequence: u32::MAX,
         fingerprint: [0xff; 32],
         projection: Some(ProjectionContent {
             gamma: MAX_DISCOUNT_F32,
@@ -390,24 +424,32 @@ const MAX_DISCOUNT_F32: f32 = crate::projection::MAX_DISCOUNT;
 #[test]
 fn wrong_key_shape_and_version_each_have_their_own_error() {
     let bytes = policy_only(Style::MN);
-    let other = SigningKey::from_bytes(&[1; 32]).verifying_key();
+    let other = SigningKey::from_bytes(&[1; 32]);
     assert_eq!(
-        ValidImage::validate(&bytes, &other).unwrap_err(),
-        ImageError::Signature
+        ValidImage::validate(&bytes, &other.verifying_key()).unwrap_err(),
+        ImageError::KeyHash
     );
-    for (at, value) in [(12, 6u8), (13, 4), (14, 12), (15, 3), (16, 0x89), (19, 0)] {
+    // A key hash forged to name the firmware's key does not make another key's
+    // signature verify.
+    let mut forged = bytes.clone();
+    let at = hashed_len(&forged);
+    let hash = sha256(&forged[..at]);
+    forged[at + 80..at + 144].copy_from_slice(&other.sign(&hash).to_bytes());
+    assert_eq!(validate(&forged).unwrap_err(), ImageError::Signature);
+    let p = HEADER_LEN;
+    for (at, value) in [(8, 6u8), (9, 4), (10, 12), (11, 3), (12, 0x89), (15, 0)] {
         let mut b = bytes.clone();
-        b[at] = value;
+        b[p + at] = value;
         reseal(&mut b);
         assert_eq!(validate(&b).unwrap_err(), ImageError::Shape, "byte {at}");
     }
     let mut b = bytes.clone();
-    b[4..6].copy_from_slice(&2u16.to_le_bytes());
+    b[p + 4..p + 6].copy_from_slice(&3u16.to_le_bytes());
     reseal(&mut b);
-    assert_eq!(validate(&b).unwrap_err(), ImageError::Version { found: 2 });
+    assert_eq!(validate(&b).unwrap_err(), ImageError::Version { found: 3 });
     assert_eq!(
-        ImageError::Version { found: 2 }.to_string(),
-        "unsupported image format version 2 (this build reads version 1)"
+        ImageError::Version { found: 3 }.to_string(),
+        "unsupported payload format version 3 (this build reads version 2)"
     );
 }
 
@@ -415,18 +457,25 @@ fn wrong_key_shape_and_version_each_have_their_own_error() {
 fn checks_run_in_the_documented_order() {
     let good = policy_only(Style::LN);
     let other = SigningKey::from_bytes(&[1; 32]).verifying_key();
-    // A damaged image checked with a wrong key: the CRC fails first.
+    // A damaged image checked with a wrong key: the hash fails first.
     let mut b = good.clone();
-    b[HEADER_LEN] ^= 1;
+    b[HEADER_LEN + PAYLOAD_HEADER_LEN] ^= 1;
     assert_eq!(
         ValidImage::validate(&b, &other).unwrap_err(),
-        ImageError::Crc
+        ImageError::Hash
     );
-    // Wrong version and wrong shape: the version fails first.
+    // Wrong payload version and wrong shape behind a valid seal: the version first.
     let mut b = good.clone();
-    b[4] = 9;
-    b[14] = 11;
+    b[HEADER_LEN + 4] = 9;
+    b[HEADER_LEN + 10] = 11;
+    reseal(&mut b);
     assert_eq!(validate(&b).unwrap_err(), ImageError::Version { found: 9 });
+    // A bad payload with a wrong key: the key fails first (nothing unauthenticated is
+    // parsed).
+    assert_eq!(
+        ValidImage::validate(&b, &other).unwrap_err(),
+        ImageError::KeyHash
+    );
     // Wrong magic and too long: the length fails first.
     let mut b = vec![0u8; MAX_IMAGE_LEN + 1];
     assert_eq!(validate(&b).unwrap_err(), ImageError::TooLong);
@@ -435,10 +484,13 @@ fn checks_run_in_the_documented_order() {
     assert_eq!(validate(&good[..100]).unwrap_err(), ImageError::TooShort);
     // A bad style name behind a valid signature: contents come last.
     let mut b = good.clone();
-    b[layout::STYLE] = 0;
+    b[HEADER_LEN + layout::STYLE] = 0;
     reseal(&mut b);
     assert_eq!(validate(&b).unwrap_err(), ImageError::StyleName);
-    assert!(ValidImage::validate(&b, &other).unwrap_err() == ImageError::Signature);
+    assert_eq!(
+        ValidImage::validate(&b, &other).unwrap_err(),
+        ImageError::KeyHash
+    );
 }
 
 /// Bytes written at an offset.
@@ -448,97 +500,152 @@ type Edit = (usize, Vec<u8>);
 #[test]
 fn every_error_is_reachable() {
     let base = example();
-    let proj_at = HEADER_LEN + POLICY_LEN;
     let n = base.len();
-    let entry = |i: usize| layout::SECTION_TABLE + i * layout::ENTRY_LEN;
+    let p = HEADER_LEN;
+    let proj_at = p + PAYLOAD_HEADER_LEN + POLICY_LEN;
+    let prot = hashed_len(&base) - PROTECTED_TLV_LEN;
+    let tlvs = hashed_len(&base);
+    assert_eq!((prot, tlvs + TLV_LEN), (proj_at + 64, n));
+    let entry = |i: usize| p + layout::SECTION_TABLE + i * layout::ENTRY_LEN;
     let flip = |at: usize, mask: u8| (at, vec![base[at] ^ mask]);
     let f32s = |at: usize, x: f32| (at, x.to_le_bytes().to_vec());
     let u16s = |at: usize, x: u16| (at, x.to_le_bytes().to_vec());
+    let u32s = |at: usize, x: u32| (at, x.to_le_bytes().to_vec());
     let byte = |at: usize, x: u8| (at, vec![x]);
-    // (expected error, byte edits, re-seal CRC and signature after editing)
+    // (expected error, byte edits, re-seal hash and signature after editing)
     let cases: Vec<(ImageError, Vec<Edit>, bool)> = vec![
-        (ImageError::Magic, vec![byte(0, b'h')], false),
+        (ImageError::Magic, vec![byte(0, 0x3c)], false),
         (
-            ImageError::Length { declared: 5_000 },
-            vec![(8, 5_000u32.to_le_bytes().to_vec())],
+            ImageError::HeaderSize { found: 16 },
+            vec![u16s(8, 16)],
             false,
+        ),
+        (ImageError::TlvArea, vec![u16s(8, 33)], false),
+        (ImageError::LoadAddress, vec![byte(4, 1)], false),
+        (
+            ImageError::Flags { flags: 0x10 },
+            vec![byte(16, 0x10)],
+            false,
+        ),
+        (ImageError::BodySize { found: 5 }, vec![u32s(12, 5)], false),
+        (
+            ImageError::BodySize {
+                found: MAX_PAYLOAD_LEN as u32 + 1,
+            },
+            vec![u32s(12, MAX_PAYLOAD_LEN as u32 + 1)],
+            false,
+        ),
+        (ImageError::TlvArea, vec![u32s(12, 1_665)], false),
+        (ImageError::TlvArea, vec![byte(prot, 0)], false),
+        (ImageError::TlvArea, vec![u16s(10, 16)], false),
+        (ImageError::TlvArea, vec![u16s(10, 0)], false),
+        (ImageError::TlvArea, vec![u16s(tlvs + 2, 148)], false),
+        (ImageError::TlvArea, vec![u16s(tlvs + 2, 3)], false),
+        (ImageError::TlvArea, vec![u16s(prot + 6, 8)], false),
+        (
+            ImageError::Length {
+                declared: n as u32 - 4,
+            },
+            vec![u16s(tlvs + 2, 140)],
+            false,
+        ),
+        (
+            ImageError::Tlv { kind: 0x51 },
+            vec![byte(prot + 4, 0x51)],
+            false,
+        ),
+        (
+            ImageError::Tlv { kind: 0x10 },
+            vec![byte(tlvs + 40, 0x10)],
+            false,
+        ),
+        (
+            ImageError::Tlv { kind: 0x124 },
+            vec![byte(tlvs + 77, 1)],
+            false,
+        ),
+        (ImageError::Hash, vec![flip(proj_at + 40, 0x10)], false),
+        (ImageError::Hash, vec![flip(24, 0x01)], false),
+        (ImageError::Hash, vec![flip(prot + 8, 0x01)], false),
+        (ImageError::Hash, vec![flip(tlvs + 8, 0x80)], false),
+        (ImageError::KeyHash, vec![flip(tlvs + 50, 0x04)], false),
+        (ImageError::Signature, vec![flip(n - 1, 1)], false),
+        (ImageError::PayloadMagic, vec![byte(p, b'h')], true),
+        (ImageError::Version { found: 1 }, vec![byte(p + 4, 1)], true),
+        (ImageError::Shape, vec![byte(p + 8, 4)], true),
+        (
+            ImageError::SectionTable,
+            vec![byte(p + layout::SECTION_COUNT, 0)],
+            true,
         ),
         (
             ImageError::SectionTable,
-            vec![byte(layout::SECTION_COUNT, 0)],
-            false,
+            vec![byte(p + layout::SECTION_COUNT, 4)],
+            true,
         ),
         (
             ImageError::SectionTable,
-            vec![byte(layout::SECTION_COUNT, 4)],
-            false,
+            vec![byte(p + layout::RESERVED, 1)],
+            true,
         ),
-        (
-            ImageError::SectionTable,
-            vec![byte(layout::RESERVED, 1)],
-            false,
-        ),
-        (ImageError::SectionTable, vec![byte(entry(0), 2)], false),
-        (ImageError::SectionTable, vec![byte(entry(1), 1)], false),
-        (ImageError::SectionTable, vec![byte(entry(1) + 1, 2)], false),
-        (ImageError::SectionTable, vec![byte(entry(1) + 2, 1)], false),
-        (ImageError::SectionTable, vec![byte(entry(2) + 5, 1)], false),
+        (ImageError::SectionTable, vec![byte(entry(0), 2)], true),
+        (ImageError::SectionTable, vec![byte(entry(1), 1)], true),
+        (ImageError::SectionTable, vec![byte(entry(1) + 1, 2)], true),
+        (ImageError::SectionTable, vec![byte(entry(1) + 2, 1)], true),
+        (ImageError::SectionTable, vec![byte(entry(2) + 5, 1)], true),
         (
             ImageError::SectionBounds { kind: 1 },
-            vec![byte(entry(0) + 4, 113)],
-            false,
+            vec![byte(entry(0) + 4, 101)],
+            true,
         ),
         (
             ImageError::SectionBounds { kind: 1 },
             vec![byte(entry(0) + 8, 0xdd)],
-            false,
+            true,
         ),
         (
             ImageError::SectionBounds { kind: 2 },
             vec![flip(entry(1) + 8, 1)],
-            false,
+            true,
         ),
         (
             ImageError::FeatureCount { d: 17 },
             vec![byte(proj_at, 17)],
-            false,
+            true,
         ),
         (
             ImageError::FeatureCount { d: 0 },
             vec![byte(proj_at, 0)],
-            false,
+            true,
         ),
         (
             ImageError::ProjectionLayout,
             vec![byte(proj_at + 1, 3)],
-            false,
+            true,
         ),
         (
             ImageError::ProjectionLayout,
             vec![byte(proj_at + 2, 1)],
-            false,
+            true,
         ),
         (
             ImageError::ProjectionLayout,
             vec![byte(entry(1) + 1, encoding::PROJECTION_DENSE)],
-            false,
-        ),
-        (ImageError::Crc, vec![flip(proj_at + 40, 0x10)], false),
-        (ImageError::Crc, vec![flip(n - 65, 0x80)], false),
-        (ImageError::Signature, vec![flip(n - 1, 1)], false),
-        (
-            ImageError::StyleName,
-            vec![byte(layout::STYLE + 1, 0x7f)],
             true,
         ),
         (
             ImageError::StyleName,
-            vec![byte(layout::STYLE + 5, b'x')],
+            vec![byte(p + layout::STYLE + 1, 0x7f)],
+            true,
+        ),
+        (
+            ImageError::StyleName,
+            vec![byte(p + layout::STYLE + 5, b'x')],
             true,
         ),
         (
             ImageError::PolicyAction { group: 3 },
-            vec![byte(HEADER_LEN + 11, 0xff)],
+            vec![byte(p + PAYLOAD_HEADER_LEN + 11, 0xff)],
             true,
         ),
         (
@@ -588,6 +695,28 @@ fn every_error_is_reachable() {
         assert_eq!(validate(&b).unwrap_err(), *want, "case {i}");
         assert!(!want.to_string().is_empty());
     }
+    // Missing TLVs: a container without the protected area, and one without a key hash.
+    let payload = &base[p..prot];
+    let mut b = seal(payload);
+    b.drain(prot..prot + PROTECTED_TLV_LEN);
+    b[10..12].copy_from_slice(&0u16.to_le_bytes());
+    reseal(&mut b);
+    assert_eq!(
+        validate(&b).unwrap_err(),
+        ImageError::MissingTlv { kind: TLV_SEC_CNT }
+    );
+    assert!(
+        ImageError::MissingTlv { kind: TLV_SEC_CNT }
+            .to_string()
+            .contains("--security-counter")
+    );
+    let mut b = seal(payload);
+    b.drain(tlvs + 40..tlvs + 76);
+    b[tlvs + 2..tlvs + 4].copy_from_slice(&(TLV_LEN as u16 - 36).to_le_bytes());
+    assert_eq!(
+        validate(&b).unwrap_err(),
+        ImageError::MissingTlv { kind: TLV_KEYHASH }
+    );
     // Reward errors need an image with a reward section.
     let policy = PackedPolicy::from_policy(&Style::RN);
     let values = vec![3i16; PAIRS];
@@ -595,7 +724,7 @@ fn every_error_is_reachable() {
         scale: 0.5,
         values: &values,
     }));
-    let reward_at = HEADER_LEN + POLICY_LEN;
+    let reward_at = p + PAYLOAD_HEADER_LEN + POLICY_LEN;
     let mut b = reward.clone();
     b[reward_at..reward_at + 4].copy_from_slice(&0.0f32.to_le_bytes());
     reseal(&mut b);
@@ -610,6 +739,25 @@ fn every_error_is_reachable() {
     let image = validate(&reward).unwrap();
     let (s, a) = pair_from_index(123).unwrap();
     assert_eq!(image.reward().unwrap().reward(s, a), 1.5);
+}
+
+#[test]
+fn a_larger_mcuboot_header_is_read_as_mcuboot_reads_it() {
+    // imgtool sign --header-size 0x200 --pad-header: the body moves, nothing else.
+    let base = example();
+    let mut image = base[..HEADER_LEN].to_vec();
+    image.extend(std::iter::repeat_n(0xffu8, 0x200 - HEADER_LEN));
+    image.extend_from_slice(&base[HEADER_LEN..]);
+    image[8..10].copy_from_slice(&0x200u16.to_le_bytes());
+    reseal(&mut image);
+    let valid = validate(&image).unwrap();
+    assert_eq!(valid.header().header_len(), 0x200);
+    assert_eq!(valid.style_name(), "LM3");
+    assert_eq!(
+        valid.payload(),
+        validate(&base).unwrap().payload(),
+        "the same payload"
+    );
 }
 
 #[test]
@@ -836,9 +984,13 @@ fn the_spec_example_bytes_decode_as_documented() {
         "core/testdata/example.hwi differs from write_example_image"
     );
     let image = validate(&spec).unwrap();
-    assert_eq!(image.header().version(), 1);
+    assert_eq!(image.payload_header().version(), 2);
+    assert_eq!(image.version(), ImageVersion::new(1, 2, 3, 4));
     assert_eq!(image.header().image_len() as usize, EXAMPLE_IMAGE_LEN);
     assert_eq!(image.sequence(), 1);
+    assert_eq!(image.security_counter(), 1);
+    assert_eq!(image.hash(), &sha256(&spec[..hashed_len(&spec)]));
+    assert_eq!(image.signature()[..], spec[spec.len() - 64..]);
     assert_eq!(image.style_name(), "LM3");
     assert_eq!(image.fingerprint()[31], 31);
     assert!(State::all().all(|s| image.action(s) == Style::LM3.action(s)));
@@ -855,20 +1007,160 @@ fn the_spec_example_bytes_decode_as_documented() {
     // R = w1 sqrt(ev1) phi1 + w2 sqrt(ev2) phi2 = 1*2*0.25 - 0.5*0.5*0.49609375.
     assert!((p.reward(s, a) - 0.375_976_56).abs() < 1e-6);
     assert!(image.reward().is_none());
-    assert_eq!(image.crc(), crc32(&spec[..spec.len() - TRAILER_LEN]));
+    assert_eq!(image.crc(), crc32(&spec));
     // The spec's offsets table, spot-checked.
-    assert_eq!(&spec[0..4], b"HWIR");
-    assert_eq!(&spec[layout::STYLE..layout::STYLE + 4], b"LM3\0");
+    assert_eq!(&spec[0..4], &[0x3d, 0xb8, 0xf3, 0x96]);
+    assert_eq!(&spec[HEADER_LEN..HEADER_LEN + 4], b"HWIR");
+    let style = HEADER_LEN + layout::STYLE;
+    assert_eq!(&spec[style..style + 4], b"LM3\0");
     let sections: Vec<_> = image
-        .header()
         .sections()
         .map(|s| (s.kind(), s.encoding(), s.offset(), s.len()))
         .collect();
     assert_eq!(
         sections,
         [
-            (SectionKind::Policy, 0, 112, 1_500),
-            (SectionKind::Projection, 1, 1_612, 64),
+            (SectionKind::Policy, 0, 100, 1_500),
+            (SectionKind::Projection, 1, 1_600, 64),
         ]
     );
+}
+
+/// Images that MCUboot's `imgtool sign` (2.5.0) made from the example's payload, with the
+/// example key as PKCS#8 PEM (`core/testdata/example.pem`): `imgtool sign --key
+/// example.pem --header-size 0x20 --pad-header --align 4 --version 1.2.3+9
+/// --security-counter 5 --slot-size 0x6f000 payload.bin imgtool-signed.hwi`, and the same
+/// without `--security-counter`. `.ci/mcuboot.sh` repeats this with a fresh key.
+#[test]
+fn images_signed_by_imgtool_validate_and_keep_the_payload() {
+    let signed = include_bytes!("../../testdata/imgtool-signed.hwi");
+    let key = parse_public_key_pem(include_bytes!("../../testdata/example.pub.pem")).unwrap();
+    assert_eq!(key, example_public_key());
+    let image = ValidImage::validate(signed, &key).unwrap();
+    assert_eq!(image.version(), ImageVersion::new(1, 2, 3, 9));
+    assert_eq!((image.sequence(), image.security_counter()), (5, 5));
+    // imgtool verify prints this digest for the file.
+    let digest = "09a3b9b263c6157ad4dce5df7708824951655dac875dd901c6cdabdb39e1e153";
+    let hex: std::string::String = image
+        .hash()
+        .iter()
+        .map(|b| std::format!("{b:02x}"))
+        .collect();
+    assert_eq!(hex, digest);
+    let example = example();
+    assert_eq!(image.payload(), validate(&example).unwrap().payload());
+    assert_eq!(image.style_name(), "LM3");
+    let other = SigningKey::from_bytes(&[1; 32]).verifying_key();
+    assert_eq!(
+        ValidImage::validate(signed, &other).unwrap_err(),
+        ImageError::KeyHash
+    );
+    let mut tampered = signed.to_vec();
+    tampered[HEADER_LEN + PAYLOAD_HEADER_LEN + 5] ^= 1;
+    assert_eq!(validate(&tampered).unwrap_err(), ImageError::Hash);
+    let unprotected = include_bytes!("../../testdata/imgtool-no-security-counter.hwi");
+    assert_eq!(
+        validate(unprotected).unwrap_err(),
+        ImageError::MissingTlv { kind: TLV_SEC_CNT }
+    );
+}
+
+#[test]
+fn pem_keys_of_imgtool_and_of_the_example_parse() {
+    let secret = parse_secret_key_pem(include_bytes!("../../testdata/example.pem")).unwrap();
+    assert_eq!(secret.to_bytes(), EXAMPLE_SECRET_KEY);
+    let made = parse_secret_key_pem(include_bytes!("../../testdata/imgtool-key.pem")).unwrap();
+    let public =
+        parse_public_key_pem(include_bytes!("../../testdata/imgtool-key.pub.pem")).unwrap();
+    assert_eq!(made.verifying_key(), public);
+    // The DER imgtool hashes for KEYHASH: RFC 8410's SubjectPublicKeyInfo.
+    let der = public_key_der(&example_public_key());
+    assert_eq!(
+        der[..12],
+        [
+            0x30, 0x2a, 0x30, 0x05, 0x06, 0x03, 0x2b, 0x65, 0x70, 0x03, 0x21, 0x00
+        ]
+    );
+    assert_eq!(&der[12..], example_public_key().as_bytes());
+    // imgtool dumpinfo shows this KEYHASH for the example image.
+    assert_eq!(
+        key_hash(&example_public_key())[..4],
+        [0x06, 0xe3, 0xfd, 0x8f]
+    );
+}
+
+#[test]
+fn pem_key_parsing_names_each_wrong_input() {
+    let public = include_bytes!("../../testdata/example.pub.pem");
+    let secret = include_bytes!("../../testdata/example.pem");
+    assert_eq!(parse_public_key_pem(secret), Err(KeyError::SecretKey));
+    assert_eq!(
+        parse_secret_key_pem(public).unwrap_err(),
+        KeyError::PublicKey
+    );
+    let hex = b"d75a980182b10ab7d54bfed3c964073a0ee172f3daa62325af021a68f707511a\n";
+    assert_eq!(parse_public_key_pem(hex), Err(KeyError::NotPem));
+    assert_eq!(parse_public_key_pem(b""), Err(KeyError::NotPem));
+    let encrypted =
+        b"-----BEGIN ENCRYPTED PRIVATE KEY-----\nMAA=\n-----END ENCRYPTED PRIVATE KEY-----\n";
+    assert_eq!(
+        parse_secret_key_pem(encrypted).unwrap_err(),
+        KeyError::Encrypted
+    );
+    let cert = b"-----BEGIN CERTIFICATE-----\nMAA=\n-----END CERTIFICATE-----\n";
+    assert_eq!(parse_public_key_pem(cert), Err(KeyError::Label));
+    // A P-256 public key (from `imgtool keygen -t ecdsa-p256`): PEM, but not Ed25519.
+    let p256 = b"-----BEGIN PUBLIC KEY-----\n\
+        MFkwEwYHKoZIzj0CAQYIKoZIzj0DAQcDQgAE7UTtSYHXzffbs5bzCXUQXUdSVU6e\n\
+        gKq5kzaLQJRvfIr1L6K4yr/PMNRq4nRK2Iq5wRn64+UHLvyKCLw0iebWmA==\n\
+        -----END PUBLIC KEY-----\n";
+    assert_eq!(parse_public_key_pem(p256), Err(KeyError::NotEd25519));
+    let mut damaged = public.to_vec();
+    damaged[30] = b'*';
+    assert_eq!(parse_public_key_pem(&damaged), Err(KeyError::NotPem));
+    assert_eq!(parse_public_key_pem(&[b' '; 2_000]), Err(KeyError::TooLong));
+    // The identity point is a weak key: no signature verifies against it strictly.
+    let mut weak = [0u8; 32];
+    weak[0] = 1;
+    let der = public_key_der(&PublicKey::from_bytes(&weak).unwrap());
+    let b64 = "MCowBQYDK2VwAyEAAQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA=";
+    let pem = std::format!("-----BEGIN PUBLIC KEY-----\n{b64}\n-----END PUBLIC KEY-----\n");
+    assert_eq!(der[12], 1);
+    assert_eq!(parse_public_key_pem(pem.as_bytes()), Err(KeyError::Weak));
+    for e in [KeyError::NotPem, KeyError::SecretKey, KeyError::Weak] {
+        assert!(!e.to_string().is_empty());
+    }
+}
+
+#[test]
+fn image_versions_parse_strictly() {
+    assert_eq!(
+        ImageVersion::parse("1.2.3+4"),
+        Some(ImageVersion::new(1, 2, 3, 4))
+    );
+    assert_eq!(
+        ImageVersion::parse("1"),
+        Some(ImageVersion::new(1, 0, 0, 0))
+    );
+    assert_eq!(
+        ImageVersion::parse("255.255.65535+4294967295"),
+        Some(ImageVersion::new(255, 255, 65_535, u32::MAX))
+    );
+    for bad in [
+        "",
+        "+1",
+        "1.+2",
+        "1.2.3.4",
+        "256.0.0",
+        "1.2.65536",
+        "1.2.3+",
+        "1.2.3+4294967296",
+        " 1",
+        "-1",
+        "1.2.+3",
+        "a.b.c",
+    ] {
+        assert_eq!(ImageVersion::parse(bad), None, "{bad:?}");
+    }
+    assert!(ImageVersion::new(1, 2, 3, 0) < ImageVersion::new(1, 10, 0, 0));
 }

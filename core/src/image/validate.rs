@@ -1,11 +1,13 @@
 //! The checking constructor: [`ValidImage::validate`] turns untrusted bytes into a
-//! [`ValidImage`] whose accessors cannot fail (after [`Header::read`]: CRC, signature,
-//! then contents).
+//! [`ValidImage`] whose accessors cannot fail (after [`Header::read`]: SHA-256, key hash,
+//! signature, then the payload's header and contents).
 
-use super::layout::{self, array, f32_at, u32_at};
+use sha2::Digest;
+
+use super::layout::{self, f32_at};
 use super::{
-    FINGERPRINT_LEN, Header, ImageError, ProjectionLayout, PublicKey, SIGNATURE_LEN,
-    STYLE_NAME_LEN, SectionKind, TRAILER_LEN,
+    FINGERPRINT_LEN, HASH_LEN, Header, ImageError, ImageVersion, PayloadHeader, ProjectionLayout,
+    PublicKey, SIGNATURE_LEN, STYLE_NAME_LEN, Section, SectionKind, key_hash,
 };
 use crate::highway::{Action, PAIRS, State};
 use crate::projection::{Projection, RewardTable, Storage, is_valid_discount, is_valid_scale};
@@ -19,24 +21,30 @@ pub fn crc32(bytes: &[u8]) -> u32 {
     CRC32.checksum(bytes)
 }
 
+/// The SHA-256 of `bytes`.
+pub fn sha256(bytes: &[u8]) -> [u8; HASH_LEN] {
+    sha2::Sha256::digest(bytes).into()
+}
+
 /// A validated image: every check passed, every accessor is infallible.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ValidImage<'a> {
     bytes: &'a [u8],
     header: Header,
+    payload: PayloadHeader,
     style: &'a str,
     policy: PolicyTable<'a>,
     projection: Option<Projection<'a>>,
     reward: Option<RewardTable<'a>>,
 }
 
-/// A validated image whose signature was not checked: for inspection tools only, never
-/// for driving (see [`ValidImage::validate_unauthenticated`]).
+/// A validated image whose key hash and signature were not checked: for inspection tools
+/// only, never for driving (see [`ValidImage::validate_unauthenticated`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Unauthenticated<'a>(ValidImage<'a>);
 
 impl<'a> Unauthenticated<'a> {
-    /// The image's contents, every check but the signature passed.
+    /// The image's contents, every check but the key hash and signature passed.
     pub const fn contents(&self) -> &ValidImage<'a> {
         &self.0
     }
@@ -44,29 +52,59 @@ impl<'a> Unauthenticated<'a> {
 
 impl<'a> ValidImage<'a> {
     /// Check `bytes` as an image signed with `key`'s secret key, in this order, and return
-    /// the first failure: length and magic, version, shape, declared length and section
-    /// table and bounds ([`Header::read`]), CRC, signature (`verify_strict`), contents
-    /// (style name, actions `< 5`, finite positive scales, parameters in range, sorted
-    /// unique pair indices, no excluded codes).
+    /// the first failure: the MCUboot container ([`Header::read`]: length, magic, header
+    /// fields, TLV areas and TLVs), the SHA-256 over header, body and protected TLVs, the
+    /// key hash (`key`'s), the Ed25519 signature of the SHA-256 (`verify_strict`), then the
+    /// payload: magic, version, shape, section table and bounds ([`PayloadHeader::read`]),
+    /// contents (style name, actions `< 5`, finite positive scales, parameters in range,
+    /// sorted unique pair indices, no excluded codes).
     pub fn validate(bytes: &'a [u8], key: &PublicKey) -> Result<ValidImage<'a>, ImageError> {
         check(bytes, Some(key))
     }
 
-    /// Every check of [`ValidImage::validate`] except the signature. For tools that show
-    /// what an image holds without its public key (`hwirl inspect` without `--pubkey`);
-    /// a vehicle must never use an image checked only this way.
+    /// Every check of [`ValidImage::validate`] except the key hash and the signature. For
+    /// tools that show what an image holds without its public key (`hwirl inspect`
+    /// without `--pubkey`); a vehicle must never use an image checked only this way.
     pub fn validate_unauthenticated(bytes: &'a [u8]) -> Result<Unauthenticated<'a>, ImageError> {
         check(bytes, None).map(Unauthenticated)
     }
 
-    /// The checked header.
+    /// The checked MCUboot container.
     pub const fn header(&self) -> &Header {
         &self.header
     }
 
-    /// The sequence number (the firmware boots the valid image with the highest).
+    /// The checked payload header (section table).
+    pub const fn payload_header(&self) -> &PayloadHeader {
+        &self.payload
+    }
+
+    /// The sections in payload order.
+    pub fn sections(&self) -> impl Iterator<Item = Section> + '_ {
+        self.payload.sections()
+    }
+
+    /// The security counter as the boot sequence number (the firmware boots the valid
+    /// image with the highest): [`Header::security_counter`], widened.
     pub const fn sequence(&self) -> u64 {
-        self.header.sequence
+        self.header.sequence()
+    }
+
+    /// The security counter (the protected SEC_CNT TLV, at most
+    /// [`MAX_SECURITY_COUNTER`](super::MAX_SECURITY_COUNTER)).
+    pub const fn security_counter(&self) -> u32 {
+        self.header.security_counter()
+    }
+
+    /// The image version from the MCUboot header.
+    pub const fn version(&self) -> ImageVersion {
+        self.header.version()
+    }
+
+    /// The image's SHA-256 (its SHA256 TLV, checked): MCUboot's image hash, what SMP's
+    /// image state read reports and state write's test by hash names.
+    pub const fn hash(&self) -> &[u8; HASH_LEN] {
+        self.header.hash()
     }
 
     /// The style name (1..=16 printable ASCII characters).
@@ -76,7 +114,7 @@ impl<'a> ValidImage<'a> {
 
     /// The training fingerprint.
     pub const fn fingerprint(&self) -> &[u8; FINGERPRINT_LEN] {
-        &self.header.fingerprint
+        self.payload.fingerprint()
     }
 
     /// The policy: `policy().action(state)` is the lookup of every control step.
@@ -99,14 +137,20 @@ impl<'a> ValidImage<'a> {
         self.bytes
     }
 
-    /// The image's CRC-32.
-    pub fn crc(&self) -> u32 {
-        u32_at(self.bytes, self.bytes.len().saturating_sub(TRAILER_LEN))
+    /// The hwirl payload: the MCUboot image body.
+    pub fn payload(&self) -> &'a [u8] {
+        self.header.payload(self.bytes)
     }
 
-    /// The image's Ed25519 signature.
-    pub fn signature(&self) -> [u8; SIGNATURE_LEN] {
-        array(self.bytes, self.bytes.len().saturating_sub(SIGNATURE_LEN))
+    /// The CRC-32 of the whole image (computed on each call: the format has none; the
+    /// simulated firmware's boot record binds to it).
+    pub fn crc(&self) -> u32 {
+        crc32(self.bytes)
+    }
+
+    /// The image's Ed25519 signature (of [`ValidImage::hash`]).
+    pub const fn signature(&self) -> &[u8; SIGNATURE_LEN] {
+        self.header.signature()
     }
 }
 
@@ -118,29 +162,30 @@ impl Policy for ValidImage<'_> {
 
 fn check<'a>(bytes: &'a [u8], key: Option<&PublicKey>) -> Result<ValidImage<'a>, ImageError> {
     let header = Header::read(bytes)?;
-    // Header::read checked bytes.len() >= POLICY_IMAGE_LEN > TRAILER_LEN.
-    let crc_at = bytes.len().saturating_sub(TRAILER_LEN);
-    let sig_at = bytes.len().saturating_sub(SIGNATURE_LEN);
-    let covered = bytes.get(..crc_at).unwrap_or(&[]);
-    let signed = bytes.get(..sig_at).unwrap_or(&[]);
-    // 5. CRC.
-    if crc32(covered) != u32_at(bytes, crc_at) {
-        return Err(ImageError::Crc);
+    // Header::read checked that header, body and protected TLVs lie within the bytes.
+    let hashed = bytes.get(..header.hashed_len()).unwrap_or(&[]);
+    let hash = sha256(hashed);
+    if &hash != header.hash() {
+        return Err(ImageError::Hash);
     }
-    // 6. Signature.
     if let Some(key) = key {
-        let signature = ed25519_dalek::Signature::from_bytes(&array(bytes, sig_at));
-        key.verify_strict(signed, &signature)
+        if &key_hash(key) != header.key_hash() {
+            return Err(ImageError::KeyHash);
+        }
+        // imgtool and MCUboot sign the SHA-256, not the image (Ed25519 of the digest).
+        let signature = ed25519_dalek::Signature::from_bytes(header.signature());
+        key.verify_strict(&hash, &signature)
             .map_err(|_| ImageError::Signature)?;
     }
-    // 7. Contents.
-    let field = bytes
+    let payload_bytes = header.payload(bytes);
+    let payload = PayloadHeader::read(payload_bytes)?;
+    let field = payload_bytes
         .get(layout::STYLE..layout::STYLE.saturating_add(STYLE_NAME_LEN))
         .unwrap_or(&[]);
     let style = style_name(field).ok_or(ImageError::StyleName)?;
-    let policy_bytes = header
+    let policy_bytes = payload
         .section(SectionKind::Policy)
-        .map_or(&[][..], |s| s.bytes(bytes));
+        .map_or(&[][..], |s| s.bytes(payload_bytes));
     let policy = PolicyTable::new(policy_bytes).map_err(|e| match e {
         PolicyError::Group { group } => ImageError::PolicyAction { group },
         // The bounds check fixed the length; kept total without a panic.
@@ -148,17 +193,21 @@ fn check<'a>(bytes: &'a [u8], key: Option<&PublicKey>) -> Result<ValidImage<'a>,
             kind: SectionKind::Policy.byte(),
         },
     })?;
-    let projection = match (header.section(SectionKind::Projection), header.projection) {
-        (Some(s), Some(p)) => Some(check_projection(s.bytes(bytes), p)?),
+    let projection = match (
+        payload.section(SectionKind::Projection),
+        payload.projection(),
+    ) {
+        (Some(s), Some(p)) => Some(check_projection(s.bytes(payload_bytes), p)?),
         _ => None,
     };
-    let reward = match header.section(SectionKind::Reward) {
-        Some(s) => Some(check_reward(s.bytes(bytes))?),
+    let reward = match payload.section(SectionKind::Reward) {
+        Some(s) => Some(check_reward(s.bytes(payload_bytes))?),
         None => None,
     };
     Ok(ValidImage {
         bytes,
         header,
+        payload,
         style,
         policy,
         projection,
