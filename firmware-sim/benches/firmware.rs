@@ -23,7 +23,7 @@ use hwirl_fw::layout::FLASH_LEN;
 use hwirl_fw::sim::flash::SimFlash;
 use hwirl_fw::sim::tcp::StdClock;
 
-fn image(style: Style, sequence: u64) -> Vec<u8> {
+fn image(style: Style, sequence: u32) -> Vec<u8> {
     let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
     let mut buf = vec![0u8; POLICY_IMAGE_LEN];
     ImageBuilder::new(&PackedPolicy::from_policy(&style))

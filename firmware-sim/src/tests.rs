@@ -5,8 +5,8 @@ use std::vec::Vec;
 
 use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::image::{
-    CRC_LEN, EXAMPLE_SECRET_KEY, ImageBuilder, ImageError, MAX_IMAGE_LEN, POLICY_IMAGE_LEN,
-    SIGNATURE_LEN, SigningKey, crc32, example_public_key,
+    EXAMPLE_SECRET_KEY, Header, ImageBuilder, ImageError, MAX_IMAGE_LEN, POLICY_IMAGE_LEN,
+    SigningKey, example_public_key, sha256,
 };
 use hwirl_core::simulator::Rng;
 use hwirl_core::style::Style;
@@ -47,7 +47,7 @@ fn platform(erased: u8) -> Platform {
     }
 }
 
-fn image(style: Style, sequence: u64) -> Vec<u8> {
+fn image(style: Style, sequence: u32) -> Vec<u8> {
     let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
     let mut buf = std::vec![0u8; POLICY_IMAGE_LEN];
     ImageBuilder::new(&PackedPolicy::from_policy(&style))
@@ -173,7 +173,7 @@ fn updates_alternate_slots_and_boot_the_highest_sequence() {
         };
         assert_eq!(
             (s, sequence, name.as_str(), confirmed),
-            (slot, seq, style.name(), true)
+            (slot, u64::from(seq), style.name(), true)
         );
     }
     // A power cycle boots the same image without writing anything.
@@ -206,12 +206,13 @@ fn a_tampered_image_is_refused_and_never_booted() {
         &mut buf,
     )
     .unwrap();
-    // One bit of the policy changed, the CRC recomputed, the signature left alone.
+    // One bit of the policy changed, the SHA256 TLV recomputed, the signature left alone.
     let mut bad = image(Style::MN, 2);
     bad[300] ^= 0x01;
-    let body = bad.len() - CRC_LEN - SIGNATURE_LEN;
-    let crc = crc32(&bad[..body]);
-    bad[body..body + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
+    let hashed = Header::read(&bad).unwrap().hashed_len();
+    let hash = sha256(&bad[..hashed]);
+    // The SHA256 TLV's value follows the TLV info and its own entry header.
+    bad[hashed + 8..hashed + 40].copy_from_slice(&hash);
     let r = Host::new().update(&mut fw, &bad, &mut buf);
     assert_eq!(r, Reply::Refused(Refusal::Image(ImageError::Signature)));
     assert_eq!(booted_seq(&fw), Some(1));
@@ -454,7 +455,7 @@ fn a_damaged_slot_is_never_used() {
     assert_eq!(
         fw.booted().slots[1],
         SlotState::Invalid {
-            error: ImageError::Crc
+            error: ImageError::Hash
         }
     );
     // Both damaged: the fallback.
@@ -483,7 +484,7 @@ fn a_damaged_slot_is_never_used() {
     assert_eq!(
         fw.booted().slots[0],
         SlotState::Invalid {
-            error: ImageError::Signature
+            error: ImageError::KeyHash
         }
     );
 }
@@ -507,7 +508,7 @@ fn a_refused_update_leaves_the_running_image_in_the_buffer() {
     tampered[400] ^= 0x02;
     for (img, refusal) in [
         (image(Style::LM3, 1), Refusal::Stale { booted: 2 }),
-        (tampered, Refusal::Image(ImageError::Crc)),
+        (tampered, Refusal::Image(ImageError::Hash)),
     ] {
         let r = Host::new().update(&mut fw, &img, &mut buf);
         assert_eq!(r, Reply::Refused(refusal));

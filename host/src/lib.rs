@@ -166,13 +166,13 @@ pub use image::export::{
     QuantizationReport, build_image, export_image, fingerprint,
 };
 pub use image::inspect::{
-    HeaderReport, Inspection, ProjectionSummary, RewardSummary, SectionReport,
+    HeaderReport, Inspection, PayloadReport, ProjectionSummary, RewardSummary, SectionReport,
     Summary as ImageSummary, inspect,
 };
 pub use image::keys::{
-    KeyError, KeyPair, PUBLIC_KEY_FILE, SECRET_KEY_FILE, SECRET_KEY_LABEL, generate_signing_key,
-    hex, keygen, parse_hex32, parse_public_key, public_key_hex, read_public_key, read_signing_key,
-    write_key_pair,
+    KeyError, KeyPair, PUBLIC_KEY_FILE, SECRET_KEY_FILE, generate_signing_key, hex, keygen,
+    parse_hex32, parse_public_key, public_key_hex, public_key_pem, read_public_key,
+    read_signing_key, write_key_pair,
 };
 
 // The terminal UI.

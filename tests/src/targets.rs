@@ -54,9 +54,14 @@ fn assert_image_invariants(image: &ValidImage<'_>, len: usize) {
     for s in State::all() {
         assert!(image.policy().action(s).index() < ACTIONS as u8);
     }
-    for section in image.header().sections() {
+    let payload = image.payload().len();
+    assert!(payload < len && image.header().hashed_len() < len);
+    for section in image.sections() {
         let end = section.offset() as usize + section.len() as usize;
-        assert!(end <= len, "section {section:?} ends at {end} > {len}");
+        assert!(
+            end <= payload,
+            "section {section:?} ends at {end} > {payload}"
+        );
     }
     if let Some(p) = image.projection() {
         assert!(p.features() >= 1 && p.features() <= MAX_FEATURES);
@@ -100,7 +105,7 @@ pub fn round_trip(data: &[u8]) -> bool {
 #[derive(Debug)]
 struct RoundTrip {
     actions: Vec<Action>,
-    sequence: u64,
+    sequence: u32,
     style: String,
     fingerprint: [u8; 32],
     projection: Option<ProjectionData>,
@@ -167,7 +172,7 @@ impl<'a> Arbitrary<'a> for RoundTrip {
         };
         Ok(RoundTrip {
             actions,
-            sequence: u64::arbitrary(u)?,
+            sequence: u32::arbitrary(u)?,
             style,
             fingerprint: <[u8; 32]>::arbitrary(u)?,
             projection,
@@ -185,6 +190,7 @@ impl RoundTrip {
             policy: &policy,
             style: &self.style,
             sequence: self.sequence,
+            version: hwirl::core::image::ImageVersion::new(1, 2, 3, self.sequence),
             fingerprint: self.fingerprint,
             projection: self.projection.as_ref(),
             reward: self.reward.as_deref(),
@@ -197,7 +203,8 @@ impl RoundTrip {
         let image = ValidImage::validate(&exported.bytes, &key.verifying_key())
             .unwrap_or_else(|e| panic!("an exported image does not validate: {e}"));
         assert_image_invariants(&image, exported.bytes.len());
-        assert_eq!(image.sequence(), self.sequence);
+        assert_eq!(image.security_counter(), self.sequence);
+        assert_eq!(image.version().build, self.sequence);
         assert_eq!(image.style_name(), self.style);
         assert_eq!(image.fingerprint(), &self.fingerprint);
         for s in State::all() {

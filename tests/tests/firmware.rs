@@ -9,7 +9,7 @@ use std::time::Duration;
 
 use hwirl::TabularPolicy;
 use hwirl::core::image::{
-    CRC_LEN, EXAMPLE_SECRET_KEY, PublicKey, SIGNATURE_LEN, SigningKey, crc32, example_public_key,
+    EXAMPLE_SECRET_KEY, Header, PublicKey, SigningKey, example_public_key, sha256,
 };
 use hwirl::core::style::Style;
 use hwirl::core::wire::{
@@ -29,7 +29,7 @@ fn key() -> SigningKey {
 
 /// Export `style`'s rule policy as a policy CSV, then the CSV as an image (the path a
 /// learned policy takes).
-fn export_style(dir: &Path, style: Style, seq: u64) -> PathBuf {
+fn export_style(dir: &Path, style: Style, seq: u32) -> PathBuf {
     let csv = dir.join(format!("{}-{seq}.csv", style.name()));
     TabularPolicy::from_policy(&style).write_csv(&csv).unwrap();
     let policy = TabularPolicy::read_csv(&csv).unwrap();
@@ -302,9 +302,11 @@ fn a_tampered_image_is_refused_over_the_wire_and_the_old_one_keeps_running() {
     let lm3 = export_style(dir.path(), Style::LM3, 1);
     let mut bad = std::fs::read(export_style(dir.path(), Style::LA, 2)).unwrap();
     bad[1000] ^= 0x02;
-    let body = bad.len() - CRC_LEN - SIGNATURE_LEN;
-    let crc = crc32(&bad[..body]);
-    bad[body..body + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
+    // The SHA256 TLV recomputed (it follows the TLV info and its entry header), the
+    // signature left alone.
+    let hashed = Header::read(&bad).unwrap().hashed_len();
+    let hash = sha256(&bad[..hashed]);
+    bad[hashed + 8..hashed + 40].copy_from_slice(&hash);
     let (addr, fw) = start_firmware(&flash_path, LinkFaults::default(), 2);
     flash_file(addr, &lm3, &FlashOptions::default()).unwrap();
     let err = flash(addr, &bad, &FlashOptions::default(), &mut |_, _| {}).unwrap_err();

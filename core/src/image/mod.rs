@@ -170,7 +170,7 @@ pub const MAX_SECURITY_COUNTER: u32 = u32::MAX;
 const _: () = {
     assert!(POLICY_IMAGE_LEN <= 1_800);
     assert!(MAX_IMAGE_LEN <= u32::MAX as usize);
-    assert!(PROTECTED_TLV_LEN <= u16::MAX as usize && TLV_LEN <= u16::MAX as usize);
+    assert!(TLV_LEN <= u16::MAX as usize && CONTAINER_LEN < MIN_PAYLOAD_LEN);
     assert!(PAIRS <= u16::MAX as usize);
 };
 

@@ -92,40 +92,21 @@ fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> SimError {
     move |error| SimError::Io { what, error }
 }
 
-/// Read a public key file (64 hex digits, as `hwirl keygen` writes `hwirl.pub`).
+/// Read a public key file: SubjectPublicKeyInfo PEM, as `hwirl keygen` writes
+/// `hwirl.pub` and `imgtool getpub --encoding pem` prints (parsed by the core,
+/// [`hwirl_core::image::parse_public_key_pem`], which the host uses too). Weak
+/// (small-order) keys are refused: against them no image signature verifies, so the
+/// firmware would boot the fallback and refuse every image.
 ///
 /// # Errors
-/// The file cannot be read or is not a public key.
+/// The file cannot be read or is not an Ed25519 public key.
 pub fn read_public_key(path: &Path) -> Result<PublicKey, SimError> {
-    let bad = |problem: &str| SimError::Key {
+    let bad = |problem: String| SimError::Key {
         path: path.to_path_buf(),
-        problem: problem.to_string(),
+        problem,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| bad(&format!("cannot read: {e}")))?;
-    let text = text.trim();
-    if text.starts_with("ed25519-secret-key ") {
-        return Err(bad(
-            "this is a secret key file; give the public key (`hwirl.pub`)",
-        ));
-    }
-    if text.len() != 64 || !text.is_ascii() {
-        return Err(bad("expected a public key of 64 hex digits"));
-    }
-    let mut key = [0u8; 32];
-    for (i, k) in key.iter_mut().enumerate() {
-        let digits = text.get(2 * i..2 * i + 2).unwrap_or("");
-        *k = u8::from_str_radix(digits, 16)
-            .map_err(|_| bad("expected a public key of 64 hex digits"))?;
-    }
-    let key = PublicKey::from_bytes(&key).map_err(|_| bad("not a valid Ed25519 public key"))?;
-    if key.is_weak() {
-        // `verify_strict` refuses every signature for a small-order key: the firmware
-        // would boot the fallback and refuse every image.
-        return Err(bad(
-            "a weak (small-order) Ed25519 key, against which no image signature verifies",
-        ));
-    }
-    Ok(key)
+    let text = std::fs::read(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    hwirl_core::image::parse_public_key_pem(&text).map_err(|e| bad(e.to_string()))
 }
 
 /// The key to check images with: `--pubkey` if given, else the built-in one.

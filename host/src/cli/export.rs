@@ -3,6 +3,16 @@
 use hwirl::{ExperimentConfig, Expert, train};
 
 use super::prelude::*;
+use hwirl::core::image::ImageVersion;
+
+/// Parse an image version (imgtool's `--version` syntax).
+fn parse_version(text: &str) -> Result<ImageVersion, String> {
+    ImageVersion::parse(text).ok_or_else(|| {
+        format!(
+            "expected MAJOR[.MINOR[.REVISION]][+BUILD] in decimal, e.g. 1.2.3+4, found `{text}`"
+        )
+    })
+}
 
 #[derive(Debug, Args)]
 #[command(group = clap::ArgGroup::new("source").required(true).args(["policy", "rules", "train_style"]))]
@@ -34,12 +44,17 @@ pub(crate) struct ExportArgs {
     /// With --train-style: master seed of the demonstrations.
     #[arg(long, requires = "train_style", default_value_t = 1)]
     train_seed: u64,
-    /// The secret key file written by `hwirl keygen`.
+    /// The secret key: PKCS#8 PEM, as `hwirl keygen` or `imgtool keygen -t ed25519` write it.
     #[arg(long, value_name = "KEY")]
     key: PathBuf,
-    /// Sequence number: the firmware boots the valid image with the highest.
+    /// Sequence number, stored as the image's MCUboot security counter (0..=4294967295):
+    /// the firmware boots the valid image with the highest and refuses older updates.
     #[arg(long, value_name = "N")]
-    seq: u64,
+    seq: u32,
+    /// Image version in the MCUboot header, `MAJOR.MINOR.REVISION+BUILD` (as imgtool's
+    /// `--version`).
+    #[arg(long, value_name = "VERSION", default_value = "0.0.0+0", value_parser = parse_version)]
+    version: ImageVersion,
     /// Style name stored in the image (1..=16 printable ASCII characters); default: the
     /// policy file's name without extension, or the style of --rules.
     #[arg(long, value_name = "NAME")]
@@ -64,6 +79,7 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
         let request = hwirl::ExportRequest {
             name: args.style.as_deref().unwrap_or(style.name()),
             sequence: args.seq,
+            version: args.version,
             with_projection: args.with_projection,
             with_reward: args.with_reward,
         };
@@ -95,6 +111,7 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
     };
     let input = hwirl::ExportInput {
         fingerprint,
+        version: args.version,
         ..hwirl::ExportInput::policy_only(&policy, &style, args.seq)
     };
     let exported = hwirl::export_image(&args.out, &input, &key).with_context(|| {
@@ -106,10 +123,11 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
     })?;
     writeln!(
         out,
-        "wrote {}: {} bytes, style {style}, sequence {}",
+        "wrote {}: {} bytes, style {style}, sequence {}, version {}",
         args.out.display(),
         exported.bytes.len(),
-        args.seq
+        args.seq,
+        args.version
     )?;
     Ok(())
 }

@@ -4,7 +4,9 @@ use super::prelude::*;
 
 #[derive(Debug, Args)]
 pub(crate) struct KeygenArgs {
-    /// Directory for `hwirl.key` (secret) and `hwirl.pub` (public); created if missing.
+    /// Directory for `hwirl.key` (secret, PKCS#8 PEM) and `hwirl.pub` (public,
+    /// SubjectPublicKeyInfo PEM: what `imgtool getpub -k` and `hwirl-fw --pubkey` read);
+    /// created if missing.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
 }
@@ -14,7 +16,7 @@ pub(crate) fn run(args: KeygenArgs, out: &mut dyn Write) -> Result<()> {
     let pair = hwirl::keygen(&args.out)?;
     writeln!(
         out,
-        "wrote {} (secret, mode 0600) and {}",
+        "wrote {} (secret, PKCS#8 PEM, mode 0600) and {} (public, PEM)",
         pair.secret_path.display(),
         pair.public_path.display()
     )?;

@@ -145,13 +145,16 @@ pub(crate) enum Command {
         hwirl irl --mdp highway --demos highway/demonstrations.csv --out irl-lm3"
     )]
     Irl(irl::IrlArgs),
-    /// Write a new Ed25519 key pair for signing images (the secret key file gets mode
-    /// 0600; an existing secret key is never overwritten).
-    #[command(after_help = "Example:\n  hwirl keygen --out keys")]
+    /// Write a new Ed25519 key pair for signing images, as PEM files that imgtool reads
+    /// (the secret key file gets mode 0600; an existing secret key is never overwritten).
+    #[command(after_help = "Examples:\n  hwirl keygen --out keys\n  \
+        imgtool getpub -k keys/hwirl.key --encoding pem   # the same public key as keys/hwirl.pub")]
     Keygen(keygen::KeygenArgs),
-    /// Write a signed policy image for the vehicle (atomically).
+    /// Write a signed policy image for the vehicle (atomically): an MCUboot image that
+    /// `imgtool verify` and `imgtool dumpinfo` read.
     #[command(
         after_help = "Examples:\n  hwirl export --policy lm3.csv --key keys/hwirl.key --seq 1 --style LM3 --out lm3.hwi\n  \
+        hwirl export --rules LM3 --key imgtool-key.pem --seq 3 --version 1.2.3+4 --out lm3.hwi\n  \
         hwirl export --rules LM3 --key keys/hwirl.key --seq 1 --out lm3.hwi\n  \
         hwirl export --train-style LM3 --with-projection --with-reward --key keys/hwirl.key --seq 2 --out lm3.hwi"
     )]

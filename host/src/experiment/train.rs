@@ -216,8 +216,10 @@ pub fn projection_data(
 pub struct ExportRequest<'a> {
     /// Style name stored in the image.
     pub name: &'a str,
-    /// Sequence number.
-    pub sequence: u64,
+    /// Sequence number (the MCUboot security counter).
+    pub sequence: u32,
+    /// Image version (the MCUboot header's).
+    pub version: hwirl_core::image::ImageVersion,
     /// Store the quantized projection.
     pub with_projection: bool,
     /// Store the quantized reward.
@@ -225,7 +227,7 @@ pub struct ExportRequest<'a> {
 }
 
 /// The one-line summary `hwirl export --train-style` prints.
-pub fn export_line(trained: &Trained, exported: &Exported, path: &Path, sequence: u64) -> String {
+pub fn export_line(trained: &Trained, exported: &Exported, path: &Path, sequence: u32) -> String {
     let q = &exported.quantization;
     let worst = q
         .features
@@ -351,7 +353,7 @@ impl Trained {
     pub fn export_input<'a>(
         &'a self,
         style: &'a str,
-        sequence: u64,
+        sequence: u32,
         fingerprint: [u8; 32],
         projection: Option<&'a ProjectionData>,
         reward: Option<&'a [f64]>,
@@ -360,6 +362,7 @@ impl Trained {
             policy: &self.policy,
             style,
             sequence,
+            version: hwirl_core::image::ImageVersion::default(),
             fingerprint,
             projection,
             reward,
@@ -382,13 +385,16 @@ impl Trained {
             false => None,
         };
         let tag = self.style.map_or("recording", Style::name);
-        let input = self.export_input(
-            request.name,
-            request.sequence,
-            self.fingerprint(tag),
-            projection.as_ref(),
-            reward.as_deref(),
-        );
+        let input = ExportInput {
+            version: request.version,
+            ..self.export_input(
+                request.name,
+                request.sequence,
+                self.fingerprint(tag),
+                projection.as_ref(),
+                reward.as_deref(),
+            )
+        };
         export_image(path, &input, key)
     }
 

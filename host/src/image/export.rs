@@ -24,8 +24,8 @@ use std::path::{Path, PathBuf};
 
 use hwirl_core::highway::{Action, PAIRS, STATES};
 use hwirl_core::image::{
-    BuildError, Codes, FINGERPRINT_LEN, ImageBuilder, QuantizedProjection, QuantizedReward,
-    SigningKey,
+    BuildError, Codes, FINGERPRINT_LEN, ImageBuilder, ImageVersion, QuantizedProjection,
+    QuantizedReward, SigningKey,
 };
 use hwirl_core::projection::{MAX_DISCOUNT, MAX_FEATURES, QuantizeError, SymmetricQuantizer};
 use hwirl_core::table::PackedPolicy;
@@ -178,8 +178,11 @@ pub struct ExportInput<'a> {
     pub policy: &'a TabularPolicy,
     /// The style name (1..=16 printable ASCII characters).
     pub style: &'a str,
-    /// The sequence number (the firmware boots the valid image with the highest).
-    pub sequence: u64,
+    /// The sequence number: the image's MCUboot security counter (the firmware boots the
+    /// valid image with the highest and refuses older updates).
+    pub sequence: u32,
+    /// The image version in the MCUboot header.
+    pub version: ImageVersion,
     /// The training fingerprint ([`fingerprint`] of the training configuration; zero when
     /// the policy did not come from training).
     pub fingerprint: [u8; FINGERPRINT_LEN],
@@ -190,12 +193,13 @@ pub struct ExportInput<'a> {
 }
 
 impl<'a> ExportInput<'a> {
-    /// A policy-only image with a zero fingerprint.
-    pub fn policy_only(policy: &'a TabularPolicy, style: &'a str, sequence: u64) -> Self {
+    /// A policy-only image with a zero fingerprint and version 0.0.0+0.
+    pub fn policy_only(policy: &'a TabularPolicy, style: &'a str, sequence: u32) -> Self {
         ExportInput {
             policy,
             style,
             sequence,
+            version: ImageVersion::default(),
             fingerprint: [0; FINGERPRINT_LEN],
             projection: None,
             reward: None,
@@ -388,6 +392,7 @@ pub fn build_image(input: &ExportInput<'_>, key: &SigningKey) -> Result<Exported
     let mut builder = ImageBuilder::new(&policy)
         .style(input.style)
         .sequence(input.sequence)
+        .version(input.version)
         .fingerprint(input.fingerprint);
     if let Some(q) = &projection {
         builder = builder.projection(QuantizedProjection {

@@ -1,7 +1,9 @@
 //! `hwirl inspect`: what an image holds and whether it passes every check.
 //!
 //! [`inspect`] runs the core's validation (with the public key when given, else every
-//! check but the signature) and reports the header, the sections, the first failed check,
+//! check but the key hash and the signature) and reports the MCUboot header and TLVs (as
+//! `imgtool dumpinfo` shows them), the payload header and its sections, the first failed
+//! check,
 //! and a summary: the policy's lane histogram, the projection's `d` and storage, and the
 //! quantization figures that can be read off the image itself (each feature's step and
 //! worst-case error `scale/2`; with both a projection and a reward section, the largest
@@ -17,13 +19,13 @@
 //! assert!(report.valid);
 //! assert_eq!(report.summary.unwrap().features, Some(2));
 //! buf[300] ^= 1;
-//! assert_eq!(inspect(&buf, None).error.as_deref(), Some("CRC mismatch: the image is damaged"));
+//! assert_eq!(inspect(&buf, None).error.as_deref(), Some("SHA-256 mismatch: the image is damaged"));
 //! ```
 
 use std::fmt::Write as _;
 
 use hwirl_core::highway::{LANES, PAIRS, pair_from_index};
-use hwirl_core::image::{Header, ImageError, PublicKey, ValidImage};
+use hwirl_core::image::{Header, ImageError, PayloadHeader, PublicKey, ValidImage};
 use serde::Serialize;
 
 use crate::image::keys::hex;
@@ -33,9 +35,12 @@ use crate::image::keys::hex;
 pub struct Inspection {
     /// Size of the file in bytes.
     pub length: usize,
-    /// The header, when its checks (length, magic, version, shape, section table and
-    /// bounds) pass.
+    /// The MCUboot header and TLVs, when the container's checks (length, magic, header
+    /// fields, TLV areas) pass.
     pub header: Option<HeaderReport>,
+    /// The payload header, when its checks (magic, version, shape, section table and
+    /// bounds) pass; read without authentication when no key is given or the key fails.
+    pub payload: Option<PayloadReport>,
     /// Whether the signature was checked against a public key.
     pub signature_checked: bool,
     /// Whether every check passed (the signature only if it was checked).
@@ -48,15 +53,32 @@ pub struct Inspection {
     pub summary: Option<Summary>,
 }
 
-/// The header fields.
+/// The MCUboot container: header fields and TLVs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct HeaderReport {
-    /// Format version.
-    pub version: u16,
-    /// Image length from the header.
+    /// Image version, `major.minor.revision+build`.
+    pub version: String,
+    /// Image length (to the end of the TLV area).
     pub image_len: u32,
-    /// Sequence number.
-    pub sequence: u64,
+    /// MCUboot header size (where the payload starts).
+    pub header_size: u16,
+    /// Size of the body (the hwirl payload).
+    pub body_size: u32,
+    /// Size of the protected TLV area.
+    pub protected_tlv_size: u16,
+    /// Sequence number: the security counter (SEC_CNT TLV).
+    pub sequence: u32,
+    /// The SHA256 TLV (the image hash SMP reports), hex.
+    pub hash: String,
+    /// The KEYHASH TLV: SHA-256 of the signer's public key DER, hex.
+    pub key_hash: String,
+}
+
+/// The hwirl payload's header.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PayloadReport {
+    /// Payload format version.
+    pub format_version: u16,
     /// Style name as stored (non-ASCII bytes replaced).
     pub style: String,
     /// Training fingerprint, hex.
@@ -72,7 +94,7 @@ pub struct SectionReport {
     pub kind: String,
     /// Encoding: "base5", "dense", "sparse" or "int16".
     pub encoding: String,
-    /// Offset from the start of the image.
+    /// Offset from the start of the payload.
     pub offset: u32,
     /// Length in bytes.
     pub length: u32,
@@ -124,7 +146,11 @@ pub struct RewardSummary {
 
 /// Inspect `bytes`, checking the signature against `key` when given.
 pub fn inspect(bytes: &[u8], key: Option<&PublicKey>) -> Inspection {
-    let header = Header::read(bytes).ok().map(|h| header_report(&h));
+    let container = Header::read(bytes).ok();
+    let header = container.as_ref().map(header_report);
+    let payload = container
+        .and_then(|h| PayloadHeader::read(h.payload(bytes)).ok())
+        .map(|p| payload_report(&p));
     let result = match key {
         Some(k) => ValidImage::validate(bytes, k),
         None => ValidImage::validate_unauthenticated(bytes).map(|u| *u.contents()),
@@ -136,6 +162,7 @@ pub fn inspect(bytes: &[u8], key: Option<&PublicKey>) -> Inspection {
     Inspection {
         length: bytes.len(),
         header,
+        payload,
         signature_checked: key.is_some(),
         valid: result.is_ok(),
         error,
@@ -154,11 +181,22 @@ fn error_name(e: &ImageError) -> String {
 }
 
 fn header_report(h: &Header) -> HeaderReport {
-    let name_len = h.style_bytes().iter().position(|&b| b == 0).unwrap_or(16);
     HeaderReport {
-        version: h.version(),
+        version: h.version().to_string(),
         image_len: h.image_len(),
-        sequence: h.sequence(),
+        header_size: h.header_len(),
+        body_size: h.body_len(),
+        protected_tlv_size: h.protected_tlv_len(),
+        sequence: h.security_counter(),
+        hash: hex(h.hash()),
+        key_hash: hex(h.key_hash()),
+    }
+}
+
+fn payload_report(h: &PayloadHeader) -> PayloadReport {
+    let name_len = h.style_bytes().iter().position(|&b| b == 0).unwrap_or(16);
+    PayloadReport {
+        format_version: h.version(),
         style: String::from_utf8_lossy(&h.style_bytes()[..name_len]).into_owned(),
         fingerprint: hex(h.fingerprint()),
         sections: h
@@ -232,8 +270,16 @@ impl Inspection {
         line(format!("length:      {} bytes", self.length));
         if let Some(h) = &self.header {
             line(format!("version:     {}", h.version));
+            line(format!("sequence:    {} (security counter)", h.sequence));
+            line(format!(
+                "mcuboot:     header {} bytes, body {} bytes, protected TLVs {} bytes",
+                h.header_size, h.body_size, h.protected_tlv_size
+            ));
+            line(format!("hash:        {} (SHA-256)", h.hash));
+            line(format!("key hash:    {}", h.key_hash));
+        }
+        if let Some(h) = &self.payload {
             line(format!("style:       {}", h.style));
-            line(format!("sequence:    {}", h.sequence));
             line(format!("fingerprint: {}", h.fingerprint));
             for s in &h.sections {
                 line(format!(
@@ -316,9 +362,13 @@ mod tests {
         let r = inspect(&example(), Some(&example_public_key()));
         assert!(r.valid && r.signature_checked && r.error.is_none());
         let h = r.header.as_ref().unwrap();
-        assert_eq!((h.version, h.sequence, h.style.as_str()), (1, 1, "LM3"));
-        assert_eq!(h.sections.len(), 2);
-        assert_eq!(h.sections[1].encoding, "sparse");
+        assert_eq!((h.version.as_str(), h.sequence), ("1.2.3+4", 1));
+        assert_eq!(&h.hash[..8], "006e3f24", "imgtool verify's digest");
+        assert_eq!(&h.key_hash[..8], "06e3fd8f");
+        let p = r.payload.as_ref().unwrap();
+        assert_eq!((p.format_version, p.style.as_str()), (2, "LM3"));
+        assert_eq!(p.sections.len(), 2);
+        assert_eq!(p.sections[1].encoding, "sparse");
         let s = r.summary.as_ref().unwrap();
         assert_eq!(s.lane_histogram.iter().sum::<u32>(), 5000);
         let lm3 = PackedPolicy::from_policy(&Style::LM3).table().histogram();
@@ -342,9 +392,9 @@ mod tests {
         let other = SigningKey::from_bytes(&[1; 32]).verifying_key();
         let r = inspect(&example(), Some(&other));
         assert!(!r.valid);
-        assert_eq!(r.error_kind.as_deref(), Some("Signature"));
+        assert_eq!(r.error_kind.as_deref(), Some("KeyHash"));
         assert!(
-            r.header.is_some(),
+            r.header.is_some() && r.payload.is_some(),
             "the header is shown even when a later check fails"
         );
         assert!(r.summary.is_none());
@@ -353,8 +403,8 @@ mod tests {
         assert!(r.header.is_none());
         assert!(r.text().contains("check:       FAILED: too short"));
         let mut b = example();
-        b[14] = 12;
-        assert_eq!(inspect(&b, None).error_kind.as_deref(), Some("Shape"));
+        b[4] = 1;
+        assert_eq!(inspect(&b, None).error_kind.as_deref(), Some("LoadAddress"));
     }
 
     #[test]

@@ -1,25 +1,35 @@
 //! Ed25519 signing keys for images: generation, files, parsing.
 //!
-//! `hwirl keygen --out DIR` writes two one-line text files: `DIR/hwirl.key`, the 32-byte
-//! secret key (the Ed25519 seed) as `ed25519-secret-key ` and 64 hex digits, created with
-//! mode 0600 and never overwritten; and `DIR/hwirl.pub` (mode 0644), the 32-byte public
-//! key as 64 hex digits, which the firmware is built with and `hwirl inspect --pubkey`
-//! reads. The label keeps one from being used for the other. Keys come from the operating
-//! system's random number generator.
+//! `hwirl keygen --out DIR` writes two PEM files, as MCUboot's `imgtool` does: `DIR/hwirl.key`,
+//! the secret key as PKCS#8 (`-----BEGIN PRIVATE KEY-----`), created with mode 0600 and
+//! never overwritten; and `DIR/hwirl.pub` (mode 0644), the public key as
+//! SubjectPublicKeyInfo (`-----BEGIN PUBLIC KEY-----`), which the firmware takes
+//! (`hwirl-fw --pubkey`), `hwirl inspect --pubkey` reads and `imgtool verify -k` /
+//! `imgtool getpub -k` read. A key made by `imgtool keygen -t ed25519` works wherever a
+//! hwirl key does. Keys come from the operating system's random number generator. The
+//! PEM parsing is the core's ([`hwirl_core::image::parse_secret_key_pem`]), shared with
+//! the firmware; the encoding is `ed25519-dalek`'s (`pkcs8`/`spki`).
 //!
 //! ```
-//! use hwirl::{public_key_hex, parse_public_key};
+//! use hwirl::{parse_public_key, public_key_hex, public_key_pem};
 //! use hwirl::core::image::example_public_key;
 //!
-//! let hex = public_key_hex(&example_public_key());
-//! assert_eq!(hex, "d75a980182b10ab7d54bfed3c964073a0ee172f3daa62325af021a68f707511a");
-//! assert_eq!(parse_public_key(&hex), Ok(example_public_key()));
+//! let pem = public_key_pem(&example_public_key());
+//! assert!(pem.starts_with("-----BEGIN PUBLIC KEY-----\n"));
+//! assert_eq!(parse_public_key(&pem), Ok(example_public_key()));
+//! assert_eq!(
+//!     public_key_hex(&example_public_key()),
+//!     "d75a980182b10ab7d54bfed3c964073a0ee172f3daa62325af021a68f707511a"
+//! );
 //! ```
 
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
-use hwirl_core::image::{PublicKey, SigningKey};
+use hwirl_core::image::ed25519_dalek::ed25519::KeypairBytes;
+use hwirl_core::image::ed25519_dalek::pkcs8::spki::der::pem::LineEnding;
+use hwirl_core::image::ed25519_dalek::pkcs8::{EncodePrivateKey, EncodePublicKey};
+use hwirl_core::image::{PublicKey, SigningKey, parse_public_key_pem, parse_secret_key_pem};
 
 use crate::io::files::{InputError, read_to_string, write_bytes_atomically};
 
@@ -27,8 +37,6 @@ use crate::io::files::{InputError, read_to_string, write_bytes_atomically};
 pub const SECRET_KEY_FILE: &str = "hwirl.key";
 /// File name of the public key in a key directory.
 pub const PUBLIC_KEY_FILE: &str = "hwirl.pub";
-/// The label before the hex digits of a secret key file.
-pub const SECRET_KEY_LABEL: &str = "ed25519-secret-key ";
 
 /// Why a key pair could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -39,6 +47,9 @@ pub enum KeyError {
     /// The operating system's random number generator failed.
     #[error("cannot get random bytes from the operating system: {0}")]
     Random(String),
+    /// Encoding a key as PEM failed.
+    #[error("cannot encode the key as PEM: {0}")]
+    Encode(String),
     /// Writing a key file failed.
     #[error("{path}: cannot write: {source}")]
     Io {
@@ -76,9 +87,18 @@ pub fn keygen(dir: &Path) -> Result<KeyPair, KeyError> {
     write_key_pair(dir, &generate_signing_key()?)
 }
 
-/// Write `key` as a key pair into `dir`: the secret key file with mode 0600, created only
-/// if no file of that name exists (atomically: a temporary file, synced, then linked into
-/// place without replacing anything), then the public key file.
+/// The public key as SubjectPublicKeyInfo PEM (what `imgtool getpub --encoding pem`
+/// prints).
+pub fn public_key_pem(key: &PublicKey) -> String {
+    // Encoding 32 bytes into a fresh buffer does not fail; an empty text (refused by
+    // every reader) would be the result if it did.
+    key.to_public_key_pem(LineEnding::LF).unwrap_or_default()
+}
+
+/// Write `key` as a key pair into `dir`: the secret key file (PKCS#8 PEM) with mode 0600,
+/// created only if no file of that name exists (atomically: a temporary file, synced,
+/// then linked into place without replacing anything), then the public key file
+/// (SubjectPublicKeyInfo PEM).
 pub fn write_key_pair(dir: &Path, key: &SigningKey) -> Result<KeyPair, KeyError> {
     let secret_path = dir.join(SECRET_KEY_FILE);
     let public_path = dir.join(PUBLIC_KEY_FILE);
@@ -86,6 +106,13 @@ pub fn write_key_pair(dir: &Path, key: &SigningKey) -> Result<KeyPair, KeyError>
         let path = path.to_path_buf();
         move |source| KeyError::Io { path, source }
     };
+    // PKCS#8 v1 (the secret alone), byte for byte what imgtool's `cryptography` writes.
+    let secret_pem = KeypairBytes {
+        secret_key: key.to_bytes(),
+        public_key: None,
+    }
+    .to_pkcs8_pem(LineEnding::LF)
+    .map_err(|e| KeyError::Encode(e.to_string()))?;
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     // tempfile creates its files with mode 0600 on Unix.
     let mut tmp = tempfile::Builder::new()
@@ -93,7 +120,8 @@ pub fn write_key_pair(dir: &Path, key: &SigningKey) -> Result<KeyPair, KeyError>
         .suffix(".tmp")
         .tempfile_in(dir)
         .map_err(io_err(dir))?;
-    writeln!(tmp, "{SECRET_KEY_LABEL}{}", hex(&key.to_bytes())).map_err(io_err(tmp.path()))?;
+    tmp.write_all(secret_pem.as_bytes())
+        .map_err(io_err(tmp.path()))?;
     tmp.as_file().sync_all().map_err(io_err(tmp.path()))?;
     tmp.persist_noclobber(&secret_path).map_err(|e| {
         if e.error.kind() == io::ErrorKind::AlreadyExists {
@@ -106,8 +134,8 @@ pub fn write_key_pair(dir: &Path, key: &SigningKey) -> Result<KeyPair, KeyError>
         }
     })?;
     let public_key = key.verifying_key();
-    let line = format!("{}\n", public_key_hex(&public_key));
-    write_bytes_atomically(&public_path, line.as_bytes()).map_err(io_err(&public_path))?;
+    let public_pem = public_key_pem(&public_key);
+    write_bytes_atomically(&public_path, public_pem.as_bytes()).map_err(io_err(&public_path))?;
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
@@ -121,20 +149,13 @@ pub fn write_key_pair(dir: &Path, key: &SigningKey) -> Result<KeyPair, KeyError>
     })
 }
 
-/// Read a secret key file written by [`write_key_pair`]. Refuses a file that others can
-/// read (as ssh does), since the key signs what vehicles will drive with.
+/// Read a secret key file: PKCS#8 PEM, as [`write_key_pair`] and `imgtool keygen -t
+/// ed25519` write it. Refuses a file that others can read (as ssh does), since the key
+/// signs what vehicles will drive with.
 pub fn read_signing_key(path: &Path) -> Result<SigningKey, InputError> {
     let text = read_to_string(path)?;
-    let Some(digits) = text.trim().strip_prefix(SECRET_KEY_LABEL) else {
-        return Err(InputError::at(
-            path,
-            1,
-            format!(
-                "not a secret key file (expected `{SECRET_KEY_LABEL}` and 64 hex digits, \
-                 as `hwirl keygen` writes)"
-            ),
-        ));
-    };
+    let key = parse_secret_key_pem(text.as_bytes())
+        .map_err(|e| InputError::whole(path, e.to_string()))?;
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
@@ -152,37 +173,21 @@ pub fn read_signing_key(path: &Path) -> Result<SigningKey, InputError> {
             ));
         }
     }
-    let bytes = parse_hex32(digits).map_err(|p| {
-        InputError::at(
-            path,
-            1,
-            format!("expected a secret key of 64 hex digits: {p}"),
-        )
-    })?;
-    Ok(SigningKey::from_bytes(&bytes))
+    Ok(key)
 }
 
-/// Read a public key file (64 hex digits).
+/// Read a public key file (SubjectPublicKeyInfo PEM).
 pub fn read_public_key(path: &Path) -> Result<PublicKey, InputError> {
     let text = read_to_string(path)?;
-    if text.starts_with(SECRET_KEY_LABEL) {
-        return Err(InputError::at(
-            path,
-            1,
-            "this is a secret key file; give the public key (`hwirl.pub`)",
-        ));
-    }
-    parse_public_key(text.trim()).map_err(|p| InputError::at(path, 1, p))
+    parse_public_key(&text).map_err(|p| InputError::whole(path, p))
 }
 
-/// Parse a public key from 64 hex digits.
+/// Parse a public key from SubjectPublicKeyInfo PEM text.
 pub fn parse_public_key(text: &str) -> Result<PublicKey, String> {
-    let bytes =
-        parse_hex32(text).map_err(|p| format!("expected a public key of 64 hex digits: {p}"))?;
-    PublicKey::from_bytes(&bytes).map_err(|_| "not a valid Ed25519 public key".to_owned())
+    parse_public_key_pem(text.as_bytes()).map_err(|e| e.to_string())
 }
 
-/// The public key as 64 lower-case hex digits.
+/// The public key as 64 lower-case hex digits (for display).
 pub fn public_key_hex(key: &PublicKey) -> String {
     hex(key.as_bytes())
 }
@@ -192,16 +197,19 @@ pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-/// Parse exactly 32 bytes from 64 hex digits.
+/// Parse exactly 32 bytes from 64 hex digits (`0-9`, `a-f`, `A-F` only: no sign, no
+/// spaces, no `0x`).
 pub fn parse_hex32(text: &str) -> Result<[u8; 32], String> {
     if text.len() != 64 {
         return Err(format!("found {} characters", text.chars().count()));
     }
+    if let Some((i, c)) = text.char_indices().find(|(_, c)| !c.is_ascii_hexdigit()) {
+        return Err(format!("`{c}` at position {} is not a hex digit", i + 1));
+    }
     let mut out = [0u8; 32];
-    for (i, o) in out.iter_mut().enumerate() {
-        let pair = text.get(2 * i..2 * i + 2).ok_or("not ASCII")?;
-        *o = u8::from_str_radix(pair, 16)
-            .map_err(|_| format!("`{pair}` at position {} is not hex", 2 * i + 1))?;
+    for (o, pair) in out.iter_mut().zip(text.as_bytes().chunks_exact(2)) {
+        let digit = |b: u8| char::from(b).to_digit(16).unwrap_or(0) as u8;
+        *o = digit(pair[0]) * 16 + digit(pair[1]);
     }
     Ok(out)
 }
@@ -212,13 +220,21 @@ mod tests {
     use hwirl_core::image::{EXAMPLE_SECRET_KEY, example_public_key};
 
     #[test]
-    fn key_pair_files_round_trip_and_the_secret_is_private() {
+    fn key_pair_files_round_trip_as_pem_and_the_secret_is_private() {
         let dir = tempfile::tempdir().unwrap();
         let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
         let pair = write_key_pair(dir.path(), &key).unwrap();
         assert_eq!(pair.public_key, example_public_key());
         assert_eq!(read_signing_key(&pair.secret_path).unwrap(), key);
         assert_eq!(read_public_key(&pair.public_path).unwrap(), pair.public_key);
+        // The same bytes as Python's `cryptography` (imgtool's) writes for this key.
+        let public = std::fs::read(&pair.public_path).unwrap();
+        assert_eq!(
+            public,
+            include_bytes!("../../../core/testdata/example.pub.pem")
+        );
+        let secret = std::fs::read(&pair.secret_path).unwrap();
+        assert_eq!(secret, include_bytes!("../../../core/testdata/example.pem"));
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
@@ -260,27 +276,39 @@ mod tests {
     }
 
     #[test]
+    fn a_key_made_by_imgtool_keygen_signs_and_verifies() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = dir.path().join("imgtool.pem");
+        std::fs::write(&s, include_bytes!("../../../core/testdata/imgtool-key.pem")).unwrap();
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&s, std::fs::Permissions::from_mode(0o600)).unwrap();
+        }
+        let p = dir.path().join("imgtool.pub.pem");
+        std::fs::write(
+            &p,
+            include_bytes!("../../../core/testdata/imgtool-key.pub.pem"),
+        )
+        .unwrap();
+        assert_eq!(
+            read_signing_key(&s).unwrap().verifying_key(),
+            read_public_key(&p).unwrap()
+        );
+    }
+
+    #[test]
     fn bad_key_files_are_refused_with_the_reason() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("k.pub");
-        std::fs::write(&p, "abc\n").unwrap();
+        std::fs::write(&p, format!("{}\n", hex(example_public_key().as_bytes()))).unwrap();
         let e = read_public_key(&p).unwrap_err().to_string();
-        assert!(
-            e.ends_with("k.pub:1: expected a public key of 64 hex digits: found 3 characters"),
-            "{e}"
-        );
-        std::fs::write(&p, format!("{}zz\n", "0".repeat(62))).unwrap();
-        let e = read_public_key(&p).unwrap_err().to_string();
-        assert!(e.contains("`zz` at position 63 is not hex"), "{e}");
+        assert!(e.contains("k.pub: not a PEM key file"), "{e}");
         #[cfg(unix)]
         {
             use std::os::unix::fs::PermissionsExt;
             let s = dir.path().join("k.key");
-            std::fs::write(
-                &s,
-                format!("{SECRET_KEY_LABEL}{}\n", hex(&EXAMPLE_SECRET_KEY)),
-            )
-            .unwrap();
+            std::fs::write(&s, include_bytes!("../../../core/testdata/example.pem")).unwrap();
             std::fs::set_permissions(&s, std::fs::Permissions::from_mode(0o644)).unwrap();
             let e = read_signing_key(&s).unwrap_err().to_string();
             assert!(e.contains("accessible by others (mode 0644)"), "{e}");
@@ -290,10 +318,35 @@ mod tests {
         let pair =
             write_key_pair(&dir.path().join("k"), &SigningKey::from_bytes(&[2; 32])).unwrap();
         let e = read_signing_key(&pair.public_path).unwrap_err().to_string();
-        assert!(e.contains("not a secret key file"), "{e}");
+        assert!(e.contains("this is a public key"), "{e}");
         let e = read_public_key(&pair.secret_path).unwrap_err().to_string();
-        assert!(e.contains("this is a secret key file"), "{e}");
+        assert!(e.contains("this is a secret key"), "{e}");
         let missing = read_public_key(&dir.path().join("none.pub")).unwrap_err();
         assert!(missing.to_string().contains("cannot read"));
+    }
+
+    /// Issue 15: `u8::from_str_radix` takes a leading `+`, so `+f+f...` passed as hex.
+    #[test]
+    fn hex_with_a_sign_or_other_non_digits_is_refused() {
+        let good = "ab".repeat(32);
+        assert_eq!(parse_hex32(&good), Ok([0xab; 32]));
+        assert_eq!(parse_hex32(&good.to_uppercase()), Ok([0xab; 32]));
+        for bad in [
+            format!("+f{}", "f".repeat(62)),
+            format!("{}+f", "0".repeat(62)),
+            format!("-1{}", "0".repeat(62)),
+            format!(" {} ", "0".repeat(62)),
+            format!("0x{}", "0".repeat(62)),
+            format!("{}g", "0".repeat(63)),
+        ] {
+            assert!(parse_hex32(&bad).is_err(), "{bad:?} accepted");
+        }
+        let e = parse_hex32(&format!("+f{}", "f".repeat(62))).unwrap_err();
+        assert_eq!(e, "`+` at position 1 is not a hex digit");
+        assert!(
+            parse_hex32("ab")
+                .unwrap_err()
+                .contains("found 2 characters")
+        );
     }
 }

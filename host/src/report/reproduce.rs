@@ -179,6 +179,7 @@ fn export_images(
                 policy: &learned.policy,
                 style: name,
                 sequence: 1,
+                version: hwirl_core::image::ImageVersion::default(),
                 fingerprint: crate::image::export::fingerprint(tag.as_bytes()),
                 projection: Some(&projection),
                 reward: Some(&reward),

@@ -330,7 +330,7 @@ fn firmware_checks() -> i32 {
         }
         reference.step(a);
     }
-    // A tampered image (one bit, CRC fixed, not re-signed) is refused and not booted.
+    // A tampered image (one bit, SHA-256 fixed, not re-signed) is refused and not booted.
     let mut bad = [0u8; POLICY_IMAGE_LEN];
     let policy = PackedPolicy::from_policy(&Style::MN);
     if ImageBuilder::new(&policy)
@@ -342,9 +342,15 @@ fn firmware_checks() -> i32 {
         return 27;
     }
     bad[400] ^= 0x08;
-    let body = POLICY_IMAGE_LEN - 68;
-    let crc = hwirl_core::image::crc32(&bad[..body]);
-    bad[body..body + 4].copy_from_slice(&crc.to_le_bytes());
+    let Ok(header) = hwirl_core::image::Header::read(&bad) else {
+        return 30;
+    };
+    let hashed = header.hashed_len();
+    let hash = hwirl_core::image::sha256(bad.get(..hashed).unwrap_or(&[]));
+    // The SHA256 TLV's value follows the TLV info and its entry header.
+    if let Some(value) = bad.get_mut(hashed + 8..hashed + 40) {
+        value.copy_from_slice(&hash);
+    }
     match update(&mut fw, &bad, &mut buf) {
         Some(Reply::Refused(Refusal::Image(ImageError::Signature))) => {}
         _ => return 28,

@@ -93,18 +93,25 @@ pub fn boot_from_flash(data: &[u8]) {
     with_write_size!(model.write_size, boot_twice(model, contents))
 }
 
-/// Give the image in `slot` (at the length its commit record names) a correct CRC, and
-/// copy it into the record.
+/// Give the image in `slot` (at the length its commit record names) a correct SHA256 TLV
+/// (when its container reads), and copy the image's CRC-32 into the record.
 fn repair_image(contents: &mut [u8], slot: Slot) {
     let rec = record_sector(slot) as usize;
     let len = u32::from_le_bytes(contents[rec + 8..rec + 12].try_into().expect("4 bytes")) as usize;
-    if !(TRAILER_LEN..=SLOT_LEN).contains(&len) {
+    if len > SLOT_LEN {
         return;
     }
     let start = slot_start(slot) as usize;
-    let body = start + len - TRAILER_LEN;
-    let crc = crc32(&contents[start..body]).to_le_bytes();
-    contents[body..body + 4].copy_from_slice(&crc);
+    let image = &mut contents[start..start + len];
+    if let Ok(header) = Header::read(image) {
+        let at = header.hashed_len();
+        let hash = sha256(&image[..at]);
+        // The SHA256 TLV as hwirl writes it: first, after the 4-byte info and entry header.
+        if let Some(value) = image.get_mut(at + 8..at + 40) {
+            value.copy_from_slice(&hash);
+        }
+    }
+    let crc = crc32(&contents[start..start + len]).to_le_bytes();
     contents[rec + 12..rec + 16].copy_from_slice(&crc);
 }
 

@@ -25,8 +25,8 @@ use std::ops::Range;
 use std::sync::OnceLock;
 
 use hwirl_core::image::{
-    EXAMPLE_SECRET_KEY, ImageBuilder, MAX_IMAGE_LEN, POLICY_IMAGE_LEN, SigningKey, TRAILER_LEN,
-    ValidImage, crc32, example_public_key,
+    EXAMPLE_SECRET_KEY, Header, ImageBuilder, MAX_IMAGE_LEN, POLICY_IMAGE_LEN, SigningKey,
+    ValidImage, crc32, example_public_key, sha256,
 };
 use hwirl_core::style::Style;
 use hwirl_core::table::PackedPolicy;
@@ -199,7 +199,7 @@ pub fn platform(erased: u8) -> Platform {
     }
 }
 
-fn signed(style: Style, sequence: u64) -> Vec<u8> {
+fn signed(style: Style, sequence: u32) -> Vec<u8> {
     let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
     let mut buf = vec![0u8; POLICY_IMAGE_LEN];
     ImageBuilder::new(&PackedPolicy::from_policy(&style))
