@@ -90,10 +90,10 @@ fn validation(c: &mut Criterion) {
         .unwrap();
     assert_eq!(n, MAX_IMAGE_LEN);
     let mut g = c.benchmark_group("validate");
-    g.bench_function("policy_only_1680_bytes", |b| {
+    g.bench_function("policy_only_1788_bytes", |b| {
         b.iter(|| ValidImage::validate(black_box(&small), &public).is_ok())
     });
-    g.bench_function("largest_452016_bytes", |b| {
+    g.bench_function("largest_452124_bytes", |b| {
         b.iter(|| ValidImage::validate(black_box(&large), &public).is_ok())
     });
     g.finish();

@@ -529,14 +529,14 @@ fn a_refused_update_leaves_the_running_image_in_the_buffer() {
 fn an_update_begun_during_a_test_boot_settles_the_test_first() {
     let old = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    // Cut the update of sequence 2 right after its commit record (9,904 byte operations).
+    // Cut the update of sequence 2 right after its commit record (10,012 byte operations).
     let mut fw = Firmware::start(
         SimFlash::<4>::from_bytes(old, 0xff, 1),
         platform(0xff),
         &mut buf,
     )
     .unwrap();
-    fw.flash_mut().set_power_budget(Some(9_904));
+    fw.flash_mut().set_power_budget(Some(10_012));
     Host::new().update(&mut fw, &image(Style::MN, 2), &mut buf);
     let mut flash = fw.into_flash();
     assert!(flash.is_off());

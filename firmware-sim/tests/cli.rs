@@ -51,7 +51,7 @@ fn errors_are_one_line() {
     let (ok, _, err) = fw(&["drive", "--flash", flash, "--pubkey", key.to_str().unwrap()]);
     assert!(!ok);
     assert!(
-        err.ends_with("bad.pub: expected a public key of 64 hex digits\n"),
+        err.ends_with("bad.pub: not a PEM key file (expected `-----BEGIN PUBLIC KEY-----` or `-----BEGIN PRIVATE KEY-----`, as `hwirl keygen` and `imgtool keygen -t ed25519` write)\n"),
         "{err}"
     );
     let (ok, _, err) = fw(&["drive", "--flash", flash, "--write-size", "3"]);
@@ -174,7 +174,7 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
         1,
         &["missing/flash.bin: No such file or directory"],
     );
-    // Public key files: missing, not hex, a secret key, a weak key.
+    // Public key files: missing, not PEM (the old hex form), a secret key, a weak key.
     fails_with(
         &["drive", "--flash", &flash, "--pubkey", &p("none.pub")],
         1,
@@ -184,11 +184,11 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
     fails_with(
         &["drive", "--flash", &flash, "--pubkey", &p("hex.pub")],
         1,
-        &["hex.pub: expected a public key of 64 hex digits"],
+        &["hex.pub: not a PEM key file"],
     );
     std::fs::write(
         p("hwirl.key"),
-        format!("ed25519-secret-key {}\n", "ab".repeat(32)),
+        include_str!("../../core/testdata/example.pem"),
     )
     .unwrap();
     fails_with(
@@ -202,10 +202,16 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
             &p("hwirl.key"),
         ],
         1,
-        &["hwirl.key: this is a secret key file; give the public key (`hwirl.pub`)"],
+        &[
+            "hwirl.key: this is a secret key; give the public key (`hwirl.pub`, or `imgtool getpub --encoding pem -k KEY`)",
+        ],
     );
     // The identity point (y = 1) is a valid encoding of a small-order point.
-    std::fs::write(p("weak.pub"), format!("01{}\n", "00".repeat(31))).unwrap();
+    std::fs::write(
+        p("weak.pub"),
+        "-----BEGIN PUBLIC KEY-----\nMCowBQYDK2VwAyEAAQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA=\n-----END PUBLIC KEY-----\n",
+    )
+    .unwrap();
     fails_with(
         &["drive", "--flash", &flash, "--pubkey", &p("weak.pub")],
         1,

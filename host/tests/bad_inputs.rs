@@ -192,7 +192,7 @@ fn images_with_a_wrong_key_or_damage_are_refused() {
     fails_with(
         d,
         &["inspect", "ln.hwi", "--pubkey", "b/hwirl.pub"],
-        &["ln.hwi: image check failed", "signature"],
+        &["ln.hwi: image check failed", "signed for another key"],
     );
     let mut bytes = std::fs::read(d.join("ln.hwi")).unwrap();
     bytes[500] ^= 0x10;
@@ -200,7 +200,7 @@ fn images_with_a_wrong_key_or_damage_are_refused() {
     fails_with(
         d,
         &["inspect", "flipped.hwi", "--pubkey", "a/hwirl.pub"],
-        &["flipped.hwi: image check failed", "CRC"],
+        &["flipped.hwi: image check failed", "SHA-256 mismatch"],
     );
     std::fs::write(d.join("short.hwi"), &bytes[..40]).unwrap();
     fails_with(

@@ -213,9 +213,11 @@ fn keygen_export_inspect_round_trip() {
     assert!(ok, "{err}");
     let public = std::fs::read_to_string(d("keys/hwirl.pub")).unwrap();
     assert!(
-        out.contains(&format!("public key: {}", public.trim())),
-        "{out}"
+        public.starts_with("-----BEGIN PUBLIC KEY-----\n"),
+        "{public}"
     );
+    let public = hwirl::public_key_hex(&hwirl::parse_public_key(&public).unwrap());
+    assert!(out.contains(&format!("public key: {public}")), "{out}");
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
@@ -251,7 +253,10 @@ fn keygen_export_inspect_round_trip() {
         &d("lm3.hwi"),
     ]);
     assert!(ok, "{err}");
-    assert!(out.contains("1680 bytes, style lm3, sequence 3"), "{out}");
+    assert!(
+        out.contains("1788 bytes, style lm3, sequence 3, version 0.0.0+0"),
+        "{out}"
+    );
 
     let (ok, out, err) = hwirl(&["inspect", &d("lm3.hwi"), "--pubkey", &d("keys/hwirl.pub")]);
     assert!(ok, "{err}");
@@ -272,21 +277,21 @@ fn keygen_export_inspect_round_trip() {
     let (ok, out, err) = hwirl(&["inspect", &d("lm3.hwi"), "--pubkey", &d("other/hwirl.pub")]);
     assert!(!ok);
     assert!(
-        out.contains("check:       FAILED: signature does not verify"),
+        out.contains("check:       FAILED: image is signed for another key"),
         "{out}"
     );
     assert!(
-        err.contains("lm3.hwi: image check failed: signature"),
+        err.contains("lm3.hwi: image check failed: image is signed for another key"),
         "{err}"
     );
-    // A damaged image: the CRC fails, even without a key.
+    // A damaged image: the SHA-256 fails, even without a key.
     let mut bytes = std::fs::read(d("lm3.hwi")).unwrap();
     bytes[500] ^= 0x20;
     std::fs::write(d("bad.hwi"), bytes).unwrap();
     let (ok, out, _) = hwirl(&["inspect", &d("bad.hwi"), "--json"]);
     assert!(!ok);
     let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
-    assert_eq!(v["error_kind"], "Crc");
+    assert_eq!(v["error_kind"], "Hash");
 }
 
 #[test]
@@ -346,7 +351,10 @@ fn export_errors_name_the_problem() {
     ]);
     // A public key is not a secret key.
     assert!(!ok);
-    assert!(err.contains("hwirl.pub:1: not a secret key file"), "{err}");
+    assert!(
+        err.contains("hwirl.pub: this is a public key; give the secret key"),
+        "{err}"
+    );
     // A style's rule policy needs no file; the image holds exactly that policy.
     let (ok, out, err) = hwirl(&[
         "export",

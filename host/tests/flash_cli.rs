@@ -60,7 +60,7 @@ fn flash_help_has_an_example_and_errors_are_one_line() {
     assert_eq!(
         err,
         format!(
-            "error: {junk}: image check failed: too short to be an image (an image has at least 1680 bytes)\n"
+            "error: {junk}: image check failed: too short to be an image (an image has at least 1788 bytes)\n"
         )
     );
 }
@@ -101,7 +101,7 @@ fn drive_image_checks_the_signature_when_given_a_key() {
     assert_eq!(
         err,
         format!(
-            "error: {img}: image check failed: signature does not verify with this public key (wrong key or modified image)\n"
+            "error: {img}: image check failed: image is signed for another key (its key hash differs from this public key's)\n"
         )
     );
 }

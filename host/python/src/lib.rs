@@ -12,6 +12,7 @@ use std::path::PathBuf;
 use hwirl::core::highway::{
     ACTIONS, Action, LaneTraffic, PAIRS, RoadLane, STATES, State, TrafficModel,
 };
+use hwirl::core::image::ImageVersion;
 use hwirl::core::simulator::Simulator as CoreSimulator;
 use hwirl::core::style::Style;
 use hwirl::{

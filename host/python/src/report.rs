@@ -54,13 +54,14 @@ pub(crate) fn reproduce(
 
 /// A signed policy image (optionally with a reward section) as bytes.
 #[pyfunction]
-#[pyo3(signature = (policy, key_file, style, sequence, reward=None))]
+#[pyo3(signature = (policy, key_file, style, sequence, version, reward=None))]
 pub(crate) fn export_image<'py>(
     py: Python<'py>,
     policy: PyReadonlyArray1<'py, i64>,
     key_file: PathBuf,
     style: &str,
-    sequence: u64,
+    sequence: u32,
+    version: &str,
     reward: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyBytes>> {
     let table = highway_policy(&policy)?;
@@ -75,8 +76,14 @@ pub(crate) fn export_image<'py>(
         }
         finite("reward", r)?;
     }
+    let version = ImageVersion::parse(version).ok_or_else(|| {
+        value_error(format!(
+            "version `{version}` is not MAJOR[.MINOR[.REVISION]][+BUILD] in decimal"
+        ))
+    })?;
     let input = ExportInput {
         reward: reward.as_deref(),
+        version,
         ..ExportInput::policy_only(&table, style, sequence)
     };
     let exported = build_image(&input, &key).map_err(value_error)?;

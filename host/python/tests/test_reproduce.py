@@ -68,11 +68,15 @@ def test_images_export_and_inspect(reproduced, tmp_path):
     out, _ = reproduced
     keys = out / "keys"
     policy = hwirl.highway.rule_policy("LN")
-    data = hwirl.image.export(policy, keys / "hwirl.key", style="LN", sequence=3, path=tmp_path / "ln.hwi")
+    data = hwirl.image.export(
+        policy, keys / "hwirl.key", style="LN", sequence=3, version="1.2.3+4", path=tmp_path / "ln.hwi"
+    )
     assert (tmp_path / "ln.hwi").read_bytes() == data
     seen = hwirl.image.inspect(data, keys / "hwirl.pub")
     assert seen["valid"] and seen["signature_checked"], seen
-    assert seen["header"]["style"] == "LN" and seen["header"]["sequence"] == 3
+    assert seen["payload"]["style"] == "LN" and seen["header"]["sequence"] == 3
+    assert seen["header"]["version"] == "1.2.3+4" and len(seen["header"]["hash"]) == 64
+    assert data[:4] == bytes.fromhex("3db8f396"), "an MCUboot image"
     corrupted = bytearray(data)
     corrupted[len(data) // 2] ^= 0xFF
     bad = hwirl.image.inspect(bytes(corrupted), keys / "hwirl.pub")
@@ -81,3 +85,7 @@ def test_images_export_and_inspect(reproduced, tmp_path):
         hwirl.image.export(np.full(5000, 7), keys / "hwirl.key")
     with pytest.raises(ValueError):
         hwirl.image.export(policy, tmp_path / "missing.key")
+    with pytest.raises(ValueError):
+        hwirl.image.export(policy, keys / "hwirl.key", version="+1.2.3")
+    with pytest.raises(ValueError):
+        hwirl.image.export(policy, keys / "hwirl.key", sequence=2**32)

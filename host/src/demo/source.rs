@@ -270,12 +270,17 @@ mod tests {
         let e = read_image_policy(&path, Some(&other))
             .unwrap_err()
             .to_string();
-        assert!(e.ends_with("image check failed: signature does not verify with this public key (wrong key or modified image)"), "{e}");
+        assert!(
+            e.ends_with(
+                "image check failed: image is signed for another key (its key hash differs from this public key's)"
+            ),
+            "{e}"
+        );
         let mut bytes = std::fs::read(&path).unwrap();
         bytes[200] ^= 1;
         std::fs::write(&path, &bytes).unwrap();
         let e = read_image_policy(&path, None).unwrap_err().to_string();
-        assert!(e.contains("CRC mismatch"), "{e}");
+        assert!(e.contains("SHA-256 mismatch"), "{e}");
     }
 
     #[test]

@@ -134,11 +134,11 @@ pub const CUT_POINTS: [(&str, u16); 8] = [
     ("erase-record", 2_000),
     ("erase-slot", 6_000),
     ("image-first-chunk", 8_300),
-    ("image-last-word", 9_870),
-    ("commit-torn", 9_890),
-    ("after-commit", 9_904),
-    ("attempt-torn", 9_909),
-    ("confirm-torn", 9_917),
+    ("image-last-word", 9_978),
+    ("commit-torn", 9_998),
+    ("after-commit", 10_012),
+    ("attempt-torn", 10_017),
+    ("confirm-torn", 10_025),
 ];
 
 /// Every seed of the firmware targets.

@@ -18,15 +18,18 @@ def export(
     *,
     style: str = "custom",
     sequence: int = 0,
+    version: str = "0.0.0+0",
     reward: Optional[Any] = None,
     path: Optional[PathLike] = None,
 ) -> bytes:
-    """Pack, sign and return the image of a highway policy (5000 actions).
+    """Pack, sign and return the MCUboot image of a highway policy (5000 actions).
 
     Args:
-        key_file: the secret key (``hwirl keygen`` writes one).
-        style: the style name in the header (1..16 printable ASCII characters).
-        sequence: the sequence number (the firmware boots the valid image with the highest).
+        key_file: the secret key, PKCS#8 PEM (``hwirl keygen`` or ``imgtool keygen -t ed25519``).
+        style: the style name in the payload (1..16 printable ASCII characters).
+        sequence: the sequence number, stored as the MCUboot security counter
+            (0..4294967295; the firmware boots the valid image with the highest).
+        version: the MCUboot image version, ``MAJOR.MINOR.REVISION+BUILD``.
         reward: optional reward over the 25000 pairs, stored quantized.
         path: also write the image there.
     """
@@ -38,9 +41,9 @@ def export(
         from . import _vector
 
         r = _vector("reward", reward, 25000)
-    if sequence < 0:
-        raise ValueError("sequence must not be negative")
-    data = _native.export_image(table, os.fspath(key_file), str(style), int(sequence), r)
+    if not 0 <= sequence <= 0xFFFFFFFF:
+        raise ValueError("sequence must be in 0..=4294967295 (a u32 security counter)")
+    data = _native.export_image(table, os.fspath(key_file), str(style), int(sequence), str(version), r)
     if path is not None:
         with open(path, "wb") as f:
             f.write(data)
@@ -48,8 +51,9 @@ def export(
 
 
 def inspect(data: Union[bytes, bytearray, memoryview], public_key_file: Optional[PathLike] = None) -> dict[str, Any]:
-    """What an image holds (the same record as ``hwirl inspect --json``): header,
-    sections, summary, ``valid`` and ``error``; the signature is checked against
-    ``public_key_file`` when given."""
+    """What an image holds (the same record as ``hwirl inspect --json``): the MCUboot
+    ``header`` (version, sequence, hash, ...), the ``payload`` (style, sections),
+    ``summary``, ``valid`` and ``error``; the signature is checked against
+    ``public_key_file`` (PEM) when given."""
     key = None if public_key_file is None else os.fspath(public_key_file)
     return _native.inspect(bytes(data), key)
