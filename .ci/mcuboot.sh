@@ -116,9 +116,10 @@ hwirl inspect lm2-imgtool.hwi --pubkey keys/hwirl.pub >/dev/null
 # and keep driving the image it runs.
 addr=127.14.0.1:7878
 flash_image() { # IMAGE: one flashing session with a firmware on flash.bin
+    rm -f serve.txt
     hwirl-fw serve --flash flash.bin --listen "$addr" --pubkey keys/hwirl.pub --connections 1 \
         >serve.txt 2>&1 &
-    for _ in $(seq 50); do grep -q listening serve.txt && break; sleep 0.1; done
+    for _ in $(seq 100); do grep -qs listening serve.txt && break; sleep 0.1; done
     status=0
     hwirl flash "$1" --port "$addr" >flash.txt 2>&1 || status=$?
     wait
