@@ -43,6 +43,8 @@ use hwirl_fw::serial::{Clock, Serial, SerialError};
 
 /// The example image of core/IMAGE.md, as committed.
 static EXAMPLE: &[u8] = include_bytes!("../../../core/testdata/example.hwi");
+/// The example public key as SubjectPublicKeyInfo PEM (`imgtool getpub --encoding pem`).
+static EXAMPLE_PUBLIC_PEM: &[u8] = include_bytes!("../../../core/testdata/example.pub.pem");
 
 /// Exercise the core; return the process exit status (0: all checks passed).
 fn checks() -> i32 {
@@ -121,11 +123,15 @@ fn image_checks() -> i32 {
         Ok(i) if State::all().all(|s| i.action(s) == Style::MN.action(s)) => {}
         _ => return 16,
     }
-    if ValidImage::validate(&buf, &key) != Err(ImageError::Signature) {
+    if ValidImage::validate(&buf, &key) != Err(ImageError::KeyHash) {
         return 17;
     }
+    // The PEM key parser, without an allocator: the example key as imgtool writes it.
+    if hwirl_core::image::parse_public_key_pem(EXAMPLE_PUBLIC_PEM) != Ok(key) {
+        return 19;
+    }
     buf[500] ^= 0x04;
-    if ValidImage::validate(&buf, &signing.verifying_key()) != Err(ImageError::Crc) {
+    if ValidImage::validate(&buf, &signing.verifying_key()) != Err(ImageError::Hash) {
         return 18;
     }
     firmware_checks()
