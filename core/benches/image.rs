@@ -1,5 +1,5 @@
 //! What a vehicle pays per control step and at boot: policy lookup, style tracking and
-//! image validation (CRC, Ed25519 `verify_strict`, contents).
+//! image validation (SHA-256, key hash, Ed25519 `verify_strict` of the hash, contents).
 //!
 //! `cargo bench -p hwirl-core --bench image`; the figures are recorded in BENCHMARKS.md.
 

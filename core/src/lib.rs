@@ -25,8 +25,9 @@
 //!
 //! Data flows one way: the host packs a learned policy (and its projection) into an image
 //! with [`image::ImageBuilder`]; the firmware turns received bytes into an
-//! [`image::ValidImage`] with [`image::ValidImage::validate`] (CRC and Ed25519 signature
-//! included) and then looks up `image.policy().action(state)` at every control step. The
+//! [`image::ValidImage`] with [`image::ValidImage::validate`] (an MCUboot image: SHA-256, key
+//! hash and Ed25519 signature included) and then looks up `image.policy().action(state)`
+//! at every control step. The
 //! worst-case sizes ([`image::MAX_IMAGE_LEN`], [`image::POLICY_IMAGE_LEN`]) are constants.
 #![no_std]
 #![forbid(unsafe_code)]

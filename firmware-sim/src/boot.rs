@@ -2,7 +2,8 @@
 //! revert, on the layout of [`crate::layout`]).
 //!
 //! For each slot, [`scan_slot`] reads the commit record and, if there is one, the image,
-//! and validates it in full (CRC, Ed25519 signature against the firmware's key, contents):
+//! and validates it in full (SHA-256, key hash and Ed25519 signature against the firmware's key,
+//! contents):
 //!
 //! | commit | image | attempt | confirm | state |
 //! | --- | --- | --- | --- | --- |
