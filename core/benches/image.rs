@@ -1,5 +1,5 @@
 //! What a vehicle pays per control step and at boot: policy lookup, style tracking and
-//! image validation (CRC, Ed25519 `verify_strict`, contents).
+//! image validation (SHA-256, key hash, Ed25519 `verify_strict` of the hash, contents).
 //!
 //! `cargo bench -p hwirl-core --bench image`; the figures are recorded in BENCHMARKS.md.
 
@@ -90,10 +90,10 @@ fn validation(c: &mut Criterion) {
         .unwrap();
     assert_eq!(n, MAX_IMAGE_LEN);
     let mut g = c.benchmark_group("validate");
-    g.bench_function("policy_only_1680_bytes", |b| {
+    g.bench_function("policy_only_1788_bytes", |b| {
         b.iter(|| ValidImage::validate(black_box(&small), &public).is_ok())
     });
-    g.bench_function("largest_452016_bytes", |b| {
+    g.bench_function("largest_452124_bytes", |b| {
         b.iter(|| ValidImage::validate(black_box(&large), &public).is_ok())
     });
     g.finish();

@@ -27,7 +27,7 @@ use hwirl_core::wire::smp::{
     BUF_COUNT, BUF_SIZE, Header, ImageState, ImageStates, Request, Response, SmpError, VERSION_LEN,
     rc,
 };
-use hwirl_core::wire::{Boot, Digest, Slot, SlotState, image_digest};
+use hwirl_core::wire::{Boot, Digest, Slot, SlotState};
 
 use crate::boot::{self, BootOutcome, Platform, read_commit};
 use crate::control::{Controller, Pilot, SELF_TEST_SEED, SELF_TEST_STEPS, self_test};
@@ -47,16 +47,21 @@ pub struct ImageId {
     pub version: heapless::String<VERSION_LEN>,
 }
 
-/// The one place that says what an image's SMP hash and version are. Until the MCUboot
-/// container lands: the SHA-256 of the whole image and `0.0.0.<sequence>`.
+/// The one place that says what an image's SMP hash and version are: MCUboot's image
+/// hash (the SHA256 TLV) and the header's version as Zephyr's image manager prints it
+/// (`major.minor.revision`, then `.build` when the build number is not 0).
 pub fn image_id(image: &ValidImage<'_>) -> ImageId {
     let mut version = heapless::String::new();
+    let v = image.version();
     let _ = core::fmt::write(
         &mut Truncate(&mut version),
-        format_args!("0.0.0.{}", image.sequence()),
+        format_args!("{}.{}.{}", v.major, v.minor, v.revision),
     );
+    if v.build != 0 {
+        let _ = core::fmt::write(&mut Truncate(&mut version), format_args!(".{}", v.build));
+    }
     ImageId {
-        hash: image_digest(image.as_bytes()),
+        hash: *image.hash(),
         version,
     }
 }
@@ -414,9 +419,7 @@ impl<F: NorFlash> Firmware<F> {
                 let code = match r {
                     Refusal::Busy => rc::EBUSY,
                     Refusal::Digest => rc::ECORRUPT,
-                    Refusal::Image(_) | Refusal::Stale { .. } | Refusal::CounterTooLarge { .. } => {
-                        rc::EACCESSDENIED
-                    }
+                    Refusal::Image(_) | Refusal::Stale { .. } => rc::EACCESSDENIED,
                     Refusal::TooLong { .. } | Refusal::NoSession => rc::EINVAL,
                     Refusal::Flash => rc::EUNKNOWN,
                 };

@@ -6,14 +6,14 @@ use std::vec::Vec;
 
 use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::image::{
-    CRC_LEN, EXAMPLE_SECRET_KEY, ImageBuilder, ImageError, MAX_IMAGE_LEN, POLICY_IMAGE_LEN,
-    SIGNATURE_LEN, SigningKey, crc32, example_public_key,
+    EXAMPLE_SECRET_KEY, Header, ImageBuilder, ImageError, ImageVersion, MAX_IMAGE_LEN,
+    POLICY_IMAGE_LEN, SigningKey, ValidImage, example_public_key, sha256,
 };
 use hwirl_core::simulator::Rng;
 use hwirl_core::style::Style;
 use hwirl_core::table::PackedPolicy;
 use hwirl_core::wire::smp::{BUF_SIZE, Request, Response, Upload, rc};
-use hwirl_core::wire::{Boot, MAX_SEQUENCE, Slot, SlotState, image_digest};
+use hwirl_core::wire::{Boot, Digest, MAX_SEQUENCE, Slot, SlotState, image_digest};
 
 use crate::boot::Platform;
 use crate::control::Pilot;
@@ -48,12 +48,20 @@ fn platform(erased: u8) -> Platform {
     }
 }
 
-fn image(style: Style, sequence: u64) -> Vec<u8> {
+/// MCUboot's image hash (its SHA256 TLV): what `image state-read` reports.
+fn image_hash(image: &[u8]) -> Digest {
+    *ValidImage::validate_unauthenticated(image).unwrap().contents().hash()
+}
+
+/// A policy-only image of `style` with security counter `sequence` and version
+/// 0.0.0+`sequence` (SMP reports it as `0.0.0.sequence`).
+fn image(style: Style, sequence: u32) -> Vec<u8> {
     let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
     let mut buf = std::vec![0u8; POLICY_IMAGE_LEN];
     ImageBuilder::new(&PackedPolicy::from_policy(&style))
         .style(style.name())
         .sequence(sequence)
+        .version(ImageVersion::new(0, 0, 0, sequence))
         .write_signed(&mut buf, &key)
         .unwrap();
     buf
@@ -231,14 +239,14 @@ fn updates_alternate_slots_and_boot_the_highest_sequence() {
         };
         assert_eq!(
             (s, sequence, name.as_str(), confirmed),
-            (slot, seq, style.name(), true)
+            (slot, u64::from(seq), style.name(), true)
         );
     }
     // Image states: the running image first (slot 0), each with its hash.
     let states = fw.states();
     assert_eq!(states.len(), 2);
     assert!(states[0].active && states[0].confirmed && states[0].slot == 0);
-    assert_eq!(states[0].hash, image_digest(&image(Style::RN, 5)));
+    assert_eq!(states[0].hash, image_hash(&image(Style::RN, 5)));
     assert_eq!(states[0].version.as_str(), "0.0.0.5");
     assert!(!states[1].active && states[1].slot == 1);
     // A power cycle boots the same image without writing anything.
@@ -260,12 +268,13 @@ fn updates_alternate_slots_and_boot_the_highest_sequence() {
 fn a_tampered_image_is_refused_and_never_booted() {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
-    // One bit of the policy changed, the CRC recomputed, the signature left alone.
+    // One bit of the policy changed, the SHA256 TLV recomputed, the signature left alone.
     let mut bad = image(Style::MN, 2);
     bad[300] ^= 0x01;
-    let body = bad.len() - CRC_LEN - SIGNATURE_LEN;
-    let crc = crc32(&bad[..body]);
-    bad[body..body + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
+    let hashed = Header::read(&bad).unwrap().hashed_len();
+    let hash = sha256(&bad[..hashed]);
+    // The SHA256 TLV's value follows the TLV info and its own entry header.
+    bad[hashed + 8..hashed + 40].copy_from_slice(&hash);
     let r = Host::new().update(&mut fw, &bad, &mut buf);
     assert!(refused(rc::EACCESSDENIED, "signature")(&r), "{r:?}");
     assert_eq!(booted_seq(&fw), Some(1));
@@ -322,17 +331,15 @@ fn refusals_name_the_problem() {
 }
 
 /// Finding: `--seq 18446744073709551615` was accepted, after which no update could be
-/// installed. The security counter has a documented maximum ([`MAX_SEQUENCE`]).
+/// installed. The security counter is MCUboot's 32-bit TLV, so no image carries more than
+/// [`MAX_SEQUENCE`] (the image builder takes a `u32`; `hwirl export` refuses more), and
+/// the maximum itself still installs.
 #[test]
-fn a_sequence_above_the_maximum_is_refused_and_the_maximum_still_installs() {
+fn the_largest_security_counter_installs() {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
-    let r = Host::new().update(&mut fw, &image(Style::MN, u64::MAX), &mut buf);
-    assert!(refused(rc::EACCESSDENIED, "above the maximum")(&r), "{r:?}");
-    let r = Host::new().update(&mut fw, &image(Style::MN, MAX_SEQUENCE + 1), &mut buf);
-    assert!(matches!(r, Outcome::Refused(..)));
-    assert_eq!(booted_seq(&fw), Some(1));
-    let r = Host::new().update(&mut fw, &image(Style::MN, MAX_SEQUENCE), &mut buf);
+    assert_eq!(MAX_SEQUENCE, u64::from(u32::MAX));
+    let r = Host::new().update(&mut fw, &image(Style::MN, u32::MAX), &mut buf);
     assert!(matches!(r, Outcome::Booted(Boot::Image { sequence, .. }) if sequence == MAX_SEQUENCE));
 }
 
@@ -478,7 +485,10 @@ fn a_refused_update_never_erases_the_only_valid_image() {
     let mut fw = Firmware::start(flash, wrong, &mut buf).unwrap();
     assert_eq!(fw.booted().boot, Boot::Fallback);
     let r = Host::new().update(&mut fw, &image(Style::MN, 2), &mut buf);
-    assert!(refused(rc::EACCESSDENIED, "signature")(&r), "{r:?}");
+    assert!(
+        refused(rc::EACCESSDENIED, "signed for another key")(&r),
+        "{r:?}"
+    );
     // With the right key, the first image still boots.
     let fw = start(fw.into_flash().contents().to_vec(), &mut buf);
     assert_eq!(booted_seq(&fw), Some(1));
@@ -498,12 +508,12 @@ fn state_write_confirms_and_erase_clears_the_other_slot() {
     assert!(states[1].pending && !states[1].active);
     // Test by hash: already pending. Confirm by hash: permanent.
     let test = Request::StateWrite {
-        hash: Some(image_digest(&img)),
+        hash: Some(image_hash(&img)),
         confirm: false,
     };
     assert_eq!(host.send(&mut fw, test, &mut buf), Got::Ok);
     let permanent = Request::StateWrite {
-        hash: Some(image_digest(&img)),
+        hash: Some(image_hash(&img)),
         confirm: true,
     };
     assert_eq!(host.send(&mut fw, permanent, &mut buf), Got::Ok);
@@ -518,7 +528,7 @@ fn state_write_confirms_and_erase_clears_the_other_slot() {
     ));
     // The older image cannot be marked for test: the highest sequence boots.
     let old = Request::StateWrite {
-        hash: Some(image_digest(&image(Style::LM3, 1))),
+        hash: Some(image_hash(&image(Style::LM3, 1))),
         confirm: false,
     };
     assert!(matches!(host.send(&mut fw, old, &mut buf), Got::Err(c, _) if c == rc::EBADSTATE));
@@ -647,7 +657,7 @@ fn a_damaged_slot_is_never_used() {
     assert_eq!(
         fw.booted().slots[1],
         SlotState::Invalid {
-            error: ImageError::Crc
+            error: ImageError::Hash
         }
     );
     // Both damaged: the fallback.
@@ -655,6 +665,25 @@ fn a_damaged_slot_is_never_used() {
     contents[a + 20] ^= 0x01;
     let fw = start(contents, &mut buf);
     assert_eq!(fw.booted().boot, Boot::Fallback);
+    // Images signed with another key are not booted either.
+    let other = Platform {
+        key: SigningKey::from_bytes(&[5; 32]).verifying_key(),
+        erased: 0xff,
+    };
+    let contents = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
+    let fw = Firmware::start(
+        SimFlash::<4>::from_bytes(contents, 0xff, 1),
+        other,
+        &mut buf,
+    )
+    .unwrap();
+    assert_eq!(fw.booted().boot, Boot::Fallback);
+    assert_eq!(
+        fw.booted().slots[0],
+        SlotState::Invalid {
+            error: ImageError::KeyHash
+        }
+    );
 }
 
 /// Found while writing the `frame_decode` fuzz target: the last chunk reads the received

@@ -15,8 +15,8 @@
 //! erases that slot's record sector (so a half-written slot can never look committed),
 //! then the sectors the image needs. The last chunk reads the slot back and checks the
 //! SHA-256 announced at the start, validates the image in full against the firmware's
-//! key, and refuses an image whose sequence number (its security counter) is not above
-//! the running one or above [`MAX_SEQUENCE`]; only then does it write the commit record,
+//! key, and refuses an image whose sequence number (its security counter, at most
+//! [`MAX_SEQUENCE`](hwirl_core::wire::MAX_SEQUENCE) by the image format) is not above the running one; only then does it write the commit record,
 //! as the last write of the upload. A committed image is pending: the next reset boots
 //! it in its test state (MCUboot's test -> confirm -> revert).
 //!
@@ -30,7 +30,7 @@ use core::fmt;
 use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::image::{ImageError, ValidImage};
 use hwirl_core::wire::smp::Upload;
-use hwirl_core::wire::{Boot, Digest, ImageHasher, MAX_SEQUENCE, Slot, SlotState};
+use hwirl_core::wire::{Boot, Digest, ImageHasher, Slot, SlotState};
 
 use crate::boot::Platform;
 use crate::layout::{self, COMMIT_AT, Commit, ERASE_SIZE, MAX_WRITE_SIZE, SLOT_LEN};
@@ -80,11 +80,6 @@ pub enum Refusal {
         /// The running image's sequence number.
         booted: u64,
     },
-    /// The image's sequence number is above [`MAX_SEQUENCE`].
-    CounterTooLarge {
-        /// The image's sequence number.
-        sequence: u64,
-    },
     /// The flash reported an error.
     Flash,
 }
@@ -102,10 +97,6 @@ impl fmt::Display for Refusal {
             Refusal::Stale { booted } => write!(
                 f,
                 "image sequence number is not above the running image's ({booted})"
-            ),
-            Refusal::CounterTooLarge { sequence } => write!(
-                f,
-                "image sequence number {sequence} is above the maximum {MAX_SEQUENCE}"
             ),
             Refusal::Flash => f.write_str("flash error on the vehicle"),
         }
@@ -358,9 +349,6 @@ fn finish<F: NorFlash>(
     }
     let valid = ValidImage::validate(image, &platform.key).map_err(Refusal::Image)?;
     let sequence = valid.sequence();
-    if sequence > MAX_SEQUENCE {
-        return Err(Refusal::CounterTooLarge { sequence });
-    }
     if let Boot::Image { sequence: b, .. } = running
         && sequence <= *b
     {

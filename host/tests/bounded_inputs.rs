@@ -194,15 +194,18 @@ fn image_readers_check_the_size_before_reading() {
     // A sparse 1 GB file costs no disk; read whole it cost 1 GB of memory.
     let big = std::fs::File::create(d.join("big.hwi")).unwrap();
     big.set_len(1 << 30).unwrap();
-    let limit = "more than the limit of 452016 bytes";
+    let limit = format!(
+        "more than the limit of {} bytes",
+        hwirl::core::image::MAX_IMAGE_LEN
+    );
     for args in [
         &["inspect", "big.hwi"][..],
-        &["flash", "big.hwi", "--port", "127.0.0.1:9"],
+        &["flash", "big.hwi", "--udp", "127.0.0.1:9"],
         &["drive", "--image", "big.hwi"],
         &["watch", "--image", "big.hwi"],
     ] {
         let start = Instant::now();
-        fails(d, args, 1, &["big.hwi: 1073741824 bytes is ", limit]);
+        fails(d, args, 1, &["big.hwi: 1073741824 bytes is ", &limit]);
         assert!(start.elapsed() < Duration::from_secs(10), "{args:?}");
     }
     // `/dev/zero` never ends: it is refused without being read.

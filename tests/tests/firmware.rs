@@ -12,7 +12,8 @@ use std::time::{Duration, Instant};
 
 use hwirl::TabularPolicy;
 use hwirl::core::image::{
-    CRC_LEN, EXAMPLE_SECRET_KEY, PublicKey, SIGNATURE_LEN, SigningKey, crc32, example_public_key,
+    EXAMPLE_SECRET_KEY, Header, ImageVersion, PublicKey, SigningKey, ValidImage,
+    example_public_key, sha256,
 };
 use hwirl::core::style::Style;
 use hwirl::core::wire::image_digest;
@@ -33,18 +34,24 @@ fn key() -> SigningKey {
 
 /// Export `style`'s rule policy as a policy CSV, then the CSV as an image (the path a
 /// learned policy takes).
-fn export_style(dir: &Path, style: Style, seq: u64) -> PathBuf {
+fn export_style(dir: &Path, style: Style, seq: u32) -> PathBuf {
     let csv = dir.join(format!("{}-{seq}.csv", style.name()));
     TabularPolicy::from_policy(&style).write_csv(&csv).unwrap();
     let policy = TabularPolicy::read_csv(&csv).unwrap();
     let out = dir.join(format!("{}-{seq}.hwi", style.name()));
-    export_image(
-        &out,
-        &ExportInput::policy_only(&policy, style.name(), seq),
-        &key(),
-    )
-    .unwrap();
+    // Version 0.0.0+SEQ: SMP reports it as `0.0.0.SEQ`.
+    let input = ExportInput {
+        version: ImageVersion::new(0, 0, 0, seq),
+        ..ExportInput::policy_only(&policy, style.name(), seq)
+    };
+    export_image(&out, &input, &key()).unwrap();
     out
+}
+
+/// MCUboot's image hash (its SHA256 TLV): what `image state-read` reports.
+fn image_hash(path: &Path) -> [u8; 32] {
+    let bytes = std::fs::read(path).unwrap();
+    *ValidImage::validate_unauthenticated(&bytes).unwrap().contents().hash()
 }
 
 /// The log lines of a firmware, sent over a channel as they are written.
@@ -146,10 +153,10 @@ fn export_flash_boot_drive_and_the_telemetry_equals_the_host_drive() {
     let mn = export_style(dir.path(), Style::MN, 2);
     let (target, fw) = start_udp(&flash_path, "127.0.14.1:1337", LinkFaults::default(), 2);
     let first = flash_file(&target, &lm3, &FlashOptions::default()).unwrap();
-    let lm3_hash = image_digest(&std::fs::read(&lm3).unwrap());
+    let lm3_hash = image_hash(&lm3);
     assert_eq!(running(&first), ("0.0.0.1".into(), lm3_hash, true));
     let second = flash_file(&target, &mn, &FlashOptions::default()).unwrap();
-    let mn_hash = image_digest(&std::fs::read(&mn).unwrap());
+    let mn_hash = image_hash(&mn);
     assert_eq!(running(&second), ("0.0.0.2".into(), mn_hash, true));
     assert_eq!(second.states.len(), 2, "{:?}", second.states);
     assert_eq!(second.retransmissions, 0);
@@ -346,9 +353,11 @@ fn a_tampered_image_is_refused_over_the_wire_and_the_old_one_keeps_running() {
     let lm3 = export_style(dir.path(), Style::LM3, 1);
     let mut bad = std::fs::read(export_style(dir.path(), Style::LA, 2)).unwrap();
     bad[1000] ^= 0x02;
-    let body = bad.len() - CRC_LEN - SIGNATURE_LEN;
-    let crc = crc32(&bad[..body]);
-    bad[body..body + CRC_LEN].copy_from_slice(&crc.to_le_bytes());
+    // The SHA256 TLV recomputed (it follows the TLV info and its entry header), the
+    // signature left alone.
+    let hashed = Header::read(&bad).unwrap().hashed_len();
+    let hash = sha256(&bad[..hashed]);
+    bad[hashed + 8..hashed + 40].copy_from_slice(&hash);
     let (target, fw) = start_udp(&flash_path, "127.0.14.5:1337", LinkFaults::default(), 2);
     flash_file(&target, &lm3, &FlashOptions::default()).unwrap();
     let err = flash(&target, &bad, &FlashOptions::default(), &mut |_, _| {}).unwrap_err();

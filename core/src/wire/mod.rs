@@ -30,12 +30,12 @@ pub const KEY_ID_LEN: usize = 8;
 /// Largest length of a style name in [`Boot`] (the image format's limit).
 pub const STYLE_LEN: usize = crate::image::STYLE_NAME_LEN;
 
-/// The largest image sequence number (security counter) a firmware accepts:
-/// 2^32 - 1, the width of MCUboot's security counter. An image above it is refused, so
-/// a typo such as `--seq 18446744073709551615` cannot lift the counter to where no later
-/// image could ever be installed; from the maximum itself no update is possible, which
-/// at one release a second is 136 years away.
-pub const MAX_SEQUENCE: u64 = u32::MAX as u64;
+/// The largest image sequence number (security counter) a firmware accepts: the image
+/// format's [`MAX_SECURITY_COUNTER`](crate::image::MAX_SECURITY_COUNTER), 2^32 - 1, the
+/// width of MCUboot's security counter TLV, so no image can carry a larger one and a typo
+/// such as `--seq 18446744073709551615` is refused when the image is made; from the
+/// maximum itself no update is possible, which at one release a second is 136 years away.
+pub const MAX_SEQUENCE: u64 = crate::image::MAX_SECURITY_COUNTER as u64;
 
 /// A SHA-256 image digest.
 pub type Digest = [u8; DIGEST_LEN];

@@ -42,6 +42,8 @@ use hwirl_fw::serial::{Clock, Serial, SerialError};
 
 /// The example image of core/IMAGE.md, as committed.
 static EXAMPLE: &[u8] = include_bytes!("../../../core/testdata/example.hwi");
+/// The example public key as SubjectPublicKeyInfo PEM (`imgtool getpub --encoding pem`).
+static EXAMPLE_PUBLIC_PEM: &[u8] = include_bytes!("../../../core/testdata/example.pub.pem");
 
 /// Exercise the core; return the process exit status (0: all checks passed).
 fn checks() -> i32 {
@@ -120,11 +122,15 @@ fn image_checks() -> i32 {
         Ok(i) if State::all().all(|s| i.action(s) == Style::MN.action(s)) => {}
         _ => return 16,
     }
-    if ValidImage::validate(&buf, &key) != Err(ImageError::Signature) {
+    if ValidImage::validate(&buf, &key) != Err(ImageError::KeyHash) {
         return 17;
     }
+    // The PEM key parser, without an allocator: the example key as imgtool writes it.
+    if hwirl_core::image::parse_public_key_pem(EXAMPLE_PUBLIC_PEM) != Ok(key) {
+        return 19;
+    }
     buf[500] ^= 0x04;
-    if ValidImage::validate(&buf, &signing.verifying_key()) != Err(ImageError::Crc) {
+    if ValidImage::validate(&buf, &signing.verifying_key()) != Err(ImageError::Hash) {
         return 18;
     }
     firmware_checks()
@@ -359,7 +365,7 @@ fn firmware_checks() -> i32 {
         }
         reference.step(a);
     }
-    // A tampered image (one bit, CRC fixed, not re-signed) is refused and not booted.
+    // A tampered image (one bit, SHA-256 fixed, not re-signed) is refused and not booted.
     let mut bad = [0u8; POLICY_IMAGE_LEN];
     let policy = PackedPolicy::from_policy(&Style::MN);
     if ImageBuilder::new(&policy)
@@ -371,9 +377,15 @@ fn firmware_checks() -> i32 {
         return 27;
     }
     bad[400] ^= 0x08;
-    let body = POLICY_IMAGE_LEN - 68;
-    let crc = hwirl_core::image::crc32(&bad[..body]);
-    bad[body..body + 4].copy_from_slice(&crc.to_le_bytes());
+    let Ok(header) = hwirl_core::image::Header::read(&bad) else {
+        return 30;
+    };
+    let hashed = header.hashed_len();
+    let hash = hwirl_core::image::sha256(bad.get(..hashed).unwrap_or(&[]));
+    // The SHA256 TLV's value follows the TLV info and its entry header.
+    if let Some(value) = bad.get_mut(hashed + 8..hashed + 40) {
+        value.copy_from_slice(&hash);
+    }
     match update(&mut fw, &bad, &mut buf) {
         Some((Last::Err(rc::EACCESSDENIED), true)) => {}
         _ => return 28,
