@@ -114,15 +114,19 @@ hwirl inspect lm2-imgtool.hwi --pubkey keys/hwirl.pub >/dev/null
 
 # The firmware: boot what imgtool signed; refuse the tampered and the wrong-key images
 # and keep driving the image it runs.
-addr=127.14.0.1:7878
-flash_image() { # IMAGE: one flashing session with a firmware on flash.bin
+addr=127.14.0.1:1337
+flash_image() { # IMAGE: one SMP upload (`hwirl flash`) to a firmware on flash.bin
     rm -f serve.txt
-    hwirl-fw serve --flash flash.bin --listen "$addr" --pubkey keys/hwirl.pub --connections 1 \
+    # One reset: the one a completed upload asks for; a refused upload asks for none, so
+    # the firmware is stopped after a failed flash.
+    hwirl-fw serve --flash flash.bin --udp "$addr" --pubkey keys/hwirl.pub --resets 1 \
         >serve.txt 2>&1 &
-    for _ in $(seq 100); do grep -qs listening serve.txt && break; sleep 0.1; done
+    serve=$!
+    for _ in $(seq 100); do grep -qs "SMP over UDP on" serve.txt && break; sleep 0.1; done
     status=0
-    hwirl flash "$1" --port "$addr" >flash.txt 2>&1 || status=$?
-    wait
+    hwirl flash "$1" --udp "$addr" >flash.txt 2>&1 || status=$?
+    if [ "$status" -ne 0 ]; then kill "$serve" 2>/dev/null || true; fi
+    wait "$serve" 2>/dev/null || true
     return "$status"
 }
 booted() { # the line `hwirl-fw drive` prints about what it booted

@@ -4,8 +4,8 @@
 # image state-write --confirm, os reset; then the firmware drives what smpmgr installed.
 # Prints each upload's time.
 #
-# Today's images are not MCUboot images yet, so `upgrade` runs with `--format any`
-# (smpmgr's default `--format mcuboot` parses the file's MCUboot header for its hash).
+# `upgrade` runs with smpmgr's default `--format mcuboot`: it parses the image's MCUboot
+# header and TLVs (hwirl images are MCUboot images) for the hash it names.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -21,8 +21,8 @@ work=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$work"' EXIT
 cd "$work"
 "$bin/hwirl" keygen --out keys >/dev/null
-"$bin/hwirl" export --rules LM3 --key keys/hwirl.key --seq 1 --out lm3.hwi >/dev/null
-"$bin/hwirl" export --rules MN --key keys/hwirl.key --seq 2 --out mn.hwi >/dev/null
+"$bin/hwirl" export --rules LM3 --key keys/hwirl.key --seq 1 --version 0.0.1 --out lm3.hwi >/dev/null
+"$bin/hwirl" export --rules MN --key keys/hwirl.key --seq 2 --version 0.0.2 --out mn.hwi >/dev/null
 
 # Wait until the firmware's log ($1) has a line starting with $2; print the rest.
 wait_log() {
@@ -43,20 +43,20 @@ session() {
     local how=$1 name=$2
     start=$(date +%s.%N)
     # shellcheck disable=SC2086 # the options are words
-    $smpmgr $how upgrade --format any lm3.hwi >/dev/null
+    $smpmgr $how upgrade lm3.hwi >/dev/null
     end=$(date +%s.%N)
     echo "$name: smpmgr upgrade of a policy-only image ($(stat -c %s lm3.hwi) bytes): $(awk "BEGIN { printf \"%.2f\", $end - $start }") s"
     # shellcheck disable=SC2086
     states=$($smpmgr $how image state-read)
-    echo "$states" | grep -q "version='0.0.0.1'" || { echo "$states" >&2; return 1; }
+    echo "$states" | grep -q "version='0.0.1'" || { echo "$states" >&2; return 1; }
     echo "$states" | grep -q "confirmed=True" || { echo "$states" >&2; return 1; }
     # shellcheck disable=SC2086
-    $smpmgr $how upgrade --format any mn.hwi >/dev/null
+    $smpmgr $how upgrade mn.hwi >/dev/null
     # shellcheck disable=SC2086
     $smpmgr $how image state-write --confirm >/dev/null
     # shellcheck disable=SC2086
     states=$($smpmgr $how image state-read)
-    echo "$states" | grep -q "version='0.0.0.2'" || { echo "$states" >&2; return 1; }
+    echo "$states" | grep -q "version='0.0.2'" || { echo "$states" >&2; return 1; }
     # shellcheck disable=SC2086
     $smpmgr $how os reset >/dev/null
 }
