@@ -50,7 +50,10 @@ fn platform(erased: u8) -> Platform {
 
 /// MCUboot's image hash (its SHA256 TLV): what `image state-read` reports.
 fn image_hash(image: &[u8]) -> Digest {
-    *ValidImage::validate_unauthenticated(image).unwrap().contents().hash()
+    *ValidImage::validate_unauthenticated(image)
+        .unwrap()
+        .contents()
+        .hash()
 }
 
 /// A policy-only image of `style` with security counter `sequence` and version

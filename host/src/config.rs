@@ -337,7 +337,7 @@ pub fn parse_config(source: &str, file: Option<&Path>) -> Result<ExperimentConfi
     Ok(config)
 }
 
-/// Read a configuration file ([`parse_config`]).
+/// Read a configuration file ([`parse_config`]); a file that sets no key is refused.
 ///
 /// # Errors
 /// [`ConfigError`] naming the file, line and key.
@@ -350,6 +350,18 @@ pub fn read_config(path: &Path) -> Result<ExperimentConfig, ConfigError> {
         key: None,
         problem: e.problem,
     })?;
+    // An empty file (or one of comments only) is valid TOML, but as `--config` it is
+    // more likely the wrong file than a wish for the defaults, which need no file.
+    if source.parse::<toml::Table>().is_ok_and(|t| t.is_empty()) {
+        return Err(ConfigError {
+            origin: Origin::File {
+                file: Some(path.to_path_buf()),
+                line: None,
+            },
+            key: None,
+            problem: "sets no key (for the defaults, leave out --config)".to_owned(),
+        });
+    }
     parse_config(&source, Some(path))
 }
 

@@ -29,7 +29,7 @@ const TIME_LIMIT: Duration = Duration::from_secs(2);
 enum Valid {
     /// A CSV file: the header and one valid data row.
     Csv(&'static str, &'static str),
-    /// A text file of one line (a key).
+    /// A text file (a PEM key, a TOML configuration).
     Text(&'static str),
     /// A binary file (an image, a flash file), made by the setup.
     Bytes(&'static str),
@@ -109,19 +109,24 @@ fn readers() -> Vec<Reader> {
             CSV_LIMIT,
         ),
         r(
+            "configuration",
+            "hwirl",
+            "reproduce --config FILE --set demo_steps=60 --set eval_steps=60 --set learn.irl.max_iterations=1 --no-strips --no-images --out out",
+            Text("seed = 2\ngamma = 0.99\n[traffic]\np = [0.2, 0.3, 0.4]\n"),
+            hwirl::MAX_TEXT_BYTES,
+        ),
+        r(
             "secret key",
             "hwirl",
             "export --rules LM3 --key FILE --seq 1 --out out.hwi",
-            Text(
-                "ed25519-secret-key 9d61b19deffd5a60ba844af492ec2cc44449c5697b326919703bac031cae7f60",
-            ),
+            Text(include_str!("../../core/testdata/example.pem")),
             hwirl::MAX_TEXT_BYTES,
         ),
         r(
             "public key",
             "hwirl",
             "inspect ok.hwi --pubkey FILE",
-            Text("d75a980182b10ab7d54bfed3c964073a0ee172f3daa62325af021a68f707511a"),
+            Text(include_str!("../../core/testdata/example.pub.pem")),
             hwirl::MAX_TEXT_BYTES,
         ),
         r(
@@ -142,7 +147,7 @@ fn readers() -> Vec<Reader> {
             "firmware public key",
             "hwirl-fw",
             "drive --flash out.bin --pubkey FILE --ticks 10",
-            Text("d75a980182b10ab7d54bfed3c964073a0ee172f3daa62325af021a68f707511a"),
+            Text(include_str!("../../core/testdata/example.pub.pem")),
             4096,
         ),
         r(
@@ -237,6 +242,15 @@ fn content(reader: &Reader, class: &str, dir: &Path) -> Option<Bad> {
             }
         }
         Valid::Text(line) => match class {
+            // Transformed without its final newline (a cut line must be a cut line).
+            _ if line.ends_with('\n') => content(
+                &Reader {
+                    valid: Valid::Text(line.trim_end()),
+                    ..*reader
+                },
+                class,
+                dir,
+            ),
             "header only" => text(format!("{}\n", &line[..line.len() / 2])),
             "wrong header" => text(format!("x{line}\n")),
             "BOM" => text(format!("\u{feff}{line}\n")),
@@ -383,6 +397,50 @@ fn setup(dir: &Path) {
     std::fs::write(dir.join("flash.bin"), flash).unwrap();
 }
 
+/// The arguments of `reader`'s command with `file` as its file.
+fn args_of(reader: &Reader, file: &str) -> Vec<String> {
+    reader
+        .args
+        .split(' ')
+        .map(|a| a.replace("FILE/..", "m").replace("FILE", file))
+        .collect()
+}
+
+/// Run `reader`'s command on a valid file (the setup's own for the MDP folder's files);
+/// the problem, if it is not accepted.
+fn valid_run(reader: &Reader, file: &str) -> Option<String> {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("work");
+    std::fs::create_dir(&dir).unwrap();
+    setup(&dir);
+    let path = dir.join(file);
+    if !path.exists() {
+        let bytes = match reader.valid {
+            // The one-row samples of these are not whole files: a policy has every state,
+            // a recording at least two steps.
+            _ if reader.name == "policy" => {
+                let p = dir.join("full-policy.csv");
+                hwirl::TabularPolicy::from_policy(&hwirl_core::style::Style::LM3)
+                    .write_csv(&p)
+                    .unwrap();
+                std::fs::read(p).unwrap()
+            }
+            Valid::Csv(header, row) if reader.name == "recording" => {
+                format!("{header}\n{row}\n1,2,9,9,9,2\n").into_bytes()
+            }
+            Valid::Csv(header, row) => format!("{header}\n{row}\n").into_bytes(),
+            Valid::Text(text) => text.as_bytes().to_vec(),
+            Valid::Bytes(name) => std::fs::read(dir.join(name)).unwrap(),
+        };
+        std::fs::write(&path, bytes).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        // A secret key must not be readable by others.
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+    }
+    let out = run_limited(&bin(reader.bin), &args_of(reader, file), &dir);
+    (out.code != Some(0)).then(|| format!("exit {:?}: {}", out.code, out.stderr.trim_end()))
+}
+
 /// Put the bad file of `class` at `dir/name`; false when the class does not apply.
 fn place(reader: &Reader, class: &str, dir: &Path, path: &Path) -> bool {
     let Some(bad) = content(reader, class, dir) else {
@@ -425,15 +483,16 @@ fn every_reader_refuses_every_bad_input_class_in_one_line_quickly_and_in_bounded
         };
         let path = dir.join(file);
         let original = std::fs::read(&path).ok();
+        // The valid file first, in a folder of its own: the command must accept it, or
+        // the bad classes below would prove nothing.
+        if let Some(problem) = valid_run(&reader, file) {
+            failures.push(format!("{} / valid: {problem}", reader.name));
+        }
         for &class in classes() {
             if !place(&reader, class, &dir, &path) {
                 continue;
             }
-            let args: Vec<String> = reader
-                .args
-                .split(' ')
-                .map(|a| a.replace("FILE/..", "m").replace("FILE", file))
-                .collect();
+            let args = args_of(&reader, file);
             let before = tree(&dir);
             let out = run_limited(&bin(reader.bin), &args, &dir);
             runs += 1;

@@ -51,7 +51,10 @@ fn export_style(dir: &Path, style: Style, seq: u32) -> PathBuf {
 /// MCUboot's image hash (its SHA256 TLV): what `image state-read` reports.
 fn image_hash(path: &Path) -> [u8; 32] {
     let bytes = std::fs::read(path).unwrap();
-    *ValidImage::validate_unauthenticated(&bytes).unwrap().contents().hash()
+    *ValidImage::validate_unauthenticated(&bytes)
+        .unwrap()
+        .contents()
+        .hash()
 }
 
 /// The log lines of a firmware, sent over a channel as they are written.
