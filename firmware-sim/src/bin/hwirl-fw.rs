@@ -30,7 +30,7 @@ enum Command {
     /// or a pseudo-terminal.
     #[command(
         after_help = "Examples:\n  hwirl-fw serve --flash flash.bin --udp 127.0.0.1:1337 --pubkey keys/hwirl.pub\n  \
-        smpmgr --ip 127.0.0.1 upgrade --format any lm3.hwi\n  \
+        smpmgr --ip 127.0.0.1 upgrade lm3.hwi\n  \
         hwirl-fw serve --flash flash.bin --serial-pty --pubkey keys/hwirl.pub --link-drop 0.01\n  \
         smpmgr --port /dev/pts/N image state-read"
     )]
