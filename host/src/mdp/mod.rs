@@ -31,6 +31,7 @@ use hwirl_core::highway::{
     STATES, State, TrafficModel,
 };
 
+mod layout;
 mod sparse;
 
 pub use sparse::{SUM_TOLERANCE, SparseMdp, SparseMdpError};
