@@ -1,6 +1,6 @@
 //! The generic-format and scoring commands through the `hwirl` binary: the paper's method
 //! on an MDP folder (`irl --features pca`), `export-mdp --demo-style`, `train` from several
-//! drives, `score`, and `solve`'s tolerances.
+//! drives, `score`, `solve`'s tolerances, and `bench-scale`'s per-run lines.
 
 use std::path::Path;
 
@@ -266,4 +266,48 @@ fn solve_tolerance_is_relative_and_bad_ones_are_refused() {
         );
         assert!(!d.join("refused").exists(), "{flag} {bad} wrote output");
     }
+}
+
+/// `bench-scale` says each run on stderr as it ends (a long run shows what it measured so
+/// far) and writes the same rows, with policy iteration's counts, into scale.csv and
+/// scale.json.
+#[test]
+fn bench_scale_reports_each_run_as_it_ends() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let (success, out, err) = hwirl(
+        d,
+        &[
+            "bench-scale",
+            "--max-states",
+            "1024",
+            "--gamma",
+            "0.99",
+            "--out",
+            "s",
+        ],
+    );
+    assert!(success, "{err}");
+    assert!(out.contains("wrote"), "{out}");
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 3, "a header and one line per run: {err}");
+    assert!(lines[0].contains("states") && lines[0].contains("sweeps"));
+    for (line, method) in lines[1..].iter().zip(["vi", "pi"]) {
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(
+            &fields[..5],
+            ["1024", "4", "16368", method, "0.99"],
+            "{line}"
+        );
+    }
+    let csv = read(&d.join("s"), "scale.csv");
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    let report = json(&d.join("s"), "scale.json");
+    let rows = report["rows"].as_array().unwrap();
+    assert!(rows[0]["pi"].is_null(), "value iteration has no PI counts");
+    assert!(
+        rows[1]["pi"]["evaluations"].as_u64().unwrap() >= 1,
+        "{}",
+        rows[1]
+    );
 }

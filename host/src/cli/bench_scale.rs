@@ -1,6 +1,6 @@
 //! The cost curve of the generic solvers (`hwirl bench-scale`).
 
-use hwirl::{ScaleConfig, bench_scale};
+use hwirl::{ScaleConfig, ScaleRow, bench_scale};
 
 use super::prelude::*;
 
@@ -35,8 +35,14 @@ pub(crate) fn run(args: BenchScaleArgs, out: &mut dyn Write) -> Result<()> {
             args.max_states
         );
     }
+    // Each finished run on stderr as it ends (above the bar on a terminal), so a long or
+    // stopped run shows what it measured so far.
     let bar = progress_bar(config.runs(), "bench-scale");
-    let report = bench_scale(&config, &|| bar.inc(1))?;
+    bar.suspend(|| eprintln!("{}", ScaleRow::header()));
+    let report = bench_scale(&config, &|row| {
+        bar.suspend(|| eprintln!("{}", row.line()));
+        bar.inc(1);
+    })?;
     bar.finish_and_clear();
     write_report(
         out,

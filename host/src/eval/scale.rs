@@ -21,7 +21,9 @@ use serde::Serialize;
 use crate::eval::ground_truth::{GenerateError, slippery_gridworld};
 use crate::io::files::write_atomically;
 use crate::mdp::Mdp;
-use crate::solve::{SolveError, SolveMethod, ViConfig, solve_mdp};
+use crate::solve::{
+    PiConfig, PiStats, SolveError, SolveMethod, ViConfig, policy_iteration, solve_mdp,
+};
 
 /// Everything `hwirl bench-scale` runs with.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -115,6 +117,9 @@ pub struct ScaleRow {
     pub converged: bool,
     /// The solver's bound on the values' error (sup norm).
     pub error_bound: f64,
+    /// What policy iteration did (evaluations, improvements, Krylov iterations,
+    /// fallbacks); `None` for value iteration.
+    pub pi: Option<PiStats>,
 }
 
 /// The whole benchmark, as `scale.json` holds it.
@@ -139,14 +144,15 @@ fn reset_peak() {
     let _ = std::fs::write("/proc/self/clear_refs", "5");
 }
 
-/// Run every (side, gamma, method); `progress` is called once per run.
+/// Run every (side, gamma, method); `progress` is called with each run's row as it
+/// finishes.
 ///
 /// # Errors
 /// [`ScaleError::Config`] for no sides, a side of 0, a gamma outside `[0, 1)`, a slip
 /// outside `[0, 1]` or a tolerance that is not positive.
 pub fn bench_scale(
     config: &ScaleConfig,
-    progress: &(dyn Fn() + Sync),
+    progress: &(dyn Fn(&ScaleRow) + Sync),
 ) -> Result<ScaleReport, ScaleError> {
     if config.sides.is_empty() || config.sides.contains(&0) {
         return Err(ScaleError::Config(
@@ -184,13 +190,16 @@ pub fn bench_scale(
                     max_sweeps: 10_000_000,
                 };
                 let started = Instant::now();
-                let sol = solve_mdp(mdp, reward, method, &vi, None).map_err(|error| {
-                    ScaleError::Solve {
-                        side,
-                        method: method.name(),
-                        gamma,
-                        error,
-                    }
+                let solved = match method {
+                    SolveMethod::Vi => solve_mdp(mdp, reward, method, &vi, None).map(|s| (s, None)),
+                    SolveMethod::Pi => policy_iteration(mdp, reward, &PiConfig::new(&vi), None)
+                        .map(|p| (p.solution, Some(p.stats))),
+                };
+                let (sol, pi) = solved.map_err(|error| ScaleError::Solve {
+                    side,
+                    method: method.name(),
+                    gamma,
+                    error,
                 })?;
                 let seconds = started.elapsed().as_secs_f64();
                 let peak = status_bytes("VmHWM:").unwrap_or(0);
@@ -206,8 +215,9 @@ pub fn bench_scale(
                     peak_bytes: peak.saturating_sub(before),
                     converged: sol.converged,
                     error_bound: sol.error_bound,
+                    pi,
                 });
-                progress();
+                progress(&rows[rows.len() - 1]);
             }
         }
     }
@@ -221,11 +231,11 @@ pub fn bench_scale(
 pub const SCALE_CSV_HEADER: &str =
     "states,actions,transitions,method,gamma,sweeps,seconds,seconds_per_sweep,peak_bytes";
 
-impl ScaleReport {
-    /// One line per run.
-    pub fn text(&self) -> String {
-        let mut out = format!(
-            "{:>9} {:>7} {:>11} {:>6} {:>7} {:>9} {:>10} {:>12} {:>10} {:>9}\n",
+impl ScaleRow {
+    /// The header of [`ScaleRow::line`]'s columns.
+    pub fn header() -> String {
+        format!(
+            "{:>9} {:>7} {:>11} {:>6} {:>7} {:>9} {:>10} {:>12} {:>10} {:>9}",
             "states",
             "actions",
             "transitions",
@@ -236,22 +246,39 @@ impl ScaleReport {
             "s/sweep",
             "peak MB",
             "B/trans"
-        );
+        )
+    }
+
+    /// The run as one line under [`ScaleRow::header`].
+    pub fn line(&self) -> String {
+        format!(
+            "{:>9} {:>7} {:>11} {:>6} {:>7} {:>9} {:>10.3} {:>12.3e} {:>10.1} {:>9.1}{}",
+            self.states,
+            self.actions,
+            self.transitions,
+            self.method,
+            self.gamma,
+            self.sweeps,
+            self.seconds,
+            self.seconds_per_sweep,
+            self.peak_bytes as f64 / 1e6,
+            self.peak_bytes as f64 / self.transitions.max(1) as f64,
+            if self.converged {
+                ""
+            } else {
+                "  (not converged)"
+            }
+        )
+    }
+}
+
+impl ScaleReport {
+    /// One line per run.
+    pub fn text(&self) -> String {
+        let mut out = ScaleRow::header() + "\n";
         for r in &self.rows {
-            out.push_str(&format!(
-                "{:>9} {:>7} {:>11} {:>6} {:>7} {:>9} {:>10.3} {:>12.3e} {:>10.1} {:>9.1}{}\n",
-                r.states,
-                r.actions,
-                r.transitions,
-                r.method,
-                r.gamma,
-                r.sweeps,
-                r.seconds,
-                r.seconds_per_sweep,
-                r.peak_bytes as f64 / 1e6,
-                r.peak_bytes as f64 / r.transitions.max(1) as f64,
-                if r.converged { "" } else { "  (not converged)" }
-            ));
+            out.push_str(&r.line());
+            out.push('\n');
         }
         out
     }
@@ -302,10 +329,18 @@ mod tests {
             sides: vec![8, 16],
             ..ScaleConfig::default()
         };
-        let report = bench_scale(&config, &|| {}).unwrap();
+        let seen = std::sync::Mutex::new(Vec::new());
+        let report = bench_scale(&config, &|row| seen.lock().unwrap().push(row.clone())).unwrap();
         assert_eq!(report.rows.len(), 8);
+        assert_eq!(
+            seen.into_inner().unwrap(),
+            report.rows,
+            "each run reported as it ends, in order"
+        );
         for r in &report.rows {
             assert!(r.converged, "{r:?}");
+            assert_eq!(r.pi.is_some(), r.method == "pi", "{r:?}");
+            assert_eq!(r.line().split_whitespace().count(), 10, "{}", r.line());
             assert!(r.sweeps > 0 && r.seconds >= 0.0);
             assert!([64, 256].contains(&r.states), "{r:?}");
             assert!(r.transitions >= r.states * r.actions);
@@ -319,7 +354,7 @@ mod tests {
 
     #[test]
     fn bad_settings_are_refused() {
-        let bad = |c: ScaleConfig| bench_scale(&c, &|| {}).is_err();
+        let bad = |c: ScaleConfig| bench_scale(&c, &|_| {}).is_err();
         assert!(bad(ScaleConfig {
             sides: vec![],
             ..ScaleConfig::default()
