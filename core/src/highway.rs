@@ -580,21 +580,6 @@ impl TrafficModel {
         out.sort_unstable_by_key(|&(s, _)| s.index());
         out
     }
-
-    /// The probability of starting in `state`: the ego starts in lane 2 and each road
-    /// lane's distance is drawn from its stationary distribution.
-    pub fn start_probability(&self, state: State) -> f64 {
-        if state.lane() != Lane::Middle {
-            return 0.0;
-        }
-        RoadLane::ALL.iter().fold(1.0, |acc, &k| {
-            let pi = self.stationary(k);
-            acc * pi
-                .get(usize::from(state.distance(k)))
-                .copied()
-                .unwrap_or(0.0)
-        })
-    }
 }
 
 #[cfg(test)]
@@ -684,18 +669,6 @@ mod tests {
                 assert!((next[d] - pi[d]).abs() < 1e-15, "lane {k:?} grid {d}");
             }
         }
-    }
-
-    #[test]
-    fn start_distribution_sums_to_one_and_is_in_lane_two() {
-        let m = TrafficModel::DEFAULT;
-        let total: f64 = State::all().map(|s| m.start_probability(s)).sum();
-        assert!((total - 1.0).abs() < 1e-12);
-        assert!(
-            State::all()
-                .filter(|s| s.lane() != Lane::Middle)
-                .all(|s| m.start_probability(s) == 0.0)
-        );
     }
 
     #[test]

@@ -10,6 +10,7 @@
 //! | module | what it holds |
 //! | --- | --- |
 //! | [`highway`] | the highway MDP: [`Lane`](highway::Lane), [`State`](highway::State), [`Action`](highway::Action), the dense index layout, the exact traffic dynamics ([`TrafficModel`](highway::TrafficModel)) |
+//! | [`start`] | the start distribution ([`StartModel`](start::StartModel)): the ego's start lane and the traffic it starts in, one definition for the MDP's start vector and the simulator's first state |
 //! | [`simulator`] | a seeded simulator of those dynamics and a drive summary, identical on host and firmware |
 //! | [`style`] | the paper's 19 driving styles as deterministic rule policies, and a seeded noise wrapper |
 //! | [`table`] | the packed policy table (10 actions in 3 bytes, 1,500 bytes) with O(1) total lookup |
@@ -50,6 +51,7 @@ pub mod highway;
 pub mod image;
 pub mod projection;
 pub mod simulator;
+pub mod start;
 pub mod style;
 pub mod table;
 pub mod wire;

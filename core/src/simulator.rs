@@ -1,7 +1,11 @@
 //! Sampling the highway: a small deterministic PRNG, the simulator and a drive summary.
 //!
 //! The simulator draws exactly the dynamics of [`TrafficModel::transitions`], with one
-//! uniform number per road lane per step, lanes 1, 2, 3 in that order. The PRNG is
+//! uniform number per road lane per step, lanes 1, 2, 3 in that order. Its first state is
+//! drawn from a [`StartModel`] (the MDP's start distribution): the distances with one
+//! uniform number per road lane of the same generator (also for fixed distances, so that the
+//! traffic of a seed does not depend on the start setting), the ego lane with one of its
+//! own stream, [`START_LANE_STREAM`]. The PRNG is
 //! SplitMix64 (Steele, Lea and Flood, 2014): 64 bits of state, no tables, identical on every
 //! target, so the same seed gives the same trajectory on the host and in the firmware.
 //!
@@ -20,9 +24,13 @@
 //! assert_eq!(summary.collisions(), 0); // LN never steers towards a closing car
 //! ```
 
-use crate::highway::{
-    Action, LANES, Lane, NO_CAR, PerGrid, PerLane, RoadLane, State, TrafficModel,
-};
+use crate::highway::{Action, LANES, Lane, NO_CAR, PerLane, RoadLane, State, TrafficModel};
+use crate::start::StartModel;
+
+/// The stream ([`Rng::fork`] of the simulator's seed) that draws the ego's start lane
+/// ("start" in ASCII): apart from the traffic's numbers, so that a seed's traffic is the
+/// same whichever lane the ego starts in.
+pub const START_LANE_STREAM: u64 = 0x0073_7461_7274;
 
 /// SplitMix64: a tiny, fast, statistically sound 64-bit generator.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -91,16 +99,21 @@ fn sample_distance(traffic: &TrafficModel, k: RoadLane, d: u8, u: f64) -> u8 {
     }
 }
 
-/// Draw a distance from a distribution over `0..=9` by inversion.
-fn sample_from(pi: &PerGrid<f64>, u: f64) -> u8 {
+/// Draw an index from a distribution by inversion; when rounding leaves `u` above the
+/// total, the last index of positive probability.
+fn sample_from(p: &[f64], u: f64) -> u8 {
     let mut acc = 0.0;
-    for (d, &p) in (0u8..).zip(pi.iter()) {
-        acc += p;
+    let mut last = 0;
+    for (i, &pi) in (0u8..).zip(p.iter()) {
+        acc += pi;
         if u < acc {
-            return d;
+            return i;
+        }
+        if pi > 0.0 {
+            last = i;
         }
     }
-    NO_CAR
+    last
 }
 
 /// The highway simulator: the current state, the traffic model and the PRNG.
@@ -112,13 +125,24 @@ pub struct Simulator {
 }
 
 impl Simulator {
-    /// A simulator at a start state drawn from the start distribution (ego in lane 2,
-    /// each lane's distance from its stationary distribution) with the PRNG seeded by
-    /// `seed`.
+    /// A simulator at a start state drawn from the default start distribution
+    /// ([`StartModel::DEFAULT`]: ego in lane 2, each lane's distance from its stationary
+    /// distribution) with the PRNG seeded by `seed`.
     pub fn new(traffic: TrafficModel, seed: u64) -> Simulator {
+        Simulator::with_start(traffic, StartModel::DEFAULT, seed)
+    }
+
+    /// A simulator at a start state drawn from `start` with the PRNG seeded by `seed`: the
+    /// distances with the first three uniform numbers of the PRNG, the lane with
+    /// [`START_LANE_STREAM`].
+    pub fn with_start(traffic: TrafficModel, start: StartModel, seed: u64) -> Simulator {
         let mut rng = Rng::new(seed);
-        let d = RoadLane::ALL.map(|k| sample_from(&traffic.stationary(k), rng.next_f64()));
-        let state = State::clamped(Lane::Middle, d);
+        let d = RoadLane::ALL
+            .map(|k| sample_from(&start.distance_distribution(&traffic, k), rng.next_f64()));
+        let u = Rng::fork(seed, START_LANE_STREAM).next_f64();
+        let lane = Lane::from_index(sample_from(&start.lanes(), u)).unwrap_or(Lane::Middle);
+        // Sampled distances are always <= 9: clamping never changes them.
+        let state = State::clamped(lane, d);
         Simulator {
             traffic,
             state,
@@ -352,6 +376,27 @@ mod tests {
             // 9 degrees of freedom: P(chi2 > 35) < 1e-4.
             assert!(chi2 < 35.0, "lane {k:?}: chi2 {chi2}");
         }
+    }
+
+    #[test]
+    fn the_start_lane_does_not_change_the_traffic() {
+        let spread = StartModel::new(
+            [0.2, 0.2, 0.2, 0.2, 0.2],
+            crate::start::StartDistances::Stationary,
+        )
+        .unwrap();
+        let mut lanes = [false; LANES];
+        for seed in 0..200 {
+            let mut a = Simulator::new(TrafficModel::DEFAULT, seed);
+            let mut b = Simulator::with_start(TrafficModel::DEFAULT, spread, seed);
+            lanes[usize::from(b.state().lane().index())] = true;
+            assert_eq!(a.state().distances(), b.state().distances());
+            for _ in 0..50 {
+                let action = Action::steer_to(Lane::Middle);
+                assert_eq!(a.step(action), b.step(action));
+            }
+        }
+        assert_eq!(lanes, [true; LANES]);
     }
 
     #[test]

@@ -10,9 +10,9 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hwirl::FeatureMap;
+use hwirl::compare_seed;
 use hwirl::core::highway::{ACTIONS, PAIRS, STATES};
 use hwirl::core::style::Style;
-use hwirl::{CompareConfig, compare_seed};
 use hwirl::{ExperimentConfig, basis, demonstrations, run_seed};
 use hwirl::{HighwayMdp, SparseMdp};
 use hwirl::{MaxEntConfig, SoftBackup, SoftReward, SoftViConfig, maxent, soft_value_iteration};
@@ -28,7 +28,7 @@ fn lm3_problem() -> (HighwayMdp, FeatureMap, Vec<f64>) {
         .position(|&s| s == Style::LM3)
         .expect("LM3");
     let mu_e = features.expectation(&demos[i].zeta);
-    (HighwayMdp::new(config.traffic), features, mu_e)
+    (config.mdp(), features, mu_e)
 }
 
 fn soft_vi(c: &mut Criterion) {
@@ -50,7 +50,7 @@ fn soft_vi(c: &mut Criterion) {
 
 fn soft_backup(c: &mut Criterion) {
     let (highway, features, mu_e) = lm3_problem();
-    let sparse = SparseMdp::from_highway(highway.traffic());
+    let sparse = SparseMdp::from_highway_with_start(highway.traffic(), highway.start_model());
     let out = maxent(&highway, &features, &mu_e, &MaxEntConfig::default()).expect("maxent");
     let r = SoftReward::new(features.reward(&out.w), ACTIONS);
     let v = vec![0.0; STATES];
@@ -82,7 +82,7 @@ fn one_seed(c: &mut Criterion) {
         b.iter(|| run_seed(black_box(&ExperimentConfig::default()), &|| {}))
     });
     group.bench_function("compare_seed (compare, one seed)", |b| {
-        b.iter(|| compare_seed(black_box(&CompareConfig::default()), &|| {}))
+        b.iter(|| compare_seed(black_box(&ExperimentConfig::default()), &|| {}))
     });
     group.finish();
 }

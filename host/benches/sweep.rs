@@ -30,6 +30,7 @@ use std::time::Duration;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use hwirl::core::highway::TrafficModel;
+use hwirl::core::start::StartModel;
 use hwirl::{
     CsvFile, Mdp, Reward, read_folder, read_reward, slippery_gridworld, write_highway, write_mdp,
     write_reward,
@@ -75,7 +76,8 @@ fn ensure_folder(name: &str) -> PathBuf {
     eprintln!("writing {}", dir.display());
     match name {
         "highway" => {
-            write_highway(&dir, &TrafficModel::DEFAULT).expect("write the highway");
+            write_highway(&dir, &TrafficModel::DEFAULT, &StartModel::DEFAULT)
+                .expect("write the highway");
             // A dense reward: the generic sweep does not use a reward's sparsity.
             let r: Vec<f64> = (0..25_000)
                 .map(|i| ((i * 7919) % 1000) as f64 / 1000.0 - 0.5)

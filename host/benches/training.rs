@@ -69,7 +69,7 @@ fn pca(c: &mut Criterion) {
 
 fn projection_run(c: &mut Criterion) {
     let config = ExperimentConfig::default();
-    let mdp = HighwayMdp::new(config.traffic);
+    let mdp = config.mdp();
     let demos = demonstrations(&config);
     let pca = basis(&demos, &config.pca, config.test_styles).expect("pca");
     let features = FeatureMap::from_pca(&pca, true);

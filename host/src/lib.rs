@@ -68,9 +68,9 @@ pub use hwirl_core::simulator::DriveSummary;
 
 // Configurations.
 pub use config::{
-    CONFIG_FILE, ConfigError, Origin as ConfigOrigin, OutputOptions, StyleSet, apply_set,
-    config_toml, load_config, parse_config, parse_value, parse_values, read_config, set_value,
-    split_set, validate as validate_config, write_config,
+    CONFIG_FILE, ConfigError, NameSet, Named, Origin as ConfigOrigin, OutputOptions, StyleSet,
+    apply_set, config_toml, load_config, parse_config, parse_value, parse_values, read_config,
+    set_value, split_set, validate as validate_config, write_config,
 };
 
 // Files.
@@ -124,7 +124,9 @@ pub use learn::maxent::{
 pub use learn::mwal::{
     Mwal, MwalConfig, MwalError, MwalIteration, MwalResult, mwal, paper_beta, regret_per_round,
 };
-pub use learn::registry::{LEARNERS, LearnerRef, learner, learner_names, parse_learner};
+pub use learn::registry::{
+    LEARNERS, LearnerRef, LearnerSet, learner, learner_names, parse_learner,
+};
 pub use learn::{
     Diagnostics, LearnError, Learned, Learner, Problem, ProblemMismatch, Settings as LearnSettings,
     Trace,
@@ -148,8 +150,9 @@ pub use eval::stats::Stat;
 
 // Experiments and their reports.
 pub use experiment::compare::{
-    CompareConfig, CompareError, Entry as CompareEntry, Failure as CompareFailure,
+    CompareError, CompareSettings, Entry as CompareEntry, Failure as CompareFailure,
     Run as CompareRun, Score as CompareScore, SeedComparison, compare_seed,
+    progress_total as compare_progress_total,
 };
 pub use experiment::generic::{
     FeatureReport, FolderFeatures, GenericError, IrlFolderConfig, IrlInputs, IrlReport, MdpSource,
@@ -162,8 +165,8 @@ pub use experiment::train::{
 };
 pub use experiment::{
     Demonstration, ExperimentConfig, ExperimentError, LearnedStyle, SeedResult, StyleResult, basis,
-    demonstrate, demonstrations, episode_of, feature_maps, learn_style, own_drive, run_seed,
-    zeta_of,
+    demonstrate, demonstrations, episode_of, evaluation_drive, feature_maps, learn_style,
+    own_drive, run_seed, zeta_of,
 };
 pub use report::compare::{CompareReport, LearnerStats, ScoreStats, StyleStats, compare};
 pub use report::reproduce::{ReproduceConfig, ReproduceError, reproduce};

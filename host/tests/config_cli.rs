@@ -103,6 +103,138 @@ fn reproduce_from_its_own_config_toml_gives_the_same_figures() {
     assert_eq!(report["seeds"], serde_json::json!([4]));
 }
 
+/// The fingerprint of an image, as `hwirl inspect --json` reports it.
+fn fingerprint(image: &Path) -> String {
+    let json = run_ok(&["inspect", "--json", image.to_str().unwrap()]);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    v["payload"]["fingerprint"]
+        .as_str()
+        .unwrap_or_else(|| panic!("no fingerprint in {json}"))
+        .to_owned()
+}
+
+#[test]
+fn a_start_setting_reproduces_from_its_config_toml_and_is_in_the_fingerprint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_owned();
+    let (a, b, plain) = (
+        tmp.path().join("a"),
+        tmp.path().join("b"),
+        tmp.path().join("plain"),
+    );
+    let key = tmp.path().join("keys");
+    run_ok(&["keygen", "--out", &s(&key)]);
+    let key = s(&key.join("hwirl.key"));
+    let mut first = vec!["reproduce", "--no-strips", "--key", &key];
+    first.extend(TINY);
+    let mut plain_args = first.clone();
+    let out_plain = s(&plain);
+    plain_args.extend(["--out", &out_plain]);
+    run_ok(&plain_args);
+    let out_a = s(&a);
+    first.extend([
+        "--set",
+        "start.lane=0,0.5,0,0.5,0",
+        "--set",
+        "start.distances=9,9,9",
+        "--out",
+        &out_a,
+    ]);
+    run_ok(&first);
+    let config = a.join("config.toml");
+    let text = read(&config);
+    assert!(
+        text.contains("[start]\nlane = [0.0, 0.5, 0.0, 0.5, 0.0]\ndistances = [9, 9, 9]\n"),
+        "{text}"
+    );
+    assert!(
+        read(&plain.join("config.toml"))
+            .contains("[start]\nlane = 2\ndistances = \"stationary\"\n")
+    );
+
+    let (config_s, out_b) = (s(&config), s(&b));
+    run_ok(&[
+        "reproduce",
+        "--config",
+        &config_s,
+        "--key",
+        &key,
+        "--out",
+        &out_b,
+    ]);
+    for file in [
+        "config.toml",
+        "table2.csv",
+        "fig2-eigenvalues.svg",
+        "fig3-similarity.svg",
+        "policies/LM3-modified.csv",
+        "images/LM3-modified.hwi",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(file)).unwrap(),
+            std::fs::read(b.join(file)).unwrap(),
+            "{file} differs"
+        );
+    }
+    assert_eq!(report_without_times(&a), report_without_times(&b));
+    assert_eq!(
+        report_without_times(&a)["config"]["start"]["distances"],
+        serde_json::json!([9, 9, 9])
+    );
+    // The start decides the demonstrations, so what was learned and the fingerprint.
+    assert_ne!(read(&a.join("table2.csv")), read(&plain.join("table2.csv")));
+    let image = "images/LM3-modified.hwi";
+    assert_ne!(fingerprint(&a.join(image)), fingerprint(&plain.join(image)));
+
+    // The exported MDP starts there too: lanes 1 and 3, no car in sight, half each.
+    let mdp = tmp.path().join("mdp");
+    run_ok(&["export-mdp", "--config", &config_s, "--out", &s(&mdp)]);
+    assert_eq!(
+        read(&mdp.join("start.csv")),
+        "state,probability\n1999,0.5\n3999,0.5\n"
+    );
+}
+
+#[test]
+fn compare_runs_the_learners_of_its_config_file_unless_learner_flags_say_otherwise() {
+    let tmp = tempfile::tempdir().unwrap();
+    let s = |p: &Path| p.to_str().unwrap().to_owned();
+    let file = tmp.path().join("learners.toml");
+    std::fs::write(
+        &file,
+        "demo_steps = 300\neval_steps = 200\n\n[learn.irl]\nmax_iterations = 4\n\n\
+         [compare]\nlearners = [\"bc\", \"projection\"]\n",
+    )
+    .unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    run_ok(&["compare", "--config", &s(&file), "--out", &s(&a)]);
+    let learners = |dir: &Path| {
+        let v: serde_json::Value = serde_json::from_str(&read(&dir.join("compare.json"))).unwrap();
+        v["learners"].clone()
+    };
+    assert_eq!(
+        learners(&a),
+        serde_json::json!(["projection-original", "projection-modified", "bc"])
+    );
+    let text = read(&a.join("config.toml"));
+    assert!(
+        text.contains("[compare]\nlearners = [\"projection\", \"bc\"]\n"),
+        "{text}"
+    );
+    // --learner overrides the file, and is written into the run's config.toml.
+    run_ok(&[
+        "compare",
+        "--config",
+        &s(&file),
+        "--learner",
+        "bc",
+        "--out",
+        &s(&b),
+    ]);
+    assert_eq!(learners(&b), serde_json::json!(["bc"]));
+    assert!(read(&b.join("config.toml")).contains("[compare]\nlearners = [\"bc\"]\n"));
+}
+
 #[test]
 fn bad_settings_are_one_line_naming_the_key_and_line() {
     let tmp = tempfile::tempdir().unwrap();
@@ -131,6 +263,20 @@ fn bad_settings_are_one_line_naming_the_key_and_line() {
             "demo_noise = \"lots\"\n",
             &["bad.toml:1:", "demo_noise", "invalid type"][..],
         ),
+        (
+            "[start]\nlane = 1\ndistances = [9, 9, 12]\n",
+            &[
+                "bad.toml:3:",
+                "start.distances: the distance in road lane 3 must be in 0..=9",
+            ][..],
+        ),
+        (
+            "[compare]\nlearners = [\"projection\", \"qlearning\"]\n",
+            &[
+                "bad.toml:2:",
+                "compare.learners: unknown learner `qlearning`",
+            ][..],
+        ),
     ] {
         std::fs::write(&file, text).unwrap();
         let (ok, _, err) = hwirl(&["reproduce", "--config", f, "--out", out]);
@@ -156,6 +302,42 @@ fn bad_settings_are_one_line_naming_the_key_and_line() {
         (
             &["reproduce", "--set", "test_styles=LM3,XX", "--out", out][..],
             "unknown style",
+        ),
+        (
+            &["reproduce", "--set", "start.lane=5", "--out", out][..],
+            "--set start.lane=5: start.lane: must be a lane 0..=4 or five lane weights",
+        ),
+        (
+            &[
+                "train",
+                "--style",
+                "LN",
+                "--set",
+                "start.lane=0.5,0.5,0,0,0.5",
+                "--out",
+                out,
+            ][..],
+            "start.lane: the lane weights must sum to 1, got 1.5",
+        ),
+        (
+            &[
+                "export-mdp",
+                "--set",
+                "start.distances=9,9,10",
+                "--out",
+                out,
+            ][..],
+            "start.distances: the distance in road lane 3 must be in 0..=9",
+        ),
+        (
+            &[
+                "compare",
+                "--set",
+                "compare.learners=projection,nope",
+                "--out",
+                out,
+            ][..],
+            "--set compare.learners=projection,nope: compare.learners: unknown learner `nope`",
         ),
     ] {
         let (ok, _, err) = hwirl(args);

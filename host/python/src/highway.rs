@@ -95,6 +95,7 @@ pub(crate) fn drive<'py>(
         seed,
         noise,
         traffic: traffic_of(traffic)?,
+        ..DriveConfig::default()
     };
     let run = py.detach(|| hwirl::drive(&table, &config));
     let states: Vec<i64> = run

@@ -13,7 +13,8 @@ pub(crate) struct CompareArgs {
     /// The first seed: the same as `--set seed=N` (default 1).
     #[arg(long)]
     seed: Option<u64>,
-    /// Only these learners (repeat the flag; default: every learner of `hwirl learners`).
+    /// Only these learners (repeat the flag): the same as `--set compare.learners=A,B`
+    /// (default: every learner of `hwirl learners`).
     #[arg(long = "learner", value_name = "NAME", value_parser = parse_learner, action = ArgAction::Append)]
     learners: Vec<LearnerRef>,
     /// Output folder for compare.json, compare.csv and compare.svg.
@@ -23,16 +24,14 @@ pub(crate) struct CompareArgs {
 
 /// Run the command.
 pub(crate) fn run(args: CompareArgs, out: &mut dyn Write) -> Result<()> {
-    let mut config = hwirl::CompareConfig {
-        experiment: args
-            .settings
-            .load([flag("seed", args.seed), flag("seeds", args.seeds)])?,
-        ..Default::default()
-    };
-    if !args.learners.is_empty() {
-        config.learners = args.learners;
-    }
-    let bar = progress_bar(config.progress_total(), "compare");
+    let names: Vec<&str> = args.learners.iter().map(|l| l.name()).collect();
+    let learners = (!names.is_empty()).then(|| names.join(","));
+    let config = args.settings.load([
+        flag("seed", args.seed),
+        flag("seeds", args.seeds),
+        flag("compare.learners", learners),
+    ])?;
+    let bar = progress_bar(hwirl::compare_progress_total(&config), "compare");
     let report = hwirl::compare(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
     write_report(
@@ -42,7 +41,7 @@ pub(crate) fn run(args: CompareArgs, out: &mut dyn Write) -> Result<()> {
         &report.text(),
         |dir| {
             report.write(dir)?;
-            hwirl::write_config(dir, &config.experiment)
+            hwirl::write_config(dir, &config)
         },
     )
 }

@@ -41,6 +41,7 @@ pub(crate) fn run(args: ScoreArgs, out: &mut dyn Write) -> Result<()> {
         visits: args.visits,
         gamma: experiment.gamma,
         traffic: experiment.traffic,
+        start: experiment.start,
     })?;
     if args.json {
         writeln!(out, "{}", serde_json::to_string(&report)?)?;

@@ -19,6 +19,7 @@ use std::path::Path;
 
 use hwirl_core::highway::{Action, Lane, State, TrafficModel};
 use hwirl_core::simulator::{DriveSummary, MAX_DRIVE_STEPS, Simulator};
+use hwirl_core::start::StartModel;
 use hwirl_core::style::{Noisy, Policy};
 use serde::Serialize;
 
@@ -46,6 +47,8 @@ pub struct DriveConfig {
     pub noise: f64,
     /// The traffic model.
     pub traffic: TrafficModel,
+    /// Where the drive starts (the MDP's start distribution).
+    pub start: StartModel,
 }
 
 impl Default for DriveConfig {
@@ -55,6 +58,7 @@ impl Default for DriveConfig {
             seed: 0,
             noise: 0.0,
             traffic: TrafficModel::DEFAULT,
+            start: StartModel::DEFAULT,
         }
     }
 }
@@ -68,7 +72,7 @@ pub struct Drive {
     pub summary: DriveSummary,
 }
 
-/// Drive `policy` for `config.steps` steps from the simulator's start distribution.
+/// Drive `policy` for `config.steps` steps from a start state drawn from `config.start`.
 pub fn drive<P: Policy + ?Sized>(policy: &P, config: &DriveConfig) -> Drive {
     let capacity = config.steps.min(MAX_DRIVE_STEPS) as usize;
     let mut trajectory = Vec::with_capacity(capacity);
@@ -94,7 +98,7 @@ pub fn drive_steps<P: Policy + ?Sized, E>(
     config: &DriveConfig,
     mut each: impl FnMut(Step) -> Result<(), E>,
 ) -> Result<DriveSummary, E> {
-    let mut sim = Simulator::new(config.traffic, config.seed);
+    let mut sim = Simulator::with_start(config.traffic, config.start, config.seed);
     // The driver noise has its own stream, apart from the traffic's random numbers, so a
     // noisy and an exact drive see the same traffic.
     let noise_seed = crate::eval::seeds::driver_noise(config.seed);

@@ -16,12 +16,13 @@
 
 use hwirl_core::highway::{ACTIONS, PAIRS, STATES, TrafficModel};
 use hwirl_core::simulator::DriveSummary;
+use hwirl_core::start::StartModel;
 use hwirl_core::style::{Policy, Style};
 use serde::Serialize;
 
 use std::path::{Path, PathBuf};
 
-use crate::demo::drive::{DriveConfig, drive, parse_trajectory};
+use crate::demo::drive::{DriveConfig, drive_steps, parse_trajectory};
 use crate::experiment::episode_of;
 use crate::io::files::{CsvFile, InputError};
 use crate::io::mdp_folder::read_demonstrations;
@@ -63,24 +64,12 @@ pub fn pooled<'a>(drives: impl IntoIterator<Item = &'a DriveSummary>) -> DriveSu
     out
 }
 
-/// Drive `policy` for `steps` steps (no noise) on traffic `seed`: the drive's record
-/// (collisions, time per lane, off-road share).
-pub fn evaluate<P: Policy + ?Sized>(
-    policy: &P,
-    traffic: &TrafficModel,
-    steps: u32,
-    seed: u64,
-) -> DriveSummary {
-    let run = drive(
-        policy,
-        &DriveConfig {
-            steps,
-            seed,
-            noise: 0.0,
-            traffic: *traffic,
-        },
-    );
-    run.summary
+/// Drive `policy` as `drive` says (an experiment's evaluation drive:
+/// [`crate::ExperimentConfig::drive_config`]): the drive's record (collisions, time per
+/// lane, off-road share), summarised as it runs.
+pub fn evaluate<P: Policy + ?Sized>(policy: &P, drive: &DriveConfig) -> DriveSummary {
+    let Ok(summary) = drive_steps(policy, drive, |_| Ok::<(), std::convert::Infallible>(()));
+    summary
 }
 
 /// The discounted state-visit frequency of a style's rule policy (exact).
@@ -131,6 +120,8 @@ pub struct ScoreRequest {
     pub gamma: f64,
     /// Traffic model of the reference's exact visit frequencies.
     pub traffic: TrafficModel,
+    /// Start distribution of the reference's exact visit frequencies.
+    pub start: StartModel,
 }
 
 /// What `hwirl score` prints (`--json`).
@@ -192,7 +183,11 @@ pub fn score_files(request: &ScoreRequest) -> Result<ScoreReport, InputError> {
             path.display().to_string(),
         ),
         None => (
-            policy_visit_weights(&HighwayMdp::new(request.traffic), &reference, request.gamma),
+            policy_visit_weights(
+                &HighwayMdp::with_start(request.traffic, request.start),
+                &reference,
+                request.gamma,
+            ),
             "reference".to_owned(),
         ),
     };
@@ -235,8 +230,12 @@ mod tests {
 
     #[test]
     fn pooled_drives_are_the_mean_of_equal_drives() {
-        let a = evaluate(&Style::LA, &TrafficModel::DEFAULT, 1200, 3);
-        let b = evaluate(&Style::LA, &TrafficModel::DEFAULT, 1200, 4);
+        let drive = |seed| DriveConfig {
+            seed,
+            ..DriveConfig::default()
+        };
+        let a = evaluate(&Style::LA, &drive(3));
+        let b = evaluate(&Style::LA, &drive(4));
         let m = pooled([&a, &b]);
         assert_eq!(m.steps(), 2400);
         let mean = (a.collision_rate() + b.collision_rate()) / 2.0;

@@ -24,15 +24,14 @@
 
 use hwirl_core::style::Style;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::eval::score::visit_weights;
 use crate::experiment::{
     ExperimentConfig, basis, demonstrations, feature_maps, learn_style, own_drive,
 };
 use crate::features::pca::PcaError;
-use crate::learn::registry::{LEARNERS, LearnerRef};
-use crate::mdp::HighwayMdp;
+use crate::learn::registry::{LearnerRef, LearnerSet};
 use hwirl_core::simulator::DriveSummary;
 
 /// One column of the comparison: a learner, and for a learner that uses features,
@@ -48,10 +47,10 @@ pub struct Entry {
 
 impl Entry {
     /// The entries of `learners`, in registry order: two per learner that uses features.
-    pub fn of(learners: &[LearnerRef]) -> Vec<Entry> {
+    pub fn of(learners: LearnerSet) -> Vec<Entry> {
         learners
-            .iter()
-            .flat_map(|&learner| {
+            .members()
+            .flat_map(|learner| {
                 let variants: &[Option<bool>] = if learner.get().uses_features() {
                     &[Some(false), Some(true)]
                 } else {
@@ -94,35 +93,28 @@ impl Serialize for Entry {
     }
 }
 
-/// Everything `hwirl compare` runs with.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CompareConfig {
-    /// The experiment (its `seed` is the first seed; seeds `seed..seed + seeds` run; its
-    /// `learn` settings are every learner's; its `learner` is not used).
-    pub experiment: ExperimentConfig,
-    /// The learners compared (default: the whole registry).
-    pub learners: Vec<LearnerRef>,
+/// `hwirl compare`'s own settings, the `[compare]` table of a configuration (the rest of
+/// the comparison is the experiment's: its seeds, demonstrations, basis and every
+/// learner's `learn` settings; its `learner` is not used).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CompareSettings {
+    /// The learners compared, in registry order (default: every learner of
+    /// `hwirl learners`); `hwirl compare --learner NAME`, repeated, sets them.
+    pub learners: LearnerSet,
 }
 
-impl Default for CompareConfig {
-    fn default() -> Self {
-        CompareConfig {
-            experiment: ExperimentConfig::default(),
-            learners: LEARNERS.iter().map(|&l| LearnerRef(l)).collect(),
-        }
-    }
-}
-
-impl CompareConfig {
+impl CompareSettings {
     /// The columns of the comparison.
     pub fn entries(&self) -> Vec<Entry> {
-        Entry::of(&self.learners)
+        Entry::of(self.learners)
     }
+}
 
-    /// Number of progress ticks of [`compare`]: one per (seed, style, entry).
-    pub fn progress_total(&self) -> u64 {
-        self.experiment.seeds as u64 * (Style::ALL.len() * self.entries().len()) as u64
-    }
+/// Number of progress ticks of [`crate::compare`] with `config`: one per (seed, style,
+/// entry).
+pub fn progress_total(config: &ExperimentConfig) -> u64 {
+    config.seeds as u64 * (Style::ALL.len() * config.compare.entries().len()) as u64
 }
 
 /// Why a comparison failed.
@@ -224,18 +216,17 @@ pub struct SeedComparison {
     pub own_drives: Vec<DriveSummary>,
 }
 
-/// Run every entry on every style for the seed `config.experiment.seed`; `progress` is
-/// called once per finished (style, entry).
+/// Run every entry of `experiment.compare` on every style for the seed `experiment.seed`;
+/// `progress` is called once per finished (style, entry).
 ///
 /// # Errors
 /// [`CompareError::Pca`] when the basis cannot be built.
 pub fn compare_seed(
-    config: &CompareConfig,
+    experiment: &ExperimentConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<SeedComparison, CompareError> {
-    let experiment = &config.experiment;
     let seed = experiment.seed;
-    let mdp = HighwayMdp::new(experiment.traffic);
+    let mdp = experiment.mdp();
     let demos = demonstrations(experiment);
     let pca = basis(&demos, &experiment.pca, experiment.test_styles)
         .map_err(|error| CompareError::Pca { seed, error })?;
@@ -244,7 +235,7 @@ pub fn compare_seed(
         .par_iter()
         .map(|&s| visit_weights(&mdp, s, experiment.gamma))
         .collect();
-    let entries = config.entries();
+    let entries = experiment.compare.entries();
     let jobs: Vec<(usize, Entry)> = (0..Style::ALL.len())
         .flat_map(|i| entries.iter().map(move |&e| (i, e)))
         .collect();

@@ -578,7 +578,7 @@ pub fn irl_folder(
     Ok(report)
 }
 
-/// Write the highway MDP of `config.traffic` into `out` in the folder format
+/// Write the highway MDP of `config.traffic` and `config.start` into `out` in the folder format
 /// (`transitions.csv`, `start.csv`, `features.csv`) and, for `styles`, `demonstrations.csv`
 /// with one episode per style, in the order given, and `episodes.csv` naming each
 /// episode's style. The episodes are the very demonstrations that `reproduce`, `train` and
@@ -605,7 +605,7 @@ pub fn export_highway(
             i + 1
         )));
     }
-    write_highway(out, &config.traffic).map_err(write_err(out))?;
+    write_highway(out, &config.traffic, &config.start).map_err(write_err(out))?;
     if styles.is_empty() {
         return Ok(());
     }
@@ -629,6 +629,7 @@ mod tests {
     use super::*;
     use hwirl_core::highway::{ACTIONS, PAIRS, TrafficModel};
     use hwirl_core::simulator::Rng;
+    use hwirl_core::start::StartModel;
 
     /// The PCA features built on the exported highway folder from its episodes are the
     /// experiment's, exactly: the same demonstrations, the same zetas, the same PCA.
@@ -680,7 +681,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mdp = dir.path().join("highway");
         std::fs::create_dir(&mdp).unwrap();
-        write_highway(&mdp, &TrafficModel::DEFAULT).unwrap();
+        write_highway(&mdp, &TrafficModel::DEFAULT, &StartModel::DEFAULT).unwrap();
         let mut rng = Rng::new(21);
         let r: Vec<f64> = (0..PAIRS)
             .map(|_| {

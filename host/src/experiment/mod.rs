@@ -29,6 +29,7 @@ use crate::config::{OutputOptions, StyleSet};
 use crate::demo::drive::{DriveConfig, Step, drive};
 use crate::eval::score::{Similarity, evaluate, score, visit_weights};
 use crate::eval::seeds;
+use crate::experiment::compare::CompareSettings;
 use crate::features::map::FeatureMap;
 use crate::features::pca::{Pca, PcaError, PcaParams};
 use crate::learn::bc::highway_index_distance;
@@ -38,10 +39,12 @@ use crate::mdp::HighwayMdp;
 use crate::policy::TabularPolicy;
 use crate::solve::empirical_zeta;
 use hwirl_core::simulator::DriveSummary;
+use hwirl_core::start::StartModel;
 
 /// Everything the experiment runs with: the one source of its settings. Its TOML form
 /// ([`crate::config`]) is what `--config` files hold and `config.toml` records; the keys
-/// are the field names below (tables for `traffic`, `pca`, `learn`, `output`).
+/// are the field names below (tables for `traffic`, `start`, `pca`, `learn`, `compare`,
+/// `output`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ExperimentConfig {
@@ -73,10 +76,17 @@ pub struct ExperimentConfig {
     /// The traffic model: `p` (arrival) and `v` (closing) per road lane 1, 2, 3.
     #[serde(with = "crate::config::traffic")]
     pub traffic: TrafficModel,
+    /// Where the MDP and every drive (demonstrations, evaluation drives) start: `lane`, one
+    /// lane 0..=4 or five lane weights, and `distances`, `"stationary"` or fixed `[d1, d2,
+    /// d3]`. Default: lane 2, stationary traffic ([`StartModel::DEFAULT`]).
+    #[serde(with = "crate::config::start")]
+    pub start: StartModel,
     /// PCA parameters.
     pub pca: PcaParams,
     /// Every learner's settings (gamma and seed come from this configuration).
     pub learn: Settings,
+    /// What `hwirl compare` runs: its `learners`.
+    pub compare: CompareSettings,
     /// What a run writes besides its report.
     pub output: OutputOptions,
 }
@@ -94,22 +104,43 @@ impl Default for ExperimentConfig {
             test_styles: StyleSet::paper(),
             learner: LearnerRef::default(),
             traffic: TrafficModel::DEFAULT,
+            start: StartModel::DEFAULT,
             pca: PcaParams::default(),
             learn: Settings::default(),
+            compare: CompareSettings::default(),
             output: OutputOptions::default(),
         }
     }
 }
 
 impl ExperimentConfig {
+    /// The highway MDP of this configuration: its traffic and its start distribution
+    /// (every zeta computed from the MDP starts where the drives start).
+    pub fn mdp(&self) -> HighwayMdp {
+        HighwayMdp::with_start(self.traffic, self.start)
+    }
+
+    /// A drive of `steps` steps with traffic seed `seed` on this configuration's traffic,
+    /// from its start distribution, without noise.
+    pub fn drive_config(&self, steps: u32, seed: u64) -> DriveConfig {
+        DriveConfig {
+            steps,
+            seed,
+            noise: 0.0,
+            traffic: self.traffic,
+            start: self.start,
+        }
+    }
+
     /// The record a training fingerprint hashes (as JSON): every setting that decides a
     /// learned policy, in a layout fixed on purpose, so that a fingerprint (and an image's
     /// bytes) depends on what was trained, not on how this struct is laid out: `seed`,
     /// `demo_steps`, `eval_steps`, `demo_noise`, `pca`, `irl` (the learner's name as
     /// `algorithm`, `gamma`, then the projection and max-margin settings), `traffic`; for
     /// a learner with settings of its own, those (`settings`, from
-    /// [`Learner::settings_record`]); and `demos_per_style` and `test_styles` where they
-    /// are not the defaults. (`seeds` and `output` decide no policy.)
+    /// [`Learner::settings_record`]); and `demos_per_style`, `test_styles` and `start`
+    /// where they are not the defaults. (`seeds`, `compare` and `output` decide no
+    /// policy.)
     pub fn fingerprint_record(&self) -> impl Serialize + '_ {
         #[derive(Serialize)]
         struct Irl<'a> {
@@ -138,6 +169,8 @@ impl ExperimentConfig {
             demos_per_style: Option<u32>,
             #[serde(skip_serializing_if = "Option::is_none")]
             test_styles: Option<StyleSet>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            start: Option<&'a StartModel>,
         }
         let irl = &self.learn.irl;
         Record {
@@ -159,6 +192,7 @@ impl ExperimentConfig {
             settings: self.learner.get().settings_record(&self.learn),
             demos_per_style: (self.demos_per_style != 1).then_some(self.demos_per_style),
             test_styles: (self.test_styles != StyleSet::paper()).then_some(self.test_styles),
+            start: (self.start != StartModel::DEFAULT).then_some(&self.start),
         }
     }
 }
@@ -226,10 +260,8 @@ pub fn demonstrate(style: Style, config: &ExperimentConfig, traffic_seed: u64) -
         drive(
             &style,
             &DriveConfig {
-                steps: config.demo_steps,
-                seed,
                 noise: config.demo_noise,
-                traffic: config.traffic,
+                ..config.drive_config(config.demo_steps, seed)
             },
         )
         .trajectory
@@ -342,12 +374,7 @@ pub fn learn_style(
     let policy = learned.highway_policy(learner)?;
     Ok(LearnedStyle {
         similarity: score(&policy, demo.style, weights),
-        drive: evaluate(
-            &policy,
-            &config.traffic,
-            config.eval_steps,
-            seeds::evaluation_drive(config.seed, i),
-        ),
+        drive: evaluate(&policy, &evaluation_drive(config, i)),
         policy,
         mu_e,
         learned,
@@ -385,14 +412,14 @@ pub struct SeedResult {
     pub demos: Vec<Demonstration>,
 }
 
+/// The evaluation drive of style `i` (of its rule and of its learned policies).
+pub fn evaluation_drive(config: &ExperimentConfig, i: usize) -> DriveConfig {
+    config.drive_config(config.eval_steps, seeds::evaluation_drive(config.seed, i))
+}
+
 /// The evaluation drive of style `i`'s own rule.
 pub fn own_drive(style: Style, i: usize, config: &ExperimentConfig) -> DriveSummary {
-    evaluate(
-        &style,
-        &config.traffic,
-        config.eval_steps,
-        seeds::evaluation_drive(config.seed, i),
-    )
+    evaluate(&style, &evaluation_drive(config, i))
 }
 
 /// Run one seed of the experiment; `progress` is called once per finished (style,
@@ -401,7 +428,7 @@ pub fn run_seed(
     config: &ExperimentConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<SeedResult, ExperimentError> {
-    let mdp = HighwayMdp::new(config.traffic);
+    let mdp = config.mdp();
     let demos = demonstrations(config);
     let pca = basis(&demos, &config.pca, config.test_styles)?;
     let maps = feature_maps(&pca);
@@ -463,5 +490,72 @@ mod tests {
             assert!((x.zeta.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         }
         assert_eq!(PAIRS, a[0].zeta.len());
+    }
+
+    /// A configuration with denser traffic and a spread start.
+    fn spread_start() -> ExperimentConfig {
+        let c = crate::config::apply_set(&ExperimentConfig::default(), "traffic.p=0.5,0.1,0.3");
+        let c = crate::config::apply_set(&c.unwrap(), "start.lane=0.1,0.2,0.3,0.4,0");
+        c.unwrap()
+    }
+
+    /// The experiment's drives (demonstrations, evaluation drives) start from its start
+    /// distribution: their first states are the simulator's of the configured start.
+    #[test]
+    fn the_drives_start_from_the_configured_start() {
+        use hwirl_core::simulator::Simulator;
+        let config = spread_start();
+        let mut lanes = [false; hwirl_core::highway::LANES];
+        for seed in 0..100 {
+            let first = drive(&Style::LN, &config.drive_config(1, seed)).trajectory[0].state;
+            lanes[usize::from(first.lane().index())] = true;
+            let sim = Simulator::with_start(config.traffic, config.start, seed);
+            assert_eq!(first, sim.state());
+        }
+        let eval = evaluation_drive(&config, 3);
+        assert_eq!((eval.traffic, eval.start), (config.traffic, config.start));
+        for (i, demo) in demonstrations(&config).iter().enumerate() {
+            let seed = seeds::demonstration(config.seed, i);
+            let sim = Simulator::with_start(config.traffic, config.start, seed);
+            assert_eq!(demo.trajectory[0].state, sim.state(), "{}", demo.style);
+        }
+        // Weights 0.1, 0.2, 0.3, 0.4 on lanes 0..=3: 100 drives start in each of them.
+        assert_eq!(lanes, [true, true, true, true, false]);
+    }
+
+    /// The MDP, its sparse export and the exported folder's start.csv hold one start vector.
+    #[test]
+    fn every_form_of_the_mdp_has_the_configured_start() {
+        let config = spread_start();
+        let mdp = config.mdp();
+        let start = crate::mdp::Mdp::start(&mdp);
+        assert_ne!(
+            start,
+            crate::mdp::Mdp::start(&ExperimentConfig::default().mdp())
+        );
+        let sparse = crate::mdp::SparseMdp::from_highway_with_start(&config.traffic, &config.start);
+        assert_eq!(crate::mdp::Mdp::start(&sparse), start);
+        let dir = tempfile::tempdir().unwrap();
+        crate::experiment::generic::export_highway(&config, &[], dir.path()).unwrap();
+        let folder = crate::io::mdp_folder::read_folder(dir.path()).unwrap();
+        assert_eq!(crate::mdp::Mdp::start(&folder.mdp), start);
+    }
+
+    /// A fingerprint identifies what was trained: a start other than the default changes
+    /// it, the default leaves the record as it was before the start was a setting.
+    #[test]
+    fn the_start_is_in_the_fingerprint_only_when_not_the_default() {
+        let json = |c: &ExperimentConfig| serde_json::to_string(&c.fingerprint_record()).unwrap();
+        let default = json(&ExperimentConfig::default());
+        assert!(!default.contains("start"), "{default}");
+        let spread = json(&spread_start());
+        let lanes_only = ExperimentConfig {
+            traffic: spread_start().traffic,
+            ..ExperimentConfig::default()
+        };
+        assert_ne!(spread, json(&lanes_only));
+        assert!(
+            spread.contains(r#""start":{"lanes":[0.1,0.2,0.3,0.4,0.0],"distances":"Stationary"}"#)
+        );
     }
 }

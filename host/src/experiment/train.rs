@@ -43,7 +43,6 @@ use crate::io::files::write_bytes_atomically;
 use crate::io::mdp_folder::{write_policy, write_reward};
 use crate::learn::bc::highway_index_distance;
 use crate::learn::{LearnError, Learned, Problem, Trace};
-use crate::mdp::HighwayMdp;
 use crate::policy::TabularPolicy;
 use hwirl_core::image::SigningKey;
 
@@ -125,7 +124,7 @@ pub fn train(
     expert: &Expert,
     importance: bool,
 ) -> Result<Trained, TrainError> {
-    let mdp = HighwayMdp::new(config.traffic);
+    let mdp = config.mdp();
     let demos = demonstrations(config);
     let pca = basis(&demos, &config.pca, config.test_styles)?;
     let features = FeatureMap::from_pca(&pca, importance);

@@ -19,6 +19,7 @@ use std::io;
 use std::path::Path;
 
 use hwirl_core::highway::{Action, State, TrafficModel};
+use hwirl_core::start::StartModel;
 
 use crate::features::map::FeatureMap;
 pub use crate::io::budget::MAX_STATES;
@@ -345,9 +346,9 @@ pub fn highway_state_features(s: State) -> [f64; 8] {
 }
 
 /// Write the highway MDP into `dir` in the folder format: `transitions.csv` (exact, from
-/// `hwirl-core`), `start.csv` and `features.csv` (the state features of
-/// [`highway_state_features`]).
-pub fn write_highway(dir: &Path, traffic: &TrafficModel) -> io::Result<()> {
+/// `hwirl-core`), `start.csv` (the states `start` gives a positive probability) and
+/// `features.csv` (the state features of [`highway_state_features`]).
+pub fn write_highway(dir: &Path, traffic: &TrafficModel, start: &StartModel) -> io::Result<()> {
     write_atomically(&dir.join("transitions.csv"), |w| {
         writeln!(w, "state,action,next_state,probability")?;
         for s in State::all() {
@@ -363,7 +364,7 @@ pub fn write_highway(dir: &Path, traffic: &TrafficModel) -> io::Result<()> {
     write_atomically(&dir.join("start.csv"), |w| {
         writeln!(w, "state,probability")?;
         for s in State::all() {
-            let p = traffic.start_probability(s);
+            let p = start.probability(traffic, s);
             if p > 0.0 {
                 writeln!(w, "{},{p:?}", s.index())?;
             }
@@ -701,10 +702,26 @@ mod tests {
 
     #[test]
     fn the_exported_highway_reads_back_as_the_same_mdp() {
+        use hwirl_core::start::StartDistances;
+        let traffic = TrafficModel::DEFAULT;
+        let spread = StartModel::new([0.0, 0.25, 0.5, 0.25, 0.0], StartDistances::Stationary);
+        let fixed = StartModel::in_lane(
+            hwirl_core::highway::Lane::Right,
+            StartDistances::Fixed([9, 3, 0]),
+        );
+        for start in [spread.unwrap(), fixed.unwrap()] {
+            let dir = tempfile::tempdir().unwrap();
+            write_highway(dir.path(), &traffic, &start).unwrap();
+            let folder = read_folder(dir.path()).unwrap();
+            assert_eq!(
+                folder.mdp,
+                SparseMdp::from_highway_with_start(&traffic, &start)
+            );
+        }
         let dir = tempfile::tempdir().unwrap();
-        write_highway(dir.path(), &TrafficModel::DEFAULT).unwrap();
+        write_highway(dir.path(), &traffic, &StartModel::DEFAULT).unwrap();
         let folder = read_folder(dir.path()).unwrap();
-        assert_eq!(folder.mdp, SparseMdp::from_highway(&TrafficModel::DEFAULT));
+        assert_eq!(folder.mdp, SparseMdp::from_highway(&traffic));
         let f = folder.features.unwrap();
         assert_eq!(f.k(), HIGHWAY_FEATURES.len());
         let s = State::new(hwirl_core::highway::Lane::Left, [0, 9, 9]).unwrap();

@@ -6,6 +6,7 @@
 
 use serde::Serialize;
 
+use crate::config::{NameSet, Named};
 use crate::learn::Learner;
 use crate::learn::abbeel_ng::{MaxMargin, Projection};
 use crate::learn::bc::BehaviourCloning;
@@ -91,6 +92,33 @@ impl<'de> serde::Deserialize<'de> for LearnerRef {
     }
 }
 
+impl Named for LearnerRef {
+    fn all() -> impl Iterator<Item = LearnerRef> {
+        LEARNERS.iter().map(|&l| LearnerRef(l))
+    }
+
+    fn name(self) -> &'static str {
+        LearnerRef::name(self)
+    }
+
+    fn from_name(name: &str) -> Result<LearnerRef, String> {
+        parse_learner(name).map(LearnerRef)
+    }
+}
+
+// One bit per learner.
+const _: () = assert!(LEARNERS.len() <= 32);
+
+/// A set of learners of the registry (`compare.learners`), in registry order.
+pub type LearnerSet = NameSet<LearnerRef>;
+
+impl Default for NameSet<LearnerRef> {
+    /// Every learner of the registry.
+    fn default() -> Self {
+        LearnerSet::all()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -105,6 +133,29 @@ mod tests {
         }
         assert!(learner("PROJECTION").is_some());
         assert!(parse_learner("nope").unwrap_err().contains("projection"));
+    }
+
+    #[test]
+    fn learner_sets_hold_registry_learners_in_registry_order() {
+        let all = LearnerSet::all();
+        assert_eq!(all.len(), LEARNERS.len());
+        assert_eq!(LearnerSet::default(), all);
+        let pick = |names: &[&str]| -> LearnerSet {
+            names
+                .iter()
+                .map(|n| LearnerRef(learner(n).unwrap()))
+                .collect()
+        };
+        let set = pick(&["bc", "projection", "bc"]);
+        assert_eq!(set.len(), 2);
+        let names: Vec<&str> = set.members().map(LearnerRef::name).collect();
+        assert_eq!(names, ["projection", "bc"]);
+        assert!(
+            set.contains(LearnerRef::default())
+                && !LearnerSet::EMPTY.contains(LearnerRef::default())
+        );
+        assert!(LearnerSet::EMPTY.is_empty());
+        assert_eq!(format!("{set:?}"), r#"["projection", "bc"]"#);
     }
 
     #[test]

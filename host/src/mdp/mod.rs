@@ -30,6 +30,7 @@ use hwirl_core::highway::{
     ACTIONS, D1_STRIDE, D2_STRIDE, D3_STRIDE, GRIDS, LANE_STRIDE, LANES, PerRoadLane, RoadLane,
     STATES, State, TrafficModel,
 };
+use hwirl_core::start::StartModel;
 
 mod layout;
 mod sparse;
@@ -222,19 +223,28 @@ impl LaneKernel {
     }
 }
 
-/// The highway MDP of `hwirl-core`, solved through its factored traffic model.
+/// The highway MDP of `hwirl-core`, solved through its factored traffic model, with the
+/// start vector of a [`StartModel`].
 #[derive(Debug, Clone)]
 pub struct HighwayMdp {
     traffic: TrafficModel,
+    start_model: StartModel,
     kernels: PerRoadLane<LaneKernel>,
     start: Vec<f64>,
 }
 
 impl HighwayMdp {
-    /// The highway with traffic model `traffic`.
+    /// The highway with traffic model `traffic` and the default start
+    /// ([`StartModel::DEFAULT`]).
     pub fn new(traffic: TrafficModel) -> HighwayMdp {
+        HighwayMdp::with_start(traffic, StartModel::DEFAULT)
+    }
+
+    /// The highway with traffic model `traffic`, starting as `start` says.
+    pub fn with_start(traffic: TrafficModel, start: StartModel) -> HighwayMdp {
         HighwayMdp {
             traffic,
+            start_model: start,
             kernels: RoadLane::ALL.map(|k| {
                 let t = traffic.lane(k);
                 LaneKernel {
@@ -242,13 +252,20 @@ impl HighwayMdp {
                     closing: t.closing,
                 }
             }),
-            start: State::all().map(|s| traffic.start_probability(s)).collect(),
+            start: State::all()
+                .map(|s| start.probability(&traffic, s))
+                .collect(),
         }
     }
 
     /// The traffic model.
     pub fn traffic(&self) -> &TrafficModel {
         &self.traffic
+    }
+
+    /// The start distribution ([`Mdp::start`] is its vector).
+    pub fn start_model(&self) -> &StartModel {
+        &self.start_model
     }
 
     /// `gw[a][d] = gamma W(a, d)`, `W(a, d) = E[v(a, d') | d]`: the expected discounted

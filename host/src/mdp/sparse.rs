@@ -5,6 +5,7 @@
 use rayon::prelude::*;
 
 use hwirl_core::highway::{ACTIONS, STATES, State, TrafficModel};
+use hwirl_core::start::StartModel;
 
 use super::layout::{
     Deltas, Direct, Indexed, Indices, Lookup, Probabilities, Successors, TABLE_SIZE, Targets,
@@ -152,8 +153,14 @@ impl SparseMdp {
     }
 
     /// The highway MDP as explicit sparse transitions (for checking the factored solver
-    /// and for export).
+    /// and for export), with the default start ([`StartModel::DEFAULT`]).
     pub fn from_highway(traffic: &TrafficModel) -> SparseMdp {
+        SparseMdp::from_highway_with_start(traffic, &StartModel::DEFAULT)
+    }
+
+    /// The highway MDP as explicit sparse transitions, starting as `start` says (the start
+    /// vector of [`crate::HighwayMdp::with_start`]).
+    pub fn from_highway_with_start(traffic: &TrafficModel, start: &StartModel) -> SparseMdp {
         let mut row_start = Vec::with_capacity(STATES * ACTIONS + 1);
         let mut next = Vec::new();
         let mut prob = Vec::new();
@@ -173,7 +180,9 @@ impl SparseMdp {
             next: Successors::new(next, &row_start, ACTIONS),
             row_start,
             prob: Probabilities::new(prob),
-            start: State::all().map(|s| traffic.start_probability(s)).collect(),
+            start: State::all()
+                .map(|s| start.probability(traffic, s))
+                .collect(),
         }
     }
 

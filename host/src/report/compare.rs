@@ -14,8 +14,9 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use serde::Serialize;
 
 use crate::eval::stats::Stat;
+use crate::experiment::ExperimentConfig;
 use crate::experiment::compare::{
-    CompareConfig, CompareError, Entry, Failure, Run, Score, SeedComparison, compare_seed,
+    CompareError, Entry, Failure, Run, Score, SeedComparison, compare_seed,
 };
 use crate::io::files::write_atomically;
 
@@ -87,8 +88,8 @@ pub struct StyleStats {
 /// The whole comparison, as `compare.json` holds it.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CompareReport {
-    /// The configuration.
-    pub config: CompareConfig,
+    /// The configuration (its `compare.learners` are the learners compared).
+    pub config: ExperimentConfig,
     /// The seeds run.
     pub seeds: Vec<u64>,
     /// Number of abstract features per seed.
@@ -106,15 +107,15 @@ pub struct CompareReport {
 }
 
 /// Summarize seeds into the report.
-pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareReport {
-    let entries = config.entries();
+pub fn summarize(config: &ExperimentConfig, seeds: &[SeedComparison]) -> CompareReport {
+    let entries = config.compare.entries();
     let all: Vec<Run> = seeds.iter().flat_map(|s| s.runs.iter().copied()).collect();
     let styles = Style::ALL
         .iter()
         .enumerate()
         .map(|(i, &style)| StyleStats {
             style,
-            test_style: config.experiment.test_styles.contains(style),
+            test_style: config.test_styles.contains(style),
             own_collision_rate: Stat::of(
                 &seeds
                     .iter()
@@ -171,7 +172,7 @@ pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareRep
         })
         .collect();
     CompareReport {
-        config: config.clone(),
+        config: *config,
         seeds: seeds.iter().map(|s| s.seed).collect(),
         d: seeds.iter().map(|s| s.d).collect(),
         learners: entries.iter().map(Entry::name).collect(),
@@ -185,26 +186,27 @@ pub fn summarize(config: &CompareConfig, seeds: &[SeedComparison]) -> CompareRep
     }
 }
 
-/// Run the whole comparison: `config.experiment.seeds` seeds from `config.experiment.seed`;
-/// `progress` is called once per finished (seed, style, entry).
+/// Run the whole comparison: every learner of `config.compare.learners` on `config.seeds`
+/// seeds from `config.seed`; `progress` is called once per finished (seed, style, entry).
 ///
 /// # Errors
 /// [`CompareError`] for no seeds or no learners, or a basis that cannot be built.
 pub fn compare(
-    config: &CompareConfig,
+    config: &ExperimentConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<CompareReport, CompareError> {
-    if config.experiment.seeds == 0 {
+    if config.seeds == 0 {
         return Err(CompareError::Config("at least one seed".into()));
     }
-    if config.learners.is_empty() {
+    if config.compare.learners.is_empty() {
         return Err(CompareError::Config("at least one learner".into()));
     }
-    let first = config.experiment.seed;
     let mut seeds = Vec::new();
-    for k in 0..config.experiment.seeds as u64 {
-        let mut c = config.clone();
-        c.experiment.seed = first.wrapping_add(k);
+    for k in 0..config.seeds as u64 {
+        let c = ExperimentConfig {
+            seed: config.seed.wrapping_add(k),
+            ..*config
+        };
         seeds.push(compare_seed(&c, progress)?);
     }
     Ok(summarize(config, &seeds))
@@ -267,7 +269,7 @@ impl CompareReport {
             }
         }
         out.push('\n');
-        for entry in self.config.entries() {
+        for entry in self.config.compare.entries() {
             let runs: Vec<&Run> = self.runs.iter().filter(|r| r.learner == entry).collect();
             let capped = runs.iter().filter(|r| !r.converged).count();
             if capped > 0 {
@@ -380,7 +382,7 @@ impl CompareReport {
         {
             let bar = 5i32;
             let group_w = bar * self.learners.len() as i32 + 8;
-            let entries = self.config.entries();
+            let entries = self.config.compare.entries();
             // The legend: every learner's full name, in two columns.
             let legend_rows = entries.len().div_ceil(2) as i32;
             let (left, panel_h, gap) = (70i32, 200i32, 50i32);
@@ -496,7 +498,8 @@ mod tests {
             .iter()
             .enumerate()
             .flat_map(|(i, &style)| {
-                CompareConfig::default()
+                ExperimentConfig::default()
+                    .compare
                     .entries()
                     .into_iter()
                     .enumerate()
@@ -526,8 +529,10 @@ mod tests {
 
     #[test]
     fn summaries_are_means_and_sample_sds_over_seeds() {
-        let mut config = CompareConfig::default();
-        config.experiment.seeds = 2;
+        let config = ExperimentConfig {
+            seeds: 2,
+            ..ExperimentConfig::default()
+        };
         let report = summarize(&config, &[seed_of(1, 0.0), seed_of(2, 0.1)]);
         assert_eq!(report.seeds, vec![1, 2]);
         let lm3 = &report.styles[10];
@@ -548,7 +553,7 @@ mod tests {
         assert_eq!(report.runs.len(), 2 * 19 * report.learners.len());
         // Runs that stopped at their cap are said in the text, per learner.
         let text = report.text();
-        let entries = config.entries();
+        let entries = config.compare.entries();
         assert!(!text.contains(&format!("{}: NOT CONVERGED", entries[0].name())));
         assert!(text.contains(&format!(
             "{}: NOT CONVERGED in 38 of 38 runs",
@@ -571,7 +576,7 @@ mod tests {
             learner: run.learner,
             error: "max-margin step 16: the cone solver stopped".into(),
         });
-        let report = summarize(&CompareConfig::default(), &[one, seed_of(2, 0.1)]);
+        let report = summarize(&ExperimentConfig::default(), &[one, seed_of(2, 0.1)]);
         let mm2 = &report.styles[12];
         assert_eq!(mm2.style, Style::MM2);
         assert_eq!(mm2.learners[2].stats.similarity_all.n, 1);
@@ -585,7 +590,7 @@ mod tests {
 
     #[test]
     fn report_files_hold_every_style_and_learner() {
-        let config = CompareConfig::default();
+        let config = ExperimentConfig::default();
         let report = summarize(&config, &[seed_of(1, 0.0)]);
         let dir = tempfile::tempdir().unwrap();
         report.write(dir.path()).unwrap();

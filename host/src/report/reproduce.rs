@@ -119,7 +119,7 @@ fn export_images(
     config: &ReproduceConfig,
     first: &SeedResult,
 ) -> Result<Vec<ImageReport>, ReproduceError> {
-    use crate::mdp::{HighwayMdp, Reward};
+    use crate::mdp::Reward;
     use crate::solve::{ViConfig, value_iteration};
     use hwirl_core::highway::{ACTIONS, State};
     use hwirl_core::image::ValidImage;
@@ -137,7 +137,7 @@ fn export_images(
         }
     };
     let key = crate::image::keys::read_signing_key(&key_path)?;
-    let mdp = HighwayMdp::new(first.config.traffic);
+    let mdp = first.config.mdp();
     let gamma = first.config.gamma;
     let vi_tolerance = first.config.learn.irl.vi_tolerance;
     let jobs: Vec<(usize, usize)> = (0..first.styles.len())
@@ -284,19 +284,17 @@ fn write_outputs(
 /// on the demonstration's own traffic.
 #[cfg(feature = "plots")]
 fn write_strips(dir: &Path, first: &SeedResult) -> Result<(), ReproduceError> {
-    use crate::demo::drive::{DriveConfig, drive};
+    use crate::demo::drive::drive;
     use crate::eval::seeds;
 
     for (i, (s, demo)) in first.styles.iter().zip(&first.demos).enumerate() {
         let name = s.style.name();
         let learned = drive(
             &s.modified.policy,
-            &DriveConfig {
-                steps: first.config.demo_steps,
-                seed: seeds::demonstration(first.config.seed, i),
-                noise: 0.0,
-                traffic: first.config.traffic,
-            },
+            &first.config.drive_config(
+                first.config.demo_steps,
+                seeds::demonstration(first.config.seed, i),
+            ),
         );
         let label = format!("{name} learned (modified)");
         render_strip(

@@ -1,0 +1,336 @@
+//! Experiment settings as data: the TOML form of [`ExperimentConfig`], the one place every
+//! setting of an experiment lives.
+//!
+//! A configuration file holds any subset of the settings (the rest keep their documented
+//! defaults); `--set KEY=VALUE` overrides one of them by its dotted key; every run writes
+//! the complete configuration it ran with as `config.toml` into its output folder, and
+//! reading that file back runs the same experiment. The TOML is parsed by the `toml`
+//! crate (the format's maintained Rust implementation, with spans for error lines) into
+//! the serde types of the settings, which refuse unknown keys (`deny_unknown_fields`);
+//! [`validate`] then checks every range. Every error is one line naming the key, and for
+//! a file its line.
+//!
+//! ```
+//! use hwirl::{ExperimentConfig, apply_set, config_toml, parse_config};
+//!
+//! let config = parse_config("gamma = 0.99\n[traffic]\np = [0.1, 0.2, 0.3]\n", None).unwrap();
+//! assert_eq!(config.gamma, 0.99);
+//! let config = apply_set(&config, "demo_steps=600").unwrap();
+//! assert_eq!(config.demo_steps, 600);
+//! // The whole configuration round-trips through its TOML form.
+//! assert_eq!(parse_config(&config_toml(&config), None).unwrap(), config);
+//! // Errors name the key (and, in a file, the line).
+//! let e = parse_config("seed = 1\ngamma = 1.5\n", None).unwrap_err();
+//! assert_eq!(e.to_string(), "line 2: gamma: must be in [0, 1), got 1.5");
+//! assert!(apply_set(&ExperimentConfig::default(), "gama=0.9").unwrap_err().to_string().contains("gama"));
+//! ```
+//!
+//! | file | what it holds |
+//! | --- | --- |
+//! | this one | errors, the TOML text of a configuration, reading files and overrides |
+//! | `sets` | sets of named things (styles, learners) as lists of names |
+//! | `values` | the TOML forms of the traffic model and the start distribution, output options |
+//! | `keys` | which key a line of a file sets, and which line sets a key |
+//! | `set` | `--set KEY=VALUE`: values from the command line, one key changed |
+//! | `validate` | the range checks |
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use crate::experiment::ExperimentConfig;
+use crate::io::files::{read_to_string, write_bytes_atomically};
+
+mod keys;
+mod set;
+mod sets;
+mod validate;
+mod values;
+
+use keys::{key_at_line, line_of, line_of_key};
+pub use set::{apply_set, parse_value, parse_values, set_value, split_set};
+pub use sets::{NameSet, Named, StyleSet};
+pub use validate::validate;
+pub use values::OutputOptions;
+pub(crate) use values::{start, traffic};
+
+/// The name of the configuration file every run writes into its output folder.
+pub const CONFIG_FILE: &str = "config.toml";
+
+/// A configuration that could not be read: where (a file and line, or a `--set`) and what,
+/// naming the key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub struct ConfigError {
+    /// Where the bad setting came from.
+    pub origin: Origin,
+    /// The dotted key, where one is known.
+    pub key: Option<String>,
+    /// What is wrong.
+    pub problem: String,
+}
+
+/// Where a setting came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Origin {
+    /// A configuration file (`None`: a string without a file name), and the 1-based line.
+    File {
+        /// The file.
+        file: Option<PathBuf>,
+        /// The line, where known.
+        line: Option<usize>,
+    },
+    /// A command-line option, as given (`--set gamma=1.5`, `--vary gamma=0.9`).
+    Option(String),
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match &self.origin {
+            Origin::File { file, line } => {
+                let mut sep = "";
+                if let Some(file) = file {
+                    write!(f, "{}", file.display())?;
+                    sep = ":";
+                }
+                match (line, file) {
+                    (Some(line), Some(_)) => write!(f, "{sep}{line}: ")?,
+                    (Some(line), None) => write!(f, "line {line}: ")?,
+                    (None, Some(_)) => write!(f, ": ")?,
+                    (None, None) => {}
+                }
+            }
+            Origin::Option(option) => write!(f, "{option}: ")?,
+        }
+        match &self.key {
+            Some(key) => write!(f, "{key}: {}", self.problem),
+            None => write!(f, "{}", self.problem),
+        }
+    }
+}
+
+/// The complete configuration as TOML (what `config.toml` holds).
+pub fn config_toml(config: &ExperimentConfig) -> String {
+    // Every field is a number, a string, a list or a table of those: cannot fail.
+    toml::to_string(config).unwrap_or_default()
+}
+
+/// Write `config.toml` into `dir`, atomically.
+///
+/// # Errors
+/// The write error.
+pub fn write_config(dir: &Path, config: &ExperimentConfig) -> std::io::Result<()> {
+    write_bytes_atomically(&dir.join(CONFIG_FILE), config_toml(config).as_bytes())
+}
+
+/// Parse a configuration from TOML text (`file` names it in errors): missing settings keep
+/// their defaults; unknown keys, wrong types and out-of-range values are errors naming the
+/// key and its line.
+///
+/// # Errors
+/// [`ConfigError`] at the offending line.
+pub fn parse_config(source: &str, file: Option<&Path>) -> Result<ExperimentConfig, ConfigError> {
+    let origin = |line| Origin::File {
+        file: file.map(Path::to_path_buf),
+        line,
+    };
+    let config: ExperimentConfig = toml::from_str(source).map_err(|e| {
+        let line = e.span().map(|s| line_of(source, s.start));
+        ConfigError {
+            origin: origin(line),
+            key: line.and_then(|l| key_at_line(source, l)),
+            problem: e.message().trim().replace('\n', " "),
+        }
+    })?;
+    validate(&config).map_err(|(key, problem)| ConfigError {
+        origin: origin(line_of_key(source, key)),
+        key: Some(key.to_owned()),
+        problem,
+    })?;
+    Ok(config)
+}
+
+/// Read a configuration file ([`parse_config`]); a file that sets no key is refused.
+///
+/// # Errors
+/// [`ConfigError`] naming the file, line and key.
+pub fn read_config(path: &Path) -> Result<ExperimentConfig, ConfigError> {
+    let source = read_to_string(path).map_err(|e| ConfigError {
+        origin: Origin::File {
+            file: Some(path.to_path_buf()),
+            line: None,
+        },
+        key: None,
+        problem: e.problem,
+    })?;
+    // An empty file (or one of comments only) is valid TOML, but as `--config` it is
+    // more likely the wrong file than a wish for the defaults, which need no file.
+    if source.parse::<toml::Table>().is_ok_and(|t| t.is_empty()) {
+        return Err(ConfigError {
+            origin: Origin::File {
+                file: Some(path.to_path_buf()),
+                line: None,
+            },
+            key: None,
+            problem: "sets no key (for the defaults, leave out --config)".to_owned(),
+        });
+    }
+    parse_config(&source, Some(path))
+}
+
+/// A configuration from an optional file and `KEY=VALUE` overrides applied in order.
+///
+/// # Errors
+/// [`ConfigError`] of the file or of the first bad override.
+pub fn load_config(file: Option<&Path>, sets: &[String]) -> Result<ExperimentConfig, ConfigError> {
+    let mut config = match file {
+        Some(path) => read_config(path)?,
+        None => ExperimentConfig::default(),
+    };
+    for set in sets {
+        config = apply_set(&config, set)?;
+    }
+    Ok(config)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hwirl_core::highway::Lane;
+    use hwirl_core::start::{StartDistances, StartModel};
+    use hwirl_core::style::Style;
+
+    #[test]
+    fn the_defaults_round_trip_through_toml() {
+        let c = ExperimentConfig::default();
+        let text = config_toml(&c);
+        assert_eq!(parse_config(&text, None).unwrap(), c);
+        assert_eq!(parse_config("", None).unwrap(), c);
+        assert!(text.contains("gamma = 0.999"), "{text}");
+        assert!(text.contains("test_styles = [\"LM3\", \"RM3\"]"), "{text}");
+        assert!(
+            text.contains("[start]\nlane = 2\ndistances = \"stationary\"\n"),
+            "{text}"
+        );
+        assert!(
+            text.contains("[compare]\nlearners = [\"projection\", \"max-margin\", \"maxent\""),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn start_settings_read_from_a_file() {
+        let c = parse_config("[start]\nlane = 3\ndistances = [9, 0, 4]\n", None).unwrap();
+        let expected = StartModel::in_lane(Lane::Right, StartDistances::Fixed([9, 0, 4]));
+        assert_eq!(c.start, expected.unwrap());
+        let c = parse_config("[start]\nlane = [0, 0.5, 0.5, 0, 0]\n", None).unwrap();
+        assert_eq!(c.start.lanes(), [0.0, 0.5, 0.5, 0.0, 0.0]);
+        assert_eq!(c.start.distances(), StartDistances::Stationary);
+        assert!(config_toml(&c).contains("lane = [0.0, 0.5, 0.5, 0.0, 0.0]"));
+        assert_eq!(parse_config(&config_toml(&c), None).unwrap(), c);
+        let c = parse_config("[compare]\nlearners = [\"mwal\", \"projection\"]\n", None).unwrap();
+        assert_eq!(c.compare.learners.len(), 2);
+        let c = parse_config("[compare]\nlearners = \"bc\"\n", None).unwrap();
+        assert_eq!(c.compare.learners.len(), 1);
+    }
+
+    #[test]
+    fn every_setting_round_trips() {
+        let mut c = ExperimentConfig::default();
+        for set in [
+            "seed=7",
+            "seeds=3",
+            "gamma=0.95",
+            "demo_steps=600",
+            "demos_per_style=3",
+            "demo_noise=0.1",
+            "eval_steps=500",
+            "test_styles=LM3",
+            "learner=maxent",
+            "traffic.p=0.1,0.2,0.3",
+            "traffic.v=[0.4, 0.5, 0.6]",
+            "pca.variance_share=0.99",
+            "learn.irl.epsilon=0.02",
+            "learn.irl.max_iterations=10",
+            "learn.maxent.l2=0.1",
+            "learn.mwal.beta=0.5",
+            "output.strips=false",
+            "start.lane=0,0.25,0.5,0.25,0",
+            "start.distances=9,9,9",
+            "compare.learners=bc,maxent",
+        ] {
+            c = apply_set(&c, set).unwrap_or_else(|e| panic!("{e}"));
+        }
+        assert_eq!(c.seed, 7);
+        assert_eq!(c.demos_per_style, 3);
+        assert_eq!(c.test_styles, [Style::LM3].into_iter().collect());
+        assert_eq!(c.learner.name(), "maxent");
+        assert_eq!(c.traffic.lanes()[2].arrival, 0.3);
+        assert_eq!(c.traffic.lanes()[0].closing, 0.4);
+        assert_eq!(c.learn.mwal.beta, Some(0.5));
+        assert!(!c.output.strips);
+        assert_eq!(c.start.lanes(), [0.0, 0.25, 0.5, 0.25, 0.0]);
+        assert_eq!(c.start.distances(), StartDistances::Fixed([9, 9, 9]));
+        let learners: Vec<&str> = c.compare.learners.members().map(|l| l.name()).collect();
+        assert_eq!(learners, ["maxent", "bc"]);
+        assert_eq!(parse_config(&config_toml(&c), None).unwrap(), c);
+    }
+
+    #[test]
+    fn file_errors_name_the_key_and_line() {
+        let e = |s: &str| {
+            parse_config(s, Some(Path::new("c.toml")))
+                .unwrap_err()
+                .to_string()
+        };
+        let unknown = e("seed = 1\n\n[learn.irl]\nepsilonn = 0.1\n");
+        assert!(
+            unknown.starts_with("c.toml:4: learn.irl.epsilonn: unknown field `epsilonn`"),
+            "{unknown}"
+        );
+        let wrong = e("seed = 1\ndemo_steps = \"many\"\n");
+        assert!(
+            wrong.starts_with("c.toml:2: demo_steps: invalid type"),
+            "{wrong}"
+        );
+        assert_eq!(
+            e("[pca]\nvariance_share = 0\n"),
+            "c.toml:2: pca.variance_share: must be in (0, 1], got 0"
+        );
+        assert_eq!(
+            e("demo_steps = 0\n"),
+            "c.toml:1: demo_steps: must be at least 1, got 0"
+        );
+        let p = e("[traffic]\np = [0.2, 1.5, 0.3]\n");
+        assert!(
+            p.contains("arrival probability of lane 2 must be in (0, 1]"),
+            "{p}"
+        );
+        assert!(!e("gamma = 1\n").contains('\n'));
+        assert_eq!(
+            e("seed = 2\n[start]\nlane = 7\n"),
+            "c.toml:3: start.lane: must be a lane 0..=4 or five lane weights summing to 1, got 7"
+        );
+        assert_eq!(
+            e("[start]\nlane = 2\ndistances = [9, 10, 9]\n"),
+            "c.toml:3: start.distances: the distance in road lane 2 must be in 0..=9"
+        );
+        assert_eq!(
+            e("[start]\nlane = [0, 0.5, 0.4, 0, 0]\n"),
+            "c.toml:2: start.lane: the lane weights must sum to 1, got 0.9"
+        );
+        let unknown = e("[compare]\nlearners = [\"projection\", \"nope\"]\n");
+        assert!(
+            unknown.starts_with("c.toml:2: compare.learners: unknown learner `nope` (learners: "),
+            "{unknown}"
+        );
+        assert_eq!(
+            e("[compare]\nlearners = []\n"),
+            "c.toml:2: compare.learners: must be at least one learner (`hwirl learners` lists \
+             them), got none"
+        );
+        let syntax = e("gamma = = 1\n");
+        assert!(
+            syntax.starts_with("c.toml:1:") && !syntax.contains('\n'),
+            "{syntax}"
+        );
+    }
+}

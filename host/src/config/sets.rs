@@ -1,0 +1,159 @@
+//! Sets of named things in a configuration (the test styles, the learners `compare`
+//! runs): one bit per member of a fixed list, written as a list of names (`["LM3", "RM3"]`;
+//! in `--set`, `LM3,RM3`) and iterated in the list's order.
+
+use std::fmt;
+use std::marker::PhantomData;
+
+use hwirl_core::style::Style;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+/// A member of a fixed, ordered list of at most 32 that configurations name: a style of
+/// Table 1, a learner of the registry.
+pub trait Named: Copy + PartialEq + 'static {
+    /// Every member, in list order.
+    fn all() -> impl Iterator<Item = Self>;
+    /// Its name in configurations.
+    fn name(self) -> &'static str;
+    /// The member named `name`, or a one-line message naming it and where the names are
+    /// listed.
+    ///
+    /// # Errors
+    /// The message.
+    fn from_name(name: &str) -> Result<Self, String>;
+}
+
+/// A set of members of a [`Named`] list.
+pub struct NameSet<T>(u32, PhantomData<T>);
+
+impl<T: Named> NameSet<T> {
+    /// No member.
+    pub const EMPTY: NameSet<T> = NameSet(0, PhantomData);
+
+    /// Every member of the list.
+    pub fn all() -> NameSet<T> {
+        T::all().collect()
+    }
+
+    fn bit(member: T) -> u32 {
+        1 << T::all().position(|m| m == member).unwrap_or(0)
+    }
+
+    /// Whether `member` is in the set.
+    pub fn contains(self, member: T) -> bool {
+        self.0 & NameSet::bit(member) != 0
+    }
+
+    /// How many members the set holds.
+    pub fn len(self) -> usize {
+        self.0.count_ones() as usize
+    }
+
+    /// Whether the set is empty.
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// Its members, in list order.
+    pub fn members(self) -> impl Iterator<Item = T> {
+        T::all().filter(move |&m| self.contains(m))
+    }
+}
+
+// Derived, these would ask `T` for the same traits; the set is only its bits.
+impl<T> Clone for NameSet<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for NameSet<T> {}
+
+impl<T> PartialEq for NameSet<T> {
+    fn eq(&self, other: &Self) -> bool {
+        self.0 == other.0
+    }
+}
+
+impl<T> Eq for NameSet<T> {}
+
+impl<T: Named> FromIterator<T> for NameSet<T> {
+    fn from_iter<I: IntoIterator<Item = T>>(iter: I) -> Self {
+        NameSet(
+            iter.into_iter().fold(0, |m, x| m | NameSet::bit(x)),
+            PhantomData,
+        )
+    }
+}
+
+impl<T: Named> fmt::Debug for NameSet<T> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_list().entries(self.members().map(T::name)).finish()
+    }
+}
+
+impl<T: Named> Serialize for NameSet<T> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(self.members().map(T::name))
+    }
+}
+
+impl<'de, T: Named> Deserialize<'de> for NameSet<T> {
+    /// A TOML list of names, or one string of comma-separated names (as `--set KEY=A,B`
+    /// may pass them; an empty string is no name).
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Names {
+            List(Vec<String>),
+            One(String),
+        }
+        let names = match Names::deserialize(d)? {
+            Names::List(v) => v,
+            Names::One(s) if s.trim().is_empty() => Vec::new(),
+            Names::One(s) => s.split(',').map(|n| n.trim().to_owned()).collect(),
+        };
+        names
+            .iter()
+            .map(|n| T::from_name(n).map_err(serde::de::Error::custom))
+            .collect()
+    }
+}
+
+impl Named for Style {
+    fn all() -> impl Iterator<Item = Style> {
+        Style::ALL.into_iter()
+    }
+
+    fn name(self) -> &'static str {
+        Style::name(self)
+    }
+
+    fn from_name(name: &str) -> Result<Style, String> {
+        Style::from_name(name)
+            .ok_or_else(|| format!("unknown style {name:?} (`hwirl styles` lists them)"))
+    }
+}
+
+// One bit per style.
+const _: () = assert!(Style::ALL.len() <= 32);
+
+/// A set of driving styles (the test styles held out of the PCA basis).
+pub type StyleSet = NameSet<Style>;
+
+impl NameSet<Style> {
+    /// The paper's test styles, LM3 and RM3 ([`Style::is_test_style`]).
+    pub fn paper() -> StyleSet {
+        Style::ALL
+            .into_iter()
+            .filter(|s| s.is_test_style())
+            .collect()
+    }
+}
+
+impl Default for NameSet<Style> {
+    /// The paper's test styles.
+    fn default() -> Self {
+        StyleSet::paper()
+    }
+}
