@@ -128,6 +128,7 @@ pub(crate) enum Command {
         hwirl reproduce --seeds 5 --out out/five-seeds\n  \
         hwirl reproduce --learner max-margin --seed 3\n  \
         hwirl reproduce --gamma 0.99 --set demo_steps=4800 --out out/long\n  \
+        hwirl reproduce --set start.lane=1 --set start.distances=9,9,9 --out out/empty-left   # start in lane 1, no car in sight\n  \
         hwirl reproduce --config out/config.toml --out out/again   # the same run again"
     )]
     Reproduce(reproduce::ReproduceArgs),
@@ -136,7 +137,8 @@ pub(crate) enum Command {
     #[command(
         long_about = "Run the paper's experiment over a grid of one or two settings: every \
         value of each --vary KEY=V1,V2,... (any key of config.toml, dotted: gamma, demo_steps, \
-        demos_per_style, demo_noise, traffic.p, pca.variance_share, learn.irl.epsilon, ...) on \
+        demos_per_style, demo_noise, traffic.p, start.lane, pca.variance_share, \
+        learn.irl.epsilon, ...) on \
         top of --config and --set, each cell over --seeds seeds, all cells in parallel. Prints \
         one line per cell (Table 2 means ± sd over seeds, the gain, d, the sign test) and writes \
         sweep.csv, sweep.json (every cell's configuration and statistics), sweep.svg (similarity \
@@ -159,7 +161,8 @@ pub(crate) enum Command {
     /// optionally the styles' demonstrations, one episode each).
     #[command(after_help = "Examples:\n  hwirl export-mdp --out highway\n  \
         hwirl export-mdp --out highway --demo-style LM3   # also highway/demonstrations.csv, episodes.csv\n  \
-        hwirl export-mdp --out highway-all --demo-style all   # one episode per style (19)")]
+        hwirl export-mdp --out highway-all --demo-style all   # one episode per style (19)\n  \
+        hwirl export-mdp --out highway-left --set start.lane=1   # start.csv: the ego in lane 1")]
     ExportMdp(export_mdp::ExportMdpArgs),
     /// Solve an MDP for a given reward by value or policy iteration: policy.csv,
     /// values.csv, report.json.
@@ -237,14 +240,15 @@ pub(crate) enum Command {
     Inspect(inspect::InspectArgs),
     /// Compare every learner of `hwirl learners` on the paper's experiment.
     #[command(
-        long_about = "Compare every learner of `hwirl learners` (or those given with \
-        --learner) on the paper's experiment (19 styles, the 17-style PCA basis, LM3 and RM3 \
+        long_about = "Compare every learner of `hwirl learners` (or those of the setting \
+        compare.learners, or given with --learner) on the paper's experiment (19 styles, the 17-style PCA basis, LM3 and RM3 \
         held out): each learner that uses features (projection, max-margin, maxent, mwal) \
         with and without the importance rating, behaviour cloning once. Prints similarity per style and learner and every metric's mean, and writes \
-        compare.json, compare.csv and compare.svg into --out.",
+        compare.json, compare.csv, compare.svg and config.toml into --out.",
         after_help = "Examples:\n  hwirl compare --out out/compare\n  \
         hwirl compare --seeds 5 --seed 1 --out out/compare\n  \
-        hwirl compare --learner projection --learner mwal --out out/compare-two"
+        hwirl compare --learner projection --learner mwal --out out/compare-two\n  \
+        hwirl compare --set compare.learners=projection,maxent --out out/compare-two   # the same as two --learner"
     )]
     Compare(compare::CompareArgs),
     /// Score every learner on problems with a known reward (gridworld, objectworld) by

@@ -13,7 +13,8 @@ pub(crate) struct SettingsArgs {
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
     /// Override one setting by its dotted key, after --config (repeatable), e.g.
-    /// `--set traffic.p=0.2,0.3,0.4`, `--set learn.irl.max_iterations=60`.
+    /// `--set traffic.p=0.2,0.3,0.4`, `--set start.lane=1`, `--set
+    /// learn.irl.max_iterations=60`.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     sets: Vec<String>,
     /// The discount factor in [0, 1): the same as `--set gamma=G`.
