@@ -135,8 +135,8 @@ pub use learn::{
 // Scoring and statistics.
 pub use eval::ground_truth::{
     BenchConfig, BenchError, BenchProblem, BenchReport, BenchRun, BenchStats, GenerateError,
-    GridworldParams, ObjectworldParams, SlipperyGridworld, bench, bench_problem, gridworld,
-    objectworld, slippery_gridworld,
+    GridworldParams, ObjectworldParams, SlipperyGridworld, SlipperyReward, bench, bench_problem,
+    gridworld, objectworld, slippery_gridworld, slippery_gridworld_with,
 };
 pub use eval::scale::{
     SCALE_CSV_HEADER, ScaleConfig, ScaleError, ScaleReport, ScaleRow, bench_scale,

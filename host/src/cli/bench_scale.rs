@@ -15,6 +15,10 @@ pub(crate) struct BenchScaleArgs {
     /// Only these solvers (`vi`, `pi`; repeat the flag; default both).
     #[arg(long = "method", value_name = "METHOD", action = ArgAction::Append)]
     methods: Vec<hwirl::SolveMethod>,
+    /// The gridworlds' reward: `macrocell` (Abbeel and Ng's sparse macrocells) or `dense`
+    /// (every cell its own weight; many recurrent classes, value iteration's slow case).
+    #[arg(long, value_name = "REWARD", default_value = "macrocell")]
+    reward: hwirl::SlipperyReward,
     /// Output folder for scale.csv, scale.json and scale.svg.
     #[arg(long, value_name = "DIR", default_value = "out/bench-scale")]
     out: PathBuf,
@@ -22,7 +26,11 @@ pub(crate) struct BenchScaleArgs {
 
 /// Run the command.
 pub(crate) fn run(args: BenchScaleArgs, out: &mut dyn Write) -> Result<()> {
-    let mut config = ScaleConfig::default().with_max_states(args.max_states);
+    let mut config = ScaleConfig {
+        reward: args.reward,
+        ..ScaleConfig::default()
+    }
+    .with_max_states(args.max_states);
     if !args.gammas.is_empty() {
         config.gammas = args.gammas;
     }

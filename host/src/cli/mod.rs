@@ -268,7 +268,8 @@ pub(crate) enum Command {
     /// value and policy iteration, gamma 0.99 and 0.999.
     #[command(
         long_about = "Measure how the generic solvers' cost grows with the problem: slippery \
-        gridworlds (4 actions, 30% random moves, Abbeel and Ng's sparse macrocell reward) from \
+        gridworlds (4 actions, 30% random moves, Abbeel and Ng's sparse macrocell reward or, \
+        with --reward dense, a weight per cell) from \
         32 x 32 up to \
         1024 x 1024 (1,048,576 states) or --max-states, each solved by value iteration and by \
         policy iteration at gamma 0.99 and 0.999. Writes scale.csv (states, actions, \
@@ -276,6 +277,7 @@ pub(crate) enum Command {
         scale.json and scale.svg (log-log against the number of states) into --out.",
         after_help = "Examples:\n  hwirl bench-scale --max-states 65536 --out out/bench-scale\n  \
         hwirl bench-scale --max-states 1048576 --gamma 0.999 --method pi --out out/pi-1m\n  \
+        hwirl bench-scale --reward dense --max-states 65536 --gamma 0.999 --out out/scale-dense\n  \
         hwirl bench-scale --out out/bench-scale          # everything, up to a million states"
     )]
     BenchScale(bench_scale::BenchScaleArgs),

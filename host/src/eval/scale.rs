@@ -18,7 +18,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::eval::ground_truth::{GenerateError, slippery_gridworld};
+use crate::eval::ground_truth::{GenerateError, SlipperyReward, slippery_gridworld_with};
 use crate::io::files::write_atomically;
 use crate::mdp::Mdp;
 use crate::solve::{
@@ -36,6 +36,8 @@ pub struct ScaleConfig {
     pub methods: Vec<SolveMethod>,
     /// Probability that a move goes in a random direction. Default 0.3.
     pub slip: f64,
+    /// The gridworlds' reward. Default Abbeel and Ng's sparse macrocells.
+    pub reward: SlipperyReward,
     /// Seed of the gridworlds' rewards.
     pub seed: u64,
     /// Sup-norm tolerance on the values, relative to the value scale `1 / (1 - gamma)` of
@@ -50,6 +52,7 @@ impl Default for ScaleConfig {
             gammas: vec![0.99, 0.999],
             methods: vec![SolveMethod::Vi, SolveMethod::Pi],
             slip: 0.3,
+            reward: SlipperyReward::Macrocell,
             seed: 1,
             tolerance: 1e-6,
         }
@@ -182,7 +185,7 @@ pub fn bench_scale(
             for &method in &config.methods {
                 let before = status_bytes("VmRSS:").unwrap_or(0);
                 reset_peak();
-                let world = slippery_gridworld(side, config.slip, config.seed)?;
+                let world = slippery_gridworld_with(side, config.slip, config.reward, config.seed)?;
                 let (mdp, reward) = (&world.mdp, &world.reward);
                 let vi = ViConfig {
                     gamma,

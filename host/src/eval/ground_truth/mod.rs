@@ -36,7 +36,9 @@ mod bench;
 mod slippery;
 
 pub use bench::{BenchConfig, BenchError, BenchReport, BenchRun, BenchStats, bench, bench_problem};
-pub use slippery::{SlipperyGridworld, slippery_gridworld};
+pub use slippery::{
+    SlipperyGridworld, SlipperyReward, slippery_gridworld, slippery_gridworld_with,
+};
 
 /// Parameters of the gridworld generator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

@@ -11,7 +11,10 @@
 //! The reward is Abbeel and Ng's: the grid is cut into 8 x 8 macrocells (of `side / 8`
 //! cells each way, rounded; for `side < 8`, one per cell), each macrocell's weight is 0
 //! with probability 0.9 and otherwise uniform in `[0, 1]` (at least one is non-zero), and
-//! every action of a cell earns its macrocell's weight.
+//! every action of a cell earns its macrocell's weight. [`SlipperyReward::Dense`] gives
+//! every cell its own weight, uniform in `[0, 1)`, instead: many local optima, so the
+//! optimal chain has many recurrent classes and value iteration's error shrinks by only
+//! `gamma` a sweep (the case policy iteration is made for).
 //!
 //! ```
 //! let grid = hwirl::slippery_gridworld(256, 0.3, 7).unwrap();
@@ -41,12 +44,47 @@ pub struct SlipperyGridworld {
     pub reward: Reward,
 }
 
+/// The reward of a [`slippery_gridworld_with`] (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SlipperyReward {
+    /// Abbeel and Ng's sparse reward over 8 x 8 macrocells.
+    #[default]
+    Macrocell,
+    /// Every cell's own weight, uniform in `[0, 1)`.
+    Dense,
+}
+
+impl std::str::FromStr for SlipperyReward {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "macrocell" => Ok(SlipperyReward::Macrocell),
+            "dense" => Ok(SlipperyReward::Dense),
+            _ => Err(format!(
+                "unknown gridworld reward {s:?} (expected macrocell or dense)"
+            )),
+        }
+    }
+}
+
 /// A `side x side` gridworld with four actions that slip with probability `slip`, and a
 /// seeded macrocell reward (see the module docs). Refuses `side == 0`, a `slip` outside
 /// `[0, 1]`, and grids of more than `u32::MAX` states or transitions.
 pub fn slippery_gridworld(
     side: usize,
     slip: f64,
+    seed: u64,
+) -> Result<SlipperyGridworld, GenerateError> {
+    slippery_gridworld_with(side, slip, SlipperyReward::Macrocell, seed)
+}
+
+/// [`slippery_gridworld`] with the reward `reward`.
+pub fn slippery_gridworld_with(
+    side: usize,
+    slip: f64,
+    reward: SlipperyReward,
     seed: u64,
 ) -> Result<SlipperyGridworld, GenerateError> {
     let states = side.saturating_mul(side);
@@ -103,8 +141,20 @@ pub fn slippery_gridworld(
     Ok(SlipperyGridworld {
         side,
         mdp,
-        reward: macrocell_reward(side, seed),
+        reward: match reward {
+            SlipperyReward::Macrocell => macrocell_reward(side, seed),
+            SlipperyReward::Dense => dense_reward(side, seed),
+        },
     })
+}
+
+/// Every cell's own weight, uniform in `[0, 1)`, repeated for every action.
+fn dense_reward(side: usize, seed: u64) -> Reward {
+    let mut rng = Rng::new(seed);
+    let values = (0..side * side)
+        .flat_map(|_| [rng.next_f64(); ACTIONS])
+        .collect();
+    Reward::new(values, ACTIONS)
 }
 
 /// Abbeel and Ng's sparse reward over 8 x 8 macrocells, repeated for every action.
@@ -170,5 +220,23 @@ mod tests {
         assert!(r.iter().any(|&x| x > 0.0));
         assert_eq!(g.reward, slippery_gridworld(64, 0.3, 5).unwrap().reward);
         assert_eq!(slippery_gridworld(2, 0.0, 3).unwrap().mdp.num_entries(), 16);
+    }
+
+    #[test]
+    fn the_dense_reward_gives_every_cell_its_own_weight() {
+        let g = slippery_gridworld_with(16, 0.3, SlipperyReward::Dense, 5).unwrap();
+        let r = g.reward.values();
+        let cells: Vec<f64> = r.chunks_exact(4).map(|c| c[0]).collect();
+        assert!(r.chunks_exact(4).all(|c| c.iter().all(|&x| x == c[0])));
+        assert!(cells.iter().all(|x| (0.0..1.0).contains(x)));
+        let mut distinct = cells.clone();
+        distinct.sort_by(f64::total_cmp);
+        distinct.dedup();
+        assert_eq!(distinct.len(), 256, "one weight per cell");
+        let again = slippery_gridworld_with(16, 0.3, SlipperyReward::Dense, 5).unwrap();
+        assert_eq!(g.reward, again.reward);
+        assert_eq!(g.mdp, slippery_gridworld(16, 0.3, 5).unwrap().mdp);
+        assert_eq!("dense".parse(), Ok(SlipperyReward::Dense));
+        assert!("goal".parse::<SlipperyReward>().is_err());
     }
 }
