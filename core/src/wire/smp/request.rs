@@ -1,0 +1,212 @@
+//! SMP requests: what `hwirl flash` encodes and the firmware decodes.
+
+use super::*;
+
+/// One image upload request (a chunk).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Upload<'a> {
+    /// The image number (0: hwirl has one image).
+    pub image: u32,
+    /// Offset of `data` in the image.
+    pub off: u32,
+    /// The bytes.
+    pub data: &'a [u8],
+    /// The image length (at offset 0).
+    pub len: Option<u32>,
+    /// SHA-256 of the whole image (at offset 0): names the upload, so it can resume.
+    pub sha: Option<Digest>,
+    /// Refuse an image that is not newer (at offset 0).
+    pub upgrade: bool,
+}
+
+/// A request hwirl implements.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Request<'a> {
+    /// OS echo.
+    Echo {
+        /// The text.
+        d: &'a str,
+    },
+    /// OS reset.
+    Reset,
+    /// OS MCUmgr parameters.
+    Params,
+    /// Image state read.
+    StateRead,
+    /// Image state write: mark the image with `hash` for test, or confirm it (the running
+    /// image when `hash` is absent).
+    StateWrite {
+        /// The image's hash.
+        hash: Option<Digest>,
+        /// Confirm (permanent) rather than test.
+        confirm: bool,
+    },
+    /// Image upload.
+    Upload(Upload<'a>),
+    /// Image erase (the slot that is not running).
+    Erase {
+        /// The slot (1, the secondary, if absent).
+        slot: Option<u32>,
+    },
+}
+
+impl<'a> Request<'a> {
+    /// The request's operation, group and command id.
+    pub const fn route(&self) -> (Op, u16, u8) {
+        match self {
+            Request::Echo { .. } => (Op::Write, group::OS, os::ECHO),
+            Request::Reset => (Op::Write, group::OS, os::RESET),
+            Request::Params => (Op::Read, group::OS, os::PARAMS),
+            Request::StateRead => (Op::Read, group::IMAGE, image::STATE),
+            Request::StateWrite { .. } => (Op::Write, group::IMAGE, image::STATE),
+            Request::Upload(_) => (Op::Write, group::IMAGE, image::UPLOAD),
+            Request::Erase { .. } => (Op::Write, group::IMAGE, image::ERASE),
+        }
+    }
+
+    /// Decode a request packet (header and body).
+    ///
+    /// # Errors
+    /// A bad header or length, a body that is not the command's map, an unsupported
+    /// command.
+    pub fn decode(packet: &'a [u8]) -> Result<(Header, Request<'a>), SmpError> {
+        let (header, body) = split(packet)?;
+        let route = (header.op, header.group, header.id);
+        let mut d = Decoder::new(body);
+        let request = match route {
+            (Op::Write, group::OS, os::ECHO) => {
+                let mut text = None;
+                fields(&mut d, |key, d| {
+                    if key == "d" {
+                        text = Some(d.str()?);
+                    } else {
+                        d.skip()?;
+                    }
+                    Ok(())
+                })?;
+                Request::Echo {
+                    d: text.ok_or(SmpError::Missing("d"))?,
+                }
+            }
+            (Op::Write, group::OS, os::RESET) => {
+                skip_fields(&mut d)?;
+                Request::Reset
+            }
+            (Op::Read, group::OS, os::PARAMS) => {
+                skip_fields(&mut d)?;
+                Request::Params
+            }
+            (Op::Read, group::IMAGE, image::STATE) => {
+                skip_fields(&mut d)?;
+                Request::StateRead
+            }
+            (Op::Write, group::IMAGE, image::STATE) => {
+                let (mut hash, mut confirm) = (None, false);
+                fields(&mut d, |key, d| {
+                    match key {
+                        "hash" => hash = Some(digest(d)?),
+                        "confirm" => confirm = d.bool()?,
+                        _ => d.skip()?,
+                    }
+                    Ok(())
+                })?;
+                Request::StateWrite { hash, confirm }
+            }
+            (Op::Write, group::IMAGE, image::UPLOAD) => {
+                let mut u = Upload {
+                    image: 0,
+                    off: 0,
+                    data: &[],
+                    len: None,
+                    sha: None,
+                    upgrade: false,
+                };
+                let (mut off, mut data) = (None, None);
+                fields(&mut d, |key, d| {
+                    match key {
+                        "off" => off = Some(d.u32()?),
+                        "data" => data = Some(d.bytes()?),
+                        "len" => u.len = Some(d.u32()?),
+                        "image" => u.image = d.u32()?,
+                        "sha" => u.sha = Some(digest(d)?),
+                        "upgrade" => u.upgrade = d.bool()?,
+                        _ => d.skip()?,
+                    }
+                    Ok(())
+                })?;
+                u.off = off.ok_or(SmpError::Missing("off"))?;
+                u.data = data.ok_or(SmpError::Missing("data"))?;
+                Request::Upload(u)
+            }
+            (Op::Write, group::IMAGE, image::ERASE) => {
+                let mut slot = None;
+                fields(&mut d, |key, d| {
+                    if key == "slot" {
+                        slot = Some(d.u32()?);
+                    } else {
+                        d.skip()?;
+                    }
+                    Ok(())
+                })?;
+                Request::Erase { slot }
+            }
+            (_, group, id) => return Err(SmpError::Unsupported { group, id }),
+        };
+        Ok((header, request))
+    }
+
+    /// Encode the request as a packet (SMP v2) with sequence number `seq` into `out`;
+    /// returns the packet's length.
+    ///
+    /// # Errors
+    /// `out` is too small ([`SmpError::TooLong`]).
+    pub fn encode(&self, seq: u8, out: &mut [u8]) -> Result<usize, SmpError> {
+        let (op, group, id) = self.route();
+        packet(op, 1, group, seq, id, out, |e| {
+            match self {
+                Request::Echo { d } => {
+                    e.map(1)?.str("d")?.str(d)?;
+                }
+                Request::Reset | Request::Params | Request::StateRead => {
+                    e.map(0)?;
+                }
+                Request::StateWrite { hash, confirm } => {
+                    e.map(u64::from(hash.is_some()).saturating_add(1))?;
+                    if let Some(h) = hash {
+                        e.str("hash")?.bytes(h)?;
+                    }
+                    e.str("confirm")?.bool(*confirm)?;
+                }
+                Request::Upload(u) => {
+                    let first = u.off == 0;
+                    let n = [u.len.is_some(), u.sha.is_some(), first, first]
+                        .iter()
+                        .filter(|&&b| b)
+                        .count() as u64;
+                    let n = n.saturating_add(2);
+                    e.map(n)?;
+                    if first {
+                        e.str("image")?.u32(u.image)?;
+                        e.str("upgrade")?.bool(u.upgrade)?;
+                    }
+                    if let Some(len) = u.len {
+                        e.str("len")?.u32(len)?;
+                    }
+                    if let Some(sha) = &u.sha {
+                        e.str("sha")?.bytes(sha)?;
+                    }
+                    e.str("off")?.u32(u.off)?.str("data")?.bytes(u.data)?;
+                }
+                Request::Erase { slot } => match slot {
+                    Some(s) => {
+                        e.map(1)?.str("slot")?.u32(*s)?;
+                    }
+                    None => {
+                        e.map(0)?;
+                    }
+                },
+            }
+            Ok(())
+        })
+    }
+}

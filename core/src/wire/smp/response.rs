@@ -1,0 +1,192 @@
+//! SMP responses: what the firmware encodes and `hwirl flash` decodes.
+
+use super::*;
+
+/// One image slot in a state answer.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ImageState {
+    /// 0: the running (primary) slot; 1: the other.
+    pub slot: u8,
+    /// The image version, `major.minor.revision.build`.
+    pub version: heapless::String<VERSION_LEN>,
+    /// The image hash.
+    pub hash: Digest,
+    /// Valid: it can boot.
+    pub bootable: bool,
+    /// Boots (in its test state) at the next reset.
+    pub pending: bool,
+    /// Confirmed.
+    pub confirmed: bool,
+    /// Running now.
+    pub active: bool,
+    /// Pending and already confirmed: will not revert.
+    pub permanent: bool,
+}
+
+/// The image states of both slots (only slots that hold a valid image).
+pub type ImageStates = heapless::Vec<ImageState, 2>;
+
+/// An answer.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Response<'a> {
+    /// Echo's answer.
+    Echo {
+        /// The text echoed.
+        r: &'a str,
+    },
+    /// An empty success (reset, erase).
+    Done,
+    /// The MCUmgr parameters.
+    Params {
+        /// [`BUF_SIZE`].
+        buf_size: u32,
+        /// [`BUF_COUNT`].
+        buf_count: u32,
+    },
+    /// The image states (state read and write).
+    States(ImageStates),
+    /// An upload's progress.
+    Upload {
+        /// The next offset the firmware expects (the length when complete).
+        off: u32,
+        /// At the end: whether the received image has the announced SHA-256.
+        matched: Option<bool>,
+    },
+    /// An error: an `MGMT_ERR` code and a reason.
+    Error {
+        /// The code ([`rc`]).
+        rc: u16,
+        /// Why, in one line.
+        rsn: heapless::String<REASON_LEN>,
+    },
+}
+
+impl<'a> Response<'a> {
+    /// An error answer; the reason is cut at [`REASON_LEN`] bytes.
+    pub fn error(rc: u16, reason: impl fmt::Display) -> Response<'a> {
+        let mut rsn = Reason(heapless::String::new());
+        let _ = write!(rsn, "{reason}");
+        Response::Error { rc, rsn: rsn.0 }
+    }
+
+    /// Encode the answer to a request with `header` into `out`; returns the length.
+    ///
+    /// # Errors
+    /// `out` is too small.
+    pub fn encode(&self, header: &Header, out: &mut [u8]) -> Result<usize, SmpError> {
+        packet(
+            header.op.response(),
+            header.version,
+            header.group,
+            header.seq,
+            header.id,
+            out,
+            |e| {
+                match self {
+                    Response::Echo { r } => {
+                        e.map(1)?.str("r")?.str(r)?;
+                    }
+                    Response::Done => {
+                        e.map(0)?;
+                    }
+                    Response::Params {
+                        buf_size,
+                        buf_count,
+                    } => {
+                        e.map(2)?;
+                        e.str("buf_size")?.u32(*buf_size)?;
+                        e.str("buf_count")?.u32(*buf_count)?;
+                    }
+                    Response::States(states) => {
+                        e.map(1)?.str("images")?.array(states.len() as u64)?;
+                        for s in states {
+                            let flags = [
+                                ("bootable", s.bootable),
+                                ("pending", s.pending),
+                                ("confirmed", s.confirmed),
+                                ("active", s.active),
+                                ("permanent", s.permanent),
+                            ];
+                            e.map((flags.len() as u64).saturating_add(3))?;
+                            e.str("slot")?.u8(s.slot)?;
+                            e.str("version")?.str(&s.version)?;
+                            e.str("hash")?.bytes(&s.hash)?;
+                            for (k, v) in flags {
+                                e.str(k)?.bool(v)?;
+                            }
+                        }
+                    }
+                    Response::Upload { off, matched } => {
+                        e.map(u64::from(matched.is_some()).saturating_add(1))?;
+                        e.str("off")?.u32(*off)?;
+                        if let Some(m) = matched {
+                            e.str("match")?.bool(*m)?;
+                        }
+                    }
+                    Response::Error { rc, rsn } => {
+                        e.map(2)?.str("rc")?.u16(*rc)?.str("rsn")?.str(rsn)?;
+                    }
+                }
+                Ok(())
+            },
+        )
+    }
+
+    /// Decode an answer packet; `header.group` and `header.id` say which command it
+    /// answers. An `{rc, ...}` map with a non-zero `rc` (or a v2 `{err: {group, rc}}`)
+    /// is an [`Response::Error`].
+    ///
+    /// # Errors
+    /// A bad header or length, a body that is not the answer's map.
+    pub fn decode(packet: &'a [u8]) -> Result<(Header, Response<'a>), SmpError> {
+        let (header, body) = split(packet)?;
+        let mut d = Decoder::new(body);
+        let mut echo = None;
+        let (mut buf_size, mut buf_count) = (None, None);
+        let mut states: Option<ImageStates> = None;
+        let (mut off, mut matched) = (None, None);
+        let (mut code, mut rsn) = (None, heapless::String::new());
+        fields(&mut d, |key, d| {
+            match key {
+                "r" => echo = Some(d.str()?),
+                "buf_size" => buf_size = Some(d.u32()?),
+                "buf_count" => buf_count = Some(d.u32()?),
+                "images" => states = Some(image_states(d)?),
+                "off" => off = Some(d.u32()?),
+                "match" => matched = Some(d.bool()?),
+                "rc" => code = Some(d.u16()?),
+                "rsn" => {
+                    for c in d.str()?.chars() {
+                        if rsn.push(c).is_err() {
+                            break;
+                        }
+                    }
+                }
+                "err" => code = Some(v2_error(d)?),
+                _ => d.skip()?,
+            }
+            Ok(())
+        })?;
+        if let Some(rc) = code.filter(|&rc| rc != 0) {
+            return Ok((header, Response::Error { rc, rsn }));
+        }
+        let response = match (header.group, header.id) {
+            (group::OS, os::ECHO) => Response::Echo {
+                r: echo.ok_or(SmpError::Missing("r"))?,
+            },
+            (group::OS, os::PARAMS) => Response::Params {
+                buf_size: buf_size.ok_or(SmpError::Missing("buf_size"))?,
+                buf_count: buf_count.ok_or(SmpError::Missing("buf_count"))?,
+            },
+            (group::IMAGE, image::STATE) => {
+                Response::States(states.ok_or(SmpError::Missing("images"))?)
+            }
+            (group::IMAGE, image::UPLOAD) => Response::Upload {
+                off: off.ok_or(SmpError::Missing("off"))?,
+                matched,
+            },
+            _ => Response::Done,
+        };
+        Ok((header, response))
+    }
+}
