@@ -95,6 +95,12 @@ pub trait Mdp: Sync {
     fn num_pairs(&self) -> usize {
         self.num_states() * self.num_actions()
     }
+
+    /// The MDP as explicit sparse rows, if it is stored that way: solvers that need the
+    /// rows themselves (policy iteration's multilevel method) use it. Default `None`.
+    fn sparse(&self) -> Option<&SparseMdp> {
+        None
+    }
 }
 
 /// A state-action reward, one value per pair, with the states whose row is not all zero

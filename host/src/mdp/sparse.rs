@@ -360,6 +360,10 @@ impl Mdp for SparseMdp {
         })
     }
 
+    fn sparse(&self) -> Option<&SparseMdp> {
+        Some(self)
+    }
+
     fn expect_policy(&self, y: &[f64], policy: &[u8], gamma: f64, out: &mut [f64]) {
         assert_eq!(y.len(), self.states, "one value per state");
         assert_eq!(policy.len(), self.states, "one action per state");

@@ -39,6 +39,7 @@ use std::str::FromStr;
 use crate::mdp::{Mdp, Reward};
 
 mod krylov;
+mod multilevel;
 mod pi;
 
 pub use pi::{PI_FORCING, PiConfig, PiSolution, PiStats, SolveError, policy_iteration};

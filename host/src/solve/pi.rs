@@ -45,16 +45,33 @@
 //! with up to [`PiConfig::mpi_sweeps`] fixed-policy sweeps (modified policy iteration),
 //! stopping early at the same residual target. The next evaluation tries BiCGSTAB again.
 //!
+//! # Large sparse MDPs: the multilevel method
+//!
+//! A [`SparseMdp`](crate::SparseMdp) with at least [`PiConfig::multilevel_states`] states
+//! (default [`PiConfig::MULTILEVEL_STATES`]) is solved through a hierarchy of aggregated
+//! MDPs (module `multilevel`): policy iteration on the coarsest, each finer level started
+//! from the values of the one above, and every evaluation right-preconditioned by an
+//! aggregation-multigrid V-cycle of `I - gamma P_pi`. A preconditioned evaluation starts
+//! from the last values and stops when the residual span is at most
+//! `max(tolerance (1 - gamma) / gamma, 0.03 * s)` with `s` the span of the last backup's
+//! `T V - V` (a stable policy: at the absolute target), since each iteration costs about
+//! eight passes over `P_pi`. The stopping rule, the bound and the returned solution are the
+//! same as without levels; only the way there differs. At 1024 x 1024, gamma 0.999, this
+//! is what makes policy iteration faster than value iteration (BENCHMARKS.md).
+//!
 //! # Counting
 //!
 //! `sweeps` counts operator applications: every [`Mdp::q_values`] over all pairs (each
 //! improvement backup, the first backup) and every fixed-policy expectation (each
 //! operator application of BiCGSTAB, each fallback sweep) is one. A fixed-policy
 //! application reads one row in `actions`, so `sweeps` overstates policy iteration's cost
-//! against value iteration's; compare times. As in value iteration, the final `q` of the
-//! returned values is not counted.
+//! against value iteration's; compare times. With levels, an application of the
+//! preconditioned operator (a V-cycle and `I - gamma P_pi`) counts as one as well, and the
+//! coarse levels' own solves are counted apart ([`PiStats::coarse_applications`]). As in
+//! value iteration, the final `q` of the returned values is not counted.
 
 use super::krylov::{Bicgstab, Stop, bicgstab};
+use super::multilevel::{self, Amg, Hierarchy};
 use super::{ViConfig, ViSolution, greedy, span_of_difference};
 use crate::mdp::{Mdp, Reward};
 
@@ -81,6 +98,9 @@ pub struct PiConfig {
     pub stall_window: usize,
     /// Fixed-policy sweeps of the fallback per evaluation (at least 1).
     pub mpi_sweeps: usize,
+    /// A sparse MDP ([`Mdp::sparse`]) with at least this many states is solved by the
+    /// multilevel method (module docs); `usize::MAX` turns it off.
+    pub multilevel_states: usize,
 }
 
 impl PiConfig {
@@ -90,6 +110,8 @@ impl PiConfig {
     pub const STALL_WINDOW: usize = 100;
     /// Default fallback sweeps per evaluation.
     pub const MPI_SWEEPS: usize = 50;
+    /// Default size from which the multilevel method is used.
+    pub const MULTILEVEL_STATES: usize = 16_384;
 
     /// Value iteration's settings, with the default Krylov and fallback settings.
     pub fn new(vi: &ViConfig) -> PiConfig {
@@ -100,6 +122,7 @@ impl PiConfig {
             krylov_iterations: Self::KRYLOV_ITERATIONS,
             stall_window: Self::STALL_WINDOW,
             mpi_sweeps: Self::MPI_SWEEPS,
+            multilevel_states: Self::MULTILEVEL_STATES,
         }
     }
 }
@@ -189,6 +212,11 @@ pub struct PiStats {
     pub fallbacks: usize,
     /// Fixed-policy sweeps of the fallbacks.
     pub fallback_sweeps: usize,
+    /// Coarse levels of the multilevel method (0: not used).
+    pub levels: usize,
+    /// Operator applications of the coarse levels' own solves (the cascade), not counted
+    /// in the solution's `sweeps`.
+    pub coarse_applications: usize,
 }
 
 /// The result of [`policy_iteration`].
@@ -251,14 +279,12 @@ fn evaluate<M: Mdp + ?Sized>(
     v: &mut [f64],
     scratch: &mut Scratch,
     stats: &mut PiStats,
+    amg: Option<&mut Amg>,
 ) -> usize {
     let na = mdp.num_actions();
     let gamma = config.gamma;
     let Scratch { b, r_pi, next } = scratch;
     pick(r.values(), na, policy, r_pi);
-    b.copy_from_slice(r_pi);
-    center(b);
-    center(v);
     let window = config.stall_window;
     let settings = Bicgstab {
         absolute: target,
@@ -267,14 +293,39 @@ fn evaluate<M: Mdp + ?Sized>(
         stall_window: window,
         stall_factor: gamma.powf(2.0 * window as f64),
     };
-    let apply = |y: &[f64], out: &mut [f64]| {
-        mdp.expect_policy(y, policy, gamma, out);
-        for (o, &ys) in out.iter_mut().zip(y) {
-            *o = ys - *o;
+    let outcome = match amg {
+        None => {
+            b.copy_from_slice(r_pi);
+            center(b);
+            center(v);
+            let apply = |y: &[f64], out: &mut [f64]| {
+                mdp.expect_policy(y, policy, gamma, out);
+                for (o, &ys) in out.iter_mut().zip(y) {
+                    *o = ys - *o;
+                }
+                center(out);
+            };
+            bicgstab(apply, span, b, v, &settings)
         }
-        center(out);
+        Some(amg) => {
+            // Right-preconditioned from the warm start: solve (A M^-1) y = r_pi - A v
+            // from y = 0, whose residual is the true one, then v += M^-1 y.
+            amg.set_policy(policy);
+            amg.apply(v, b);
+            for (bs, &rs) in b.iter_mut().zip(r_pi.iter()) {
+                *bs = rs - *bs;
+            }
+            let mut y = vec![0.0; v.len()];
+            let apply = |y: &[f64], out: &mut [f64]| {
+                amg.precondition(y, next);
+                amg.apply(next, out);
+            };
+            let outcome = bicgstab(apply, span, b, &mut y, &settings);
+            amg.precondition(&y, next);
+            v.iter_mut().zip(next.iter()).for_each(|(vs, &d)| *vs += d);
+            outcome
+        }
     };
-    let outcome = bicgstab(apply, span, b, v, &settings);
     stats.evaluations += 1;
     stats.krylov_iterations += outcome.iterations;
     let mut used = outcome.applications;
@@ -328,6 +379,24 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
             return Err(SolveError::Zero(name));
         }
     }
+    if let Some(sparse) = mdp.sparse()
+        && sparse.num_states() >= config.multilevel_states
+        && let Some(hierarchy) = Hierarchy::build(sparse, r)
+    {
+        return Ok(multilevel::solve(sparse, r, config, warm, hierarchy));
+    }
+    Ok(iterate(mdp, r, config, warm, None))
+}
+
+/// Policy iteration on checked inputs, each evaluation preconditioned by `amg` if given
+/// (the same MDP's).
+pub(super) fn iterate<M: Mdp + ?Sized>(
+    mdp: &M,
+    r: &Reward,
+    config: &PiConfig,
+    warm: Option<&[f64]>,
+    mut amg: Option<&mut Amg>,
+) -> PiSolution {
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let gamma = config.gamma;
     let scale = gamma / (1.0 - gamma);
@@ -347,7 +416,11 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
     mdp.q_values(&v, r.values(), gamma, &mut q);
     let mut sweeps = 1;
     greedy(&q, na, &mut policy);
-    max_rows(&q, na, &mut v);
+    max_rows(&q, na, &mut next);
+    let (lo, hi) = span_of_difference(&next, &v);
+    // The residual span of the last backup (preconditioned evaluations aim below it).
+    let mut last_span = hi - lo;
+    std::mem::swap(&mut v, &mut next);
     let mut error_bound = f64::INFINITY;
     let mut converged = false;
     let (mut best_bound, mut stuck, mut within_before) = (f64::INFINITY, 0, false);
@@ -355,22 +428,28 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
     // One application for the evaluation at least, one for the backup.
     while sweeps + 2 <= config.max_sweeps {
         let budget = config.max_sweeps - sweeps - 1;
+        let (absolute, relative) = match (&amg, forcing) {
+            (Some(_), f) if f > 0.0 => (target.max(multilevel::FORCING * last_span), 0.0),
+            _ => (target, forcing),
+        };
         sweeps += evaluate(
             mdp,
             r,
             &policy,
             config,
-            target,
-            forcing,
+            absolute,
+            relative,
             budget,
             &mut v,
             &mut scratch,
             &mut stats,
+            amg.as_deref_mut(),
         );
         mdp.q_values(&v, r.values(), gamma, &mut q);
         sweeps += 1;
         max_rows(&q, na, &mut next);
         let (lo, hi) = span_of_difference(&next, &v);
+        last_span = hi - lo;
         std::mem::swap(&mut v, &mut next);
         error_bound = scale * (hi - lo) / 2.0;
         greedy(&q, na, &mut candidate);
@@ -404,7 +483,7 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
     }
     mdp.q_values(&v, r.values(), gamma, &mut q);
     greedy(&q, na, &mut policy);
-    Ok(PiSolution {
+    PiSolution {
         solution: ViSolution {
             values: v,
             q,
@@ -414,11 +493,11 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
             converged,
         },
         stats,
-    })
+    }
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::learn::testing::random_mdp;
     use crate::mdp::{HighwayMdp, SparseMdp};
@@ -426,7 +505,7 @@ mod tests {
     use hwirl_core::highway::{ACTIONS, PAIRS, State};
     use hwirl_core::simulator::Rng;
 
-    fn vi_config(gamma: f64, tolerance: f64) -> ViConfig {
+    pub(crate) fn vi_config(gamma: f64, tolerance: f64) -> ViConfig {
         ViConfig {
             gamma,
             tolerance,
@@ -435,7 +514,7 @@ mod tests {
     }
 
     /// A reward in `[-1, 1)` on about half the pairs.
-    fn random_reward(pairs: usize, actions: usize, seed: u64) -> Reward {
+    pub(crate) fn random_reward(pairs: usize, actions: usize, seed: u64) -> Reward {
         let mut rng = Rng::new(seed);
         let r = (0..pairs)
             .map(|_| {
@@ -456,7 +535,13 @@ mod tests {
     /// Both within `tolerance` of `v*`, so within `2 tolerance` of each other; the same
     /// greedy policy except where two actions tie within the values' error (a tie is not a
     /// disagreement; unless `ties`, there must be none).
-    fn assert_agree(vi: &ViSolution, pi: &ViSolution, actions: usize, tolerance: f64, ties: bool) {
+    pub(crate) fn assert_agree(
+        vi: &ViSolution,
+        pi: &ViSolution,
+        actions: usize,
+        tolerance: f64,
+        ties: bool,
+    ) {
         assert!(
             vi.converged && pi.converged,
             "vi {} pi {}",
@@ -524,7 +609,7 @@ mod tests {
     /// A reward like a learned one: a feature reward is non-zero on the pairs the
     /// demonstrations visited (here a random fifth, with random weights), plus the
     /// penalties every style shares (a collision, off-road).
-    fn learned_like_reward(seed: u64) -> Reward {
+    pub(crate) fn learned_like_reward(seed: u64) -> Reward {
         let mut rng = Rng::new(seed);
         let mut r = vec![0.0; PAIRS];
         for s in State::all() {
