@@ -90,7 +90,8 @@ pub struct PiConfig {
     pub gamma: f64,
     /// Sup-norm bound on the error of the returned values (positive).
     pub tolerance: f64,
-    /// Cap on Bellman-operator-equivalent applications (see the module docs).
+    /// Cap on Bellman-operator-equivalent applications (see the module docs); with levels,
+    /// on the finest level's, and each coarse level of the cascade has a cap of its own.
     pub max_sweeps: usize,
     /// BiCGSTAB iteration cap per evaluation (at least 1).
     pub krylov_iterations: usize,

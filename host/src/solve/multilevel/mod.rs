@@ -55,7 +55,7 @@ pub(super) struct Hierarchy {
 
 impl Hierarchy {
     /// The hierarchy of `mdp` with reward `r`, or `None` when its aggregation does not
-    /// shrink the states to at most [`COARSEST_MAX`].
+    /// shrink the states to at most [`COARSEST_MAX`] or `mdp` has no more than that.
     pub(super) fn build(mdp: &SparseMdp, r: &Reward) -> Option<Hierarchy> {
         let mut aggregations = Vec::new();
         let mut coarse: Vec<(SparseMdp, Reward)> = Vec::new();
@@ -73,7 +73,8 @@ impl Hierarchy {
             aggregations.push(agg);
             coarse.push(level);
         }
-        Some(Hierarchy {
+        // An MDP small enough to be its own coarsest level gains nothing from levels.
+        (!aggregations.is_empty()).then_some(Hierarchy {
             aggregations,
             coarse,
         })
@@ -143,7 +144,12 @@ pub(super) fn solve(
         tolerance: config.tolerance * COARSE_TOLERANCE,
         ..*config
     };
-    let cascade = warm.is_none() && !aggregations.is_empty();
+    // The start's backups count against the sweep cap (skipped if it leaves no room).
+    let backups = if warm.is_none() && config.max_sweeps >= START_BACKUPS + 3 {
+        START_BACKUPS
+    } else {
+        0
+    };
     let start = match warm {
         Some(w) => w.to_vec(),
         None => {
@@ -151,8 +157,10 @@ pub(super) fn solve(
             let mut values: Option<Vec<f64>> = None;
             while let Some((level_mdp, level_r)) = coarse.pop() {
                 let k = coarse.len() + 1;
-                let level_warm = values
-                    .map(|v| smoothed(&level_mdp, &level_r, config.gamma, &aggregations[k], &v));
+                let level_warm = values.map(|v| {
+                    let agg = &aggregations[k];
+                    smoothed(&level_mdp, &level_r, config.gamma, agg, &v, START_BACKUPS)
+                });
                 let level_warm_used = level_warm.is_some();
                 let below = &aggregations[k..];
                 let mut amg =
@@ -168,36 +176,37 @@ pub(super) fn solve(
                 coarse_applications += if level_warm_used { START_BACKUPS } else { 0 };
                 values = Some(sol.solution.values);
             }
-            match values {
-                Some(v) => smoothed(mdp, r, config.gamma, &aggregations[0], &v),
-                None => vec![0.0; mdp.num_states()],
-            }
+            let level_one = values.expect("a hierarchy has at least one coarse level");
+            smoothed(mdp, r, config.gamma, &aggregations[0], &level_one, backups)
         }
     };
     drop(coarse);
     let mut amg = Amg::new(mdp, &aggregations, config.gamma);
-    let mut sol = iterate(mdp, r, config, Some(&start), Some(&mut amg));
-    if cascade {
-        sol.solution.sweeps += START_BACKUPS;
-    }
+    let fine_config = PiConfig {
+        max_sweeps: config.max_sweeps - backups,
+        ..*config
+    };
+    let mut sol = iterate(mdp, r, &fine_config, Some(&start), Some(&mut amg));
+    sol.solution.sweeps += backups;
     sol.stats.levels = aggregations.len();
     sol.stats.coarse_applications = coarse_applications;
     sol
 }
 
-/// `coarse` copied to every member of its aggregate, then [`START_BACKUPS`] Bellman
-/// backups on `mdp`, which smooth the steps between aggregates.
+/// `coarse` copied to every member of its aggregate, then `backups` Bellman backups on
+/// `mdp`, which smooth the steps between aggregates.
 fn smoothed(
     mdp: &SparseMdp,
     r: &Reward,
     gamma: f64,
     agg: &Aggregation,
     coarse: &[f64],
+    backups: usize,
 ) -> Vec<f64> {
     let mut fine = vec![0.0; agg.of.len()];
     agg.prolong(coarse, &mut fine);
     let mut next = vec![0.0; fine.len()];
-    for _ in 0..START_BACKUPS {
+    for _ in 0..backups {
         mdp.backup_max(&fine, r, gamma, &mut next);
         std::mem::swap(&mut fine, &mut next);
     }
@@ -308,6 +317,22 @@ mod tests {
         let pi = policy_iteration(&highway, &r, &forced(0.999, tolerance), None).unwrap();
         assert!(pi.stats.levels >= 1, "{:?}", pi.stats);
         assert_agree(&vi, &pi.solution, 5, tolerance, false);
+    }
+
+    #[test]
+    fn the_sweep_cap_is_respected_and_reported() {
+        let grid = slippery_gridworld_with(40, 0.3, SlipperyReward::Macrocell, 6).unwrap();
+        for max_sweeps in [1, 2, 5, 6, 17] {
+            let cfg = PiConfig {
+                max_sweeps,
+                ..forced(0.999, 1e-9)
+            };
+            let pi = policy_iteration(&grid.mdp, &grid.reward, &cfg, None).unwrap();
+            assert!(pi.stats.levels >= 1);
+            let sol = pi.solution;
+            assert!(sol.sweeps <= max_sweeps, "{} > {max_sweeps}", sol.sweeps);
+            assert!(!sol.converged);
+        }
     }
 
     #[test]
