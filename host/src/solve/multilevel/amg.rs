@@ -76,37 +76,54 @@ impl RowSum {
     }
 }
 
-/// A row-stochastic `P` split into its diagonal and its off-diagonal rows.
+/// A row-stochastic `P` split into its diagonal and its off-diagonal rows, each row's
+/// columns ascending and split at the diagonal (the Gauss-Seidel sweeps add the entries a
+/// row depends on within its sweep last, so the other products overlap with the wait).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Operator {
     start: Vec<u32>,
+    /// Where row `s`'s columns above `s` begin.
+    split: Vec<u32>,
     col: Vec<u32>,
     val: Vec<f64>,
+    /// `gamma P(t | s) / (1 - gamma P(s | s))`, set by [`Operator::set_gamma`].
+    scaled: Vec<f64>,
     /// `P(s | s)`.
     diag: Vec<f64>,
     /// `1 / (1 - gamma P(s | s))`, set by [`Operator::set_gamma`].
     inverse: Vec<f64>,
+    /// The open row's off-diagonal entries.
+    row: Vec<(u32, f64)>,
 }
 
 impl Operator {
     fn clear(&mut self) {
         self.start.clear();
         self.start.push(0);
+        self.split.clear();
         self.col.clear();
         self.val.clear();
         self.diag.clear();
+        self.row.clear();
     }
 
     fn push(&mut self, s: usize, col: u32, p: f64) {
         if col as usize == s {
             *self.diag.last_mut().expect("a row is open") += p;
         } else {
-            self.col.push(col);
-            self.val.push(p);
+            self.row.push((col, p));
         }
     }
 
-    fn end_row(&mut self) {
+    /// Close row `s`: its entries sorted by column.
+    fn end_row(&mut self, s: usize) {
+        self.row.sort_unstable_by_key(|&(c, _)| c);
+        let below = self.row.partition_point(|&(c, _)| (c as usize) < s);
+        self.split.push((self.col.len() + below) as u32);
+        for (c, p) in self.row.drain(..) {
+            self.col.push(c);
+            self.val.push(p);
+        }
         self.start.push(self.col.len() as u32);
     }
 
@@ -114,6 +131,13 @@ impl Operator {
         self.inverse.clear();
         self.inverse
             .extend(self.diag.iter().map(|&d| 1.0 / (1.0 - gamma * d)));
+        self.scaled.clear();
+        for s in 0..self.len() {
+            let range = self.start[s] as usize..self.start[s + 1] as usize;
+            let factor = gamma * self.inverse[s];
+            self.scaled
+                .extend(self.val[range].iter().map(|&p| factor * p));
+        }
     }
 
     /// Number of states.
@@ -121,38 +145,73 @@ impl Operator {
         self.diag.len()
     }
 
-    /// `P_pi` of `mdp`: each state's row of its action.
-    pub fn fill_policy(&mut self, mdp: &SparseMdp, policy: &[u8]) {
-        let na = mdp.num_actions();
+    /// Rows `0..n`, row `s` pushed by `row(scratch, s, part)`, built in parallel blocks of
+    /// [`BLOCK_ROWS`] rows (each with its own `scratch` from `init`) and joined in order,
+    /// so the result does not depend on the thread count.
+    fn fill<T>(
+        &mut self,
+        n: usize,
+        init: impl Fn() -> T + Sync + Send,
+        row: impl Fn(&mut T, usize, &mut Operator) + Sync + Send,
+    ) {
+        let parts: Vec<Operator> = (0..n.div_ceil(BLOCK_ROWS))
+            .into_par_iter()
+            .map_init(init, |scratch, block| {
+                let mut part = Operator::default();
+                part.clear();
+                for s in block * BLOCK_ROWS..((block + 1) * BLOCK_ROWS).min(n) {
+                    part.diag.push(0.0);
+                    row(scratch, s, &mut part);
+                    part.end_row(s);
+                }
+                part
+            })
+            .collect();
         self.clear();
-        for (s, &a) in policy.iter().enumerate() {
-            self.diag.push(0.0);
-            for (t, p) in mdp.successors(s * na + usize::from(a)) {
-                self.push(s, t as u32, p);
-            }
-            self.end_row();
+        for part in parts {
+            let base = self.col.len() as u32;
+            self.start.extend(part.start[1..].iter().map(|&k| base + k));
+            self.split.extend(part.split.iter().map(|&k| base + k));
+            self.col.extend_from_slice(&part.col);
+            self.val.extend_from_slice(&part.val);
+            self.diag.extend_from_slice(&part.diag);
         }
     }
 
-    /// The Galerkin coarse operator of `self` on `agg` (see the module docs) into `out`.
-    pub fn fill_galerkin(&self, agg: &Aggregation, sum: &mut RowSum, out: &mut Operator) {
-        out.clear();
-        for x in 0..agg.coarse() {
-            let members = agg.members(x);
-            let w = 1.0 / members.len() as f64;
-            for &s in members {
-                let s = s as usize;
-                sum.add(agg.of[s], self.diag[s]);
-                for k in self.start[s] as usize..self.start[s + 1] as usize {
-                    sum.add(agg.of[self.col[k] as usize], self.val[k]);
+    /// `P_pi` of `mdp`: each state's row of its action.
+    pub fn fill_policy(&mut self, mdp: &SparseMdp, policy: &[u8]) {
+        let na = mdp.num_actions();
+        self.fill(
+            policy.len(),
+            || (),
+            |(), s, part| {
+                for (t, p) in mdp.successors(s * na + usize::from(policy[s])) {
+                    part.push(s, t as u32, p);
                 }
-            }
-            out.diag.push(0.0);
-            for (c, p) in sum.drain() {
-                out.push(x, c, p * w);
-            }
-            out.end_row();
-        }
+            },
+        );
+    }
+
+    /// The Galerkin coarse operator of `self` on `agg` (see the module docs) into `out`.
+    pub fn fill_galerkin(&self, agg: &Aggregation, out: &mut Operator) {
+        out.fill(
+            agg.coarse(),
+            || RowSum::new(agg.coarse()),
+            |sum, x, part| {
+                let members = agg.members(x);
+                let w = 1.0 / members.len() as f64;
+                for &s in members {
+                    let s = s as usize;
+                    sum.add(agg.of[s], self.diag[s]);
+                    for k in self.start[s] as usize..self.start[s + 1] as usize {
+                        sum.add(agg.of[self.col[k] as usize], self.val[k]);
+                    }
+                }
+                for (c, p) in sum.drain() {
+                    part.push(x, c, p * w);
+                }
+            },
+        );
     }
 
     /// `sum_(t != s) P(t | s) y[t]`.
@@ -188,44 +247,48 @@ impl Operator {
             .for_each(|(o, &bs)| *o = bs - *o);
     }
 
-    /// One Gauss-Seidel sweep on `(I - gamma P) x = b`, in ascending or descending order,
-    /// by blocks of [`BLOCK_ROWS`] states in parallel: within a block each state sees the
-    /// block's new values, across blocks the values before the sweep (`old`, scratch). The
-    /// blocks depend only on the size, so the result does not depend on the thread count.
-    fn gauss_seidel(
-        &self,
-        gamma: f64,
-        b: &[f64],
-        x: &mut [f64],
-        old: &mut [f64],
-        descending: bool,
-    ) {
-        old.copy_from_slice(x);
-        let old = &*old;
-        x.par_chunks_mut(BLOCK_ROWS)
+    /// One Gauss-Seidel sweep on `(I - gamma P) x = b` from `old` into `new`, in ascending
+    /// or descending order, by blocks of [`BLOCK_ROWS`] states in parallel: within a block
+    /// each state sees the block's new values, across blocks the values before the sweep.
+    /// The blocks depend only on the size, so the result does not depend on the thread
+    /// count.
+    fn gauss_seidel(&self, b: &[f64], old: &[f64], new: &mut [f64], descending: bool) {
+        new.par_chunks_mut(BLOCK_ROWS)
             .enumerate()
-            .for_each(|(block, x)| {
-                let (first, len) = (block * BLOCK_ROWS, x.len());
+            .for_each(|(block, new)| {
+                let (first, len) = (block * BLOCK_ROWS, new.len());
                 let end = first + len;
-                let mut update = |i: usize| {
+                for i in 0..len {
+                    let i = if descending { len - 1 - i } else { i };
                     let s = first + i;
-                    let range = self.start[s] as usize..self.start[s + 1] as usize;
-                    let mut off = 0.0;
-                    for (&c, &p) in self.col[range.clone()].iter().zip(&self.val[range]) {
-                        let c = c as usize;
-                        let y = if (first..end).contains(&c) {
-                            x[c - first]
-                        } else {
-                            old[c]
-                        };
-                        off += p * y;
+                    let (lo, mid, hi) = (
+                        self.start[s] as usize,
+                        self.split[s] as usize,
+                        self.start[s + 1] as usize,
+                    );
+                    // The columns not yet swept first, then those this sweep has set
+                    // (nearest last); within a block those are the new values.
+                    let mut acc = b[s] * self.inverse[s];
+                    if descending {
+                        for k in lo..mid {
+                            acc += self.scaled[k] * old[self.col[k] as usize];
+                        }
+                        for k in (mid..hi).rev() {
+                            let c = self.col[k] as usize;
+                            let y = if c < end { new[c - first] } else { old[c] };
+                            acc += self.scaled[k] * y;
+                        }
+                    } else {
+                        for k in (mid..hi).rev() {
+                            acc += self.scaled[k] * old[self.col[k] as usize];
+                        }
+                        for k in lo..mid {
+                            let c = self.col[k] as usize;
+                            let y = if c >= first { new[c - first] } else { old[c] };
+                            acc += self.scaled[k] * y;
+                        }
                     }
-                    x[i] = (b[s] + gamma * off) * self.inverse[s];
-                };
-                if descending {
-                    (0..len).rev().for_each(&mut update);
-                } else {
-                    (0..len).for_each(&mut update);
+                    new[i] = acc;
                 }
             });
     }
@@ -260,7 +323,6 @@ pub(crate) struct Amg<'h> {
     /// The policy's operator on each level, finest first.
     ops: Vec<Operator>,
     bufs: Vec<Buffers>,
-    sum: RowSum,
     coarsest: Option<LU<f64, Dyn, Dyn>>,
 }
 
@@ -286,7 +348,6 @@ impl<'h> Amg<'h> {
             aggregations,
             ops: vec![Operator::default(); sizes.len()],
             bufs,
-            sum: RowSum::new(sizes.get(1).copied().unwrap_or(0)),
             coarsest: None,
         }
     }
@@ -296,7 +357,7 @@ impl<'h> Amg<'h> {
         self.ops[0].fill_policy(self.mdp, policy);
         for (k, agg) in self.aggregations.iter().enumerate() {
             let (fine, coarse) = self.ops.split_at_mut(k + 1);
-            fine[k].fill_galerkin(agg, &mut self.sum, &mut coarse[0]);
+            fine[k].fill_galerkin(agg, &mut coarse[0]);
         }
         for op in &mut self.ops {
             op.set_gamma(self.gamma);
@@ -327,7 +388,8 @@ impl<'h> Amg<'h> {
             let b = &mut fine[k];
             b.x.fill(0.0);
             for _ in 0..SMOOTHING {
-                ops[k].gauss_seidel(gamma, &b.f, &mut b.x, &mut b.res, false);
+                ops[k].gauss_seidel(&b.f, &b.x, &mut b.res, false);
+                std::mem::swap(&mut b.x, &mut b.res);
             }
             ops[k].residual(gamma, &b.x, &b.f, &mut b.res);
             aggregations[k].restrict(&b.res, &mut coarse[0].f);
@@ -343,7 +405,8 @@ impl<'h> Amg<'h> {
             let b = &mut fine[k];
             aggregations[k].add_prolonged(&coarse[0].x, &mut b.x);
             for _ in 0..SMOOTHING {
-                ops[k].gauss_seidel(gamma, &b.f, &mut b.x, &mut b.res, true);
+                ops[k].gauss_seidel(&b.f, &b.x, &mut b.res, true);
+                std::mem::swap(&mut b.x, &mut b.res);
             }
         }
         out.copy_from_slice(&bufs[0].x);
@@ -370,7 +433,7 @@ mod tests {
         let mut fine = Operator::default();
         fine.fill_policy(&grid.mdp, &policy(n));
         let mut coarse = Operator::default();
-        fine.fill_galerkin(&agg, &mut RowSum::new(nc), &mut coarse);
+        fine.fill_galerkin(&agg, &mut coarse);
         let a = fine.dense(gamma);
         let mut pr = DMatrix::zeros(n, nc);
         let mut r = DMatrix::zeros(nc, n);
@@ -384,6 +447,42 @@ mod tests {
         for x in 0..nc {
             let row: f64 = (0..nc).map(|y| got[(x, y)]).sum();
             assert!((row - (1.0 - gamma)).abs() < 1e-12, "{row}");
+        }
+    }
+
+    /// Within one block a sweep is Gauss-Seidel exactly: ascending, each state sees the new
+    /// values of the states before it and the old ones of those after it (and the reverse
+    /// descending), checked against `I - gamma P` as a dense matrix.
+    #[test]
+    fn a_sweep_within_one_block_is_gauss_seidel() {
+        let grid = slippery_gridworld_with(30, 0.3, SlipperyReward::Dense, 3).unwrap();
+        let (n, gamma) = (grid.mdp.num_states(), 0.99);
+        assert!(n < BLOCK_ROWS);
+        let mut op = Operator::default();
+        op.fill_policy(&grid.mdp, &policy(n));
+        op.set_gamma(gamma);
+        let a = op.dense(gamma);
+        let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.29).sin()).collect();
+        let old: Vec<f64> = (0..n).map(|i| (i as f64 * 0.13).cos()).collect();
+        for descending in [false, true] {
+            let mut expected = old.clone();
+            let order: Vec<usize> = if descending {
+                (0..n).rev().collect()
+            } else {
+                (0..n).collect()
+            };
+            for &s in &order {
+                let off: f64 = (0..n)
+                    .filter(|&t| t != s)
+                    .map(|t| a[(s, t)] * expected[t])
+                    .sum();
+                expected[s] = (b[s] - off) / a[(s, s)];
+            }
+            let mut got = vec![0.0; n];
+            op.gauss_seidel(&b, &old, &mut got, descending);
+            for s in 0..n {
+                assert!((got[s] - expected[s]).abs() <= 1e-12, "{s} {descending}");
+            }
         }
     }
 
