@@ -55,8 +55,11 @@
 //! from the last values and stops when the residual span is at most
 //! `max(tolerance (1 - gamma) / gamma, 0.03 * s)` with `s` the span of the last backup's
 //! `T V - V` (a stable policy: at the absolute target), since each iteration costs about
-//! eight passes over `P_pi`. The stopping rule, the bound and the returned solution are the
-//! same as without levels; only the way there differs. At 1024 x 1024, gamma 0.999, this
+//! eight passes over `P_pi`. Its improvement steps keep a state's action unless another
+//! beats it by more than [`multilevel::KEEP`] times that span: evaluated that loosely, a
+//! fifth to a quarter of a gridworld's states (those with equally good moves) would
+//! otherwise change action at every step on rounding alone. The stopping rule, the bound
+//! and the returned solution are the same as without levels; only the way there differs. At 1024 x 1024, gamma 0.999, this
 //! is what makes policy iteration faster than value iteration (BENCHMARKS.md).
 //!
 //! # Counting
@@ -453,7 +456,16 @@ pub(super) fn iterate<M: Mdp + ?Sized>(
         last_span = hi - lo;
         std::mem::swap(&mut v, &mut next);
         error_bound = scale * (hi - lo) / 2.0;
-        greedy(&q, na, &mut candidate);
+        match amg {
+            Some(_) => improve(
+                &q,
+                na,
+                &policy,
+                multilevel::KEEP * last_span,
+                &mut candidate,
+            ),
+            None => greedy(&q, na, &mut candidate),
+        }
         let stable = candidate == policy;
         let within = error_bound <= config.tolerance;
         // A policy that still changes between two backups both within the tolerance only
@@ -497,6 +509,21 @@ pub(super) fn iterate<M: Mdp + ?Sized>(
     }
 }
 
+/// Greedy actions of `q` as [`greedy`] finds them, except that each state keeps its
+/// `current` action when that is within `keep` (or [`TIE_TOLERANCE`](super::TIE_TOLERANCE))
+/// of the best.
+fn improve(q: &[f64], actions: usize, current: &[u8], keep: f64, policy: &mut [u8]) {
+    for ((row, &a), pi) in q.chunks_exact(actions).zip(current).zip(policy.iter_mut()) {
+        let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let tie = (super::TIE_TOLERANCE * (1.0 + max.abs())).max(keep);
+        *pi = if row[usize::from(a)] >= max - tie {
+            a
+        } else {
+            row.iter().position(|&x| x >= max - tie).unwrap_or(0) as u8
+        };
+    }
+}
+
 #[cfg(test)]
 pub(super) mod tests {
     use super::*;
@@ -524,6 +551,22 @@ pub(super) mod tests {
             })
             .collect();
         Reward::new(r, actions)
+    }
+
+    #[test]
+    fn an_improvement_keeps_an_action_within_the_window_of_the_best() {
+        let q = [1.0, 2.0, 1.95, 0.0, 5.0, 5.0, -1.0, -3.0, -1.2];
+        let current = [2, 2, 2];
+        let mut policy = [9; 3];
+        improve(&q, 3, &current, 0.1, &mut policy);
+        // Within 0.1 of the best: kept; beaten by 0.2: the best.
+        assert_eq!(policy, [2, 2, 0]);
+        improve(&q, 3, &current, 0.0, &mut policy);
+        // No window: the greedy actions, except for the exact tie of the second state.
+        assert_eq!(policy, [1, 2, 0]);
+        let mut greedy_policy = [9; 3];
+        greedy(&q, 3, &mut greedy_policy);
+        assert_eq!(greedy_policy, [1, 1, 0]);
     }
 
     fn sup_distance(a: &[f64], b: &[f64]) -> f64 {

@@ -35,6 +35,14 @@ use amg::{COARSEST_MAX, RowSum};
 /// backup's (or at policy iteration's absolute target).
 pub(super) const FORCING: f64 = 0.03;
 
+/// A preconditioned improvement step keeps a state's action unless another beats it by
+/// more than this fraction of the last backup's residual span. Measured at gamma 0.999 on
+/// the macrocell gridworld, fine applications against the plain greedy step: 68 against
+/// 103 at 65,536 states, 91 against 155 at 262,144, 184 against 241 at 1,048,576 (0.01:
+/// 186 there; 0.1: 592, the policy then changes too slowly); about the same on the dense
+/// reward (288 and 288 at 262,144).
+pub(super) const KEEP: f64 = 0.001;
+
 /// The coarse levels of the cascade are solved to this many times the tolerance: their
 /// values only start the level below.
 const COARSE_TOLERANCE: f64 = 100.0;
