@@ -79,9 +79,32 @@ pub const TIE_TOLERANCE: f64 = 1e-12;
 /// Greedy actions of `q` (one row of `actions` per state), ties to the lowest index.
 pub fn greedy(q: &[f64], actions: usize, policy: &mut [u8]) {
     for (row, pi) in q.chunks_exact(actions).zip(policy.iter_mut()) {
-        let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let tie = TIE_TOLERANCE * (1.0 + max.abs());
-        *pi = row.iter().position(|&x| x >= max - tie).unwrap_or(0) as u8;
+        *pi = greedy_action(row, None, 0.0);
+    }
+}
+
+/// Greedy actions of `q` as [`greedy`] finds them, except that each state keeps its
+/// `current` action when that is within `keep` (or [`TIE_TOLERANCE`]) of the best.
+pub(crate) fn greedy_keeping(
+    q: &[f64],
+    actions: usize,
+    current: &[u8],
+    keep: f64,
+    policy: &mut [u8],
+) {
+    for ((row, &a), pi) in q.chunks_exact(actions).zip(current).zip(policy.iter_mut()) {
+        *pi = greedy_action(row, Some(a), keep);
+    }
+}
+
+/// The action of one state's q-values `row`: `current` if it is within the larger of
+/// `keep` and [`TIE_TOLERANCE`] of the best, else the lowest such action.
+fn greedy_action(row: &[f64], current: Option<u8>, keep: f64) -> u8 {
+    let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let tie = (TIE_TOLERANCE * (1.0 + max.abs())).max(keep);
+    match current {
+        Some(a) if row[usize::from(a)] >= max - tie => a,
+        _ => row.iter().position(|&x| x >= max - tie).unwrap_or(0) as u8,
     }
 }
 

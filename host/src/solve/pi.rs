@@ -59,8 +59,9 @@
 //! beats it by more than [`multilevel::KEEP`] times that span: evaluated that loosely, a
 //! fifth to a quarter of a gridworld's states (those with equally good moves) would
 //! otherwise change action at every step on rounding alone. The stopping rule, the bound
-//! and the returned solution are the same as without levels; only the way there differs. At 1024 x 1024, gamma 0.999, this
-//! is what makes policy iteration faster than value iteration (BENCHMARKS.md).
+//! and the returned solution are the same as without levels; only the way there differs.
+//! At 1024 x 1024, gamma 0.999, this is what makes policy iteration faster than value
+//! iteration (BENCHMARKS.md).
 //!
 //! # Counting
 //!
@@ -75,7 +76,7 @@
 
 use super::krylov::{Bicgstab, Stop, bicgstab};
 use super::multilevel::{self, Amg, Hierarchy};
-use super::{ViConfig, ViSolution, greedy, span_of_difference};
+use super::{ViConfig, ViSolution, greedy, greedy_keeping, span_of_difference};
 use crate::mdp::{Mdp, Reward};
 
 /// Evaluations stop at this fraction of their initial residual span (or at the absolute
@@ -457,7 +458,7 @@ pub(super) fn iterate<M: Mdp + ?Sized>(
         std::mem::swap(&mut v, &mut next);
         error_bound = scale * (hi - lo) / 2.0;
         match amg {
-            Some(_) => improve(
+            Some(_) => greedy_keeping(
                 &q,
                 na,
                 &policy,
@@ -509,21 +510,6 @@ pub(super) fn iterate<M: Mdp + ?Sized>(
     }
 }
 
-/// Greedy actions of `q` as [`greedy`] finds them, except that each state keeps its
-/// `current` action when that is within `keep` (or [`TIE_TOLERANCE`](super::TIE_TOLERANCE))
-/// of the best.
-fn improve(q: &[f64], actions: usize, current: &[u8], keep: f64, policy: &mut [u8]) {
-    for ((row, &a), pi) in q.chunks_exact(actions).zip(current).zip(policy.iter_mut()) {
-        let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        let tie = (super::TIE_TOLERANCE * (1.0 + max.abs())).max(keep);
-        *pi = if row[usize::from(a)] >= max - tie {
-            a
-        } else {
-            row.iter().position(|&x| x >= max - tie).unwrap_or(0) as u8
-        };
-    }
-}
-
 #[cfg(test)]
 pub(super) mod tests {
     use super::*;
@@ -558,10 +544,10 @@ pub(super) mod tests {
         let q = [1.0, 2.0, 1.95, 0.0, 5.0, 5.0, -1.0, -3.0, -1.2];
         let current = [2, 2, 2];
         let mut policy = [9; 3];
-        improve(&q, 3, &current, 0.1, &mut policy);
+        greedy_keeping(&q, 3, &current, 0.1, &mut policy);
         // Within 0.1 of the best: kept; beaten by 0.2: the best.
         assert_eq!(policy, [2, 2, 0]);
-        improve(&q, 3, &current, 0.0, &mut policy);
+        greedy_keeping(&q, 3, &current, 0.0, &mut policy);
         // No window: the greedy actions, except for the exact tie of the second state.
         assert_eq!(policy, [1, 2, 0]);
         let mut greedy_policy = [9; 3];
