@@ -9,13 +9,15 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use hwirl::FeatureMap;
-use hwirl::compare_seed;
 use hwirl::core::highway::{ACTIONS, PAIRS, STATES};
 use hwirl::core::style::Style;
-use hwirl::{ExperimentConfig, basis, demonstrations, run_seed};
-use hwirl::{HighwayMdp, SparseMdp};
-use hwirl::{MaxEntConfig, SoftBackup, SoftReward, SoftViConfig, maxent, soft_value_iteration};
+use hwirl::experiment::compare_seed;
+use hwirl::experiment::{ExperimentConfig, basis, demonstrations, run_seed};
+use hwirl::features::FeatureMap;
+use hwirl::learn::{
+    MaxEntConfig, SoftBackup, SoftReward, SoftViConfig, maxent, soft_value_iteration,
+};
+use hwirl::mdp::{HighwayMdp, SparseMdp};
 
 /// The LM3 demonstration's `mu_E` on the importance-rated features of seed 1.
 fn lm3_problem() -> (HighwayMdp, FeatureMap, Vec<f64>) {

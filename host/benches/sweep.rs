@@ -31,10 +31,10 @@ use std::time::Duration;
 use criterion::{Criterion, criterion_group, criterion_main};
 use hwirl::core::highway::TrafficModel;
 use hwirl::core::start::StartModel;
-use hwirl::{
-    CsvFile, Mdp, Reward, read_folder, read_reward, slippery_gridworld, write_highway, write_mdp,
-    write_reward,
-};
+use hwirl::eval::slippery_gridworld;
+use hwirl::folder::CsvFile;
+use hwirl::folder::{read_folder, read_reward, write_highway, write_mdp, write_reward};
+use hwirl::mdp::{Mdp, Reward};
 
 /// Counts allocations, to check that a sweep makes none.
 struct Counting;

@@ -5,10 +5,12 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use hwirl::{
-    ExperimentConfig, FeatureMap, HighwayMdp, Mdp, PcaParams, Projection, Reward, SparseMdp,
-    ViConfig, basis, demonstrations, learn_style, run_seed, value_iteration, visit_weights,
-};
+use hwirl::eval::visit_weights;
+use hwirl::experiment::{ExperimentConfig, basis, demonstrations, learn_style, run_seed};
+use hwirl::features::{FeatureMap, PcaParams};
+use hwirl::learn::Projection;
+use hwirl::mdp::{HighwayMdp, Mdp, Reward, SparseMdp};
+use hwirl::solve::{ViConfig, value_iteration};
 use hwirl_core::highway::{ACTIONS, STATES, TrafficModel};
 use hwirl_core::style::Style;
 

@@ -9,6 +9,19 @@
 //! Every exchange is retried a bounded number of times with a doubling backoff; an upload
 //! whose offset does not advance for as many answers is given up, so no firmware can keep
 //! the client busy forever.
+//!
+//! ```no_run
+//! use hwirl::flash::{FlashOptions, Target, flash};
+//!
+//! // Update a vehicle that serves SMP on loopback UDP (`hwirl-fw serve`).
+//! let image = std::fs::read("lm3.hwi")?;
+//! let target = Target::Udp("127.0.0.1:1337".parse()?);
+//! let report = flash(&target, &image, &FlashOptions::default(), &mut |done, total| {
+//!     eprintln!("{done}/{total} bytes");
+//! })?;
+//! println!("{report:?}");
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use std::fs::File;
 use std::io::{self, Read, Write};

@@ -6,208 +6,119 @@
 //! images for the vehicle, whose format is defined once in [`hwirl_core`] (re-exported as
 //! [`core`]).
 //!
-//! ## The pipeline, one folder a stage
+//! ```no_run
+//! // The paper's experiment for one seed: every style learned without and with the
+//! // importance rating, and each policy's similarity to the style's own rule.
+//! let result = hwirl::experiment::run_seed(&hwirl::experiment::ExperimentConfig::default(), &|| {})?;
+//! println!("d = {}", result.pca.d());
+//! for s in &result.styles {
+//!     println!("{}: {:.1}% / {:.1}%", s.style.name(),
+//!         100.0 * s.original.similarity.similarity_all,
+//!         100.0 * s.modified.similarity.similarity_all);
+//! }
+//! # Ok::<(), hwirl::experiment::ExperimentError>(())
+//! ```
+//!
+//! ## The pipeline, one public module a stage
 //!
 //! Data flows one way: demonstrations -> zeta -> abstract features -> learner -> policy ->
-//! score, report, image -> flash. The modules are private; the public API is re-exported
-//! below, stage by stage.
+//! score, report, image -> flash. Each stage is a public module whose items are used by
+//! their path (`hwirl::solve::value_iteration`, `hwirl::learn::LEARNERS`); the crate root
+//! re-exports only the entry points a newcomer starts from.
 //!
 //! | module | stage | what it holds |
 //! | --- | --- | --- |
-//! | `config` | settings | the TOML form of every experiment setting: `--config` files, `--set` overrides, `config.toml`, range checks |
-//! | `io` | files | the readers' resource budget, bounded reads, atomic outputs and output sets, the typed error for bad input files, the generic MDP folder format |
-//! | `mdp` | the problem | tabular MDPs: the factored highway and generic sparse transitions |
-//! | `solve` | planning | value iteration (MacQueen bounds), policy iteration (BiCGSTAB evaluation, modified policy iteration as fallback), exact discounted occupancies, empirical zeta |
-//! | `demo` | demonstrations | simulated drives and trajectories, where a driver comes from, drivers side by side on one traffic |
-//! | `policy` | policies | tabular policies (one action per state) and their CSV form |
-//! | `features` | features | PCA of demonstration zetas, feature maps, the importance rating, feature expectations |
-//! | `learn` | learners | the [`Learner`] trait, its registry ([`LEARNERS`]) and every learner: projection, max-margin, maxent, MWAL, behaviour cloning |
-//! | `eval` | scoring | one scoring function, statistics over seeds, the named seed streams, known-reward benchmarks |
-//! | `experiment` | experiments | the paper's experiment for one seed, `compare`'s runs, `train`, solve and IRL on folders |
-//! | `report` | reports | `reproduce` over seeds and its files, Table 2, `compare` over seeds and its report, `sweep` over a grid of settings, figures and strips (`plots`) |
-//! | `image` | images | keys, export (quantize, pack, sign), inspect |
-//! | `flash` | flashing | the flashing client: SMP (MCUmgr) over loopback UDP or a serial line, bounded retries, resume |
-//! | `tui` | terminal | `hwirl play` and `hwirl watch` (`tui`) |
+//! | [`io`] | files | the readers' resource budget and the typed errors of bad input files and failed writes |
+//! | [`names`] | names | sets of named things (styles, learners) as lists of names |
+//! | [`seeds`] | randomness | the named seed streams every run derives from its one seed |
+//! | [`mdp`] | the problem | tabular MDPs: the factored highway and generic sparse transitions |
+//! | [`solve`] | planning | value iteration (MacQueen bounds), policy iteration, exact discounted occupancies, empirical zeta |
+//! | [`policy`] | policies | tabular highway policies (one action per state) and their CSV form |
+//! | [`image`] | images | keys, export (quantize, pack, sign), inspect |
+//! | [`demo`] | demonstrations | simulated drives and trajectories, where a driver comes from, drivers side by side on one traffic |
+//! | [`features`] | features | PCA of demonstration zetas, feature maps, the importance rating, feature expectations |
+//! | [`folder`] | the MDP folder format | `transitions.csv`, `start.csv`, `features.csv`, demonstrations, rewards: read and written |
+//! | [`learn`] | learners | the [`Learner`] trait, its registry ([`LEARNERS`]) and every learner: projection, max-margin, maxent, MWAL, behaviour cloning |
+//! | [`eval`] | scoring | one scoring function, statistics over seeds, known-reward benchmarks, the solvers' cost curve |
+//! | [`experiment`] | experiments | the paper's experiment for one seed, `compare`'s runs, `train`, solve and IRL on folders |
+//! | [`config`] | settings | the TOML form of every experiment setting: `--config` files, `--set` overrides, `config.toml`, range checks |
+//! | [`report`] | reports | `reproduce` over seeds and its files, Table 2, `compare` over seeds and its report, `sweep` over a grid of settings, figures and strips (`plots`) |
+//! | [`flash`] | flashing | the flashing client: SMP (MCUmgr) over loopback UDP or a serial line, bounded retries, resume |
+//! | [`tui`] | terminal | `hwirl play` and `hwirl watch` (`tui`) |
+//! | [`cli`] | the binary | the `hwirl` command line (`cli`): it parses arguments and calls the modules above |
+//!
+//! ## Layers
+//!
+//! A module uses only modules of its own row or the rows above it, never one below (a test,
+//! `host/tests/layers.rs`, reads every `use crate::` of the library and fails on an import
+//! that runs up the pipeline; unit tests may use any module):
+//!
+//! | layer | modules |
+//! | --- | --- |
+//! | 0 | `io`, `names`, `seeds` |
+//! | 1 | `mdp`, `solve`, `policy` |
+//! | 2 | `image` |
+//! | 3 | `demo` |
+//! | 4 | `features` |
+//! | 5 | `folder` |
+//! | 6 | `learn` |
+//! | 7 | `eval` |
+//! | 8 | `experiment` |
+//! | 9 | `config` |
+//! | 10 | `report` |
+//! | 11 | `flash`, `tui` |
+//! | 12 | `cli` |
+//!
+//! Results are computed in one layer and written in another: the files of a report are
+//! written by the `report` layer (for example `ScaleReport::write` lives in
+//! `report/scale.rs`, beside the figures, while `eval` computes the report).
 //!
 //! ## Cargo features
 //!
-//! * `plots` (default): figures and time-space strips (plotters). Without it, reports are
-//!   written without their SVG files.
-//! * `tui` (default): the terminal game and viewer (ratatui, crossterm).
+//! * `cli` (default): the `hwirl` binary's command line ([`cli`]), with `plots` and `tui`.
+//! * `plots`: figures and time-space strips (plotters). Without it, reports are written
+//!   without their SVG files.
+//! * `tui`: the terminal game and viewer (ratatui, crossterm).
 //!
 //! A library user can depend on `hwirl` with `default-features = false` to get the
-//! solvers, learners and experiments without either. The `hwirl` binary needs both.
+//! solvers, learners and experiments without clap, ratatui or plotters.
 //!
 //! ## Adding things
 //!
 //! * a learner: one file in `learn/` with a type that implements [`Learner`], one line in
 //!   [`LEARNERS`]; every command that learns reaches it by `--learner NAME`;
-//! * a command: one file in the binary's `cli/` folder and one variant in `cli/mod.rs`;
-//! * an image section: in `hwirl_core::image`, then [`ExportInput`] here.
+//! * a command: one file in `cli/` and one variant in `cli/mod.rs`;
+//! * an image section: in `hwirl_core::image`, then [`image::ExportInput`] here.
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
 
-mod config;
-mod demo;
-mod eval;
-mod experiment;
-mod features;
-mod flash;
-mod image;
-mod io;
-mod learn;
-mod mdp;
-mod policy;
-mod report;
-mod solve;
+pub mod config;
+pub mod demo;
+pub mod eval;
+pub mod experiment;
+pub mod features;
+pub mod flash;
+pub mod folder;
+pub mod image;
+pub mod io;
+pub mod learn;
+pub mod mdp;
+pub mod names;
+pub mod policy;
+pub mod report;
+pub mod seeds;
+pub mod solve;
 #[cfg(feature = "tui")]
-mod tui;
+pub mod tui;
+
+#[cfg(feature = "cli")]
+pub mod cli;
 
 pub use hwirl_core as core;
-pub use hwirl_core::simulator::DriveSummary;
 
-// Configurations.
-pub use config::{
-    CONFIG_FILE, ConfigError, NameSet, Named, Origin as ConfigOrigin, OutputOptions, StyleSet,
-    apply_set, config_toml, load_config, parse_config, parse_value, parse_values, read_config,
-    set_value, split_set, validate as validate_config, write_config,
-};
-
-// Files.
-pub use io::budget::{MAX_CSV_BYTES, MAX_EPISODES, MAX_PAIR_FEATURES, MAX_TEXT_BYTES};
-pub use io::files::{
-    CsvFile, InputError, Row, is_secret_key, read_bounded, write_atomically, write_bytes_atomically,
-};
-pub use io::mdp_folder::{
-    HIGHWAY_FEATURES, MAX_STATES, MdpFolder, highway_state_features, read_demonstrations,
-    read_features, read_folder, read_mdp, read_reward, write_demonstrations, write_episode_names,
-    write_highway, write_mdp, write_policy, write_reward, write_values,
-};
-pub use io::output_set::{OutputSet, WriteError, refuse_input};
-
-// The problem and planning.
-pub use mdp::{HighwayMdp, Mdp, Reward, SUM_TOLERANCE, SparseMdp, SparseMdpError};
-pub use solve::{
-    Occupancy, OccupancyConfig, PI_FORCING, PiConfig, PiSolution, PiStats, PolicyRef, SolveError,
-    SolveMethod, TIE_TOLERANCE, UnknownMethod, ViConfig, ViSolution, empirical_zeta, greedy,
-    occupancy, policy_iteration, solve_mdp, value_iteration,
-};
-
-// Demonstrations, drives and policies.
-pub use demo::drive::{
-    Drive, DriveConfig, Step, SummaryJson, TRAJECTORY_HEADER, drive, drive_steps, drive_to_csv,
-    parse_trajectory, read_trajectory_csv, write_trajectory_csv,
-};
-pub use demo::side_by_side::{
-    Agreement, Track, Traffic, TrafficMismatch, TrafficOrigin, drive_through, shared_traffic,
-};
-pub use demo::source::{Driver, ImagePolicy, PolicySource, read_image_policy};
-pub use policy::TabularPolicy;
-
-// Features.
-pub use features::map::{FeatureError, FeatureMap};
-pub use features::pca::{Pca, PcaError, PcaParams};
-
-// Learners.
-pub use learn::abbeel_ng::{
-    Algorithm, IrlConfig, IrlError, IrlIteration, IrlResult, MaxMargin, Projection, best_response,
-    feature_expectation, irl, max_margin_step,
-};
-pub use learn::bc::{
-    BehaviourCloning, CloneError, Cloned, ClonedHighway, LANE_WEIGHT, clone_highway, clone_policy,
-    highway_distance, highway_index_distance,
-};
-pub use learn::maxent::{
-    MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntResult, SoftBackup, SoftReward,
-    SoftSolution, SoftViConfig, maxent, soft_policy, soft_value_iteration,
-};
-pub use learn::mwal::{
-    Mwal, MwalConfig, MwalError, MwalIteration, MwalResult, mwal, paper_beta, regret_per_round,
-};
-pub use learn::registry::{
-    LEARNERS, LearnerRef, LearnerSet, learner, learner_names, parse_learner,
-};
-pub use learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, ProblemMismatch, Settings as LearnSettings,
-    Trace,
-};
-
-// Scoring and statistics.
-pub use eval::ground_truth::{
-    BenchConfig, BenchError, BenchProblem, BenchReport, BenchRun, BenchStats, GenerateError,
-    GridworldParams, ObjectworldParams, SlipperyGridworld, SlipperyReward, bench, bench_problem,
-    gridworld, objectworld, slippery_gridworld, slippery_gridworld_with,
-};
-pub use eval::scale::{
-    SCALE_CSV_HEADER, ScaleConfig, ScaleError, ScaleReport, ScaleRow, bench_scale,
-};
-pub use eval::score::{
-    ScoreReference, ScoreReport, ScoreRequest, Similarity, agreement, evaluate,
-    policy_visit_weights, pooled, score, score_files, visit_weights,
-};
-pub use eval::seeds;
-pub use eval::stats::Stat;
-
-// Experiments and their reports.
-pub use experiment::compare::{
-    CompareError, CompareSettings, Entry as CompareEntry, Failure as CompareFailure,
-    Run as CompareRun, Score as CompareScore, SeedComparison, compare_seed,
-    progress_total as compare_progress_total,
-};
-pub use experiment::generic::{
-    FeatureReport, FolderFeatures, GenericError, IrlFolderConfig, IrlInputs, IrlReport, MdpSource,
-    SOLVE_MAX_SWEEPS, SOLVE_TOLERANCE, SolveReport, SolveTolerance, export_highway, irl_folder,
-    solve,
-};
-pub use experiment::train::{
-    Expert, ExportRequest, TrainError, TrainReport, Trained, demonstration_of, export_line,
-    mean_zeta, projection_data, train,
-};
-pub use experiment::{
-    Demonstration, ExperimentConfig, ExperimentError, LearnedStyle, SeedResult, StyleResult, basis,
-    demonstrate, demonstrations, episode_of, evaluation_drive, feature_maps, learn_style,
-    own_drive, run_seed, zeta_of,
-};
-pub use report::compare::{CompareReport, LearnerStats, ScoreStats, StyleStats, compare};
-pub use report::reproduce::{ReproduceConfig, ReproduceError, reproduce};
-#[cfg(feature = "plots")]
-pub use report::strip::{
-    Format as StripFormat, ROW_STEPS, RenderError, Strip, render_strip, strip_svg,
-};
-pub use report::sweep::{
-    Axis as SweepAxis, Cell as SweepCell, SweepConfig, SweepError, SweepReport, sweep,
-};
-pub use report::table2::{
-    ImageReport, PAPER_D, PAPER_MEAN, PairedTest, Report as ReproduceReport, Similarity2Doc,
-    SimilarityStats, StyleReport, VariantReport, Variants, table_csv, table_text,
-};
-
-// Images and flashing.
-pub use flash::{FlashError, FlashOptions, FlashReport, Progress, Target, UDP_PAYLOAD, flash};
-pub use image::export::{
-    ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, QuantizationFigures,
-    QuantizationReport, build_image, export_image, fingerprint,
-};
-pub use image::inspect::{
-    HeaderReport, Inspection, PayloadReport, ProjectionSummary, RewardSummary, SectionReport,
-    Summary as ImageSummary, inspect,
-};
-pub use image::keys::{
-    KeyError, KeyPair, PUBLIC_KEY_FILE, SECRET_KEY_FILE, generate_signing_key, hex, keygen,
-    parse_hex32, parse_public_key, public_key_hex, public_key_pem, read_public_key,
-    read_signing_key, write_key_pair,
-};
-
-// The terminal UI.
-#[cfg(feature = "tui")]
-pub use tui::play::{Game, Input, Key, Pace, PlayConfig};
-#[cfg(feature = "tui")]
-pub use tui::terminal::{
-    InputSource, SessionError, TerminalInput, play, play_session, watch, watch_session,
-};
-#[cfg(feature = "tui")]
-pub use tui::view::{
-    CAR, CRASH, EGO, LANE_WIDTH, OFF_ROAD, PANE_HEIGHT, PANE_WIDTH, RoadPane, draw_play, draw_watch,
-};
-#[cfg(feature = "tui")]
-pub use tui::watch::Watch;
+// The entry points: the paper's experiment, its report, the learners and the solvers.
+pub use experiment::{ExperimentConfig, run_seed};
+pub use learn::{LEARNERS, Learner, Problem, learner};
+pub use mdp::{HighwayMdp, Mdp, SparseMdp};
+pub use report::{ReproduceConfig, reproduce};
+pub use solve::solve_mdp;

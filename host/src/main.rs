@@ -1,10 +1,8 @@
-//! The `hwirl` binary: the command line of `cli/`, which parses arguments and calls the
-//! library's functions, nothing more.
+//! The `hwirl` binary: the command line of the library's `cli` module (cargo feature
+//! `cli`), which parses arguments and calls the library's functions, nothing more.
 
 use std::process::ExitCode;
 
-mod cli;
-
 fn main() -> ExitCode {
-    cli::main()
+    hwirl::cli::main()
 }

@@ -3,6 +3,19 @@
 //! The CSV form is `state,action` with a header and one row per state (all 5000, any
 //! order), using the dense state index of [`hwirl_core::highway`]. It is what
 //! `hwirl reproduce` and `hwirl train` write and what `hwirl drive --policy` reads.
+//!
+//! ```
+//! use hwirl::core::style::Style;
+//! use hwirl::policy::TabularPolicy;
+//!
+//! // A style's rule as a table, written as CSV and read back.
+//! let table = TabularPolicy::from_policy(&Style::MN);
+//! let dir = tempfile::tempdir().unwrap();
+//! let path = dir.path().join("policy.csv");
+//! table.write_csv(&path).unwrap();
+//! assert_eq!(TabularPolicy::read_csv(&path).unwrap(), table);
+//! assert_eq!(table.similarity(&TabularPolicy::from_policy(&Style::MN)), 1.0);
+//! ```
 
 use std::io;
 use std::path::Path;

@@ -206,7 +206,7 @@ fn keygen_export_inspect_round_trip() {
         public.starts_with("-----BEGIN PUBLIC KEY-----\n"),
         "{public}"
     );
-    let public = hwirl::public_key_hex(&hwirl::parse_public_key(&public).unwrap());
+    let public = hwirl::image::public_key_hex(&hwirl::image::parse_public_key(&public).unwrap());
     assert!(out.contains(&format!("public key: {public}")), "{out}");
     #[cfg(unix)]
     {
@@ -360,7 +360,7 @@ fn export_errors_name_the_problem() {
     assert!(ok, "{err}");
     assert!(out.contains("style RM3, sequence 4"), "{out}");
     let bytes = std::fs::read(d("rm3.hwi")).unwrap();
-    let key = hwirl::read_public_key(std::path::Path::new(&d("k/hwirl.pub"))).unwrap();
+    let key = hwirl::image::read_public_key(std::path::Path::new(&d("k/hwirl.pub"))).unwrap();
     let image = hwirl::core::image::ValidImage::validate(&bytes, &key).unwrap();
     {
         use hwirl::core::style::Policy;

@@ -3,10 +3,10 @@
 
 use std::process::Command;
 
-use hwirl::TabularPolicy;
 use hwirl::core::image::{EXAMPLE_SECRET_KEY, SigningKey};
 use hwirl::core::style::Style;
-use hwirl::{ExportInput, export_image};
+use hwirl::image::{ExportInput, export_image};
+use hwirl::policy::TabularPolicy;
 
 fn hwirl(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_hwirl"))
@@ -102,7 +102,7 @@ fn drive_image_checks_the_signature_when_given_a_key() {
     assert_eq!(v["collisions"], r["collisions"]);
     // A key that did not sign it: refused, one line.
     let other = dir.path().join("other");
-    hwirl::write_key_pair(&other, &SigningKey::from_bytes(&[4; 32])).unwrap();
+    hwirl::image::write_key_pair(&other, &SigningKey::from_bytes(&[4; 32])).unwrap();
     let pubkey = other.join("hwirl.pub");
     let (ok, _, err) = hwirl(&[
         "drive",

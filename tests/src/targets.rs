@@ -7,9 +7,9 @@
 use std::path::Path;
 
 use arbitrary::{Arbitrary, Unstructured};
-use hwirl::CsvFile;
-use hwirl::TabularPolicy;
-use hwirl::{ExportInput, FeatureMatrix, ProjectionData, build_image};
+use hwirl::folder::CsvFile;
+use hwirl::image::{ExportInput, FeatureMatrix, ProjectionData, build_image};
+use hwirl::policy::TabularPolicy;
 use hwirl_core::highway::{ACTIONS, Action, PAIRS, STATES, State};
 use hwirl_core::image::{
     EXAMPLE_SECRET_KEY, MAX_IMAGE_LEN, SigningKey, ValidImage, example_public_key,
@@ -246,10 +246,11 @@ impl RoundTrip {
 }
 
 /// The largest single allocation any host reader may make, whatever its input: the
-/// feature matrix at its budget ([`hwirl::MAX_PAIR_FEATURES`] `f64`s, 256 MiB). Every
-/// other table is smaller (a row start per state-action pair, [`hwirl::MAX_STATES`] of
+/// feature matrix at its budget ([`hwirl::io::MAX_PAIR_FEATURES`] `f64`s, 256 MiB). Every
+/// other table is smaller (a row start per state-action pair, [`hwirl::folder::MAX_STATES`] of
 /// them, is 80 MB), and the text of a fuzz input is far smaller.
-pub const READER_ALLOCATION_BUDGET: usize = hwirl::MAX_PAIR_FEATURES * std::mem::size_of::<f64>();
+pub const READER_ALLOCATION_BUDGET: usize =
+    hwirl::io::MAX_PAIR_FEATURES * std::mem::size_of::<f64>();
 
 /// The system allocator, refusing (with a message, then an abort the fuzzer records as a
 /// crash) any single allocation above [`READER_ALLOCATION_BUDGET`]: the `csv_readers` fuzz
@@ -307,7 +308,7 @@ pub fn csv_readers(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let check = |name: &str, result: Result<(), hwirl::InputError>| {
+    let check = |name: &str, result: Result<(), hwirl::io::InputError>| {
         if let Err(e) = result {
             let msg = e.to_string();
             assert!(msg.starts_with(name), "error does not name the file: {msg}");
@@ -327,14 +328,14 @@ pub fn csv_readers(data: &[u8]) {
     check(
         "drive.csv",
         parse("drive.csv")
-            .and_then(|c| hwirl::parse_trajectory(&c))
+            .and_then(|c| hwirl::demo::parse_trajectory(&c))
             .map(drop),
     );
     let start = CsvFile::parse(Path::new("start.csv"), "state,probability\n0,1\n").expect("start");
     check(
         "transitions.csv",
         parse("transitions.csv")
-            .and_then(|c| hwirl::read_mdp(&c, &start))
+            .and_then(|c| hwirl::folder::read_mdp(&c, &start))
             .map(drop),
     );
     let transitions = CsvFile::parse(
@@ -345,21 +346,21 @@ pub fn csv_readers(data: &[u8]) {
     check(
         "start.csv",
         parse("start.csv")
-            .and_then(|c| hwirl::read_mdp(&transitions, &c))
+            .and_then(|c| hwirl::folder::read_mdp(&transitions, &c))
             .map(drop),
     );
     check(
         "features.csv",
         parse("features.csv")
-            .and_then(|c| hwirl::read_features(&c, 2, 2))
+            .and_then(|c| hwirl::folder::read_features(&c, 2, 2))
             .map(drop),
     );
     // A header too wide for a million pairs, read for a million pairs: refused before the
     // matrix (only such headers, so that ordinary inputs stay fast to fuzz).
     if let Ok(c) = parse("features.csv")
-        && c.header().len() > 2 + hwirl::MAX_PAIR_FEATURES / 1_000_000
+        && c.header().len() > 2 + hwirl::io::MAX_PAIR_FEATURES / 1_000_000
     {
-        let wide = hwirl::read_features(&c, 1000, 1000);
+        let wide = hwirl::folder::read_features(&c, 1000, 1000);
         assert!(
             wide.is_err(),
             "a header of {} columns fits no budget",
@@ -370,13 +371,13 @@ pub fn csv_readers(data: &[u8]) {
     check(
         "demos.csv",
         parse("demos.csv")
-            .and_then(|c| hwirl::read_demonstrations(&c, 7, 3))
+            .and_then(|c| hwirl::folder::read_demonstrations(&c, 7, 3))
             .map(drop),
     );
     check(
         "reward.csv",
         parse("reward.csv")
-            .and_then(|c| hwirl::read_reward(&c, 7, 3))
+            .and_then(|c| hwirl::folder::read_reward(&c, 7, 3))
             .map(drop),
     );
 }

@@ -45,7 +45,7 @@ struct Reader {
     limit: u64,
 }
 
-const CSV_LIMIT: u64 = hwirl::MAX_CSV_BYTES;
+const CSV_LIMIT: u64 = hwirl::io::MAX_CSV_BYTES;
 const IMAGE_LIMIT: u64 = hwirl_core::image::MAX_IMAGE_LEN as u64;
 
 /// Every reader of a file from outside, as its user reaches it.
@@ -113,21 +113,21 @@ fn readers() -> Vec<Reader> {
             "hwirl",
             "reproduce --config FILE --set demo_steps=60 --set eval_steps=60 --set learn.irl.max_iterations=1 --no-strips --no-images --out out",
             Text("seed = 2\ngamma = 0.99\n[traffic]\np = [0.2, 0.3, 0.4]\n"),
-            hwirl::MAX_TEXT_BYTES,
+            hwirl::io::MAX_TEXT_BYTES,
         ),
         r(
             "secret key",
             "hwirl",
             "export --rules LM3 --key FILE --seq 1 --out out.hwi",
             Text(include_str!("../../core/testdata/example.pem")),
-            hwirl::MAX_TEXT_BYTES,
+            hwirl::io::MAX_TEXT_BYTES,
         ),
         r(
             "public key",
             "hwirl",
             "inspect ok.hwi --pubkey FILE",
             Text(include_str!("../../core/testdata/example.pub.pem")),
-            hwirl::MAX_TEXT_BYTES,
+            hwirl::io::MAX_TEXT_BYTES,
         ),
         r(
             "image (inspect)",
@@ -390,9 +390,9 @@ fn setup(dir: &Path) {
     // built-in one) and a valid flash file holding it.
     use hwirl_core::image::{EXAMPLE_SECRET_KEY, SigningKey};
     let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
-    let policy = hwirl::TabularPolicy::from_policy(&hwirl_core::style::Style::LM3);
-    let input = hwirl::ExportInput::policy_only(&policy, "LM3", 1);
-    hwirl::export_image(&dir.join("ok.hwi"), &input, &key).unwrap();
+    let policy = hwirl::policy::TabularPolicy::from_policy(&hwirl_core::style::Style::LM3);
+    let input = hwirl::image::ExportInput::policy_only(&policy, "LM3", 1);
+    hwirl::image::export_image(&dir.join("ok.hwi"), &input, &key).unwrap();
     let flash = vec![0xffu8; hwirl_fw::layout::FLASH_LEN];
     std::fs::write(dir.join("flash.bin"), flash).unwrap();
 }
@@ -420,7 +420,7 @@ fn valid_run(reader: &Reader, file: &str) -> Option<String> {
             // a recording at least two steps.
             _ if reader.name == "policy" => {
                 let p = dir.join("full-policy.csv");
-                hwirl::TabularPolicy::from_policy(&hwirl_core::style::Style::LM3)
+                hwirl::policy::TabularPolicy::from_policy(&hwirl_core::style::Style::LM3)
                     .write_csv(&p)
                     .unwrap();
                 std::fs::read(p).unwrap()

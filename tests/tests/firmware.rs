@@ -10,7 +10,6 @@ use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use hwirl::TabularPolicy;
 use hwirl::core::image::{
     EXAMPLE_SECRET_KEY, Header, ImageVersion, PublicKey, SigningKey, ValidImage,
     example_public_key, sha256,
@@ -18,10 +17,11 @@ use hwirl::core::image::{
 use hwirl::core::style::Style;
 use hwirl::core::wire::image_digest;
 use hwirl::core::wire::smp::{BUF_SIZE, Request, Response, Upload, rc};
-use hwirl::read_image_policy;
-use hwirl::{DriveConfig as HostDrive, SummaryJson, drive as host_drive};
-use hwirl::{ExportInput, export_image};
-use hwirl::{FlashError, FlashOptions, FlashReport, Target, flash};
+use hwirl::demo::read_image_policy;
+use hwirl::demo::{DriveConfig as HostDrive, SummaryJson, drive as host_drive};
+use hwirl::flash::{FlashError, FlashOptions, FlashReport, Target, flash};
+use hwirl::image::{ExportInput, export_image};
+use hwirl::policy::TabularPolicy;
 use hwirl_fw::sim::flash::OpenError;
 use hwirl_fw::sim::link::LinkFaults;
 use hwirl_fw::sim::run::{

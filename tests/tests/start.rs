@@ -3,9 +3,11 @@
 //! states match the start vector of the experiment's MDP, from which every zeta the
 //! learners compute starts.
 
+use hwirl::config::apply_set;
 use hwirl::core::highway::{GRIDS, LANES, RoadLane, State};
 use hwirl::core::simulator::Simulator;
-use hwirl::{ExperimentConfig, Mdp, apply_set};
+use hwirl::experiment::ExperimentConfig;
+use hwirl::mdp::Mdp;
 
 /// Pearson's chi-square of `counts` (over `n` draws) against the probabilities `p`; a
 /// count in a cell of probability zero makes it infinite.

@@ -97,7 +97,7 @@ pub(crate) fn drive<'py>(
         traffic: traffic_of(traffic)?,
         ..DriveConfig::default()
     };
-    let run = py.detach(|| hwirl::drive(&table, &config));
+    let run = py.detach(|| hwirl::demo::drive(&table, &config));
     let states: Vec<i64> = run
         .trajectory
         .iter()

@@ -164,7 +164,7 @@ pub(crate) fn learn<'py>(
 /// The registry's learners: `(name, summary, learns_reward)`.
 #[pyfunction]
 pub(crate) fn learners() -> Vec<(&'static str, &'static str, bool)> {
-    hwirl::LEARNERS
+    hwirl::learn::LEARNERS
         .iter()
         .map(|l| (l.name(), l.summary(), l.learns_reward()))
         .collect()

@@ -15,14 +15,17 @@ use hwirl::core::highway::{
 use hwirl::core::image::ImageVersion;
 use hwirl::core::simulator::Simulator as CoreSimulator;
 use hwirl::core::style::Style;
-use hwirl::{
-    DriveConfig, ExperimentConfig, ExportInput, FeatureMap, HighwayMdp, LearnSettings, Mdp as _,
-    OccupancyConfig, PcaParams, PolicyRef, Problem, ReproduceConfig, Reward, RoadPane, SoftBackup,
-    SolveMethod, SparseMdp, TabularPolicy, UnknownMethod, ViConfig, apply_set, build_image,
-    empirical_zeta, highway_index_distance, inspect as inspect_image, occupancy as occupancy_of,
-    parse_config, parse_learner, read_public_key, read_signing_key, reproduce as reproduce_report,
-    solve_mdp,
-};
+use hwirl::demo::DriveConfig;
+use hwirl::experiment::ExperimentConfig;
+use hwirl::image::{ExportInput, build_image, inspect as inspect_image, read_public_key, read_signing_key};
+use hwirl::features::{FeatureMap, PcaParams};
+use hwirl::mdp::{HighwayMdp, Mdp as _, Reward, SparseMdp};
+use hwirl::learn::{Settings as LearnSettings, Problem, SoftBackup, highway_index_distance, parse_learner};
+use hwirl::solve::{OccupancyConfig, PolicyRef, SolveMethod, UnknownMethod, ViConfig, empirical_zeta, occupancy as occupancy_of, solve_mdp};
+use hwirl::report::{ReproduceConfig, reproduce as reproduce_report};
+use hwirl::tui::RoadPane;
+use hwirl::policy::TabularPolicy;
+use hwirl::config::{apply_set, parse_config};
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;

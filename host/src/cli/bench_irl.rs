@@ -28,10 +28,10 @@ pub(crate) struct BenchIrlArgs {
 /// Run the command.
 pub(crate) fn run(args: BenchIrlArgs, out: &mut dyn Write) -> Result<()> {
     let settings = args.settings.load([])?;
-    if settings.gamma != hwirl::ExperimentConfig::default().gamma {
+    if settings.gamma != crate::experiment::ExperimentConfig::default().gamma {
         bail!("gamma does not apply to bench-irl: every generated problem has its own discount");
     }
-    let mut config = hwirl::BenchConfig {
+    let mut config = crate::eval::BenchConfig {
         learn: settings.learn,
         seed: args.seed,
         seeds: args.seeds,
@@ -42,7 +42,7 @@ pub(crate) fn run(args: BenchIrlArgs, out: &mut dyn Write) -> Result<()> {
         config.learners = args.learners;
     }
     let bar = progress_bar(config.progress_total(), "bench-irl");
-    let report = hwirl::bench(&config, &|| bar.inc(1))?;
+    let report = crate::eval::bench(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
     write_report(
         out,
@@ -51,7 +51,7 @@ pub(crate) fn run(args: BenchIrlArgs, out: &mut dyn Write) -> Result<()> {
         &report.text(),
         |dir| {
             report.write(dir)?;
-            hwirl::write_config(dir, &settings)
+            crate::config::write_config(dir, &settings)
         },
     )
 }

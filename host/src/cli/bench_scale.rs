@@ -1,6 +1,6 @@
 //! The cost curve of the generic solvers (`hwirl bench-scale`).
 
-use hwirl::{ScaleConfig, ScaleRow, bench_scale};
+use crate::eval::{ScaleConfig, ScaleRow, bench_scale};
 
 use super::prelude::*;
 
@@ -14,11 +14,11 @@ pub(crate) struct BenchScaleArgs {
     gammas: Vec<f64>,
     /// Only these solvers (`vi`, `pi`; repeat the flag; default both).
     #[arg(long = "method", value_name = "METHOD", action = ArgAction::Append)]
-    methods: Vec<hwirl::SolveMethod>,
+    methods: Vec<crate::solve::SolveMethod>,
     /// The gridworlds' reward: `macrocell` (Abbeel and Ng's sparse macrocells) or `dense`
     /// (every cell its own weight; many recurrent classes, value iteration's slow case).
     #[arg(long, value_name = "REWARD", default_value = "macrocell")]
-    reward: hwirl::SlipperyReward,
+    reward: crate::eval::SlipperyReward,
     /// Output folder for scale.csv, scale.json and scale.svg.
     #[arg(long, value_name = "DIR", default_value = "out/bench-scale")]
     out: PathBuf,

@@ -31,8 +31,11 @@ pub(crate) fn run(args: CompareArgs, out: &mut dyn Write) -> Result<()> {
         flag("seeds", args.seeds),
         flag("compare.learners", learners),
     ])?;
-    let bar = progress_bar(hwirl::compare_progress_total(&config), "compare");
-    let report = hwirl::compare(&config, &|| bar.inc(1))?;
+    let bar = progress_bar(
+        crate::experiment::compare::progress_total(&config),
+        "compare",
+    );
+    let report = crate::report::compare(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
     write_report(
         out,
@@ -41,7 +44,7 @@ pub(crate) fn run(args: CompareArgs, out: &mut dyn Write) -> Result<()> {
         &report.text(),
         |dir| {
             report.write(dir)?;
-            hwirl::write_config(dir, &config)
+            crate::config::write_config(dir, &config)
         },
     )
 }

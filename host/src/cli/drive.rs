@@ -1,6 +1,6 @@
 //! One simulated drive and its summary (`hwirl drive`).
 
-use hwirl::{DriveConfig, SummaryJson, drive_steps, drive_to_csv, read_image_policy};
+use crate::demo::{DriveConfig, SummaryJson, drive_steps, drive_to_csv, read_image_policy};
 
 use super::prelude::*;
 
@@ -50,7 +50,7 @@ pub(crate) fn run(args: DriveArgs, out: &mut dyn Write) -> Result<()> {
             let key = args
                 .pubkey
                 .as_deref()
-                .map(hwirl::read_public_key)
+                .map(crate::image::read_public_key)
                 .transpose()?;
             let image = read_image_policy(path, key.as_ref())?;
             if !image.signature_checked {
@@ -79,8 +79,8 @@ pub(crate) fn run(args: DriveArgs, out: &mut dyn Write) -> Result<()> {
                 .flatten()
                 .map(PathBuf::as_path)
                 .collect();
-            hwirl::refuse_input(path, &inputs)?;
-            drive_to_csv(policy.as_ref(), &config, path).map_err(|error| hwirl::WriteError {
+            crate::io::output_set::refuse_input(path, &inputs)?;
+            drive_to_csv(policy.as_ref(), &config, path).map_err(|error| crate::io::WriteError {
                 path: path.clone(),
                 error,
             })?

@@ -1,9 +1,9 @@
 //! Signed policy images (`hwirl export`).
 
-use hwirl::{ExperimentConfig, Expert, train};
+use crate::experiment::{ExperimentConfig, Expert, train};
 
 use super::prelude::*;
-use hwirl::core::image::ImageVersion;
+use crate::core::image::ImageVersion;
 
 /// Parse an image version (imgtool's `--version` syntax).
 fn parse_version(text: &str) -> Result<ImageVersion, String> {
@@ -70,7 +70,7 @@ pub(crate) struct ExportArgs {
 /// Run the command.
 pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
     // The image never replaces what the command reads (nor any secret key).
-    hwirl::refuse_input(
+    crate::io::output_set::refuse_input(
         &args.out,
         &[Some(&args.key), args.policy.as_ref()]
             .into_iter()
@@ -79,13 +79,13 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
             .collect::<Vec<_>>(),
     )?;
     if let Some(style) = args.train_style {
-        let key = hwirl::read_signing_key(&args.key)?;
+        let key = crate::image::read_signing_key(&args.key)?;
         let config = ExperimentConfig {
             seed: args.train_seed,
             learner: args.learner,
             ..ExperimentConfig::default()
         };
-        let request = hwirl::ExportRequest {
+        let request = crate::experiment::ExportRequest {
             name: args.style.as_deref().unwrap_or(style.name()),
             sequence: args.seq,
             version: args.version,
@@ -97,7 +97,7 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(
             out,
             "{}",
-            hwirl::export_line(&trained, &exported, &args.out, args.seq)
+            crate::experiment::export_line(&trained, &exported, &args.out, args.seq)
         )?;
         return Ok(());
     }
@@ -111,27 +111,27 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
         (None, Some(style)) => (TabularPolicy::from_policy(&style), style.name().to_owned()),
         (None, None) => unreachable!("clap requires --policy, --rules or --train-style"),
     };
-    let key = hwirl::read_signing_key(&args.key)?;
+    let key = crate::image::read_signing_key(&args.key)?;
     let style = args.style.clone().unwrap_or(default_style);
     let fingerprint = match &args.fingerprint {
-        Some(hex) => hwirl::parse_hex32(hex)
+        Some(hex) => crate::image::parse_hex32(hex)
             .map_err(|e| anyhow::anyhow!("--fingerprint: expected 64 hex digits: {e}"))?,
         None => [0; 32],
     };
-    let input = hwirl::ExportInput {
+    let input = crate::image::ExportInput {
         fingerprint,
         version: args.version,
-        ..hwirl::ExportInput::policy_only(&policy, &style, args.seq)
+        ..crate::image::ExportInput::policy_only(&policy, &style, args.seq)
     };
-    let exported = hwirl::export_image(&args.out, &input, &key).map_err(|e| {
+    let exported = crate::image::export_image(&args.out, &input, &key).map_err(|e| {
         // The hint about the style name only where the name is what was refused.
         let hint = match &e {
-            hwirl::ExportError::Build(hwirl::core::image::BuildError::StyleName)
+            crate::image::ExportError::Build(crate::core::image::BuildError::StyleName)
                 if args.style.is_none() =>
             {
                 format!("style name `{style}` from the policy file's name (give --style NAME)")
             }
-            hwirl::ExportError::Build(hwirl::core::image::BuildError::StyleName) => {
+            crate::image::ExportError::Build(crate::core::image::BuildError::StyleName) => {
                 format!("style name `{style}`")
             }
             _ => return anyhow::Error::new(e),

@@ -44,9 +44,9 @@ pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
     let config = args.settings.load([flag("seed", args.seed)])?;
     let styles = args.demo_style.map_or_else(Vec::new, |l| l.0);
     // Written as a set: all files or none.
-    let set = hwirl::OutputSet::begin(&args.out, &[])?;
-    hwirl::export_highway(&config, &styles, set.dir())?;
-    hwirl::write_config(set.dir(), &config)?;
+    let set = crate::io::output_set::OutputSet::begin(&args.out, &[])?;
+    crate::experiment::export_highway(&config, &styles, set.dir())?;
+    crate::config::write_config(set.dir(), &config)?;
     set.commit(&[])?;
     writeln!(
         out,

@@ -23,18 +23,19 @@ pub(crate) struct FlashArgs {
 
 /// Run the command.
 pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
-    let bytes = hwirl::read_bounded(&args.image, hwirl::core::image::MAX_IMAGE_LEN as u64)?;
+    let bytes =
+        crate::io::files::read_bounded(&args.image, crate::core::image::MAX_IMAGE_LEN as u64)?;
     // Refuse what is not an image before talking to the vehicle (the firmware checks the
     // signature against its own key).
-    let image = hwirl::core::image::ValidImage::validate_unauthenticated(&bytes)
+    let image = crate::core::image::ValidImage::validate_unauthenticated(&bytes)
         .map_err(|e| anyhow::anyhow!("{}: image check failed: {e}", args.image.display()))?;
     let (style, sequence) = (
         image.contents().style_name().to_owned(),
         image.contents().sequence(),
     );
     let target = match (args.udp, args.serial) {
-        (Some(addr), _) => hwirl::Target::Udp(addr),
-        (None, Some(path)) => hwirl::Target::Serial(path),
+        (Some(addr), _) => crate::flash::Target::Udp(addr),
+        (None, Some(path)) => crate::flash::Target::Serial(path),
         (None, None) => anyhow::bail!("give --udp ADDR:PORT or --serial DEVICE"),
     };
     let bar = indicatif::ProgressBar::new(bytes.len() as u64).with_style(
@@ -45,12 +46,12 @@ pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
         .progress_chars("=> "),
     );
     bar.set_message(format!("flashing {}", args.image.display()));
-    let options = hwirl::FlashOptions {
+    let options = crate::flash::FlashOptions {
         timeout: std::time::Duration::from_millis(args.timeout_ms.max(1)),
         retries: args.retries,
-        ..hwirl::FlashOptions::default()
+        ..crate::flash::FlashOptions::default()
     };
-    let report = hwirl::flash(&target, &bytes, &options, &mut |done, total| {
+    let report = crate::flash::flash(&target, &bytes, &options, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
     });
@@ -73,7 +74,7 @@ pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
             out,
             "running: version {}, hash {}{}",
             s.version,
-            hwirl::hex(&s.hash),
+            crate::image::hex(&s.hash),
             if s.confirmed {
                 ", confirmed"
             } else {

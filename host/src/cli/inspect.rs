@@ -18,13 +18,14 @@ pub(crate) struct InspectArgs {
 
 /// Run the command.
 pub(crate) fn run(args: InspectArgs, out: &mut dyn Write) -> Result<()> {
-    let bytes = hwirl::read_bounded(&args.image, hwirl::core::image::MAX_IMAGE_LEN as u64)?;
+    let bytes =
+        crate::io::files::read_bounded(&args.image, crate::core::image::MAX_IMAGE_LEN as u64)?;
     let key = args
         .pubkey
         .as_deref()
-        .map(hwirl::read_public_key)
+        .map(crate::image::read_public_key)
         .transpose()?;
-    let report = hwirl::inspect(&bytes, key.as_ref());
+    let report = crate::image::inspect(&bytes, key.as_ref());
     if args.json {
         writeln!(out, "{}", serde_json::to_string(&report)?)?;
     } else {

@@ -1,6 +1,6 @@
 //! Learning on an MDP folder (`hwirl irl`).
 
-use hwirl::{FolderFeatures, IrlFolderConfig, IrlInputs};
+use crate::experiment::{FolderFeatures, IrlFolderConfig, IrlInputs};
 
 use super::prelude::*;
 
@@ -60,8 +60,8 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
         demos: args.demos,
         basis: args.basis,
     };
-    let report = hwirl::irl_folder(&inputs, &config, &args.out)?;
-    hwirl::write_config(&args.out, &settings)?;
+    let report = crate::experiment::irl_folder(&inputs, &config, &args.out)?;
+    crate::config::write_config(&args.out, &settings)?;
     let t = report
         .final_t
         .map_or_else(String::new, |t| format!(", final t = {t:.3e}"));

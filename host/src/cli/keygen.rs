@@ -13,7 +13,7 @@ pub(crate) struct KeygenArgs {
 
 /// Run the command.
 pub(crate) fn run(args: KeygenArgs, out: &mut dyn Write) -> Result<()> {
-    let pair = hwirl::keygen(&args.out)?;
+    let pair = crate::image::keygen(&args.out)?;
     writeln!(
         out,
         "wrote {} (secret, PKCS#8 PEM, mode 0600) and {} (public, PEM)",
@@ -23,7 +23,7 @@ pub(crate) fn run(args: KeygenArgs, out: &mut dyn Write) -> Result<()> {
     writeln!(
         out,
         "public key: {}",
-        hwirl::public_key_hex(&pair.public_key)
+        crate::image::public_key_hex(&pair.public_key)
     )?;
     Ok(())
 }

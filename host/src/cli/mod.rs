@@ -2,7 +2,7 @@
 //! that only parses what clap gave it and calls library functions.
 //!
 //! Adding a command: one file here with its `Args` struct and `run`, one `mod` line and
-//! one variant of [`Command`] (with its help and an example) below, one arm in [`run`].
+//! one variant of `Command` (with its help and an example) below, one arm in `run`.
 
 mod bench_irl;
 mod bench_scale;
@@ -37,11 +37,12 @@ mod prelude {
     pub(crate) use std::io::Write;
     pub(crate) use std::path::PathBuf;
 
+    pub(crate) use crate::core::highway::TrafficModel;
+    pub(crate) use crate::core::style::{Policy, Style};
+    pub(crate) use crate::learn::LearnerRef;
+    pub(crate) use crate::policy::TabularPolicy;
     pub(crate) use anyhow::{Context, Result, bail};
     pub(crate) use clap::{ArgAction, Args};
-    pub(crate) use hwirl::core::highway::TrafficModel;
-    pub(crate) use hwirl::core::style::{Policy, Style};
-    pub(crate) use hwirl::{LearnerRef, TabularPolicy};
 
     pub(crate) use hwirl_cli::{parse_probability, parse_rate, parse_style};
 
@@ -286,7 +287,7 @@ pub(crate) enum Command {
 /// Parse the arguments, run the command, and turn the outcome into an exit code (usage
 /// errors one line with status 2, other errors one line with status 1, a closed pipe
 /// success).
-pub(crate) fn main() -> ExitCode {
+pub fn main() -> ExitCode {
     hwirl_cli::run_main(Cli::try_parse, run)
 }
 
@@ -316,7 +317,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
     }
 }
 
-/// Write a report's files into `dir` as a set ([`hwirl::OutputSet`]: all of them or
+/// Write a report's files into `dir` as a set ([`crate::io::output_set::OutputSet`]: all of them or
 /// none, `last` moved in after the others), then print its text and which files went
 /// where.
 pub(crate) fn write_report(
@@ -327,7 +328,7 @@ pub(crate) fn write_report(
     write: impl FnOnce(&std::path::Path) -> io::Result<()>,
 ) -> anyhow::Result<()> {
     use anyhow::Context as _;
-    let set = hwirl::OutputSet::begin(dir, &[])?;
+    let set = crate::io::output_set::OutputSet::begin(dir, &[])?;
     write(set.dir()).with_context(|| format!("cannot write into {}", dir.display()))?;
     set.commit(&[])?;
     write!(out, "{text}")?;
@@ -336,8 +337,8 @@ pub(crate) fn write_report(
 }
 
 /// A learner of the registry by name (`--learner`).
-pub(crate) fn parse_learner(s: &str) -> Result<hwirl::LearnerRef, String> {
-    hwirl::parse_learner(s).map(hwirl::LearnerRef)
+pub(crate) fn parse_learner(s: &str) -> Result<crate::learn::LearnerRef, String> {
+    crate::learn::parse_learner(s).map(crate::learn::LearnerRef)
 }
 
 /// A progress bar on standard error when it is a terminal, else a hidden one.

@@ -1,6 +1,7 @@
 //! Driving by hand in the terminal (`hwirl play`).
 
-use hwirl::{Pace, PlayConfig, SummaryJson};
+use crate::demo::SummaryJson;
+use crate::tui::{Pace, PlayConfig};
 
 use super::prelude::*;
 
@@ -35,7 +36,7 @@ pub(crate) fn run(args: PlayArgs, out: &mut dyn Write) -> Result<()> {
         },
         traffic: TrafficModel::DEFAULT,
     };
-    let game = hwirl::play(config, args.record.as_deref())?;
+    let game = crate::tui::play(config, args.record.as_deref())?;
     let summary = SummaryJson::new("you", args.seed, game.summary());
     writeln!(out, "{}", summary.line())?;
     match &args.record {

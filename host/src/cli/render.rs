@@ -1,6 +1,7 @@
 //! Time-space strips of drives (`hwirl render`).
 
-use hwirl::{Strip, Track, render_strip};
+use crate::demo::Track;
+use crate::report::strip::{Strip, render_strip};
 
 use super::sources::SourceArgs;
 

@@ -1,6 +1,7 @@
 //! The paper's experiment (`hwirl reproduce`).
 
-use hwirl::{ReproduceConfig, reproduce, table_text};
+use crate::report::table2::table_text;
+use crate::report::{ReproduceConfig, reproduce};
 
 use super::prelude::*;
 use super::settings::{SettingsArgs, flag};
@@ -51,14 +52,14 @@ pub(crate) fn run(args: ReproduceArgs, out: &mut dyn Write) -> Result<()> {
     ])?;
     // Every output goes into a temporary folder beside --out and is moved in at the end,
     // report.json last; an existing OUT/keys/hwirl.key stays where it is and signs.
-    let set = hwirl::OutputSet::begin(
+    let set = crate::io::output_set::OutputSet::begin(
         &args.out,
         &[args.key.as_deref()]
             .into_iter()
             .flatten()
             .collect::<Vec<_>>(),
     )?;
-    let existing_key = args.out.join("keys").join(hwirl::SECRET_KEY_FILE);
+    let existing_key = args.out.join("keys").join(crate::image::SECRET_KEY_FILE);
     let key = args
         .key
         .clone()

@@ -1,6 +1,7 @@
 //! Scoring a policy file (`hwirl score`).
 
-use hwirl::{ExperimentConfig, ScoreReference, ScoreRequest, score_files};
+use crate::eval::{ScoreReference, ScoreRequest, score_files};
+use crate::experiment::ExperimentConfig;
 
 use super::prelude::*;
 

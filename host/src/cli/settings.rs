@@ -3,8 +3,8 @@
 
 use std::path::PathBuf;
 
+use crate::experiment::ExperimentConfig;
 use clap::Args;
-use hwirl::ExperimentConfig;
 
 /// The settings flags.
 #[derive(Debug, Clone, Default, Args)]
@@ -35,7 +35,7 @@ impl SettingsArgs {
             .chain(self.sets.iter().cloned())
             .chain(self.gamma.iter().map(|g| format!("gamma={g}")))
             .collect();
-        Ok(hwirl::load_config(self.config.as_deref(), &sets)?)
+        Ok(crate::config::load_config(self.config.as_deref(), &sets)?)
     }
 }
 

@@ -20,7 +20,7 @@ pub(crate) struct SolveArgs {
     /// Sup-norm tolerance on the values, relative to the reward's value scale
     /// max|r|/(1 - gamma): the values end within tolerance x max|r|/(1 - gamma) of the
     /// optimal ones, whatever the reward's units. A positive finite number.
-    #[arg(long, default_value_t = hwirl::SOLVE_TOLERANCE, conflicts_with = "absolute_tolerance", allow_hyphen_values = true)]
+    #[arg(long, default_value_t = crate::experiment::SOLVE_TOLERANCE, conflicts_with = "absolute_tolerance", allow_hyphen_values = true)]
     tolerance: f64,
     /// Sup-norm tolerance on the values in the reward's own units, instead of
     /// --tolerance's relative one. A positive finite number. Example:
@@ -30,8 +30,8 @@ pub(crate) struct SolveArgs {
     /// The method: `vi` (value iteration) or `pi` (policy iteration: each policy's values
     /// by a Krylov solve, BiCGSTAB, far fewer sweeps on slowly mixing MDPs at gamma near
     /// 1); both report the same error bound. Example: `--method pi`.
-    #[arg(long, value_name = "vi|pi", default_value_t = hwirl::SolveMethod::Vi)]
-    method: hwirl::SolveMethod,
+    #[arg(long, value_name = "vi|pi", default_value_t = crate::solve::SolveMethod::Vi)]
+    method: crate::solve::SolveMethod,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
@@ -40,14 +40,14 @@ pub(crate) struct SolveArgs {
 /// Run the command.
 pub(crate) fn run(args: SolveArgs, out: &mut dyn Write) -> Result<()> {
     let source = match &args.mdp {
-        Some(dir) => hwirl::MdpSource::Folder(dir.clone()),
-        None => hwirl::MdpSource::Highway,
+        Some(dir) => crate::experiment::MdpSource::Folder(dir.clone()),
+        None => crate::experiment::MdpSource::Highway,
     };
     let tolerance = match args.absolute_tolerance {
-        Some(t) => hwirl::SolveTolerance::Absolute(t),
-        None => hwirl::SolveTolerance::Relative(args.tolerance),
+        Some(t) => crate::experiment::SolveTolerance::Absolute(t),
+        None => crate::experiment::SolveTolerance::Relative(args.tolerance),
     };
-    let report = hwirl::solve(
+    let report = crate::experiment::solve(
         &source,
         &args.reward,
         args.gamma,

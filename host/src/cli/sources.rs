@@ -1,6 +1,6 @@
 //! The drivers of `hwirl watch` and `hwirl render`.
 
-use hwirl::{PolicySource, Track, drive_through};
+use crate::demo::{PolicySource, Track, drive_through};
 
 use super::prelude::*;
 
@@ -58,7 +58,7 @@ impl SourceArgs {
     }
 
     /// Load the drivers and drive them through their shared traffic.
-    pub(crate) fn tracks(&self) -> Result<(hwirl::Traffic, Vec<Track>)> {
+    pub(crate) fn tracks(&self) -> Result<(crate::demo::Traffic, Vec<Track>)> {
         let drivers = self
             .sources()?
             .iter()

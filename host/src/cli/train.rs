@@ -1,6 +1,6 @@
 //! Learning one style (`hwirl train`).
 
-use hwirl::{Expert, train};
+use crate::experiment::{Expert, train};
 
 use super::prelude::*;
 
@@ -48,12 +48,12 @@ pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
             trajectories: args
                 .demo
                 .iter()
-                .map(|path| hwirl::read_trajectory_csv(path))
+                .map(|path| crate::demo::read_trajectory_csv(path))
                 .collect::<Result<_, _>>()?,
             style: args.style,
         }
     };
-    let set = hwirl::OutputSet::begin(
+    let set = crate::io::output_set::OutputSet::begin(
         &args.out,
         &args.demo.iter().map(PathBuf::as_path).collect::<Vec<_>>(),
     )?;

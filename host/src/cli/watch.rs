@@ -1,6 +1,6 @@
 //! Watching drivers in the terminal (`hwirl watch`).
 
-use hwirl::Watch;
+use crate::tui::Watch;
 
 use super::sources::SourceArgs;
 
@@ -19,7 +19,7 @@ pub(crate) struct WatchArgs {
 /// Run the command.
 pub(crate) fn run(args: WatchArgs, out: &mut dyn Write) -> Result<()> {
     let (traffic, tracks) = args.sources.tracks()?;
-    let watch = hwirl::watch(Watch::new(tracks, traffic.origin), args.hz)?;
+    let watch = crate::tui::watch(Watch::new(tracks, traffic.origin), args.hz)?;
     writeln!(out, "{}", watch.summary_line())?;
     Ok(())
 }

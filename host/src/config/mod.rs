@@ -11,7 +11,8 @@
 //! a file its line.
 //!
 //! ```
-//! use hwirl::{ExperimentConfig, apply_set, config_toml, parse_config};
+//! use hwirl::experiment::ExperimentConfig;
+//! use hwirl::config::{apply_set, config_toml, parse_config};
 //!
 //! let config = parse_config("gamma = 0.99\n[traffic]\np = [0.1, 0.2, 0.3]\n", None).unwrap();
 //! assert_eq!(config.gamma, 0.99);
@@ -28,8 +29,6 @@
 //! | file | what it holds |
 //! | --- | --- |
 //! | this one | errors, the TOML text of a configuration, reading files and overrides |
-//! | `sets` | sets of named things (styles, learners) as lists of names |
-//! | `values` | the TOML forms of the traffic model and the start distribution, output options |
 //! | `keys` | which key a line of a file sets, and which line sets a key |
 //! | `set` | `--set KEY=VALUE`: values from the command line, one key changed |
 //! | `validate` | the range checks |
@@ -42,16 +41,11 @@ use crate::io::files::{read_to_string, write_bytes_atomically};
 
 mod keys;
 mod set;
-mod sets;
 mod validate;
-mod values;
 
 use keys::{key_at_line, line_of, line_of_key};
 pub use set::{apply_set, parse_value, parse_values, set_value, split_set};
-pub use sets::{NameSet, Named, StyleSet};
 pub use validate::validate;
-pub use values::OutputOptions;
-pub(crate) use values::{start, traffic};
 
 /// The name of the configuration file every run writes into its output folder.
 pub const CONFIG_FILE: &str = "config.toml";

@@ -6,7 +6,7 @@
 //! is what `hwirl drive --csv` writes and what training reads as a demonstration.
 //!
 //! ```
-//! use hwirl::{drive, DriveConfig};
+//! use hwirl::demo::{drive, DriveConfig};
 //! use hwirl::core::style::Style;
 //!
 //! let run = drive(&Style::MN, &DriveConfig { steps: 1200, seed: 7, ..DriveConfig::default() });
@@ -101,7 +101,7 @@ pub fn drive_steps<P: Policy + ?Sized, E>(
     let mut sim = Simulator::with_start(config.traffic, config.start, config.seed);
     // The driver noise has its own stream, apart from the traffic's random numbers, so a
     // noisy and an exact drive see the same traffic.
-    let noise_seed = crate::eval::seeds::driver_noise(config.seed);
+    let noise_seed = crate::seeds::driver_noise(config.seed);
     let mut noisy = Noisy::new(|s| policy.action(s), config.noise, noise_seed);
     let mut summary = DriveSummary::new();
     for t in 0..config.steps {
@@ -236,6 +236,14 @@ pub fn parse_trajectory(csv: &CsvFile) -> Result<Vec<Step>, InputError> {
         return Err(InputError::whole(csv.path(), "no steps (only a header)"));
     }
     Ok(out)
+}
+
+/// A highway trajectory as one episode of `(state, action)` indices.
+pub fn episode_of(trajectory: &[Step]) -> Vec<(usize, usize)> {
+    trajectory
+        .iter()
+        .map(|s| (usize::from(s.state.index()), usize::from(s.action.index())))
+        .collect()
 }
 
 #[cfg(test)]

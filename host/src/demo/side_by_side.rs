@@ -11,7 +11,7 @@
 //! ```
 //! use hwirl::core::highway::TrafficModel;
 //! use hwirl::core::style::Style;
-//! use hwirl::{PolicySource, drive_through};
+//! use hwirl::demo::{PolicySource, drive_through};
 //!
 //! let drivers = [Style::LM3, Style::LN].map(|s| PolicySource::Style(s).load().unwrap());
 //! let (traffic, tracks) = drive_through(&drivers, &TrafficModel::DEFAULT, 7, 1200).unwrap();

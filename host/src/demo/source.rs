@@ -10,7 +10,7 @@
 //!
 //! ```
 //! use hwirl::core::style::Style;
-//! use hwirl::{Driver, PolicySource};
+//! use hwirl::demo::{Driver, PolicySource};
 //!
 //! let driver = PolicySource::Style(Style::LM3).load().unwrap();
 //! assert_eq!(driver.name(), "LM3");

@@ -13,13 +13,11 @@
 //! problem was built, with the mark reset (`/proc/self/clear_refs`) before each run. On a
 //! system without `/proc` the peak is reported as 0.
 
-use std::path::Path;
 use std::time::Instant;
 
 use serde::Serialize;
 
 use crate::eval::ground_truth::{GenerateError, SlipperyReward, slippery_gridworld_with};
-use crate::io::files::write_atomically;
 use crate::mdp::Mdp;
 use crate::solve::{
     PiConfig, PiStats, SolveError, SolveMethod, ViConfig, policy_iteration, solve_mdp,
@@ -284,41 +282,6 @@ impl ScaleReport {
             out.push('\n');
         }
         out
-    }
-
-    /// Write `scale.csv`, `scale.json` and (with the `plots` feature) `scale.svg` into
-    /// `dir`, each atomically.
-    ///
-    /// # Errors
-    /// The first file that cannot be written.
-    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
-        write_atomically(&dir.join("scale.csv"), |w| {
-            writeln!(w, "{SCALE_CSV_HEADER}")?;
-            for r in &self.rows {
-                writeln!(
-                    w,
-                    "{},{},{},{},{},{},{},{},{}",
-                    r.states,
-                    r.actions,
-                    r.transitions,
-                    r.method,
-                    r.gamma,
-                    r.sweeps,
-                    r.seconds,
-                    r.seconds_per_sweep,
-                    r.peak_bytes
-                )?;
-            }
-            Ok(())
-        })?;
-        let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
-        write_atomically(&dir.join("scale.json"), |w| w.write_all(json.as_bytes()))?;
-        #[cfg(feature = "plots")]
-        {
-            let svg = crate::report::figures::scale_figure(self).map_err(std::io::Error::other)?;
-            write_atomically(&dir.join("scale.svg"), |w| w.write_all(svg.as_bytes()))?;
-        }
-        Ok(())
     }
 }
 

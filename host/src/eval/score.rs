@@ -5,7 +5,9 @@
 //! ```
 //! use hwirl::core::highway::TrafficModel;
 //! use hwirl::core::style::Style;
-//! use hwirl::{HighwayMdp, TabularPolicy, score, visit_weights};
+//! use hwirl::mdp::HighwayMdp;
+//! use hwirl::policy::TabularPolicy;
+//! use hwirl::eval::{score, visit_weights};
 //!
 //! let mdp = HighwayMdp::new(TrafficModel::DEFAULT);
 //! let weights = visit_weights(&mdp, Style::LN, 0.99);
@@ -22,10 +24,10 @@ use serde::Serialize;
 
 use std::path::{Path, PathBuf};
 
+use crate::demo::drive::episode_of;
 use crate::demo::drive::{DriveConfig, drive_steps, parse_trajectory};
-use crate::experiment::episode_of;
+use crate::folder::read_demonstrations;
 use crate::io::files::{CsvFile, InputError};
-use crate::io::mdp_folder::read_demonstrations;
 use crate::mdp::HighwayMdp;
 use crate::policy::TabularPolicy;
 use crate::solve::{OccupancyConfig, PolicyRef, empirical_zeta, occupancy};

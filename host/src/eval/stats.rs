@@ -8,7 +8,7 @@ use serde::Serialize;
 /// for none.
 ///
 /// ```
-/// use hwirl::Stat;
+/// use hwirl::eval::Stat;
 /// let s = Stat::of(&[1.0, 2.0, 3.0]);
 /// assert_eq!((s.n, s.mean, s.sd), (3, 2.0, Some(1.0)));
 /// assert_eq!(Stat::of(&[4.0]).sd, None);

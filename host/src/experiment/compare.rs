@@ -4,8 +4,8 @@
 //! For each seed the experiment of [`crate::experiment`] is set up exactly as
 //! `hwirl reproduce` does it: the 19 demonstrations of that seed, the PCA basis of the
 //! 17 non-test styles (LM3 and RM3 held out), each style's exact visit weights and the
-//! named seed streams of [`crate::eval::seeds`]. Then every chosen learner of the registry
-//! ([`crate::learn::registry`]) learns every style; a learner that uses the features runs
+//! named seed streams of [`crate::seeds`]. Then every chosen learner of the registry
+//! (`crate::learn::registry`) learns every style; a learner that uses the features runs
 //! twice, without and with the importance rating (`projection-original`,
 //! `projection-modified`, ...), behaviour cloning once (`bc`).
 //!
@@ -111,7 +111,7 @@ impl CompareSettings {
     }
 }
 
-/// Number of progress ticks of [`crate::compare`] with `config`: one per (seed, style,
+/// Number of progress ticks of [`crate::report::compare`] with `config`: one per (seed, style,
 /// entry).
 pub fn progress_total(config: &ExperimentConfig) -> u64 {
     config.seeds as u64 * (Style::ALL.len() * config.compare.entries().len()) as u64

@@ -3,10 +3,23 @@
 //! rating, and policy similarity against each style's own rule.
 //!
 //! For a seed `s`, style `i` (in Table 1 order) is demonstrated by one 1200-step drive of
-//! its rule policy with traffic seed [`crate::eval::seeds::demonstration`]`(s, i)`; its zeta is the discounted, normalized
+//! its rule policy with traffic seed [`crate::seeds::demonstration`]`(s, i)`; its zeta is the discounted, normalized
 //! visit frequency of that drive ([`crate::solve::empirical_zeta`]). LM3 and RM3 are held
 //! out of the PCA, as in the paper, but are learned and scored like the others, with
 //! their `mu_E` projected onto the 17-style basis.
+//!
+//! ```no_run
+//! use hwirl::ExperimentConfig;
+//! use hwirl::experiment::{basis, demonstrations};
+//!
+//! // The 19 demonstrations of seed 1 and the PCA basis of the 17 training styles.
+//! let config = ExperimentConfig::default();
+//! let demos = demonstrations(&config);
+//! let pca = basis(&demos, &config.pca, config.test_styles)?;
+//! assert_eq!(demos.len(), 19);
+//! println!("d = {}", pca.d());
+//! # Ok::<(), hwirl::features::PcaError>(())
+//! ```
 
 //!
 //! | module | what it holds |
@@ -14,22 +27,35 @@
 //! | this one | the experiment's configuration, its demonstrations and basis, one seed run |
 //! | [`compare`] | `hwirl compare`'s runs: every learner on the same seeds |
 //! | [`train`] | `hwirl train`: one style (or a recording), on the experiment's basis |
-//! | [`generic`] | `hwirl solve` and `hwirl irl` on MDP folders |
+//! | `generic` | `hwirl solve` and `hwirl irl` on MDP folders |
 
-pub(crate) mod compare;
-pub(crate) mod generic;
-pub(crate) mod train;
+pub mod compare;
+mod forms;
+mod generic;
+mod train;
+
+pub use compare::{CompareError, CompareSettings, SeedComparison, compare_seed};
+pub use forms::OutputOptions;
+pub use generic::{
+    FeatureReport, FolderFeatures, GenericError, IrlFolderConfig, IrlInputs, IrlReport, MdpSource,
+    SOLVE_MAX_SWEEPS, SOLVE_TOLERANCE, SolveReport, SolveTolerance, export_highway, irl_folder,
+    solve,
+};
+pub use train::{
+    Expert, ExportRequest, TrainError, TrainReport, Trained, demonstration_of, export_line,
+    mean_zeta, projection_data, train,
+};
 
 use hwirl_core::highway::{ACTIONS, PAIRS, TrafficModel};
 use hwirl_core::style::Style;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{OutputOptions, StyleSet};
-use crate::demo::drive::{DriveConfig, Step, drive};
+use crate::demo::drive::{DriveConfig, Step, drive, episode_of};
 use crate::eval::score::{Similarity, evaluate, score, visit_weights};
-use crate::eval::seeds;
-use crate::experiment::compare::CompareSettings;
+use crate::names::StyleSet;
+use crate::seeds;
+
 use crate::features::map::FeatureMap;
 use crate::features::pca::{Pca, PcaError, PcaParams};
 use crate::learn::bc::highway_index_distance;
@@ -49,7 +75,7 @@ use hwirl_core::start::StartModel;
 #[serde(deny_unknown_fields, default)]
 pub struct ExperimentConfig {
     /// Master seed: demonstrations, initial policies and evaluation drives derive from it
-    /// ([`crate::eval::seeds`]). A run over several seeds starts at this one.
+    /// ([`crate::seeds`]). A run over several seeds starts at this one.
     pub seed: u64,
     /// Number of seeds a command runs: `seed, seed + 1, ..., seed + seeds - 1` (one run of
     /// [`run_seed`] is always the one seed `seed`). Default 1.
@@ -74,12 +100,12 @@ pub struct ExperimentConfig {
     /// The learner (default: the projection method, the paper's).
     pub learner: LearnerRef,
     /// The traffic model: `p` (arrival) and `v` (closing) per road lane 1, 2, 3.
-    #[serde(with = "crate::config::traffic")]
+    #[serde(with = "forms::traffic")]
     pub traffic: TrafficModel,
     /// Where the MDP and every drive (demonstrations, evaluation drives) start: `lane`, one
     /// lane 0..=4 or five lane weights, and `distances`, `"stationary"` or fixed `[d1, d2,
     /// d3]`. Default: lane 2, stationary traffic ([`StartModel::DEFAULT`]).
-    #[serde(with = "crate::config::start")]
+    #[serde(with = "forms::start")]
     pub start: StartModel,
     /// PCA parameters.
     pub pca: PcaParams,
@@ -242,14 +268,6 @@ impl Demonstration {
             .map(|t| episode_of(t))
             .collect()
     }
-}
-
-/// A highway trajectory as one episode of `(state, action)` indices.
-pub fn episode_of(trajectory: &[Step]) -> Vec<(usize, usize)> {
-    trajectory
-        .iter()
-        .map(|s| (usize::from(s.state.index()), usize::from(s.action.index())))
-        .collect()
 }
 
 /// Record the demonstration of `style` and its zeta: one drive with traffic seed
@@ -537,7 +555,7 @@ mod tests {
         assert_eq!(crate::mdp::Mdp::start(&sparse), start);
         let dir = tempfile::tempdir().unwrap();
         crate::experiment::generic::export_highway(&config, &[], dir.path()).unwrap();
-        let folder = crate::io::mdp_folder::read_folder(dir.path()).unwrap();
+        let folder = crate::folder::read_folder(dir.path()).unwrap();
         assert_eq!(crate::mdp::Mdp::start(&folder.mdp), start);
     }
 

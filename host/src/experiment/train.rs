@@ -15,7 +15,7 @@
 //!
 //! ```no_run
 //! use hwirl::core::style::Style;
-//! use hwirl::{ExperimentConfig, Expert, train};
+//! use hwirl::experiment::{ExperimentConfig, Expert, train};
 //!
 //! let trained = train(&ExperimentConfig::default(), &Expert::Style(Style::LM3), true).unwrap();
 //! println!("similarity {:.1}%", 100.0 * trained.similarity.unwrap().similarity_all);
@@ -24,26 +24,21 @@
 use std::io;
 use std::path::{Path, PathBuf};
 
-use hwirl_core::highway::ACTIONS;
 use hwirl_core::style::Style;
 use serde::Serialize;
 
-use crate::demo::drive::Step;
+use crate::demo::drive::{Step, episode_of};
 use crate::eval::score::{Similarity, score, visit_weights};
-use crate::eval::seeds;
-use crate::experiment::{
-    ExperimentConfig, basis, demonstrate, demonstrations, episode_of, zeta_of,
-};
+use crate::experiment::{ExperimentConfig, basis, demonstrate, demonstrations, zeta_of};
 use crate::features::map::FeatureMap;
 use crate::features::pca::{Pca, PcaError};
 use crate::image::export::{
     ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, export_image, fingerprint,
 };
-use crate::io::files::write_bytes_atomically;
-use crate::io::mdp_folder::{write_policy, write_reward};
 use crate::learn::bc::highway_index_distance;
 use crate::learn::{LearnError, Learned, Problem, Trace};
 use crate::policy::TabularPolicy;
+use crate::seeds;
 use hwirl_core::image::SigningKey;
 
 /// Whom to learn from.
@@ -423,25 +418,6 @@ impl Trained {
             )
         };
         export_image(path, &input, key)
-    }
-
-    /// Write `policy.csv`, `reward.csv` (for a learner that learns a reward) and
-    /// `report.json` into `dir`.
-    pub fn write(&self, dir: &Path) -> Result<(), TrainError> {
-        let err = |path: PathBuf| move |source| TrainError::Write { path, source };
-        let policy: Vec<u8> = self.policy.actions().iter().map(|a| a.index()).collect();
-        let p = dir.join("policy.csv");
-        write_policy(&p, &policy).map_err(err(p.clone()))?;
-        if let Some(reward) = self.reward() {
-            let r = dir.join("reward.csv");
-            write_reward(&r, &reward, ACTIONS).map_err(err(r.clone()))?;
-        }
-        let j = dir.join("report.json");
-        let json = serde_json::to_string_pretty(&self.report()).unwrap_or_default();
-        write_bytes_atomically(&j, json.as_bytes()).map_err(err(j.clone()))?;
-        let c = dir.join(crate::config::CONFIG_FILE);
-        crate::config::write_config(dir, &self.config).map_err(err(c))?;
-        Ok(())
     }
 }
 

@@ -116,7 +116,7 @@ impl FeatureMap {
     }
 
     /// The paper's abstract features of any tabular MDP, from basis demonstrations: the
-    /// zeta of each basis episode ([`crate::empirical_zeta`] with `gamma`), their PCA with
+    /// zeta of each basis episode ([`crate::solve::empirical_zeta`] with `gamma`), their PCA with
     /// `params`, and its feature map ([`FeatureMap::from_pca`], with or without the
     /// importance rating). Returns the fitted PCA beside the map. This is what
     /// `reproduce` does with the 17 training styles of the highway, for episodes from
@@ -131,7 +131,7 @@ impl FeatureMap {
     /// action`); callers with untrusted episodes check them first.
     ///
     /// ```
-    /// use hwirl::{FeatureMap, PcaParams};
+    /// use hwirl::features::{FeatureMap, PcaParams};
     ///
     /// // Two states, two actions; two basis episodes that stay in different states.
     /// let basis = [vec![(0, 0), (0, 0)], vec![(1, 1), (1, 1)]];

@@ -13,7 +13,7 @@
 //! expectation is `mu = E^T (zeta - mean)`.
 //!
 //! ```
-//! use hwirl::PcaParams;
+//! use hwirl::features::PcaParams;
 //!
 //! let samples = vec![vec![1.0, 0.0, 0.0], vec![0.0, 1.0, 0.0], vec![0.0, 0.0, 1.0]];
 //! let pca = PcaParams::default().fit(&samples).unwrap();

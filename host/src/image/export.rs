@@ -10,8 +10,8 @@
 //! ```
 //! use hwirl::core::image::{SigningKey, ValidImage};
 //! use hwirl::core::style::Style;
-//! use hwirl::{ExportInput, build_image};
-//! use hwirl::TabularPolicy;
+//! use hwirl::image::{ExportInput, build_image};
+//! use hwirl::policy::TabularPolicy;
 //!
 //! let policy = TabularPolicy::from_policy(&Style::LM3);
 //! let key = SigningKey::from_bytes(&[9; 32]);

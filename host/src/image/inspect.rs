@@ -11,7 +11,7 @@
 //!
 //! ```
 //! use hwirl::core::image::{EXAMPLE_IMAGE_LEN, example_public_key, write_example_image};
-//! use hwirl::inspect;
+//! use hwirl::image::inspect;
 //!
 //! let mut buf = vec![0u8; EXAMPLE_IMAGE_LEN];
 //! write_example_image(&mut buf).unwrap();

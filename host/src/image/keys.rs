@@ -11,7 +11,7 @@
 //! the firmware; the encoding is `ed25519-dalek`'s (`pkcs8`/`spki`).
 //!
 //! ```
-//! use hwirl::{parse_public_key, public_key_hex, public_key_pem};
+//! use hwirl::image::{parse_public_key, public_key_hex, public_key_pem};
 //! use hwirl::core::image::example_public_key;
 //!
 //! let pem = public_key_pem(&example_public_key());

@@ -4,10 +4,39 @@
 //!
 //! | module | what it holds |
 //! | --- | --- |
-//! | [`keys`] | Ed25519 signing keys: generation, key files |
-//! | [`export`] | quantize, pack, sign and write policy images (`hwirl export`) |
+//! | `keys` | Ed25519 signing keys: generation, key files |
+//! | `export` | quantize, pack, sign and write policy images (`hwirl export`) |
 //! | [`inspect`] | what an image holds and whether it passes every check (`hwirl inspect`) |
+//!
+//! ```
+//! use hwirl::core::image::{EXAMPLE_SECRET_KEY, SigningKey, example_public_key};
+//! use hwirl::core::style::Style;
+//! use hwirl::image::{ExportInput, build_image, inspect};
+//! use hwirl::policy::TabularPolicy;
+//!
+//! // LN's rule as a signed image, and what `hwirl inspect` sees in it.
+//! let policy = TabularPolicy::from_policy(&Style::LN);
+//! let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+//! let image = build_image(&ExportInput::policy_only(&policy, "LN", 1), &key).unwrap();
+//! let seen = inspect(&image.bytes, Some(&example_public_key()));
+//! assert!(seen.signature_checked);
+//! assert_eq!(seen.length, image.bytes.len());
+//! ```
 
 pub(crate) mod export;
 pub(crate) mod inspect;
 pub(crate) mod keys;
+
+pub use export::{
+    ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, QuantizationFigures,
+    QuantizationReport, build_image, export_image, fingerprint,
+};
+pub use inspect::{
+    HeaderReport, Inspection, PayloadReport, ProjectionSummary, RewardSummary, SectionReport,
+    Summary, inspect,
+};
+pub use keys::{
+    KeyError, KeyPair, PUBLIC_KEY_FILE, SECRET_KEY_FILE, generate_signing_key, hex, keygen,
+    parse_hex32, parse_public_key, public_key_hex, public_key_pem, read_public_key,
+    read_signing_key, write_key_pair,
+};

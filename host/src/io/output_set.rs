@@ -54,18 +54,6 @@ pub fn refuse_input(out: &Path, inputs: &[&Path]) -> Result<(), WriteError> {
 /// A set of output files written as one: into a temporary folder beside the target
 /// folder, then moved in, with the report last, so that a failed run adds no file and
 /// replaces none.
-///
-/// ```
-/// use hwirl::OutputSet;
-///
-/// let tmp = tempfile::tempdir().unwrap();
-/// let out = tmp.path().join("out");
-/// let set = OutputSet::begin(&out, &[]).unwrap();
-/// std::fs::write(set.dir().join("policy.csv"), "state,action\n").unwrap();
-/// std::fs::write(set.dir().join("report.json"), "{}").unwrap();
-/// set.commit(&["report.json"]).unwrap();
-/// assert!(out.join("policy.csv").exists() && out.join("report.json").exists());
-/// ```
 #[derive(Debug)]
 pub struct OutputSet {
     target: PathBuf,
@@ -207,6 +195,17 @@ fn make_dirs(dir: &Path, made: &mut Vec<PathBuf>) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_set_moves_in_whole_with_the_report() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("out");
+        let set = OutputSet::begin(&out, &[]).unwrap();
+        std::fs::write(set.dir().join("policy.csv"), "state,action\n").unwrap();
+        std::fs::write(set.dir().join("report.json"), "{}").unwrap();
+        set.commit(&["report.json"]).unwrap();
+        assert!(out.join("policy.csv").exists() && out.join("report.json").exists());
+    }
     use crate::io::files::{is_secret_key, write_bytes_atomically};
 
     #[test]

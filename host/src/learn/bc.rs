@@ -15,9 +15,9 @@
 //! otherwise one of the nearest visited lane.
 //!
 //! ```
-//! use hwirl::clone_highway;
+//! use hwirl::learn::clone_highway;
 //! use hwirl::core::style::{Policy, Style};
-//! use hwirl::{drive, DriveConfig};
+//! use hwirl::demo::{drive, DriveConfig};
 //!
 //! let demo = drive(&Style::MN, &DriveConfig { steps: 1200, seed: 3, ..DriveConfig::default() });
 //! let cloned = clone_highway(&demo.trajectory).unwrap();

@@ -17,11 +17,11 @@
 //!
 //! | module | learner(s) |
 //! | --- | --- |
-//! | [`abbeel_ng`] | `projection`, `max-margin`: Abbeel and Ng (2004) |
+//! | `abbeel_ng` | `projection`, `max-margin`: Abbeel and Ng (2004) |
 //! | [`maxent`] | `maxent`: maximum causal entropy IRL (Ziebart et al., 2010) |
 //! | [`mwal`] | `mwal`: multiplicative weights apprenticeship learning (Syed and Schapire, 2007) |
-//! | [`bc`] | `bc`: behaviour cloning, the paper's "direct policy learning" |
-//! | [`registry`] | the list of learners, looked up by name |
+//! | `bc` | `bc`: behaviour cloning, the paper's "direct policy learning" |
+//! | `registry` | the list of learners, looked up by name |
 //!
 //! Adding a learner is one new file with a type that implements [`Learner`] (its own
 //! config, error and records; the error goes into [`LearnError`], the records into
@@ -30,7 +30,9 @@
 //!
 //! ```
 //! use hwirl::core::highway::{ACTIONS, PAIRS, STATES, State, TrafficModel};
-//! use hwirl::{FeatureMap, HighwayMdp, LearnSettings, Problem, learner};
+//! use hwirl::features::FeatureMap;
+//! use hwirl::mdp::HighwayMdp;
+//! use hwirl::learn::{Settings as LearnSettings, Problem, learner};
 //!
 //! let mdp = HighwayMdp::new(TrafficModel::DEFAULT);
 //! // One feature: "the ego is in lane 1".
@@ -54,14 +56,28 @@ pub(crate) mod maxent;
 pub(crate) mod mwal;
 pub(crate) mod registry;
 
+pub use abbeel_ng::{
+    Algorithm, IrlConfig, IrlError, IrlIteration, IrlResult, MaxMargin, Projection, best_response,
+    feature_expectation, irl, max_margin_step,
+};
+pub use bc::{
+    BehaviourCloning, CloneError, Cloned, ClonedHighway, LANE_WEIGHT, clone_highway, clone_policy,
+    highway_distance, highway_index_distance,
+};
+pub use maxent::{
+    MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntResult, SoftBackup, SoftReward,
+    SoftSolution, SoftViConfig, maxent, soft_policy, soft_value_iteration,
+};
+pub use mwal::{
+    Mwal, MwalConfig, MwalError, MwalIteration, MwalResult, mwal, paper_beta, regret_per_round,
+};
+pub use registry::{LEARNERS, LearnerRef, LearnerSet, learner, learner_names, parse_learner};
+
 use serde::Serialize;
 
 use std::sync::Arc;
 
 use crate::features::map::FeatureMap;
-use crate::learn::abbeel_ng::IrlConfig;
-use crate::learn::maxent::{MaxEntConfig, SoftBackup};
-use crate::learn::mwal::MwalConfig;
 
 /// What a learner learns from. Not every learner uses every part: behaviour cloning reads
 /// only the demonstrations and the state distance, the IRL methods only the MDP, the

@@ -191,7 +191,7 @@ pub struct MwalIteration {
     /// The margin `min_i` over the `2k` signed features of `+-(mu^t - mu_E)_i`, which is
     /// `-|mu^t - mu_E|_inf`.
     pub margin: f64,
-    /// `|mu^t - mu_E|_2`, for comparison with [`crate::learn::abbeel_ng`].
+    /// `|mu^t - mu_E|_2`, for comparison with `crate::learn::abbeel_ng`.
     pub distance: f64,
     /// `w^t . (mu^t - mu_E)`: the best response's payoff, at least `v*` up to the
     /// value-iteration tolerance.
@@ -613,7 +613,7 @@ mod tests {
             &expert,
             episodes,
             steps,
-            crate::eval::seeds::bench_demonstrations(seed),
+            crate::seeds::bench_demonstrations(seed),
         );
         let zeta_e = empirical_zeta(demos, na, problem.mdp.num_pairs(), problem.gamma);
         let mu_e = problem.features.expectation(&zeta_e);

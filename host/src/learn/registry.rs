@@ -6,12 +6,12 @@
 
 use serde::Serialize;
 
-use crate::config::{NameSet, Named};
 use crate::learn::Learner;
 use crate::learn::abbeel_ng::{MaxMargin, Projection};
 use crate::learn::bc::BehaviourCloning;
 use crate::learn::maxent::MaxEnt;
 use crate::learn::mwal::Mwal;
+use crate::names::{NameSet, Named};
 
 /// Every learner, in report order.
 pub static LEARNERS: &[&dyn Learner] =

@@ -25,6 +25,17 @@
 //! the same serial code whichever thread runs its block, summing its row in stored order,
 //! so the result is bit-for-bit the same for any number of threads (and the same as the
 //! straightforward q-then-max sweep; the tests check both).
+//!
+//! ```
+//! use hwirl::core::highway::{ACTIONS, STATES, TrafficModel};
+//! use hwirl::{HighwayMdp, Mdp, SparseMdp};
+//!
+//! // The factored highway and its generic sparse form are the same MDP.
+//! let highway = HighwayMdp::new(TrafficModel::DEFAULT);
+//! let sparse = SparseMdp::from_highway(&TrafficModel::DEFAULT);
+//! assert_eq!((highway.num_states(), highway.num_actions()), (STATES, ACTIONS));
+//! assert_eq!((sparse.num_states(), sparse.num_actions()), (STATES, ACTIONS));
+//! ```
 
 use hwirl_core::highway::{
     ACTIONS, D1_STRIDE, D2_STRIDE, D3_STRIDE, GRIDS, LANE_STRIDE, LANES, PerRoadLane, RoadLane,

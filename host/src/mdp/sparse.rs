@@ -28,7 +28,7 @@ const PARALLEL_ENTRIES: usize = 1 << 15;
 /// Row offsets are `u32`, so at most `u32::MAX` transitions. A transition takes 12 bytes
 /// (`u32` successor, `f64` probability), plus 4 per pair, less in the compact forms the
 /// constructors choose by themselves: a successor within `i16` of its state as that
-/// difference (2 bytes), and at most [`TABLE_SIZE`] distinct probabilities as a byte
+/// difference (2 bytes), and at most `TABLE_SIZE` distinct probabilities as a byte
 /// indexing a table of them (1 byte); a gridworld's transitions take 3 bytes. Every sweep
 /// gives the same bits in any form.
 #[derive(Debug, Clone, PartialEq)]

@@ -8,10 +8,20 @@
 //! | [`table2`] | `report.json`, `table2.csv` and the text of `hwirl reproduce` |
 //! | [`compare`] | `hwirl compare` over seeds: statistics, text, CSV, JSON and the bar chart |
 //! | [`sweep`] | `hwirl sweep`: the experiment over a grid of one or two settings, its CSV, JSON and figure |
-//! | [`sweep_figure`] | `sweep.svg`: similarity and gain against the swept value (`plots`) |
-//! | [`chart`] | the grouped bar chart as SVG (`plots`) |
-//! | [`figures`] | report figures as SVG: the paper's Fig. 2 and 3, `scale.svg` (`plots`) |
+//! | `sweep_figure` | `sweep.svg`: similarity and gain against the swept value (`plots`) |
+//! | `chart` | the grouped bar chart as SVG (`plots`) |
+//! | `figures` | report figures as SVG: the paper's Fig. 2 and 3, `scale.svg` (`plots`) |
 //! | [`strip`] | time-space strips of drives as SVG or GIF (`plots`) |
+//!
+//! ```no_run
+//! use hwirl::{ExperimentConfig, ReproduceConfig, reproduce};
+//!
+//! // `hwirl reproduce --seeds 1 --out out`: Table 2 and every file, from the library.
+//! let config = ReproduceConfig { experiment: ExperimentConfig::default(), out: "out".into(), key: None };
+//! let report = reproduce(&config, &|| {})?;
+//! print!("{}", hwirl::report::table_text(&report));
+//! # Ok::<(), hwirl::report::ReproduceError>(())
+//! ```
 
 #[cfg(feature = "plots")]
 pub(crate) mod chart;
@@ -19,9 +29,15 @@ pub(crate) mod compare;
 #[cfg(feature = "plots")]
 pub(crate) mod figures;
 pub(crate) mod reproduce;
+mod scale;
 #[cfg(feature = "plots")]
-pub(crate) mod strip;
-pub(crate) mod sweep;
+pub mod strip;
+pub mod sweep;
 #[cfg(feature = "plots")]
 pub(crate) mod sweep_figure;
-pub(crate) mod table2;
+pub mod table2;
+mod train;
+
+pub use compare::{CompareReport, LearnerStats, ScoreStats, StyleStats, compare};
+pub use reproduce::{ReproduceConfig, ReproduceError, reproduce};
+pub use table2::{PAPER_D, PAPER_MEAN, table_csv, table_text};

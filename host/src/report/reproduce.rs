@@ -161,7 +161,7 @@ fn export_images(
                     ),
                 })?;
             let reward = features.reward(w);
-            let projection = crate::experiment::train::projection_data(
+            let projection = crate::experiment::projection_data(
                 &first.pca,
                 features,
                 &learned.mu_e,
@@ -285,7 +285,7 @@ fn write_outputs(
 #[cfg(feature = "plots")]
 fn write_strips(dir: &Path, first: &SeedResult) -> Result<(), ReproduceError> {
     use crate::demo::drive::drive;
-    use crate::eval::seeds;
+    use crate::seeds;
 
     for (i, (s, demo)) in first.styles.iter().zip(&first.demos).enumerate() {
         let name = s.style.name();

@@ -11,8 +11,8 @@
 //!
 //! ```
 //! use hwirl::core::style::Style;
-//! use hwirl::{drive, DriveConfig};
-//! use hwirl::{strip_svg, Strip};
+//! use hwirl::demo::{drive, DriveConfig};
+//! use hwirl::report::strip::{strip_svg, Strip};
 //!
 //! let run = drive(&Style::LM3, &DriveConfig { steps: 600, seed: 7, ..DriveConfig::default() });
 //! let svg = strip_svg(Strip::new("LM3", &run.trajectory), None).unwrap();

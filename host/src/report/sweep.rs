@@ -9,7 +9,7 @@
 //! modified, over all states and visit-weighted) as mean ± sd over seeds, the gain
 //! (modified minus original, per seed) and the tests of "modified beats original" of
 //! [`crate::report::table2`]; `sweep.csv`, `sweep.json` and `sweep.svg`
-//! ([`crate::report::sweep_figure`]) are written atomically.
+//! (`crate::report::sweep_figure`) are written atomically.
 
 use std::fmt::Write as _;
 use std::path::Path;

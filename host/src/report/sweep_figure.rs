@@ -316,8 +316,8 @@ fn first_label(report: &SweepReport, i: usize) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::StyleSet;
     use crate::experiment::ExperimentConfig;
+    use crate::names::StyleSet;
     use crate::report::sweep::Axis;
     use crate::report::table2::{PAPER_D, PAPER_MEAN, SimilarityStats, Variants};
 

@@ -1,6 +1,6 @@
 //! The report of `hwirl reproduce`: the paper's Table 2 beside hwirl's, the tests of
 //! "modified beats original", `report.json` and `table2.csv` (the paper's Fig. 2 and 3
-//! are drawn by [`crate::report::figures`]).
+//! are drawn by `crate::report::figures`).
 //!
 //! Two similarity measures are reported, and named everywhere:
 //!

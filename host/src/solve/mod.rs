@@ -32,6 +32,22 @@
 //! one piece; the result is accurate to [`OccupancyConfig::tolerance`] in the L1 norm.
 //! The expert's zeta from a trajectory uses the same normalization over its finite length
 //! (see [`empirical_zeta`]).
+//!
+//! ```
+//! use hwirl::core::highway::{ACTIONS, PAIRS, TrafficModel};
+//! use hwirl::mdp::{HighwayMdp, Reward};
+//! use hwirl::solve::{SolveMethod, ViConfig, solve_mdp};
+//!
+//! // A reward of 1 for being in lane 2: the optimal values are 1 / (1 - gamma) there.
+//! let mdp = HighwayMdp::new(TrafficModel::DEFAULT);
+//! let r: Vec<f64> = (0..PAIRS).map(|p| f64::from(u8::from(p % ACTIONS == 2))).collect();
+//! let config = ViConfig { gamma: 0.9, tolerance: 1e-6, max_sweeps: 10_000 };
+//! let solution = solve_mdp(&mdp, &Reward::new(r, ACTIONS), SolveMethod::Vi, &config, None)?;
+//! assert!(solution.converged);
+//! assert!(solution.policy.iter().all(|&a| a == 2));
+//! assert!((solution.values[2000] - 10.0).abs() <= solution.error_bound + 1e-12);
+//! # Ok::<(), hwirl::solve::SolveError>(())
+//! ```
 
 use std::fmt;
 use std::str::FromStr;

@@ -16,7 +16,7 @@
 //!
 //! ```
 //! use hwirl::core::highway::Lane;
-//! use hwirl::{Game, Input, Key, Pace, PlayConfig};
+//! use hwirl::tui::{Game, Input, Key, Pace, PlayConfig};
 //!
 //! let mut game = Game::new(PlayConfig { steps: 3, seed: 3, pace: Pace::StepOnKey, ..PlayConfig::default() });
 //! assert_eq!(game.state().lane(), Lane::Middle); // every drive starts in lane 2

@@ -7,17 +7,6 @@
 //! own lane (a collision). [`draw_play`] and [`draw_watch`] lay panes and a status line out
 //! for `hwirl play` and `hwirl watch`; they only read the state machines, so tests draw
 //! them on ratatui's `TestBackend` and look at the cells.
-//!
-//! ```
-//! use hwirl::{Game, PlayConfig};
-//! use ratatui::{Terminal, backend::TestBackend};
-//!
-//! let mut terminal = Terminal::new(TestBackend::new(80, 16)).unwrap();
-//! let game = Game::new(PlayConfig::default());
-//! terminal.draw(|f| hwirl::draw_play(f, &game)).unwrap();
-//! let text: String = terminal.backend().buffer().content().iter().map(|c| c.symbol()).collect();
-//! assert!(text.contains("/^\\") && text.contains("tick 0/1200"));
-//! ```
 
 use hwirl_core::highway::{ARRIVAL, Lane, RoadLane, State};
 use ratatui::Frame;
@@ -72,13 +61,13 @@ impl RoadPane<'_> {
     /// that are not a terminal (the Python environment's `render_mode="ansi"`).
     ///
     /// ```
-    /// use hwirl::RoadPane;
+    /// use hwirl::tui::RoadPane;
     /// use hwirl::core::highway::{Lane, State};
     ///
     /// let state = State::new(Lane::Middle, [8, 9, 0]).unwrap();
     /// let text = RoadPane { state, title: "LN", note: "0 collisions".into() }.text();
     /// assert!(text.lines().any(|l| l.contains("/^\\")));
-    /// assert_eq!(text.lines().count(), usize::from(hwirl::PANE_HEIGHT));
+    /// assert_eq!(text.lines().count(), usize::from(hwirl::tui::PANE_HEIGHT));
     /// ```
     pub fn text(self) -> String {
         let mut buf = Buffer::empty(Rect::new(0, 0, PANE_WIDTH, PANE_HEIGHT));
@@ -252,6 +241,23 @@ pub fn draw_watch(frame: &mut Frame, watch: &Watch) {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+
+    #[test]
+    fn the_play_view_draws_the_ego_and_the_tick() {
+        use ratatui::{Terminal, backend::TestBackend};
+
+        let mut terminal = Terminal::new(TestBackend::new(80, 16)).unwrap();
+        let game = Game::new(PlayConfig::default());
+        terminal.draw(|f| draw_play(f, &game)).unwrap();
+        let text: String = terminal
+            .backend()
+            .buffer()
+            .content()
+            .iter()
+            .map(|c| c.symbol())
+            .collect();
+        assert!(text.contains("/^\\") && text.contains("tick 0/1200"));
+    }
     use crate::demo::side_by_side::drive_through;
     use crate::demo::source::PolicySource;
     use crate::tui::play::{Input, Key, PlayConfig};

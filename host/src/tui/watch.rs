@@ -20,7 +20,7 @@ pub struct Watch {
 
 impl Watch {
     /// A player at frame 0. All tracks must be drives through one traffic (as
-    /// [`drive_through`] returns them); the shortest one sets the last frame.
+    /// [`crate::demo::drive_through`] returns them); the shortest one sets the last frame.
     pub fn new(tracks: Vec<Track>, origin: TrafficOrigin) -> Watch {
         Watch {
             tracks,

@@ -9,11 +9,11 @@ use serde::Serialize;
 use super::{
     BenchProblem, GenerateError, GridworldParams, ObjectworldParams, gridworld, objectworld,
 };
-use crate::eval::seeds;
 use crate::eval::stats::Stat;
 use crate::learn::registry::{LEARNERS, LearnerRef};
 use crate::learn::{LearnError, Problem, Settings};
 use crate::mdp::Mdp;
+use crate::seeds;
 use crate::solve::{PolicyRef, empirical_zeta};
 
 /// Why a benchmark run failed.
@@ -62,7 +62,7 @@ pub struct BenchConfig {
 }
 
 impl BenchConfig {
-    /// Number of progress ticks of [`bench`]: one per (seed, problem).
+    /// Number of progress ticks of [`bench()`]: one per (seed, problem).
     pub fn progress_total(&self) -> u64 {
         2 * self.seeds
     }

@@ -17,8 +17,8 @@
 //! `gamma` a sweep (the case policy iteration is made for).
 //!
 //! ```
-//! let grid = hwirl::slippery_gridworld(256, 0.3, 7).unwrap();
-//! use hwirl::Mdp;
+//! let grid = hwirl::eval::slippery_gridworld(256, 0.3, 7).unwrap();
+//! use hwirl::mdp::Mdp;
 //! assert_eq!((grid.mdp.num_states(), grid.mdp.num_actions()), (65_536, 4));
 //! ```
 

@@ -11,19 +11,19 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use crate::eval::seeds;
 use crate::experiment::{ExperimentConfig, demonstrate};
 use crate::features::map::FeatureMap;
 use crate::features::pca::{PcaError, PcaParams};
-use crate::io::files::{CsvFile, InputError, write_bytes_atomically};
-use crate::io::mdp_folder::{
+use crate::folder::{
     read_demonstrations, read_folder, read_reward, write_demonstrations, write_episode_names,
     write_highway, write_policy, write_reward, write_values,
 };
+use crate::io::files::{CsvFile, InputError, write_bytes_atomically};
 use crate::io::output_set::{OutputSet, WriteError};
 use crate::learn::registry::LearnerRef;
 use crate::learn::{LearnError, Problem, Settings, Trace};
 use crate::mdp::{HighwayMdp, Mdp, Reward};
+use crate::seeds;
 use crate::solve::{
     PiConfig, PiStats, SolveError, SolveMethod, ViConfig, empirical_zeta, policy_iteration,
     solve_mdp,

@@ -93,7 +93,7 @@ impl Op {
         }
     }
 
-    /// Append the bytes [`Op::read`] reads back as this.
+    /// Append the bytes `Op::read` reads back as this.
     pub fn write(&self, out: &mut Vec<u8>) {
         let code = |c: u8, w: &Which| c | if *w == Which::Old { 0x80 } else { 0 };
         match self {

@@ -1,6 +1,16 @@
 //! Sets of named things in a configuration (the test styles, the learners `compare`
 //! runs): one bit per member of a fixed list, written as a list of names (`["LM3", "RM3"]`;
 //! in `--set`, `LM3,RM3`) and iterated in the list's order.
+//!
+//! ```
+//! use hwirl::core::style::Style;
+//! use hwirl::names::StyleSet;
+//!
+//! // The paper's test styles, in Table 1 order, as a configuration writes them.
+//! let set = StyleSet::paper();
+//! assert_eq!(set.members().collect::<Vec<_>>(), [Style::LM3, Style::RM3]);
+//! assert!(set.contains(Style::LM3) && !set.contains(Style::LN));
+//! ```
 
 use std::fmt;
 use std::marker::PhantomData;

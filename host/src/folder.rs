@@ -14,6 +14,19 @@
 //! state or a next state) and the number of actions one more than the largest action.
 //! Every malformed input is refused with an [`InputError`] naming the file, the line and
 //! what is wrong.
+//!
+//! ```
+//! use hwirl::Mdp;
+//! use hwirl::core::highway::TrafficModel;
+//! use hwirl::core::start::StartModel;
+//! use hwirl::folder::{read_folder, write_highway};
+//!
+//! // The highway written in the format and read back as a generic sparse MDP.
+//! let dir = tempfile::tempdir().unwrap();
+//! write_highway(dir.path(), &TrafficModel::DEFAULT, &StartModel::DEFAULT).unwrap();
+//! let folder = read_folder(dir.path()).unwrap();
+//! assert_eq!((folder.mdp.num_states(), folder.mdp.num_actions()), (5000, 5));
+//! ```
 
 use std::io;
 use std::path::Path;
@@ -24,7 +37,8 @@ use hwirl_core::start::StartModel;
 use crate::features::map::FeatureMap;
 pub use crate::io::budget::MAX_STATES;
 use crate::io::budget::{MAX_EPISODES, MAX_PAIR_FEATURES};
-use crate::io::files::{CsvFile, InputError, write_atomically};
+pub use crate::io::files::CsvFile;
+use crate::io::files::{InputError, write_atomically};
 use crate::mdp::{Mdp, SUM_TOLERANCE, SparseMdp};
 
 /// An MDP read from a folder, with its features if the folder has them.
