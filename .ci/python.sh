@@ -11,7 +11,9 @@ target=$(realpath -m "${CARGO_TARGET_DIR:-target}")
 
 step "python bindings: format and clippy (warnings are errors)"
 cargo fmt --manifest-path host/python/Cargo.toml --check
-cargo clippy --manifest-path host/python/Cargo.toml -- -D warnings
+# --locked: a stale host/python/Cargo.lock fails, not rewritten (so does the pip build
+# below: pyproject.toml's [tool.maturin] sets `locked = true`).
+cargo clippy --locked --manifest-path host/python/Cargo.toml -- -D warnings
 
 step "the hwirl binary the tests compare against (hwirl reproduce)"
 cargo build --release -p hwirl
