@@ -126,13 +126,26 @@ pub(crate) fn refuse_secret_key(path: &Path) -> io::Result<()> {
 }
 
 /// Read a whole file of at most `limit` bytes, naming it in the error. The file is
-/// checked before it is read: a folder, a FIFO or a device (`/dev/zero`) is refused
-/// without opening it, and so is a file larger than `limit`; a file that grows while it is
-/// read is cut off at `limit + 1` bytes and refused.
+/// opened first and then checked through the open handle, so the file checked is the file
+/// read (a path swapped between a check and an open cannot slip a FIFO or a larger file
+/// in): a folder, a FIFO or a device (`/dev/zero`) is refused without reading from it, and
+/// so is a file larger than `limit`; a file that grows while it is read is cut off at
+/// `limit + 1` bytes and refused.
 pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, InputError> {
     use std::io::Read;
-    let meta = std::fs::metadata(path)
-        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
+    let cannot = |e: io::Error| InputError::whole(path, format!("cannot read: {}", e));
+    let file = open_to_read(path).map_err(|e| match std::fs::metadata(path) {
+        // A socket cannot be opened at all: say what it is.
+        Ok(meta) if !meta.is_file() && !meta.is_dir() => InputError::whole(
+            path,
+            format!(
+                "cannot read: {}, not a regular file",
+                kind_of_special(&meta)
+            ),
+        ),
+        _ => cannot(e),
+    })?;
+    let meta = file.metadata().map_err(cannot)?;
     if !meta.is_file() {
         let what = if meta.is_dir() {
             "a folder"
@@ -153,16 +166,27 @@ pub fn read_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, InputError> {
     if meta.len() > limit {
         return Err(too_big(meta.len()));
     }
-    let file = std::fs::File::open(path)
-        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
     let mut bytes = Vec::with_capacity(usize::try_from(meta.len()).unwrap_or(0));
     file.take(limit.saturating_add(1))
         .read_to_end(&mut bytes)
-        .map_err(|e| InputError::whole(path, format!("cannot read: {}", e)))?;
+        .map_err(cannot)?;
     if bytes.len() as u64 > limit {
         return Err(too_big(bytes.len() as u64));
     }
     Ok(bytes)
+}
+
+/// Open `path` for reading without blocking on it: a FIFO with no writer would block a
+/// plain open until one comes (`O_NONBLOCK`, which changes nothing for a regular file).
+fn open_to_read(path: &Path) -> io::Result<std::fs::File> {
+    let mut options = std::fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(rustix::fs::OFlags::NONBLOCK.bits() as i32);
+    }
+    options.open(path)
 }
 
 /// What a special file is, for a message.
@@ -288,6 +312,68 @@ mod tests {
         std::fs::write(&p, b"a\nb\xff\n").unwrap();
         let e = read_text(&p, 100).unwrap_err().to_string();
         assert!(e.contains(":2: not UTF-8 text"), "{e}");
+    }
+
+    /// Regression: `read_bounded` checked the path's metadata and then opened the path, so
+    /// a FIFO renamed over a checked regular file blocked the open forever (no writer).
+    /// Now the handle is opened (without blocking) and checked.
+    #[cfg(unix)]
+    #[test]
+    fn a_fifo_swapped_in_after_the_check_is_refused_not_waited_on() {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        use std::sync::{Arc, mpsc};
+        use std::time::Duration;
+        let dir = tempfile::tempdir().unwrap();
+        let (fifo, plain) = (dir.path().join("fifo"), dir.path().join("plain"));
+        let target = dir.path().join("input.csv");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        assert!(made.unwrap().success(), "mkfifo");
+        std::fs::write(&plain, "x").unwrap();
+        std::fs::hard_link(&plain, &target).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let swapper = {
+            let (stop, dir) = (stop.clone(), dir.path().to_path_buf());
+            let target = target.clone();
+            std::thread::spawn(move || {
+                let tmp = dir.join("tmp");
+                while !stop.load(Ordering::Relaxed) {
+                    for source in [&fifo, &plain] {
+                        std::fs::hard_link(source, &tmp).unwrap();
+                        std::fs::rename(&tmp, &target).unwrap();
+                    }
+                }
+            })
+        };
+        let (send, results) = mpsc::channel();
+        let reader_stop = stop.clone();
+        std::thread::spawn(move || {
+            while !reader_stop.load(Ordering::Relaxed) {
+                if send.send(read_bounded(&target, 4)).is_err() {
+                    break;
+                }
+            }
+        });
+        let (mut files, mut fifos) = (0, 0);
+        for _ in 0..20_000 {
+            match results.recv_timeout(Duration::from_secs(2)) {
+                Ok(Ok(bytes)) => {
+                    assert_eq!(bytes, b"x");
+                    files += 1;
+                }
+                Ok(Err(e)) => {
+                    let e = e.to_string();
+                    assert!(
+                        e.ends_with("cannot read: a FIFO, not a regular file"),
+                        "{e}"
+                    );
+                    fifos += 1;
+                }
+                Err(_) => panic!("read_bounded blocked on a FIFO swapped in after its check"),
+            }
+        }
+        stop.store(true, Ordering::Relaxed);
+        swapper.join().unwrap();
+        assert!(files > 0 && fifos > 0, "{files} files, {fifos} FIFOs read");
     }
 
     #[test]
