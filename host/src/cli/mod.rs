@@ -337,7 +337,7 @@ pub(crate) fn write_report(
 
 /// A learner of the registry by name (`--learner`).
 pub(crate) fn parse_learner(s: &str) -> Result<hwirl::LearnerRef, String> {
-    hwirl::parse_learner(s).map(hwirl::LearnerRef)
+    <hwirl::LearnerRef as hwirl::Named>::from_name(s)
 }
 
 /// A progress bar on standard error when it is a terminal, else a hidden one.

@@ -49,6 +49,7 @@ mod values;
 use keys::{key_at_line, line_of, line_of_key};
 pub use set::{apply_set, parse_value, parse_values, set_value, split_set};
 pub use sets::{NameSet, Named, StyleSet};
+pub(crate) use sets::sealed;
 pub use validate::validate;
 pub use values::OutputOptions;
 pub(crate) use values::{start, traffic};

@@ -10,7 +10,29 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// A member of a fixed, ordered list of at most 32 that configurations name: a style of
 /// Table 1, a learner of the registry.
-pub trait Named: Copy + PartialEq + 'static {
+///
+/// The trait is sealed (implemented only by [`Style`] and [`crate::LearnerRef`], whose
+/// values are all listed), so a [`NameSet`] can hold every value of its member type:
+/// a value outside the list cannot exist, and so cannot silently take another
+/// member's bit.
+///
+/// ```compile_fail
+/// // Not implementable outside hwirl: a type whose `all` leaves values out cannot be one.
+/// #[derive(Clone, Copy, PartialEq)]
+/// struct Mine;
+/// impl hwirl::Named for Mine {
+///     fn all() -> impl Iterator<Item = Mine> {
+///         std::iter::empty()
+///     }
+///     fn name(self) -> &'static str {
+///         "mine"
+///     }
+///     fn from_name(_: &str) -> Result<Mine, String> {
+///         Ok(Mine)
+///     }
+/// }
+/// ```
+pub trait Named: sealed::Sealed + Copy + PartialEq + 'static {
     /// Every member, in list order.
     fn all() -> impl Iterator<Item = Self>;
     /// Its name in configurations.
@@ -22,6 +44,14 @@ pub trait Named: Copy + PartialEq + 'static {
     /// The message.
     fn from_name(name: &str) -> Result<Self, String>;
 }
+
+/// The seal of [`Named`]: only hwirl's fully listed types implement it.
+pub(crate) mod sealed {
+    /// Implemented by the types whose every value [`super::Named::all`] lists.
+    pub trait Sealed {}
+}
+
+impl sealed::Sealed for Style {}
 
 /// A set of members of a [`Named`] list.
 pub struct NameSet<T>(u32, PhantomData<T>);
@@ -35,8 +65,11 @@ impl<T: Named> NameSet<T> {
         T::all().collect()
     }
 
+    /// The bit of `member`: its place in [`Named::all`]. Every value of a `Named` type is
+    /// listed (the trait is sealed), so every value has its own bit; were one ever not
+    /// listed, it would have none (it is in no set), never another member's.
     fn bit(member: T) -> u32 {
-        1 << T::all().position(|m| m == member).unwrap_or(0)
+        T::all().position(|m| m == member).map_or(0, |i| 1 << i)
     }
 
     /// Whether `member` is in the set.

@@ -42,9 +42,17 @@ pub fn parse_learner(name: &str) -> Result<&'static dyn Learner, String> {
     learner(name).ok_or_else(|| format!("unknown learner `{name}` (learners: {})", learner_names()))
 }
 
-/// A learner of the registry, by reference: compared and serialized by its name.
+/// A learner of the registry, by reference: compared and serialized by its name. Only the
+/// registry's learners are ones ([`LearnerSet::all`], [`Named::from_name`],
+/// [`LearnerRef::default`]), so a [`LearnerSet`] holds each by its own bit.
+///
+/// ```compile_fail
+/// // A learner outside the registry cannot become a `LearnerRef` (it would have no bit in
+/// // a `LearnerSet`).
+/// let _ = hwirl::LearnerRef(hwirl::LEARNERS[0]);
+/// ```
 #[derive(Clone, Copy)]
-pub struct LearnerRef(pub &'static dyn Learner);
+pub struct LearnerRef(pub(crate) &'static dyn Learner);
 
 impl LearnerRef {
     /// The learner.
@@ -105,6 +113,8 @@ impl Named for LearnerRef {
         parse_learner(name).map(LearnerRef)
     }
 }
+
+impl crate::config::sealed::Sealed for LearnerRef {}
 
 // One bit per learner.
 const _: () = assert!(LEARNERS.len() <= 32);
