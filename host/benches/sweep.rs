@@ -110,7 +110,7 @@ fn sweeps(c: &mut Criterion) {
         let mdp = read_folder(&dir).expect("read the folder").mdp;
         let (ns, na) = (mdp.num_states(), mdp.num_actions());
         let r = read_reward(&CsvFile::read(&dir.join("reward.csv")).unwrap(), ns, na).unwrap();
-        let r = Reward::new(r, na);
+        let r = Reward::new(r, na).expect("a reward per pair");
         let v = start_values(ns);
         let mut out = vec![0.0; ns];
 

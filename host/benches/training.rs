@@ -22,7 +22,7 @@ fn lm3_reward(config: &ExperimentConfig) -> Reward {
         .position(|&s| s == Style::LM3)
         .expect("LM3");
     let mu_e = features.expectation(&demos[i].zeta);
-    Reward::new(features.reward(&mu_e), ACTIONS)
+    Reward::new(features.reward(&mu_e), ACTIONS).expect("a reward per pair")
 }
 
 fn bellman(c: &mut Criterion) {
@@ -47,10 +47,12 @@ fn bellman(c: &mut Criterion) {
         tolerance: irl.vi_tolerance * reward.max_abs() / (1.0 - gamma),
         max_sweeps: 1_000_000,
     };
-    let sweeps = value_iteration(&factored, &reward, &vi, None).sweeps;
+    let sweeps = value_iteration(&factored, &reward, &vi, None)
+        .expect("solve")
+        .sweeps;
     println!("value iteration (LM3 reward, default tolerance): {sweeps} sweeps");
     c.bench_function("value_iteration/factored_lm3_reward", |b| {
-        b.iter(|| value_iteration(&factored, black_box(&reward), &vi, None))
+        b.iter(|| value_iteration(&factored, black_box(&reward), &vi, None).expect("solve"))
     });
 }
 

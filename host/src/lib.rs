@@ -68,9 +68,9 @@ pub use hwirl_core::simulator::DriveSummary;
 
 // Configurations.
 pub use config::{
-    CONFIG_FILE, ConfigError, NameSet, Named, Origin as ConfigOrigin, OutputOptions, StyleSet,
-    apply_set, config_toml, load_config, parse_config, parse_value, parse_values, read_config,
-    set_value, split_set, validate as validate_config, write_config,
+    CONFIG_FILE, ConfigError, ConfigTomlError, NameSet, Named, Origin as ConfigOrigin,
+    OutputOptions, StyleSet, apply_set, config_toml, load_config, parse_config, parse_value,
+    parse_values, read_config, set_value, split_set, validate as validate_config, write_config,
 };
 
 // Files.
@@ -86,7 +86,9 @@ pub use io::mdp_folder::{
 pub use io::output_set::{OutputSet, WriteError, refuse_input};
 
 // The problem and planning.
-pub use mdp::{HighwayMdp, Mdp, Reward, SUM_TOLERANCE, SparseMdp, SparseMdpError};
+pub use mdp::{
+    HighwayMdp, MAX_ACTIONS, Mdp, Reward, RewardError, SUM_TOLERANCE, SparseMdp, SparseMdpError,
+};
 pub use solve::{
     Occupancy, OccupancyConfig, PI_FORCING, PiConfig, PiSolution, PiStats, PolicyRef, SolveError,
     SolveMethod, TIE_TOLERANCE, UnknownMethod, ViConfig, ViSolution, empirical_zeta, greedy,
@@ -110,12 +112,12 @@ pub use features::pca::{Pca, PcaError, PcaParams};
 
 // Learners.
 pub use learn::abbeel_ng::{
-    Algorithm, IrlConfig, IrlError, IrlIteration, IrlResult, MaxMargin, Projection, best_response,
-    feature_expectation, irl, max_margin_step,
+    Algorithm, BEST_RESPONSE_MAX_SWEEPS, IrlConfig, IrlError, IrlIteration, IrlResult, MaxMargin,
+    OCCUPANCY_MAX_STEPS, Projection, best_response, feature_expectation, irl, max_margin_step,
 };
 pub use learn::bc::{
-    BehaviourCloning, CloneError, Cloned, ClonedHighway, LANE_WEIGHT, clone_highway, clone_policy,
-    highway_distance, highway_index_distance,
+    BehaviourCloning, CloneError, Cloned, ClonedHighway, LANE_WEIGHT, MAX_CLONE_DISTANCES,
+    clone_highway, clone_policy, highway_distance, highway_index_distance,
 };
 pub use learn::maxent::{
     MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntResult, SoftBackup, SoftReward,
@@ -129,7 +131,7 @@ pub use learn::registry::{
 };
 pub use learn::{
     Diagnostics, LearnError, Learned, Learner, Problem, ProblemMismatch, Settings as LearnSettings,
-    Trace,
+    Trace, TraceError,
 };
 
 // Scoring and statistics.

@@ -311,3 +311,77 @@ fn bench_scale_reports_each_run_as_it_ends() {
         rows[1]
     );
 }
+
+/// Regression: an MDP folder with more than 256 actions was read, and `solve` wrote a
+/// policy of wrapped `u8` actions (action 256 became 0). It is refused, naming the limit;
+/// 256 actions are solved.
+#[test]
+fn an_mdp_folder_of_more_than_256_actions_is_refused_by_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    for actions in [256, 257] {
+        let m = d.join(format!("m{actions}"));
+        std::fs::create_dir(&m).unwrap();
+        let mut t = String::from("state,action,next_state,probability\n");
+        for a in 0..actions {
+            t.push_str(&format!("0,{a},0,1\n"));
+        }
+        std::fs::write(m.join("transitions.csv"), t).unwrap();
+        std::fs::write(m.join("start.csv"), "state,probability\n0,1\n").unwrap();
+    }
+    // The best action is the last one.
+    std::fs::write(d.join("r256.csv"), "state,action,reward\n0,255,1\n").unwrap();
+    std::fs::write(d.join("r257.csv"), "state,action,reward\n0,256,1\n").unwrap();
+    ok(
+        d,
+        "solve --mdp m256 --reward r256.csv --gamma 0.9 --out o256",
+    );
+    assert_eq!(read(&d.join("o256"), "policy.csv"), "state,action\n0,255\n");
+    fails(
+        d,
+        "solve --mdp m257 --reward r257.csv --gamma 0.9 --out o257",
+        "field `action`: 256 is more than the limit of 256 actions",
+    );
+    assert!(!d.join("o257").exists());
+}
+
+/// Regression: the best responses' caps (a million sweeps, a million occupancy steps)
+/// were hard-coded and a run that hit them printed like any other. Two states that swap
+/// every step never settle at gamma 1 - 1e-7: `irl` says so and writes the count.
+#[test]
+fn irl_reports_best_responses_stopped_at_their_caps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    std::fs::create_dir(d.join("m")).unwrap();
+    std::fs::write(
+        d.join("m/transitions.csv"),
+        "state,action,next_state,probability\n0,0,1,1\n1,0,0,1\n",
+    )
+    .unwrap();
+    std::fs::write(d.join("m/start.csv"), "state,probability\n0,1\n").unwrap();
+    std::fs::write(d.join("m/features.csv"), "state,f0\n0,1\n1,0\n").unwrap();
+    std::fs::write(
+        d.join("demos.csv"),
+        "episode,t,state,action\n0,0,0,0\n0,1,1,0\n0,2,0,0\n",
+    )
+    .unwrap();
+    let out = ok(
+        d,
+        "irl --mdp m --demos demos.csv --gamma 0.9999999 --set learn.irl.max_iterations=1 --out o",
+    );
+    assert!(
+        out.contains(
+            "CAPPED: a best response stopped at 1000000 sweeps or an occupancy at 1000000 steps"
+        ),
+        "{out}"
+    );
+    assert!(
+        json(&d.join("o"), "report.json")["capped"]
+            .as_u64()
+            .unwrap()
+            >= 1
+    );
+    let out = ok(d, "irl --mdp m --demos demos.csv --gamma 0.9 --out o9");
+    assert!(!out.contains("CAPPED"), "{out}");
+    assert!(json(&d.join("o9"), "report.json").get("capped").is_none());
+}

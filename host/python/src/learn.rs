@@ -129,7 +129,8 @@ pub(crate) fn learn<'py>(
             ));
         }
     };
-    let zeta = empirical_zeta(demos.iter().map(|e| e.iter().copied()), na, pairs, gamma);
+    let zeta = empirical_zeta(demos.iter().map(|e| e.iter().copied()), na, pairs, gamma)
+        .map_err(value_error)?;
     let mu_e = map.expectation(&zeta);
     let learned = py.detach(|| {
         let mut problem = Problem::new(m, &map, &mu_e, gamma)

@@ -33,8 +33,9 @@ pub(crate) fn solve<'py>(
         tolerance,
         max_sweeps,
     };
+    let r = Reward::new(r, m.num_actions()).map_err(value_error)?;
     let sol = py
-        .detach(|| solve_mdp(m, &Reward::new(r, m.num_actions()), method, &config, None))
+        .detach(|| solve_mdp(m, &r, method, &config, None))
         .map_err(|e| value_error(e.to_string()))?;
     let report = PyDict::new(py);
     report.set_item("sweeps", sol.sweeps)?;
@@ -183,7 +184,8 @@ pub(crate) fn empirical<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     check_gamma(gamma)?;
     let demos = episodes("demos", &demos, states, actions)?;
-    Ok(empirical_zeta(demos, actions, states * actions, gamma).into_pyarray(py))
+    let zeta = empirical_zeta(demos, actions, states * actions, gamma).map_err(value_error)?;
+    Ok(zeta.into_pyarray(py))
 }
 
 pub(crate) fn dense_features(

@@ -74,9 +74,17 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
         ),
         None => format!("{} folder features", f.k),
     };
+    let capped = match report.capped {
+        0 => String::new(),
+        n => format!(
+            " ({n} CAPPED: a best response stopped at {} sweeps or an occupancy at {} steps before its tolerance)",
+            hwirl::BEST_RESPONSE_MAX_SWEEPS,
+            hwirl::OCCUPANCY_MAX_STEPS
+        ),
+    };
     writeln!(
         out,
-        "{} on {features}: {} iterations{}{t}, output policy from iteration {}; wrote {}",
+        "{} on {features}: {} iterations{}{capped}{t}, output policy from iteration {}; wrote {}",
         args.learner.name(),
         report.iterations,
         if report.converged {

@@ -18,7 +18,7 @@
 //! let config = apply_set(&config, "demo_steps=600").unwrap();
 //! assert_eq!(config.demo_steps, 600);
 //! // The whole configuration round-trips through its TOML form.
-//! assert_eq!(parse_config(&config_toml(&config), None).unwrap(), config);
+//! assert_eq!(parse_config(&config_toml(&config).unwrap(), None).unwrap(), config);
 //! // Errors name the key (and, in a file, the line).
 //! let e = parse_config("seed = 1\ngamma = 1.5\n", None).unwrap_err();
 //! assert_eq!(e.to_string(), "line 2: gamma: must be in [0, 1), got 1.5");
@@ -37,6 +37,8 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
+use serde::Serialize;
+
 use crate::experiment::ExperimentConfig;
 use crate::io::files::{read_to_string, write_bytes_atomically};
 
@@ -48,8 +50,8 @@ mod values;
 
 use keys::{key_at_line, line_of, line_of_key};
 pub use set::{apply_set, parse_value, parse_values, set_value, split_set};
-pub use sets::{NameSet, Named, StyleSet};
 pub(crate) use sets::sealed;
+pub use sets::{NameSet, Named, StyleSet};
 pub use validate::validate;
 pub use values::OutputOptions;
 pub(crate) use values::{start, traffic};
@@ -108,18 +110,32 @@ impl fmt::Display for ConfigError {
     }
 }
 
+/// A configuration that does not serialize as TOML (no setting of hwirl's is such a
+/// value today; the error keeps a future one from writing an empty `config.toml`).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("the configuration does not serialize as TOML: {0}")]
+pub struct ConfigTomlError(String);
+
 /// The complete configuration as TOML (what `config.toml` holds).
-pub fn config_toml(config: &ExperimentConfig) -> String {
-    // Every field is a number, a string, a list or a table of those: cannot fail.
-    toml::to_string(config).unwrap_or_default()
+///
+/// # Errors
+/// [`ConfigTomlError`] when a setting does not serialize as TOML.
+pub fn config_toml(config: &ExperimentConfig) -> Result<String, ConfigTomlError> {
+    to_toml(config)
+}
+
+/// `value` as TOML.
+fn to_toml<T: Serialize + ?Sized>(value: &T) -> Result<String, ConfigTomlError> {
+    toml::to_string(value).map_err(|e| ConfigTomlError(e.to_string()))
 }
 
 /// Write `config.toml` into `dir`, atomically.
 ///
 /// # Errors
-/// The write error.
+/// The write error, or a configuration that does not serialize (nothing is written).
 pub fn write_config(dir: &Path, config: &ExperimentConfig) -> std::io::Result<()> {
-    write_bytes_atomically(&dir.join(CONFIG_FILE), config_toml(config).as_bytes())
+    let text = config_toml(config).map_err(std::io::Error::other)?;
+    write_bytes_atomically(&dir.join(CONFIG_FILE), text.as_bytes())
 }
 
 /// Parse a configuration from TOML text (`file` names it in errors): missing settings keep
@@ -202,7 +218,7 @@ mod tests {
     #[test]
     fn the_defaults_round_trip_through_toml() {
         let c = ExperimentConfig::default();
-        let text = config_toml(&c);
+        let text = config_toml(&c).unwrap();
         assert_eq!(parse_config(&text, None).unwrap(), c);
         assert_eq!(parse_config("", None).unwrap(), c);
         assert!(text.contains("gamma = 0.999"), "{text}");
@@ -225,8 +241,12 @@ mod tests {
         let c = parse_config("[start]\nlane = [0, 0.5, 0.5, 0, 0]\n", None).unwrap();
         assert_eq!(c.start.lanes(), [0.0, 0.5, 0.5, 0.0, 0.0]);
         assert_eq!(c.start.distances(), StartDistances::Stationary);
-        assert!(config_toml(&c).contains("lane = [0.0, 0.5, 0.5, 0.0, 0.0]"));
-        assert_eq!(parse_config(&config_toml(&c), None).unwrap(), c);
+        assert!(
+            config_toml(&c)
+                .unwrap()
+                .contains("lane = [0.0, 0.5, 0.5, 0.0, 0.0]")
+        );
+        assert_eq!(parse_config(&config_toml(&c).unwrap(), None).unwrap(), c);
         let c = parse_config("[compare]\nlearners = [\"mwal\", \"projection\"]\n", None).unwrap();
         assert_eq!(c.compare.learners.len(), 2);
         let c = parse_config("[compare]\nlearners = \"bc\"\n", None).unwrap();
@@ -272,7 +292,7 @@ mod tests {
         assert_eq!(c.start.distances(), StartDistances::Fixed([9, 9, 9]));
         let learners: Vec<&str> = c.compare.learners.members().map(|l| l.name()).collect();
         assert_eq!(learners, ["maxent", "bc"]);
-        assert_eq!(parse_config(&config_toml(&c), None).unwrap(), c);
+        assert_eq!(parse_config(&config_toml(&c).unwrap(), None).unwrap(), c);
     }
 
     #[test]
@@ -333,5 +353,26 @@ mod tests {
             syntax.starts_with("c.toml:1:") && !syntax.contains('\n'),
             "{syntax}"
         );
+    }
+
+    /// Regression: `config_toml` turned a serialization error into an empty string, so
+    /// `config.toml` could be written empty.
+    #[test]
+    fn a_setting_that_is_not_toml_is_an_error_not_an_empty_file() {
+        #[derive(Serialize)]
+        struct NotToml {
+            list: Vec<Option<u8>>,
+        }
+        let e = to_toml(&NotToml {
+            list: vec![Some(1), None],
+        })
+        .unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("the configuration does not serialize as TOML: "),
+            "{e}"
+        );
+        let text = config_toml(&ExperimentConfig::default()).unwrap();
+        assert!(text.contains("gamma = "), "{text}");
     }
 }

@@ -217,7 +217,9 @@ fn demonstration_visits(path: &Path, gamma: f64) -> Result<Vec<f64>, InputError>
         ACTIONS,
         PAIRS,
         gamma,
-    );
+    )
+    // The episodes were read with the highway's bounds, or are highway steps.
+    .expect("demonstrations within the highway");
     Ok(zeta
         .chunks_exact(ACTIONS)
         .map(|row| row.iter().sum())

@@ -281,6 +281,7 @@ pub fn demonstrate(style: Style, config: &ExperimentConfig, traffic_seed: u64) -
             PAIRS,
             config.gamma,
         )
+        .expect("highway steps are highway pairs")
     };
     Demonstration {
         style,
@@ -293,6 +294,7 @@ pub fn demonstrate(style: Style, config: &ExperimentConfig, traffic_seed: u64) -
 /// The expert zeta of a highway trajectory.
 pub fn zeta_of(trajectory: &[Step], gamma: f64) -> Vec<f64> {
     empirical_zeta([episode_of(trajectory)], ACTIONS, PAIRS, gamma)
+        .expect("highway steps are highway pairs")
 }
 
 /// The 19 demonstrations of seed `config.seed`, in Table 1 order.

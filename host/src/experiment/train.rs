@@ -39,7 +39,7 @@ use crate::features::pca::{Pca, PcaError};
 use crate::image::export::{
     ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, export_image, fingerprint,
 };
-use crate::io::files::write_bytes_atomically;
+use crate::io::files::write_json_atomically;
 use crate::io::mdp_folder::{write_policy, write_reward};
 use crate::learn::bc::highway_index_distance;
 use crate::learn::{LearnError, Learned, Problem, Trace};
@@ -437,8 +437,7 @@ impl Trained {
             write_reward(&r, &reward, ACTIONS).map_err(err(r.clone()))?;
         }
         let j = dir.join("report.json");
-        let json = serde_json::to_string_pretty(&self.report()).unwrap_or_default();
-        write_bytes_atomically(&j, json.as_bytes()).map_err(err(j.clone()))?;
+        write_json_atomically(&j, &self.report()).map_err(err(j.clone()))?;
         let c = dir.join(crate::config::CONFIG_FILE);
         crate::config::write_config(dir, &self.config).map_err(err(c))?;
         Ok(())

@@ -124,11 +124,9 @@ impl FeatureMap {
     ///
     /// # Errors
     /// The [`PcaError`] of the fit (fewer than two episodes, identical zetas, a share out
-    /// of range).
-    ///
-    /// # Panics
-    /// If a state-action pair of an episode is not below `pairs` (`state * actions +
-    /// action`); callers with untrusted episodes check them first.
+    /// of range), or [`PcaError::Episode`] when a state-action pair of an episode is
+    /// outside the MDP (an action not below `actions`, a pair `state * actions + action`
+    /// not below `pairs`).
     ///
     /// ```
     /// use hwirl::{FeatureMap, PcaParams};
@@ -148,8 +146,12 @@ impl FeatureMap {
     ) -> Result<(FeatureMap, Pca), PcaError> {
         let samples: Vec<Vec<f64>> = basis
             .iter()
-            .map(|episode| empirical_zeta([episode.iter().copied()], actions, pairs, gamma))
-            .collect();
+            .enumerate()
+            .map(|(index, episode)| {
+                empirical_zeta([episode.iter().copied()], actions, pairs, gamma)
+                    .map_err(|error| PcaError::Episode { index, error })
+            })
+            .collect::<Result<_, _>>()?;
         let pca = params.fit(&samples)?;
         Ok((FeatureMap::from_pca(&pca, importance), pca))
     }
@@ -255,7 +257,7 @@ mod tests {
         let (map, pca) = FeatureMap::from_basis(&basis, 2, 6, 0.9, &params, true).unwrap();
         let zetas: Vec<Vec<f64>> = basis
             .iter()
-            .map(|e| empirical_zeta([e.iter().copied()], 2, 6, 0.9))
+            .map(|e| empirical_zeta([e.iter().copied()], 2, 6, 0.9).unwrap())
             .collect();
         let want = params.fit(&zetas).unwrap();
         assert_eq!(pca.eigenvalues(), want.eigenvalues());
@@ -281,6 +283,31 @@ mod tests {
         assert_eq!(
             FeatureMap::dense(1, 1, vec![f64::NAN]),
             Err(FeatureError::NotFinite(0))
+        );
+    }
+
+    /// Regression: `from_basis` was documented to panic on an episode outside the MDP.
+    #[test]
+    fn basis_episodes_outside_the_mdp_are_an_error_not_a_panic() {
+        let basis = vec![vec![(0, 0)], vec![(3, 1)]];
+        let e =
+            FeatureMap::from_basis(&basis, 2, 6, 0.9, &PcaParams::default(), false).unwrap_err();
+        assert_eq!(
+            e,
+            PcaError::Episode {
+                index: 1,
+                error: crate::solve::SolveError::Visit {
+                    state: 3,
+                    action: 1,
+                    actions: 2,
+                    pairs: 6
+                }
+            }
+        );
+        assert!(
+            e.to_string()
+                .starts_with("basis episode 1: demonstrated pair (state 3, action 1)"),
+            "{e}"
         );
     }
 }

@@ -42,7 +42,16 @@ impl Default for PcaParams {
 
 /// Why a PCA could not be fitted.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum PcaError {
+    /// A basis episode of [`crate::FeatureMap::from_basis`] visits a pair outside the MDP.
+    #[error("basis episode {index}: {error}")]
+    Episode {
+        /// The episode, 0-based.
+        index: usize,
+        /// The pair and the MDP's size.
+        error: crate::solve::SolveError,
+    },
     /// Fewer than two samples.
     #[error("PCA needs at least 2 samples, got {0}")]
     TooFewSamples(usize),

@@ -13,9 +13,10 @@
 //! | a CSV file (MDP folder files, demonstrations, policies, rewards, recordings) | [`MAX_CSV_BYTES`] | its size, before it is read |
 //! | a small text file (keys) | [`MAX_TEXT_BYTES`] | its size, before it is read |
 //! | an image file | [`hwirl_core::image::MAX_IMAGE_LEN`] | its size, before it is read |
-//! | states, actions and state-action pairs of an MDP | [`MAX_STATES`] | each index as it is parsed, the pairs before the tables |
+//! | states, actions and state-action pairs of an MDP | [`MAX_STATES`]; actions also [`crate::MAX_ACTIONS`] (256: an action is a byte) | each index as it is parsed, the pairs before the tables |
 //! | state-action pairs x features | [`MAX_PAIR_FEATURES`] | `features.csv`'s header, before the feature matrix |
 //! | episodes of a demonstrations file | [`MAX_EPISODES`] | each new episode |
+//! | behaviour cloning's nearest-visited-state search (`irl --learner bc`) | [`crate::MAX_CLONE_DISTANCES`] distances (unvisited x visited states) | before the search |
 //! | a drive, a recording or a firmware drive | [`hwirl_core::simulator::MAX_DRIVE_STEPS`] | the argument, and each recorded row |
 //!
 //! Reading a CSV file of `n` bytes holds at most about `6 n` bytes while it is parsed (the

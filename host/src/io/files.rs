@@ -93,6 +93,18 @@ where
     Ok(())
 }
 
+/// Write `value` to `path` as pretty-printed JSON, atomically: a value that does not
+/// serialize is an error and leaves `path` as it was (never an empty or partial file).
+pub(crate) fn write_json_atomically<T: serde::Serialize + ?Sized>(
+    path: &Path,
+    value: &T,
+) -> io::Result<()> {
+    write_atomically(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, value)?;
+        Ok(())
+    })
+}
+
 /// Write `bytes` to `path` atomically.
 pub fn write_bytes_atomically(path: &Path, bytes: &[u8]) -> io::Result<()> {
     write_atomically(path, |w| w.write_all(bytes))
@@ -374,6 +386,25 @@ mod tests {
         stop.store(true, Ordering::Relaxed);
         swapper.join().unwrap();
         assert!(files > 0 && fifos > 0, "{files} files, {fifos} FIFOs read");
+    }
+
+    /// Regression: train's and the generic commands' `report.json` were serialized with
+    /// `unwrap_or_default()`: a value that did not serialize wrote an empty file.
+    #[test]
+    fn json_that_does_not_serialize_is_an_error_and_writes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let old = dir.path().join("report.json");
+        std::fs::write(&old, "old").unwrap();
+        // JSON object keys must be strings.
+        let bad: std::collections::BTreeMap<(u8, u8), u8> = [((1, 2), 3)].into();
+        assert!(write_json_atomically(&old, &bad).is_err());
+        assert_eq!(std::fs::read_to_string(&old).unwrap(), "old");
+        let new = dir.path().join("new.json");
+        assert!(write_json_atomically(&new, &bad).is_err());
+        assert!(!new.exists());
+        write_json_atomically(&new, &[1, 2]).unwrap();
+        assert_eq!(std::fs::read_to_string(&new).unwrap(), "[\n  1,\n  2\n]");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
     }
 
     #[test]

@@ -11,7 +11,8 @@
 //! | `episodes.csv` | `episode,style` | optional, beside `demonstrations.csv`: what each episode demonstrates (`hwirl export-mdp --demo-style` names the paper's styles); no reader needs it |
 //!
 //! The number of states is one more than the largest state in `transitions.csv` (as a
-//! state or a next state) and the number of actions one more than the largest action.
+//! state or a next state) and the number of actions one more than the largest action, at
+//! most [`MAX_ACTIONS`] (256: policies store an action as a byte).
 //! Every malformed input is refused with an [`InputError`] naming the file, the line and
 //! what is wrong.
 
@@ -25,7 +26,7 @@ use crate::features::map::FeatureMap;
 pub use crate::io::budget::MAX_STATES;
 use crate::io::budget::{MAX_EPISODES, MAX_PAIR_FEATURES};
 use crate::io::files::{CsvFile, InputError, write_atomically};
-use crate::mdp::{Mdp, SUM_TOLERANCE, SparseMdp};
+use crate::mdp::{MAX_ACTIONS, Mdp, SUM_TOLERANCE, SparseMdp, check_shape};
 
 /// An MDP read from a folder, with its features if the folder has them.
 #[derive(Debug, Clone)]
@@ -72,6 +73,11 @@ pub fn read_mdp(transitions: &CsvFile, start: &CsvFile) -> Result<SparseMdp, Inp
     for row in transitions.rows() {
         let s = row.index(0, MAX_STATES)?;
         let a = row.index(1, MAX_STATES)?;
+        if a >= MAX_ACTIONS {
+            return Err(row.error(format!(
+                "field `action`: {a} is more than the limit of {MAX_ACTIONS} actions (0..{MAX_ACTIONS}; actions are stored as u8)"
+            )));
+        }
         let n = row.index(2, MAX_STATES)?;
         let p = row.number(3)?;
         if !(0.0..=1.0 + SUM_TOLERANCE).contains(&p) {
@@ -185,6 +191,21 @@ pub fn read_mdp(transitions: &CsvFile, start: &CsvFile) -> Result<SparseMdp, Inp
         .map_err(|e| InputError::whole(transitions.path(), e.to_string()))
 }
 
+/// Refuse to read `csv` for an MDP of `states` x `actions` that cannot be one (no state
+/// or action, more than [`MAX_ACTIONS`] actions, more than [`MAX_STATES`] pairs): the
+/// readers size their tables by these before reading a row.
+fn check_size(csv: &CsvFile, states: usize, actions: usize) -> Result<(), InputError> {
+    let pairs =
+        check_shape(states, actions).map_err(|e| InputError::whole(csv.path(), e.to_string()))?;
+    if pairs > MAX_STATES {
+        return Err(InputError::whole(
+            csv.path(),
+            format!("{states} states x {actions} actions is more than {MAX_STATES} pairs"),
+        ));
+    }
+    Ok(())
+}
+
 /// Read `features.csv` for an MDP of `states` states and `actions` actions: state
 /// features (`state,f0,...`, repeated for every action) or state-action features
 /// (`state,action,f0,...`).
@@ -193,6 +214,7 @@ pub fn read_features(
     states: usize,
     actions: usize,
 ) -> Result<FeatureMap, InputError> {
+    check_size(csv, states, actions)?;
     let header = csv.header();
     let per_action = header.get(1).map(String::as_str) == Some("action");
     let skip = if per_action { 2 } else { 1 };
@@ -273,6 +295,7 @@ pub fn read_demonstrations(
     states: usize,
     actions: usize,
 ) -> Result<Vec<Vec<(usize, usize)>>, InputError> {
+    check_size(csv, states, actions)?;
     csv.expect_header(&["episode", "t", "state", "action"])?;
     let mut episodes: Vec<(u64, Vec<(usize, usize)>)> = Vec::new();
     // The episode numbers seen, to refuse one that comes back (a set: a scan of the list
@@ -438,6 +461,7 @@ pub fn write_demonstrations(path: &Path, episodes: &[Vec<(usize, usize)>]) -> io
 /// Read a `state,action,reward` file for an MDP of `states` x `actions` (unlisted pairs:
 /// reward 0; a pair listed twice is refused).
 pub fn read_reward(csv: &CsvFile, states: usize, actions: usize) -> Result<Vec<f64>, InputError> {
+    check_size(csv, states, actions)?;
     csv.expect_header(&["state", "action", "reward"])?;
     let mut r = vec![0.0; states * actions];
     let mut seen = vec![false; states * actions];

@@ -27,7 +27,7 @@ use serde::Serialize;
 use crate::features::map::FeatureMap;
 use crate::learn::{Diagnostics, LearnError, Learned, Learner, Problem, Settings, Trace};
 use crate::mdp::{Mdp, Reward};
-use crate::solve::{OccupancyConfig, PolicyRef, ViConfig, occupancy, value_iteration};
+use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, value_iteration};
 
 /// Which IRL algorithm of Abbeel and Ng.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -111,6 +111,9 @@ pub enum IrlError {
     /// A setting is out of range.
     #[error("invalid setting: {0}")]
     Config(String),
+    /// A best response could not be solved.
+    #[error(transparent)]
+    Solve(#[from] SolveError),
     /// The cone solver of the max-margin step did not solve.
     #[error("max-margin step {iteration}: the cone solver stopped with status {status}")]
     Solver {
@@ -136,6 +139,11 @@ pub struct IrlIteration {
     pub mu: Vec<f64>,
     /// Value-iteration sweeps spent on this policy.
     pub sweeps: usize,
+    /// Whether this policy's best response stopped at [`BEST_RESPONSE_MAX_SWEEPS`] or its
+    /// occupancy at [`OCCUPANCY_MAX_STEPS`] before their tolerance (written only when
+    /// true).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub capped: bool,
     /// The policy, one action per state.
     #[serde(skip)]
     pub policy: Vec<u8>,
@@ -182,7 +190,20 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-/// The feature expectation of a deterministic policy (exact occupancy, then `phi^T`).
+/// Forward steps of the exact occupancy behind each feature expectation of the
+/// projection, max-margin and MWAL learners, at most. The occupancy stops earlier once
+/// the discounted tail is below its tolerance (about `ln(tolerance) / ln(gamma)` steps:
+/// 23,000 at gamma 0.999 and 1e-10); a run that reaches the cap instead has a less
+/// accurate `mu` and reports it (`capped` in its iterations and [`Diagnostics`]).
+pub const OCCUPANCY_MAX_STEPS: usize = 1_000_000;
+
+/// Value-iteration sweeps of one best response ([`best_response`]), at most. A best
+/// response that reaches the cap before its tolerance is reported (`capped` in the run's
+/// iterations and [`Diagnostics`]), never silently used as if it had converged.
+pub const BEST_RESPONSE_MAX_SWEEPS: usize = 1_000_000;
+
+/// The feature expectation of a deterministic policy (exact occupancy, then `phi^T`),
+/// with at most [`OCCUPANCY_MAX_STEPS`] forward steps.
 pub fn feature_expectation<M: Mdp + ?Sized>(
     mdp: &M,
     features: &FeatureMap,
@@ -190,32 +211,50 @@ pub fn feature_expectation<M: Mdp + ?Sized>(
     gamma: f64,
     tolerance: f64,
 ) -> Vec<f64> {
+    feature_expectation_capped(mdp, features, policy, gamma, tolerance).0
+}
+
+/// [`feature_expectation`] and whether its occupancy stopped at [`OCCUPANCY_MAX_STEPS`].
+pub(crate) fn feature_expectation_capped<M: Mdp + ?Sized>(
+    mdp: &M,
+    features: &FeatureMap,
+    policy: &[u8],
+    gamma: f64,
+    tolerance: f64,
+) -> (Vec<f64>, bool) {
     let cfg = OccupancyConfig {
         gamma,
         tolerance,
-        max_steps: 1_000_000,
+        max_steps: OCCUPANCY_MAX_STEPS,
     };
-    features.expectation(&occupancy(mdp, PolicyRef::Deterministic(policy), &cfg).zeta)
+    let occ = occupancy(mdp, PolicyRef::Deterministic(policy), &cfg);
+    let capped = occ.steps >= OCCUPANCY_MAX_STEPS;
+    (features.expectation(&occ.zeta), capped)
 }
 
-/// Solve the MDP for the linear reward `phi w`: returns the greedy policy, the values
-/// (for warm starts) and the sweeps spent.
+/// Solve the MDP for the linear reward `phi w` with at most [`BEST_RESPONSE_MAX_SWEEPS`]
+/// sweeps: returns the greedy policy, the values (for warm starts), the sweeps spent and
+/// whether value iteration reached its tolerance (`false`: it stopped at the cap).
+///
+/// # Errors
+/// [`SolveError`] when the reward `phi w` does not fit the MDP or the settings are out of
+/// range.
 pub fn best_response<M: Mdp + ?Sized>(
     mdp: &M,
     features: &FeatureMap,
     w: &[f64],
     config: &IrlConfig,
     warm: Option<&[f64]>,
-) -> (Vec<u8>, Vec<f64>, usize) {
-    let r = Reward::new(features.reward(w), mdp.num_actions());
+) -> Result<(Vec<u8>, Vec<f64>, usize, bool), SolveError> {
+    let r = Reward::new(features.reward(w), mdp.num_actions())?;
     let scale = r.max_abs();
     let vi = ViConfig {
         gamma: config.gamma,
         tolerance: (config.vi_tolerance * scale / (1.0 - config.gamma)).max(f64::MIN_POSITIVE),
-        max_sweeps: 1_000_000,
+        max_sweeps: BEST_RESPONSE_MAX_SWEEPS,
     };
-    let sol = value_iteration(mdp, &r, &vi, warm);
-    (sol.policy, sol.values, sol.sweeps)
+    let sol = value_iteration(mdp, &r, &vi, warm)?;
+    Ok((sol.policy, sol.values, sol.sweeps, sol.converged))
 }
 
 /// Run IRL for the expert feature expectation `mu_e`.
@@ -251,7 +290,7 @@ pub fn irl<M: Mdp + ?Sized>(
         )));
     }
     let mu_of = |policy: &[u8]| {
-        feature_expectation(
+        feature_expectation_capped(
             mdp,
             features,
             policy,
@@ -266,7 +305,7 @@ pub fn irl<M: Mdp + ?Sized>(
     let policy0: Vec<u8> = (0..mdp.num_states())
         .map(|_| rng.below(actions) as u8)
         .collect();
-    let mu0 = mu_of(&policy0);
+    let (mu0, capped0) = mu_of(&policy0);
     let d0 = distance(mu_e, &mu0);
     let mut iterations = vec![IrlIteration {
         iteration: 0,
@@ -275,6 +314,7 @@ pub fn irl<M: Mdp + ?Sized>(
         distance: d0,
         mu: mu0.clone(),
         sweeps: 0,
+        capped: capped0,
         policy: policy0,
     }];
     let mut mu_bar = mu0;
@@ -294,9 +334,10 @@ pub fn irl<M: Mdp + ?Sized>(
             w = wm;
         }
         let w_used = w.clone();
-        let (policy, values, sweeps) = best_response(mdp, features, &w, config, warm.as_deref());
+        let (policy, values, sweeps, solved) =
+            best_response(mdp, features, &w, config, warm.as_deref())?;
         warm = Some(values);
-        let mu = mu_of(&policy);
+        let (mu, mu_capped) = mu_of(&policy);
         let dist = distance(mu_e, &mu);
         let t = match algorithm {
             Algorithm::Projection => {
@@ -329,6 +370,7 @@ pub fn irl<M: Mdp + ?Sized>(
             distance: dist,
             mu,
             sweeps,
+            capped: !solved || mu_capped,
             policy,
         });
         converged = t <= threshold;
@@ -489,8 +531,9 @@ fn learn_abbeel_ng(
             distance: Some(best.distance),
             final_t: Some(run.final_t()),
             sweeps: run.iterations.iter().map(|i| i.sweeps).sum(),
+            capped: run.iterations.iter().filter(|i| i.capped).count(),
         },
-        trace: Trace::of(&run.iterations),
+        trace: Trace::of(&run.iterations).map_err(|e| LearnError::new(name, e))?,
     })
 }
 
@@ -554,7 +597,7 @@ mod tests {
                 max_iterations: 60,
                 ..IrlConfig::default()
             };
-            let (expert, _, _) = best_response(&mdp, &features, &w_true, &config, None);
+            let (expert, ..) = best_response(&mdp, &features, &w_true, &config, None).unwrap();
             let mu_e = feature_expectation(&mdp, &features, &expert, 0.9, 1e-13);
             for algorithm in [Algorithm::Projection, Algorithm::MaxMargin] {
                 let run = irl(&mdp, &features, &mu_e, algorithm, &config).unwrap();
@@ -651,5 +694,53 @@ mod tests {
             },
         );
         assert!((occ.zeta.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+
+    /// Regression: the best response's million sweeps and the occupancy's million steps
+    /// were hard-coded, and a run that hit them looked like any other. Two states that
+    /// swap every step never settle: at gamma 1 - 1e-7 value iteration's span shrinks by
+    /// 1e-7 a sweep and the occupancy's tail by as little a step, so both reach their caps.
+    #[test]
+    fn a_best_response_stopped_at_its_cap_is_reported_not_silent() {
+        let mdp = SparseMdp::new(
+            2,
+            1,
+            vec![0, 1, 2],
+            vec![1, 0],
+            vec![1.0; 2],
+            vec![1.0, 0.0],
+        )
+        .unwrap();
+        let features = FeatureMap::dense(2, 1, vec![1.0, 0.0]).unwrap();
+        let problem = Problem::new(&mdp, &features, &[0.3], 1.0 - 1e-7);
+        let settings = Settings {
+            irl: IrlConfig {
+                max_iterations: 1,
+                ..IrlConfig::default()
+            },
+            ..Settings::default()
+        };
+        let learned = Projection.learn(&problem, &settings).unwrap();
+        assert_eq!(learned.diagnostics.capped, 2, "{:?}", learned.diagnostics);
+        let trace = serde_json::to_string(&learned.trace).unwrap();
+        assert_eq!(trace.matches("\"capped\":true").count(), 2, "{trace}");
+        let (_, _, sweeps, solved) = best_response(
+            &mdp,
+            &features,
+            &[1.0],
+            &IrlConfig {
+                gamma: 1.0 - 1e-7,
+                ..IrlConfig::default()
+            },
+            None,
+        )
+        .unwrap();
+        assert_eq!((sweeps, solved), (BEST_RESPONSE_MAX_SWEEPS, false));
+        // At an ordinary discount nothing is capped, and nothing extra is written.
+        let problem = Problem::new(&mdp, &features, &[0.3], 0.9);
+        let learned = Projection.learn(&problem, &settings).unwrap();
+        assert_eq!(learned.diagnostics.capped, 0);
+        let trace = serde_json::to_string(&learned.trace).unwrap();
+        assert!(!trace.contains("capped"), "{trace}");
     }
 }

@@ -29,11 +29,42 @@ use hwirl_core::highway::{ACTIONS, Action, STATES, State};
 
 use crate::demo::drive::Step;
 use crate::learn::{Diagnostics, LearnError, Learned, Learner, Problem, Settings, Trace};
+use crate::mdp::MAX_ACTIONS;
 use crate::policy::TabularPolicy;
+
+/// Most distances the nearest-visited-state search of [`clone_policy`] computes:
+/// unvisited states x visited states, checked before the search (2^32, about half a
+/// minute at a few nanoseconds a distance). The highway needs at most 2500 x 2500.
+pub const MAX_CLONE_DISTANCES: u64 = 1 << 32;
 
 /// Why a policy could not be cloned.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CloneError {
+    /// The MDP has no state, no action, more than [`MAX_ACTIONS`] actions, or more pairs
+    /// than `usize` counts.
+    #[error(
+        "cannot clone on {states} states x {actions} actions (1 to {MAX_ACTIONS} actions, at least 1 state)"
+    )]
+    Shape {
+        /// Number of states.
+        states: usize,
+        /// Number of actions.
+        actions: usize,
+    },
+    /// Filling the unvisited states would compute more than [`MAX_CLONE_DISTANCES`]
+    /// distances.
+    #[error(
+        "behaviour cloning would compare {unvisited} unvisited x {visited} visited states = {distances} distances, more than the limit of {MAX_CLONE_DISTANCES}"
+    )]
+    Search {
+        /// States the demonstrations never visited.
+        unvisited: usize,
+        /// States they visited.
+        visited: usize,
+        /// Their product.
+        distances: u64,
+    },
     /// The demonstrations hold no step at all.
     #[error("no demonstrated steps to clone")]
     Empty,
@@ -82,7 +113,11 @@ where
     I: IntoIterator<Item = (usize, usize)>,
     D: Fn(usize, usize) -> u32,
 {
-    let mut counts = vec![0u32; states * actions];
+    let shape = CloneError::Shape { states, actions };
+    if states == 0 || actions == 0 || actions > MAX_ACTIONS {
+        return Err(shape);
+    }
+    let mut counts = vec![0u32; states.checked_mul(actions).ok_or(shape)?];
     let mut any = false;
     for (state, action) in pairs {
         if state >= states || action >= actions {
@@ -110,6 +145,15 @@ where
         }
     }
     let sources: Vec<usize> = (0..states).filter(|&s| visited[s]).collect();
+    let unvisited = states - sources.len();
+    let distances = (unvisited as u64).saturating_mul(sources.len() as u64);
+    if distances > MAX_CLONE_DISTANCES {
+        return Err(CloneError::Search {
+            unvisited,
+            visited: sources.len(),
+            distances,
+        });
+    }
     for s in 0..states {
         if visited[s] {
             continue;
@@ -216,6 +260,7 @@ impl Learner for BehaviourCloning {
                 distance: None,
                 final_t: None,
                 sweeps: 0,
+                capped: 0,
             },
             trace: Trace::none(),
         })
@@ -300,5 +345,55 @@ mod tests {
         let b = State::new(Lane::OffRoadRight, [1, 2, 3]).unwrap();
         assert_eq!(highway_distance(a, b), 2 * 28 + 6);
         assert_eq!(highway_distance(b, a), highway_distance(a, b));
+    }
+
+    /// Regression: the nearest-visited-state search ran `unvisited x visited` distances
+    /// with no budget (`irl --learner bc` on a large folder could run for hours).
+    #[test]
+    fn a_nearest_state_search_over_its_budget_is_refused_up_front() {
+        let start = std::time::Instant::now();
+        let e = clone_policy(
+            200_000,
+            1,
+            (0..30_000).map(|s| (s * 6, 0)),
+            |a: usize, b: usize| a.abs_diff(b) as u32,
+        )
+        .unwrap_err();
+        assert_eq!(
+            e,
+            CloneError::Search {
+                unvisited: 170_000,
+                visited: 30_000,
+                distances: 5_100_000_000
+            }
+        );
+        let text = e.to_string();
+        assert!(
+            text.contains("170000 unvisited x 30000 visited states")
+                && text.contains("more than the limit of 4294967296"),
+            "{text}"
+        );
+        assert!(start.elapsed().as_secs() < 5, "refused after the search");
+    }
+
+    /// Regression: actions are stored as `u8`; a 257th action was cloned as action 0.
+    #[test]
+    fn more_than_256_actions_cannot_be_cloned() {
+        let near = |a: usize, b: usize| a.abs_diff(b) as u32;
+        assert_eq!(
+            clone_policy(1, 257, [(0, 256)], near),
+            Err(CloneError::Shape {
+                states: 1,
+                actions: 257
+            })
+        );
+        assert!(matches!(
+            clone_policy(2, 0, [], near),
+            Err(CloneError::Shape { .. })
+        ));
+        assert_eq!(
+            clone_policy(2, 256, [(1, 255)], near).unwrap().policy,
+            [255, 255]
+        );
     }
 }

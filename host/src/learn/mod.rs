@@ -162,6 +162,17 @@ pub struct Diagnostics {
     pub final_t: Option<f64>,
     /// Value-iteration sweeps spent (soft sweeps for maxent).
     pub sweeps: usize,
+    /// Iterations whose best response or occupancy stopped at its cap before its
+    /// tolerance ([`crate::learn::abbeel_ng::BEST_RESPONSE_MAX_SWEEPS`],
+    /// [`crate::learn::abbeel_ng::OCCUPANCY_MAX_STEPS`]; projection, max-margin, MWAL):
+    /// their policies or feature expectations are less accurate than the settings ask.
+    /// Written only when not 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub capped: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// What a learner learned.
@@ -208,10 +219,19 @@ impl Learned {
 #[serde(transparent)]
 pub struct Trace(pub serde_json::Value);
 
+/// A learner's records that do not serialize as JSON (a map with keys that are not
+/// strings, a `Serialize` implementation that fails).
+#[derive(Debug, thiserror::Error)]
+#[error("the learner's record does not serialize as JSON: {0}")]
+pub struct TraceError(#[from] serde_json::Error);
+
 impl Trace {
     /// The record of `records`.
-    pub fn of<T: Serialize + ?Sized>(records: &T) -> Trace {
-        Trace(serde_json::to_value(records).unwrap_or(serde_json::Value::Null))
+    ///
+    /// # Errors
+    /// [`TraceError`] when `records` does not serialize as JSON.
+    pub fn of<T: Serialize + ?Sized>(records: &T) -> Result<Trace, TraceError> {
+        Ok(Trace(serde_json::to_value(records)?))
     }
 
     /// No record.
@@ -345,5 +365,27 @@ pub(crate) mod testing {
             })
             .collect();
         FeatureMap::dense(pairs, k, phi).unwrap()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression: `Trace::of` turned a serialization error into `null`.
+    #[test]
+    fn records_that_are_not_json_are_an_error_not_null() {
+        // JSON object keys must be strings.
+        let bad: std::collections::BTreeMap<(u8, u8), u8> = [((1, 2), 3)].into();
+        let e = Trace::of(&bad).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("the learner's record does not serialize as JSON"),
+            "{e}"
+        );
+        assert_eq!(
+            Trace::of(&[1, 2]).unwrap(),
+            Trace(serde_json::json!([1, 2]))
+        );
     }
 }

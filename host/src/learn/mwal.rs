@@ -76,7 +76,7 @@
 use serde::Serialize;
 
 use crate::features::map::FeatureMap;
-use crate::learn::abbeel_ng::{IrlConfig, best_response, feature_expectation};
+use crate::learn::abbeel_ng::{IrlConfig, best_response, feature_expectation_capped};
 use crate::learn::{Diagnostics, LearnError, Learned, Learner, Problem, Settings, Trace};
 use crate::mdp::Mdp;
 
@@ -174,6 +174,9 @@ pub enum MwalError {
     /// the losses have no scale.
     #[error("every feature value is 0")]
     ZeroFeatures,
+    /// A best response could not be solved.
+    #[error(transparent)]
+    Solve(#[from] crate::solve::SolveError),
 }
 
 /// One round's record.
@@ -198,6 +201,12 @@ pub struct MwalIteration {
     pub response: f64,
     /// Value-iteration sweeps spent on this policy.
     pub sweeps: usize,
+    /// Whether this round's best response or occupancy stopped at its cap
+    /// ([`crate::learn::abbeel_ng::BEST_RESPONSE_MAX_SWEEPS`],
+    /// [`crate::learn::abbeel_ng::OCCUPANCY_MAX_STEPS`]) before its tolerance (written
+    /// only when true).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub capped: bool,
     /// The policy, one action per state.
     #[serde(skip)]
     pub policy: Vec<u8>,
@@ -364,10 +373,10 @@ pub fn mwal<M: Mdp + ?Sized>(
         let total: f64 = weights.iter().sum();
         weights.iter_mut().for_each(|x| *x /= total);
         let w: Vec<f64> = (0..k).map(|j| weights[j] - weights[k + j]).collect();
-        let (policy, values, sweeps) =
-            best_response(mdp, features, &w, &irl_config, warm.as_deref());
+        let (policy, values, sweeps, solved) =
+            best_response(mdp, features, &w, &irl_config, warm.as_deref())?;
         warm = Some(values);
-        let mu = feature_expectation(
+        let (mu, mu_capped) = feature_expectation_capped(
             mdp,
             features,
             &policy,
@@ -390,6 +399,7 @@ pub fn mwal<M: Mdp + ?Sized>(
             w,
             mu,
             sweeps,
+            capped: !solved || mu_capped,
             policy,
         });
     }
@@ -461,12 +471,13 @@ impl Learner for Mwal {
             distance: Some(best.distance),
             final_t: Some(run.mixture_margin),
             sweeps: run.iterations.iter().map(|i| i.sweeps).sum(),
+            capped: run.iterations.iter().filter(|i| i.capped).count(),
         };
         Ok(Learned {
             policy: best.policy.clone(),
             w: Some(best.w.clone()),
             diagnostics,
-            trace: Trace::of(&run.iterations),
+            trace: Trace::of(&run.iterations).map_err(|e| LearnError::new(self.name(), e))?,
         })
     }
 }
@@ -479,6 +490,7 @@ mod tests {
 
     use super::*;
     use crate::eval::ground_truth::{BenchProblem, GridworldParams, gridworld};
+    use crate::learn::abbeel_ng::feature_expectation;
     use crate::learn::testing::{random_features, random_mdp};
     use crate::mdp::SparseMdp;
     use crate::solve::{PolicyRef, empirical_zeta};
@@ -494,7 +506,7 @@ mod tests {
             vi_tolerance: 1e-10,
             ..IrlConfig::default()
         };
-        let (policy, _, _) = best_response(mdp, features, w_true, &config, None);
+        let (policy, ..) = best_response(mdp, features, w_true, &config, None).unwrap();
         feature_expectation(mdp, features, &policy, gamma, 1e-13)
     }
 
@@ -605,7 +617,7 @@ mod tests {
     /// The gridworld's normalized expected value difference of MWAL's output policy,
     /// computed as [`crate::eval::ground_truth::bench_problem`] does.
     fn gridworld_evd(problem: &BenchProblem, episodes: usize, steps: usize, seed: u64) -> f64 {
-        let (expert, optimal) = problem.optimal();
+        let (expert, optimal) = problem.optimal().unwrap();
         let na = problem.mdp.num_actions();
         let uniform = vec![1.0 / na as f64; problem.mdp.num_pairs()];
         let random = problem.value(PolicyRef::Stochastic(&uniform));
@@ -615,7 +627,7 @@ mod tests {
             steps,
             crate::eval::seeds::bench_demonstrations(seed),
         );
-        let zeta_e = empirical_zeta(demos, na, problem.mdp.num_pairs(), problem.gamma);
+        let zeta_e = empirical_zeta(demos, na, problem.mdp.num_pairs(), problem.gamma).unwrap();
         let mu_e = problem.features.expectation(&zeta_e);
         let config = MwalConfig {
             gamma: problem.gamma,

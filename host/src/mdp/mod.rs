@@ -35,6 +35,7 @@ use hwirl_core::start::StartModel;
 mod layout;
 mod sparse;
 
+pub(crate) use sparse::check_shape;
 pub use sparse::{SUM_TOLERANCE, SparseMdp, SparseMdpError};
 
 /// States per ego lane: one block of `GRIDS^ROAD_LANES` (10 x 10 x 10) traffic configurations.
@@ -103,24 +104,81 @@ pub trait Mdp: Sync {
     }
 }
 
+/// The most actions an MDP may have: policies store one action per state as a `u8`
+/// (`Vec<u8>`, [`crate::TabularPolicy`], the learners' policies), so every constructor
+/// and reader of an MDP refuses more.
+pub const MAX_ACTIONS: usize = 1 << u8::BITS;
+
 /// A state-action reward, one value per pair, with the states whose row is not all zero
 /// (rewards built from features are zero on pairs no demonstration visited).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Reward {
     values: Vec<f64>,
+    actions: usize,
     active: Vec<u32>,
+}
+
+/// Why a [`Reward`] could not be built.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum RewardError {
+    /// No actions: a reward needs at least one value per state.
+    #[error("a reward needs at least 1 action per state, got 0")]
+    NoActions,
+    /// The values do not split into whole states of `actions` values.
+    #[error("{values} reward values do not split into states of {actions} actions")]
+    Shape {
+        /// Values given.
+        values: usize,
+        /// Actions per state.
+        actions: usize,
+    },
+    /// More states than `u32` indices (the active states are `u32`).
+    #[error(
+        "{states} states is more than {} (states are indexed by u32)",
+        u32::MAX
+    )]
+    TooManyStates {
+        /// States the values make.
+        states: usize,
+    },
 }
 
 impl Reward {
     /// The reward `values` (one per pair, `actions` per state).
-    pub fn new(values: Vec<f64>, actions: usize) -> Reward {
+    ///
+    /// # Errors
+    /// [`RewardError`] when `actions` is 0 or `values` is not a whole number of states.
+    pub fn new(values: Vec<f64>, actions: usize) -> Result<Reward, RewardError> {
+        if actions == 0 {
+            return Err(RewardError::NoActions);
+        }
+        if !values.len().is_multiple_of(actions) {
+            return Err(RewardError::Shape {
+                values: values.len(),
+                actions,
+            });
+        }
+        let states = values.len() / actions;
+        if u32::try_from(states).is_err() {
+            return Err(RewardError::TooManyStates { states });
+        }
         let active = values
             .chunks_exact(actions)
             .enumerate()
             .filter(|(_, row)| row.iter().any(|&x| x != 0.0))
             .map(|(s, _)| s as u32)
             .collect();
-        Reward { values, active }
+        Ok(Reward {
+            values,
+            actions,
+            active,
+        })
+    }
+
+    /// Actions per state, as the reward was built.
+    pub fn actions(&self) -> usize {
+        self.actions
     }
 
     /// One value per pair.
@@ -474,7 +532,7 @@ mod tests {
                 *x = 0.0;
             }
         });
-        let r = Reward::new(r, ACTIONS);
+        let r = Reward::new(r, ACTIONS).unwrap();
         assert_eq!(r.active_states().len(), STATES.div_ceil(17));
         let (mut a, mut b) = (vec![0.0; STATES], vec![0.0; STATES]);
         h.backup_max(&v, &r, 0.95, &mut a);
@@ -534,7 +592,8 @@ mod tests {
             let r = Reward::new(
                 random_vec(mdp.num_pairs(), 21 + k as u64),
                 mdp.num_actions(),
-            );
+            )
+            .unwrap();
             let mut out = vec![0.0; mdp.num_states()];
             mdp.backup_max(&v, &r, 0.97, &mut out);
             assert_eq!(
@@ -551,7 +610,7 @@ mod tests {
     fn sparse_sweeps_do_not_depend_on_the_thread_count() {
         let mdp = random_sparse(5003, 4, 12);
         let v = random_vec(mdp.num_states(), 13);
-        let r = Reward::new(random_vec(mdp.num_pairs(), 14), 4);
+        let r = Reward::new(random_vec(mdp.num_pairs(), 14), 4).unwrap();
         let sweep = || {
             let (mut out, mut q) = (vec![0.0; mdp.num_states()], vec![0.0; mdp.num_pairs()]);
             mdp.backup_max(&v, &r, 0.999, &mut out);
@@ -614,5 +673,56 @@ mod tests {
             vec![0.5, 0.0],
         );
         assert!(matches!(bad, Err(SparseMdpError::Start(_))));
+    }
+
+    /// Regression: actions are stored as `u8`, but `SparseMdp::new` took any number of
+    /// them (a 257th action became action 0 in every policy), and `states * actions` was
+    /// unchecked.
+    #[test]
+    fn more_than_256_actions_and_oversized_shapes_are_refused_by_name() {
+        let self_loops = |actions: usize| {
+            SparseMdp::new(
+                1,
+                actions,
+                (0..=actions).collect(),
+                vec![0; actions],
+                vec![1.0; actions],
+                vec![1.0],
+            )
+        };
+        assert_eq!(self_loops(MAX_ACTIONS).unwrap().num_actions(), 256);
+        let e = self_loops(MAX_ACTIONS + 1).unwrap_err();
+        assert_eq!(e, SparseMdpError::TooManyActions { actions: 257 });
+        assert!(e.to_string().contains("more than the limit of 256"), "{e}");
+        assert_eq!(
+            self_loops(0).unwrap_err(),
+            SparseMdpError::Empty {
+                states: 1,
+                actions: 0
+            }
+        );
+        for (states, actions) in [(usize::MAX / 2, 3), (1 << 40, 2)] {
+            assert_eq!(
+                SparseMdp::new(states, actions, vec![0], vec![], vec![], vec![]).unwrap_err(),
+                SparseMdpError::TooManyPairs { states, actions }
+            );
+        }
+    }
+
+    /// Regression: `Reward::new(_, 0)` panicked (chunks of 0) and a length that is not a
+    /// whole number of states was cut short silently.
+    #[test]
+    fn a_reward_of_no_actions_or_part_of_a_state_is_an_error_not_a_panic() {
+        assert_eq!(Reward::new(vec![1.0], 0), Err(RewardError::NoActions));
+        assert_eq!(Reward::new(Vec::new(), 0), Err(RewardError::NoActions));
+        assert_eq!(
+            Reward::new(vec![1.0; 5], 2),
+            Err(RewardError::Shape {
+                values: 5,
+                actions: 2
+            })
+        );
+        let r = Reward::new(vec![0.0, 0.0, 1.0, 0.0], 2).unwrap();
+        assert_eq!((r.actions(), r.active_states()), (2, &[1][..]));
     }
 }

@@ -11,7 +11,7 @@ use super::layout::{
     Deltas, Direct, Indexed, Indices, Lookup, Probabilities, Successors, TABLE_SIZE, Targets,
     expect_row, with_layout, with_lookup,
 };
-use super::{Mdp, Reward};
+use super::{MAX_ACTIONS, Mdp, Reward};
 
 /// States per block of [`SparseMdp`]'s parallel sweeps. The blocks are fixed by this
 /// constant alone (never by the number of threads), so a sweep's result does not depend
@@ -43,7 +43,36 @@ pub struct SparseMdp {
 
 /// Why a [`SparseMdp`] could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum SparseMdpError {
+    /// No states or no actions.
+    #[error(
+        "an MDP needs at least 1 state and 1 action, got {states} states and {actions} actions"
+    )]
+    Empty {
+        /// Number of states.
+        states: usize,
+        /// Number of actions.
+        actions: usize,
+    },
+    /// More actions than a policy's `u8` can name.
+    #[error("{actions} actions is more than the limit of {MAX_ACTIONS} (actions are stored as u8)")]
+    TooManyActions {
+        /// Number of actions.
+        actions: usize,
+    },
+    /// `states x actions` does not fit in memory's index range, or the states do not fit
+    /// the `u32` successors.
+    #[error(
+        "{states} states x {actions} actions is too large (at most {} states, and the pairs must fit usize)",
+        u32::MAX
+    )]
+    TooManyPairs {
+        /// Number of states.
+        states: usize,
+        /// Number of actions.
+        actions: usize,
+    },
     /// The row pointer does not describe `pairs + 1` non-decreasing offsets.
     #[error("row offsets must be {pairs} + 1 non-decreasing values ending at {entries}")]
     Rows {
@@ -87,6 +116,27 @@ pub enum SparseMdpError {
 /// Tolerance on a probability row's sum.
 pub const SUM_TOLERANCE: f64 = 1e-9;
 
+/// The number of pairs of an MDP of `states` x `actions`, or why there cannot be one:
+/// no state or no action, more than [`MAX_ACTIONS`] actions, more states than `u32`
+/// successors name, or more pairs than `usize` counts.
+///
+/// # Errors
+/// [`SparseMdpError::Empty`], [`SparseMdpError::TooManyActions`] or
+/// [`SparseMdpError::TooManyPairs`].
+pub(crate) fn check_shape(states: usize, actions: usize) -> Result<usize, SparseMdpError> {
+    if states == 0 || actions == 0 {
+        return Err(SparseMdpError::Empty { states, actions });
+    }
+    if actions > MAX_ACTIONS {
+        return Err(SparseMdpError::TooManyActions { actions });
+    }
+    let too_many = SparseMdpError::TooManyPairs { states, actions };
+    if u32::try_from(states - 1).is_err() {
+        return Err(too_many);
+    }
+    states.checked_mul(actions).ok_or(too_many)
+}
+
 impl SparseMdp {
     /// Build from CSR arrays, checking every row is a distribution over valid states.
     pub fn new(
@@ -97,7 +147,7 @@ impl SparseMdp {
         prob: Vec<f64>,
         start: Vec<f64>,
     ) -> Result<SparseMdp, SparseMdpError> {
-        let pairs = states * actions;
+        let pairs = check_shape(states, actions)?;
         let entries = next.len();
         let rows_ok = row_start.len() == pairs + 1
             && row_start.first() == Some(&0)
@@ -496,7 +546,7 @@ mod tests {
         ] {
             let (ns, np) = (mdp.num_states(), mdp.num_pairs());
             let v = wave(ns, 0.5);
-            let r = Reward::new(wave(np, 1.5), mdp.num_actions());
+            let r = Reward::new(wave(np, 1.5), mdp.num_actions()).unwrap();
             let policy: Vec<u8> = (0..ns).map(|s| (s % mdp.num_actions()) as u8).collect();
             let sweep = |m: &SparseMdp| {
                 let (mut out, mut q, mut e) = (vec![0.0; ns], vec![0.0; np], vec![0.0; ns]);

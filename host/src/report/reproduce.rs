@@ -207,17 +207,22 @@ fn export_images(
                 .zip(&reward)
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
-            let solve = |r: Vec<f64>| {
-                let r = Reward::new(r, ACTIONS);
+            let solve = |r: Vec<f64>| -> Result<Vec<u8>, ReproduceError> {
+                let solve_err = |e: crate::solve::SolveError| {
+                    ReproduceError::Draw(format!("{file}: solving its reward: {e}"))
+                };
+                let r = Reward::new(r, ACTIONS).map_err(|e| solve_err(e.into()))?;
                 let scale = r.max_abs();
                 let vi = ViConfig {
                     gamma,
                     tolerance: (vi_tolerance * scale / (1.0 - gamma)).max(f64::MIN_POSITIVE),
                     max_sweeps: 1_000_000,
                 };
-                value_iteration(&mdp, &r, &vi, None).policy
+                Ok(value_iteration(&mdp, &r, &vi, None)
+                    .map_err(solve_err)?
+                    .policy)
             };
-            let (float, quantized) = (solve(reward.clone()), solve(dequantized));
+            let (float, quantized) = (solve(reward.clone())?, solve(dequantized)?);
             let same = float.iter().zip(&quantized).filter(|(a, b)| a == b).count();
             Ok(ImageReport {
                 file,
@@ -240,7 +245,9 @@ fn write_outputs(
     let out = &config.out;
     write(
         &out.join(crate::config::CONFIG_FILE),
-        crate::config::config_toml(&config.experiment).as_bytes(),
+        crate::config::config_toml(&config.experiment)
+            .map_err(|e| ReproduceError::Draw(e.to_string()))?
+            .as_bytes(),
     )?;
     write(&out.join("table2.csv"), table_csv(report).as_bytes())?;
     let json =

@@ -110,12 +110,24 @@ fn greedy_action(row: &[f64], current: Option<u8>, keep: f64) -> u8 {
 
 /// Value iteration for the state-action reward `r`, optionally warm-started from `warm`
 /// values (one per state).
+///
+/// # Errors
+/// [`SolveError`] when the settings or inputs are out of range, as for [`solve_mdp`]
+/// (the same check runs for every method).
 pub fn value_iteration<M: Mdp + ?Sized>(
     mdp: &M,
     r: &Reward,
     config: &ViConfig,
     warm: Option<&[f64]>,
-) -> ViSolution {
+) -> Result<ViSolution, SolveError> {
+    pi::check_inputs(
+        mdp,
+        r,
+        config.gamma,
+        config.tolerance,
+        config.max_sweeps,
+        warm,
+    )?;
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let gamma = config.gamma;
     let mut v = warm.map_or_else(|| vec![0.0; ns], <[f64]>::to_vec);
@@ -139,14 +151,14 @@ pub fn value_iteration<M: Mdp + ?Sized>(
     mdp.q_values(&v, r.values(), gamma, &mut q);
     let mut policy = vec![0; ns];
     greedy(&q, na, &mut policy);
-    ViSolution {
+    Ok(ViSolution {
         values: v,
         q,
         policy,
         sweeps,
         converged: error_bound <= config.tolerance,
         error_bound,
-    }
+    })
 }
 
 /// How to solve an MDP for a reward: `vi` or `pi` by name.
@@ -202,7 +214,7 @@ impl FromStr for SolveMethod {
 ///
 /// # Errors
 /// [`SolveError`] when `gamma` is not in `[0, 1)`, the tolerance is not positive and
-/// finite, `max_sweeps` is 0, or `r` or `warm` has the wrong length (for either method).
+/// finite, `max_sweeps` is 0, or `r` or `warm` does not fit the MDP (for either method).
 pub fn solve_mdp<M: Mdp + ?Sized>(
     mdp: &M,
     r: &Reward,
@@ -211,17 +223,7 @@ pub fn solve_mdp<M: Mdp + ?Sized>(
     warm: Option<&[f64]>,
 ) -> Result<ViSolution, SolveError> {
     match method {
-        SolveMethod::Vi => {
-            pi::check_inputs(
-                mdp,
-                r,
-                config.gamma,
-                config.tolerance,
-                config.max_sweeps,
-                warm,
-            )?;
-            Ok(value_iteration(mdp, r, config, warm))
-        }
+        SolveMethod::Vi => value_iteration(mdp, r, config, warm),
         SolveMethod::Pi => Ok(policy_iteration(mdp, r, &PiConfig::new(config), warm)?.solution),
     }
 }
@@ -363,7 +365,16 @@ pub fn occupancy<M: Mdp + ?Sized>(
 /// The expert's zeta from trajectories of `(state index, action)` pairs: each visit at time
 /// `t` weighs `gamma^t`, normalized so the result sums to 1 (the finite-length counterpart
 /// of [`occupancy`]'s normalization). Trajectories of equal length weigh equally.
-pub fn empirical_zeta<I, T>(trajectories: I, actions: usize, pairs: usize, gamma: f64) -> Vec<f64>
+///
+/// # Errors
+/// [`SolveError::Visit`] when a pair is outside the MDP: an action not below `actions`,
+/// or a pair index `state * actions + action` not below `pairs`.
+pub fn empirical_zeta<I, T>(
+    trajectories: I,
+    actions: usize,
+    pairs: usize,
+    gamma: f64,
+) -> Result<Vec<f64>, SolveError>
 where
     I: IntoIterator<Item = T>,
     T: IntoIterator<Item = (usize, usize)>,
@@ -372,8 +383,20 @@ where
     let mut total = 0.0;
     for trajectory in trajectories {
         let mut w = 1.0;
-        for (s, a) in trajectory {
-            zeta[s * actions + a] += w;
+        for (state, action) in trajectory {
+            let pair = state
+                .checked_mul(actions)
+                .and_then(|p| p.checked_add(action))
+                .filter(|&p| action < actions && p < pairs);
+            let Some(pair) = pair else {
+                return Err(SolveError::Visit {
+                    state,
+                    action,
+                    actions,
+                    pairs,
+                });
+            };
+            zeta[pair] += w;
             total += w;
             w *= gamma;
         }
@@ -381,7 +404,7 @@ where
     if total > 0.0 {
         zeta.iter_mut().for_each(|z| *z /= total);
     }
-    zeta
+    Ok(zeta)
 }
 
 #[cfg(test)]
@@ -407,19 +430,19 @@ mod tests {
     #[test]
     fn value_iteration_solves_a_hand_solvable_mdp() {
         let m = two_state();
-        let r = Reward::new(vec![0.0, 0.0, 1.0, 1.0], 2);
+        let r = Reward::new(vec![0.0, 0.0, 1.0, 1.0], 2).unwrap();
         let cfg = ViConfig {
             gamma: 0.9,
             tolerance: 1e-10,
             max_sweeps: 10_000,
         };
-        let sol = value_iteration(&m, &r, &cfg, None);
+        let sol = value_iteration(&m, &r, &cfg, None).unwrap();
         assert!(sol.converged);
         assert!((sol.values[1] - 10.0).abs() < 1e-9, "{:?}", sol.values);
         assert!((sol.values[0] - 9.0).abs() < 1e-9, "{:?}", sol.values);
         assert_eq!(sol.policy, vec![1, 0]);
         // A warm start from the answer stops at once.
-        let warm = value_iteration(&m, &r, &cfg, Some(&sol.values));
+        let warm = value_iteration(&m, &r, &cfg, Some(&sol.values)).unwrap();
         assert!(warm.sweeps <= 2, "{}", warm.sweeps);
     }
 
@@ -441,10 +464,84 @@ mod tests {
 
     #[test]
     fn empirical_zeta_is_normalized_and_discounted() {
-        let z = empirical_zeta([vec![(0, 1), (1, 0)]], 2, 4, 0.5);
+        let z = empirical_zeta([vec![(0, 1), (1, 0)]], 2, 4, 0.5).unwrap();
         assert!((z[1] - 1.0 / 1.5).abs() < 1e-15);
         assert!((z[2] - 0.5 / 1.5).abs() < 1e-15);
         assert!((z.iter().sum::<f64>() - 1.0).abs() < 1e-15);
+    }
+
+    /// Regression: the public `value_iteration` skipped the checks `solve_mdp` runs (it
+    /// swept at gamma 1, with a reward of the wrong shape, ...). Both run one check now.
+    #[test]
+    fn value_iteration_checks_its_inputs_as_solve_mdp_does() {
+        let m = two_state();
+        let r = Reward::new(vec![0.0, 0.0, 1.0, 1.0], 2).unwrap();
+        let cfg = ViConfig {
+            gamma: 0.9,
+            tolerance: 1e-9,
+            max_sweeps: 1000,
+        };
+        for (bad, want) in [
+            (ViConfig { gamma: 1.0, ..cfg }, SolveError::Gamma(1.0)),
+            (
+                ViConfig {
+                    tolerance: 0.0,
+                    ..cfg
+                },
+                SolveError::Tolerance(0.0),
+            ),
+            (
+                ViConfig {
+                    max_sweeps: 0,
+                    ..cfg
+                },
+                SolveError::Zero("max_sweeps"),
+            ),
+        ] {
+            assert_eq!(value_iteration(&m, &r, &bad, None), Err(want));
+            assert_eq!(solve_mdp(&m, &r, SolveMethod::Vi, &bad, None), Err(want));
+        }
+        let short = Reward::new(vec![1.0, 1.0], 2).unwrap();
+        assert_eq!(
+            value_iteration(&m, &short, &cfg, None),
+            Err(SolveError::Reward { got: 2, pairs: 4 })
+        );
+        // Four values, as many as the MDP's pairs, but for one state of four actions.
+        let wide = Reward::new(vec![0.0, 1.0, 0.0, 0.0], 4).unwrap();
+        for method in SolveMethod::ALL {
+            assert_eq!(
+                solve_mdp(&m, &wide, method, &cfg, None),
+                Err(SolveError::RewardActions { got: 4, actions: 2 })
+            );
+        }
+        assert_eq!(
+            value_iteration(&m, &r, &cfg, Some(&[0.0])),
+            Err(SolveError::Warm { got: 1, states: 2 })
+        );
+        assert!(value_iteration(&m, &r, &cfg, None).unwrap().converged);
+    }
+
+    /// Regression: `empirical_zeta` indexed `state * actions + action` unchecked: a pair
+    /// past the end panicked, and an action not below `actions` counted as the next
+    /// state's.
+    #[test]
+    fn empirical_zeta_refuses_pairs_outside_the_mdp() {
+        assert_eq!(
+            empirical_zeta([vec![(0, 2)]], 2, 4, 0.9),
+            Err(SolveError::Visit {
+                state: 0,
+                action: 2,
+                actions: 2,
+                pairs: 4
+            })
+        );
+        for far in [2, usize::MAX] {
+            let e = empirical_zeta([vec![(0, 0), (far, 0)]], 2, 4, 0.9).unwrap_err();
+            assert!(
+                matches!(e, SolveError::Visit { state, .. } if state == far),
+                "{e}"
+            );
+        }
     }
 }
 
@@ -468,7 +565,7 @@ mod highway_tests {
                 }
             })
             .collect();
-        Reward::new(r, ACTIONS)
+        Reward::new(r, ACTIONS).unwrap()
     }
 
     #[test]
@@ -481,8 +578,8 @@ mod highway_tests {
             tolerance: 1e-10,
             max_sweeps: 100_000,
         };
-        let a = value_iteration(&factored, &r, &cfg, None);
-        let b = value_iteration(&sparse, &r, &cfg, None);
+        let a = value_iteration(&factored, &r, &cfg, None).unwrap();
+        let b = value_iteration(&sparse, &r, &cfg, None).unwrap();
         assert!(a.converged && b.converged);
         let worst = a
             .values
@@ -508,13 +605,14 @@ mod highway_tests {
                 max_sweeps: 1_000_000,
             },
             None,
-        );
+        )
+        .unwrap();
         let loose_cfg = ViConfig {
             gamma: 0.999,
             tolerance: 1e-4,
             max_sweeps: 1_000_000,
         };
-        let loose = value_iteration(&m, &r, &loose_cfg, None);
+        let loose = value_iteration(&m, &r, &loose_cfg, None).unwrap();
         let worst = tight
             .values
             .iter()
@@ -533,7 +631,8 @@ mod highway_tests {
                 max_sweeps: 1_000_000,
             },
             Some(&loose.values),
-        );
+        )
+        .unwrap();
         assert!(
             warm.sweeps < tight.sweeps,
             "{} vs {}",

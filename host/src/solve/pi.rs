@@ -77,7 +77,7 @@
 use super::krylov::{Bicgstab, Stop, bicgstab};
 use super::multilevel::{self, Amg, Hierarchy};
 use super::{ViConfig, ViSolution, greedy, greedy_keeping, span_of_difference};
-use crate::mdp::{Mdp, Reward};
+use crate::mdp::{Mdp, Reward, RewardError};
 
 /// Evaluations stop at this fraction of their initial residual span (or at the absolute
 /// target, whichever is larger).
@@ -159,6 +159,31 @@ pub enum SolveError {
         /// Pairs of the MDP.
         pairs: usize,
     },
+    /// The reward values do not make a reward ([`Reward::new`]).
+    #[error(transparent)]
+    RewardValues(#[from] RewardError),
+    /// The reward was built for another number of actions than the MDP has.
+    #[error("the reward has {got} actions per state, the MDP {actions}")]
+    RewardActions {
+        /// Actions per state of the reward.
+        got: usize,
+        /// Actions of the MDP.
+        actions: usize,
+    },
+    /// A demonstrated pair is outside the MDP.
+    #[error(
+        "demonstrated pair (state {state}, action {action}) is outside the MDP ({actions} actions, {pairs} pairs)"
+    )]
+    Visit {
+        /// The state.
+        state: usize,
+        /// The action.
+        action: usize,
+        /// Actions per state.
+        actions: usize,
+        /// Pairs of the MDP.
+        pairs: usize,
+    },
     /// The warm start does not have one value per state.
     #[error("the warm start has {got} values for {states} states")]
     Warm {
@@ -191,6 +216,12 @@ pub(super) fn check_inputs<M: Mdp + ?Sized>(
         return Err(SolveError::Reward {
             got: r.values().len(),
             pairs: mdp.num_pairs(),
+        });
+    }
+    if r.actions() != mdp.num_actions() {
+        return Err(SolveError::RewardActions {
+            got: r.actions(),
+            actions: mdp.num_actions(),
         });
     }
     if let Some(w) = warm
@@ -536,7 +567,7 @@ pub(super) mod tests {
                 if on { 2.0 * x - 1.0 } else { 0.0 }
             })
             .collect();
-        Reward::new(r, actions)
+        Reward::new(r, actions).unwrap()
     }
 
     #[test]
@@ -607,7 +638,7 @@ pub(super) mod tests {
             vec![1.0, 0.0],
         )
         .unwrap();
-        let r = Reward::new(vec![0.0, 0.0, 1.0, 1.0], 2);
+        let r = Reward::new(vec![0.0, 0.0, 1.0, 1.0], 2).unwrap();
         let cfg = PiConfig::new(&vi_config(0.9, 1e-10));
         let sol = policy_iteration(&m, &r, &cfg, None).unwrap();
         let s = &sol.solution;
@@ -626,7 +657,7 @@ pub(super) mod tests {
                 let r = random_reward(m.num_pairs(), 4, 200 + seed);
                 let tolerance = 1e-8;
                 let cfg = vi_config(gamma, tolerance);
-                let vi = value_iteration(&m, &r, &cfg, None);
+                let vi = value_iteration(&m, &r, &cfg, None).unwrap();
                 let pi = policy_iteration(&m, &r, &PiConfig::new(&cfg), None).unwrap();
                 assert_agree(&vi, &pi.solution, 4, tolerance, false);
                 assert_eq!(pi.stats.fallbacks, 0, "gamma {gamma} seed {seed}");
@@ -654,7 +685,7 @@ pub(super) mod tests {
                 r[usize::from(s.index()) * ACTIONS + a] = penalty + if visited { w } else { 0.0 };
             }
         }
-        Reward::new(r, ACTIONS)
+        Reward::new(r, ACTIONS).unwrap()
     }
 
     #[test]
@@ -665,7 +696,7 @@ pub(super) mod tests {
             let r = learned_like_reward(seed);
             let tolerance = 1e-9;
             let cfg = vi_config(0.999, tolerance);
-            let vi = value_iteration(m, &r, &cfg, None);
+            let vi = value_iteration(m, &r, &cfg, None).unwrap();
             let pi = policy_iteration(m, &r, &PiConfig::new(&cfg), None).unwrap();
             assert_agree(&vi, &pi.solution, ACTIONS, tolerance, false);
             assert_eq!(pi.stats.fallbacks, 0, "{:?}", pi.stats);
@@ -678,7 +709,7 @@ pub(super) mod tests {
         let r = random_reward(m.num_pairs(), 3, 8);
         let tolerance = 1e-8;
         let cfg = vi_config(0.99, tolerance);
-        let vi = value_iteration(&m, &r, &cfg, None);
+        let vi = value_iteration(&m, &r, &cfg, None).unwrap();
         let capped = PiConfig {
             krylov_iterations: 1,
             mpi_sweeps: 5,
@@ -760,7 +791,7 @@ pub(super) mod tests {
         for cfg in zero {
             assert!(matches!(run(cfg), Err(SolveError::Zero(_))), "{cfg:?}");
         }
-        let short = Reward::new(vec![0.0; 4], 2);
+        let short = Reward::new(vec![0.0; 4], 2).unwrap();
         assert!(matches!(
             policy_iteration(&m, &short, &good, None),
             Err(SolveError::Reward { got: 4, pairs: 20 })
@@ -783,7 +814,7 @@ pub(super) mod tests {
         let r = random_reward(m.num_pairs(), 3, 14);
         let cfg = vi_config(0.95, 1e-9);
         let vi = solve_mdp(&m, &r, SolveMethod::Vi, &cfg, None).unwrap();
-        assert_eq!(vi, value_iteration(&m, &r, &cfg, None));
+        assert_eq!(vi, value_iteration(&m, &r, &cfg, None).unwrap());
         let pi = solve_mdp(&m, &r, SolveMethod::Pi, &cfg, None).unwrap();
         assert_agree(&vi, &pi, 3, 1e-9, false);
     }
@@ -825,10 +856,10 @@ pub(super) mod tests {
             };
             let problem = gridworld(&params, 5).unwrap();
             let m = &problem.mdp;
-            let r = Reward::new(problem.reward.clone(), m.num_actions());
+            let r = Reward::new(problem.reward.clone(), m.num_actions()).unwrap();
             let cfg = vi_config(gamma, tolerance);
             let t = Instant::now();
-            let vi = value_iteration(m, &r, &cfg, None);
+            let vi = value_iteration(m, &r, &cfg, None).unwrap();
             let vi_s = t.elapsed().as_secs_f64();
             let t = Instant::now();
             let pi = policy_iteration(m, &r, &PiConfig::new(&cfg), None).unwrap();

@@ -14,7 +14,7 @@ use crate::eval::stats::Stat;
 use crate::learn::registry::{LEARNERS, LearnerRef};
 use crate::learn::{LearnError, Problem, Settings};
 use crate::mdp::Mdp;
-use crate::solve::{PolicyRef, empirical_zeta};
+use crate::solve::{PolicyRef, SolveError, empirical_zeta};
 
 /// Why a benchmark run failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -32,6 +32,9 @@ pub enum BenchError {
         /// The error (it names the learner).
         error: LearnError,
     },
+    /// The problem's reward or its demonstrations do not fit its MDP.
+    #[error(transparent)]
+    Solve(#[from] SolveError),
     /// No seeds.
     #[error("at least one seed")]
     NoSeeds,
@@ -108,7 +111,7 @@ pub fn bench_problem(
     config: &BenchConfig,
     seed: u64,
 ) -> Result<Vec<BenchRun>, BenchError> {
-    let (expert, optimal) = problem.optimal();
+    let (expert, optimal) = problem.optimal()?;
     let na = problem.mdp.num_actions();
     let uniform = vec![1.0 / na as f64; problem.mdp.num_pairs()];
     let random = problem.value(PolicyRef::Stochastic(&uniform));
@@ -123,7 +126,7 @@ pub fn bench_problem(
         na,
         problem.mdp.num_pairs(),
         problem.gamma,
-    );
+    )?;
     let mu_e = problem.features.expectation(&zeta_e);
     let name = problem.name;
     let distance = |a: usize, b: usize| problem.cell_distance(a, b);

@@ -30,7 +30,7 @@ use serde::Serialize;
 
 use crate::features::map::FeatureMap;
 use crate::mdp::{Mdp, Reward, SparseMdp};
-use crate::solve::{OccupancyConfig, PolicyRef, ViConfig, occupancy, value_iteration};
+use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, value_iteration};
 
 mod bench;
 mod slippery;
@@ -313,8 +313,8 @@ pub fn objectworld(params: &ObjectworldParams, seed: u64) -> Result<BenchProblem
 }
 
 impl BenchProblem {
-    fn vi(&self, reward: &[f64]) -> crate::solve::ViSolution {
-        let r = Reward::new(reward.to_vec(), self.mdp.num_actions());
+    fn vi(&self, reward: &[f64]) -> Result<crate::solve::ViSolution, SolveError> {
+        let r = Reward::new(reward.to_vec(), self.mdp.num_actions())?;
         let scale = r.max_abs().max(f64::MIN_POSITIVE) / (1.0 - self.gamma);
         let config = ViConfig {
             gamma: self.gamma,
@@ -325,10 +325,13 @@ impl BenchProblem {
     }
 
     /// The optimal policy for the true reward and its value from the start distribution.
-    pub fn optimal(&self) -> (Vec<u8>, f64) {
-        let sol = self.vi(&self.reward);
+    ///
+    /// # Errors
+    /// [`SolveError`] when the reward does not fit the MDP (the fields are public).
+    pub fn optimal(&self) -> Result<(Vec<u8>, f64), SolveError> {
+        let sol = self.vi(&self.reward)?;
         let value = dot(self.mdp.start(), &sol.values);
-        (sol.policy, value)
+        Ok((sol.policy, value))
     }
 
     /// The exact true value of a policy from the start distribution.
@@ -426,7 +429,7 @@ mod tests {
         assert!(x.reward.iter().all(|r| [-1.0, 0.0, 1.0].contains(r)));
         assert!(gridworld(&GridworldParams { macrocell: 3, ..p }, 1).is_err());
         // The optimal policy is at least as good as the uniform one, by the exact values.
-        let (policy, best) = x.optimal();
+        let (policy, best) = x.optimal().unwrap();
         let uniform = vec![0.2; x.mdp.num_pairs()];
         assert!(best >= x.value(PolicyRef::Stochastic(&uniform)));
         assert!((x.value(PolicyRef::Deterministic(&policy)) - best).abs() < 1e-6);

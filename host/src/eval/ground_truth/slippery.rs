@@ -154,7 +154,7 @@ fn dense_reward(side: usize, seed: u64) -> Reward {
     let values = (0..side * side)
         .flat_map(|_| [rng.next_f64(); ACTIONS])
         .collect();
-    Reward::new(values, ACTIONS)
+    Reward::new(values, ACTIONS).expect("whole rows of ACTIONS values")
 }
 
 /// Abbeel and Ng's sparse reward over 8 x 8 macrocells, repeated for every action.
@@ -180,7 +180,7 @@ fn macrocell_reward(side: usize, seed: u64) -> Reward {
             values.extend([w[cell]; ACTIONS]);
         }
     }
-    Reward::new(values, ACTIONS)
+    Reward::new(values, ACTIONS).expect("whole rows of ACTIONS values")
 }
 
 #[cfg(test)]

@@ -130,6 +130,11 @@ pub struct IrlReport {
     pub best_iteration: usize,
     /// Whether the learner reached its tolerance.
     pub converged: bool,
+    /// Iterations whose best response or occupancy stopped at its cap
+    /// ([`crate::BEST_RESPONSE_MAX_SWEEPS`], [`crate::OCCUPANCY_MAX_STEPS`]) before its
+    /// tolerance ([`crate::Diagnostics::capped`]); written only when not 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub capped: usize,
     /// The learned reward weights, where the learner learns a reward.
     pub w: Option<Vec<f64>>,
     /// The learner's record of every iteration.
@@ -232,7 +237,7 @@ pub fn irl_folder(
         mdp.num_actions(),
         mdp.num_pairs(),
         config.gamma,
-    );
+    )?;
     let mu_e = features.expectation(&zeta);
     let problem = Problem::new(&mdp, &features, &mu_e, config.gamma)
         .with_demos(&episodes)
@@ -264,10 +269,15 @@ pub fn irl_folder(
         final_t: d.final_t,
         best_iteration: d.best_iteration,
         converged: d.converged,
+        capped: d.capped,
         w,
         history: learned.trace,
     };
     write_json(&out.join("report.json"), &report)?;
     set.commit(&["report.json"])?;
     Ok(report)
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }

@@ -15,7 +15,7 @@ use crate::eval::seeds;
 use crate::experiment::{ExperimentConfig, demonstrate};
 use crate::features::map::FeatureMap;
 use crate::features::pca::{PcaError, PcaParams};
-use crate::io::files::{CsvFile, InputError, write_bytes_atomically};
+use crate::io::files::{CsvFile, InputError, write_json_atomically};
 use crate::io::mdp_folder::{
     read_demonstrations, read_folder, read_reward, write_demonstrations, write_episode_names,
     write_highway, write_policy, write_reward, write_values,
@@ -262,7 +262,7 @@ pub fn solve(
         }
     };
     let r = read_reward(&CsvFile::read(reward)?, mdp.num_states(), mdp.num_actions())?;
-    let r = Reward::new(r, mdp.num_actions());
+    let r = Reward::new(r, mdp.num_actions()).map_err(SolveError::from)?;
     let value_scale = r.max_abs() / (1.0 - gamma);
     let config = ViConfig {
         gamma,
@@ -305,8 +305,7 @@ pub fn solve(
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), GenericError> {
-    let json = serde_json::to_string_pretty(value).unwrap_or_default();
-    write_bytes_atomically(path, json.as_bytes()).map_err(write_err(path))
+    write_json_atomically(path, value).map_err(write_err(path))
 }
 
 mod irl;

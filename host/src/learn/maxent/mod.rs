@@ -490,12 +490,13 @@ impl Learner for MaxEnt {
             distance: Some(best.distance),
             final_t: Some(best.gradient_norm),
             sweeps: out.sweeps(),
+            capped: 0,
         };
         Ok(Learned {
             w: Some(out.w),
             policy: out.policy,
             diagnostics,
-            trace: Trace::of(&out.evaluations),
+            trace: Trace::of(&out.evaluations).map_err(|e| LearnError::new(self.name(), e))?,
         })
     }
 }
@@ -603,14 +604,15 @@ mod tests {
         let r: Vec<f64> = (0..24).map(|_| rng.next_f64()).collect();
         let hard = value_iteration(
             &mdp,
-            &crate::mdp::Reward::new(r.clone(), 3),
+            &crate::mdp::Reward::new(r.clone(), 3).unwrap(),
             &ViConfig {
                 gamma: 0.9,
                 tolerance: 1e-12,
                 max_sweeps: 100_000,
             },
             None,
-        );
+        )
+        .unwrap();
         let mut previous = 0.0;
         for scale in [1.0, 10.0, 100.0, 1000.0] {
             let scaled: Vec<f64> = r.iter().map(|x| x * scale).collect();

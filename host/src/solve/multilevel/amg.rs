@@ -495,7 +495,7 @@ mod tests {
         // Aggregations of the averaged MDPs, as the hierarchy builds them.
         while levels.last().unwrap().coarse() > COARSEST_MAX {
             let fine = coarse_mdp.as_ref().unwrap_or(&grid.mdp);
-            let r = crate::mdp::Reward::new(vec![0.0; fine.num_pairs()], 4);
+            let r = crate::mdp::Reward::new(vec![0.0; fine.num_pairs()], 4).unwrap();
             let (m, _) = super::super::average(fine, &r, levels.last().unwrap()).unwrap();
             levels.push(aggregate(&m));
             coarse_mdp = Some(m);

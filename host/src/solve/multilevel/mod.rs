@@ -130,7 +130,7 @@ fn average(mdp: &SparseMdp, r: &Reward, agg: &Aggregation) -> Option<(SparseMdp,
     let total: f64 = start.iter().sum();
     start.iter_mut().for_each(|p| *p /= total);
     let coarse = SparseMdp::new(nc, na, row_start, next, prob, start).ok()?;
-    Some((coarse, Reward::new(reward, na)))
+    Some((coarse, Reward::new(reward, na).ok()?))
 }
 
 /// Policy iteration on `mdp` through `hierarchy` (see the module docs): the cascade from
@@ -296,7 +296,8 @@ mod tests {
                 let grid = slippery_gridworld_with(48, 0.3, reward, 3).unwrap();
                 let tolerance = 1e-6 / (1.0 - gamma);
                 let vi =
-                    value_iteration(&grid.mdp, &grid.reward, &vi_config(gamma, tolerance), None);
+                    value_iteration(&grid.mdp, &grid.reward, &vi_config(gamma, tolerance), None)
+                        .unwrap();
                 let pi = policy_iteration(&grid.mdp, &grid.reward, &forced(gamma, tolerance), None)
                     .unwrap();
                 assert!(pi.stats.levels >= 2, "{:?}", pi.stats);
@@ -313,7 +314,7 @@ mod tests {
             let m = random_mdp(600, 4, 300 + seed);
             let r = random_reward(m.num_pairs(), 4, 400 + seed);
             let tolerance = 1e-8;
-            let vi = value_iteration(&m, &r, &vi_config(0.99, tolerance), None);
+            let vi = value_iteration(&m, &r, &vi_config(0.99, tolerance), None).unwrap();
             let pi = policy_iteration(&m, &r, &forced(0.99, tolerance), None).unwrap();
             assert!(pi.stats.levels >= 1, "{:?}", pi.stats);
             assert_agree(&vi, &pi.solution, 4, tolerance, false);
@@ -321,7 +322,7 @@ mod tests {
         let highway = SparseMdp::from_highway(HighwayMdp::default().traffic());
         let r = learned_like_reward(1);
         let tolerance = 1e-9;
-        let vi = value_iteration(&highway, &r, &vi_config(0.999, tolerance), None);
+        let vi = value_iteration(&highway, &r, &vi_config(0.999, tolerance), None).unwrap();
         let pi = policy_iteration(&highway, &r, &forced(0.999, tolerance), None).unwrap();
         assert!(pi.stats.levels >= 1, "{:?}", pi.stats);
         assert_agree(&vi, &pi.solution, 5, tolerance, false);
@@ -362,7 +363,8 @@ mod tests {
             with.stats,
             without.stats
         );
-        let vi = value_iteration(&grid.mdp, &grid.reward, &vi_config(gamma, tolerance), None);
+        let vi =
+            value_iteration(&grid.mdp, &grid.reward, &vi_config(gamma, tolerance), None).unwrap();
         assert_agree(&vi, &with.solution, 4, tolerance, true);
     }
 
