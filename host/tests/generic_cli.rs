@@ -340,7 +340,7 @@ fn an_mdp_folder_of_more_than_256_actions_is_refused_by_name() {
     fails(
         d,
         "solve --mdp m257 --reward r257.csv --gamma 0.9 --out o257",
-        "field `action`: 256 is more than the limit of 256 actions",
+        "field `action`: action 256 makes 257 actions, more than the limit of 256",
     );
     assert!(!d.join("o257").exists());
 }

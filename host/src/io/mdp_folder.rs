@@ -75,7 +75,8 @@ pub fn read_mdp(transitions: &CsvFile, start: &CsvFile) -> Result<SparseMdp, Inp
         let a = row.index(1, MAX_STATES)?;
         if a >= MAX_ACTIONS {
             return Err(row.error(format!(
-                "field `action`: {a} is more than the limit of {MAX_ACTIONS} actions (0..{MAX_ACTIONS}; actions are stored as u8)"
+                "field `action`: action {a} makes {} actions, more than the limit of {MAX_ACTIONS} (actions are stored as u8)",
+                a + 1
             )));
         }
         let n = row.index(2, MAX_STATES)?;

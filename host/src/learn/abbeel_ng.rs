@@ -91,6 +91,7 @@ impl Default for IrlConfig {
 
 /// Why an IRL run failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum IrlError {
     /// The expert's feature expectation has the wrong length.
     #[error("mu_E has {found} entries, the feature map has {expected} features")]
@@ -282,6 +283,9 @@ pub fn irl<M: Mdp + ?Sized>(
             "gamma must be in [0, 1), got {}",
             config.gamma
         )));
+    }
+    if !(1..=crate::mdp::MAX_ACTIONS).contains(&mdp.num_actions()) {
+        return Err(SolveError::Actions(mdp.num_actions()).into());
     }
     if config.epsilon.is_nan() || config.epsilon < 0.0 {
         return Err(IrlError::Config(format!(
@@ -742,5 +746,70 @@ mod tests {
         assert_eq!(learned.diagnostics.capped, 0);
         let trace = serde_json::to_string(&learned.trace).unwrap();
         assert!(!trace.contains("capped"), "{trace}");
+    }
+
+    /// An `Mdp` implemented outside hwirl, with 257 actions: one state that stays.
+    struct Wide;
+
+    impl Mdp for Wide {
+        fn num_states(&self) -> usize {
+            1
+        }
+        fn num_actions(&self) -> usize {
+            257
+        }
+        fn start(&self) -> &[f64] {
+            &[1.0]
+        }
+        fn q_values(&self, v: &[f64], r: &[f64], gamma: f64, q: &mut [f64]) {
+            for (qi, ri) in q.iter_mut().zip(r) {
+                *qi = ri + gamma * v[0];
+            }
+        }
+        fn push_pairs(&self, x: &[f64], out: &mut [f64]) {
+            out[0] = x.iter().sum();
+        }
+    }
+
+    impl crate::learn::maxent::SoftBackup for Wide {}
+
+    /// Regression: an `Mdp` of more than 256 actions (possible for one implemented outside
+    /// hwirl) was solved, its best action 256 written as 0 (`as u8`), and IRL drew its
+    /// initial policy with `rng.below(actions) as u8`. Every solver and IRL refuse it.
+    #[test]
+    fn an_mdp_of_more_than_256_actions_is_refused_by_the_solvers_and_irl() {
+        use crate::solve::{SolveMethod, solve_mdp};
+        let mut values = vec![0.0; 257];
+        values[256] = 1.0;
+        let r = Reward::new(values.clone(), 257).unwrap();
+        let cfg = ViConfig {
+            gamma: 0.9,
+            tolerance: 1e-9,
+            max_sweeps: 100,
+        };
+        assert_eq!(
+            value_iteration(&Wide, &r, &cfg, None),
+            Err(SolveError::Actions(257))
+        );
+        for method in SolveMethod::ALL {
+            assert_eq!(
+                solve_mdp(&Wide, &r, method, &cfg, None),
+                Err(SolveError::Actions(257))
+            );
+        }
+        let features = FeatureMap::dense(257, 1, values).unwrap();
+        for algorithm in [Algorithm::Projection, Algorithm::MaxMargin] {
+            assert_eq!(
+                irl(&Wide, &features, &[1.0], algorithm, &IrlConfig::default()).unwrap_err(),
+                IrlError::Solve(SolveError::Actions(257))
+            );
+        }
+        let e = crate::learn::maxent::maxent(&Wide, &features, &[1.0], &Default::default());
+        assert!(
+            e.unwrap_err()
+                .to_string()
+                .contains("the MDP has 257 actions"),
+            "maxent"
+        );
     }
 }

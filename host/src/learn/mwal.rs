@@ -133,6 +133,7 @@ pub fn regret_per_round(n: usize, rounds: usize) -> f64 {
 
 /// Why an MWAL run was refused.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum MwalError {
     /// The expert's feature expectation has the wrong length.
     #[error("mu_E has {found} entries, the feature map has {expected} features")]

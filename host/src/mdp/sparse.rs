@@ -131,7 +131,7 @@ pub(crate) fn check_shape(states: usize, actions: usize) -> Result<usize, Sparse
         return Err(SparseMdpError::TooManyActions { actions });
     }
     let too_many = SparseMdpError::TooManyPairs { states, actions };
-    if u32::try_from(states - 1).is_err() {
+    if u32::try_from(states).is_err() {
         return Err(too_many);
     }
     states.checked_mul(actions).ok_or(too_many)

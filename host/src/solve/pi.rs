@@ -77,7 +77,7 @@
 use super::krylov::{Bicgstab, Stop, bicgstab};
 use super::multilevel::{self, Amg, Hierarchy};
 use super::{ViConfig, ViSolution, greedy, greedy_keeping, span_of_difference};
-use crate::mdp::{Mdp, Reward, RewardError};
+use crate::mdp::{MAX_ACTIONS, Mdp, Reward, RewardError};
 
 /// Evaluations stop at this fraction of their initial residual span (or at the absolute
 /// target, whichever is larger).
@@ -159,6 +159,10 @@ pub enum SolveError {
         /// Pairs of the MDP.
         pairs: usize,
     },
+    /// The MDP has no action or more than [`MAX_ACTIONS`] (policies store an action as a
+    /// `u8`): possible for an [`Mdp`] implemented outside hwirl.
+    #[error("the MDP has {0} actions: 1 to {MAX_ACTIONS} are supported (actions are stored as u8)")]
+    Actions(usize),
     /// The reward values do not make a reward ([`Reward::new`]).
     #[error(transparent)]
     RewardValues(#[from] RewardError),
@@ -211,6 +215,9 @@ pub(super) fn check_inputs<M: Mdp + ?Sized>(
     }
     if max_sweeps == 0 {
         return Err(SolveError::Zero("max_sweeps"));
+    }
+    if !(1..=MAX_ACTIONS).contains(&mdp.num_actions()) {
+        return Err(SolveError::Actions(mdp.num_actions()));
     }
     if r.values().len() != mdp.num_pairs() {
         return Err(SolveError::Reward {

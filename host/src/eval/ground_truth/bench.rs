@@ -18,6 +18,7 @@ use crate::solve::{PolicyRef, SolveError, empirical_zeta};
 
 /// Why a benchmark run failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum BenchError {
     /// A generator refused its parameters.
     #[error(transparent)]

@@ -369,6 +369,13 @@ pub fn maxent<M: SoftBackup + ?Sized>(
             config.gamma
         )));
     }
+    if !(1..=crate::mdp::MAX_ACTIONS).contains(&mdp.num_actions()) {
+        return Err(MaxEntError::Config(format!(
+            "the MDP has {} actions: 1 to {} are supported (actions are stored as u8)",
+            mdp.num_actions(),
+            crate::mdp::MAX_ACTIONS
+        )));
+    }
     if !(config.gradient_tolerance >= 0.0 && config.l2 >= 0.0)
         || config.memory == 0
         || config.max_evaluations == 0
