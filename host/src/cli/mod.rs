@@ -338,7 +338,7 @@ pub(crate) fn write_report(
 
 /// A learner of the registry by name (`--learner`).
 pub(crate) fn parse_learner(s: &str) -> Result<crate::learn::LearnerRef, String> {
-    crate::learn::parse_learner(s).map(crate::learn::LearnerRef)
+    <crate::learn::LearnerRef as crate::names::Named>::from_name(s)
 }
 
 /// A progress bar on standard error when it is a terminal, else a hidden one.

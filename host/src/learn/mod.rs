@@ -57,12 +57,12 @@ pub(crate) mod mwal;
 pub(crate) mod registry;
 
 pub use abbeel_ng::{
-    Algorithm, IrlConfig, IrlError, IrlIteration, IrlResult, MaxMargin, Projection, best_response,
-    feature_expectation, irl, max_margin_step,
+    Algorithm, BEST_RESPONSE_MAX_SWEEPS, IrlConfig, IrlError, IrlIteration, IrlResult, MaxMargin,
+    OCCUPANCY_MAX_STEPS, Projection, best_response, feature_expectation, irl, max_margin_step,
 };
 pub use bc::{
-    BehaviourCloning, CloneError, Cloned, ClonedHighway, LANE_WEIGHT, clone_highway, clone_policy,
-    highway_distance, highway_index_distance,
+    BehaviourCloning, CloneError, Cloned, ClonedHighway, LANE_WEIGHT, MAX_CLONE_DISTANCES,
+    clone_highway, clone_policy, highway_distance, highway_index_distance,
 };
 pub use maxent::{
     MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntResult, SoftBackup, SoftReward,
@@ -178,6 +178,17 @@ pub struct Diagnostics {
     pub final_t: Option<f64>,
     /// Value-iteration sweeps spent (soft sweeps for maxent).
     pub sweeps: usize,
+    /// Iterations whose best response or occupancy stopped at its cap before its
+    /// tolerance ([`crate::learn::abbeel_ng::BEST_RESPONSE_MAX_SWEEPS`],
+    /// [`crate::learn::abbeel_ng::OCCUPANCY_MAX_STEPS`]; projection, max-margin, MWAL):
+    /// their policies or feature expectations are less accurate than the settings ask.
+    /// Written only when not 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub capped: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// What a learner learned.
@@ -224,10 +235,19 @@ impl Learned {
 #[serde(transparent)]
 pub struct Trace(pub serde_json::Value);
 
+/// A learner's records that do not serialize as JSON (a map with keys that are not
+/// strings, a `Serialize` implementation that fails).
+#[derive(Debug, thiserror::Error)]
+#[error("the learner's record does not serialize as JSON: {0}")]
+pub struct TraceError(#[from] serde_json::Error);
+
 impl Trace {
     /// The record of `records`.
-    pub fn of<T: Serialize + ?Sized>(records: &T) -> Trace {
-        Trace(serde_json::to_value(records).unwrap_or(serde_json::Value::Null))
+    ///
+    /// # Errors
+    /// [`TraceError`] when `records` does not serialize as JSON.
+    pub fn of<T: Serialize + ?Sized>(records: &T) -> Result<Trace, TraceError> {
+        Ok(Trace(serde_json::to_value(records)?))
     }
 
     /// No record.
@@ -361,5 +381,27 @@ pub(crate) mod testing {
             })
             .collect();
         FeatureMap::dense(pairs, k, phi).unwrap()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Regression: `Trace::of` turned a serialization error into `null`.
+    #[test]
+    fn records_that_are_not_json_are_an_error_not_null() {
+        // JSON object keys must be strings.
+        let bad: std::collections::BTreeMap<(u8, u8), u8> = [((1, 2), 3)].into();
+        let e = Trace::of(&bad).unwrap_err();
+        assert!(
+            e.to_string()
+                .starts_with("the learner's record does not serialize as JSON"),
+            "{e}"
+        );
+        assert_eq!(
+            Trace::of(&[1, 2]).unwrap(),
+            Trace(serde_json::json!([1, 2]))
+        );
     }
 }

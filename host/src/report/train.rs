@@ -8,7 +8,7 @@ use hwirl_core::highway::ACTIONS;
 use crate::config::{CONFIG_FILE, write_config};
 use crate::experiment::{TrainError, Trained};
 use crate::folder::{write_policy, write_reward};
-use crate::io::files::write_bytes_atomically;
+use crate::io::files::write_json_atomically;
 
 impl Trained {
     /// Write `policy.csv`, `reward.csv` (for a learner that learns a reward) and
@@ -23,8 +23,7 @@ impl Trained {
             write_reward(&r, &reward, ACTIONS).map_err(err(r.clone()))?;
         }
         let j = dir.join("report.json");
-        let json = serde_json::to_string_pretty(&self.report()).unwrap_or_default();
-        write_bytes_atomically(&j, json.as_bytes()).map_err(err(j.clone()))?;
+        write_json_atomically(&j, &self.report()).map_err(err(j.clone()))?;
         let c = dir.join(CONFIG_FILE);
         write_config(dir, &self.config).map_err(err(c))?;
         Ok(())

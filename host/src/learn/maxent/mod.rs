@@ -369,6 +369,13 @@ pub fn maxent<M: SoftBackup + ?Sized>(
             config.gamma
         )));
     }
+    if !(1..=crate::mdp::MAX_ACTIONS).contains(&mdp.num_actions()) {
+        return Err(MaxEntError::Config(format!(
+            "the MDP has {} actions: 1 to {} are supported (actions are stored as u8)",
+            mdp.num_actions(),
+            crate::mdp::MAX_ACTIONS
+        )));
+    }
     if !(config.gradient_tolerance >= 0.0 && config.l2 >= 0.0)
         || config.memory == 0
         || config.max_evaluations == 0
@@ -490,12 +497,13 @@ impl Learner for MaxEnt {
             distance: Some(best.distance),
             final_t: Some(best.gradient_norm),
             sweeps: out.sweeps(),
+            capped: 0,
         };
         Ok(Learned {
             w: Some(out.w),
             policy: out.policy,
             diagnostics,
-            trace: Trace::of(&out.evaluations),
+            trace: Trace::of(&out.evaluations).map_err(|e| LearnError::new(self.name(), e))?,
         })
     }
 }
@@ -603,14 +611,15 @@ mod tests {
         let r: Vec<f64> = (0..24).map(|_| rng.next_f64()).collect();
         let hard = value_iteration(
             &mdp,
-            &crate::mdp::Reward::new(r.clone(), 3),
+            &crate::mdp::Reward::new(r.clone(), 3).unwrap(),
             &ViConfig {
                 gamma: 0.9,
                 tolerance: 1e-12,
                 max_sweeps: 100_000,
             },
             None,
-        );
+        )
+        .unwrap();
         let mut previous = 0.0;
         for scale in [1.0, 10.0, 100.0, 1000.0] {
             let scaled: Vec<f64> = r.iter().map(|x| x * scale).collect();
