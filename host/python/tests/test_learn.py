@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import hwirl
+from conftest import numpy_value_iteration
 
 
 def demo(style, seed, steps=1200):
@@ -24,17 +25,42 @@ def test_drive_is_seeded_and_its_pairs_follow_the_rule():
     np.testing.assert_array_equal(a["actions"], rule[a["states"]])
 
 
-def test_learn_every_learner_on_a_small_mdp(mdp):
-    states, actions = 20, 3
-    phi = np.eye(states * actions)[:, :6]
-    rng = np.random.default_rng(3)
-    demos = [np.stack([rng.integers(0, states, 30), rng.integers(0, actions, 30)], axis=1)]
+def corridor(states, goal):
+    """A corridor of `states` cells, actions left, stay, right (walls at both ends), the
+    features one-hot of the cell a pair leads to, and the expert that walks to `goal` and
+    stays: the only optimal policy for a reward on reaching `goal`."""
+    actions = 3
+    P = np.zeros((states * actions, states))
+    for s in range(states):
+        for a, step in enumerate((-1, 0, 1)):
+            P[s * actions + a, min(max(s + step, 0), states - 1)] = 1.0
+    phi = P.copy()  # the feature of a pair is the cell it leads to
+    expert = np.array([2 if s < goal else 1 if s == goal else 0 for s in range(states)])
+    return P, phi, expert
+
+
+def test_learn_every_learner_on_a_small_mdp():
+    # A known optimum: every learner must give back the expert's policy, and a learned
+    # reward must make that policy optimal.
+    states, goal, gamma = 7, 3, 0.9
+    P, phi, expert = corridor(states, goal)
+    demos = []
+    for start in range(states):
+        s, steps = start, []
+        for _ in range(30):
+            a = int(expert[s])
+            steps.append((s, a))
+            s = int(np.argmax(P[s * 3 + a]))
+        demos.append(np.array(steps))
     for entry in hwirl.learners():
-        out = hwirl.learn(mdp, None, phi, demos, 0.9, learner=entry["name"], seed=1)
-        assert out["policy"].shape == (states,)
-        assert out["learner"] == entry["name"]
+        out = hwirl.learn(P, None, phi, demos, gamma, learner=entry["name"], seed=1)
+        assert out["learner"] == entry["name"] and out["policy"].shape == (states,)
         assert (out["reward"] is not None) == entry["learns_reward"]
         assert "iterations" in out["diagnostics"]
+        np.testing.assert_array_equal(out["policy"], expert, err_msg=entry["name"])
+        if entry["learns_reward"]:
+            greedy, _, _ = numpy_value_iteration(P, out["reward"], gamma)
+            np.testing.assert_array_equal(greedy, expert, err_msg=entry["name"])
 
 
 def test_pca_learning_on_the_highway_recovers_a_style():
