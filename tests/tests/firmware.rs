@@ -274,8 +274,9 @@ fn flashing_over_a_noisy_pseudo_terminal() {
     let lm3 = export_style(dir.path(), Style::LM3, 1);
     let faults = LinkFaults {
         drop: 0.0,
-        duplicate: 0.0001,
-        corrupt: 0.0001,
+        // About one fault per 1,000 bytes each way: several frames are damaged.
+        duplicate: 0.0005,
+        corrupt: 0.0005,
         seed: 9,
     };
     let (log, fw) = start(config(&flash_path, Transport::SerialPty, faults, 1));
@@ -283,6 +284,29 @@ fn flashing_over_a_noisy_pseudo_terminal() {
     let r = flash_file(&Target::Serial(pty.into()), &lm3, &noisy_options()).unwrap();
     fw.join().unwrap().unwrap();
     assert_eq!(running(&r).0, "0.0.0.1");
+    // The faults happened, and the client recovered from them by sending again.
+    let counts: Vec<u64> = log
+        .try_iter()
+        .find_map(|line| {
+            let rest = line.strip_prefix("hwirl-fw: link faults dropped ")?;
+            Some(
+                rest.split(|c: char| !c.is_ascii_digit())
+                    .filter(|n| !n.is_empty())
+                    .map(|n| n.parse().unwrap())
+                    .collect(),
+            )
+        })
+        .expect("the firmware reports the faults it injected");
+    println!(
+        "faults (dropped, duplicated, corrupted): {counts:?}; retransmissions: {}",
+        r.retransmissions
+    );
+    assert_eq!(counts.len(), 3, "{counts:?}");
+    assert!(
+        counts[1] + counts[2] > 0,
+        "no byte was duplicated or corrupted: {counts:?}"
+    );
+    assert!(r.retransmissions > 0, "the client never sent again");
 }
 
 /// A relay between one client and the firmware that forwards the first `pass` requests

@@ -26,7 +26,7 @@ use crate::firmware::{Firmware, SerialEndpoint};
 use crate::layout::FLASH_LEN;
 use crate::serial::SerialError;
 use crate::sim::flash::{FlashError, OpenError, SimFlash};
-use crate::sim::link::{FaultyLink, LinkFaults};
+use crate::sim::link::{FaultCounts, FaultyLink, LinkFaults};
 use crate::sim::pty::{Pty, StdClock};
 use crate::sim::udp::UdpEndpoint;
 
@@ -328,6 +328,16 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                     logw(log, "hwirl-fw: reset over the serial port")?;
                     log_boot(log, config, &fw)?;
                 }
+            }
+            let c = link.counts();
+            if c != FaultCounts::default() {
+                logw(
+                    log,
+                    &format!(
+                        "hwirl-fw: link faults dropped {}, duplicated {}, corrupted {} bytes",
+                        c.dropped, c.duplicated, c.corrupted
+                    ),
+                )?;
             }
         }
     }
