@@ -598,4 +598,164 @@ mod tests {
         assert!((t.p_value - 0.037_086).abs() < 1e-5, "{}", t.p_value);
         assert!(paired_t("x", &[1.0]).is_none());
     }
+
+    use crate::experiment::{LearnedStyle, StyleResult};
+    use crate::features::map::FeatureMap;
+    use crate::features::pca::{Pca, PcaParams};
+    use crate::learn::{Learned, Trace};
+    use crate::policy::TabularPolicy;
+
+    /// A learned variant with the given similarities and convergence.
+    fn variant(all: f64, visited: f64, iterations: usize, converged: bool) -> LearnedStyle {
+        LearnedStyle {
+            similarity: Similarity {
+                similarity_all: all,
+                similarity_visited: visited,
+            },
+            drive: DriveSummary::new(),
+            policy: TabularPolicy::from_policy(&Style::LN),
+            mu_e: Vec::new(),
+            learned: Learned {
+                policy: Vec::new(),
+                w: None,
+                diagnostics: Diagnostics {
+                    iterations,
+                    best_iteration: iterations / 2,
+                    converged,
+                    distance: Some(0.25),
+                    final_t: None,
+                    sweeps: 0,
+                },
+                trace: Trace::none(),
+            },
+            train_seconds: 0.0,
+        }
+    }
+
+    /// One seed whose 19 styles have the similarities `sims(i)`: (original all,
+    /// modified all, original visited, modified visited).
+    fn seed(seed: u64, pca: &Pca, sims: impl Fn(usize) -> [f64; 4]) -> SeedResult {
+        let config = ExperimentConfig {
+            seed,
+            ..ExperimentConfig::default()
+        };
+        let styles = Style::ALL
+            .iter()
+            .enumerate()
+            .map(|(i, &style)| {
+                let [o, m, ov, mv] = sims(i);
+                StyleResult {
+                    style,
+                    test_style: config.test_styles.contains(style),
+                    // The original stops at its cap of 40, the modified converges in 7.
+                    original: variant(o, ov, 40, false),
+                    modified: variant(m, mv, 7, true),
+                    own_drive: DriveSummary::new(),
+                }
+            })
+            .collect();
+        SeedResult {
+            config,
+            pca: pca.clone(),
+            features: [
+                FeatureMap::from_pca(pca, false),
+                FeatureMap::from_pca(pca, true),
+            ],
+            styles,
+            demos: Vec::new(),
+        }
+    }
+
+    /// Two seeds of 19 styles, figures chosen so every aggregate is a short fraction.
+    /// Seed 1: original 0.60 everywhere; modified 0.70 on the first 17 styles, 0.50 on MB
+    /// (worse) and 0.60 on ROB (a tie). Seed 2: original 0.80, modified 0.90 everywhere.
+    /// Visited: original 0.90; modified 0.80 (seed 1) and 0.85 (seed 2), worse throughout.
+    #[test]
+    fn summarize_matches_a_hand_computed_example() {
+        let pca = PcaParams::default()
+            .fit(&[
+                vec![1.0, 0.0, 0.0],
+                vec![0.0, 1.0, 0.0],
+                vec![0.0, 0.0, 1.0],
+            ])
+            .unwrap();
+        let one = seed(1, &pca, |i| {
+            let m = match i {
+                17 => 0.50,
+                18 => 0.60,
+                _ => 0.70,
+            };
+            [0.60, m, 0.90, 0.80]
+        });
+        let two = seed(2, &pca, |_| [0.80, 0.90, 0.90, 0.85]);
+        let config = ExperimentConfig::default();
+        let report = summarize(&config, &[one, two], vec![3.0, 4.0]);
+        let close = |got: f64, want: f64| {
+            assert!((got - want).abs() < 1e-12, "{got} != {want}");
+        };
+
+        assert_eq!(report.seeds, [1, 2]);
+        assert_eq!((report.d, report.d_per_seed.clone()), (2, vec![2, 2]));
+        assert_eq!(report.seconds_per_seed, [3.0, 4.0]);
+        assert_eq!(report.styles.len(), 19);
+        // The held-out styles are the configuration's: LM3 (10) and RM3 (15).
+        let held_out: Vec<&str> = report
+            .styles
+            .iter()
+            .filter(|s| s.test_style)
+            .map(|s| s.style.as_str())
+            .collect();
+        assert_eq!(held_out, ["LM3", "RM3"]);
+
+        // Per style, over the two seeds: MB's modified is (0.50 + 0.90) / 2.
+        let mb = &report.styles[17];
+        assert_eq!(mb.style, "MB");
+        close(mb.original.similarity_all.mean, 0.70);
+        close(mb.modified.similarity_all.mean, 0.70);
+        close(mb.modified.similarity_all.sd.unwrap(), 0.08f64.sqrt());
+        assert_eq!(mb.original.iterations, [40, 40]);
+        assert_eq!(mb.modified.converged, [true, true]);
+        assert_eq!(mb.original.best_iteration, [20, 20]);
+
+        // Means over the 19 styles, then over seeds. Original: seeds 0.60 and 0.80.
+        let m = &report.mean;
+        close(m.original.similarity_all.mean, 0.70);
+        close(m.original.similarity_all.sd.unwrap(), 0.02f64.sqrt());
+        // Modified: seed 1 (17 x 0.70 + 0.50 + 0.60) / 19 = 13 / 19, seed 2 0.90.
+        close(m.modified.similarity_all.mean, (13.0 / 19.0 + 0.90) / 2.0);
+        close(m.original.similarity_visited.mean, 0.90);
+        close(m.modified.similarity_visited.mean, 0.825);
+
+        // The sign test over the 38 (style, seed) pairs: 17 + 19 better, 1 worse, 1 tie;
+        // P(X >= 36 | n = 37) = (37 + 1) / 2^37.
+        let t = &report.tests;
+        assert_eq!(t.len(), 4);
+        assert_eq!((t[0].better, t[0].worse, t[0].ties), (36, 1, 1));
+        close(t[0].p_value, 38.0 / 2f64.powi(37));
+        // Visited: worse on all 38.
+        assert_eq!((t[1].better, t[1].worse, t[1].ties), (0, 38, 0));
+        assert_eq!(t[1].p_value, 1.0);
+        // The paired t-test over per-seed means: differences 8/95 and 9.5/95, mean
+        // 8.75/95, sd 1.5/(95 sqrt 2): t = 8.75 x 2 / 1.5 = 35/3 with 1 degree of freedom,
+        // p = 1/2 - atan(35/3)/pi.
+        assert_eq!(t[2].better, 2);
+        close(t[2].statistic.unwrap(), 35.0 / 3.0);
+        close(
+            t[2].p_value,
+            0.5 - (35.0f64 / 3.0).atan() / std::f64::consts::PI,
+        );
+        // Visited: differences -0.10 and -0.05, so t < 0 and p > 1/2.
+        assert!(t[3].statistic.unwrap() < 0.0 && t[3].p_value > 0.5);
+
+        // The text says how many of the 76 runs stopped at the cap, and which.
+        let text = table_text(&report);
+        assert!(
+            text.contains("projection: NOT CONVERGED in 38 of 76 learning runs"),
+            "{text}"
+        );
+        assert!(text.contains("LN original seed 1, LN original seed 2, MN original seed 1"));
+        assert!(text.contains("36 better, 1 worse, 1 tied"), "{text}");
+        let csv = table_csv(&report);
+        assert!(csv.contains("\nMB,false,,,0.700000,0.700000,"), "{csv}");
+    }
 }
