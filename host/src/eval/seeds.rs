@@ -18,9 +18,15 @@
 //! `s` itself and samples its expert demonstrations with [`bench_demonstrations`].
 //!
 //! ```
+//! use hwirl::core::simulator::Rng;
 //! use hwirl::seeds;
+//! // Each stream is the table's number forked from the master seed ...
+//! assert_eq!(seeds::demonstration(1, 3), Rng::fork(1, 3).next_u64());
+//! assert_eq!(seeds::initial_policy(1, 3), Rng::fork(1, 1003).next_u64());
+//! assert_eq!(seeds::evaluation_drive(1, 3), Rng::fork(1, 2003).next_u64());
+//! // ... so the streams of one seed differ, and another master seed moves them all.
 //! assert_ne!(seeds::demonstration(1, 0), seeds::initial_policy(1, 0));
-//! assert_eq!(seeds::evaluation_drive(1, 3), seeds::evaluation_drive(1, 3));
+//! assert_ne!(seeds::evaluation_drive(1, 3), seeds::evaluation_drive(2, 3));
 //! ```
 
 use hwirl_core::simulator::Rng;
