@@ -307,106 +307,123 @@ pub fn csv_readers(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let check = |name: &str, result: Result<(), hwirl::InputError>| {
+    for (name, result) in reader_results(text) {
         if let Err(e) = result {
-            let msg = e.to_string();
-            assert!(msg.starts_with(name), "error does not name the file: {msg}");
-            if let Some(line) = e.line {
-                assert!(msg.starts_with(&format!("{name}:{line}: ")), "{msg}");
-            }
-            assert!(!e.problem.is_empty());
+            check_reader_error(name, &e);
         }
-    };
+    }
+    // A header too wide for a million pairs, read for a million pairs: refused before the
+    // matrix (only such headers, so that ordinary inputs stay fast to fuzz).
+    if let Ok(c) = CsvFile::parse(Path::new("features.csv"), text)
+        && c.header().len() > 2 + hwirl::MAX_PAIR_FEATURES / 1_000_000
+    {
+        let wide = hwirl::read_features(&c, 1000, 1000);
+        match wide {
+            Ok(_) => panic!("a header of {} columns fits no budget", c.header().len()),
+            Err(e) => check_reader_error("features.csv", &e),
+        }
+    }
+}
+
+/// What a reader's error must say: it starts with the file's name, then `:LINE: ` when it
+/// has a line, and it has a problem.
+pub fn check_reader_error(name: &str, e: &hwirl::InputError) {
+    let msg = e.to_string();
+    assert!(msg.starts_with(name), "error does not name the file: {msg}");
+    if let Some(line) = e.line {
+        assert!(msg.starts_with(&format!("{name}:{line}: ")), "{msg}");
+    }
+    assert!(!e.problem.is_empty(), "{msg}");
+}
+
+/// `text` through every host file reader of [`csv_readers`], each result with the name of
+/// the file it was read as.
+pub fn reader_results(text: &str) -> Vec<(&'static str, Result<(), hwirl::InputError>)> {
     let parse = |name: &str| CsvFile::parse(Path::new(name), text);
-    check(
-        "policy.csv",
-        parse("policy.csv")
-            .and_then(|c| TabularPolicy::from_csv(&c))
-            .map(drop),
-    );
-    check(
-        "drive.csv",
-        parse("drive.csv")
-            .and_then(|c| hwirl::parse_trajectory(&c))
-            .map(drop),
-    );
     let start = CsvFile::parse(Path::new("start.csv"), "state,probability\n0,1\n").expect("start");
-    check(
-        "transitions.csv",
-        parse("transitions.csv")
-            .and_then(|c| hwirl::read_mdp(&c, &start))
-            .map(drop),
-    );
     let transitions = CsvFile::parse(
         Path::new("transitions.csv"),
         "state,action,next_state,probability\n0,0,1,1\n0,1,0,1\n1,0,0,1\n1,1,1,1\n",
     )
     .expect("transitions");
-    check(
-        "start.csv",
-        parse("start.csv")
-            .and_then(|c| hwirl::read_mdp(&transitions, &c))
-            .map(drop),
-    );
-    check(
-        "features.csv",
-        parse("features.csv")
-            .and_then(|c| hwirl::read_features(&c, 2, 2))
-            .map(drop),
-    );
-    // A header too wide for a million pairs, read for a million pairs: refused before the
-    // matrix (only such headers, so that ordinary inputs stay fast to fuzz).
-    if let Ok(c) = parse("features.csv")
-        && c.header().len() > 2 + hwirl::MAX_PAIR_FEATURES / 1_000_000
-    {
-        let wide = hwirl::read_features(&c, 1000, 1000);
-        assert!(
-            wide.is_err(),
-            "a header of {} columns fits no budget",
-            c.header().len()
-        );
-        check("features.csv", wide.map(drop));
-    }
-    check(
-        "demos.csv",
-        parse("demos.csv")
-            .and_then(|c| hwirl::read_demonstrations(&c, 7, 3))
-            .map(drop),
-    );
-    check(
-        "reward.csv",
-        parse("reward.csv")
-            .and_then(|c| hwirl::read_reward(&c, 7, 3))
-            .map(drop),
-    );
+    vec![
+        (
+            "policy.csv",
+            parse("policy.csv")
+                .and_then(|c| TabularPolicy::from_csv(&c))
+                .map(drop),
+        ),
+        (
+            "drive.csv",
+            parse("drive.csv")
+                .and_then(|c| hwirl::parse_trajectory(&c))
+                .map(drop),
+        ),
+        (
+            "transitions.csv",
+            parse("transitions.csv")
+                .and_then(|c| hwirl::read_mdp(&c, &start))
+                .map(drop),
+        ),
+        (
+            "start.csv",
+            parse("start.csv")
+                .and_then(|c| hwirl::read_mdp(&transitions, &c))
+                .map(drop),
+        ),
+        (
+            "features.csv",
+            parse("features.csv")
+                .and_then(|c| hwirl::read_features(&c, 2, 2))
+                .map(drop),
+        ),
+        (
+            "demos.csv",
+            parse("demos.csv")
+                .and_then(|c| hwirl::read_demonstrations(&c, 7, 3))
+                .map(drop),
+        ),
+        (
+            "reward.csv",
+            parse("reward.csv")
+                .and_then(|c| hwirl::read_reward(&c, 7, 3))
+                .map(drop),
+        ),
+    ]
 }
 
-/// Feed every file under `dir` (one folder per target) through its target; returns the
-/// number of inputs replayed.
-pub fn replay_dir(dir: &Path) -> usize {
-    let mut n = 0;
-    for (name, target) in TARGETS {
-        let Ok(entries) = std::fs::read_dir(dir.join(name)) else {
-            continue;
-        };
-        let mut files: Vec<_> = entries
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.is_file())
-            .collect();
-        files.sort();
-        for path in files {
-            let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let outcome = std::panic::catch_unwind(|| target(&bytes));
-            assert!(
-                outcome.is_ok(),
-                "{name}: {} breaks an invariant",
-                path.display()
-            );
-            n += 1;
-        }
+/// The target of that name in [`TARGETS`].
+pub fn target(name: &str) -> Option<Target> {
+    TARGETS.iter().find(|(n, _)| *n == name).map(|&(_, t)| t)
+}
+
+/// The files directly in `dir`, sorted; none when `dir` does not exist.
+pub fn files_in(dir: &Path) -> Vec<std::path::PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut files: Vec<_> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_file())
+        .collect();
+    files.sort();
+    files
+}
+
+/// Feed each of `files` through `target` (named `name`); panics naming the first file that
+/// breaks an invariant. Returns the number of files fed.
+pub fn replay(name: &str, target: Target, files: &[std::path::PathBuf]) -> usize {
+    for path in files {
+        let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let outcome = std::panic::catch_unwind(|| target(&bytes));
+        assert!(
+            outcome.is_ok(),
+            "{name}: {} breaks an invariant",
+            path.display()
+        );
     }
-    n
+    files.len()
 }
 
 #[cfg(test)]
@@ -431,12 +448,36 @@ mod tests {
         );
     }
 
+    /// Every reader refuses these inputs, and each error names its file (and its line,
+    /// where it has one: at least one of them does).
     #[test]
     fn reader_errors_name_the_file() {
-        csv_readers(b"state,action\n0,9\n");
-        csv_readers(b"");
-        csv_readers(b"t,lane\n\"unterminated");
+        let mut errors = 0;
+        let mut with_line = 0;
+        for text in [
+            "",
+            "state,action\n0,9\n",
+            "t,lane\n\"unterminated",
+            "state,action,next_state,probability\n0,0,x,1\n",
+        ] {
+            for (name, result) in reader_results(text) {
+                let e = result.expect_err(&format!("{name} accepted {text:?}"));
+                check_reader_error(name, &e);
+                errors += 1;
+                with_line += usize::from(e.line.is_some());
+            }
+            csv_readers(text.as_bytes());
+        }
+        assert_eq!(errors, 4 * 7);
+        assert!(with_line > 0, "no error named a line");
+    }
+
+    #[test]
+    fn the_image_and_state_targets_refuse_what_they_must() {
+        assert!(ValidImage::validate_unauthenticated(&[0xff; 200]).is_err());
         image_validate(&[0xff; 200]);
+        // 0x1388 = 5000: one past the last state.
+        assert!(State::from_index(0x1388).is_none());
         state_index(&[0x88, 0x13]);
     }
 }

@@ -7,15 +7,68 @@ use std::path::Path;
 #[global_allocator]
 static BUDGET: hwirl_tests::targets::BudgetAllocator = hwirl_tests::targets::BudgetAllocator;
 
+/// The `[[bin]]` names of `fuzz/Cargo.toml`, sorted.
+fn cargo_fuzz_targets(manifest: &str) -> Vec<String> {
+    let mut names = Vec::new();
+    let mut in_bin = false;
+    for line in manifest.lines().map(str::trim) {
+        if line.starts_with('[') {
+            in_bin = line == "[[bin]]";
+        } else if in_bin && let Some(value) = line.strip_prefix("name") {
+            let value = value.trim_start().trim_start_matches('=').trim();
+            names.push(value.trim_matches('"').to_owned());
+        }
+    }
+    names.sort();
+    names
+}
+
+/// Every fuzz target (in `fuzz/Cargo.toml`, `fuzz/fuzz_targets/` and `TARGETS` alike) has
+/// a committed corpus folder with files, and every one of them, and every crash file in
+/// `fuzz/artifacts/<target>/`, passes through its target.
 #[test]
 fn every_committed_corpus_and_artifact_passes_its_target() {
+    use hwirl_tests::targets::{TARGETS, files_in, replay, target};
     let fuzz = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fuzz");
-    let corpus = hwirl_tests::targets::replay_dir(&fuzz.join("corpus"));
-    let artifacts = hwirl_tests::targets::replay_dir(&fuzz.join("artifacts"));
-    assert!(
-        corpus >= hwirl_tests::targets::TARGETS.len(),
-        "only {corpus} corpus files found"
+    let manifest = std::fs::read_to_string(fuzz.join("Cargo.toml")).unwrap();
+    let declared = cargo_fuzz_targets(&manifest);
+    let mut sources: Vec<String> = files_in(&fuzz.join("fuzz_targets"))
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "rs"))
+        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .collect();
+    sources.sort();
+    let mut known: Vec<String> = TARGETS.iter().map(|(n, _)| (*n).to_owned()).collect();
+    known.sort();
+    assert!(!declared.is_empty(), "no [[bin]] in fuzz/Cargo.toml");
+    assert_eq!(
+        declared, sources,
+        "fuzz/Cargo.toml against fuzz/fuzz_targets/"
     );
+    assert_eq!(declared, known, "fuzz/Cargo.toml against TARGETS");
+    let (mut corpus, mut artifacts) = (0, 0);
+    for name in &declared {
+        let run = target(name).unwrap();
+        let seeds = files_in(&fuzz.join("corpus").join(name));
+        assert!(
+            !seeds.is_empty(),
+            "fuzz/corpus/{name}/ is missing or holds no seed file"
+        );
+        corpus += replay(name, run, &seeds);
+        artifacts += replay(name, run, &files_in(&fuzz.join("artifacts").join(name)));
+    }
+    // Nothing in a folder no target replays.
+    for folder in ["corpus", "artifacts"] {
+        if let Ok(entries) = std::fs::read_dir(fuzz.join(folder)) {
+            for e in entries.flatten() {
+                let name = e.file_name().to_string_lossy().into_owned();
+                assert!(
+                    declared.contains(&name),
+                    "fuzz/{folder}/{name} belongs to no fuzz target"
+                );
+            }
+        }
+    }
     println!("replayed {corpus} corpus and {artifacts} artifact files");
 }
 
