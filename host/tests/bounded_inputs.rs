@@ -217,8 +217,11 @@ fn image_readers_check_the_size_before_reading() {
     );
 }
 
+/// The memory half (a drive of the largest length holds no trajectory) is measured where
+/// a child's peak memory can be: `a_drive_of_the_largest_length_holds_no_trajectory` in
+/// `tests/tests/bad_inputs.rs`.
 #[test]
-fn drive_lengths_are_bounded_and_a_drive_holds_no_trajectory() {
+fn drive_lengths_are_bounded() {
     let tmp = tempfile::tempdir().unwrap();
     let d = tmp.path();
     // It asked for 51 GB.
@@ -228,22 +231,12 @@ fn drive_lengths_are_bounded_and_a_drive_holds_no_trajectory() {
         2,
         &["--steps", "4294967295 steps is outside 1..=5000000"],
     );
-    // A drive of the largest length, without --csv, in 64 MiB of address space beyond the
-    // program's own: it is summarised as it runs.
-    if Path::new("/usr/bin/prlimit").exists() {
-        let out = Command::new("/usr/bin/prlimit")
-            .arg(format!("--as={}", 512u64 << 20))
-            .arg(env!("CARGO_BIN_EXE_hwirl"))
-            .args(["drive", "--style", "LM3", "--steps", "5000000", "--json"])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        assert!(String::from_utf8_lossy(&out.stdout).contains("\"steps\":5000000"));
-    }
+    fails(
+        d,
+        &["drive", "--style", "LM3", "--steps", "5000001"],
+        2,
+        &["--steps", "5000001 steps is outside 1..=5000000"],
+    );
 }
 
 #[test]

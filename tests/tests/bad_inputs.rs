@@ -23,6 +23,14 @@ const ADDRESS_SPACE: u64 = 1 << 30;
 /// The time limit of every run (asserted with room for a shared, loaded machine: a run
 /// over [`TIME_LIMIT`] is reported, one over five times it fails the test).
 const TIME_LIMIT: Duration = Duration::from_secs(2);
+/// The peak resident memory of every bad run, in KiB. The worst measured is 11.4 MiB
+/// (README's table): a reader that sized a table from a bomb's header or length before
+/// checking its budget would take hundreds of MiB (or hit [`ADDRESS_SPACE`] and fail
+/// otherwise).
+const PEAK_LIMIT_KIB: i64 = 64 << 10;
+/// The bad runs of the matrix (readers x the classes that apply to each), as README's
+/// "Reliability" section counts them: a reader or class added or lost changes it.
+const BAD_RUNS: usize = 206;
 
 /// The content of a reader's valid file.
 #[derive(Clone, Copy)]
@@ -515,6 +523,12 @@ fn every_reader_refuses_every_bad_input_class_in_one_line_quickly_and_in_bounded
             if out.seconds > 5.0 * TIME_LIMIT.as_secs_f64() {
                 problems.push(format!("took {:.2} s", out.seconds));
             }
+            if out.peak_kib > PEAK_LIMIT_KIB {
+                problems.push(format!(
+                    "peak memory {} KiB above {PEAK_LIMIT_KIB} KiB",
+                    out.peak_kib
+                ));
+            }
             if !problems.is_empty() {
                 failures.push(format!("{case}: {}: {line}", problems.join(", ")));
             }
@@ -553,11 +567,39 @@ fn every_reader_refuses_every_bad_input_class_in_one_line_quickly_and_in_bounded
             *kib as f64 / 1024.0
         );
     }
-    println!("{runs} runs");
+    println!("{runs} bad runs");
     assert!(
         failures.is_empty(),
         "{} of {runs} runs failed:\n{}",
         failures.len(),
         failures.join("\n")
+    );
+    assert_eq!(
+        runs, BAD_RUNS,
+        "the matrix has {runs} bad runs: update BAD_RUNS and README's count"
+    );
+}
+
+/// `hwirl drive` of the largest length without `--csv` is summarised as it runs: its
+/// peak memory stays far below what keeping its trajectory would take (a `Step` per
+/// step, 5,000,000 of them), whatever the build.
+#[test]
+fn a_drive_of_the_largest_length_holds_no_trajectory() {
+    let tmp = tempfile::tempdir().unwrap();
+    let steps = 5_000_000u64;
+    let trajectory_kib = steps * std::mem::size_of::<hwirl::Step>() as u64 / 1024;
+    let args: Vec<String> = ["drive", "--style", "LM3", "--steps", "5000000", "--json"]
+        .map(String::from)
+        .to_vec();
+    let out = run_limited(&bin("hwirl"), &args, tmp.path());
+    println!(
+        "hwirl drive --steps {steps}: {:.2} s, peak {} KiB (a kept trajectory: {trajectory_kib} KiB)",
+        out.seconds, out.peak_kib
+    );
+    assert_eq!(out.code, Some(0), "{}", out.stderr);
+    assert!(
+        (out.peak_kib as u64) < trajectory_kib / 2,
+        "peak {} KiB: the drive kept its trajectory ({trajectory_kib} KiB)?",
+        out.peak_kib
     );
 }
