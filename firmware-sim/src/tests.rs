@@ -886,8 +886,10 @@ fn power_cut_sweep_exhaustive_write_size_4_erased_ff() {
         s.old,
         s.new
     );
-    assert_eq!(s.points, total);
-    assert!(s.old > 0 && s.new > 0);
+    // README: `cargo test` alone runs this sweep of 10,028 points; one (the cut right
+    // after the commit record) boots the new image, every other the old one.
+    assert_eq!(total, 10_028);
+    assert_eq!((s.points, s.old, s.new), (total, total - 1, 1));
 }
 
 #[test]
@@ -908,9 +910,9 @@ fn random_double_and_triple_power_cuts() {
 #[test]
 #[ignore = "the full matrix (about a minute); run by .ci/run"]
 fn power_cut_sweep_full_matrix() {
-    fn one<const W: usize>(erased: u8) {
+    /// One configuration; returns its cut points.
+    fn one<const W: usize>(erased: u8) -> u64 {
         let (total, s) = sweep::<W>(erased, 1);
-        assert_eq!(s.points, total);
         let d = multi_cuts::<W>(erased, 500, 2, 21);
         let t = multi_cuts::<W>(erased, 500, 3, 22);
         std::println!(
@@ -925,14 +927,31 @@ fn power_cut_sweep_full_matrix() {
             t.old,
             t.new
         );
-    }
-    std::thread::scope(|scope| {
-        for erased in [0xff, 0x00] {
-            scope.spawn(move || {
-                one::<1>(erased);
-                one::<4>(erased);
-                one::<8>(erased);
-            });
+        // README's "Power cuts": an update is 10,028 byte operations with write sizes 1
+        // and 4, 10,032 with 8; every cut point survives; all but one boot the old image
+        // and the cut right after the commit record boots the new one; every random
+        // double and triple cut survives, each booting the old or the new image.
+        assert_eq!(total, if W == 8 { 10_032 } else { 10_028 }, "W={W}");
+        assert_eq!((s.points, s.old, s.new), (total, total - 1, 1), "W={W}");
+        // The seeded random cuts: 490 and 488 booted the old image, 10 and 12 the new.
+        for (cuts, m, old) in [(2, d, 490), (3, t, 488)] {
+            assert_eq!(
+                (m.points, m.old, m.new),
+                (500, old, 500 - old),
+                "W={W} {cuts} cuts"
+            );
         }
+        total
+    }
+    let totals: u64 = std::thread::scope(|scope| {
+        let runs: std::vec::Vec<_> = [0xff, 0x00]
+            .into_iter()
+            .map(|erased| {
+                scope.spawn(move || one::<1>(erased) + one::<4>(erased) + one::<8>(erased))
+            })
+            .collect();
+        runs.into_iter().map(|r| r.join().unwrap()).sum()
     });
+    // "every cut point survived in each of the six configurations ...: 60,176 in all".
+    assert_eq!(totals, 60_176);
 }
