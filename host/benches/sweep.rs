@@ -20,7 +20,13 @@
 //!   transition) and in the plain one (`u32` and `f64`: 12 bytes); the same bits either
 //!   way. Per transition, 1024 x 1024 against 256 x 256 is the cost curve's flatness
 //!   (issue 17, item 4);
-//! * `read_folder/grid512`: `read_folder` of the 512 x 512 gridworld.
+//! * `read_folder/grid512`: `read_folder` of the 512 x 512 gridworld;
+//! * `hot_loops/*` (issue 23): the solvers' inner loops that allocated per call, with the
+//!   allocations of one call printed: `HighwayMdp::expect_policy` (one Krylov operator
+//!   application of `solve --highway --method pi`), policy iteration on the highway
+//!   (factored and generic, the sweep folder's dense reward, gamma 0.999, tolerance 1e-9
+//!   of the value scale) and on the 128 x 128 slippery gridworld (multilevel), and the
+//!   factored soft backup of maximum causal entropy's soft value iteration.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
@@ -32,7 +38,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use hwirl::core::highway::TrafficModel;
 use hwirl::core::start::StartModel;
 use hwirl::{
-    CsvFile, Mdp, Reward, read_folder, read_reward, slippery_gridworld, write_highway, write_mdp,
+    CsvFile, HighwayMdp, Mdp, PiConfig, Reward, SoftBackup, SoftReward, ViConfig,
+    policy_iteration, read_folder, read_reward, slippery_gridworld, write_highway, write_mdp,
     write_reward,
 };
 
@@ -193,5 +200,86 @@ fn count_rows(path: &Path) -> usize {
     text.iter().filter(|&&b| b == b'\n').count() - 1
 }
 
-criterion_group!(benches, sweeps, scale, reading);
+/// Allocations of one call of `f` (after one call to warm up).
+fn allocations_of(mut f: impl FnMut()) -> usize {
+    f();
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    f();
+    ALLOCATIONS.load(Ordering::Relaxed) - before
+}
+
+fn hot_loops(c: &mut Criterion) {
+    let dir = ensure_folder("highway");
+    let sparse = read_folder(&dir).expect("read the folder").mdp;
+    let highway = HighwayMdp::default();
+    let (ns, na) = (sparse.num_states(), sparse.num_actions());
+    let r = read_reward(&CsvFile::read(&dir.join("reward.csv")).unwrap(), ns, na).unwrap();
+    let r = Reward::new(r, na);
+    let vi = ViConfig {
+        gamma: GAMMA,
+        tolerance: 1e-9 * r.max_abs() / (1.0 - GAMMA),
+        max_sweeps: 10_000_000,
+    };
+    let pi = PiConfig::new(&vi);
+    let v = start_values(ns);
+    let policy: Vec<u8> = (0..ns).map(|s| ((s * 7 + s / 13) % na) as u8).collect();
+    let mut out = vec![0.0; ns];
+    let mut q = vec![0.0; ns * na];
+    let soft = SoftReward::new(r.values().to_vec(), na);
+    let grid = slippery_gridworld(128, 0.3, 1).expect("a gridworld");
+    let grid_vi = ViConfig {
+        tolerance: 1e-6 * grid.reward.max_abs() / (1.0 - GAMMA),
+        ..vi
+    };
+    let grid_pi = PiConfig::new(&grid_vi);
+
+    let counts = [
+        (
+            "expect_policy_factored_highway",
+            allocations_of(|| highway.expect_policy(&v, &policy, GAMMA, &mut out)),
+        ),
+        (
+            "soft_backup_factored_highway",
+            allocations_of(|| highway.soft_backup(&v, &soft, GAMMA, &mut q, &mut out)),
+        ),
+        (
+            "pi_factored_highway",
+            allocations_of(|| drop(policy_iteration(&highway, &r, &pi, None))),
+        ),
+        (
+            "pi_generic_highway",
+            allocations_of(|| drop(policy_iteration(&sparse, &r, &pi, None))),
+        ),
+        (
+            "pi_grid128_multilevel",
+            allocations_of(|| drop(policy_iteration(&grid.mdp, &grid.reward, &grid_pi, None))),
+        ),
+    ];
+    for (name, n) in counts {
+        println!("hot_loops/{name}: {n} allocations in one call");
+    }
+    let p = policy_iteration(&highway, &r, &pi, None).expect("pi");
+    println!("policy iteration on the highway: {:?}", p.stats);
+
+    let mut g = c.benchmark_group("hot_loops");
+    g.bench_function("expect_policy_factored_highway", |b| {
+        b.iter(|| highway.expect_policy(black_box(&v), &policy, GAMMA, &mut out))
+    });
+    g.bench_function("soft_backup_factored_highway", |b| {
+        b.iter(|| highway.soft_backup(black_box(&v), &soft, GAMMA, &mut q, &mut out))
+    });
+    g.bench_function("pi_factored_highway", |b| {
+        b.iter(|| policy_iteration(&highway, black_box(&r), &pi, None))
+    });
+    g.bench_function("pi_generic_highway", |b| {
+        b.iter(|| policy_iteration(&sparse, black_box(&r), &pi, None))
+    });
+    g.sample_size(10);
+    g.bench_function("pi_grid128_multilevel", |b| {
+        b.iter(|| policy_iteration(&grid.mdp, black_box(&grid.reward), &grid_pi, None))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, sweeps, scale, reading, hot_loops);
 criterion_main!(benches);
