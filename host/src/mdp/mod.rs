@@ -361,6 +361,21 @@ impl Mdp for HighwayMdp {
         }
     }
 
+    /// `out[s] = 0 + gamma W(policy[s], d(s))`: the factored contraction once, then one
+    /// lookup per state, no allocation (the default would fill two vectors of one entry
+    /// per pair); bit for bit the default's `q_values(y, 0, gamma)` at each state's action.
+    fn expect_policy(&self, y: &[f64], policy: &[u8], gamma: f64, out: &mut [f64]) {
+        assert_eq!(y.len(), STATES, "one value per state");
+        assert_eq!(policy.len(), STATES, "one action per state");
+        assert_eq!(out.len(), STATES, "one output per state");
+        let gw = self.discounted_next(y, gamma);
+        for (o_lane, pi_lane) in out.chunks_exact_mut(BLOCK).zip(policy.chunks_exact(BLOCK)) {
+            for (d, (o, &a)) in o_lane.iter_mut().zip(pi_lane).enumerate() {
+                *o = 0.0 + gw[usize::from(a)][d];
+            }
+        }
+    }
+
     fn push_pairs(&self, x: &[f64], out: &mut [f64]) {
         // Mass arriving in lane a with the current traffic d, before the traffic moves.
         let mut m = [[0.0; BLOCK]; LANES];
@@ -459,6 +474,33 @@ mod tests {
             for (a, b) in got.iter().zip(&want) {
                 assert!((a - b).abs() < 1e-12, "{a} vs {b}");
             }
+        }
+    }
+
+    /// The trait's default `expect_policy` (through `q_values` with a zero reward).
+    fn default_expect_policy(mdp: &dyn Mdp, y: &[f64], policy: &[u8], gamma: f64) -> Vec<f64> {
+        let na = mdp.num_actions();
+        let mut q = vec![0.0; mdp.num_pairs()];
+        mdp.q_values(y, &vec![0.0; mdp.num_pairs()], gamma, &mut q);
+        q.chunks_exact(na)
+            .zip(policy)
+            .map(|(row, &a)| row[usize::from(a)])
+            .collect()
+    }
+
+    #[test]
+    fn factored_expect_policy_is_the_default_bit_for_bit() {
+        let h = HighwayMdp::default();
+        let policy: Vec<u8> = (0..STATES)
+            .map(|i| ((i * 7 + i / 13) % ACTIONS) as u8)
+            .collect();
+        // Random values, and values whose expectations are -0.0 (0 + -0.0 is 0.0).
+        for y in [random_vec(STATES, 7), vec![-0.0; STATES]] {
+            let mut got = vec![1.0; STATES];
+            h.expect_policy(&y, &policy, 0.97, &mut got);
+            let want = default_expect_policy(&h, &y, &policy, 0.97);
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want));
         }
     }
 

@@ -64,24 +64,79 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
+/// The seven vectors of [`bicgstab`], owned by the caller so that repeated solves (one per
+/// policy evaluation) allocate nothing.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Scratch {
+    r: Vec<f64>,
+    r_hat: Vec<f64>,
+    best_x: Vec<f64>,
+    p: Vec<f64>,
+    v: Vec<f64>,
+    s: Vec<f64>,
+    t: Vec<f64>,
+}
+
+impl Scratch {
+    /// Scratch for systems of `n` unknowns.
+    pub(crate) fn new(n: usize) -> Scratch {
+        let zeros = || vec![0.0; n];
+        Scratch {
+            r: zeros(),
+            r_hat: zeros(),
+            best_x: zeros(),
+            p: zeros(),
+            v: zeros(),
+            s: zeros(),
+            t: zeros(),
+        }
+    }
+
+    /// Every vector `n` long and zero, as freshly allocated ones would be (resized only
+    /// when `n` changes).
+    fn reset(&mut self, n: usize) {
+        for x in [
+            &mut self.r,
+            &mut self.r_hat,
+            &mut self.best_x,
+            &mut self.p,
+            &mut self.v,
+            &mut self.s,
+            &mut self.t,
+        ] {
+            x.clear();
+            x.resize(n, 0.0);
+        }
+    }
+}
+
 /// Solve `A x = b` from the start `x`, where `apply(y, out)` sets `out = A y` and
-/// `measure` is the residual seminorm (see the module docs).
+/// `measure` is the residual seminorm (see the module docs), in the caller's `scratch`.
 pub(crate) fn bicgstab(
     mut apply: impl FnMut(&[f64], &mut [f64]),
     measure: impl Fn(&[f64]) -> f64,
     b: &[f64],
     x: &mut [f64],
     settings: &Bicgstab,
+    scratch: &mut Scratch,
 ) -> Outcome {
-    let n = b.len();
-    let mut r = vec![0.0; n];
-    apply(x, &mut r);
+    scratch.reset(b.len());
+    let Scratch {
+        r,
+        r_hat,
+        best_x,
+        p,
+        v,
+        s,
+        t,
+    } = scratch;
+    apply(x, r);
     r.iter_mut().zip(b).for_each(|(ri, &bi)| *ri = bi - *ri);
     let mut applications = 1;
-    let r0_measure = measure(&r);
+    let r0_measure = measure(r);
     let target = settings.absolute.max(settings.relative * r0_measure);
     let mut best = r0_measure;
-    let mut best_x = x.to_vec();
+    best_x.copy_from_slice(x);
     let mut checkpoint = best;
     let done = |stop, iterations, applications, residual| Outcome {
         stop,
@@ -92,10 +147,8 @@ pub(crate) fn bicgstab(
     if r0_measure <= target {
         return done(Stop::Converged, 0, applications, r0_measure);
     }
-    let r_hat = r.clone();
-    let r_hat_norm = dot(&r_hat, &r_hat).sqrt();
-    let (mut p, mut v) = (vec![0.0; n], vec![0.0; n]);
-    let (mut s, mut t) = (vec![0.0; n], vec![0.0; n]);
+    r_hat.copy_from_slice(r);
+    let r_hat_norm = dot(r_hat, r_hat).sqrt();
     let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
     let mut iterations = 0;
     let stop = loop {
@@ -103,49 +156,53 @@ pub(crate) fn bicgstab(
             break Stop::IterationCap;
         }
         iterations += 1;
-        let rho_next = dot(&r_hat, &r);
-        if !rho_next.is_finite() || rho_next.abs() <= f64::EPSILON * r_hat_norm * dot(&r, &r).sqrt()
+        let rho_next = dot(r_hat, r);
+        if !rho_next.is_finite() || rho_next.abs() <= f64::EPSILON * r_hat_norm * dot(r, r).sqrt()
         {
             break Stop::Breakdown;
         }
         let beta = (rho_next / rho) * (alpha / omega);
-        for ((pi, &ri), &vi) in p.iter_mut().zip(&r).zip(&v) {
+        for ((pi, &ri), &vi) in p.iter_mut().zip(r.iter()).zip(v.iter()) {
             *pi = ri + beta * (*pi - omega * vi);
         }
-        apply(&p, &mut v);
+        apply(p, v);
         applications += 1;
-        let den = dot(&r_hat, &v);
-        if !den.is_finite() || den.abs() <= f64::EPSILON * r_hat_norm * dot(&v, &v).sqrt() {
+        let den = dot(r_hat, v);
+        if !den.is_finite() || den.abs() <= f64::EPSILON * r_hat_norm * dot(v, v).sqrt() {
             break Stop::Breakdown;
         }
         alpha = rho_next / den;
-        for ((si, &ri), &vi) in s.iter_mut().zip(&r).zip(&v) {
+        for ((si, &ri), &vi) in s.iter_mut().zip(r.iter()).zip(v.iter()) {
             *si = ri - alpha * vi;
         }
-        let s_measure = measure(&s);
+        let s_measure = measure(s);
         if s_measure <= target {
-            x.iter_mut().zip(&p).for_each(|(xi, &pi)| *xi += alpha * pi);
+            x.iter_mut().zip(p.iter()).for_each(|(xi, &pi)| *xi += alpha * pi);
             return done(Stop::Converged, iterations, applications, s_measure);
         }
-        apply(&s, &mut t);
+        apply(s, t);
         applications += 1;
-        let tt = dot(&t, &t);
-        omega = dot(&t, &s) / tt;
+        let tt = dot(t, t);
+        omega = dot(t, s) / tt;
         if !omega.is_finite() || omega == 0.0 {
             // Keep the half step: it is a valid iterate with residual s.
-            x.iter_mut().zip(&p).for_each(|(xi, &pi)| *xi += alpha * pi);
+            x.iter_mut().zip(p.iter()).for_each(|(xi, &pi)| *xi += alpha * pi);
             if s_measure < best {
                 best = s_measure;
                 best_x.copy_from_slice(x);
             }
             break Stop::Breakdown;
         }
-        for (((xi, &pi), &si), (ri, &ti)) in x.iter_mut().zip(&p).zip(&s).zip(r.iter_mut().zip(&t))
+        for (((xi, &pi), &si), (ri, &ti)) in x
+            .iter_mut()
+            .zip(p.iter())
+            .zip(s.iter())
+            .zip(r.iter_mut().zip(t.iter()))
         {
             *xi += alpha * pi + omega * si;
             *ri = si - omega * ti;
         }
-        let r_measure = measure(&r);
+        let r_measure = measure(r);
         if r_measure <= target {
             return done(Stop::Converged, iterations, applications, r_measure);
         }
@@ -161,7 +218,7 @@ pub(crate) fn bicgstab(
         }
         rho = rho_next;
     };
-    x.copy_from_slice(&best_x);
+    x.copy_from_slice(best_x);
     done(stop, iterations, applications, best)
 }
 
@@ -197,7 +254,7 @@ mod tests {
         let mut b = vec![0.0; n];
         apply(&truth, &mut b);
         let mut x = vec![0.0; n];
-        let out = bicgstab(apply, sup, &b, &mut x, &SETTINGS);
+        let out = bicgstab(apply, sup, &b, &mut x, &SETTINGS, &mut Scratch::default());
         assert_eq!(out.stop, Stop::Converged, "{out:?}");
         assert_eq!(out.applications, 2 * out.iterations + 1);
         let err = x
@@ -216,7 +273,14 @@ mod tests {
             out[1] = -y[0];
         };
         let mut x = vec![0.0; 2];
-        let out = bicgstab(apply, sup, &[1.0, 0.0], &mut x, &SETTINGS);
+        let out = bicgstab(
+            apply,
+            sup,
+            &[1.0, 0.0],
+            &mut x,
+            &SETTINGS,
+            &mut Scratch::new(2),
+        );
         assert_eq!(out.stop, Stop::Breakdown, "{out:?}");
         assert_eq!(x, vec![0.0, 0.0], "the best iterate is the start");
     }
@@ -236,7 +300,7 @@ mod tests {
             max_iterations: 1,
             ..SETTINGS
         };
-        let out = bicgstab(apply, sup, &b, &mut x, &capped);
+        let out = bicgstab(apply, sup, &b, &mut x, &capped, &mut Scratch::new(7));
         assert_eq!(out.stop, Stop::IterationCap);
         assert!(out.residual < 1.0, "one iteration reduces the residual");
         let mut ax = vec![0.0; n];

@@ -74,7 +74,7 @@
 //! coarse levels' own solves are counted apart ([`PiStats::coarse_applications`]). As in
 //! value iteration, the final `q` of the returned values is not counted.
 
-use super::krylov::{Bicgstab, Stop, bicgstab};
+use super::krylov::{self, Bicgstab, Stop, bicgstab};
 use super::multilevel::{self, Amg, Hierarchy};
 use super::{ViConfig, ViSolution, greedy, greedy_keeping, span_of_difference};
 use crate::mdp::{Mdp, Reward};
@@ -261,13 +261,30 @@ fn center(x: &mut [f64]) {
     x.iter_mut().for_each(|v| *v -= mean);
 }
 
-/// Scratch of the evaluation step, allocated once.
+/// Scratch of the evaluation step, allocated once per solve: an evaluation allocates
+/// nothing.
 struct Scratch {
     /// `r_pi`, then centered as the right-hand side.
     b: Vec<f64>,
     /// `r_pi` as it is, for the fallback sweeps.
     r_pi: Vec<f64>,
     next: Vec<f64>,
+    /// The preconditioned system's unknown (multilevel evaluations).
+    y: Vec<f64>,
+    /// BiCGSTAB's vectors.
+    krylov: krylov::Scratch,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Scratch {
+        Scratch {
+            b: vec![0.0; n],
+            r_pi: vec![0.0; n],
+            next: vec![0.0; n],
+            y: vec![0.0; n],
+            krylov: krylov::Scratch::new(n),
+        }
+    }
 }
 
 /// Evaluate `policy` in place from `v` (see the module docs) within `budget` operator
@@ -288,7 +305,13 @@ fn evaluate<M: Mdp + ?Sized>(
 ) -> usize {
     let na = mdp.num_actions();
     let gamma = config.gamma;
-    let Scratch { b, r_pi, next } = scratch;
+    let Scratch {
+        b,
+        r_pi,
+        next,
+        y,
+        krylov,
+    } = scratch;
     pick(r.values(), na, policy, r_pi);
     let window = config.stall_window;
     let settings = Bicgstab {
@@ -310,7 +333,7 @@ fn evaluate<M: Mdp + ?Sized>(
                 }
                 center(out);
             };
-            bicgstab(apply, span, b, v, &settings)
+            bicgstab(apply, span, b, v, &settings, krylov)
         }
         Some(amg) => {
             // Right-preconditioned from the warm start: solve (A M^-1) y = r_pi - A v
@@ -320,13 +343,13 @@ fn evaluate<M: Mdp + ?Sized>(
             for (bs, &rs) in b.iter_mut().zip(r_pi.iter()) {
                 *bs = rs - *bs;
             }
-            let mut y = vec![0.0; v.len()];
+            y.fill(0.0);
             let apply = |y: &[f64], out: &mut [f64]| {
                 amg.precondition(y, next);
                 amg.apply(next, out);
             };
-            let outcome = bicgstab(apply, span, b, &mut y, &settings);
-            amg.precondition(&y, next);
+            let outcome = bicgstab(apply, span, b, y, &settings, krylov);
+            amg.precondition(y, next);
             v.iter_mut().zip(next.iter()).for_each(|(vs, &d)| *vs += d);
             outcome
         }
@@ -407,11 +430,7 @@ pub(super) fn iterate<M: Mdp + ?Sized>(
     let scale = gamma / (1.0 - gamma);
     // The residual span of an evaluation whose stable policy's bound is tolerance / 2.
     let target = config.tolerance / scale;
-    let mut scratch = Scratch {
-        b: vec![0.0; ns],
-        r_pi: vec![0.0; ns],
-        next: vec![0.0; ns],
-    };
+    let mut scratch = Scratch::new(ns);
     let mut stats = PiStats::default();
     let mut v = warm.map_or_else(|| vec![0.0; ns], <[f64]>::to_vec);
     let mut q = vec![0.0; ns * na];

@@ -169,7 +169,7 @@ impl SoftBackup for HighwayMdp {
         v: &[f64],
         r: &SoftReward,
         gamma: f64,
-        _q: &mut [f64],
+        q: &mut [f64],
         v_out: &mut [f64],
     ) {
         const BLOCK: usize = STATES / LANES;
@@ -198,26 +198,29 @@ impl SoftBackup for HighwayMdp {
         for lane in v_out.chunks_exact_mut(BLOCK) {
             lane.copy_from_slice(&plain);
         }
-        // States with a reward.
-        let mut sums: Vec<f64> = r
-            .active
-            .iter()
-            .map(|&s| {
-                let (s, d) = (s as usize, s as usize % BLOCK);
-                let er = &r.exp_shifted[s * ACTIONS..(s + 1) * ACTIONS];
-                er.iter().zip(&e).map(|(&x, ea)| x * ea[d]).sum()
-            })
-            .collect();
-        let underflow: Vec<bool> = sums.iter().map(|&x| x <= UNDERFLOW).collect();
-        sums.iter_mut().zip(&underflow).for_each(|(x, &u)| {
-            if u {
-                *x = 1.0;
-            }
-        });
-        ln_positive(&mut sums);
-        for ((&s, &l), &u) in r.active.iter().zip(&sums).zip(&underflow) {
+        // States with a reward: their sums, then their logarithms, in the scratch `q` (one
+        // entry per pair, at least two per state: the sums and whether each underflowed),
+        // so a sweep allocates nothing.
+        let n = r.active.len();
+        let mut own = Vec::new();
+        let scratch = if q.len() >= 2 * n {
+            &mut q[..2 * n]
+        } else {
+            own.resize(2 * n, 0.0);
+            &mut own[..]
+        };
+        let (sums, underflow) = scratch.split_at_mut(n);
+        for ((x, u), &s) in sums.iter_mut().zip(underflow.iter_mut()).zip(&r.active) {
             let (s, d) = (s as usize, s as usize % BLOCK);
-            v_out[s] = if u {
+            let er = &r.exp_shifted[s * ACTIONS..(s + 1) * ACTIONS];
+            let sum: f64 = er.iter().zip(&e).map(|(&x, ea)| x * ea[d]).sum();
+            // An underflowed sum is replaced by 1 (a harmless logarithm) and redone below.
+            (*x, *u) = if sum <= UNDERFLOW { (1.0, 1.0) } else { (sum, 0.0) };
+        }
+        ln_positive(sums);
+        for ((&s, &l), &u) in r.active.iter().zip(sums.iter()).zip(underflow.iter()) {
+            let (s, d) = (s as usize, s as usize % BLOCK);
+            v_out[s] = if u != 0.0 {
                 let rs = &r.values[s * ACTIONS..(s + 1) * ACTIONS];
                 let row: [f64; ACTIONS] = std::array::from_fn(|a| rs[a] + gw[a][d]);
                 log_sum_exp(&row)
