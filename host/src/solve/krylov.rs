@@ -157,8 +157,7 @@ pub(crate) fn bicgstab(
         }
         iterations += 1;
         let rho_next = dot(r_hat, r);
-        if !rho_next.is_finite() || rho_next.abs() <= f64::EPSILON * r_hat_norm * dot(r, r).sqrt()
-        {
+        if !rho_next.is_finite() || rho_next.abs() <= f64::EPSILON * r_hat_norm * dot(r, r).sqrt() {
             break Stop::Breakdown;
         }
         let beta = (rho_next / rho) * (alpha / omega);
@@ -177,7 +176,9 @@ pub(crate) fn bicgstab(
         }
         let s_measure = measure(s);
         if s_measure <= target {
-            x.iter_mut().zip(p.iter()).for_each(|(xi, &pi)| *xi += alpha * pi);
+            x.iter_mut()
+                .zip(p.iter())
+                .for_each(|(xi, &pi)| *xi += alpha * pi);
             return done(Stop::Converged, iterations, applications, s_measure);
         }
         apply(s, t);
@@ -186,7 +187,9 @@ pub(crate) fn bicgstab(
         omega = dot(t, s) / tt;
         if !omega.is_finite() || omega == 0.0 {
             // Keep the half step: it is a valid iterate with residual s.
-            x.iter_mut().zip(p.iter()).for_each(|(xi, &pi)| *xi += alpha * pi);
+            x.iter_mut()
+                .zip(p.iter())
+                .for_each(|(xi, &pi)| *xi += alpha * pi);
             if s_measure < best {
                 best = s_measure;
                 best_x.copy_from_slice(x);

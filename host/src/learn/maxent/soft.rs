@@ -164,14 +164,7 @@ impl SoftBackup for HighwayMdp {
     /// states with a reward take one more each. Exponentials and logarithms run in
     /// vectorizable loops. A state whose sum underflows (the two maxima far apart) is redone
     /// by the plain log-sum-exp.
-    fn soft_backup(
-        &self,
-        v: &[f64],
-        r: &SoftReward,
-        gamma: f64,
-        q: &mut [f64],
-        v_out: &mut [f64],
-    ) {
+    fn soft_backup(&self, v: &[f64], r: &SoftReward, gamma: f64, q: &mut [f64], v_out: &mut [f64]) {
         const BLOCK: usize = STATES / LANES;
         let gw = self.discounted_next(v, gamma);
         let mut top = gw[0];
@@ -215,7 +208,11 @@ impl SoftBackup for HighwayMdp {
             let er = &r.exp_shifted[s * ACTIONS..(s + 1) * ACTIONS];
             let sum: f64 = er.iter().zip(&e).map(|(&x, ea)| x * ea[d]).sum();
             // An underflowed sum is replaced by 1 (a harmless logarithm) and redone below.
-            (*x, *u) = if sum <= UNDERFLOW { (1.0, 1.0) } else { (sum, 0.0) };
+            (*x, *u) = if sum <= UNDERFLOW {
+                (1.0, 1.0)
+            } else {
+                (sum, 0.0)
+            };
         }
         ln_positive(sums);
         for ((&s, &l), &u) in r.active.iter().zip(sums.iter()).zip(underflow.iter()) {
