@@ -336,6 +336,25 @@ impl Mdp for HighwayMdp {
 
     fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {
         let gw = self.discounted_next(v, gamma);
+        let values = r.values();
+        if r.active_states().len() == STATES {
+            // Every state has a reward: the loop below for each state in turn, lane block by
+            // lane block, without the plain maximum it would overwrite everywhere.
+            for (out, r_lane) in v_out
+                .chunks_exact_mut(BLOCK)
+                .zip(values.chunks_exact(BLOCK * ACTIONS))
+            {
+                for (d, (o, rs)) in out.iter_mut().zip(r_lane.chunks_exact(ACTIONS)).enumerate() {
+                    let mut best = f64::NEG_INFINITY;
+                    for (&ra, g) in rs.iter().zip(&gw) {
+                        let q = ra + g[d];
+                        best = if q > best { q } else { best };
+                    }
+                    *o = best;
+                }
+            }
+            return;
+        }
         // Where r(s, .) = 0 the backup depends on the traffic d alone: max_a gamma W(a, d),
         // an element-wise maximum of the five lanes' blocks.
         let mut plain = gw[0];
@@ -347,7 +366,6 @@ impl Mdp for HighwayMdp {
         for lane in v_out.chunks_exact_mut(BLOCK) {
             lane.copy_from_slice(&plain);
         }
-        let values = r.values();
         for &s in r.active_states() {
             let s = s as usize;
             let d = s % BLOCK;
@@ -502,6 +520,24 @@ mod tests {
             let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&got), bits(&want));
         }
+    }
+
+    #[test]
+    fn factored_backup_of_a_reward_on_every_state_is_the_per_state_rule() {
+        let h = HighwayMdp::default();
+        let v = random_vec(STATES, 8);
+        let dense = Reward::new(random_vec(STATES * ACTIONS, 9), ACTIONS);
+        assert_eq!(dense.active_states().len(), STATES);
+        // The same reward with one state's row zeroed takes the sparse path; every other
+        // state's value must come out with the same bits.
+        let mut values = dense.values().to_vec();
+        values[..ACTIONS].fill(0.0);
+        let sparse = Reward::new(values, ACTIONS);
+        let (mut a, mut b) = (vec![0.0; STATES], vec![0.0; STATES]);
+        h.backup_max(&v, &dense, 0.95, &mut a);
+        h.backup_max(&v, &sparse, 0.95, &mut b);
+        let bits = |x: &[f64]| x[1..].iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a), bits(&b));
     }
 
     #[test]
