@@ -26,7 +26,10 @@
 //!   application of `solve --highway --method pi`), policy iteration on the highway
 //!   (factored and generic, the sweep folder's dense reward, gamma 0.999, tolerance 1e-9
 //!   of the value scale) and on the 128 x 128 slippery gridworld (multilevel), and the
-//!   factored soft backup of maximum causal entropy's soft value iteration.
+//!   factored soft backup of maximum causal entropy's soft value iteration;
+//! * `solve_highway/vi_generic` and `solve_highway/vi_factored`: the whole value iteration
+//!   of `hwirl solve` (the sweep folder's highway and dense reward, gamma 0.999, tolerance
+//!   1e-9 of the value scale, from zero), on the MDP as read back and on `HighwayMdp`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
@@ -38,8 +41,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use hwirl::core::highway::TrafficModel;
 use hwirl::core::start::StartModel;
 use hwirl::{
-    CsvFile, HighwayMdp, Mdp, PiConfig, Reward, SoftBackup, SoftReward, ViConfig,
-    policy_iteration, read_folder, read_reward, slippery_gridworld, write_highway, write_mdp,
+    CsvFile, HighwayMdp, Mdp, PiConfig, Reward, SoftBackup, SoftReward, ViConfig, policy_iteration,
+    read_folder, read_reward, slippery_gridworld, value_iteration, write_highway, write_mdp,
     write_reward,
 };
 
@@ -260,6 +263,16 @@ fn hot_loops(c: &mut Criterion) {
     }
     let p = policy_iteration(&highway, &r, &pi, None).expect("pi");
     println!("policy iteration on the highway: {:?}", p.stats);
+
+    // The whole value iteration of `hwirl solve` on the highway, generic and factored.
+    let mut g = c.benchmark_group("solve_highway");
+    g.bench_function("vi_generic", |b| {
+        b.iter(|| value_iteration(&sparse, black_box(&r), &vi, None))
+    });
+    g.bench_function("vi_factored", |b| {
+        b.iter(|| value_iteration(&highway, black_box(&r), &vi, None))
+    });
+    g.finish();
 
     let mut g = c.benchmark_group("hot_loops");
     g.bench_function("expect_policy_factored_highway", |b| {
