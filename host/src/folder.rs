@@ -17,7 +17,7 @@
 //! what is wrong.
 //!
 //! ```
-//! use hwirl::Mdp;
+//! use hwirl::mdp::Mdp;
 //! use hwirl::core::highway::TrafficModel;
 //! use hwirl::core::start::StartModel;
 //! use hwirl::folder::{read_folder, write_highway};

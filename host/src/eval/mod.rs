@@ -9,7 +9,7 @@
 //! | `ground_truth` | gridworld and objectworld with known rewards, expected value difference (`hwirl bench-irl`) |
 //!
 //! ```
-//! use hwirl::HighwayMdp;
+//! use hwirl::mdp::HighwayMdp;
 //! use hwirl::core::highway::TrafficModel;
 //! use hwirl::core::style::Style;
 //! use hwirl::eval::{score, visit_weights};

@@ -9,7 +9,7 @@
 //! their `mu_E` projected onto the 17-style basis.
 //!
 //! ```no_run
-//! use hwirl::ExperimentConfig;
+//! use hwirl::experiment::ExperimentConfig;
 //! use hwirl::experiment::{basis, demonstrations};
 //!
 //! // The 19 demonstrations of seed 1 and the PCA basis of the 17 training styles.

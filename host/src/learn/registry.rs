@@ -49,7 +49,7 @@ pub fn parse_learner(name: &str) -> Result<&'static dyn Learner, String> {
 /// ```compile_fail
 /// // A learner outside the registry cannot become a `LearnerRef` (it would have no bit in
 /// // a `LearnerSet`).
-/// let _ = hwirl::learn::LearnerRef(hwirl::LEARNERS[0]);
+/// let _ = hwirl::learn::LearnerRef(hwirl::learn::LEARNERS[0]);
 /// ```
 #[derive(Clone, Copy)]
 pub struct LearnerRef(pub(crate) &'static dyn Learner);

@@ -28,7 +28,7 @@
 //!
 //! ```
 //! use hwirl::core::highway::{ACTIONS, STATES, TrafficModel};
-//! use hwirl::{HighwayMdp, Mdp, SparseMdp};
+//! use hwirl::mdp::{HighwayMdp, Mdp, SparseMdp};
 //!
 //! // The factored highway and its generic sparse form are the same MDP.
 //! let highway = HighwayMdp::new(TrafficModel::DEFAULT);
@@ -405,6 +405,25 @@ impl Mdp for HighwayMdp {
 
     fn backup_max(&self, v: &[f64], r: &Reward, gamma: f64, v_out: &mut [f64]) {
         let gw = self.discounted_next(v, gamma);
+        let values = r.values();
+        if r.active_states().len() == STATES {
+            // Every state has a reward: the loop below for each state in turn, lane block by
+            // lane block, without the plain maximum it would overwrite everywhere.
+            for (out, r_lane) in v_out
+                .chunks_exact_mut(BLOCK)
+                .zip(values.chunks_exact(BLOCK * ACTIONS))
+            {
+                for (d, (o, rs)) in out.iter_mut().zip(r_lane.chunks_exact(ACTIONS)).enumerate() {
+                    let mut best = f64::NEG_INFINITY;
+                    for (&ra, g) in rs.iter().zip(&gw) {
+                        let q = ra + g[d];
+                        best = if q > best { q } else { best };
+                    }
+                    *o = best;
+                }
+            }
+            return;
+        }
         // Where r(s, .) = 0 the backup depends on the traffic d alone: max_a gamma W(a, d),
         // an element-wise maximum of the five lanes' blocks.
         let mut plain = gw[0];
@@ -416,7 +435,6 @@ impl Mdp for HighwayMdp {
         for lane in v_out.chunks_exact_mut(BLOCK) {
             lane.copy_from_slice(&plain);
         }
-        let values = r.values();
         for &s in r.active_states() {
             let s = s as usize;
             let d = s % BLOCK;
@@ -427,6 +445,21 @@ impl Mdp for HighwayMdp {
                 best = if q > best { q } else { best };
             }
             v_out[s] = best;
+        }
+    }
+
+    /// `out[s] = 0 + gamma W(policy[s], d(s))`: the factored contraction once, then one
+    /// lookup per state, no allocation (the default would fill two vectors of one entry
+    /// per pair); bit for bit the default's `q_values(y, 0, gamma)` at each state's action.
+    fn expect_policy(&self, y: &[f64], policy: &[u8], gamma: f64, out: &mut [f64]) {
+        assert_eq!(y.len(), STATES, "one value per state");
+        assert_eq!(policy.len(), STATES, "one action per state");
+        assert_eq!(out.len(), STATES, "one output per state");
+        let gw = self.discounted_next(y, gamma);
+        for (o_lane, pi_lane) in out.chunks_exact_mut(BLOCK).zip(policy.chunks_exact(BLOCK)) {
+            for (d, (o, &a)) in o_lane.iter_mut().zip(pi_lane).enumerate() {
+                *o = 0.0 + gw[usize::from(a)][d];
+            }
         }
     }
 
@@ -529,6 +562,51 @@ mod tests {
                 assert!((a - b).abs() < 1e-12, "{a} vs {b}");
             }
         }
+    }
+
+    /// The trait's default `expect_policy` (through `q_values` with a zero reward).
+    fn default_expect_policy(mdp: &dyn Mdp, y: &[f64], policy: &[u8], gamma: f64) -> Vec<f64> {
+        let na = mdp.num_actions();
+        let mut q = vec![0.0; mdp.num_pairs()];
+        mdp.q_values(y, &vec![0.0; mdp.num_pairs()], gamma, &mut q);
+        q.chunks_exact(na)
+            .zip(policy)
+            .map(|(row, &a)| row[usize::from(a)])
+            .collect()
+    }
+
+    #[test]
+    fn factored_expect_policy_is_the_default_bit_for_bit() {
+        let h = HighwayMdp::default();
+        let policy: Vec<u8> = (0..STATES)
+            .map(|i| ((i * 7 + i / 13) % ACTIONS) as u8)
+            .collect();
+        // Random values, and values whose expectations are -0.0 (0 + -0.0 is 0.0).
+        for y in [random_vec(STATES, 7), vec![-0.0; STATES]] {
+            let mut got = vec![1.0; STATES];
+            h.expect_policy(&y, &policy, 0.97, &mut got);
+            let want = default_expect_policy(&h, &y, &policy, 0.97);
+            let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&got), bits(&want));
+        }
+    }
+
+    #[test]
+    fn factored_backup_of_a_reward_on_every_state_is_the_per_state_rule() {
+        let h = HighwayMdp::default();
+        let v = random_vec(STATES, 8);
+        let dense = Reward::new(random_vec(STATES * ACTIONS, 9), ACTIONS).unwrap();
+        assert_eq!(dense.active_states().len(), STATES);
+        // The same reward with one state's row zeroed takes the sparse path; every other
+        // state's value must come out with the same bits.
+        let mut values = dense.values().to_vec();
+        values[..ACTIONS].fill(0.0);
+        let sparse = Reward::new(values, ACTIONS).unwrap();
+        let (mut a, mut b) = (vec![0.0; STATES], vec![0.0; STATES]);
+        h.backup_max(&v, &dense, 0.95, &mut a);
+        h.backup_max(&v, &sparse, 0.95, &mut b);
+        let bits = |x: &[f64]| x[1..].iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a), bits(&b));
     }
 
     #[test]

@@ -14,7 +14,8 @@
 //! | [`strip`] | time-space strips of drives as SVG or GIF (`plots`) |
 //!
 //! ```no_run
-//! use hwirl::{ExperimentConfig, ReproduceConfig, reproduce};
+//! use hwirl::experiment::ExperimentConfig;
+//! use hwirl::report::{ReproduceConfig, reproduce};
 //!
 //! // `hwirl reproduce --seeds 1 --out out`: Table 2 and every file, from the library.
 //! let config = ReproduceConfig { experiment: ExperimentConfig::default(), out: "out".into(), key: None };
