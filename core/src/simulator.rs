@@ -271,6 +271,34 @@ impl DriveSummary {
     }
 }
 
+/// The one-line text of a drive summary that `hwirl drive` and `hwirl-fw drive` both
+/// print: `1200 steps, 0 collisions (0.00%), off-road 30.7%, lanes 0:30.7% 1:69.3% ...`.
+///
+/// ```
+/// use hwirl_core::simulator::DriveSummary;
+///
+/// assert_eq!(
+///     DriveSummary::new().to_string(),
+///     "0 steps, 0 collisions (0.00%), off-road 0.0%, lanes 0:0.0% 1:0.0% 2:0.0% 3:0.0% 4:0.0%"
+/// );
+/// ```
+impl core::fmt::Display for DriveSummary {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(
+            f,
+            "{} steps, {} collisions ({:.2}%), off-road {:.1}%, lanes",
+            self.steps,
+            self.collisions,
+            100.0 * self.collision_rate(),
+            100.0 * self.off_road_fraction()
+        )?;
+        for (lane, share) in self.lane_fraction().iter().enumerate() {
+            write!(f, " {lane}:{:.1}%", 100.0 * share)?;
+        }
+        Ok(())
+    }
+}
+
 /// The drive-summary record that `hwirl drive --json` and `hwirl-fw drive --json` both
 /// print: `steps`, `collisions`, `collision_rate`, `off_road_fraction`, `lane_fraction`,
 /// in this order, each the value of the accessor of that name. Declared once, here; the

@@ -407,26 +407,11 @@ impl Telemetry {
             _ => "no valid image: fallback policy (stay in lane, evade imminent collisions)"
                 .to_string(),
         };
-        let d = &self.drive;
-        let lanes: Vec<String> = d
-            .lane_fraction()
-            .iter()
-            .enumerate()
-            .map(|(l, f)| format!("{l}:{:.1}%", 100.0 * f))
-            .collect();
         let mut s = format!("booted: {booted}\n");
         if let Some(t) = self.self_test {
             s += &format!("self-test: {t}\n");
         }
-        s += &format!(
-            "drive: seed {}, {} steps, {} collisions ({:.2}%), off-road {:.1}%, lanes {}\n",
-            self.seed,
-            d.steps(),
-            d.collisions(),
-            100.0 * d.collision_rate(),
-            100.0 * d.off_road_fraction(),
-            lanes.join(" ")
-        );
+        s += &format!("drive: seed {}, {}\n", self.seed, self.drive);
         s += &match self.style_deviation {
             Some(d) => format!("style deviation: {d:.5}\n"),
             None => "style deviation: n/a (no projection in the image)\n".to_string(),

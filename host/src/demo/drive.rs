@@ -140,23 +140,7 @@ impl SummaryJson {
 
     /// The one-line human summary.
     pub fn line(&self) -> String {
-        let s = &self.summary;
-        let lanes: Vec<String> = s
-            .lane_fraction()
-            .iter()
-            .enumerate()
-            .map(|(l, f)| format!("{l}:{:.1}%", 100.0 * f))
-            .collect();
-        format!(
-            "{} seed {}: {} steps, {} collisions ({:.2}%), off-road {:.1}%, lanes {}",
-            self.driver,
-            self.seed,
-            s.steps(),
-            s.collisions(),
-            100.0 * s.collision_rate(),
-            100.0 * s.off_road_fraction(),
-            lanes.join(" ")
-        )
+        format!("{} seed {}: {}", self.driver, self.seed, self.summary)
     }
 }
 

@@ -272,12 +272,9 @@ impl CompareReport {
         for entry in self.config.compare.entries() {
             let runs: Vec<&Run> = self.runs.iter().filter(|r| r.learner == entry).collect();
             let capped = runs.iter().filter(|r| !r.converged).count();
-            if capped > 0 {
-                out.push_str(&format!(
-                    "{}: NOT CONVERGED in {capped} of {} runs (stopped at the learner's iteration cap; each output the best policy found so far)\n",
-                    entry.name(),
-                    runs.len()
-                ));
+            if let Some(line) = super::not_converged(&entry.name(), capped, runs.len()) {
+                out.push_str(&line);
+                out.push('\n');
             }
         }
         out.push_str("\nMeans over the 19 styles:\n");
@@ -556,7 +553,7 @@ mod tests {
         let entries = config.compare.entries();
         assert!(!text.contains(&format!("{}: NOT CONVERGED", entries[0].name())));
         assert!(text.contains(&format!(
-            "{}: NOT CONVERGED in 38 of 38 runs",
+            "{}: NOT CONVERGED in any of the 38 learning runs",
             entries[1].name()
         )));
     }

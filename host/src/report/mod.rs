@@ -42,3 +42,17 @@ mod train;
 pub use compare::{CompareReport, LearnerStats, ScoreStats, StyleStats, compare};
 pub use reproduce::{ReproduceConfig, ReproduceError, reproduce};
 pub use table2::{PAPER_D, PAPER_MEAN, table_csv, table_text};
+
+/// The one line every report prints for a learner whose runs stopped at its iteration cap
+/// (`None` when every run converged): `capped` of `runs` learning runs.
+pub(crate) fn not_converged(learner: &str, capped: usize, runs: usize) -> Option<String> {
+    match capped {
+        0 => None,
+        _ if capped == runs => Some(format!(
+            "{learner}: NOT CONVERGED in any of the {runs} learning runs (each stopped at the learner's iteration cap and output the best policy found so far)"
+        )),
+        _ => Some(format!(
+            "{learner}: NOT CONVERGED in {capped} of {runs} learning runs (stopped at the learner's iteration cap; each output the best policy found so far)"
+        )),
+    }
+}

@@ -515,18 +515,10 @@ fn convergence_line(report: &Report) -> String {
         }
     }
     let learner = report.config.learner.name();
-    if capped.is_empty() {
-        format!("{learner}: all {runs} learning runs converged")
-    } else if capped.len() == runs {
-        format!(
-            "{learner}: NOT CONVERGED in any of the {runs} learning runs (each stopped at the learner's iteration cap and output the best policy found so far)"
-        )
-    } else {
-        format!(
-            "{learner}: NOT CONVERGED in {} of {runs} learning runs (stopped at the learner's iteration cap; each output the best policy found so far): {}",
-            capped.len(),
-            capped.join(", ")
-        )
+    match super::not_converged(learner, capped.len(), runs) {
+        None => format!("{learner}: all {runs} learning runs converged"),
+        Some(line) if capped.len() == runs => line,
+        Some(line) => format!("{line}: {}", capped.join(", ")),
     }
 }
 

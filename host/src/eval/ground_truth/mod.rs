@@ -195,18 +195,7 @@ pub fn gridworld(params: &GridworldParams, seed: u64) -> Result<BenchProblem, Ge
     }
     let cells = n / m;
     let k = cells * cells;
-    let mut rng = Rng::new(seed);
-    let mut w: Vec<f64> = (0..k)
-        .map(|_| {
-            let zero = rng.next_f64() < params.sparsity;
-            let value = rng.next_f64();
-            if zero { 0.0 } else { value }
-        })
-        .collect();
-    if w.iter().all(|&x| x == 0.0) {
-        let i = rng.below(k as u32) as usize;
-        w[i] = rng.next_f64().max(f64::MIN_POSITIVE);
-    }
+    let w = macrocell_weights(k, params.sparsity, seed);
     let state_phi: Vec<Vec<f64>> = (0..n * n)
         .map(|s| {
             let (x, y) = (s % n, s / n);
@@ -396,6 +385,25 @@ impl BenchProblem {
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Abbeel and Ng's macrocell weights: `k` weights, each 0 with probability `sparsity`,
+/// else uniform in `[0, 1)`, and at least one non-zero (a reward of all zeros would make
+/// every policy optimal). The one generator of the gridworld and the slippery gridworld.
+pub(crate) fn macrocell_weights(k: usize, sparsity: f64, seed: u64) -> Vec<f64> {
+    let mut rng = Rng::new(seed);
+    let mut w: Vec<f64> = (0..k)
+        .map(|_| {
+            let zero = rng.next_f64() < sparsity;
+            let value = rng.next_f64();
+            if zero { 0.0 } else { value }
+        })
+        .collect();
+    if w.iter().all(|&x| x == 0.0) {
+        let i = rng.below(k as u32) as usize;
+        w[i] = rng.next_f64().max(f64::MIN_POSITIVE);
+    }
+    w
 }
 
 #[cfg(test)]

@@ -161,18 +161,8 @@ fn dense_reward(side: usize, seed: u64) -> Reward {
 fn macrocell_reward(side: usize, seed: u64) -> Reward {
     let cells = MACROCELLS.min(side);
     let k = cells * cells;
-    let mut rng = Rng::new(seed);
-    let mut w: Vec<f64> = (0..k)
-        .map(|_| {
-            let zero = rng.next_f64() < 0.9;
-            let value = rng.next_f64();
-            if zero { 0.0 } else { value }
-        })
-        .collect();
-    if w.iter().all(|&x| x == 0.0) {
-        let i = rng.below(k as u32) as usize;
-        w[i] = rng.next_f64().max(f64::MIN_POSITIVE);
-    }
+    // The same weights as the gridworld's at its default sparsity (Abbeel and Ng's 0.9).
+    let w = super::macrocell_weights(k, super::GridworldParams::default().sparsity, seed);
     let mut values = Vec::with_capacity(side * side * ACTIONS);
     for y in 0..side {
         for x in 0..side {
