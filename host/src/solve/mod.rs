@@ -59,7 +59,44 @@ mod krylov;
 mod multilevel;
 mod pi;
 
-pub use pi::{PI_FORCING, PiConfig, PiSolution, PiStats, SolveError, policy_iteration};
+pub use pi::{PI_FORCING, PiConfig, PiSolution, PiStats, SolveError};
+
+/// Policy iteration for the state-action reward `r`, optionally warm-started from `warm`
+/// values (one per state); see the module docs.
+///
+/// # Errors
+/// [`SolveError`] when a setting is out of range or `r` or `warm` has the wrong length.
+pub fn policy_iteration<M: Mdp + ?Sized>(
+    mdp: &M,
+    r: &Reward,
+    config: &PiConfig,
+    warm: Option<&[f64]>,
+) -> Result<PiSolution, SolveError> {
+    pi::check_inputs(
+        mdp,
+        r,
+        config.gamma,
+        config.tolerance,
+        config.max_sweeps,
+        warm,
+    )?;
+    for (name, value) in [
+        ("krylov_iterations", config.krylov_iterations),
+        ("stall_window", config.stall_window),
+        ("mpi_sweeps", config.mpi_sweeps),
+    ] {
+        if value == 0 {
+            return Err(SolveError::Zero(name));
+        }
+    }
+    if let Some(sparse) = mdp.sparse()
+        && sparse.num_states() >= config.multilevel_states
+        && let Some(hierarchy) = multilevel::Hierarchy::build(sparse, r)
+    {
+        return Ok(multilevel::solve(sparse, r, config, warm, hierarchy));
+    }
+    Ok(pi::iterate(mdp, r, config, warm, None))
+}
 
 /// Settings of [`value_iteration`].
 #[derive(Debug, Clone, Copy, PartialEq)]

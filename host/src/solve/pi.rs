@@ -56,7 +56,7 @@
 //! `max(tolerance (1 - gamma) / gamma, 0.03 * s)` with `s` the span of the last backup's
 //! `T V - V` (a stable policy: at the absolute target), since each iteration costs about
 //! eight passes over `P_pi`. Its improvement steps keep a state's action unless another
-//! beats it by more than [`multilevel::KEEP`] times that span: evaluated that loosely, a
+//! beats it by more than the preconditioner's `keep` ([`Tuning`]) times that span: evaluated that loosely, a
 //! fifth to a quarter of a gridworld's states (those with equally good moves) would
 //! otherwise change action at every step on rounding alone. The stopping rule, the bound
 //! and the returned solution are the same as without levels; only the way there differs.
@@ -75,7 +75,6 @@
 //! value iteration, the final `q` of the returned values is not counted.
 
 use super::krylov::{self, Bicgstab, Stop, bicgstab};
-use super::multilevel::{self, Amg, Hierarchy};
 use super::{ViConfig, ViSolution, greedy, greedy_keeping, span_of_difference};
 use crate::mdp::{MAX_ACTIONS, Mdp, Reward, RewardError};
 
@@ -328,7 +327,7 @@ impl Scratch {
 /// Evaluate `policy` in place from `v` (see the module docs) within `budget` operator
 /// applications; returns the applications used.
 #[allow(clippy::too_many_arguments)]
-fn evaluate<M: Mdp + ?Sized>(
+fn evaluate<'p, M: Mdp + ?Sized>(
     mdp: &M,
     r: &Reward,
     policy: &[u8],
@@ -339,7 +338,7 @@ fn evaluate<M: Mdp + ?Sized>(
     v: &mut [f64],
     scratch: &mut Scratch,
     stats: &mut PiStats,
-    amg: Option<&mut Amg>,
+    amg: Option<&mut (dyn Preconditioner + 'p)>,
 ) -> usize {
     let na = mdp.num_actions();
     let gamma = config.gamma;
@@ -417,51 +416,42 @@ fn evaluate<M: Mdp + ?Sized>(
     used
 }
 
-/// Policy iteration for the state-action reward `r`, optionally warm-started from `warm`
-/// values (one per state); see the module docs.
-///
-/// # Errors
-/// [`SolveError`] when a setting is out of range or `r` or `warm` has the wrong length.
-pub fn policy_iteration<M: Mdp + ?Sized>(
-    mdp: &M,
-    r: &Reward,
-    config: &PiConfig,
-    warm: Option<&[f64]>,
-) -> Result<PiSolution, SolveError> {
-    check_inputs(
-        mdp,
-        r,
-        config.gamma,
-        config.tolerance,
-        config.max_sweeps,
-        warm,
-    )?;
-    for (name, value) in [
-        ("krylov_iterations", config.krylov_iterations),
-        ("stall_window", config.stall_window),
-        ("mpi_sweeps", config.mpi_sweeps),
-    ] {
-        if value == 0 {
-            return Err(SolveError::Zero(name));
-        }
-    }
-    if let Some(sparse) = mdp.sparse()
-        && sparse.num_states() >= config.multilevel_states
-        && let Some(hierarchy) = Hierarchy::build(sparse, r)
-    {
-        return Ok(multilevel::solve(sparse, r, config, warm, hierarchy));
-    }
-    Ok(iterate(mdp, r, config, warm, None))
+/// An approximate inverse of `I - gamma P_pi` that right-preconditions every policy
+/// evaluation of [`iterate`], with the tuning such evaluations run with. The multilevel
+/// solver's aggregation V-cycle implements it; this module knows only the trait, so the
+/// dependence runs one way (multilevel -> pi).
+pub(super) trait Preconditioner {
+    /// Take `policy` as the policy whose operator is applied and inverted.
+    fn set_policy(&mut self, policy: &[u8]);
+    /// `out = (I - gamma P_pi) y` for the policy last set.
+    fn apply(&self, y: &[f64], out: &mut [f64]);
+    /// `out`, approximately `(I - gamma P_pi)^-1 y`.
+    fn precondition(&mut self, y: &[f64], out: &mut [f64]);
+    /// How loosely the preconditioned evaluations stop, and how much better another action
+    /// must be to replace a state's current one.
+    fn tuning(&self) -> Tuning;
+}
+
+/// The tuning of preconditioned policy iteration, as fractions of the residual span of the
+/// last backup `T V - V`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Tuning {
+    /// A preconditioned evaluation stops at this fraction of the span (or the absolute
+    /// target, whichever is larger).
+    pub forcing: f64,
+    /// An improvement keeps a state's action unless another beats it by more than this
+    /// fraction of the span.
+    pub keep: f64,
 }
 
 /// Policy iteration on checked inputs, each evaluation preconditioned by `amg` if given
 /// (the same MDP's).
-pub(super) fn iterate<M: Mdp + ?Sized>(
+pub(super) fn iterate<'p, M: Mdp + ?Sized>(
     mdp: &M,
     r: &Reward,
     config: &PiConfig,
     warm: Option<&[f64]>,
-    mut amg: Option<&mut Amg>,
+    mut amg: Option<&mut (dyn Preconditioner + 'p)>,
 ) -> PiSolution {
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let gamma = config.gamma;
@@ -491,7 +481,7 @@ pub(super) fn iterate<M: Mdp + ?Sized>(
     while sweeps + 2 <= config.max_sweeps {
         let budget = config.max_sweeps - sweeps - 1;
         let (absolute, relative) = match (&amg, forcing) {
-            (Some(_), f) if f > 0.0 => (target.max(multilevel::FORCING * last_span), 0.0),
+            (Some(p), f) if f > 0.0 => (target.max(p.tuning().forcing * last_span), 0.0),
             _ => (target, forcing),
         };
         sweeps += evaluate(
@@ -514,14 +504,8 @@ pub(super) fn iterate<M: Mdp + ?Sized>(
         last_span = hi - lo;
         std::mem::swap(&mut v, &mut next);
         error_bound = scale * (hi - lo) / 2.0;
-        match amg {
-            Some(_) => greedy_keeping(
-                &q,
-                na,
-                &policy,
-                multilevel::KEEP * last_span,
-                &mut candidate,
-            ),
+        match &amg {
+            Some(p) => greedy_keeping(&q, na, &policy, p.tuning().keep * last_span, &mut candidate),
             None => greedy(&q, na, &mut candidate),
         }
         let stable = candidate == policy;
@@ -572,6 +556,7 @@ pub(super) mod tests {
     use super::*;
     use crate::learn::testing::random_mdp;
     use crate::mdp::{HighwayMdp, SparseMdp};
+    use crate::solve::policy_iteration;
     use crate::solve::{SolveMethod, solve_mdp, value_iteration};
     use hwirl_core::highway::{ACTIONS, PAIRS, State};
     use hwirl_core::simulator::Rng;

@@ -21,7 +21,7 @@
 //! An MDP whose aggregation stops shrinking (a level keeps more than 90% of the states)
 //! is solved without levels.
 
-use super::pi::{PiConfig, PiSolution, iterate};
+use super::pi::{PiConfig, PiSolution, Preconditioner, Tuning, iterate};
 use crate::mdp::{Mdp, Reward, SparseMdp};
 
 mod aggregate;
@@ -178,7 +178,7 @@ pub(super) fn solve(
                     &level_r,
                     &coarse_config,
                     level_warm.as_deref(),
-                    amg.as_mut(),
+                    amg.as_mut().map(|a| a as &mut dyn Preconditioner),
                 );
                 coarse_applications += sol.solution.sweeps + sol.stats.coarse_applications;
                 coarse_applications += if level_warm_used { START_BACKUPS } else { 0 };
@@ -221,14 +221,37 @@ fn smoothed(
     fine
 }
 
+/// The V-cycle as policy iteration's preconditioner, with this module's tuning
+/// ([`FORCING`], [`KEEP`]).
+impl Preconditioner for Amg<'_> {
+    fn set_policy(&mut self, policy: &[u8]) {
+        Amg::set_policy(self, policy);
+    }
+
+    fn apply(&self, y: &[f64], out: &mut [f64]) {
+        Amg::apply(self, y, out);
+    }
+
+    fn precondition(&mut self, y: &[f64], out: &mut [f64]) {
+        Amg::precondition(self, y, out);
+    }
+
+    fn tuning(&self) -> Tuning {
+        Tuning {
+            forcing: FORCING,
+            keep: KEEP,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::eval::ground_truth::{SlipperyReward, slippery_gridworld_with};
     use crate::learn::testing::random_mdp;
     use crate::mdp::HighwayMdp;
-    use crate::solve::pi::policy_iteration;
     use crate::solve::pi::tests::{assert_agree, learned_like_reward, random_reward, vi_config};
+    use crate::solve::policy_iteration;
     use crate::solve::value_iteration;
 
     fn forced(gamma: f64, tolerance: f64) -> PiConfig {
