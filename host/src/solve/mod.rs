@@ -98,8 +98,10 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
     Ok(pi::iterate(mdp, r, config, warm, None))
 }
 
-/// Settings of [`value_iteration`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Settings of [`value_iteration`] and of every other fixed-point iteration with a
+/// discount, a sup-norm tolerance and a sweep cap (the soft value iteration of maximum
+/// entropy IRL takes the same record).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ViConfig {
     /// Discount factor in `[0, 1)`.
     pub gamma: f64,

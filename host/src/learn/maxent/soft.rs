@@ -15,24 +15,16 @@
 //! previous reward's values saves most sweeps during the optimization.
 //!
 
-use serde::Serialize;
-
 use hwirl_core::highway::{ACTIONS, LANES, STATES};
 
 use super::fastmath::{exp_nonpositive, ln_positive};
 use crate::mdp::{HighwayMdp, Mdp, SparseMdp};
 use crate::solve::greedy;
 
-/// Settings of [`soft_value_iteration`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct SoftViConfig {
-    /// Discount factor in `[0, 1)`.
-    pub gamma: f64,
-    /// Sup-norm bound on the error of the returned soft values, in nats.
-    pub tolerance: f64,
-    /// Sweep cap; the solution reports whether it converged before it.
-    pub max_sweeps: usize,
-}
+/// Settings of [`soft_value_iteration`]: the discount, the sup-norm bound on the error of
+/// the returned soft values (in nats) and the sweep cap, the one record of the plain and
+/// the soft solvers.
+pub type SoftViConfig = crate::solve::ViConfig;
 
 /// The result of [`soft_value_iteration`].
 #[derive(Debug, Clone, PartialEq)]
