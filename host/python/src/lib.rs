@@ -9,6 +9,7 @@
 
 use std::path::PathBuf;
 
+use hwirl::config::{apply_set, parse_config};
 use hwirl::core::highway::{
     ACTIONS, Action, LaneTraffic, PAIRS, RoadLane, STATES, State, TrafficModel,
 };
@@ -17,15 +18,21 @@ use hwirl::core::simulator::Simulator as CoreSimulator;
 use hwirl::core::style::Style;
 use hwirl::demo::DriveConfig;
 use hwirl::experiment::ExperimentConfig;
-use hwirl::image::{ExportInput, build_image, inspect as inspect_image, read_public_key, read_signing_key};
 use hwirl::features::{FeatureMap, PcaParams};
+use hwirl::image::{
+    ExportInput, build_image, inspect as inspect_image, read_public_key, read_signing_key,
+};
+use hwirl::learn::{
+    Problem, Settings as LearnSettings, SoftBackup, highway_index_distance, parse_learner,
+};
 use hwirl::mdp::{HighwayMdp, Mdp as _, Reward, SparseMdp};
-use hwirl::learn::{Settings as LearnSettings, Problem, SoftBackup, highway_index_distance, parse_learner};
-use hwirl::solve::{OccupancyConfig, PolicyRef, SolveMethod, UnknownMethod, ViConfig, empirical_zeta, occupancy as occupancy_of, solve_mdp};
-use hwirl::report::{ReproduceConfig, reproduce as reproduce_report};
-use hwirl::tui::RoadPane;
 use hwirl::policy::TabularPolicy;
-use hwirl::config::{apply_set, parse_config};
+use hwirl::report::{ReproduceConfig, reproduce as reproduce_report};
+use hwirl::solve::{
+    OccupancyConfig, PolicyRef, SolveMethod, UnknownMethod, ViConfig, empirical_zeta,
+    occupancy as occupancy_of, solve_mdp,
+};
+use hwirl::tui::RoadPane;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
