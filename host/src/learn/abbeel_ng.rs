@@ -25,7 +25,9 @@ use hwirl_core::simulator::Rng;
 use serde::Serialize;
 
 use crate::features::map::FeatureMap;
-use crate::learn::{Diagnostics, LearnError, Learned, Learner, Problem, Settings, Trace};
+use crate::learn::{
+    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_shape,
+};
 use crate::mdp::{Mdp, Reward};
 use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, value_iteration};
 
@@ -93,22 +95,9 @@ impl Default for IrlConfig {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum IrlError {
-    /// The expert's feature expectation has the wrong length.
-    #[error("mu_E has {found} entries, the feature map has {expected} features")]
-    Dimension {
-        /// Entries found.
-        found: usize,
-        /// Features.
-        expected: usize,
-    },
-    /// The feature map does not match the MDP.
-    #[error("feature map covers {found} pairs, the MDP has {expected}")]
-    Pairs {
-        /// Pairs in the map.
-        found: usize,
-        /// Pairs in the MDP.
-        expected: usize,
-    },
+    /// The expert's feature expectation or the feature map does not fit the problem.
+    #[error(transparent)]
+    Shape(#[from] ShapeError),
     /// A setting is out of range.
     #[error("invalid setting: {0}")]
     Config(String),
@@ -266,18 +255,7 @@ pub fn irl<M: Mdp + ?Sized>(
     algorithm: Algorithm,
     config: &IrlConfig,
 ) -> Result<IrlResult, IrlError> {
-    if mu_e.len() != features.k() {
-        return Err(IrlError::Dimension {
-            found: mu_e.len(),
-            expected: features.k(),
-        });
-    }
-    if features.pairs() != mdp.num_pairs() {
-        return Err(IrlError::Pairs {
-            found: features.pairs(),
-            expected: mdp.num_pairs(),
-        });
-    }
+    check_shape(features, mu_e, mdp.num_pairs())?;
     if !(0.0..1.0).contains(&config.gamma) {
         return Err(IrlError::Config(format!(
             "gamma must be in [0, 1), got {}",
@@ -673,15 +651,15 @@ mod tests {
         let cfg = IrlConfig::default();
         assert!(matches!(
             irl(&mdp, &f, &[0.0], Algorithm::Projection, &cfg),
-            Err(IrlError::Dimension {
+            Err(IrlError::Shape(ShapeError::Dimension {
                 found: 1,
                 expected: 2
-            })
+            }))
         ));
         let wrong = random_features(12, 2, false, 2);
         assert!(matches!(
             irl(&mdp, &wrong, &[0.0, 0.0], Algorithm::Projection, &cfg),
-            Err(IrlError::Pairs { .. })
+            Err(IrlError::Shape(ShapeError::Pairs { .. }))
         ));
         let bad = IrlConfig { gamma: 1.0, ..cfg };
         assert!(matches!(

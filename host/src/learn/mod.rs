@@ -79,6 +79,50 @@ use std::sync::Arc;
 
 use crate::features::map::FeatureMap;
 
+/// Why an expert's feature expectation or a feature map does not fit a problem: the one
+/// shape check of the learners that read features (projection, max-margin, maxent, MWAL),
+/// whose errors each hold it as their `Shape` variant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum ShapeError {
+    /// The expert's feature expectation has the wrong length.
+    #[error("mu_E has {found} entries, the feature map has {expected} features")]
+    Dimension {
+        /// Entries found.
+        found: usize,
+        /// Features.
+        expected: usize,
+    },
+    /// The feature map does not match the MDP.
+    #[error("feature map covers {found} pairs, the MDP has {expected}")]
+    Pairs {
+        /// Pairs in the map.
+        found: usize,
+        /// Pairs in the MDP.
+        expected: usize,
+    },
+}
+
+/// Check that `mu_e` has one entry per feature of `features` and that `features` covers
+/// the `pairs` state-action pairs of the MDP.
+///
+/// # Errors
+/// The first [`ShapeError`] that applies.
+pub fn check_shape(features: &FeatureMap, mu_e: &[f64], pairs: usize) -> Result<(), ShapeError> {
+    if mu_e.len() != features.k() {
+        return Err(ShapeError::Dimension {
+            found: mu_e.len(),
+            expected: features.k(),
+        });
+    }
+    if features.pairs() != pairs {
+        return Err(ShapeError::Pairs {
+            found: features.pairs(),
+            expected: pairs,
+        });
+    }
+    Ok(())
+}
+
 /// What a learner learns from. Not every learner uses every part: behaviour cloning reads
 /// only the demonstrations and the state distance, the IRL methods only the MDP, the
 /// features and `mu_E`.

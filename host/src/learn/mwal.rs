@@ -77,7 +77,9 @@ use serde::Serialize;
 
 use crate::features::map::FeatureMap;
 use crate::learn::abbeel_ng::{IrlConfig, best_response, feature_expectation_capped};
-use crate::learn::{Diagnostics, LearnError, Learned, Learner, Problem, Settings, Trace};
+use crate::learn::{
+    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_shape,
+};
 use crate::mdp::Mdp;
 
 /// Settings of an MWAL run. The defaults are the documented ones of hwirl.
@@ -135,22 +137,9 @@ pub fn regret_per_round(n: usize, rounds: usize) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum MwalError {
-    /// The expert's feature expectation has the wrong length.
-    #[error("mu_E has {found} entries, the feature map has {expected} features")]
-    Dimension {
-        /// Entries found.
-        found: usize,
-        /// Features.
-        expected: usize,
-    },
-    /// The feature map does not match the MDP.
-    #[error("feature map covers {found} pairs, the MDP has {expected}")]
-    Pairs {
-        /// Pairs in the map.
-        found: usize,
-        /// Pairs in the MDP.
-        expected: usize,
-    },
+    /// The expert's feature expectation or the feature map does not fit the problem.
+    #[error(transparent)]
+    Shape(#[from] ShapeError),
     /// The discount factor is not in `[0, 1)`.
     #[error("gamma must be in [0, 1), got {0}")]
     Gamma(f64),
@@ -279,18 +268,7 @@ fn check(
     mu_e: &[f64],
     config: &MwalConfig,
 ) -> Result<f64, MwalError> {
-    if mu_e.len() != features.k() {
-        return Err(MwalError::Dimension {
-            found: mu_e.len(),
-            expected: features.k(),
-        });
-    }
-    if features.pairs() != mdp_pairs {
-        return Err(MwalError::Pairs {
-            found: features.pairs(),
-            expected: mdp_pairs,
-        });
-    }
+    check_shape(features, mu_e, mdp_pairs)?;
     if let Some(i) = mu_e.iter().position(|x| !x.is_finite()) {
         return Err(MwalError::NotFinite(i));
     }
@@ -750,18 +728,18 @@ mod tests {
         let mu = [0.0, 0.0];
         assert_eq!(
             mwal(&mdp, &f, &[0.0], &cfg),
-            Err(MwalError::Dimension {
+            Err(MwalError::Shape(ShapeError::Dimension {
                 found: 1,
                 expected: 2
-            })
+            }))
         );
         let wrong = random_features(12, 2, true, 2);
         assert_eq!(
             mwal(&mdp, &wrong, &mu, &cfg),
-            Err(MwalError::Pairs {
+            Err(MwalError::Shape(ShapeError::Pairs {
                 found: 12,
                 expected: 10
-            })
+            }))
         );
         assert_eq!(
             mwal(&mdp, &f, &[0.0, f64::NAN], &cfg),

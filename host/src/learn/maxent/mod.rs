@@ -57,7 +57,9 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::Serialize;
 
 use crate::features::map::FeatureMap;
-use crate::learn::{Diagnostics, LearnError, Learned, Learner, Problem, Settings, Trace};
+use crate::learn::{
+    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_shape,
+};
 use crate::solve::{OccupancyConfig, PolicyRef, occupancy};
 
 mod fastmath;
@@ -120,22 +122,9 @@ impl Default for MaxEntConfig {
 /// Why a maximum causal entropy run failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MaxEntError {
-    /// The expert's feature expectation has the wrong length.
-    #[error("mu_E has {found} entries, the feature map has {expected} features")]
-    Dimension {
-        /// Entries found.
-        found: usize,
-        /// Features.
-        expected: usize,
-    },
-    /// The feature map does not match the MDP.
-    #[error("feature map covers {found} pairs, the MDP has {expected}")]
-    Pairs {
-        /// Pairs in the map.
-        found: usize,
-        /// Pairs in the MDP.
-        expected: usize,
-    },
+    /// The expert's feature expectation or the feature map does not fit the problem.
+    #[error(transparent)]
+    Shape(#[from] ShapeError),
     /// A setting is out of range.
     #[error("invalid setting: {0}")]
     Config(String),
@@ -351,18 +340,7 @@ pub fn maxent<M: SoftBackup + ?Sized>(
     config: &MaxEntConfig,
 ) -> Result<MaxEntResult, MaxEntError> {
     let k = features.k();
-    if mu_e.len() != k {
-        return Err(MaxEntError::Dimension {
-            found: mu_e.len(),
-            expected: k,
-        });
-    }
-    if features.pairs() != mdp.num_pairs() {
-        return Err(MaxEntError::Pairs {
-            found: features.pairs(),
-            expected: mdp.num_pairs(),
-        });
-    }
+    check_shape(features, mu_e, mdp.num_pairs())?;
     if !(0.0..1.0).contains(&config.gamma) {
         return Err(MaxEntError::Config(format!(
             "gamma must be in [0, 1), got {}",
@@ -738,10 +716,10 @@ mod tests {
         let config = MaxEntConfig::default();
         assert_eq!(
             maxent(&mdp, &features, &[0.0], &config).unwrap_err(),
-            MaxEntError::Dimension {
+            MaxEntError::Shape(ShapeError::Dimension {
                 found: 1,
                 expected: 2
-            }
+            })
         );
         let bad = MaxEntConfig {
             gamma: 1.0,
@@ -754,10 +732,10 @@ mod tests {
         let other = FeatureMap::dense(6, 2, vec![1.0; 12]).unwrap();
         assert!(matches!(
             maxent(&mdp, &other, &[0.0, 0.0], &config),
-            Err(MaxEntError::Pairs {
+            Err(MaxEntError::Shape(ShapeError::Pairs {
                 found: 6,
                 expected: 8
-            })
+            }))
         ));
     }
 
