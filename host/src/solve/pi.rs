@@ -86,7 +86,7 @@ pub const PI_FORCING: f64 = 0.1;
 /// policy iteration gives up (not converged): the evaluation is at the precision floor.
 const STUCK_LIMIT: usize = 3;
 
-/// Settings of [`policy_iteration`].
+/// Settings of [`policy_iteration`](super::policy_iteration).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PiConfig {
     /// Discount factor in `[0, 1)`.
@@ -261,7 +261,7 @@ pub struct PiStats {
     pub coarse_applications: usize,
 }
 
-/// The result of [`policy_iteration`].
+/// The result of [`policy_iteration`](super::policy_iteration).
 #[derive(Debug, Clone, PartialEq)]
 pub struct PiSolution {
     /// The same solution and report as value iteration's.
