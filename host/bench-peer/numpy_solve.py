@@ -38,23 +38,12 @@ import time
 
 import numpy as np
 import scipy
-import scipy.sparse as sp
+
+# The folder's CSR matrix and reward, read as the sweep benchmark reads them (one reader).
+from scipy_sweep import load
 
 GAMMA = 0.999
 RELATIVE_TOLERANCE = 1e-9  # hwirl::SOLVE_TOLERANCE, `hwirl solve`'s default
-
-
-def load(folder):
-    t = np.loadtxt(os.path.join(folder, "transitions.csv"), delimiter=",", skiprows=1)
-    s, a, n, p = t[:, 0].astype(np.int64), t[:, 1].astype(np.int64), t[:, 2].astype(np.int64), t[:, 3]
-    states = int(max(s.max(), n.max())) + 1
-    actions = int(a.max()) + 1
-    P = sp.csr_matrix((p, (s * actions + a, n)), shape=(states * actions, states))
-    P.sort_indices()
-    rw = np.loadtxt(os.path.join(folder, "reward.csv"), delimiter=",", skiprows=1)
-    r = np.zeros(states * actions)
-    r[rw[:, 0].astype(np.int64) * actions + rw[:, 1].astype(np.int64)] = rw[:, 2]
-    return P, r, states, actions
 
 
 def value_iteration(P, r, gamma, tolerance, states, actions):

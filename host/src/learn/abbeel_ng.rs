@@ -26,7 +26,7 @@ use serde::Serialize;
 
 use crate::features::map::FeatureMap;
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_shape,
+    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_features,
 };
 use crate::mdp::{Mdp, Reward};
 use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, value_iteration};
@@ -255,16 +255,14 @@ pub fn irl<M: Mdp + ?Sized>(
     algorithm: Algorithm,
     config: &IrlConfig,
 ) -> Result<IrlResult, IrlError> {
-    check_shape(features, mu_e, mdp.num_pairs())?;
+    check_features(features, mu_e, mdp.num_pairs())?;
     if !(0.0..1.0).contains(&config.gamma) {
         return Err(IrlError::Config(format!(
             "gamma must be in [0, 1), got {}",
             config.gamma
         )));
     }
-    if !(1..=crate::mdp::MAX_ACTIONS).contains(&mdp.num_actions()) {
-        return Err(SolveError::Actions(mdp.num_actions()).into());
-    }
+    crate::solve::check_actions(mdp)?;
     if config.epsilon.is_nan() || config.epsilon < 0.0 {
         return Err(IrlError::Config(format!(
             "epsilon must be >= 0, got {}",

@@ -351,12 +351,16 @@ mod tests {
     /// with no budget (`irl --learner bc` on a large folder could run for hours).
     #[test]
     fn a_nearest_state_search_over_its_budget_is_refused_up_front() {
-        let start = std::time::Instant::now();
+        // Refused before the search: not one distance is computed.
+        let computed = std::sync::atomic::AtomicUsize::new(0);
         let e = clone_policy(
             200_000,
             1,
             (0..30_000).map(|s| (s * 6, 0)),
-            |a: usize, b: usize| a.abs_diff(b) as u32,
+            |a: usize, b: usize| {
+                computed.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                a.abs_diff(b) as u32
+            },
         )
         .unwrap_err();
         assert_eq!(
@@ -373,7 +377,11 @@ mod tests {
                 && text.contains("more than the limit of 4294967296"),
             "{text}"
         );
-        assert!(start.elapsed().as_secs() < 5, "refused after the search");
+        assert_eq!(
+            computed.into_inner(),
+            0,
+            "refused after (part of) the search"
+        );
     }
 
     /// Regression: actions are stored as `u8`; a 257th action was cloned as action 0.

@@ -107,7 +107,7 @@ pub enum ShapeError {
 ///
 /// # Errors
 /// The first [`ShapeError`] that applies.
-pub fn check_shape(features: &FeatureMap, mu_e: &[f64], pairs: usize) -> Result<(), ShapeError> {
+pub fn check_features(features: &FeatureMap, mu_e: &[f64], pairs: usize) -> Result<(), ShapeError> {
     if mu_e.len() != features.k() {
         return Err(ShapeError::Dimension {
             found: mu_e.len(),
@@ -231,7 +231,9 @@ pub struct Diagnostics {
     pub capped: usize,
 }
 
-fn is_zero(n: &usize) -> bool {
+/// `serde`'s `skip_serializing_if` for counts written only when not 0 (here and in the
+/// reports that copy them).
+pub(crate) fn is_zero(n: &usize) -> bool {
     *n == 0
 }
 

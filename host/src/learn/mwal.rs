@@ -78,7 +78,7 @@ use serde::Serialize;
 use crate::features::map::FeatureMap;
 use crate::learn::abbeel_ng::{IrlConfig, best_response, feature_expectation_capped};
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_shape,
+    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_features,
 };
 use crate::mdp::Mdp;
 
@@ -268,7 +268,7 @@ fn check(
     mu_e: &[f64],
     config: &MwalConfig,
 ) -> Result<f64, MwalError> {
-    check_shape(features, mu_e, mdp_pairs)?;
+    check_features(features, mu_e, mdp_pairs)?;
     if let Some(i) = mu_e.iter().position(|x| !x.is_finite()) {
         return Err(MwalError::NotFinite(i));
     }

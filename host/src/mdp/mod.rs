@@ -371,6 +371,19 @@ impl Default for HighwayMdp {
     }
 }
 
+/// One state's backup `max_a r(s, a) + gamma W(a, d)` from its rewards `rs` and the
+/// discounted next values `gw` of every lane at its traffic `d`: the per-state rule of both
+/// paths of the factored backup.
+#[inline(always)]
+fn best_q(rs: &[f64], gw: &[[f64; BLOCK]; LANES], d: usize) -> f64 {
+    let mut best = f64::NEG_INFINITY;
+    for (&ra, g) in rs.iter().zip(gw) {
+        let q = ra + g[d];
+        best = if q > best { q } else { best };
+    }
+    best
+}
+
 impl Mdp for HighwayMdp {
     fn num_states(&self) -> usize {
         STATES
@@ -414,12 +427,7 @@ impl Mdp for HighwayMdp {
                 .zip(values.chunks_exact(BLOCK * ACTIONS))
             {
                 for (d, (o, rs)) in out.iter_mut().zip(r_lane.chunks_exact(ACTIONS)).enumerate() {
-                    let mut best = f64::NEG_INFINITY;
-                    for (&ra, g) in rs.iter().zip(&gw) {
-                        let q = ra + g[d];
-                        best = if q > best { q } else { best };
-                    }
-                    *o = best;
+                    *o = best_q(rs, &gw, d);
                 }
             }
             return;
@@ -438,13 +446,7 @@ impl Mdp for HighwayMdp {
         for &s in r.active_states() {
             let s = s as usize;
             let d = s % BLOCK;
-            let rs = &values[s * ACTIONS..(s + 1) * ACTIONS];
-            let mut best = f64::NEG_INFINITY;
-            for (&ra, g) in rs.iter().zip(&gw) {
-                let q = ra + g[d];
-                best = if q > best { q } else { best };
-            }
-            v_out[s] = best;
+            v_out[s] = best_q(&values[s * ACTIONS..(s + 1) * ACTIONS], &gw, d);
         }
     }
 

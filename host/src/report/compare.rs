@@ -18,7 +18,7 @@ use crate::experiment::ExperimentConfig;
 use crate::experiment::compare::{
     CompareError, Entry, Failure, Run, Score, SeedComparison, compare_seed,
 };
-use crate::io::files::write_atomically;
+use crate::io::files::{write_atomically, write_json_atomically};
 
 /// Mean and sd over seeds of every metric of a [`Score`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -315,8 +315,7 @@ impl CompareReport {
 
     /// Write `compare.json`, `compare.csv` and `compare.svg` into `dir`, each atomically.
     pub fn write(&self, dir: &Path) -> io::Result<()> {
-        let json = serde_json::to_string_pretty(self).map_err(io::Error::other)?;
-        write_atomically(&dir.join("compare.json"), |w| w.write_all(json.as_bytes()))?;
+        write_json_atomically(&dir.join("compare.json"), self)?;
         write_atomically(&dir.join("compare.csv"), |w| {
             write!(w, "learner,style")?;
             for m in Score::METRICS {

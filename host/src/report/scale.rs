@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use crate::eval::{SCALE_CSV_HEADER, ScaleReport};
-use crate::io::files::write_atomically;
+use crate::io::files::{write_atomically, write_json_atomically};
 
 impl ScaleReport {
     /// Write `scale.csv`, `scale.json` and (with the `plots` feature) `scale.svg` into
@@ -33,8 +33,7 @@ impl ScaleReport {
             }
             Ok(())
         })?;
-        let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
-        write_atomically(&dir.join("scale.json"), |w| w.write_all(json.as_bytes()))?;
+        write_json_atomically(&dir.join("scale.json"), self)?;
         #[cfg(feature = "plots")]
         {
             let svg = super::figures::scale_figure(self).map_err(std::io::Error::other)?;

@@ -20,7 +20,7 @@ use serde::Serialize;
 use crate::config::{ConfigError, parse_values, set_value, write_config};
 use crate::eval::stats::Stat;
 use crate::experiment::{ExperimentConfig, ExperimentError, SeedResult, run_seed};
-use crate::io::files::write_bytes_atomically;
+use crate::io::files::{write_bytes_atomically, write_json_atomically};
 use crate::report::table2::{
     PAPER_D, PAPER_MEAN, PairedTest, SimilarityStats, Variants, summarize,
 };
@@ -378,8 +378,7 @@ impl SweepReport {
     /// The first write error.
     pub fn write(&self, dir: &Path) -> std::io::Result<()> {
         write_bytes_atomically(&dir.join("sweep.csv"), self.csv().as_bytes())?;
-        let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
-        write_bytes_atomically(&dir.join("sweep.json"), json.as_bytes())?;
+        write_json_atomically(&dir.join("sweep.json"), self)?;
         #[cfg(feature = "plots")]
         {
             let svg =

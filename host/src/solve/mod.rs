@@ -53,7 +53,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::mdp::{Mdp, Reward};
+use crate::mdp::{MAX_ACTIONS, Mdp, Reward};
 
 mod krylov;
 mod multilevel;
@@ -72,7 +72,7 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
     config: &PiConfig,
     warm: Option<&[f64]>,
 ) -> Result<PiSolution, SolveError> {
-    pi::check_inputs(
+    check_inputs(
         mdp,
         r,
         config.gamma,
@@ -96,6 +96,62 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
         return Ok(multilevel::solve(sparse, r, config, warm, hierarchy));
     }
     Ok(pi::iterate(mdp, r, config, warm, None))
+}
+
+/// Check that `mdp` has 1 to [`MAX_ACTIONS`] actions (policies store an action as a
+/// `u8`): the one check of every solver and of the learners that draw or store actions
+/// before they solve.
+///
+/// # Errors
+/// [`SolveError::Actions`] otherwise.
+pub fn check_actions<M: Mdp + ?Sized>(mdp: &M) -> Result<(), SolveError> {
+    if (1..=MAX_ACTIONS).contains(&mdp.num_actions()) {
+        Ok(())
+    } else {
+        Err(SolveError::Actions(mdp.num_actions()))
+    }
+}
+
+/// Check the settings and inputs every solver shares.
+fn check_inputs<M: Mdp + ?Sized>(
+    mdp: &M,
+    r: &Reward,
+    gamma: f64,
+    tolerance: f64,
+    max_sweeps: usize,
+    warm: Option<&[f64]>,
+) -> Result<(), SolveError> {
+    if !(0.0..1.0).contains(&gamma) {
+        return Err(SolveError::Gamma(gamma));
+    }
+    if !(tolerance > 0.0 && tolerance.is_finite()) {
+        return Err(SolveError::Tolerance(tolerance));
+    }
+    if max_sweeps == 0 {
+        return Err(SolveError::Zero("max_sweeps"));
+    }
+    check_actions(mdp)?;
+    if r.values().len() != mdp.num_pairs() {
+        return Err(SolveError::Reward {
+            got: r.values().len(),
+            pairs: mdp.num_pairs(),
+        });
+    }
+    if r.actions() != mdp.num_actions() {
+        return Err(SolveError::RewardActions {
+            got: r.actions(),
+            actions: mdp.num_actions(),
+        });
+    }
+    if let Some(w) = warm
+        && w.len() != mdp.num_states()
+    {
+        return Err(SolveError::Warm {
+            got: w.len(),
+            states: mdp.num_states(),
+        });
+    }
+    Ok(())
 }
 
 /// Settings of [`value_iteration`] and of every other fixed-point iteration with a
@@ -176,7 +232,7 @@ pub fn value_iteration<M: Mdp + ?Sized>(
     config: &ViConfig,
     warm: Option<&[f64]>,
 ) -> Result<ViSolution, SolveError> {
-    pi::check_inputs(
+    check_inputs(
         mdp,
         r,
         config.gamma,

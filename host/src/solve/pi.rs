@@ -197,50 +197,6 @@ pub enum SolveError {
     },
 }
 
-/// Check the settings and inputs every solver shares.
-pub(super) fn check_inputs<M: Mdp + ?Sized>(
-    mdp: &M,
-    r: &Reward,
-    gamma: f64,
-    tolerance: f64,
-    max_sweeps: usize,
-    warm: Option<&[f64]>,
-) -> Result<(), SolveError> {
-    if !(0.0..1.0).contains(&gamma) {
-        return Err(SolveError::Gamma(gamma));
-    }
-    if !(tolerance > 0.0 && tolerance.is_finite()) {
-        return Err(SolveError::Tolerance(tolerance));
-    }
-    if max_sweeps == 0 {
-        return Err(SolveError::Zero("max_sweeps"));
-    }
-    if !(1..=MAX_ACTIONS).contains(&mdp.num_actions()) {
-        return Err(SolveError::Actions(mdp.num_actions()));
-    }
-    if r.values().len() != mdp.num_pairs() {
-        return Err(SolveError::Reward {
-            got: r.values().len(),
-            pairs: mdp.num_pairs(),
-        });
-    }
-    if r.actions() != mdp.num_actions() {
-        return Err(SolveError::RewardActions {
-            got: r.actions(),
-            actions: mdp.num_actions(),
-        });
-    }
-    if let Some(w) = warm
-        && w.len() != mdp.num_states()
-    {
-        return Err(SolveError::Warm {
-            got: w.len(),
-            states: mdp.num_states(),
-        });
-    }
-    Ok(())
-}
-
 /// What policy iteration did, beside its solution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct PiStats {

@@ -270,10 +270,7 @@ impl BenchReport {
 
     /// Write `bench-irl.json` and `bench-irl.csv` into `dir`, each atomically.
     pub fn write(&self, dir: &std::path::Path) -> std::io::Result<()> {
-        let json = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
-        crate::io::files::write_atomically(&dir.join("bench-irl.json"), |w| {
-            w.write_all(json.as_bytes())
-        })?;
+        crate::io::files::write_json_atomically(&dir.join("bench-irl.json"), self)?;
         crate::io::files::write_atomically(&dir.join("bench-irl.csv"), |w| {
             writeln!(w, "problem,seed,learner,evd,normalized_evd,train_seconds")?;
             for r in &self.runs {

@@ -133,7 +133,7 @@ pub struct IrlReport {
     /// Iterations whose best response or occupancy stopped at its cap
     /// ([`crate::learn::BEST_RESPONSE_MAX_SWEEPS`], [`crate::learn::OCCUPANCY_MAX_STEPS`]) before its
     /// tolerance ([`crate::learn::Diagnostics::capped`]); written only when not 0.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "crate::learn::is_zero")]
     pub capped: usize,
     /// The learned reward weights, where the learner learns a reward.
     pub w: Option<Vec<f64>>,
@@ -276,8 +276,4 @@ pub fn irl_folder(
     write_json(&out.join("report.json"), &report)?;
     set.commit(&["report.json"])?;
     Ok(report)
-}
-
-fn is_zero(n: &usize) -> bool {
-    *n == 0
 }

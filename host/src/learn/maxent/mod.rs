@@ -58,7 +58,7 @@ use serde::Serialize;
 
 use crate::features::map::FeatureMap;
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_shape,
+    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_features,
 };
 use crate::solve::{OccupancyConfig, PolicyRef, occupancy};
 
@@ -340,20 +340,14 @@ pub fn maxent<M: SoftBackup + ?Sized>(
     config: &MaxEntConfig,
 ) -> Result<MaxEntResult, MaxEntError> {
     let k = features.k();
-    check_shape(features, mu_e, mdp.num_pairs())?;
+    check_features(features, mu_e, mdp.num_pairs())?;
     if !(0.0..1.0).contains(&config.gamma) {
         return Err(MaxEntError::Config(format!(
             "gamma must be in [0, 1), got {}",
             config.gamma
         )));
     }
-    if !(1..=crate::mdp::MAX_ACTIONS).contains(&mdp.num_actions()) {
-        return Err(MaxEntError::Config(format!(
-            "the MDP has {} actions: 1 to {} are supported (actions are stored as u8)",
-            mdp.num_actions(),
-            crate::mdp::MAX_ACTIONS
-        )));
-    }
+    crate::solve::check_actions(mdp).map_err(|e| MaxEntError::Config(e.to_string()))?;
     if !(config.gradient_tolerance >= 0.0 && config.l2 >= 0.0)
         || config.memory == 0
         || config.max_evaluations == 0
