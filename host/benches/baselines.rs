@@ -15,7 +15,7 @@ use hwirl::experiment::compare_seed;
 use hwirl::experiment::{ExperimentConfig, basis, demonstrations, run_seed};
 use hwirl::features::FeatureMap;
 use hwirl::learn::{
-    MaxEntConfig, SoftBackup, SoftReward, SoftViConfig, maxent, soft_value_iteration,
+    MaxEntConfig, Problem, SoftBackup, SoftReward, SoftViConfig, maxent, soft_value_iteration,
 };
 use hwirl::mdp::{HighwayMdp, SparseMdp};
 
@@ -36,7 +36,8 @@ fn lm3_problem() -> (HighwayMdp, FeatureMap, Vec<f64>) {
 fn soft_vi(c: &mut Criterion) {
     let (mdp, features, mu_e) = lm3_problem();
     // The reward of the MaxEnt output for LM3: the scale at which the solver works.
-    let out = maxent(&mdp, &features, &mu_e, &MaxEntConfig::default()).expect("maxent");
+    let problem = Problem::new(&mdp, &features, &mu_e, 0.999);
+    let out = maxent(&problem, &MaxEntConfig::default()).expect("maxent");
     let r = features.reward(&out.w);
     let config = SoftViConfig {
         gamma: 0.999,
@@ -53,7 +54,8 @@ fn soft_vi(c: &mut Criterion) {
 fn soft_backup(c: &mut Criterion) {
     let (highway, features, mu_e) = lm3_problem();
     let sparse = SparseMdp::from_highway_with_start(highway.traffic(), highway.start_model());
-    let out = maxent(&highway, &features, &mu_e, &MaxEntConfig::default()).expect("maxent");
+    let problem = Problem::new(&highway, &features, &mu_e, 0.999);
+    let out = maxent(&problem, &MaxEntConfig::default()).expect("maxent");
     let r = SoftReward::new(features.reward(&out.w), ACTIONS);
     let v = vec![0.0; STATES];
     let (mut q, mut v_out) = (vec![0.0; PAIRS], vec![0.0; STATES]);
@@ -72,7 +74,10 @@ fn maxent_run(c: &mut Criterion) {
     let mut group = c.benchmark_group("maxent");
     group.sample_size(10);
     group.bench_function("highway LM3 modified", |b| {
-        b.iter(|| maxent(&mdp, &features, black_box(&mu_e), &MaxEntConfig::default()))
+        b.iter(|| {
+            let problem = Problem::new(&mdp, &features, black_box(&mu_e), 0.999);
+            maxent(&problem, &MaxEntConfig::default())
+        })
     });
     group.finish();
 }

@@ -8,7 +8,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use hwirl::eval::visit_weights;
 use hwirl::experiment::{ExperimentConfig, basis, demonstrations, learn_style, run_seed};
 use hwirl::features::{FeatureMap, PcaParams};
-use hwirl::learn::Projection;
+use hwirl::learn::{IrlConfig, Projection};
 use hwirl::mdp::{HighwayMdp, Mdp, Reward, SparseMdp};
 use hwirl::solve::{ViConfig, value_iteration};
 use hwirl_core::highway::{ACTIONS, STATES, TrafficModel};
@@ -43,7 +43,7 @@ fn bellman(c: &mut Criterion) {
     });
     g.finish();
 
-    let (gamma, irl) = (config.gamma, config.learn.irl);
+    let (gamma, irl) = (config.gamma, config.learn.get::<IrlConfig>());
     let vi = ViConfig {
         gamma,
         tolerance: irl.vi_tolerance * reward.max_abs() / (1.0 - gamma),

@@ -15,7 +15,7 @@ pub(crate) fn apply_settings(
         let key: String = key.extract()?;
         let known = match learner {
             "maxent" => {
-                let m = &mut out.maxent;
+                let mut m = out.get::<MaxEntConfig>();
                 match key.as_str() {
                     "gradient_tolerance" => m.gradient_tolerance = value.extract()?,
                     "max_iterations" => m.max_iterations = value.extract()?,
@@ -26,6 +26,7 @@ pub(crate) fn apply_settings(
                     "occupancy_tolerance" => m.occupancy_tolerance = value.extract()?,
                     _ => {}
                 }
+                out.set(m).map_err(value_error)?;
                 [
                     "gradient_tolerance",
                     "max_iterations",
@@ -38,7 +39,7 @@ pub(crate) fn apply_settings(
                 .as_slice()
             }
             "mwal" => {
-                let m = &mut out.mwal;
+                let mut m = out.get::<MwalConfig>();
                 match key.as_str() {
                     "iterations" => m.iterations = value.extract()?,
                     "beta" => m.beta = value.extract()?,
@@ -46,10 +47,11 @@ pub(crate) fn apply_settings(
                     "occupancy_tolerance" => m.occupancy_tolerance = value.extract()?,
                     _ => {}
                 }
+                out.set(m).map_err(value_error)?;
                 ["iterations", "beta", "vi_tolerance", "occupancy_tolerance"].as_slice()
             }
             _ => {
-                let m = &mut out.irl;
+                let mut m = out.get::<IrlConfig>();
                 match key.as_str() {
                     "epsilon" => m.epsilon = value.extract()?,
                     "max_iterations" => m.max_iterations = value.extract()?,
@@ -57,6 +59,7 @@ pub(crate) fn apply_settings(
                     "occupancy_tolerance" => m.occupancy_tolerance = value.extract()?,
                     _ => {}
                 }
+                out.set(m).map_err(value_error)?;
                 [
                     "epsilon",
                     "max_iterations",

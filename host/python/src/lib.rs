@@ -23,7 +23,8 @@ use hwirl::image::{
     ExportInput, build_image, inspect as inspect_image, read_public_key, read_signing_key,
 };
 use hwirl::learn::{
-    Problem, Settings as LearnSettings, SoftBackup, highway_index_distance, parse_learner,
+    IrlConfig, MaxEntConfig, MwalConfig, Problem, Settings as LearnSettings, SoftBackup,
+    highway_index_distance, parse_learner,
 };
 use hwirl::mdp::{HighwayMdp, Mdp as _, Reward, SparseMdp};
 use hwirl::policy::TabularPolicy;

@@ -32,7 +32,7 @@ pub(crate) fn run(args: BenchIrlArgs, out: &mut dyn Write) -> Result<()> {
         bail!("gamma does not apply to bench-irl: every generated problem has its own discount");
     }
     let mut config = crate::eval::BenchConfig {
-        learn: settings.learn,
+        learn: settings.learn.clone(),
         seed: args.seed,
         seeds: args.seeds,
         episodes: usize::try_from(args.demos).context("--demos is too large")?,

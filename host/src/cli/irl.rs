@@ -49,7 +49,7 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
     let config = IrlFolderConfig {
         learner: args.learner,
         gamma: settings.gamma,
-        learn: settings.learn,
+        learn: settings.learn.clone(),
         seed: args.seed,
         features: args.features,
         importance: args.importance,

@@ -64,12 +64,12 @@ pub(crate) fn run(args: ReproduceArgs, out: &mut dyn Write) -> Result<()> {
         .key
         .clone()
         .or_else(|| existing_key.exists().then_some(existing_key));
+    let jobs = experiment.seeds as u64 * 2 * Style::ALL.len() as u64;
     let config = ReproduceConfig {
         experiment,
         out: set.dir().to_path_buf(),
         key,
     };
-    let jobs = experiment.seeds as u64 * 2 * Style::ALL.len() as u64;
     let bar = progress_bar(jobs, "policies learned");
     let report = reproduce(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();

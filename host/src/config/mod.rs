@@ -151,8 +151,8 @@ pub fn parse_config(source: &str, file: Option<&Path>) -> Result<ExperimentConfi
         }
     })?;
     validate(&config).map_err(|(key, problem)| ConfigError {
-        origin: origin(line_of_key(source, key)),
-        key: Some(key.to_owned()),
+        origin: origin(line_of_key(source, &key)),
+        key: Some(key),
         problem,
     })?;
     Ok(config)
@@ -279,7 +279,7 @@ mod tests {
         assert_eq!(c.learner.name(), "maxent");
         assert_eq!(c.traffic.lanes()[2].arrival, 0.3);
         assert_eq!(c.traffic.lanes()[0].closing, 0.4);
-        assert_eq!(c.learn.mwal.beta, Some(0.5));
+        assert_eq!(c.learn.get::<crate::learn::MwalConfig>().beta, Some(0.5));
         assert!(!c.output.strips);
         assert_eq!(c.start.lanes(), [0.0, 0.25, 0.5, 0.25, 0.0]);
         assert_eq!(c.start.distances(), StartDistances::Fixed([9, 9, 9]));

@@ -86,7 +86,7 @@ pub fn set_value(
     let config: ExperimentConfig = table
         .try_into()
         .map_err(|e: toml::de::Error| err(key, e.message().trim().replace('\n', " ")))?;
-    validate(&config).map_err(|(k, problem)| err(k, problem))?;
+    validate(&config).map_err(|(k, problem)| err(&k, problem))?;
     Ok(config)
 }
 

@@ -12,20 +12,19 @@ use crate::experiment::ExperimentConfig;
 ///
 /// # Errors
 /// The dotted key and what is wrong with its value.
-pub fn validate(c: &ExperimentConfig) -> Result<(), (&'static str, String)> {
+pub fn validate(c: &ExperimentConfig) -> Result<(), (String, String)> {
     fn check(
         ok: bool,
         key: &'static str,
         rule: &str,
         got: impl fmt::Display,
-    ) -> Result<(), (&'static str, String)> {
+    ) -> Result<(), (String, String)> {
         if ok {
             Ok(())
         } else {
-            Err((key, format!("must be {rule}, got {got}")))
+            Err((key.to_owned(), format!("must be {rule}, got {got}")))
         }
     }
-    let positive = |x: f64| x.is_finite() && x > 0.0;
     check((0.0..1.0).contains(&c.gamma), "gamma", "in [0, 1)", c.gamma)?;
     check(c.seeds >= 1, "seeds", "at least 1", c.seeds)?;
     check(c.demo_steps > 0, "demo_steps", "at least 1", c.demo_steps)?;
@@ -62,95 +61,8 @@ pub fn validate(c: &ExperimentConfig) -> Result<(), (&'static str, String)> {
         "in (0, 1]",
         share,
     )?;
-    let irl = &c.learn.irl;
-    check(
-        positive(irl.epsilon),
-        "learn.irl.epsilon",
-        "positive",
-        irl.epsilon,
-    )?;
-    check(
-        irl.max_iterations > 0,
-        "learn.irl.max_iterations",
-        "at least 1",
-        irl.max_iterations,
-    )?;
-    check(
-        positive(irl.vi_tolerance),
-        "learn.irl.vi_tolerance",
-        "positive",
-        irl.vi_tolerance,
-    )?;
-    check(
-        positive(irl.occupancy_tolerance),
-        "learn.irl.occupancy_tolerance",
-        "positive",
-        irl.occupancy_tolerance,
-    )?;
-    let m = &c.learn.maxent;
-    check(
-        positive(m.gradient_tolerance),
-        "learn.maxent.gradient_tolerance",
-        "positive",
-        m.gradient_tolerance,
-    )?;
-    check(
-        m.max_iterations > 0,
-        "learn.maxent.max_iterations",
-        "at least 1",
-        m.max_iterations,
-    )?;
-    check(
-        m.max_evaluations > 0,
-        "learn.maxent.max_evaluations",
-        "at least 1",
-        m.max_evaluations,
-    )?;
-    check(m.memory > 0, "learn.maxent.memory", "at least 1", m.memory)?;
-    check(
-        m.l2.is_finite() && m.l2 >= 0.0,
-        "learn.maxent.l2",
-        "finite and at least 0",
-        m.l2,
-    )?;
-    check(
-        positive(m.soft_vi_tolerance),
-        "learn.maxent.soft_vi_tolerance",
-        "positive",
-        m.soft_vi_tolerance,
-    )?;
-    check(
-        positive(m.occupancy_tolerance),
-        "learn.maxent.occupancy_tolerance",
-        "positive",
-        m.occupancy_tolerance,
-    )?;
-    let w = &c.learn.mwal;
-    check(
-        w.iterations > 0,
-        "learn.mwal.iterations",
-        "at least 1",
-        w.iterations,
-    )?;
-    if let Some(beta) = w.beta {
-        check(
-            beta > 0.0 && beta < 1.0,
-            "learn.mwal.beta",
-            "in (0, 1)",
-            beta,
-        )?;
-    }
-    check(
-        positive(w.vi_tolerance),
-        "learn.mwal.vi_tolerance",
-        "positive",
-        w.vi_tolerance,
-    )?;
-    check(
-        positive(w.occupancy_tolerance),
-        "learn.mwal.occupancy_tolerance",
-        "positive",
-        w.occupancy_tolerance,
-    )?;
+    // Each learner's settings are checked by their own type (one check for every entry
+    // point: configurations, `--set`, Python, the library).
+    c.learn.check().map_err(|e| (e.dotted_key(), e.problem()))?;
     Ok(())
 }

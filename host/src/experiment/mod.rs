@@ -60,7 +60,7 @@ use crate::features::map::FeatureMap;
 use crate::features::pca::{Pca, PcaError, PcaParams};
 use crate::learn::bc::highway_index_distance;
 use crate::learn::registry::LearnerRef;
-use crate::learn::{LearnError, Learned, Learner, Problem, Settings};
+use crate::learn::{IrlConfig, LearnError, Learned, Learner, LearnerConfig, Problem, Settings};
 use crate::mdp::HighwayMdp;
 use crate::policy::TabularPolicy;
 use crate::solve::empirical_zeta;
@@ -71,8 +71,9 @@ use hwirl_core::start::StartModel;
 /// ([`crate::config`]) is what `--config` files hold and `config.toml` records; the keys
 /// are the field names below (tables for `traffic`, `start`, `pca`, `learn`, `compare`,
 /// `output`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+#[non_exhaustive]
 pub struct ExperimentConfig {
     /// Master seed: demonstrations, initial policies and evaluation drives derive from it
     /// ([`crate::seeds`]). A run over several seeds starts at this one.
@@ -163,8 +164,8 @@ impl ExperimentConfig {
     /// bytes) depends on what was trained, not on how this struct is laid out: `seed`,
     /// `demo_steps`, `eval_steps`, `demo_noise`, `pca`, `irl` (the learner's name as
     /// `algorithm`, `gamma`, then the projection and max-margin settings), `traffic`; for
-    /// a learner with settings of its own, those (`settings`, from
-    /// [`Learner::settings_record`]); and `demos_per_style`, `test_styles` and `start`
+    /// a learner with settings of its own beyond those, its section of [`Settings`]
+    /// (`settings`, [`Learner::settings_section`]); and `demos_per_style`, `test_styles` and `start`
     /// where they are not the defaults. (`seeds`, `compare` and `output` decide no
     /// policy.)
     pub fn fingerprint_record(&self) -> impl Serialize + '_ {
@@ -176,6 +177,8 @@ impl ExperimentConfig {
             max_iterations: usize,
             vi_tolerance: f64,
             occupancy_tolerance: f64,
+            // The projection's seed as the settings once held it: always 0 (the seed comes
+            // from the problem), kept so that fingerprints stay what they were.
             seed: u64,
         }
         #[derive(Serialize)]
@@ -198,7 +201,7 @@ impl ExperimentConfig {
             #[serde(skip_serializing_if = "Option::is_none")]
             start: Option<&'a StartModel>,
         }
-        let irl = &self.learn.irl;
+        let irl = self.learn.get::<IrlConfig>();
         Record {
             seed: self.seed,
             demo_steps: self.demo_steps,
@@ -212,10 +215,15 @@ impl ExperimentConfig {
                 max_iterations: irl.max_iterations,
                 vi_tolerance: irl.vi_tolerance,
                 occupancy_tolerance: irl.occupancy_tolerance,
-                seed: irl.seed,
+                seed: 0,
             },
             traffic: &self.traffic,
-            settings: self.learner.get().settings_record(&self.learn),
+            settings: self
+                .learner
+                .get()
+                .settings_section()
+                .filter(|&section| section != IrlConfig::SECTION)
+                .and_then(|section| self.learn.section_json(section)),
             demos_per_style: (self.demos_per_style != 1).then_some(self.demos_per_style),
             test_styles: (self.test_styles != StyleSet::paper()).then_some(self.test_styles),
             start: (self.start != StartModel::DEFAULT).then_some(&self.start),
@@ -487,7 +495,7 @@ pub fn run_seed(
         });
     }
     Ok(SeedResult {
-        config: *config,
+        config: config.clone(),
         pca,
         features: maps,
         styles,

@@ -157,7 +157,7 @@ pub fn train(
         score(&policy, style, &weights)
     });
     Ok(Trained {
-        config: *config,
+        config: config.clone(),
         style: expert.style(),
         importance,
         demonstrations: episodes.len(),

@@ -25,8 +25,9 @@ use hwirl_core::simulator::Rng;
 use serde::Serialize;
 
 use crate::features::map::FeatureMap;
+use crate::learn::settings::{LearnerConfig, SettingError, require_at_least_one, require_positive};
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_features,
+    Diagnostics, LearnError, Learned, Learner, Problem, ProblemError, Settings, Trace,
 };
 use crate::mdp::{Mdp, Reward};
 use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, value_iteration};
@@ -51,16 +52,12 @@ impl Algorithm {
     }
 }
 
-/// Settings of an IRL run. The defaults are the documented ones of hwirl.
+/// Settings of the projection and max-margin methods (section `learn.irl`). The defaults
+/// are the documented ones of hwirl; the discount and the seed of the initial policy come
+/// from the [`Problem`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IrlConfig {
-    /// Discount factor of the MDP. Default 0.999: a horizon of 1000 steps, about the
-    /// length of one 1200-step demonstration, so that every step of it counts.
-    /// As a [`crate::Learner`] the discount comes from the problem, so it is not written
-    /// into reports (`#[serde(skip)]`).
-    #[serde(skip)]
-    pub gamma: f64,
     /// Stop when `t <= epsilon * t^(1)`. Default 0.01.
     pub epsilon: f64,
     /// Iteration cap (policies computed after the initial one). Default 40.
@@ -72,22 +69,29 @@ pub struct IrlConfig {
     pub vi_tolerance: f64,
     /// L1 accuracy of every exact occupancy. Default 1e-10.
     pub occupancy_tolerance: f64,
-    /// Seed of the random initial policy `pi^(0)`. As a [`crate::Learner`] it comes from
-    /// the problem, so it is not written into reports (`#[serde(skip)]`).
-    #[serde(skip)]
-    pub seed: u64,
 }
 
 impl Default for IrlConfig {
     fn default() -> Self {
         IrlConfig {
-            gamma: 0.999,
             epsilon: 0.01,
             max_iterations: 40,
             vi_tolerance: 1e-5,
             occupancy_tolerance: 1e-10,
-            seed: 0,
         }
+    }
+}
+
+impl LearnerConfig for IrlConfig {
+    const SECTION: &'static str = "irl";
+
+    fn check(&self) -> Result<(), SettingError> {
+        require_positive::<Self>(&[
+            ("epsilon", self.epsilon),
+            ("vi_tolerance", self.vi_tolerance),
+            ("occupancy_tolerance", self.occupancy_tolerance),
+        ])?;
+        require_at_least_one::<Self>(&[("max_iterations", self.max_iterations)])
     }
 }
 
@@ -95,12 +99,12 @@ impl Default for IrlConfig {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum IrlError {
-    /// The expert's feature expectation or the feature map does not fit the problem.
+    /// The problem's shapes or discount are out of range ([`Problem::check`]).
     #[error(transparent)]
-    Shape(#[from] ShapeError),
+    Problem(#[from] ProblemError),
     /// A setting is out of range.
     #[error("invalid setting: {0}")]
-    Config(String),
+    Setting(#[from] SettingError),
     /// A best response could not be solved.
     #[error(transparent)]
     Solve(#[from] SolveError),
@@ -233,54 +237,42 @@ pub fn best_response<M: Mdp + ?Sized>(
     mdp: &M,
     features: &FeatureMap,
     w: &[f64],
+    gamma: f64,
     config: &IrlConfig,
     warm: Option<&[f64]>,
 ) -> Result<(Vec<u8>, Vec<f64>, usize, bool), SolveError> {
     let r = Reward::new(features.reward(w), mdp.num_actions())?;
     let scale = r.max_abs();
     let vi = ViConfig {
-        gamma: config.gamma,
-        tolerance: (config.vi_tolerance * scale / (1.0 - config.gamma)).max(f64::MIN_POSITIVE),
+        gamma,
+        tolerance: (config.vi_tolerance * scale / (1.0 - gamma)).max(f64::MIN_POSITIVE),
         max_sweeps: BEST_RESPONSE_MAX_SWEEPS,
     };
     let sol = value_iteration(mdp, &r, &vi, warm)?;
     Ok((sol.policy, sol.values, sol.sweeps, sol.converged))
 }
 
-/// Run IRL for the expert feature expectation `mu_e`.
-pub fn irl<M: Mdp + ?Sized>(
-    mdp: &M,
-    features: &FeatureMap,
-    mu_e: &[f64],
+/// Run IRL on `problem`: its MDP, features and `mu_E`, its discount, and its seed for the
+/// random initial policy (its demonstrations are not used).
+///
+/// # Errors
+/// [`IrlError`] when the problem's shapes or discount or a setting are out of range
+/// (checked before any work), or a best response or max-margin step fails.
+pub fn irl(
+    problem: &Problem<'_>,
     algorithm: Algorithm,
     config: &IrlConfig,
 ) -> Result<IrlResult, IrlError> {
-    check_features(features, mu_e, mdp.num_pairs())?;
-    if !(0.0..1.0).contains(&config.gamma) {
-        return Err(IrlError::Config(format!(
-            "gamma must be in [0, 1), got {}",
-            config.gamma
-        )));
-    }
+    let (mdp, features, mu_e, gamma) = problem.parts();
+    problem.check()?;
     crate::solve::check_actions(mdp)?;
-    if config.epsilon.is_nan() || config.epsilon < 0.0 {
-        return Err(IrlError::Config(format!(
-            "epsilon must be >= 0, got {}",
-            config.epsilon
-        )));
-    }
+    config.check()?;
     let mu_of = |policy: &[u8]| {
-        feature_expectation_capped(
-            mdp,
-            features,
-            policy,
-            config.gamma,
-            config.occupancy_tolerance,
-        )
+        feature_expectation_capped(mdp, features, policy, gamma, config.occupancy_tolerance)
     };
 
     // pi^(0): a uniformly random deterministic policy, seeded.
-    let mut rng = Rng::new(config.seed);
+    let mut rng = Rng::new(problem.seed);
     let actions = mdp.num_actions() as u32;
     let policy0: Vec<u8> = (0..mdp.num_states())
         .map(|_| rng.below(actions) as u8)
@@ -315,7 +307,7 @@ pub fn irl<M: Mdp + ?Sized>(
         }
         let w_used = w.clone();
         let (policy, values, sweeps, solved) =
-            best_response(mdp, features, &w, config, warm.as_deref())?;
+            best_response(mdp, features, &w, gamma, config, warm.as_deref())?;
         warm = Some(values);
         let (mu, mu_capped) = mu_of(&policy);
         let dist = distance(mu_e, &mu);
@@ -487,19 +479,8 @@ fn learn_abbeel_ng(
     problem: &Problem<'_>,
     settings: &Settings,
 ) -> Result<Learned, LearnError> {
-    let config = IrlConfig {
-        gamma: problem.gamma,
-        seed: problem.seed,
-        ..settings.irl
-    };
-    let run = irl(
-        problem.mdp,
-        problem.features,
-        problem.mu_e,
-        algorithm,
-        &config,
-    )
-    .map_err(|e| LearnError::new(name, e))?;
+    let run = irl(problem, algorithm, &settings.get::<IrlConfig>())
+        .map_err(|e| LearnError::new(name, e))?;
     let best = run.best_iteration();
     Ok(Learned {
         policy: best.policy.clone(),
@@ -527,6 +508,9 @@ impl Learner for Projection {
     fn learns_reward(&self) -> bool {
         true
     }
+    fn settings_section(&self) -> Option<&'static str> {
+        Some(IrlConfig::SECTION)
+    }
     fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError> {
         learn_abbeel_ng(self.name(), Algorithm::Projection, problem, settings)
     }
@@ -541,6 +525,9 @@ impl Learner for MaxMargin {
     }
     fn learns_reward(&self) -> bool {
         true
+    }
+    fn settings_section(&self) -> Option<&'static str> {
+        Some(IrlConfig::SECTION)
     }
     fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError> {
         learn_abbeel_ng(self.name(), Algorithm::MaxMargin, problem, settings)
@@ -572,15 +559,15 @@ mod tests {
             let norm = dot(&w_true, &w_true).sqrt();
             w_true.iter_mut().for_each(|x| *x /= norm);
             let config = IrlConfig {
-                gamma: 0.9,
                 epsilon: 1e-4,
                 max_iterations: 60,
                 ..IrlConfig::default()
             };
-            let (expert, ..) = best_response(&mdp, &features, &w_true, &config, None).unwrap();
+            let (expert, ..) = best_response(&mdp, &features, &w_true, 0.9, &config, None).unwrap();
             let mu_e = feature_expectation(&mdp, &features, &expert, 0.9, 1e-13);
             for algorithm in [Algorithm::Projection, Algorithm::MaxMargin] {
-                let run = irl(&mdp, &features, &mu_e, algorithm, &config).unwrap();
+                let problem = Problem::new(&mdp, &features, &mu_e, 0.9);
+                let run = irl(&problem, algorithm, &config).unwrap();
                 let best = run.best_iteration();
                 let v_expert = value(&mdp, &features, &w_true, &expert, 0.9);
                 let v_learned = value(&mdp, &features, &w_true, run.policy(), 0.9);
@@ -647,23 +634,37 @@ mod tests {
         let mdp = random_mdp(5, 2, 1);
         let f = random_features(10, 2, false, 2);
         let cfg = IrlConfig::default();
+        let problem = |features, mu_e| Problem::new(&mdp, features, mu_e, 0.999);
         assert!(matches!(
-            irl(&mdp, &f, &[0.0], Algorithm::Projection, &cfg),
-            Err(IrlError::Shape(ShapeError::Dimension {
+            irl(&problem(&f, &[0.0]), Algorithm::Projection, &cfg),
+            Err(IrlError::Problem(ProblemError::Dimension {
                 found: 1,
                 expected: 2
             }))
         ));
         let wrong = random_features(12, 2, false, 2);
         assert!(matches!(
-            irl(&mdp, &wrong, &[0.0, 0.0], Algorithm::Projection, &cfg),
-            Err(IrlError::Shape(ShapeError::Pairs { .. }))
+            irl(&problem(&wrong, &[0.0, 0.0]), Algorithm::Projection, &cfg),
+            Err(IrlError::Problem(ProblemError::Pairs { .. }))
         ));
-        let bad = IrlConfig { gamma: 1.0, ..cfg };
+        let discount = Problem::new(&mdp, &f, &[0.0, 0.0], 1.0);
+        let e = irl(&discount, Algorithm::Projection, &cfg).unwrap_err();
+        assert_eq!(e, IrlError::Problem(ProblemError::Gamma(1.0)));
+        assert_eq!(e.to_string(), "gamma must be in [0, 1), got 1");
+        // Settings are checked by their own check, before any work.
+        let bad = IrlConfig {
+            epsilon: 0.0,
+            ..cfg
+        };
+        let e = irl(&problem(&f, &[0.0, 0.0]), Algorithm::Projection, &bad).unwrap_err();
         assert!(matches!(
-            irl(&mdp, &f, &[0.0, 0.0], Algorithm::Projection, &bad),
-            Err(IrlError::Config(_))
+            e,
+            IrlError::Setting(SettingError { key: "epsilon", .. })
         ));
+        assert_eq!(
+            e.to_string(),
+            "invalid setting: learn.irl.epsilon: must be positive, got 0"
+        );
         let occ = occupancy(
             &mdp,
             PolicyRef::Deterministic(&[0; 5]),
@@ -693,13 +694,12 @@ mod tests {
         .unwrap();
         let features = FeatureMap::dense(2, 1, vec![1.0, 0.0]).unwrap();
         let problem = Problem::new(&mdp, &features, &[0.3], 1.0 - 1e-7);
-        let settings = Settings {
-            irl: IrlConfig {
+        let settings = Settings::default()
+            .with(IrlConfig {
                 max_iterations: 1,
                 ..IrlConfig::default()
-            },
-            ..Settings::default()
-        };
+            })
+            .unwrap();
         let learned = Projection.learn(&problem, &settings).unwrap();
         assert_eq!(learned.diagnostics.capped, 2, "{:?}", learned.diagnostics);
         let trace = serde_json::to_string(&learned.trace).unwrap();
@@ -708,10 +708,8 @@ mod tests {
             &mdp,
             &features,
             &[1.0],
-            &IrlConfig {
-                gamma: 1.0 - 1e-7,
-                ..IrlConfig::default()
-            },
+            1.0 - 1e-7,
+            &IrlConfig::default(),
             None,
         )
         .unwrap();
@@ -774,13 +772,14 @@ mod tests {
             );
         }
         let features = FeatureMap::dense(257, 1, values).unwrap();
+        let problem = Problem::new(&Wide, &features, &[1.0], 0.999);
         for algorithm in [Algorithm::Projection, Algorithm::MaxMargin] {
             assert_eq!(
-                irl(&Wide, &features, &[1.0], algorithm, &IrlConfig::default()).unwrap_err(),
+                irl(&problem, algorithm, &IrlConfig::default()).unwrap_err(),
                 IrlError::Solve(SolveError::Actions(257))
             );
         }
-        let e = crate::learn::maxent::maxent(&Wide, &features, &[1.0], &Default::default());
+        let e = crate::learn::maxent::maxent(&problem, &Default::default());
         assert!(
             e.unwrap_err()
                 .to_string()

@@ -25,14 +25,18 @@
 //!
 //! Adding a learner is one new file with a type that implements [`Learner`] (its own
 //! config, error and records; the error goes into [`LearnError`], the records into
-//! [`Trace`]) and one line in [`registry::LEARNERS`]; a learner with settings also gets its
-//! field in [`Settings`], so that configurations can set them.
+//! [`Trace`]) and one line in [`registry::LEARNERS`]; a learner with settings gives them a
+//! type of its own that implements [`LearnerConfig`] (defaults and a `check`, as linfa's
+//! parameters), names it as [`Learner::settings_section`] and adds it to the registry's
+//! list of sections: [`Settings`] then holds it and configurations set it as
+//! `[learn.SECTION]`, with no shared record to edit. The discount and the seed live in the
+//! [`Problem`] only.
 //!
 //! ```
 //! use hwirl::core::highway::{ACTIONS, PAIRS, STATES, State, TrafficModel};
 //! use hwirl::features::FeatureMap;
 //! use hwirl::mdp::HighwayMdp;
-//! use hwirl::learn::{Settings as LearnSettings, Problem, learner};
+//! use hwirl::learn::{Problem, Settings, learner};
 //!
 //! let mdp = HighwayMdp::new(TrafficModel::DEFAULT);
 //! // One feature: "the ego is in lane 1".
@@ -45,7 +49,7 @@
 //! let features = FeatureMap::dense(PAIRS, 1, phi).unwrap();
 //! let mu_e = [0.9];
 //! let problem = Problem::new(&mdp, &features, &mu_e, 0.9);
-//! let learned = learner("projection").unwrap().learn(&problem, &LearnSettings::default()).unwrap();
+//! let learned = learner("projection").unwrap().learn(&problem, &Settings::default()).unwrap();
 //! assert_eq!(learned.policy.len(), STATES);
 //! assert!(learned.w.is_some());
 //! ```
@@ -55,6 +59,7 @@ pub(crate) mod bc;
 pub(crate) mod maxent;
 pub(crate) mod mwal;
 pub(crate) mod registry;
+pub(crate) mod settings;
 
 pub use abbeel_ng::{
     Algorithm, BEST_RESPONSE_MAX_SWEEPS, IrlConfig, IrlError, IrlIteration, IrlResult, MaxMargin,
@@ -65,13 +70,14 @@ pub use bc::{
     clone_highway, clone_policy, highway_distance, highway_index_distance,
 };
 pub use maxent::{
-    MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntResult, SoftBackup, SoftReward,
-    SoftSolution, SoftViConfig, maxent, soft_policy, soft_value_iteration,
+    MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntResult, OptimizerError, SoftBackup,
+    SoftReward, SoftSolution, SoftViConfig, maxent, soft_policy, soft_value_iteration,
 };
 pub use mwal::{
     Mwal, MwalConfig, MwalError, MwalIteration, MwalResult, mwal, paper_beta, regret_per_round,
 };
 pub use registry::{LEARNERS, LearnerRef, LearnerSet, learner, learner_names, parse_learner};
+pub use settings::{LearnerConfig, SettingError, Settings, SettingsError};
 
 use serde::Serialize;
 
@@ -79,11 +85,12 @@ use std::sync::Arc;
 
 use crate::features::map::FeatureMap;
 
-/// Why an expert's feature expectation or a feature map does not fit a problem: the one
-/// shape check of the learners that read features (projection, max-margin, maxent, MWAL),
-/// whose errors each hold it as their `Shape` variant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum ShapeError {
+/// Why a [`Problem`] does not fit a learner that reads features (projection, max-margin,
+/// maxent, MWAL): the one check of its shapes and discount ([`Problem::check`]), whose
+/// errors each learner's error holds as its `Problem` variant.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ProblemError {
     /// The expert's feature expectation has the wrong length.
     #[error("mu_E has {found} entries, the feature map has {expected} features")]
     Dimension {
@@ -100,27 +107,9 @@ pub enum ShapeError {
         /// Pairs in the MDP.
         expected: usize,
     },
-}
-
-/// Check that `mu_e` has one entry per feature of `features` and that `features` covers
-/// the `pairs` state-action pairs of the MDP.
-///
-/// # Errors
-/// The first [`ShapeError`] that applies.
-pub fn check_features(features: &FeatureMap, mu_e: &[f64], pairs: usize) -> Result<(), ShapeError> {
-    if mu_e.len() != features.k() {
-        return Err(ShapeError::Dimension {
-            found: mu_e.len(),
-            expected: features.k(),
-        });
-    }
-    if features.pairs() != pairs {
-        return Err(ShapeError::Pairs {
-            found: features.pairs(),
-            expected: pairs,
-        });
-    }
-    Ok(())
+    /// The discount is not in `[0, 1)`.
+    #[error("gamma must be in [0, 1), got {0}")]
+    Gamma(f64),
 }
 
 /// What a learner learns from. Not every learner uses every part: behaviour cloning reads
@@ -190,19 +179,36 @@ impl<'a> Problem<'a> {
     pub fn with_seed(self, seed: u64) -> Problem<'a> {
         Problem { seed, ..self }
     }
-}
 
-/// The settings of every learner, each learner reading its own part. The discount and the
-/// seed come from the [`Problem`]: the `gamma` and `seed` fields inside are replaced.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Settings {
-    /// Projection and max-margin.
-    pub irl: IrlConfig,
-    /// Maximum causal entropy IRL.
-    pub maxent: MaxEntConfig,
-    /// Multiplicative weights apprenticeship learning.
-    pub mwal: MwalConfig,
+    /// The MDP, the features, `mu_E` and the discount.
+    pub(crate) fn parts(&self) -> (&'a (dyn SoftBackup + Sync), &'a FeatureMap, &'a [f64], f64) {
+        (self.mdp, self.features, self.mu_e, self.gamma)
+    }
+
+    /// Check that `mu_E` has one entry per feature, that the feature map covers the MDP's
+    /// state-action pairs, and that the discount is in `[0, 1)`.
+    ///
+    /// # Errors
+    /// The first [`ProblemError`] that applies.
+    pub fn check(&self) -> Result<(), ProblemError> {
+        let (features, mu_e) = (self.features, self.mu_e);
+        if mu_e.len() != features.k() {
+            return Err(ProblemError::Dimension {
+                found: mu_e.len(),
+                expected: features.k(),
+            });
+        }
+        if features.pairs() != self.mdp.num_pairs() {
+            return Err(ProblemError::Pairs {
+                found: features.pairs(),
+                expected: self.mdp.num_pairs(),
+            });
+        }
+        if !(0.0..1.0).contains(&self.gamma) {
+            return Err(ProblemError::Gamma(self.gamma));
+        }
+        Ok(())
+    }
 }
 
 /// How a learning run went.
@@ -276,10 +282,11 @@ impl Learned {
 }
 
 /// A learner's own record of a run (every iteration, evaluation or round, as the learner
-/// records it), as JSON for reports; `null` for a learner that keeps none.
+/// records it), for reports: it serializes as the learner's records (`null` for a learner
+/// that keeps none), and [`Trace::to_json`] gives their JSON text.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(transparent)]
-pub struct Trace(pub serde_json::Value);
+pub struct Trace(serde_json::Value);
 
 /// A learner's records that do not serialize as JSON (a map with keys that are not
 /// strings, a `Serialize` implementation that fails).
@@ -299,6 +306,16 @@ impl Trace {
     /// No record.
     pub fn none() -> Trace {
         Trace(serde_json::Value::Null)
+    }
+
+    /// Whether the learner kept no record.
+    pub fn is_none(&self) -> bool {
+        self.0.is_null()
+    }
+
+    /// The records as JSON text.
+    pub fn to_json(&self) -> String {
+        self.0.to_string()
     }
 }
 
@@ -368,11 +385,10 @@ pub trait Learner: Sync {
     fn uses_features(&self) -> bool {
         self.learns_reward()
     }
-    /// The learner's own settings of `settings`, as a record for training fingerprints, if
-    /// it has settings beyond the projection method's (default: none). A learner with a
-    /// settings section of its own returns it here, so that two runs with different
-    /// settings never share a fingerprint.
-    fn settings_record(&self, _settings: &Settings) -> Option<serde_json::Value> {
+    /// The section of [`Settings`] this learner reads ([`LearnerConfig::SECTION`]), if it
+    /// has settings (default: none). Training fingerprints record it, so that two runs with
+    /// different settings never share a fingerprint.
+    fn settings_section(&self) -> Option<&'static str> {
         None
     }
     /// Learn from `problem`.
@@ -449,5 +465,7 @@ mod tests {
             Trace::of(&[1, 2]).unwrap(),
             Trace(serde_json::json!([1, 2]))
         );
+        assert_eq!(Trace::of(&[1, 2]).unwrap().to_json(), "[1,2]");
+        assert!(Trace::none().is_none() && !Trace::of(&[1]).unwrap().is_none());
     }
 }

@@ -77,20 +77,18 @@ use serde::Serialize;
 
 use crate::features::map::FeatureMap;
 use crate::learn::abbeel_ng::{IrlConfig, best_response, feature_expectation_capped};
-use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_features,
+use crate::learn::settings::{
+    LearnerConfig, SettingError, require, require_at_least_one, require_positive,
 };
-use crate::mdp::Mdp;
+use crate::learn::{
+    Diagnostics, LearnError, Learned, Learner, Problem, ProblemError, Settings, Trace,
+};
 
-/// Settings of an MWAL run. The defaults are the documented ones of hwirl.
+/// Settings of an MWAL run (section `learn.mwal`). The defaults are the documented ones
+/// of hwirl; the discount comes from the [`Problem`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MwalConfig {
-    /// Discount factor of the MDP. Default 0.999, as [`IrlConfig::gamma`].
-    /// As a [`crate::Learner`] the discount comes from the problem, so it is not written
-    /// into reports (`#[serde(skip)]`).
-    #[serde(skip)]
-    pub gamma: f64,
     /// Rounds `T` (policies computed, the first one for `w = 0` included). Default 40: on
     /// the highway one run then costs about what a 40-iteration projection run costs (the
     /// best responses dominate both), and the run's own certificate
@@ -110,12 +108,26 @@ impl Default for MwalConfig {
     fn default() -> Self {
         let irl = IrlConfig::default();
         MwalConfig {
-            gamma: irl.gamma,
             iterations: 40,
             beta: None,
             vi_tolerance: irl.vi_tolerance,
             occupancy_tolerance: irl.occupancy_tolerance,
         }
+    }
+}
+
+impl LearnerConfig for MwalConfig {
+    const SECTION: &'static str = "mwal";
+
+    fn check(&self) -> Result<(), SettingError> {
+        require_at_least_one::<Self>(&[("iterations", self.iterations)])?;
+        if let Some(beta) = self.beta {
+            require::<Self>(beta > 0.0 && beta < 1.0, "beta", "in (0, 1)", beta)?;
+        }
+        require_positive::<Self>(&[
+            ("vi_tolerance", self.vi_tolerance),
+            ("occupancy_tolerance", self.occupancy_tolerance),
+        ])
     }
 }
 
@@ -137,26 +149,16 @@ pub fn regret_per_round(n: usize, rounds: usize) -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum MwalError {
-    /// The expert's feature expectation or the feature map does not fit the problem.
+    /// The problem's shapes or discount are out of range ([`Problem::check`]).
     #[error(transparent)]
-    Shape(#[from] ShapeError),
-    /// The discount factor is not in `[0, 1)`.
-    #[error("gamma must be in [0, 1), got {0}")]
-    Gamma(f64),
-    /// `iterations` is 0: the game needs at least one round.
-    #[error("MWAL needs at least one iteration")]
-    ZeroIterations,
-    /// The multiplicative factor is not in `(0, 1)`.
+    Problem(#[from] ProblemError),
+    /// A setting is out of range.
+    #[error("invalid setting: {0}")]
+    Setting(#[from] SettingError),
+    /// The paper's multiplicative factor for this number of features and rounds is not in
+    /// `(0, 1)` (it always is for at least one feature and one round).
     #[error("beta must be in (0, 1), got {0}")]
     Beta(f64),
-    /// A tolerance is not finite and positive.
-    #[error("{name} must be finite and > 0, got {value}")]
-    Tolerance {
-        /// Which setting.
-        name: &'static str,
-        /// Its value.
-        value: f64,
-    },
     /// An entry of `mu_E` is NaN or infinite.
     #[error("mu_E entry {0} is not finite")]
     NotFinite(usize),
@@ -262,33 +264,15 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
         .sqrt()
 }
 
-fn check(
-    mdp_pairs: usize,
-    features: &FeatureMap,
-    mu_e: &[f64],
-    config: &MwalConfig,
-) -> Result<f64, MwalError> {
-    check_features(features, mu_e, mdp_pairs)?;
-    if let Some(i) = mu_e.iter().position(|x| !x.is_finite()) {
+fn check(problem: &Problem<'_>, config: &MwalConfig) -> Result<f64, MwalError> {
+    problem.check()?;
+    if let Some(i) = problem.mu_e.iter().position(|x| !x.is_finite()) {
         return Err(MwalError::NotFinite(i));
     }
-    if !(0.0..1.0).contains(&config.gamma) {
-        return Err(MwalError::Gamma(config.gamma));
-    }
-    if config.iterations == 0 {
-        return Err(MwalError::ZeroIterations);
-    }
-    for (name, value) in [
-        ("vi_tolerance", config.vi_tolerance),
-        ("occupancy_tolerance", config.occupancy_tolerance),
-    ] {
-        if !(value.is_finite() && value > 0.0) {
-            return Err(MwalError::Tolerance { name, value });
-        }
-    }
+    config.check()?;
     let beta = config
         .beta
-        .unwrap_or_else(|| paper_beta(2 * features.k(), config.iterations));
+        .unwrap_or_else(|| paper_beta(2 * problem.features.k(), config.iterations));
     if !(beta > 0.0 && beta < 1.0) {
         return Err(MwalError::Beta(beta));
     }
@@ -318,14 +302,14 @@ fn loss_scale(features: &FeatureMap, mu_e: &[f64]) -> (f64, f64) {
     (c, raw_e)
 }
 
-/// Run MWAL for the expert feature expectation `mu_e` (see the module docs).
-pub fn mwal<M: Mdp + ?Sized>(
-    mdp: &M,
-    features: &FeatureMap,
-    mu_e: &[f64],
-    config: &MwalConfig,
-) -> Result<MwalResult, MwalError> {
-    let beta = check(mdp.num_pairs(), features, mu_e, config)?;
+/// Run MWAL on `problem` (its MDP, features, `mu_E` and discount; see the module docs).
+///
+/// # Errors
+/// [`MwalError`] when the problem's shapes or discount or a setting are out of range
+/// (checked before any work), or a best response fails.
+pub fn mwal(problem: &Problem<'_>, config: &MwalConfig) -> Result<MwalResult, MwalError> {
+    let beta = check(problem, config)?;
+    let (mdp, features, mu_e, gamma) = problem.parts();
     let k = features.k();
     let (c, raw_e) = loss_scale(features, mu_e);
     if c == 0.0 {
@@ -333,7 +317,6 @@ pub fn mwal<M: Mdp + ?Sized>(
     }
     let scale = c + raw_e;
     let irl_config = IrlConfig {
-        gamma: config.gamma,
         vi_tolerance: config.vi_tolerance,
         occupancy_tolerance: config.occupancy_tolerance,
         ..IrlConfig::default()
@@ -353,15 +336,10 @@ pub fn mwal<M: Mdp + ?Sized>(
         weights.iter_mut().for_each(|x| *x /= total);
         let w: Vec<f64> = (0..k).map(|j| weights[j] - weights[k + j]).collect();
         let (policy, values, sweeps, solved) =
-            best_response(mdp, features, &w, &irl_config, warm.as_deref())?;
+            best_response(mdp, features, &w, gamma, &irl_config, warm.as_deref())?;
         warm = Some(values);
-        let (mu, mu_capped) = feature_expectation_capped(
-            mdp,
-            features,
-            &policy,
-            config.gamma,
-            config.occupancy_tolerance,
-        );
+        let (mu, mu_capped) =
+            feature_expectation_capped(mdp, features, &policy, gamma, config.occupancy_tolerance);
         let d: Vec<f64> = mu.iter().zip(mu_e).map(|(m, e)| m - e).collect();
         // W_i <- W_i beta^G(i, mu), G(i, mu) = (1 + s_i d_i / B) / 2 in [0, 1].
         for j in 0..k {
@@ -431,15 +409,11 @@ impl Learner for Mwal {
     fn learns_reward(&self) -> bool {
         true
     }
-    fn settings_record(&self, settings: &Settings) -> Option<serde_json::Value> {
-        serde_json::to_value(settings.mwal).ok()
+    fn settings_section(&self) -> Option<&'static str> {
+        Some(MwalConfig::SECTION)
     }
     fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError> {
-        let config = MwalConfig {
-            gamma: problem.gamma,
-            ..settings.mwal
-        };
-        let run = mwal(problem.mdp, problem.features, problem.mu_e, &config)
+        let run = mwal(problem, &settings.get::<MwalConfig>())
             .map_err(|e| LearnError::new(self.name(), e))?;
         let best = run.best_iteration();
         let diagnostics = Diagnostics {
@@ -471,6 +445,7 @@ mod tests {
     use crate::eval::ground_truth::{BenchProblem, GridworldParams, gridworld};
     use crate::learn::abbeel_ng::feature_expectation;
     use crate::learn::testing::{random_features, random_mdp};
+    use crate::mdp::Mdp;
     use crate::mdp::SparseMdp;
     use crate::solve::{PolicyRef, empirical_zeta};
 
@@ -481,11 +456,10 @@ mod tests {
     /// The expert optimal for `w_true` on a random MDP, and its exact `mu_E`.
     fn expert(mdp: &SparseMdp, features: &FeatureMap, w_true: &[f64], gamma: f64) -> Vec<f64> {
         let config = IrlConfig {
-            gamma,
             vi_tolerance: 1e-10,
             ..IrlConfig::default()
         };
-        let (policy, ..) = best_response(mdp, features, w_true, &config, None).unwrap();
+        let (policy, ..) = best_response(mdp, features, w_true, gamma, &config, None).unwrap();
         feature_expectation(mdp, features, &policy, gamma, 1e-13)
     }
 
@@ -504,12 +478,12 @@ mod tests {
             let w_true: Vec<f64> = (0..4).map(|_| rng.next_f64() - 0.5).collect();
             let mu_e = expert(&mdp, &features, &w_true, gamma);
             let config = MwalConfig {
-                gamma,
                 iterations: 100,
                 ..MwalConfig::default()
             };
-            let run = mwal(&mdp, &features, &mu_e, &config).unwrap();
-            assert_eq!(run, mwal(&mdp, &features, &mu_e, &config).unwrap());
+            let problem = Problem::new(&mdp, &features, &mu_e, gamma);
+            let run = mwal(&problem, &config).unwrap();
+            assert_eq!(run, mwal(&problem, &config).unwrap());
             assert_eq!(run.iterations.len(), 100);
             assert!((run.beta - paper_beta(8, 100)).abs() < 1e-15);
             // The bound itself (exact, whatever the best responses' accuracy).
@@ -564,11 +538,10 @@ mod tests {
             w_true.iter_mut().for_each(|x| *x /= l1);
             let mu_e = expert(&mdp, &features, &w_true, gamma);
             let config = MwalConfig {
-                gamma,
                 iterations: 100,
                 ..MwalConfig::default()
             };
-            let run = mwal(&mdp, &features, &mu_e, &config).unwrap();
+            let run = mwal(&Problem::new(&mdp, &features, &mu_e, gamma), &config).unwrap();
             let value = |mu: &[f64]| dot(&w_true, mu);
             let v_expert = value(&mu_e);
             let v_out = value(&run.best_iteration().mu);
@@ -608,11 +581,8 @@ mod tests {
         );
         let zeta_e = empirical_zeta(demos, na, problem.mdp.num_pairs(), problem.gamma).unwrap();
         let mu_e = problem.features.expectation(&zeta_e);
-        let config = MwalConfig {
-            gamma: problem.gamma,
-            ..MwalConfig::default()
-        };
-        let run = mwal(&problem.mdp, &problem.features, &mu_e, &config).unwrap();
+        let learning = Problem::new(&problem.mdp, &problem.features, &mu_e, problem.gamma);
+        let run = mwal(&learning, &MwalConfig::default()).unwrap();
         let evd = optimal - problem.value(PolicyRef::Deterministic(run.policy()));
         evd / (optimal - random)
     }
@@ -680,11 +650,9 @@ mod tests {
             let features = FeatureMap::from_pca(&pca, importance);
             let mu_e = features.expectation(&demos[i].zeta);
             let started = Instant::now();
-            let irl_config = crate::learn::abbeel_ng::IrlConfig {
-                gamma: config.gamma,
-                ..config.learn.irl
-            };
-            let proj = irl(&mdp, &features, &mu_e, Algorithm::Projection, &irl_config).unwrap();
+            let irl_config = config.learn.get::<IrlConfig>();
+            let problem = Problem::new(&mdp, &features, &mu_e, config.gamma);
+            let proj = irl(&problem, Algorithm::Projection, &irl_config).unwrap();
             let t_proj = started.elapsed().as_secs_f64();
             for iterations in [MwalConfig::default().iterations, 100] {
                 let started = Instant::now();
@@ -692,7 +660,7 @@ mod tests {
                     iterations,
                     ..MwalConfig::default()
                 };
-                let run = mwal(&mdp, &features, &mu_e, &mwal_config).unwrap();
+                let run = mwal(&problem, &mwal_config).unwrap();
                 let t_mwal = started.elapsed().as_secs_f64();
                 let best = run.best_iteration();
                 println!(
@@ -726,75 +694,78 @@ mod tests {
         let f = random_features(10, 2, true, 2);
         let cfg = MwalConfig::default();
         let mu = [0.0, 0.0];
+        let problem = |features, mu_e| Problem::new(&mdp, features, mu_e, 0.999);
         assert_eq!(
-            mwal(&mdp, &f, &[0.0], &cfg),
-            Err(MwalError::Shape(ShapeError::Dimension {
+            mwal(&problem(&f, &[0.0]), &cfg),
+            Err(MwalError::Problem(ProblemError::Dimension {
                 found: 1,
                 expected: 2
             }))
         );
         let wrong = random_features(12, 2, true, 2);
         assert_eq!(
-            mwal(&mdp, &wrong, &mu, &cfg),
-            Err(MwalError::Shape(ShapeError::Pairs {
+            mwal(&problem(&wrong, &mu), &cfg),
+            Err(MwalError::Problem(ProblemError::Pairs {
                 found: 12,
                 expected: 10
             }))
         );
         assert_eq!(
-            mwal(&mdp, &f, &[0.0, f64::NAN], &cfg),
+            mwal(&problem(&f, &[0.0, f64::NAN]), &cfg),
             Err(MwalError::NotFinite(1))
         );
         for gamma in [1.0, -0.1, f64::NAN] {
-            let bad = MwalConfig { gamma, ..cfg };
+            let discount = Problem::new(&mdp, &f, &mu, gamma);
             assert!(matches!(
-                mwal(&mdp, &f, &mu, &bad),
-                Err(MwalError::Gamma(_))
+                mwal(&discount, &cfg),
+                Err(MwalError::Problem(ProblemError::Gamma(_)))
             ));
         }
+        let setting = |e| match e {
+            Err(MwalError::Setting(SettingError { key, .. })) => key,
+            other => panic!("{other:?}"),
+        };
         let none = MwalConfig {
             iterations: 0,
             ..cfg
         };
-        assert_eq!(mwal(&mdp, &f, &mu, &none), Err(MwalError::ZeroIterations));
+        let e = mwal(&problem(&f, &mu), &none);
+        assert_eq!(
+            e.clone().unwrap_err().to_string(),
+            "invalid setting: learn.mwal.iterations: must be at least 1, got 0"
+        );
+        assert_eq!(setting(e), "iterations");
         for beta in [0.0, 1.0, 1.5, f64::NAN] {
             let bad = MwalConfig {
                 beta: Some(beta),
                 ..cfg
             };
-            assert!(matches!(mwal(&mdp, &f, &mu, &bad), Err(MwalError::Beta(_))));
+            assert_eq!(setting(mwal(&problem(&f, &mu), &bad)), "beta");
         }
         let bad = MwalConfig {
             vi_tolerance: 0.0,
             ..cfg
         };
-        assert!(matches!(
-            mwal(&mdp, &f, &mu, &bad),
-            Err(MwalError::Tolerance {
-                name: "vi_tolerance",
-                ..
-            })
-        ));
+        assert_eq!(setting(mwal(&problem(&f, &mu), &bad)), "vi_tolerance");
         let bad = MwalConfig {
             occupancy_tolerance: f64::INFINITY,
             ..cfg
         };
-        assert!(matches!(
-            mwal(&mdp, &f, &mu, &bad),
-            Err(MwalError::Tolerance {
-                name: "occupancy_tolerance",
-                ..
-            })
-        ));
+        assert_eq!(
+            setting(mwal(&problem(&f, &mu), &bad)),
+            "occupancy_tolerance"
+        );
         let zero = FeatureMap::dense(10, 2, vec![0.0; 20]).unwrap();
-        assert_eq!(mwal(&mdp, &zero, &mu, &cfg), Err(MwalError::ZeroFeatures));
+        assert_eq!(
+            mwal(&problem(&zero, &mu), &cfg),
+            Err(MwalError::ZeroFeatures)
+        );
         // One round is a valid game: the best response to w = 0.
         let one = MwalConfig {
             iterations: 1,
-            gamma: 0.5,
             ..cfg
         };
-        let run = mwal(&mdp, &f, &mu, &one).unwrap();
+        let run = mwal(&Problem::new(&mdp, &f, &mu, 0.5), &one).unwrap();
         assert_eq!((run.iterations.len(), run.best), (1, 0));
         assert_eq!(run.mixture_mu, run.iterations[0].mu);
     }

@@ -7,15 +7,19 @@
 use serde::Serialize;
 
 use crate::learn::Learner;
-use crate::learn::abbeel_ng::{MaxMargin, Projection};
+use crate::learn::abbeel_ng::{IrlConfig, MaxMargin, Projection};
 use crate::learn::bc::BehaviourCloning;
-use crate::learn::maxent::MaxEnt;
-use crate::learn::mwal::Mwal;
+use crate::learn::maxent::{MaxEnt, MaxEntConfig};
+use crate::learn::mwal::{Mwal, MwalConfig};
 use crate::names::{NameSet, Named};
 
 /// Every learner, in report order.
 pub static LEARNERS: &[&dyn Learner] =
     &[&Projection, &MaxMargin, &MaxEnt, &Mwal, &BehaviourCloning];
+
+/// The learners' settings types ([`crate::learn::LearnerConfig`]), one per section, in
+/// the order `config.toml` writes them: what [`crate::learn::Settings`] holds.
+pub(crate) type Sections = (IrlConfig, MaxEntConfig, MwalConfig);
 
 /// The learner named `name` (case-insensitive), if there is one.
 pub fn learner(name: &str) -> Option<&'static dyn Learner> {
@@ -166,6 +170,26 @@ mod tests {
         );
         assert!(LearnerSet::EMPTY.is_empty());
         assert_eq!(format!("{set:?}"), r#"["projection", "bc"]"#);
+    }
+
+    /// Every learner's settings section is one of [`Sections`], and every section is read
+    /// by a learner.
+    #[test]
+    fn every_settings_section_belongs_to_a_learner() {
+        use crate::learn::Settings;
+        for l in LEARNERS {
+            if let Some(section) = l.settings_section() {
+                assert!(Settings::sections().contains(&section), "{}", l.name());
+            }
+        }
+        for section in Settings::sections() {
+            assert!(
+                LEARNERS
+                    .iter()
+                    .any(|l| l.settings_section() == Some(section)),
+                "{section}"
+            );
+        }
     }
 
     #[test]

@@ -172,7 +172,7 @@ pub fn summarize(config: &ExperimentConfig, seeds: &[SeedComparison]) -> Compare
         })
         .collect();
     CompareReport {
-        config: *config,
+        config: config.clone(),
         seeds: seeds.iter().map(|s| s.seed).collect(),
         d: seeds.iter().map(|s| s.d).collect(),
         learners: entries.iter().map(Entry::name).collect(),
@@ -205,7 +205,7 @@ pub fn compare(
     for k in 0..config.seeds as u64 {
         let c = ExperimentConfig {
             seed: config.seed.wrapping_add(k),
-            ..*config
+            ..config.clone()
         };
         seeds.push(compare_seed(&c, progress)?);
     }

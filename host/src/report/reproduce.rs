@@ -96,7 +96,7 @@ pub fn reproduce(
     for k in 0..seeds as u64 {
         let experiment = ExperimentConfig {
             seed: first.wrapping_add(k),
-            ..config.experiment
+            ..config.experiment.clone()
         };
         let start = Instant::now();
         results.push(run_seed(&experiment, progress)?);
@@ -139,7 +139,11 @@ fn export_images(
     let key = crate::image::keys::read_signing_key(&key_path)?;
     let mdp = first.config.mdp();
     let gamma = first.config.gamma;
-    let vi_tolerance = first.config.learn.irl.vi_tolerance;
+    let vi_tolerance = first
+        .config
+        .learn
+        .get::<crate::learn::IrlConfig>()
+        .vi_tolerance;
     let jobs: Vec<(usize, usize)> = (0..first.styles.len())
         .flat_map(|i| [(i, 0), (i, 1)])
         .collect();

@@ -153,7 +153,7 @@ impl SweepConfig {
         if self.axes.len() == 2 && self.axes[0].key == self.axes[1].key {
             return Err(SweepError::Twice(self.axes[0].key.clone()));
         }
-        let mut cells = vec![(Vec::new(), self.base)];
+        let mut cells = vec![(Vec::new(), self.base.clone())];
         for axis in &self.axes {
             let mut next = Vec::with_capacity(cells.len() * axis.values.len());
             for (labels, config) in &cells {
@@ -197,7 +197,7 @@ pub fn sweep(
             let (labels, cell) = &cells[c];
             let experiment = ExperimentConfig {
                 seed: cell.seed.wrapping_add(k),
-                ..*cell
+                ..cell.clone()
             };
             let start = std::time::Instant::now();
             let mut result = run_seed(&experiment, progress).map_err(|error| SweepError::Run {
@@ -261,7 +261,7 @@ pub fn sweep(
     }
     Ok(SweepReport {
         axes: config.axes.clone(),
-        base: config.base,
+        base: config.base.clone(),
         cells: out,
         paper_mean: PAPER_MEAN,
         paper_d: PAPER_D,
@@ -406,7 +406,7 @@ mod tests {
     fn cells_vary_the_last_axis_fastest_and_check_every_value() {
         let base = ExperimentConfig::default();
         let config = SweepConfig {
-            base,
+            base: base.clone(),
             axes: vec![
                 Axis::parse("gamma=0.9,0.99").unwrap(),
                 Axis::parse("demo_steps=600,1200,4800").unwrap(),
@@ -418,7 +418,7 @@ mod tests {
         assert_eq!(cells[1].1.gamma, 0.9);
         assert_eq!(cells[5].1.demo_steps, 4800);
         let bad = SweepConfig {
-            base,
+            base: base.clone(),
             axes: vec![Axis::parse("gamma=0.9,1.5").unwrap()],
         };
         let e = bad.cells().unwrap_err().to_string();

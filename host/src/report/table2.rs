@@ -333,7 +333,7 @@ pub fn summarize(config: &ExperimentConfig, results: &[SeedResult], seconds: Vec
         &seed_diffs(true),
     ));
     Report {
-        config: *config,
+        config: config.clone(),
         seeds: results.iter().map(|r| r.config.seed).collect(),
         d: results[0].pca.d(),
         d_per_seed: results.iter().map(|r| r.pca.d()).collect(),

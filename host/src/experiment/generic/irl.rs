@@ -46,7 +46,7 @@ impl std::str::FromStr for FolderFeatures {
 }
 
 /// What `hwirl irl` runs with.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct IrlFolderConfig {
     /// The learner (default: projection).
     pub learner: LearnerRef,
@@ -260,7 +260,7 @@ pub fn irl_folder(
     }
     let d = &learned.diagnostics;
     let report = IrlReport {
-        config: *config,
+        config: config.clone(),
         features: feature_report,
         episodes: episodes.len(),
         steps,

@@ -57,9 +57,13 @@ use argmin::solver::quasinewton::LBFGS;
 use serde::Serialize;
 
 use crate::features::map::FeatureMap;
-use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, Settings, ShapeError, Trace, check_features,
+use crate::learn::settings::{
+    LearnerConfig, SettingError, require, require_at_least_one, require_positive,
 };
+use crate::learn::{
+    Diagnostics, LearnError, Learned, Learner, Problem, ProblemError, Settings, Trace,
+};
+use crate::solve::SolveError;
 use crate::solve::{OccupancyConfig, PolicyRef, occupancy};
 
 mod fastmath;
@@ -69,15 +73,11 @@ pub use soft::{
     SoftBackup, SoftReward, SoftSolution, SoftViConfig, soft_policy, soft_value_iteration,
 };
 
-/// Settings of [`maxent`]. The defaults are the documented ones of hwirl.
+/// Settings of [`maxent`] (section `learn.maxent`). The defaults are the documented ones
+/// of hwirl; the discount comes from the [`Problem`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MaxEntConfig {
-    /// Discount factor. Default 0.999, as for projection and max-margin.
-    /// As a [`crate::Learner`] the discount comes from the problem, so it is not written
-    /// into reports (`#[serde(skip)]`).
-    #[serde(skip)]
-    pub gamma: f64,
     /// Stop when `|grad F(u)| <= gradient_tolerance`, where `|grad F(0)| = 1`. Default 0.01,
     /// the same relative 1% as the projection method's `epsilon`.
     pub gradient_tolerance: f64,
@@ -107,7 +107,6 @@ pub struct MaxEntConfig {
 impl Default for MaxEntConfig {
     fn default() -> Self {
         MaxEntConfig {
-            gamma: 0.999,
             gradient_tolerance: 0.01,
             max_iterations: 50,
             max_evaluations: 200,
@@ -119,18 +118,74 @@ impl Default for MaxEntConfig {
     }
 }
 
+impl LearnerConfig for MaxEntConfig {
+    const SECTION: &'static str = "maxent";
+
+    fn check(&self) -> Result<(), SettingError> {
+        require_positive::<Self>(&[("gradient_tolerance", self.gradient_tolerance)])?;
+        require_at_least_one::<Self>(&[
+            ("max_iterations", self.max_iterations),
+            ("max_evaluations", self.max_evaluations),
+            ("memory", self.memory),
+        ])?;
+        require::<Self>(
+            self.l2.is_finite() && self.l2 >= 0.0,
+            "l2",
+            "finite and at least 0",
+            self.l2,
+        )?;
+        require_positive::<Self>(&[
+            ("soft_vi_tolerance", self.soft_vi_tolerance),
+            ("occupancy_tolerance", self.occupancy_tolerance),
+        ])
+    }
+}
+
 /// Why a maximum causal entropy run failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum MaxEntError {
-    /// The expert's feature expectation or the feature map does not fit the problem.
+    /// The problem's shapes or discount are out of range ([`Problem::check`]).
     #[error(transparent)]
-    Shape(#[from] ShapeError),
+    Problem(#[from] ProblemError),
     /// A setting is out of range.
     #[error("invalid setting: {0}")]
-    Config(String),
+    Setting(#[from] SettingError),
+    /// The MDP cannot be solved (more actions than a policy holds).
+    #[error(transparent)]
+    Solve(#[from] SolveError),
     /// The optimizer failed for a reason other than stopping.
     #[error("L-BFGS failed: {0}")]
-    Optimizer(String),
+    Optimizer(OptimizerError),
+}
+
+/// The L-BFGS optimizer's (argmin's) own error, kept whole.
+#[derive(Debug, Clone)]
+pub struct OptimizerError(std::sync::Arc<argmin::core::Error>);
+
+impl std::fmt::Display for OptimizerError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.0.fmt(f)
+    }
+}
+
+impl std::error::Error for OptimizerError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.0.source()
+    }
+}
+
+impl PartialEq for OptimizerError {
+    /// The same message.
+    fn eq(&self, other: &Self) -> bool {
+        self.to_string() == other.to_string()
+    }
+}
+
+impl From<argmin::core::Error> for MaxEntError {
+    fn from(e: argmin::core::Error) -> MaxEntError {
+        MaxEntError::Optimizer(OptimizerError(std::sync::Arc::new(e)))
+    }
 }
 
 /// One evaluation of the dual and its gradient.
@@ -208,6 +263,7 @@ struct Dual<'a, M: ?Sized> {
     linear: Vec<f64>,
     /// `1 / |g0|`: `w = scale u`.
     scale: f64,
+    gamma: f64,
     config: MaxEntConfig,
     last: RefCell<Option<Evaluated>>,
     best: RefCell<Option<Evaluated>>,
@@ -276,7 +332,7 @@ impl<M: SoftBackup + ?Sized> Dual<'_, M> {
             self.mdp,
             &r,
             &SoftViConfig {
-                gamma: config.gamma,
+                gamma: self.gamma,
                 tolerance: config.soft_vi_tolerance,
                 max_sweeps: 1_000_000,
             },
@@ -287,7 +343,7 @@ impl<M: SoftBackup + ?Sized> Dual<'_, M> {
             self.mdp,
             PolicyRef::Stochastic(&pi),
             &OccupancyConfig {
-                gamma: config.gamma,
+                gamma: self.gamma,
                 tolerance: config.occupancy_tolerance,
                 max_steps: 1_000_000,
             },
@@ -295,8 +351,8 @@ impl<M: SoftBackup + ?Sized> Dual<'_, M> {
         .zeta;
         let mu = self.features.expectation(&zeta);
         let start_value = dot(self.mdp.start(), &soft.values);
-        let objective = (1.0 - config.gamma) * start_value - dot(&w, &self.linear)
-            + config.l2 / 2.0 * dot(u, u);
+        let objective =
+            (1.0 - self.gamma) * start_value - dot(&w, &self.linear) + config.l2 / 2.0 * dot(u, u);
         let gradient = mu
             .iter()
             .zip(self.mu_e)
@@ -331,31 +387,18 @@ impl<M: SoftBackup + ?Sized> Gradient for &Dual<'_, M> {
     }
 }
 
-/// Run maximum causal entropy IRL for the expert feature expectation `mu_e` (see the
-/// module docs), from `w = 0`.
-pub fn maxent<M: SoftBackup + ?Sized>(
-    mdp: &M,
-    features: &FeatureMap,
-    mu_e: &[f64],
-    config: &MaxEntConfig,
-) -> Result<MaxEntResult, MaxEntError> {
+/// Run maximum causal entropy IRL on `problem` (its MDP, features, `mu_E` and discount;
+/// see the module docs), from `w = 0`.
+///
+/// # Errors
+/// [`MaxEntError`] when the problem's shapes or discount or a setting are out of range
+/// (checked before any work), or the optimizer fails.
+pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntResult, MaxEntError> {
+    let (mdp, features, mu_e, gamma) = problem.parts();
     let k = features.k();
-    check_features(features, mu_e, mdp.num_pairs())?;
-    if !(0.0..1.0).contains(&config.gamma) {
-        return Err(MaxEntError::Config(format!(
-            "gamma must be in [0, 1), got {}",
-            config.gamma
-        )));
-    }
-    crate::solve::check_actions(mdp).map_err(|e| MaxEntError::Config(e.to_string()))?;
-    if !(config.gradient_tolerance >= 0.0 && config.l2 >= 0.0)
-        || config.memory == 0
-        || config.max_evaluations == 0
-    {
-        return Err(MaxEntError::Config(
-            "gradient_tolerance and l2 must be >= 0, memory and max_evaluations >= 1".into(),
-        ));
-    }
+    problem.check()?;
+    crate::solve::check_actions(mdp)?;
+    config.check()?;
     // mu = phi^T zeta - offset, so the expectation of the zero vector is -offset.
     let offset = features.expectation(&vec![0.0; features.pairs()]);
     let linear: Vec<f64> = mu_e.iter().zip(&offset).map(|(e, o)| e - o).collect();
@@ -365,6 +408,7 @@ pub fn maxent<M: SoftBackup + ?Sized>(
         mu_e,
         linear,
         scale: 1.0,
+        gamma,
         config: *config,
         last: RefCell::new(None),
         best: RefCell::new(None),
@@ -388,13 +432,10 @@ pub fn maxent<M: SoftBackup + ?Sized>(
         dual.scale = 1.0 / g0;
         // Log w = 0 in the scaled form, where its gradient norm is 1.
         dual.evaluate(&vec![0.0; k])
-            .map_err(|e| MaxEntError::Optimizer(e.to_string()))?;
-        let bad = |e: argmin::core::Error| MaxEntError::Optimizer(e.to_string());
+            .map_err(|e| MaxEntError::from(argmin::core::Error::new(e)))?;
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), config.memory)
-            .with_tolerance_grad(config.gradient_tolerance)
-            .map_err(bad)?
-            .with_tolerance_cost(0.0)
-            .map_err(bad)?;
+            .with_tolerance_grad(config.gradient_tolerance)?
+            .with_tolerance_cost(0.0)?;
         let result = Executor::new(&dual, solver)
             .configure(|s| {
                 s.param(vec![0.0; k])
@@ -411,7 +452,7 @@ pub fn maxent<M: SoftBackup + ?Sized>(
             Err(e) if e.downcast_ref::<EvaluationCap>().is_some() => {
                 format!("evaluation cap of {} reached", config.max_evaluations)
             }
-            Err(e) => return Err(MaxEntError::Optimizer(e.to_string())),
+            Err(e) => return Err(e.into()),
         }
     };
     let scale = dual.scale;
@@ -451,15 +492,11 @@ impl Learner for MaxEnt {
     fn learns_reward(&self) -> bool {
         true
     }
-    fn settings_record(&self, settings: &Settings) -> Option<serde_json::Value> {
-        serde_json::to_value(settings.maxent).ok()
+    fn settings_section(&self) -> Option<&'static str> {
+        Some(MaxEntConfig::SECTION)
     }
     fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError> {
-        let config = MaxEntConfig {
-            gamma: problem.gamma,
-            ..settings.maxent
-        };
-        let out = maxent(problem.mdp, problem.features, problem.mu_e, &config)
+        let out = maxent(problem, &settings.get::<MaxEntConfig>())
             .map_err(|e| LearnError::new(self.name(), e))?;
         let best = out.best_evaluation();
         let diagnostics = Diagnostics {
@@ -663,7 +700,6 @@ mod tests {
             row.iter_mut().for_each(|x| *x /= t);
         }
         let config = MaxEntConfig {
-            gamma: 0.9,
             gradient_tolerance: 1e-6,
             l2: 0.0,
             soft_vi_tolerance: 1e-12,
@@ -680,7 +716,7 @@ mod tests {
             },
         );
         let mu_e = features.expectation(&occ.zeta);
-        let out = maxent(&mdp, &features, &mu_e, &config).unwrap();
+        let out = maxent(&Problem::new(&mdp, &features, &mu_e, 0.9), &config).unwrap();
         assert!(out.converged, "{}", out.stop_reason);
         let best = out.best_evaluation();
         let start = out.evaluations[0].distance;
@@ -708,25 +744,35 @@ mod tests {
         let mdp = random_mdp(4, 2, 1);
         let features = FeatureMap::dense(8, 2, vec![1.0; 16]).unwrap();
         let config = MaxEntConfig::default();
+        let problem = |features, mu_e| Problem::new(&mdp, features, mu_e, 0.999);
         assert_eq!(
-            maxent(&mdp, &features, &[0.0], &config).unwrap_err(),
-            MaxEntError::Shape(ShapeError::Dimension {
+            maxent(&problem(&features, &[0.0]), &config).unwrap_err(),
+            MaxEntError::Problem(ProblemError::Dimension {
                 found: 1,
                 expected: 2
             })
         );
+        let discount = Problem::new(&mdp, &features, &[0.0, 0.0], 1.0);
+        let e = maxent(&discount, &config).unwrap_err();
+        assert_eq!(e, MaxEntError::Problem(ProblemError::Gamma(1.0)));
+        assert_eq!(e.to_string(), "gamma must be in [0, 1), got 1");
         let bad = MaxEntConfig {
-            gamma: 1.0,
+            memory: 0,
             ..config
         };
+        let e = maxent(&problem(&features, &[0.0, 0.0]), &bad).unwrap_err();
         assert!(matches!(
-            maxent(&mdp, &features, &[0.0, 0.0], &bad),
-            Err(MaxEntError::Config(_))
+            e,
+            MaxEntError::Setting(SettingError { key: "memory", .. })
         ));
+        assert_eq!(
+            e.to_string(),
+            "invalid setting: learn.maxent.memory: must be at least 1, got 0"
+        );
         let other = FeatureMap::dense(6, 2, vec![1.0; 12]).unwrap();
         assert!(matches!(
-            maxent(&mdp, &other, &[0.0, 0.0], &config),
-            Err(MaxEntError::Shape(ShapeError::Pairs {
+            maxent(&problem(&other, &[0.0, 0.0]), &config),
+            Err(MaxEntError::Problem(ProblemError::Pairs {
                 found: 6,
                 expected: 8
             }))

@@ -1,0 +1,350 @@
+//! The learners' own settings, as linfa's algorithms have theirs: each learner with
+//! settings has a type of its own ([`crate::learn::IrlConfig`],
+//! [`crate::learn::MaxEntConfig`], [`crate::learn::MwalConfig`]) with documented defaults
+//! and a [`LearnerConfig::check`] that every entry point runs before any work, and
+//! [`Settings`] holds one of each, by type, for the registry's learners.
+//!
+//! A configuration file has one section per type, `[learn.SECTION]`
+//! ([`LearnerConfig::SECTION`]), and `--set learn.SECTION.KEY=VALUE` sets one key of it.
+//! The discount and the seed are not settings of a learner: they come from the
+//! [`crate::learn::Problem`].
+//!
+//! Adding a learner with settings is its type, implementing [`LearnerConfig`], and its
+//! place in the registry's list of sections (`SECTIONS` beside `LEARNERS` in
+//! `registry.rs`); no shared record changes.
+//!
+//! ```
+//! use hwirl::learn::{LearnerConfig, MaxEntConfig, Settings};
+//!
+//! let mut settings = Settings::default();
+//! assert_eq!(settings.get::<MaxEntConfig>(), MaxEntConfig::default());
+//! settings.set(MaxEntConfig { l2: 0.5, ..MaxEntConfig::default() }).unwrap();
+//! assert_eq!(settings.get::<MaxEntConfig>().l2, 0.5);
+//! // Out-of-range settings are refused by their own check, naming the key.
+//! let bad = MaxEntConfig { memory: 0, ..MaxEntConfig::default() };
+//! assert_eq!(bad.check().unwrap_err().to_string(), "learn.maxent.memory: must be at least 1, got 0");
+//! assert!(settings.set(bad).is_err());
+//! ```
+
+use std::any::Any;
+use std::fmt;
+
+use serde::de::{DeserializeOwned, MapAccess, Visitor};
+use serde::ser::SerializeMap;
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+/// A learner's own settings: documented defaults, a range check, and its section
+/// `learn.SECTION` of a configuration.
+pub trait LearnerConfig:
+    Any + Clone + fmt::Debug + PartialEq + Default + Serialize + DeserializeOwned + Send + Sync
+{
+    /// The section: `[learn.SECTION]` in configuration files, `learn.SECTION.KEY` for
+    /// `--set`.
+    const SECTION: &'static str;
+
+    /// Check every range the types do not make.
+    ///
+    /// # Errors
+    /// The first [`SettingError`], naming its key.
+    fn check(&self) -> Result<(), SettingError>;
+}
+
+/// A learner's setting out of range.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error("learn.{section}.{key}: must be {rule}, got {got}")]
+pub struct SettingError {
+    /// The settings' section ([`LearnerConfig::SECTION`]).
+    pub section: &'static str,
+    /// The key in the section.
+    pub key: &'static str,
+    /// The range, in words (`positive`, `at least 1`, `in (0, 1)`).
+    pub rule: &'static str,
+    /// The value given.
+    pub got: f64,
+}
+
+impl SettingError {
+    /// The dotted key, `learn.SECTION.KEY`.
+    pub fn dotted_key(&self) -> String {
+        format!("learn.{}.{}", self.section, self.key)
+    }
+
+    /// What is wrong, without the key: `must be RULE, got VALUE`.
+    pub fn problem(&self) -> String {
+        format!("must be {}, got {}", self.rule, self.got)
+    }
+}
+
+/// A check of one setting of section `C`: `Ok` when `ok`, else the [`SettingError`] of
+/// `key`.
+pub(crate) fn require<C: LearnerConfig>(
+    ok: bool,
+    key: &'static str,
+    rule: &'static str,
+    got: f64,
+) -> Result<(), SettingError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(SettingError {
+            section: C::SECTION,
+            key,
+            rule,
+            got,
+        })
+    }
+}
+
+/// Check that each `(key, value)` of section `C` is a positive finite number (the rule of
+/// every tolerance).
+pub(crate) fn require_positive<C: LearnerConfig>(
+    settings: &[(&'static str, f64)],
+) -> Result<(), SettingError> {
+    for &(key, x) in settings {
+        require::<C>(x.is_finite() && x > 0.0, key, "positive", x)?;
+    }
+    Ok(())
+}
+
+/// Check that each `(key, count)` of section `C` is at least 1.
+pub(crate) fn require_at_least_one<C: LearnerConfig>(
+    settings: &[(&'static str, usize)],
+) -> Result<(), SettingError> {
+    for &(key, n) in settings {
+        require::<C>(n > 0, key, "at least 1", n as f64)?;
+    }
+    Ok(())
+}
+
+/// Settings that [`Settings::set`] could not take.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SettingsError {
+    /// The type is no section of the registry's learners.
+    #[error("no learner of the registry reads settings of section `{0}`")]
+    NotRegistered(&'static str),
+    /// A setting is out of range.
+    #[error(transparent)]
+    Setting(#[from] SettingError),
+}
+
+/// The settings of every learner of the registry, one [`LearnerConfig`] of each type
+/// (their defaults unless set). Each learner reads its own with [`Settings::get`].
+/// Serialized as a map from section to settings, in the registry's order.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Settings(pub(crate) crate::learn::registry::Sections);
+
+impl Settings {
+    /// The settings of type `C` (its defaults when `C` is no section of the registry).
+    pub fn get<C: LearnerConfig>(&self) -> C {
+        self.0
+            .find(std::any::TypeId::of::<C>())
+            .and_then(|s| s.downcast_ref::<C>())
+            .cloned()
+            .unwrap_or_default()
+    }
+
+    /// Set the settings of type `C`, after their [`LearnerConfig::check`].
+    ///
+    /// # Errors
+    /// [`SettingsError::Setting`] when a setting is out of range,
+    /// [`SettingsError::NotRegistered`] when no learner reads `C`; nothing changes.
+    pub fn set<C: LearnerConfig>(&mut self, config: C) -> Result<(), SettingsError> {
+        config.check()?;
+        let slot = self
+            .0
+            .find_mut(std::any::TypeId::of::<C>())
+            .and_then(|s| s.downcast_mut::<C>())
+            .ok_or(SettingsError::NotRegistered(C::SECTION))?;
+        *slot = config;
+        Ok(())
+    }
+
+    /// The same settings with `config` set ([`Settings::set`]).
+    ///
+    /// # Errors
+    /// As [`Settings::set`].
+    pub fn with<C: LearnerConfig>(mut self, config: C) -> Result<Settings, SettingsError> {
+        self.set(config)?;
+        Ok(self)
+    }
+
+    /// Check every section ([`LearnerConfig::check`]), in the registry's order.
+    ///
+    /// # Errors
+    /// The first [`SettingError`].
+    pub fn check(&self) -> Result<(), SettingError> {
+        self.0.check()
+    }
+
+    /// The section names of the registry, in order.
+    pub fn sections() -> &'static [&'static str] {
+        crate::learn::registry::Sections::NAMES
+    }
+
+    /// The settings of section `section` as JSON (for training fingerprints), if the
+    /// registry has that section.
+    pub(crate) fn section_json(&self, section: &str) -> Option<serde_json::Value> {
+        self.0.json(section)
+    }
+}
+
+/// A list of [`LearnerConfig`] types, one value of each: implemented for tuples, so that
+/// the registry names its sections as one type.
+pub(crate) trait SectionList:
+    Clone + fmt::Debug + PartialEq + Default + Send + Sync + Sized
+{
+    /// The sections, in order.
+    const NAMES: &'static [&'static str];
+    /// The value of the type `id`.
+    fn find(&self, id: std::any::TypeId) -> Option<&dyn Any>;
+    /// The value of the type `id`, to change.
+    fn find_mut(&mut self, id: std::any::TypeId) -> Option<&mut dyn Any>;
+    /// Check every value.
+    fn check(&self) -> Result<(), SettingError>;
+    /// Section `section` as JSON.
+    fn json(&self, section: &str) -> Option<serde_json::Value>;
+    /// Read the value of the map's next entry into section `key`; `false` if there is no
+    /// such section.
+    fn read<'de, A: MapAccess<'de>>(&mut self, key: &str, map: &mut A) -> Result<bool, A::Error>;
+    /// Write every section into `map`.
+    fn write<S: SerializeMap>(&self, map: &mut S) -> Result<(), S::Error>;
+}
+
+macro_rules! section_list {
+    ($($t:ident $i:tt),+) => {
+        impl<$($t: LearnerConfig),+> SectionList for ($($t,)+) {
+            const NAMES: &'static [&'static str] = &[$($t::SECTION),+];
+            fn find(&self, id: std::any::TypeId) -> Option<&dyn Any> {
+                $(if id == std::any::TypeId::of::<$t>() {
+                    return Some(&self.$i);
+                })+
+                None
+            }
+            fn find_mut(&mut self, id: std::any::TypeId) -> Option<&mut dyn Any> {
+                $(if id == std::any::TypeId::of::<$t>() {
+                    return Some(&mut self.$i);
+                })+
+                None
+            }
+            fn check(&self) -> Result<(), SettingError> {
+                $(self.$i.check()?;)+
+                Ok(())
+            }
+            fn json(&self, section: &str) -> Option<serde_json::Value> {
+                $(if section == $t::SECTION {
+                    return serde_json::to_value(&self.$i).ok();
+                })+
+                None
+            }
+            fn read<'de, Map: MapAccess<'de>>(
+                &mut self,
+                key: &str,
+                map: &mut Map,
+            ) -> Result<bool, Map::Error> {
+                $(if key == $t::SECTION {
+                    self.$i = map.next_value::<$t>()?;
+                    return Ok(true);
+                })+
+                Ok(false)
+            }
+            fn write<Map: SerializeMap>(&self, map: &mut Map) -> Result<(), Map::Error> {
+                $(map.serialize_entry($t::SECTION, &self.$i)?;)+
+                Ok(())
+            }
+        }
+    };
+}
+
+section_list!(A 0);
+section_list!(A 0, B 1);
+section_list!(A 0, B 1, C 2);
+section_list!(A 0, B 1, C 2, D 3);
+section_list!(A 0, B 1, C 2, D 3, E 4);
+section_list!(A 0, B 1, C 2, D 3, E 4, F 5);
+section_list!(A 0, B 1, C 2, D 3, E 4, F 5, G 6);
+section_list!(A 0, B 1, C 2, D 3, E 4, F 5, G 6, H 7);
+
+impl Serialize for Settings {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        let mut map = serializer.serialize_map(Some(Settings::sections().len()))?;
+        self.0.write(&mut map)?;
+        map.end()
+    }
+}
+
+impl<'de> Deserialize<'de> for Settings {
+    /// Any subset of the sections (the rest keep their defaults); an unknown section is an
+    /// error listing the known ones. Ranges are not checked here ([`Settings::check`]).
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Settings, D::Error> {
+        struct Sections;
+        impl<'de> Visitor<'de> for Sections {
+            type Value = Settings;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a table of learners' settings")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Settings, A::Error> {
+                let mut settings = Settings::default();
+                while let Some(key) = map.next_key::<String>()? {
+                    if !settings.0.read(&key, &mut map)? {
+                        return Err(serde::de::Error::unknown_field(&key, Settings::sections()));
+                    }
+                }
+                Ok(settings)
+            }
+        }
+        deserializer.deserialize_map(Sections)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::{IrlConfig, MaxEntConfig, MwalConfig};
+
+    #[test]
+    fn every_section_round_trips_through_toml_and_unknown_ones_are_named() {
+        let mut s = Settings::default();
+        s.set(IrlConfig {
+            epsilon: 0.5,
+            ..IrlConfig::default()
+        })
+        .unwrap();
+        s.set(MwalConfig {
+            beta: Some(0.25),
+            ..MwalConfig::default()
+        })
+        .unwrap();
+        let text = toml::to_string(&s).unwrap();
+        assert!(text.starts_with("[irl]\nepsilon = 0.5\n"), "{text}");
+        let back: Settings = toml::from_str(&text).unwrap();
+        assert_eq!(back, s);
+        assert_eq!(back.get::<MwalConfig>().beta, Some(0.25));
+        assert_eq!(back.get::<MaxEntConfig>(), MaxEntConfig::default());
+        let e = toml::from_str::<Settings>("[nope]\nx = 1\n").unwrap_err();
+        assert!(
+            e.message()
+                .starts_with("unknown field `nope`, expected one of `irl`, `maxent`, `mwal`"),
+            "{e}"
+        );
+        assert_eq!(Settings::sections(), ["irl", "maxent", "mwal"]);
+    }
+
+    /// A type that no learner reads is refused, not silently dropped.
+    #[test]
+    fn settings_of_no_registered_section_are_refused() {
+        #[derive(Debug, Clone, PartialEq, Default, Serialize, serde::Deserialize)]
+        struct Other;
+        impl LearnerConfig for Other {
+            const SECTION: &'static str = "other";
+            fn check(&self) -> Result<(), SettingError> {
+                Ok(())
+            }
+        }
+        let mut s = Settings::default();
+        assert_eq!(s.set(Other), Err(SettingsError::NotRegistered("other")));
+        assert_eq!(s, Settings::default());
+        assert_eq!(s.section_json("other"), None);
+        assert!(s.section_json("maxent").is_some());
+    }
+}
