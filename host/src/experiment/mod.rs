@@ -191,7 +191,7 @@ impl ExperimentConfig {
             irl: Irl<'a>,
             traffic: &'a TrafficModel,
             #[serde(skip_serializing_if = "Option::is_none")]
-            settings: Option<serde_json::Value>,
+            settings: Option<crate::learn::settings::SectionRef<'a>>,
             // Settings added later, recorded only when not the default, so that
             // fingerprints of default runs stay what they were.
             #[serde(skip_serializing_if = "Option::is_none")]
@@ -223,7 +223,7 @@ impl ExperimentConfig {
                 .get()
                 .settings_section()
                 .filter(|&section| section != IrlConfig::SECTION)
-                .and_then(|section| self.learn.section_json(section)),
+                .and_then(|section| self.learn.section(section)),
             demos_per_style: (self.demos_per_style != 1).then_some(self.demos_per_style),
             test_styles: (self.test_styles != StyleSet::paper()).then_some(self.test_styles),
             start: (self.start != StartModel::DEFAULT).then_some(&self.start),

@@ -57,6 +57,7 @@ impl Algorithm {
 /// from the [`Problem`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
+#[non_exhaustive]
 pub struct IrlConfig {
     /// Stop when `t <= epsilon * t^(1)`. Default 0.01.
     pub epsilon: f64,

@@ -88,6 +88,7 @@ use crate::learn::{
 /// of hwirl; the discount comes from the [`Problem`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
+#[non_exhaustive]
 pub struct MwalConfig {
     /// Rounds `T` (policies computed, the first one for `w = 0` included). Default 40: on
     /// the highway one run then costs about what a 40-iteration projection run costs (the

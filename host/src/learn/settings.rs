@@ -18,10 +18,13 @@
 //!
 //! let mut settings = Settings::default();
 //! assert_eq!(settings.get::<MaxEntConfig>(), MaxEntConfig::default());
-//! settings.set(MaxEntConfig { l2: 0.5, ..MaxEntConfig::default() }).unwrap();
+//! let mut maxent = MaxEntConfig::default();
+//! maxent.l2 = 0.5;
+//! settings.set(maxent).unwrap();
 //! assert_eq!(settings.get::<MaxEntConfig>().l2, 0.5);
 //! // Out-of-range settings are refused by their own check, naming the key.
-//! let bad = MaxEntConfig { memory: 0, ..MaxEntConfig::default() };
+//! let mut bad = MaxEntConfig::default();
+//! bad.memory = 0;
 //! assert_eq!(bad.check().unwrap_err().to_string(), "learn.maxent.memory: must be at least 1, got 0");
 //! assert!(settings.set(bad).is_err());
 //! ```
@@ -182,10 +185,21 @@ impl Settings {
         crate::learn::registry::Sections::NAMES
     }
 
-    /// The settings of section `section` as JSON (for training fingerprints), if the
+    /// Section `section`, serializing as its settings (for training fingerprints), if the
     /// registry has that section.
-    pub(crate) fn section_json(&self, section: &str) -> Option<serde_json::Value> {
-        self.0.json(section)
+    pub(crate) fn section<'a>(&'a self, section: &'a str) -> Option<SectionRef<'a>> {
+        Settings::sections()
+            .contains(&section)
+            .then_some(SectionRef(self, section))
+    }
+}
+
+/// One section of [`Settings`], serializing as that section's settings.
+pub(crate) struct SectionRef<'a>(&'a Settings, &'a str);
+
+impl Serialize for SectionRef<'_> {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        (self.0).0.write_one(self.1, serializer)
     }
 }
 
@@ -202,8 +216,9 @@ pub(crate) trait SectionList:
     fn find_mut(&mut self, id: std::any::TypeId) -> Option<&mut dyn Any>;
     /// Check every value.
     fn check(&self) -> Result<(), SettingError>;
-    /// Section `section` as JSON.
-    fn json(&self, section: &str) -> Option<serde_json::Value>;
+    /// Serialize section `section` (nothing for no such section: [`Settings::section`]
+    /// hands out only the registry's).
+    fn write_one<S: Serializer>(&self, section: &str, serializer: S) -> Result<S::Ok, S::Error>;
     /// Read the value of the map's next entry into section `key`; `false` if there is no
     /// such section.
     fn read<'de, A: MapAccess<'de>>(&mut self, key: &str, map: &mut A) -> Result<bool, A::Error>;
@@ -231,11 +246,15 @@ macro_rules! section_list {
                 $(self.$i.check()?;)+
                 Ok(())
             }
-            fn json(&self, section: &str) -> Option<serde_json::Value> {
+            fn write_one<Ser: Serializer>(
+                &self,
+                section: &str,
+                serializer: Ser,
+            ) -> Result<Ser::Ok, Ser::Error> {
                 $(if section == $t::SECTION {
-                    return serde_json::to_value(&self.$i).ok();
+                    return self.$i.serialize(serializer);
                 })+
-                None
+                serializer.serialize_unit()
             }
             fn read<'de, Map: MapAccess<'de>>(
                 &mut self,
@@ -344,7 +363,11 @@ mod tests {
         let mut s = Settings::default();
         assert_eq!(s.set(Other), Err(SettingsError::NotRegistered("other")));
         assert_eq!(s, Settings::default());
-        assert_eq!(s.section_json("other"), None);
-        assert!(s.section_json("maxent").is_some());
+        assert!(s.section("other").is_none());
+        let maxent = serde_json::to_string(&s.section("maxent").unwrap()).unwrap();
+        assert!(
+            maxent.starts_with(r#"{"gradient_tolerance":0.01,"#),
+            "{maxent}"
+        );
     }
 }

@@ -77,6 +77,7 @@ pub use soft::{
 /// of hwirl; the discount comes from the [`Problem`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
+#[non_exhaustive]
 pub struct MaxEntConfig {
     /// Stop when `|grad F(u)| <= gradient_tolerance`, where `|grad F(0)| = 1`. Default 0.01,
     /// the same relative 1% as the projection method's `epsilon`.
