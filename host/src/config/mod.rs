@@ -39,14 +39,14 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::experiment::ExperimentConfig;
-use crate::io::files::{read_to_string, write_bytes_atomically};
+use crate::io::files::{InputError, read_to_string, write_bytes_atomically};
 
 mod keys;
 mod set;
 mod validate;
 
 use keys::{key_at_line, line_of, line_of_key};
-pub use set::{apply_set, parse_value, parse_values, set_value, split_set};
+pub use set::{NotKeyValue, apply_set, parse_value, parse_values, set_value, split_set};
 pub use validate::validate;
 
 /// The name of the configuration file every run writes into its output folder.
@@ -54,14 +54,15 @@ pub const CONFIG_FILE: &str = "config.toml";
 
 /// A configuration that could not be read: where (a file and line, or a `--set`) and what,
 /// naming the key.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub struct ConfigError {
     /// Where the bad setting came from.
     pub origin: Origin,
     /// The dotted key, where one is known.
     pub key: Option<String>,
     /// What is wrong.
-    pub problem: String,
+    #[source]
+    pub problem: Problem,
 }
 
 /// Where a setting came from.
@@ -74,8 +75,62 @@ pub enum Origin {
         /// The line, where known.
         line: Option<usize>,
     },
-    /// A command-line option, as given (`--set gamma=1.5`, `--vary gamma=0.9`).
-    Option(String),
+    /// A command-line option and its argument as given (`--set gamma=1.5`, `--vary
+    /// gamma=0.9`).
+    Option {
+        /// The option: `--set`, or `--vary` for one value of a sweep.
+        option: &'static str,
+        /// Its argument (`gamma=1.5`).
+        argument: String,
+    },
+}
+
+/// What is wrong with a setting (the text after the key in a [`ConfigError`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Problem {
+    /// The TOML parser refused the text, or a setting its value (an unknown field, a wrong
+    /// type, an unknown learner or style, ...): its message, on one line. (Boxed: the
+    /// parser's error is large, and configuration errors are returned by value.)
+    #[error("{}", .0.message().trim().replace('\n', " "))]
+    Toml(#[source] Box<toml::de::Error>),
+    /// A number out of its range.
+    #[error("must be {rule}, got {got}")]
+    Range {
+        /// The range, in words (`in [0, 1)`).
+        rule: &'static str,
+        /// The value.
+        got: f64,
+    },
+    /// A count out of its range.
+    #[error("must be {rule}, got {got}")]
+    Count {
+        /// The range, in words (`at least 1`).
+        rule: &'static str,
+        /// The count.
+        got: usize,
+    },
+    /// An empty list of learners.
+    #[error("must be at least one learner (`hwirl learners` lists them), got none")]
+    NoLearner,
+    /// The configuration file could not be read (boxed, as [`Problem::Toml`]).
+    #[error("{}", .0.problem)]
+    Read(#[source] Box<InputError>),
+    /// A configuration file that sets no key.
+    #[error("sets no key (for the defaults, leave out --config)")]
+    NoKey,
+    /// A command-line override that is not `KEY=VALUE`.
+    #[error(transparent)]
+    NotKeyValue(#[from] NotKeyValue),
+    /// A dotted key that goes through a setting (`gamma.x`): the part that is a setting.
+    #[error("{0} is a setting, not a table")]
+    NotATable(String),
+    /// An override with an empty key.
+    #[error("empty key")]
+    EmptyKey,
+    /// The configuration did not turn into a TOML table to change a key in.
+    #[error("{0}")]
+    Table(#[source] toml::ser::Error),
 }
 
 impl fmt::Display for ConfigError {
@@ -94,7 +149,7 @@ impl fmt::Display for ConfigError {
                     (None, None) => {}
                 }
             }
-            Origin::Option(option) => write!(f, "{option}: ")?,
+            Origin::Option { option, argument } => write!(f, "{option} {argument}: ")?,
         }
         match &self.key {
             Some(key) => write!(f, "{key}: {}", self.problem),
@@ -107,7 +162,7 @@ impl fmt::Display for ConfigError {
 /// value today; the error keeps a future one from writing an empty `config.toml`).
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("the configuration does not serialize as TOML: {0}")]
-pub struct ConfigTomlError(String);
+pub struct ConfigTomlError(#[source] toml::ser::Error);
 
 /// The complete configuration as TOML (what `config.toml` holds).
 ///
@@ -119,7 +174,7 @@ pub fn config_toml(config: &ExperimentConfig) -> Result<String, ConfigTomlError>
 
 /// `value` as TOML.
 fn to_toml<T: Serialize + ?Sized>(value: &T) -> Result<String, ConfigTomlError> {
-    toml::to_string(value).map_err(|e| ConfigTomlError(e.to_string()))
+    toml::to_string(value).map_err(ConfigTomlError)
 }
 
 /// Write `config.toml` into `dir`, atomically.
@@ -147,7 +202,7 @@ pub fn parse_config(source: &str, file: Option<&Path>) -> Result<ExperimentConfi
         ConfigError {
             origin: origin(line),
             key: line.and_then(|l| key_at_line(source, l)),
-            problem: e.message().trim().replace('\n', " "),
+            problem: Problem::Toml(Box::new(e)),
         }
     })?;
     validate(&config).map_err(|(key, problem)| ConfigError {
@@ -169,7 +224,7 @@ pub fn read_config(path: &Path) -> Result<ExperimentConfig, ConfigError> {
             line: None,
         },
         key: None,
-        problem: e.problem,
+        problem: Problem::Read(Box::new(e)),
     })?;
     // An empty file (or one of comments only) is valid TOML, but as `--config` it is
     // more likely the wrong file than a wish for the defaults, which need no file.
@@ -180,7 +235,7 @@ pub fn read_config(path: &Path) -> Result<ExperimentConfig, ConfigError> {
                 line: None,
             },
             key: None,
-            problem: "sets no key (for the defaults, leave out --config)".to_owned(),
+            problem: Problem::NoKey,
         });
     }
     parse_config(&source, Some(path))
@@ -348,6 +403,43 @@ mod tests {
         );
     }
 
+    /// A file that cannot be read, or sets no key: typed problems naming the file.
+    #[test]
+    fn file_problems_are_typed() {
+        let dir = tempfile::tempdir().unwrap();
+        let missing = dir.path().join("none.toml");
+        let e = read_config(&missing).unwrap_err();
+        assert!(
+            matches!(&e.problem, Problem::Read(input) if input.file == missing),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string()
+                .starts_with(&format!("{}: ", missing.display()))
+        );
+        let empty = dir.path().join("empty.toml");
+        std::fs::write(&empty, "# nothing\n").unwrap();
+        let e = read_config(&empty).unwrap_err();
+        assert_eq!(e.problem, Problem::NoKey);
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "{}: sets no key (for the defaults, leave out --config)",
+                empty.display()
+            )
+        );
+        let e = parse_config("gamma = 1.5\n", None).unwrap_err();
+        assert_eq!(
+            e.problem,
+            Problem::Range {
+                rule: "in [0, 1)",
+                got: 1.5
+            }
+        );
+        let e = parse_config("[learn.irl]\nepsilonn = 0.1\n", None).unwrap_err();
+        assert!(matches!(&e.problem, Problem::Toml(t) if t.message().contains("epsilonn")));
+    }
+
     /// Regression: `config_toml` turned a serialization error into an empty string, so
     /// `config.toml` could be written empty.
     #[test]
@@ -360,6 +452,7 @@ mod tests {
             list: vec![Some(1), None],
         })
         .unwrap_err();
+        assert!(std::error::Error::source(&e).is_some(), "{e:?}");
         assert!(
             e.to_string()
                 .starts_with("the configuration does not serialize as TOML: "),

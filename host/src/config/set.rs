@@ -1,7 +1,7 @@
 //! `--set KEY=VALUE` (and a sweep's `--vary KEY=V1,V2,...`): values written on the command
 //! line, and a configuration with one dotted key changed, checked as a file would be.
 
-use super::{ConfigError, Origin, validate};
+use super::{ConfigError, Origin, Problem, validate};
 use crate::experiment::ExperimentConfig;
 
 /// A value as written after `=` in `--set`: a TOML value (`0.99`, `"x"`, `[1, 2]`), a
@@ -38,19 +38,24 @@ pub fn parse_values(text: &str) -> Vec<toml::Value> {
     text.split(',').map(parse_value).collect()
 }
 
+/// A command-line override that is not `KEY=VALUE`: the argument as given.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("expected KEY=VALUE, got {0:?}")]
+pub struct NotKeyValue(pub String);
+
 /// Split `KEY=VALUE` at its first `=`.
 ///
 /// # Errors
-/// A message when there is no `=` or no key.
-pub fn split_set(set: &str) -> Result<(&str, &str), String> {
+/// [`NotKeyValue`] when there is no `=` or no key.
+pub fn split_set(set: &str) -> Result<(&str, &str), NotKeyValue> {
     match set.split_once('=') {
         Some((key, value)) if !key.trim().is_empty() => Ok((key.trim(), value)),
-        _ => Err(format!("expected KEY=VALUE, got {set:?}")),
+        _ => Err(NotKeyValue(set.to_owned())),
     }
 }
 
 /// `config` with dotted `key` set to `value`, checked as a file would be; `origin` is the
-/// command-line option it came from, for errors (`--set gamma=0.9`).
+/// command-line option it came from, for errors ([`Origin::Option`]: `--set gamma=0.9`).
 ///
 /// # Errors
 /// [`ConfigError`] naming the option and the key.
@@ -58,34 +63,31 @@ pub fn set_value(
     config: &ExperimentConfig,
     key: &str,
     value: toml::Value,
-    origin: &str,
+    origin: &Origin,
 ) -> Result<ExperimentConfig, ConfigError> {
-    let err = |key: &str, problem: String| ConfigError {
-        origin: Origin::Option(origin.to_owned()),
+    let err = |key: &str, problem: Problem| ConfigError {
+        origin: origin.clone(),
         key: Some(key.to_owned()),
         problem,
     };
-    let mut table = toml::Table::try_from(config).map_err(|e| err(key, e.to_string()))?;
+    let mut table = toml::Table::try_from(config).map_err(|e| err(key, Problem::Table(e)))?;
     let parts: Vec<&str> = key.split('.').map(str::trim).collect();
     let (last, path) = parts
         .split_last()
-        .ok_or_else(|| err(key, "empty key".into()))?;
+        .ok_or_else(|| err(key, Problem::EmptyKey))?;
     let mut at = &mut table;
     for (i, part) in path.iter().enumerate() {
         let entry = at
             .entry((*part).to_owned())
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
-        at = entry.as_table_mut().ok_or_else(|| {
-            err(
-                key,
-                format!("{} is a setting, not a table", parts[..=i].join(".")),
-            )
-        })?;
+        at = entry
+            .as_table_mut()
+            .ok_or_else(|| err(key, Problem::NotATable(parts[..=i].join("."))))?;
     }
     at.insert((*last).to_owned(), value);
     let config: ExperimentConfig = table
         .try_into()
-        .map_err(|e: toml::de::Error| err(key, e.message().trim().replace('\n', " ")))?;
+        .map_err(|e: toml::de::Error| err(key, Problem::Toml(Box::new(e))))?;
     validate(&config).map_err(|(k, problem)| err(k, problem))?;
     Ok(config)
 }
@@ -95,11 +97,14 @@ pub fn set_value(
 /// # Errors
 /// [`ConfigError`] naming the override and the key.
 pub fn apply_set(config: &ExperimentConfig, set: &str) -> Result<ExperimentConfig, ConfigError> {
-    let origin = format!("--set {set}");
-    let (key, value) = split_set(set).map_err(|problem| ConfigError {
-        origin: Origin::Option(origin.clone()),
+    let origin = Origin::Option {
+        option: "--set",
+        argument: set.to_owned(),
+    };
+    let (key, value) = split_set(set).map_err(|e| ConfigError {
+        origin: origin.clone(),
         key: None,
-        problem,
+        problem: e.into(),
     })?;
     set_value(config, key, parse_value(value), &origin)
 }
@@ -123,6 +128,88 @@ mod tests {
         assert!(e("gamma.x=1").contains("gamma is a setting, not a table"));
         assert!(e("gamma").contains("expected KEY=VALUE"));
         assert!(e("traffic.p=0.2,0.3").contains("traffic.p"));
+    }
+
+    /// The problems are typed: each variant holds its values, and its message is the one
+    /// the command line prints.
+    #[test]
+    fn set_errors_are_typed() {
+        let split = split_set("gamma").unwrap_err();
+        assert_eq!(split, NotKeyValue("gamma".into()));
+        assert_eq!(split.to_string(), "expected KEY=VALUE, got \"gamma\"");
+        assert!(matches!(split_set(" =1"), Err(NotKeyValue(s)) if s == " =1"));
+        assert_eq!(split_set("a.b = 1"), Ok(("a.b", " 1")));
+        let c = ExperimentConfig::default();
+        let all_but_one = "LN,MN,RN,LA,MA,RA,LOA,ROA,LM1,LM2,LM3,MM1,MM2,RM1,RM2,RM3,LOB,MB";
+        let cases = [
+            (
+                "gamma".to_owned(),
+                None,
+                Problem::NotKeyValue(split),
+                "--set gamma: expected KEY=VALUE, got \"gamma\"".to_owned(),
+            ),
+            (
+                "gamma=1.5".to_owned(),
+                Some("gamma"),
+                Problem::Range {
+                    rule: "in [0, 1)",
+                    got: 1.5,
+                },
+                "--set gamma=1.5: gamma: must be in [0, 1), got 1.5".to_owned(),
+            ),
+            (
+                "demo_steps=0".to_owned(),
+                Some("demo_steps"),
+                Problem::Count {
+                    rule: "at least 1",
+                    got: 0,
+                },
+                "--set demo_steps=0: demo_steps: must be at least 1, got 0".to_owned(),
+            ),
+            (
+                format!("test_styles={all_but_one}"),
+                Some("test_styles"),
+                Problem::Count {
+                    rule: "at most 17 styles (the PCA needs two)",
+                    got: 18,
+                },
+                format!(
+                    "--set test_styles={all_but_one}: test_styles: must be at most 17 styles \
+                     (the PCA needs two), got 18"
+                ),
+            ),
+            (
+                "gamma.x=1".to_owned(),
+                Some("gamma.x"),
+                Problem::NotATable("gamma".into()),
+                "--set gamma.x=1: gamma.x: gamma is a setting, not a table".to_owned(),
+            ),
+            (
+                "compare.learners=".to_owned(),
+                Some("compare.learners"),
+                Problem::NoLearner,
+                "--set compare.learners=: compare.learners: must be at least one learner \
+                 (`hwirl learners` lists them), got none"
+                    .to_owned(),
+            ),
+        ];
+        for (set, key, problem, message) in cases {
+            let err = apply_set(&c, &set).unwrap_err();
+            let origin = Origin::Option {
+                option: "--set",
+                argument: set.clone(),
+            };
+            assert_eq!(err.origin, origin, "{set}");
+            assert_eq!(err.key.as_deref(), key, "{set}");
+            assert_eq!(err.problem, problem, "{set}");
+            assert_eq!(err.to_string(), message, "{set}");
+        }
+        let err = apply_set(&c, "gama=0.9").unwrap_err();
+        assert!(matches!(err.problem, Problem::Toml(_)), "{err:?}");
+        assert!(
+            std::error::Error::source(&err).is_some(),
+            "the problem is the source"
+        );
     }
 
     #[test]

@@ -1,28 +1,56 @@
 //! The range checks of a configuration that its types do not make: every error names its
 //! dotted key.
 
-use std::fmt;
-
 use hwirl_core::style::Style;
 
+use super::Problem;
 use crate::experiment::ExperimentConfig;
+
+/// A setting's value as the [`Problem`] of being out of `rule`: a number as
+/// [`Problem::Range`], a count as [`Problem::Count`].
+trait OutOfRange {
+    /// The problem of this value, out of `rule`.
+    fn out_of(self, rule: &'static str) -> Problem;
+}
+
+impl OutOfRange for f64 {
+    fn out_of(self, rule: &'static str) -> Problem {
+        Problem::Range { rule, got: self }
+    }
+}
+
+impl OutOfRange for usize {
+    fn out_of(self, rule: &'static str) -> Problem {
+        Problem::Count { rule, got: self }
+    }
+}
+
+impl OutOfRange for u32 {
+    fn out_of(self, rule: &'static str) -> Problem {
+        Problem::Count {
+            rule,
+            got: self as usize,
+        }
+    }
+}
 
 /// Check every range of a configuration: `Err((key, problem))` for the first value out of
 /// range.
 ///
 /// # Errors
-/// The dotted key and what is wrong with its value.
-pub fn validate(c: &ExperimentConfig) -> Result<(), (&'static str, String)> {
+/// The dotted key and what is wrong with its value ([`Problem::Range`],
+/// [`Problem::Count`] or [`Problem::NoLearner`]).
+pub fn validate(c: &ExperimentConfig) -> Result<(), (&'static str, Problem)> {
     fn check(
         ok: bool,
         key: &'static str,
-        rule: &str,
-        got: impl fmt::Display,
-    ) -> Result<(), (&'static str, String)> {
+        rule: &'static str,
+        got: impl OutOfRange,
+    ) -> Result<(), (&'static str, Problem)> {
         if ok {
             Ok(())
         } else {
-            Err((key, format!("must be {rule}, got {got}")))
+            Err((key, got.out_of(rule)))
         }
     }
     let positive = |x: f64| x.is_finite() && x > 0.0;
@@ -49,12 +77,9 @@ pub fn validate(c: &ExperimentConfig) -> Result<(), (&'static str, String)> {
         "at most 17 styles (the PCA needs two)",
         c.test_styles.len(),
     )?;
-    check(
-        !c.compare.learners.is_empty(),
-        "compare.learners",
-        "at least one learner (`hwirl learners` lists them)",
-        "none",
-    )?;
+    if c.compare.learners.is_empty() {
+        return Err(("compare.learners", Problem::NoLearner));
+    }
     let share = c.pca.variance_share;
     check(
         share > 0.0 && share <= 1.0,

@@ -44,7 +44,7 @@ impl Axis {
     /// # Errors
     /// A message when there is no `=`, no key or no value.
     pub fn parse(vary: &str) -> Result<Axis, String> {
-        let (key, values) = crate::config::split_set(vary)?;
+        let (key, values) = crate::config::split_set(vary).map_err(|e| e.to_string())?;
         let values = parse_values(values);
         if values.is_empty() || values.iter().any(|v| v.as_str() == Some("")) {
             return Err(format!("{key}: no value to sweep in {vary:?}"));
@@ -158,7 +158,10 @@ impl SweepConfig {
             let mut next = Vec::with_capacity(cells.len() * axis.values.len());
             for (labels, config) in &cells {
                 for (value, name) in axis.values.iter().zip(&axis.labels) {
-                    let origin = format!("--vary {}={name}", axis.key);
+                    let origin = crate::config::Origin::Option {
+                        option: "--vary",
+                        argument: format!("{}={name}", axis.key),
+                    };
                     let config = set_value(config, &axis.key, value.clone(), &origin)?;
                     let mut labels = labels.clone();
                     labels.push(name.clone());
