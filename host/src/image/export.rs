@@ -80,10 +80,11 @@ impl ProjectionData {
     ) -> Result<FeatureMatrix, ExportError> {
         let d = eigenvectors.len();
         if let Some(i) = eigenvectors.iter().position(|e| e.len() != PAIRS) {
-            return Err(ExportError::Projection(format!(
-                "eigenvector {i} has {} components, expected {PAIRS}",
-                eigenvectors[i].len()
-            )));
+            return Err(ProjectionError::Components {
+                eigenvector: i,
+                found: eigenvectors[i].len(),
+            }
+            .into());
         }
         let mut values = vec![0.0; PAIRS * d];
         for (i, e) in eigenvectors.iter().enumerate() {
@@ -108,11 +109,9 @@ impl ProjectionData {
 
     fn check(&self) -> Result<(), ExportError> {
         let d = self.d;
-        let bad = |m: String| Err(ExportError::Projection(m));
+        let bad = |e: ProjectionError| Err(ExportError::Projection(e));
         if d == 0 || d > MAX_FEATURES {
-            return bad(format!(
-                "d = {d} abstract features, expected 1..={MAX_FEATURES}"
-            ));
+            return bad(ProjectionError::Features(d));
         }
         for (name, v) in [
             ("ev", &self.ev),
@@ -121,49 +120,56 @@ impl ProjectionData {
             ("w", &self.w),
         ] {
             if v.len() != d {
-                return bad(format!("{name} has {} values, expected d = {d}", v.len()));
+                return bad(ProjectionError::Length {
+                    name,
+                    found: v.len(),
+                    d,
+                });
             }
             if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-                return bad(format!("{name}[{i}] = {} is not finite", v[i]));
+                return bad(ProjectionError::NotFinite {
+                    name,
+                    index: i,
+                    value: v[i],
+                });
             }
         }
         if let Some(i) = self.ev.iter().position(|&x| x < 0.0) {
-            return bad(format!("eigenvalue ev[{i}] = {} is negative", self.ev[i]));
+            return bad(ProjectionError::NegativeEigenvalue {
+                index: i,
+                value: self.ev[i],
+            });
         }
         if !(self.gamma > 0.0 && self.gamma < 1.0) {
-            return bad(format!("gamma = {} is not in (0, 1)", self.gamma));
+            return bad(ProjectionError::Gamma(self.gamma));
         }
         if self.gamma as f32 > MAX_DISCOUNT {
-            return bad(format!(
-                "gamma = {} is too close to 1 for an image (at most 1 - 2^-20)",
-                self.gamma
-            ));
+            return bad(ProjectionError::GammaNearOne(self.gamma));
         }
         match &self.e {
             FeatureMatrix::Dense(values) => {
                 if values.len() != PAIRS * d {
-                    return bad(format!(
-                        "dense E has {} values, expected {PAIRS} x {d}",
-                        values.len()
-                    ));
+                    return bad(ProjectionError::Dense {
+                        found: values.len(),
+                        d,
+                    });
                 }
             }
             FeatureMatrix::Sparse { pairs, values } => {
                 if values.len() != pairs.len() * d {
-                    return bad(format!(
-                        "sparse E has {} values for {} pairs, expected {} x {d}",
-                        values.len(),
-                        pairs.len(),
-                        pairs.len()
-                    ));
+                    return bad(ProjectionError::Sparse {
+                        found: values.len(),
+                        pairs: pairs.len(),
+                        d,
+                    });
                 }
                 if let Some(k) = (0..pairs.len())
                     .find(|&k| pairs[k] >= PAIRS || (k > 0 && pairs[k] <= pairs[k - 1]))
                 {
-                    return bad(format!(
-                        "sparse E: pair {} at position {k} is not increasing below {PAIRS}",
-                        pairs[k]
-                    ));
+                    return bad(ProjectionError::PairOrder {
+                        pair: pairs[k],
+                        position: k,
+                    });
                 }
             }
         }
@@ -243,15 +249,106 @@ pub struct Exported {
     pub quantization: QuantizationReport,
 }
 
+/// Why projection data cannot go into an image: the values that are wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ProjectionError {
+    /// An eigenvector without one component per pair.
+    #[error("eigenvector {eigenvector} has {found} components, expected {}", PAIRS)]
+    Components {
+        /// Which eigenvector.
+        eigenvector: usize,
+        /// Its number of components.
+        found: usize,
+    },
+    /// No abstract feature, or more than an image holds.
+    #[error("d = {0} abstract features, expected 1..={max}", max = MAX_FEATURES)]
+    Features(usize),
+    /// A vector (`ev`, `mu_e`, `centre`, `w`) without one value per abstract feature.
+    #[error("{name} has {found} values, expected d = {d}")]
+    Length {
+        /// The vector.
+        name: &'static str,
+        /// Its length.
+        found: usize,
+        /// The number of abstract features.
+        d: usize,
+    },
+    /// A value that is NaN or infinite.
+    #[error("{name}[{index}] = {value} is not finite")]
+    NotFinite {
+        /// The vector.
+        name: &'static str,
+        /// The index.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// A negative eigenvalue.
+    #[error("eigenvalue ev[{index}] = {value} is negative")]
+    NegativeEigenvalue {
+        /// The index.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// A discount outside `(0, 1)`.
+    #[error("gamma = {0} is not in (0, 1)")]
+    Gamma(f64),
+    /// A discount whose `f32` is above [`MAX_DISCOUNT`].
+    #[error("gamma = {0} is too close to 1 for an image (at most 1 - 2^-20)")]
+    GammaNearOne(f64),
+    /// A dense `E` without `PAIRS x d` values.
+    #[error("dense E has {found} values, expected {} x {d}", PAIRS)]
+    Dense {
+        /// Its number of values.
+        found: usize,
+        /// The number of abstract features.
+        d: usize,
+    },
+    /// A sparse `E` without `d` values per stored pair.
+    #[error("sparse E has {found} values for {pairs} pairs, expected {pairs} x {d}")]
+    Sparse {
+        /// Its number of values.
+        found: usize,
+        /// Its number of pairs.
+        pairs: usize,
+        /// The number of abstract features.
+        d: usize,
+    },
+    /// A sparse `E` whose pairs are not increasing, or not all below `PAIRS`.
+    #[error(
+        "sparse E: pair {pair} at position {position} is not increasing below {}",
+        PAIRS
+    )]
+    PairOrder {
+        /// The pair.
+        pair: usize,
+        /// Its position in the list.
+        position: usize,
+    },
+    /// A value that does not fit an `f32` (finite as an `f64`, infinite as an `f32`).
+    #[error("{name}[{index}] = {value} does not fit an f32")]
+    F32 {
+        /// The vector (`sqrt(ev)` for the importance weights).
+        name: &'static str,
+        /// The index.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+}
+
 /// Why an image could not be exported.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ExportError {
     /// The projection data is inconsistent.
     #[error("projection data: {0}")]
-    Projection(String),
-    /// The reward has the wrong length or a bad value.
-    #[error("reward: {0}")]
-    Reward(String),
+    Projection(#[from] ProjectionError),
+    /// The reward does not have one value per pair: its length.
+    #[error("reward: {0} values, expected one per pair ({pairs})", pairs = PAIRS)]
+    Reward(usize),
     /// Values could not be quantized.
     #[error("cannot quantize {what}: {source}")]
     Quantize {
@@ -292,7 +389,7 @@ fn figures(q: &SymmetricQuantizer, values: impl Iterator<Item = f64>) -> Quantiz
     }
 }
 
-fn to_f32s(name: &str, xs: &[f64]) -> Result<Vec<f32>, ExportError> {
+fn to_f32s(name: &'static str, xs: &[f64]) -> Result<Vec<f32>, ExportError> {
     xs.iter()
         .enumerate()
         .map(|(i, &x)| {
@@ -300,9 +397,12 @@ fn to_f32s(name: &str, xs: &[f64]) -> Result<Vec<f32>, ExportError> {
             if y.is_finite() {
                 Ok(y)
             } else {
-                Err(ExportError::Projection(format!(
-                    "{name}[{i}] = {x} does not fit an f32"
-                )))
+                Err(ProjectionError::F32 {
+                    name,
+                    index: i,
+                    value: x,
+                }
+                .into())
             }
         })
         .collect()
@@ -373,10 +473,7 @@ pub fn build_image(input: &ExportInput<'_>, key: &SigningKey) -> Result<Exported
     let reward = match input.reward {
         Some(r) => {
             if r.len() != PAIRS {
-                return Err(ExportError::Reward(format!(
-                    "{} values, expected one per pair ({PAIRS})",
-                    r.len()
-                )));
+                return Err(ExportError::Reward(r.len()));
             }
             let q = SymmetricQuantizer::int16_for(r.iter().copied()).map_err(|source| {
                 ExportError::Quantize {
@@ -764,6 +861,7 @@ mod tests {
             &key(),
         )
         .unwrap_err();
+        assert!(matches!(err, ExportError::Reward(10)), "{err:?}");
         assert_eq!(
             err.to_string(),
             "reward: 10 values, expected one per pair (25000)"
@@ -772,6 +870,94 @@ mod tests {
         assert_eq!(
             err.to_string(),
             "cannot build the image: style name must be 1..=16 printable ASCII characters"
+        );
+    }
+
+    /// The projection errors hold the values that are wrong, and print as before.
+    #[test]
+    fn projection_errors_are_typed() {
+        let policy = TabularPolicy::from_policy(&Style::RN);
+        let good = synthetic(1, true);
+        let attempt = |p: &ProjectionData| match build_image(
+            &ExportInput {
+                projection: Some(p),
+                ..ExportInput::policy_only(&policy, "RN", 1)
+            },
+            &key(),
+        ) {
+            Err(ExportError::Projection(e)) => e,
+            other => panic!("{other:?}"),
+        };
+        let e = attempt(&ProjectionData {
+            w: vec![0.0; 3],
+            ..good.clone()
+        });
+        assert_eq!(
+            e,
+            ProjectionError::Length {
+                name: "w",
+                found: 3,
+                d: 11
+            }
+        );
+        assert_eq!(e.to_string(), "w has 3 values, expected d = 11");
+        let e = attempt(&ProjectionData {
+            gamma: 1.0 - 1e-9,
+            ..good.clone()
+        });
+        assert!(matches!(e, ProjectionError::GammaNearOne(_)), "{e:?}");
+        let e = attempt(&ProjectionData {
+            e: FeatureMatrix::Sparse {
+                pairs: vec![4, 4],
+                values: vec![0.0; 22],
+            },
+            ..good.clone()
+        });
+        assert_eq!(
+            e,
+            ProjectionError::PairOrder {
+                pair: 4,
+                position: 1
+            }
+        );
+        assert_eq!(
+            ExportError::from(e).to_string(),
+            "projection data: sparse E: pair 4 at position 1 is not increasing below 25000"
+        );
+        let e = attempt(&ProjectionData {
+            w: {
+                let mut w = good.w.clone();
+                w[1] = 1e300;
+                w
+            },
+            ..good.clone()
+        });
+        assert_eq!(
+            e,
+            ProjectionError::F32 {
+                name: "w",
+                index: 1,
+                value: 1e300
+            }
+        );
+        assert_eq!(
+            e.to_string(),
+            format!("w[1] = {} does not fit an f32", 1e300)
+        );
+        let e = ProjectionData::dense_from_eigenvectors(&[vec![0.0; 3]]).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                ExportError::Projection(ProjectionError::Components {
+                    eigenvector: 0,
+                    found: 3
+                })
+            ),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "projection data: eigenvector 0 has 3 components, expected 25000"
         );
     }
 

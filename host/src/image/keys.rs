@@ -28,8 +28,10 @@ use std::path::{Path, PathBuf};
 
 use hwirl_core::image::ed25519_dalek::ed25519::KeypairBytes;
 use hwirl_core::image::ed25519_dalek::pkcs8::spki::der::pem::LineEnding;
-use hwirl_core::image::ed25519_dalek::pkcs8::{EncodePrivateKey, EncodePublicKey};
-use hwirl_core::image::{PublicKey, SigningKey, parse_public_key_pem, parse_secret_key_pem};
+use hwirl_core::image::ed25519_dalek::pkcs8::{self, EncodePrivateKey, EncodePublicKey};
+use hwirl_core::image::{
+    KeyError as PemKeyError, PublicKey, SigningKey, parse_public_key_pem, parse_secret_key_pem,
+};
 
 use crate::io::files::{InputError, read_to_string, write_bytes_atomically};
 
@@ -40,16 +42,19 @@ pub const PUBLIC_KEY_FILE: &str = "hwirl.pub";
 
 /// Why a key pair could not be written.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum KeyError {
     /// A secret key is already there; it is never overwritten.
     #[error("{0}: a secret key already exists; refusing to overwrite it (move it away first)")]
     Exists(PathBuf),
     /// The operating system's random number generator failed.
     #[error("cannot get random bytes from the operating system: {0}")]
-    Random(String),
-    /// Encoding a key as PEM failed.
+    Random(#[source] getrandom::Error),
+    /// Encoding a key as PEM failed. The `pkcs8` error is held as it is but is not a
+    /// [`source`](std::error::Error::source): `pkcs8` implements `std::error::Error` only
+    /// with its `std` feature, which hwirl does not ask for.
     #[error("cannot encode the key as PEM: {0}")]
-    Encode(String),
+    Encode(pkcs8::Error),
     /// Writing a key file failed.
     #[error("{path}: cannot write: {source}")]
     Io {
@@ -74,7 +79,7 @@ pub struct KeyPair {
 /// A new signing key from the operating system's random number generator.
 pub fn generate_signing_key() -> Result<SigningKey, KeyError> {
     let mut seed = [0u8; 32];
-    getrandom::fill(&mut seed).map_err(|e| KeyError::Random(e.to_string()))?;
+    getrandom::fill(&mut seed).map_err(KeyError::Random)?;
     Ok(SigningKey::from_bytes(&seed))
 }
 
@@ -112,7 +117,7 @@ pub fn write_key_pair(dir: &Path, key: &SigningKey) -> Result<KeyPair, KeyError>
         public_key: None,
     }
     .to_pkcs8_pem(LineEnding::LF)
-    .map_err(|e| KeyError::Encode(e.to_string()))?;
+    .map_err(KeyError::Encode)?;
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     // tempfile creates its files with mode 0600 on Unix.
     let mut tmp = tempfile::Builder::new()
@@ -179,12 +184,15 @@ pub fn read_signing_key(path: &Path) -> Result<SigningKey, InputError> {
 /// Read a public key file (SubjectPublicKeyInfo PEM).
 pub fn read_public_key(path: &Path) -> Result<PublicKey, InputError> {
     let text = read_to_string(path)?;
-    parse_public_key(&text).map_err(|p| InputError::whole(path, p))
+    parse_public_key(&text).map_err(|e| InputError::whole(path, e.to_string()))
 }
 
 /// Parse a public key from SubjectPublicKeyInfo PEM text.
-pub fn parse_public_key(text: &str) -> Result<PublicKey, String> {
-    parse_public_key_pem(text.as_bytes()).map_err(|e| e.to_string())
+///
+/// # Errors
+/// The core's [`PemKeyError`]: not PEM, not an Ed25519 public key, a weak key, ...
+pub fn parse_public_key(text: &str) -> Result<PublicKey, PemKeyError> {
+    parse_public_key_pem(text.as_bytes())
 }
 
 /// The public key as 64 lower-case hex digits (for display).
@@ -197,14 +205,36 @@ pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// Why a text is not 64 hex digits ([`parse_hex32`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum HexError {
+    /// Not 64 bytes long: the number of characters found.
+    #[error("found {0} characters")]
+    Length(usize),
+    /// A character that is not a hex digit, at its 1-based byte position.
+    #[error("`{digit}` at position {position} is not a hex digit")]
+    Digit {
+        /// The character.
+        digit: char,
+        /// Its 1-based byte position.
+        position: usize,
+    },
+}
+
 /// Parse exactly 32 bytes from 64 hex digits (`0-9`, `a-f`, `A-F` only: no sign, no
 /// spaces, no `0x`).
-pub fn parse_hex32(text: &str) -> Result<[u8; 32], String> {
+///
+/// # Errors
+/// [`HexError`]: the wrong length, or the first character that is not a hex digit.
+pub fn parse_hex32(text: &str) -> Result<[u8; 32], HexError> {
     if text.len() != 64 {
-        return Err(format!("found {} characters", text.chars().count()));
+        return Err(HexError::Length(text.chars().count()));
     }
     if let Some((i, c)) = text.char_indices().find(|(_, c)| !c.is_ascii_hexdigit()) {
-        return Err(format!("`{c}` at position {} is not a hex digit", i + 1));
+        return Err(HexError::Digit {
+            digit: c,
+            position: i + 1,
+        });
     }
     let mut out = [0u8; 32];
     for (o, pair) in out.iter_mut().zip(text.as_bytes().chunks_exact(2)) {
@@ -342,11 +372,49 @@ mod tests {
             assert!(parse_hex32(&bad).is_err(), "{bad:?} accepted");
         }
         let e = parse_hex32(&format!("+f{}", "f".repeat(62))).unwrap_err();
-        assert_eq!(e, "`+` at position 1 is not a hex digit");
+        assert_eq!(
+            e,
+            HexError::Digit {
+                digit: '+',
+                position: 1
+            }
+        );
+        assert_eq!(e.to_string(), "`+` at position 1 is not a hex digit");
+        let e = parse_hex32("ab").unwrap_err();
+        assert_eq!(e, HexError::Length(2));
+        assert_eq!(e.to_string(), "found 2 characters");
+        // The count is of characters: 31 two-byte characters (62 bytes) are 31.
+        assert_eq!(parse_hex32(&"é".repeat(31)), Err(HexError::Length(31)));
+    }
+
+    #[test]
+    fn public_key_text_errors_are_the_cores() {
+        assert_eq!(parse_public_key("not pem"), Err(PemKeyError::NotPem));
+        let secret = std::str::from_utf8(include_bytes!("../../../core/testdata/example.pem"))
+            .unwrap()
+            .to_owned();
+        let e = parse_public_key(&secret).unwrap_err();
+        assert_eq!(e, PemKeyError::SecretKey);
+        assert!(e.to_string().contains("this is a secret key"), "{e}");
+    }
+
+    #[test]
+    fn key_generation_errors_hold_their_source() {
+        let e = KeyError::Random(getrandom::Error::UNSUPPORTED);
+        assert!(std::error::Error::source(&e).is_some());
         assert!(
-            parse_hex32("ab")
-                .unwrap_err()
-                .contains("found 2 characters")
+            e.to_string()
+                .starts_with("cannot get random bytes from the operating system: "),
+            "{e}"
+        );
+        let e = KeyError::Encode(pkcs8::Error::KeyMalformed);
+        assert!(matches!(e, KeyError::Encode(pkcs8::Error::KeyMalformed)));
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "cannot encode the key as PEM: {}",
+                pkcs8::Error::KeyMalformed
+            )
         );
     }
 }

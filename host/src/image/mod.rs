@@ -28,15 +28,15 @@ pub(crate) mod inspect;
 pub(crate) mod keys;
 
 pub use export::{
-    ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, QuantizationFigures,
-    QuantizationReport, build_image, export_image, fingerprint,
+    ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, ProjectionError,
+    QuantizationFigures, QuantizationReport, build_image, export_image, fingerprint,
 };
 pub use inspect::{
     HeaderReport, Inspection, PayloadReport, ProjectionSummary, RewardSummary, SectionReport,
     Summary, inspect,
 };
 pub use keys::{
-    KeyError, KeyPair, PUBLIC_KEY_FILE, SECRET_KEY_FILE, generate_signing_key, hex, keygen,
-    parse_hex32, parse_public_key, public_key_hex, public_key_pem, read_public_key,
+    HexError, KeyError, KeyPair, PUBLIC_KEY_FILE, SECRET_KEY_FILE, generate_signing_key, hex,
+    keygen, parse_hex32, parse_public_key, public_key_hex, public_key_pem, read_public_key,
     read_signing_key, write_key_pair,
 };
