@@ -158,18 +158,13 @@ pub fn irl_folder(
     check_gamma(config.gamma)?;
     let folder_features = config.features == FolderFeatures::Folder;
     if folder_features && config.importance {
-        return Err(GenericError::Config(
-            "--importance needs --features pca (the folder's own features have no eigenvalues)"
-                .into(),
-        ));
+        return Err(GenericError::ImportanceNeedsPca);
     }
     if folder_features && !inputs.basis.is_empty() {
-        return Err(GenericError::Config("--basis needs --features pca".into()));
+        return Err(GenericError::BasisNeedsPca);
     }
     if inputs.demos.is_empty() {
-        return Err(GenericError::Config(
-            "give at least one --demos file".into(),
-        ));
+        return Err(GenericError::NoDemos);
     }
     let dir = &inputs.mdp;
     let mut input_paths = inputs_of(&MdpSource::Folder(dir.to_path_buf()));

@@ -32,6 +32,7 @@ use hwirl_core::style::Style;
 
 /// Why a generic command failed.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum GenericError {
     /// A bad input file.
     #[error(transparent)]
@@ -52,9 +53,37 @@ pub enum GenericError {
     /// The MDP folder has no features.csv, which IRL on the folder's features needs.
     #[error("{}: no features.csv (IRL needs the features the reward is linear in; or learn on --features pca)", .0.display())]
     NoFeatures(PathBuf),
-    /// A setting is out of range.
-    #[error("{0}")]
-    Config(String),
+    /// A solver tolerance (`--tolerance` or `--absolute-tolerance`) that is NaN,
+    /// infinite, zero or negative.
+    #[error("{flag} must be a positive finite number, got {value}")]
+    Tolerance {
+        /// The flag that set it.
+        flag: &'static str,
+        /// The tolerance.
+        value: f64,
+    },
+    /// A discount (`--gamma`) outside `[0, 1)`.
+    #[error("--gamma must be in [0, 1), got {0}")]
+    Gamma(f64),
+    /// `--importance` on the folder's own features, which have no eigenvalues.
+    #[error("--importance needs --features pca (the folder's own features have no eigenvalues)")]
+    ImportanceNeedsPca,
+    /// `--basis` on the folder's own features.
+    #[error("--basis needs --features pca")]
+    BasisNeedsPca,
+    /// No demonstration file.
+    #[error("give at least one --demos file")]
+    NoDemos,
+    /// A style given twice to `--demo-style`: the style and its two 1-based positions.
+    #[error("--demo-style names {style} twice (at {first} and {second})")]
+    StyleTwice {
+        /// The style.
+        style: Style,
+        /// Where it is first given.
+        first: usize,
+        /// Where it is given again.
+        second: usize,
+    },
     /// The solver refused its settings.
     #[error(transparent)]
     Solve(#[from] SolveError),
@@ -197,7 +226,7 @@ impl SolveTolerance {
     /// reward converges in one sweep).
     ///
     /// # Errors
-    /// [`GenericError::Config`] (naming the flag) when the number is NaN, infinite, zero
+    /// [`GenericError::Tolerance`] (naming the flag) when the number is NaN, infinite, zero
     /// or negative.
     pub fn absolute(self, max_abs: f64, gamma: f64) -> Result<f64, GenericError> {
         let (flag, t) = match self {
@@ -205,9 +234,7 @@ impl SolveTolerance {
             SolveTolerance::Absolute(t) => ("--absolute-tolerance", t),
         };
         if !(t.is_finite() && t > 0.0) {
-            return Err(GenericError::Config(format!(
-                "{flag} must be a positive finite number, got {t}"
-            )));
+            return Err(GenericError::Tolerance { flag, value: t });
         }
         Ok(match self {
             SolveTolerance::Relative(t) => (t * max_abs / (1.0 - gamma)).max(f64::MIN_POSITIVE),
@@ -220,9 +247,7 @@ fn check_gamma(gamma: f64) -> Result<(), GenericError> {
     if (0.0..1.0).contains(&gamma) {
         Ok(())
     } else {
-        Err(GenericError::Config(format!(
-            "--gamma must be in [0, 1), got {gamma}"
-        )))
+        Err(GenericError::Gamma(gamma))
     }
 }
 
@@ -320,7 +345,7 @@ pub use irl::*;
 /// experiment's.
 ///
 /// # Errors
-/// [`GenericError::Config`] for a style given twice; [`GenericError::Write`] for a file
+/// [`GenericError::StyleTwice`] for a style given twice; [`GenericError::Write`] for a file
 /// that cannot be written.
 pub fn export_highway(
     config: &ExperimentConfig,
@@ -332,11 +357,11 @@ pub fn export_highway(
         .enumerate()
         .find(|(i, s)| styles[..*i].contains(s))
     {
-        return Err(GenericError::Config(format!(
-            "--demo-style names {s} twice (at {} and {})",
-            styles.iter().position(|x| x == s).unwrap_or(0) + 1,
-            i + 1
-        )));
+        return Err(GenericError::StyleTwice {
+            style: *s,
+            first: styles.iter().position(|x| x == s).unwrap_or(0) + 1,
+            second: i + 1,
+        });
     }
     write_highway(out, &config.traffic, &config.start).map_err(write_err(out))?;
     if styles.is_empty() {
@@ -363,6 +388,101 @@ mod tests {
     use hwirl_core::highway::{ACTIONS, PAIRS, TrafficModel};
     use hwirl_core::simulator::Rng;
     use hwirl_core::start::StartModel;
+
+    /// The settings a generic command refuses are typed variants holding the values, with
+    /// the messages the command line prints.
+    #[test]
+    fn refused_settings_are_typed() {
+        let e = SolveTolerance::Absolute(-1.0)
+            .absolute(1.0, 0.9)
+            .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                GenericError::Tolerance {
+                    flag: "--absolute-tolerance",
+                    value: -1.0
+                }
+            ),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "--absolute-tolerance must be a positive finite number, got -1"
+        );
+        let e = SolveTolerance::Relative(f64::NAN)
+            .absolute(1.0, 0.9)
+            .unwrap_err();
+        assert!(
+            matches!(e, GenericError::Tolerance { flag: "--tolerance", value } if value.is_nan())
+        );
+        let e = check_gamma(1.0).unwrap_err();
+        assert!(matches!(e, GenericError::Gamma(1.0)), "{e:?}");
+        assert_eq!(e.to_string(), "--gamma must be in [0, 1), got 1");
+        let dir = tempfile::tempdir().unwrap();
+        let styles = [Style::LN, Style::LM3, Style::LN];
+        let e = export_highway(&ExperimentConfig::default(), &styles, dir.path()).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                GenericError::StyleTwice {
+                    style: Style::LN,
+                    first: 1,
+                    second: 3
+                }
+            ),
+            "{e:?}"
+        );
+        assert_eq!(e.to_string(), "--demo-style names LN twice (at 1 and 3)");
+        let inputs = IrlInputs {
+            mdp: dir.path().to_path_buf(),
+            demos: Vec::new(),
+            basis: Vec::new(),
+        };
+        let with_basis = IrlInputs {
+            basis: vec![dir.path().join("basis.csv")],
+            ..inputs.clone()
+        };
+        let folder = IrlFolderConfig::default();
+        type Is = fn(&GenericError) -> bool;
+        let cases: [(&IrlInputs, IrlFolderConfig, Is, &str); 4] = [
+            (
+                &inputs,
+                folder,
+                |e| matches!(e, GenericError::NoDemos),
+                "give at least one --demos file",
+            ),
+            (
+                &inputs,
+                IrlFolderConfig {
+                    importance: true,
+                    ..folder
+                },
+                |e| matches!(e, GenericError::ImportanceNeedsPca),
+                "--importance needs --features pca (the folder's own features have no eigenvalues)",
+            ),
+            (
+                &with_basis,
+                folder,
+                |e| matches!(e, GenericError::BasisNeedsPca),
+                "--basis needs --features pca",
+            ),
+            (
+                &inputs,
+                IrlFolderConfig {
+                    gamma: -0.5,
+                    ..folder
+                },
+                |e| matches!(e, GenericError::Gamma(-0.5)),
+                "--gamma must be in [0, 1), got -0.5",
+            ),
+        ];
+        for (inputs, config, is, message) in cases {
+            let e = irl_folder(inputs, &config, &dir.path().join("out")).unwrap_err();
+            assert!(is(&e), "{e:?}");
+            assert_eq!(e.to_string(), message);
+        }
+    }
 
     /// The PCA features built on the exported highway folder from its episodes are the
     /// experiment's, exactly: the same demonstrations, the same zetas, the same PCA.
