@@ -72,10 +72,20 @@ impl ScaleConfig {
 
 /// Why the benchmark could not run.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ScaleError {
-    /// A setting is out of range.
-    #[error("invalid setting: {0}")]
-    Config(String),
+    /// No grid side, or a side of 0.
+    #[error("invalid setting: at least one grid side, each at least 1")]
+    Sides,
+    /// A discount outside `[0, 1)`.
+    #[error("invalid setting: gamma must be in [0, 1), got {0}")]
+    Gamma(f64),
+    /// A slip probability outside `[0, 1]`.
+    #[error("invalid setting: slip must be in [0, 1], got {0}")]
+    Slip(f64),
+    /// A tolerance that is not positive and finite.
+    #[error("invalid setting: tolerance must be positive, got {0}")]
+    Tolerance(f64),
     /// A gridworld could not be generated.
     #[error(transparent)]
     Generate(#[from] GenerateError),
@@ -149,33 +159,24 @@ fn reset_peak() {
 /// finishes.
 ///
 /// # Errors
-/// [`ScaleError::Config`] for no sides, a side of 0, a gamma outside `[0, 1)`, a slip
-/// outside `[0, 1]` or a tolerance that is not positive.
+/// [`ScaleError::Sides`] for no sides or a side of 0, [`ScaleError::Gamma`] for a gamma
+/// outside `[0, 1)`, [`ScaleError::Slip`] for a slip outside `[0, 1]`,
+/// [`ScaleError::Tolerance`] for a tolerance that is not positive.
 pub fn bench_scale(
     config: &ScaleConfig,
     progress: &(dyn Fn(&ScaleRow) + Sync),
 ) -> Result<ScaleReport, ScaleError> {
     if config.sides.is_empty() || config.sides.contains(&0) {
-        return Err(ScaleError::Config(
-            "at least one grid side, each at least 1".into(),
-        ));
+        return Err(ScaleError::Sides);
     }
-    if let Some(g) = config.gammas.iter().find(|g| !(0.0..1.0).contains(*g)) {
-        return Err(ScaleError::Config(format!(
-            "gamma must be in [0, 1), got {g}"
-        )));
+    if let Some(&g) = config.gammas.iter().find(|g| !(0.0..1.0).contains(*g)) {
+        return Err(ScaleError::Gamma(g));
     }
     if !(0.0..=1.0).contains(&config.slip) {
-        return Err(ScaleError::Config(format!(
-            "slip must be in [0, 1], got {}",
-            config.slip
-        )));
+        return Err(ScaleError::Slip(config.slip));
     }
     if !(config.tolerance > 0.0 && config.tolerance.is_finite()) {
-        return Err(ScaleError::Config(format!(
-            "tolerance must be positive, got {}",
-            config.tolerance
-        )));
+        return Err(ScaleError::Tolerance(config.tolerance));
     }
     let mut rows = Vec::new();
     for &side in &config.sides {
@@ -320,19 +321,57 @@ mod tests {
 
     #[test]
     fn bad_settings_are_refused() {
-        let bad = |c: ScaleConfig| bench_scale(&c, &|_| {}).is_err();
-        assert!(bad(ScaleConfig {
-            sides: vec![],
-            ..ScaleConfig::default()
-        }));
-        assert!(bad(ScaleConfig {
-            gammas: vec![1.0],
-            ..ScaleConfig::default()
-        }));
-        assert!(bad(ScaleConfig {
+        let d = ScaleConfig::default;
+        let cases = [
+            (
+                ScaleConfig {
+                    sides: vec![],
+                    ..d()
+                },
+                ScaleError::Sides,
+                "at least one grid side, each at least 1",
+            ),
+            (
+                ScaleConfig {
+                    sides: vec![8, 0],
+                    ..d()
+                },
+                ScaleError::Sides,
+                "at least one grid side, each at least 1",
+            ),
+            (
+                ScaleConfig {
+                    gammas: vec![0.9, 1.0],
+                    ..d()
+                },
+                ScaleError::Gamma(1.0),
+                "gamma must be in [0, 1), got 1",
+            ),
+            (
+                ScaleConfig { slip: 1.5, ..d() },
+                ScaleError::Slip(1.5),
+                "slip must be in [0, 1], got 1.5",
+            ),
+            (
+                ScaleConfig {
+                    tolerance: 0.0,
+                    ..d()
+                },
+                ScaleError::Tolerance(0.0),
+                "tolerance must be positive, got 0",
+            ),
+        ];
+        for (config, want, message) in cases {
+            let e = bench_scale(&config, &|_| {}).unwrap_err();
+            assert_eq!(e, want);
+            assert_eq!(e.to_string(), format!("invalid setting: {message}"));
+        }
+        let nan = ScaleConfig {
             tolerance: f64::NAN,
-            ..ScaleConfig::default()
-        }));
+            ..d()
+        };
+        let e = bench_scale(&nan, &|_| {}).unwrap_err();
+        assert!(matches!(e, ScaleError::Tolerance(t) if t.is_nan()), "{e:?}");
         assert_eq!(
             ScaleConfig::default().with_max_states(4096).sides,
             vec![32, 64]

@@ -119,12 +119,45 @@ pub struct BenchProblem {
     pub size: usize,
 }
 
-/// Why a problem could not be generated.
+/// Why a problem could not be generated: parameters out of range.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum GenerateError {
-    /// Parameters out of range.
-    #[error("invalid generator parameters: {0}")]
-    Params(String),
+    /// A gridworld whose size is not a positive multiple of its macrocell, or whose noise
+    /// is outside `[0, 1]`.
+    #[error(
+        "invalid generator parameters: size {size} must be a positive multiple of macrocell {macrocell}, noise in [0, 1]"
+    )]
+    GridworldSize {
+        /// The grid side.
+        size: usize,
+        /// The macrocell side.
+        macrocell: usize,
+    },
+    /// A gridworld's discount outside `[0, 1)` or sparsity outside `[0, 1]`.
+    #[error("invalid generator parameters: gamma in [0, 1), sparsity in [0, 1]")]
+    GridworldRange,
+    /// An objectworld whose objects do not fit its grid, with fewer than 2 colours or a
+    /// distance of 0.
+    #[error(
+        "invalid generator parameters: objects must fit the grid, at least 2 colours and distance 1"
+    )]
+    ObjectworldSize,
+    /// An objectworld's noise outside `[0, 1]` or discount outside `[0, 1)`.
+    #[error("invalid generator parameters: noise in [0, 1], gamma in [0, 1)")]
+    ObjectworldRange,
+    /// A slippery gridworld's side of 0 or above `max_side`, or slip outside `[0, 1]`.
+    #[error(
+        "invalid generator parameters: side {side} must be positive and at most {max_side}, slip {slip} in [0, 1]"
+    )]
+    Slippery {
+        /// The side.
+        side: usize,
+        /// The largest side whose transitions `u32` offsets address.
+        max_side: usize,
+        /// The slip probability.
+        slip: f64,
+    },
 }
 
 const MOVES: [(i64, i64); 5] = [(0, -1), (1, 0), (0, 1), (-1, 0), (0, 0)];
@@ -184,14 +217,13 @@ fn pair_features(state_phi: &[Vec<f64>], actions: usize) -> FeatureMap {
 pub fn gridworld(params: &GridworldParams, seed: u64) -> Result<BenchProblem, GenerateError> {
     let (n, m) = (params.size, params.macrocell);
     if n == 0 || m == 0 || n % m != 0 || !(0.0..=1.0).contains(&params.noise) {
-        return Err(GenerateError::Params(format!(
-            "size {n} must be a positive multiple of macrocell {m}, noise in [0, 1]"
-        )));
+        return Err(GenerateError::GridworldSize {
+            size: n,
+            macrocell: m,
+        });
     }
     if !(0.0..1.0).contains(&params.gamma) || !(0.0..=1.0).contains(&params.sparsity) {
-        return Err(GenerateError::Params(
-            "gamma in [0, 1), sparsity in [0, 1]".into(),
-        ));
+        return Err(GenerateError::GridworldRange);
     }
     let cells = n / m;
     let k = cells * cells;
@@ -221,14 +253,10 @@ pub fn gridworld(params: &GridworldParams, seed: u64) -> Result<BenchProblem, Ge
 pub fn objectworld(params: &ObjectworldParams, seed: u64) -> Result<BenchProblem, GenerateError> {
     let n = params.size;
     if n == 0 || params.objects > n * n || params.colours < 2 || params.max_distance == 0 {
-        return Err(GenerateError::Params(
-            "objects must fit the grid, at least 2 colours and distance 1".into(),
-        ));
+        return Err(GenerateError::ObjectworldSize);
     }
     if !(0.0..=1.0).contains(&params.noise) || !(0.0..1.0).contains(&params.gamma) {
-        return Err(GenerateError::Params(
-            "noise in [0, 1], gamma in [0, 1)".into(),
-        ));
+        return Err(GenerateError::ObjectworldRange);
     }
     let mut rng = Rng::new(seed);
     // Distinct cells by a partial Fisher-Yates shuffle.
@@ -435,7 +463,35 @@ mod tests {
         assert_eq!(x.features.k(), 2 * 2 * 8);
         assert_eq!(x.reward, objectworld(&o, 9).unwrap().reward);
         assert!(x.reward.iter().all(|r| [-1.0, 0.0, 1.0].contains(r)));
-        assert!(gridworld(&GridworldParams { macrocell: 3, ..p }, 1).is_err());
+        let e = gridworld(&GridworldParams { macrocell: 3, ..p }, 1).unwrap_err();
+        assert!(
+            matches!(e, GenerateError::GridworldSize { macrocell: 3, .. }),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string()
+                .ends_with("must be a positive multiple of macrocell 3, noise in [0, 1]"),
+            "{e}"
+        );
+        let e = gridworld(&GridworldParams { gamma: 1.0, ..p }, 1).unwrap_err();
+        assert_eq!(e, GenerateError::GridworldRange);
+        assert_eq!(
+            e.to_string(),
+            "invalid generator parameters: gamma in [0, 1), sparsity in [0, 1]"
+        );
+        let e = objectworld(&ObjectworldParams { colours: 1, ..o }, 9).unwrap_err();
+        assert_eq!(e, GenerateError::ObjectworldSize);
+        assert_eq!(
+            e.to_string(),
+            "invalid generator parameters: objects must fit the grid, at least 2 colours and \
+             distance 1"
+        );
+        let e = objectworld(&ObjectworldParams { noise: 2.0, ..o }, 9).unwrap_err();
+        assert_eq!(e, GenerateError::ObjectworldRange);
+        assert_eq!(
+            e.to_string(),
+            "invalid generator parameters: noise in [0, 1], gamma in [0, 1)"
+        );
         // The optimal policy is at least as good as the uniform one, by the exact values.
         let (policy, best) = x.optimal().unwrap();
         let uniform = vec![0.2; x.mdp.num_pairs()];

@@ -89,10 +89,11 @@ pub fn slippery_gridworld_with(
 ) -> Result<SlipperyGridworld, GenerateError> {
     let states = side.saturating_mul(side);
     if side == 0 || !(0.0..=1.0).contains(&slip) || states > u32::MAX as usize / ACTIONS / 4 {
-        return Err(GenerateError::Params(format!(
-            "side {side} must be positive and at most {}, slip {slip} in [0, 1]",
-            ((u32::MAX as usize / ACTIONS / 4) as f64).sqrt() as usize
-        )));
+        return Err(GenerateError::Slippery {
+            side,
+            max_side: ((u32::MAX as usize / ACTIONS / 4) as f64).sqrt() as usize,
+            slip,
+        });
     }
     let step = |s: usize, m: usize| -> usize {
         let (x, y) = (s % side, s / side);
@@ -196,7 +197,17 @@ mod tests {
         assert_eq!(north[0].0, 0);
         assert!((north[0].1 - 0.9).abs() < 1e-15);
         assert!(slippery_gridworld(0, 0.2, 1).is_err());
-        assert!(slippery_gridworld(4, 1.5, 1).is_err());
+        let e = slippery_gridworld(4, 1.5, 1).unwrap_err();
+        assert!(
+            matches!(e, GenerateError::Slippery { side: 4, slip: 1.5, max_side } if max_side > 4),
+            "{e:?}"
+        );
+        assert!(
+            e.to_string()
+                .starts_with("invalid generator parameters: side 4 must be positive and at most "),
+            "{e}"
+        );
+        assert!(e.to_string().ends_with(", slip 1.5 in [0, 1]"), "{e}");
     }
 
     #[test]
