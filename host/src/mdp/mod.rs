@@ -763,7 +763,23 @@ mod tests {
             vec![1.0, 1.0],
             vec![0.5, 0.0],
         );
-        assert!(matches!(bad, Err(SparseMdpError::Start(_))));
+        assert!(matches!(bad, Err(SparseMdpError::StartSum { sum: 0.5 })));
+        assert_eq!(
+            bad.unwrap_err().to_string(),
+            "start distribution: sums to 0.5, not 1"
+        );
+        let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![1.0, 1.0], vec![1.0]);
+        assert_eq!(
+            bad,
+            Err(SparseMdpError::StartLength {
+                entries: 1,
+                states: 2
+            })
+        );
+        assert_eq!(
+            bad.unwrap_err().to_string(),
+            "start distribution: 1 entries for 2 states"
+        );
     }
 
     /// Regression: actions are stored as `u8`, but `SparseMdp::new` took any number of

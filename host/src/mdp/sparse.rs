@@ -99,9 +99,20 @@ pub enum SparseMdpError {
         /// Their sum.
         sum: f64,
     },
-    /// The start distribution has the wrong length or does not sum to 1.
-    #[error("start distribution: {0}")]
-    Start(String),
+    /// The start distribution does not have one entry per state.
+    #[error("start distribution: {entries} entries for {states} states")]
+    StartLength {
+        /// Its number of entries.
+        entries: usize,
+        /// Number of states.
+        states: usize,
+    },
+    /// The start distribution has a negative or NaN entry, or does not sum to 1.
+    #[error("start distribution: sums to {sum}, not 1")]
+    StartSum {
+        /// Its sum.
+        sum: f64,
+    },
     /// More transitions than `u32` offsets can address.
     #[error(
         "{entries} transitions is more than {} (the row offsets are u32)",
@@ -181,14 +192,14 @@ impl SparseMdp {
             }
         }
         if start.len() != states {
-            return Err(SparseMdpError::Start(format!(
-                "{} entries for {states} states",
-                start.len()
-            )));
+            return Err(SparseMdpError::StartLength {
+                entries: start.len(),
+                states,
+            });
         }
         let total: f64 = start.iter().sum();
         if start.iter().any(|&p| p.is_nan() || p < 0.0) || (total - 1.0).abs() > SUM_TOLERANCE {
-            return Err(SparseMdpError::Start(format!("sums to {total}, not 1")));
+            return Err(SparseMdpError::StartSum { sum: total });
         }
         // Every offset is at most `entries`, checked above to fit.
         let row_start: Vec<u32> = row_start.iter().map(|&x| x as u32).collect();
