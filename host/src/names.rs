@@ -37,7 +37,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 ///     fn name(self) -> &'static str {
 ///         "mine"
 ///     }
-///     fn from_name(_: &str) -> Result<Mine, String> {
+///     fn from_name(_: &str) -> Result<Mine, hwirl::names::UnknownName> {
 ///         Ok(Mine)
 ///     }
 /// }
@@ -47,12 +47,29 @@ pub trait Named: sealed::Sealed + Copy + PartialEq + 'static {
     fn all() -> impl Iterator<Item = Self>;
     /// Its name in configurations.
     fn name(self) -> &'static str;
-    /// The member named `name`, or a one-line message naming it and where the names are
-    /// listed.
+    /// The member named `name`.
     ///
     /// # Errors
-    /// The message.
-    fn from_name(name: &str) -> Result<Self, String>;
+    /// [`UnknownName`] naming it (its message, one line, says where the names are listed).
+    fn from_name(name: &str) -> Result<Self, UnknownName>;
+}
+
+/// A name that is no member of its [`Named`] list: the name as given.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum UnknownName {
+    /// Not a style of Table 1.
+    #[error("unknown style {0:?} (`hwirl styles` lists them)")]
+    Style(String),
+    /// Not a learner of the registry: the name and the registry's names, which the
+    /// message lists.
+    #[error("unknown learner `{name}` (learners: {})", .learners.join(", "))]
+    Learner {
+        /// The name as given.
+        name: String,
+        /// Every learner's name, in registry order.
+        learners: Vec<&'static str>,
+    },
 }
 
 /// The seal of [`Named`]: only hwirl's fully listed types implement it.
@@ -172,9 +189,8 @@ impl Named for Style {
         Style::name(self)
     }
 
-    fn from_name(name: &str) -> Result<Style, String> {
-        Style::from_name(name)
-            .ok_or_else(|| format!("unknown style {name:?} (`hwirl styles` lists them)"))
+    fn from_name(name: &str) -> Result<Style, UnknownName> {
+        Style::from_name(name).ok_or_else(|| UnknownName::Style(name.to_owned()))
     }
 }
 
@@ -198,5 +214,36 @@ impl Default for NameSet<Style> {
     /// The paper's test styles.
     fn default() -> Self {
         StyleSet::paper()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::LearnerRef;
+
+    #[test]
+    fn unknown_names_are_typed_and_say_where_the_names_are() {
+        assert_eq!(<Style as Named>::from_name("LM3"), Ok(Style::LM3));
+        let e = <Style as Named>::from_name("XX").unwrap_err();
+        assert_eq!(e, UnknownName::Style("XX".into()));
+        assert_eq!(
+            e.to_string(),
+            "unknown style \"XX\" (`hwirl styles` lists them)"
+        );
+        let e = LearnerRef::from_name("nope").unwrap_err();
+        assert!(
+            matches!(&e, UnknownName::Learner { name, learners }
+                if name == "nope" && learners.len() == crate::learn::LEARNERS.len()),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "unknown learner `nope` (learners: {})",
+                crate::learn::learner_names()
+            )
+        );
+        assert!(e.to_string().contains("projection, max-margin"), "{e}");
     }
 }

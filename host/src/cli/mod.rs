@@ -337,7 +337,9 @@ pub(crate) fn write_report(
 }
 
 /// A learner of the registry by name (`--learner`).
-pub(crate) fn parse_learner(s: &str) -> Result<crate::learn::LearnerRef, String> {
+pub(crate) fn parse_learner(
+    s: &str,
+) -> Result<crate::learn::LearnerRef, crate::names::UnknownName> {
     <crate::learn::LearnerRef as crate::names::Named>::from_name(s)
 }
 

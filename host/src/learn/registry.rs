@@ -11,7 +11,7 @@ use crate::learn::abbeel_ng::{MaxMargin, Projection};
 use crate::learn::bc::BehaviourCloning;
 use crate::learn::maxent::MaxEnt;
 use crate::learn::mwal::Mwal;
-use crate::names::{NameSet, Named};
+use crate::names::{NameSet, Named, UnknownName};
 
 /// Every learner, in report order.
 pub static LEARNERS: &[&dyn Learner] =
@@ -34,12 +34,15 @@ pub fn learner_names() -> String {
         .join(", ")
 }
 
-/// The learner named `name`, or an error message listing the registry.
+/// The learner named `name`.
 ///
 /// # Errors
-/// A one-line message naming `name` and every learner.
-pub fn parse_learner(name: &str) -> Result<&'static dyn Learner, String> {
-    learner(name).ok_or_else(|| format!("unknown learner `{name}` (learners: {})", learner_names()))
+/// [`UnknownName::Learner`] naming `name` (its message lists every learner).
+pub fn parse_learner(name: &str) -> Result<&'static dyn Learner, UnknownName> {
+    learner(name).ok_or_else(|| UnknownName::Learner {
+        name: name.to_owned(),
+        learners: LEARNERS.iter().map(|l| l.name()).collect(),
+    })
 }
 
 /// A learner of the registry, by reference: compared and serialized by its name. Only the
@@ -109,7 +112,7 @@ impl Named for LearnerRef {
         LearnerRef::name(self)
     }
 
-    fn from_name(name: &str) -> Result<LearnerRef, String> {
+    fn from_name(name: &str) -> Result<LearnerRef, UnknownName> {
         parse_learner(name).map(LearnerRef)
     }
 }
@@ -142,7 +145,12 @@ mod tests {
             assert!(LEARNERS[..i].iter().all(|o| o.name() != l.name()));
         }
         assert!(learner("PROJECTION").is_some());
-        assert!(parse_learner("nope").unwrap_err().contains("projection"));
+        let e = parse_learner("nope").unwrap_err();
+        assert!(
+            matches!(&e, UnknownName::Learner { name, .. } if name == "nope"),
+            "{e:?}"
+        );
+        assert!(e.to_string().contains("projection"), "{e}");
     }
 
     #[test]
