@@ -10,6 +10,29 @@
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+/// The GIF backend's error (plotters-bitmap's `BitMapBackendError`, which plotters does
+/// not re-export by name).
+type BitMapError = <BitMapBackend<'static> as DrawingBackend>::ErrorType;
+
+/// Why a figure or a time-space strip could not be drawn: plotters' error, by the backend
+/// it came from.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DrawError {
+    /// The SVG backend failed (it draws into a string).
+    #[error(transparent)]
+    Svg(#[from] DrawingAreaErrorKind<std::io::Error>),
+    /// The GIF backend failed while drawing or finishing the file.
+    #[error(transparent)]
+    Gif(DrawingAreaErrorKind<BitMapError>),
+    /// The GIF backend could not create its file.
+    #[error(transparent)]
+    GifFile(BitMapError),
+    /// A sweep report without a swept setting: no figure to draw.
+    #[error("a sweep has at least one axis")]
+    NoAxis,
+}
+
 /// One series of a grouped bar chart.
 #[derive(Debug, Clone)]
 pub struct Series {
@@ -221,7 +244,10 @@ impl BarChart {
     }
 
     /// The chart as SVG text.
-    pub fn to_svg(&self) -> Result<String, String> {
+    ///
+    /// # Errors
+    /// [`DrawError::Svg`]: the SVG backend's error.
+    pub fn to_svg(&self) -> Result<String, DrawError> {
         let per_group = self.per_group();
         let width = self.width(per_group);
         let top = self.top(width);
@@ -230,9 +256,8 @@ impl BarChart {
             let root =
                 SVGBackend::with_string(&mut svg, (width as u32, (top + HEIGHT + BOTTOM) as u32))
                     .into_drawing_area();
-            self.draw(&root, per_group, width, top)
-                .map_err(|e| e.to_string())?;
-            root.present().map_err(|e| e.to_string())?;
+            self.draw(&root, per_group, width, top)?;
+            root.present()?;
         }
         Ok(svg)
     }
@@ -397,6 +422,26 @@ impl BarChart {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// plotters' errors are held as they are, and print as plotters prints them.
+    #[test]
+    fn draw_errors_hold_plotters_error() {
+        let e = DrawError::GifFile(BitMapError::InvalidBuffer);
+        assert!(
+            matches!(e, DrawError::GifFile(BitMapError::InvalidBuffer)),
+            "{e:?}"
+        );
+        assert_eq!(e.to_string(), "InvalidBuffer");
+        let e = DrawError::from(DrawingAreaErrorKind::<std::io::Error>::LayoutError);
+        assert!(
+            matches!(e, DrawError::Svg(DrawingAreaErrorKind::LayoutError)),
+            "{e:?}"
+        );
+        assert_eq!(e.to_string(), "Bad layout");
+        let e = DrawError::Gif(DrawingAreaErrorKind::SharingError);
+        assert!(matches!(e, DrawError::Gif(_)), "{e:?}");
+        assert_eq!(e.to_string(), "Multiple backend operation in progress");
+    }
 
     #[test]
     fn bar_chart_draws_one_bar_per_value_and_the_labels() {

@@ -353,7 +353,7 @@ impl CompareReport {
     #[cfg(feature = "plots")]
     /// The grouped bar chart: for each style and the mean, one bar per learner; top panel
     /// similarity over all states, bottom panel visit-weighted similarity.
-    pub fn svg(&self) -> Result<String, String> {
+    pub fn svg(&self) -> Result<String, crate::report::DrawError> {
         let groups: Vec<(&str, Vec<(Stat, Stat)>)> = self
             .styles
             .iter()
@@ -387,7 +387,7 @@ impl CompareReport {
             let height = top + 2 * panel_h + gap + 40;
             let root = SVGBackend::with_string(&mut svg, (width as u32, height as u32))
                 .into_drawing_area();
-            let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+            let err = crate::report::DrawError::Svg;
             root.fill(&WHITE).map_err(err)?;
             let font = |size: f64| ("sans-serif", size).into_font().color(&BLACK);
             let seeds = self.seeds.len();

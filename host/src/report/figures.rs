@@ -4,7 +4,7 @@
 use hwirl_core::highway::STATES;
 
 use crate::eval::stats::Stat;
-use crate::report::chart::{BarChart, Cut, Reference, Series, ShareLine};
+use crate::report::chart::{BarChart, Cut, DrawError, Reference, Series, ShareLine};
 use crate::report::table2::{Report, StyleReport, pct};
 use plotters::prelude::*;
 
@@ -13,7 +13,7 @@ use plotters::prelude::*;
 /// Fig. 2 as SVG: the PCA's eigenvalues (bars) and their cumulative share of the sum (a
 /// line on its own 0-100% axis), with the kept share (99.9%) and the cut-off after the
 /// `d` kept components marked.
-pub fn eigenvalue_figure(report: &Report) -> Result<String, String> {
+pub fn eigenvalue_figure(report: &Report) -> Result<String, DrawError> {
     let ev = &report.eigenvalues;
     let total: f64 = ev.iter().sum::<f64>().max(f64::MIN_POSITIVE);
     let top = ev.first().copied().unwrap_or(1.0).max(f64::MIN_POSITIVE);
@@ -66,7 +66,7 @@ pub fn eigenvalue_figure(report: &Report) -> Result<String, String> {
 
 /// Fig. 3 as SVG: similarity per style, without and with the importance rating, with the
 /// paper's means (solid) and hwirl's own (dashed) and the held-out styles marked.
-pub fn similarity_figure(report: &Report) -> Result<String, String> {
+pub fn similarity_figure(report: &Report) -> Result<String, DrawError> {
     let k = report.seeds.len() > 1;
     let series = |name: &str, colour, f: &dyn Fn(&StyleReport) -> Stat| Series {
         name: name.into(),
@@ -158,7 +158,7 @@ type Panel = (
 
 /// `scale.svg` of `hwirl bench-scale`: two log-log panels against the number of states,
 /// seconds per solve (left) and seconds per sweep (right), one line per (method, gamma).
-pub fn scale_figure(report: &crate::eval::scale::ScaleReport) -> Result<String, String> {
+pub fn scale_figure(report: &crate::eval::scale::ScaleReport) -> Result<String, DrawError> {
     const W: i32 = 420;
     const H: i32 = 300;
     const PAD: i32 = 60;
@@ -213,7 +213,7 @@ pub fn scale_figure(report: &crate::eval::scale::ScaleReport) -> Result<String, 
     {
         let root =
             SVGBackend::with_string(&mut svg, (width as u32, height as u32)).into_drawing_area();
-        let err = |e: DrawingAreaErrorKind<_>| e.to_string();
+        let err = DrawError::Svg;
         root.fill(&WHITE).map_err(err)?;
         let font = |size: f64| ("sans-serif", size).into_font().color(&BLACK);
         root.draw(&Text::new(

@@ -39,6 +39,8 @@ pub(crate) mod sweep_figure;
 pub mod table2;
 mod train;
 
+#[cfg(feature = "plots")]
+pub use chart::DrawError;
 pub use compare::{CompareReport, LearnerStats, ScoreStats, StyleStats, compare};
 pub use reproduce::{ReproduceConfig, ReproduceError, reproduce};
 pub use table2::{PAPER_D, PAPER_MEAN, table_csv, table_text};

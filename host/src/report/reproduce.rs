@@ -31,6 +31,7 @@ pub struct ReproduceConfig {
 
 /// Why `hwirl reproduce` failed.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum ReproduceError {
     /// The experiment failed.
     #[error(transparent)]
@@ -46,9 +47,38 @@ pub enum ReproduceError {
         /// The error.
         source: io::Error,
     },
-    /// A figure or strip could not be drawn.
+    /// A figure could not be drawn.
+    #[cfg(feature = "plots")]
+    #[error(transparent)]
+    Draw(#[from] crate::report::chart::DrawError),
+    /// The configuration did not serialize as `config.toml`.
+    #[error(transparent)]
+    ConfigToml(#[from] crate::config::ConfigTomlError),
+    /// The report did not serialize as `report.json`.
     #[error("{0}")]
-    Draw(String),
+    Json(#[source] serde_json::Error),
+    /// An image just exported does not validate against its own key.
+    #[error("{file}: the exported image does not validate: {error}")]
+    Validate {
+        /// The image file, relative to the output folder.
+        file: String,
+        /// The core's error.
+        error: hwirl_core::image::ImageError,
+    },
+    /// An image just exported has no reward section.
+    #[error("{file}: no reward section")]
+    NoRewardSection {
+        /// The image file, relative to the output folder.
+        file: String,
+    },
+    /// Solving an image's reward (the learned one, or its dequantized table) failed.
+    #[error("{file}: solving its reward: {error}")]
+    SolveReward {
+        /// The image file, relative to the output folder.
+        file: String,
+        /// The solver's error.
+        error: crate::solve::SolveError,
+    },
     /// A strip could not be written.
     #[cfg(feature = "plots")]
     #[error(transparent)]
@@ -189,14 +219,15 @@ fn export_images(
                 crate::image::export::export_image(&config.out.join(&file), &input, &key)
                     .map_err(err)?;
             let image =
-                ValidImage::validate(&exported.bytes, &key.verifying_key()).map_err(|e| {
-                    ReproduceError::Draw(format!(
-                        "{file}: the exported image does not validate: {e}"
-                    ))
+                ValidImage::validate(&exported.bytes, &key.verifying_key()).map_err(|error| {
+                    ReproduceError::Validate {
+                        file: file.clone(),
+                        error,
+                    }
                 })?;
             let table = image
                 .reward()
-                .ok_or_else(|| ReproduceError::Draw(format!("{file}: no reward section")))?;
+                .ok_or_else(|| ReproduceError::NoRewardSection { file: file.clone() })?;
             let dequantized: Vec<f64> = State::all()
                 .flat_map(|st| {
                     hwirl_core::highway::Action::ALL.map(|a| f64::from(table.reward(st, a)))
@@ -208,8 +239,9 @@ fn export_images(
                 .map(|(a, b)| (a - b).abs())
                 .fold(0.0, f64::max);
             let solve = |r: Vec<f64>| -> Result<Vec<u8>, ReproduceError> {
-                let solve_err = |e: crate::solve::SolveError| {
-                    ReproduceError::Draw(format!("{file}: solving its reward: {e}"))
+                let solve_err = |error: crate::solve::SolveError| ReproduceError::SolveReward {
+                    file: file.clone(),
+                    error,
                 };
                 let r = Reward::new(r, ACTIONS).map_err(|e| solve_err(e.into()))?;
                 let scale = r.max_abs();
@@ -245,27 +277,20 @@ fn write_outputs(
     let out = &config.out;
     write(
         &out.join(crate::config::CONFIG_FILE),
-        crate::config::config_toml(&config.experiment)
-            .map_err(|e| ReproduceError::Draw(e.to_string()))?
-            .as_bytes(),
+        crate::config::config_toml(&config.experiment)?.as_bytes(),
     )?;
     write(&out.join("table2.csv"), table_csv(report).as_bytes())?;
-    let json =
-        serde_json::to_string_pretty(report).map_err(|e| ReproduceError::Draw(e.to_string()))?;
+    let json = serde_json::to_string_pretty(report).map_err(ReproduceError::Json)?;
     write(&out.join("report.json"), json.as_bytes())?;
     #[cfg(feature = "plots")]
     {
         write(
             &out.join("fig2-eigenvalues.svg"),
-            eigenvalue_figure(report)
-                .map_err(ReproduceError::Draw)?
-                .as_bytes(),
+            eigenvalue_figure(report)?.as_bytes(),
         )?;
         write(
             &out.join("fig3-similarity.svg"),
-            similarity_figure(report)
-                .map_err(ReproduceError::Draw)?
-                .as_bytes(),
+            similarity_figure(report)?.as_bytes(),
         )?;
     }
     let policies = out.join("policies");
@@ -311,4 +336,36 @@ fn write_strips(dir: &Path, first: &SeedResult) -> Result<(), ReproduceError> {
         )?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The checks of the exported images are typed, naming the file, with the messages
+    /// `hwirl reproduce` prints.
+    #[test]
+    fn image_check_errors_name_the_file() {
+        let file = "images/LN-original.hwi".to_owned();
+        let e = ReproduceError::Validate {
+            file: file.clone(),
+            error: hwirl_core::image::ImageError::Hash,
+        };
+        assert_eq!(
+            e.to_string(),
+            "images/LN-original.hwi: the exported image does not validate: SHA-256 mismatch: \
+             the image is damaged"
+        );
+        let e = ReproduceError::NoRewardSection { file: file.clone() };
+        assert_eq!(e.to_string(), "images/LN-original.hwi: no reward section");
+        let e = ReproduceError::SolveReward {
+            file,
+            error: crate::solve::SolveError::Gamma(1.0),
+        };
+        assert!(
+            e.to_string()
+                .starts_with("images/LN-original.hwi: solving its reward: "),
+            "{e}"
+        );
+    }
 }

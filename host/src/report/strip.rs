@@ -22,7 +22,6 @@
 //! Plotters is built without font support, so nothing here needs system fonts: SVG text
 //! is written as `<text>` for the viewer to lay out, and GIFs carry no text at all.
 
-use std::fmt;
 use std::path::{Path, PathBuf};
 
 use hwirl_core::highway::{ARRIVAL, Lane, RoadLane};
@@ -32,6 +31,7 @@ use plotters::prelude::*;
 use crate::demo::drive::Step;
 use crate::demo::side_by_side::Agreement;
 use crate::io::files::{temp_file_beside, write_atomically};
+use crate::report::chart::DrawError;
 
 /// Steps per row of a strip: 300 steps, 30 simulated seconds at 10 Hz.
 pub const ROW_STEPS: usize = 300;
@@ -106,6 +106,7 @@ impl Format {
 
 /// Why a strip was not written.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum RenderError {
     /// The output's extension is neither `.svg` nor `.gif`.
     #[error("{}: unknown picture format (expected a .svg or .gif file name)", .0.display())]
@@ -122,12 +123,12 @@ pub enum RenderError {
         height: u32,
     },
     /// Drawing failed.
-    #[error("{}: cannot draw: {message}", path.display())]
+    #[error("{}: cannot draw: {source}", path.display())]
     Draw {
         /// The output.
         path: PathBuf,
         /// What plotters reported.
-        message: String,
+        source: DrawError,
     },
     /// Writing the file failed.
     #[error("cannot write {}: {error}", path.display())]
@@ -366,7 +367,7 @@ pub fn strip_svg(primary: Strip<'_>, secondary: Option<Strip<'_>>) -> Result<Str
             .and_then(|()| root.present())
             .map_err(|e| RenderError::Draw {
                 path: PathBuf::from("<svg>"),
-                message: e.to_string(),
+                source: e.into(),
             })?;
     }
     Ok(svg)
@@ -390,9 +391,9 @@ pub fn render_strip(
     match Format::for_path(path).ok_or_else(|| RenderError::Format(path.to_path_buf()))? {
         Format::Svg => {
             let svg = strip_svg(primary, secondary).map_err(|e| match e {
-                RenderError::Draw { message, .. } => RenderError::Draw {
+                RenderError::Draw { source, .. } => RenderError::Draw {
                     path: path.to_path_buf(),
-                    message,
+                    source,
                 },
                 other => other,
             })?;
@@ -422,17 +423,17 @@ fn write_gif(path: &Path, geometry: Geometry, strips: &[Strip<'_>]) -> Result<()
     };
     // Beside `path`, with the umask's permissions like every other output.
     let tmp = temp_file_beside(path).map_err(io)?;
-    let draw_error = |e: &dyn fmt::Display| RenderError::Draw {
+    let draw_error = |e: DrawError| RenderError::Draw {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        source: e,
     };
     {
-        let backend =
-            BitMapBackend::gif(tmp.path(), geometry.size(), 100).map_err(|e| draw_error(&e))?;
+        let backend = BitMapBackend::gif(tmp.path(), geometry.size(), 100)
+            .map_err(|e| draw_error(DrawError::GifFile(e)))?;
         let root = backend.into_drawing_area();
         draw(&root, geometry, strips, false)
             .and_then(|()| root.present())
-            .map_err(|e| draw_error(&e))?;
+            .map_err(|e| draw_error(DrawError::Gif(e)))?;
         // Dropping the backend finishes the GIF (its trailer) before the rename.
     }
     tmp.as_file().sync_all().map_err(io)?;
@@ -456,6 +457,17 @@ mod tests {
             },
         )
         .trajectory
+    }
+
+    #[test]
+    fn a_draw_error_names_the_file_and_holds_plotters_error() {
+        let e = RenderError::Draw {
+            path: PathBuf::from("out/ln.gif"),
+            source: DrawingAreaErrorKind::<std::io::Error>::LayoutError.into(),
+        };
+        assert_eq!(e.to_string(), "out/ln.gif: cannot draw: Bad layout");
+        let source = std::error::Error::source(&e).expect("plotters' error is the source");
+        assert_eq!(source.to_string(), "Bad layout");
     }
 
     /// The `points` of every polyline drawn in `colour`.

@@ -10,6 +10,7 @@
 use plotters::prelude::*;
 
 use crate::eval::stats::Stat;
+use crate::report::chart::DrawError;
 use crate::report::sweep::{Cell, SweepReport};
 
 const LEFT: i32 = 64;
@@ -63,9 +64,10 @@ impl YAxis {
 /// `sweep.svg` as SVG text.
 ///
 /// # Errors
-/// The drawing backend's error, as text.
-pub fn sweep_figure(report: &SweepReport) -> Result<String, String> {
-    let first = report.axes.first().ok_or("a sweep has at least one axis")?;
+/// [`DrawError::NoAxis`] for a report without axes; [`DrawError::Svg`], the drawing
+/// backend's error.
+pub fn sweep_figure(report: &SweepReport) -> Result<String, DrawError> {
+    let first = report.axes.first().ok_or(DrawError::NoAxis)?;
     let n = first.labels.len().max(1);
     let columns = report.axes.get(1).map_or(1, |a| a.labels.len().max(1));
     let col_w = STEP * n as i32 + 20;
@@ -76,8 +78,8 @@ pub fn sweep_figure(report: &SweepReport) -> Result<String, String> {
     {
         let root =
             SVGBackend::with_string(&mut svg, (width as u32, height as u32)).into_drawing_area();
-        draw(&root, report, n, columns, col_w).map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
+        draw(&root, report, n, columns, col_w)?;
+        root.present()?;
     }
     Ok(svg)
 }
@@ -366,6 +368,14 @@ mod tests {
             seconds: 0.0,
         };
         let svg = sweep_figure(&report).unwrap();
+        let no_axis = SweepReport {
+            axes: Vec::new(),
+            cells: Vec::new(),
+            ..report.clone()
+        };
+        let e = sweep_figure(&no_axis).unwrap_err();
+        assert!(matches!(e, DrawError::NoAxis), "{e:?}");
+        assert_eq!(e.to_string(), "a sweep has at least one axis");
         assert!(svg.contains("demo_steps = 600") && svg.contains("demo_steps = 1200"));
         assert!(svg.contains("paper original 75.95%"));
         assert!(svg.contains("paper gain +8.03"));
