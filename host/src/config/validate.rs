@@ -1,28 +1,56 @@
 //! The range checks of a configuration that its types do not make: every error names its
 //! dotted key.
 
-use std::fmt;
-
 use hwirl_core::style::Style;
 
+use super::Problem;
 use crate::experiment::ExperimentConfig;
+
+/// A setting's value as the [`Problem`] of being out of `rule`: a number as
+/// [`Problem::Range`], a count as [`Problem::Count`].
+trait OutOfRange {
+    /// The problem of this value, out of `rule`.
+    fn out_of(self, rule: &'static str) -> Problem;
+}
+
+impl OutOfRange for f64 {
+    fn out_of(self, rule: &'static str) -> Problem {
+        Problem::Range { rule, got: self }
+    }
+}
+
+impl OutOfRange for usize {
+    fn out_of(self, rule: &'static str) -> Problem {
+        Problem::Count { rule, got: self }
+    }
+}
+
+impl OutOfRange for u32 {
+    fn out_of(self, rule: &'static str) -> Problem {
+        Problem::Count {
+            rule,
+            got: self as usize,
+        }
+    }
+}
 
 /// Check every range of a configuration: `Err((key, problem))` for the first value out of
 /// range.
 ///
 /// # Errors
-/// The dotted key and what is wrong with its value.
-pub fn validate(c: &ExperimentConfig) -> Result<(), (String, String)> {
+/// The dotted key and what is wrong with its value ([`Problem::Range`],
+/// [`Problem::Count`] or [`Problem::NoLearner`]).
+pub fn validate(c: &ExperimentConfig) -> Result<(), (String, Problem)> {
     fn check(
         ok: bool,
         key: &'static str,
-        rule: &str,
-        got: impl fmt::Display,
-    ) -> Result<(), (String, String)> {
+        rule: &'static str,
+        got: impl OutOfRange,
+    ) -> Result<(), (String, Problem)> {
         if ok {
             Ok(())
         } else {
-            Err((key.to_owned(), format!("must be {rule}, got {got}")))
+            Err((key.to_owned(), got.out_of(rule)))
         }
     }
     check((0.0..1.0).contains(&c.gamma), "gamma", "in [0, 1)", c.gamma)?;
@@ -48,12 +76,9 @@ pub fn validate(c: &ExperimentConfig) -> Result<(), (String, String)> {
         "at most 17 styles (the PCA needs two)",
         c.test_styles.len(),
     )?;
-    check(
-        !c.compare.learners.is_empty(),
-        "compare.learners",
-        "at least one learner (`hwirl learners` lists them)",
-        "none",
-    )?;
+    if c.compare.learners.is_empty() {
+        return Err(("compare.learners".to_owned(), Problem::NoLearner));
+    }
     let share = c.pca.variance_share;
     check(
         share > 0.0 && share <= 1.0,
@@ -63,6 +88,12 @@ pub fn validate(c: &ExperimentConfig) -> Result<(), (String, String)> {
     )?;
     // Each learner's settings are checked by their own type (one check for every entry
     // point: configurations, `--set`, Python, the library).
-    c.learn.check().map_err(|e| (e.dotted_key(), e.problem()))?;
+    c.learn.check().map_err(|e| {
+        let problem = Problem::Range {
+            rule: e.rule,
+            got: e.got,
+        };
+        (e.dotted_key(), problem)
+    })?;
     Ok(())
 }
