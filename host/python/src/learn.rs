@@ -120,7 +120,8 @@ pub(crate) fn learn<'py>(
         }
         (None, Some(b)) => {
             let b = episodes("basis", &b, ns, na)?;
-            let params = PcaParams { variance_share };
+            let mut params = PcaParams::default();
+            params.variance_share = variance_share;
             let (map, pca) = py
                 .detach(|| FeatureMap::from_basis(&b, na, pairs, gamma, &params, importance))
                 .map_err(value_error)?;

@@ -25,6 +25,7 @@ use crate::solve::{
 
 /// Everything `hwirl bench-scale` runs with.
 #[derive(Debug, Clone, PartialEq, Serialize)]
+#[non_exhaustive]
 pub struct ScaleConfig {
     /// Grid sides, each run as a `side x side` gridworld. Default 32, 64, ..., 1024.
     pub sides: Vec<usize>,

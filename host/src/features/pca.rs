@@ -26,6 +26,7 @@ use nalgebra::{DMatrix, SymmetricEigen};
 /// Parameters of the PCA: which share of the eigenvalue sum the kept components make up.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
+#[non_exhaustive]
 pub struct PcaParams {
     /// Keep the fewest leading components whose eigenvalues reach this share of the sum
     /// of all eigenvalues, in `(0, 1]`. The paper uses 99.9%.

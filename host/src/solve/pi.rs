@@ -88,6 +88,7 @@ const STUCK_LIMIT: usize = 3;
 
 /// Settings of [`policy_iteration`](super::policy_iteration).
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct PiConfig {
     /// Discount factor in `[0, 1)`.
     pub gamma: f64,

@@ -18,7 +18,9 @@
 //! use hwirl::core::highway::Lane;
 //! use hwirl::tui::{Game, Input, Key, Pace, PlayConfig};
 //!
-//! let mut game = Game::new(PlayConfig { steps: 3, seed: 3, pace: Pace::StepOnKey, ..PlayConfig::default() });
+//! let mut config = PlayConfig::default();
+//! (config.steps, config.seed, config.pace) = (3, 3, Pace::StepOnKey);
+//! let mut game = Game::new(config);
 //! assert_eq!(game.state().lane(), Lane::Middle); // every drive starts in lane 2
 //! game.handle(Input::Key(Key::Left));
 //! game.handle(Input::Key(Key::Jump(Lane::OffRoadRight)));
@@ -121,6 +123,7 @@ impl Pace {
 
 /// What a game runs with.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct PlayConfig {
     /// Number of steps in the drive (1200: the paper's two-minute demonstrations).
     pub steps: u32,

@@ -46,6 +46,7 @@ pub enum BenchError {
 
 /// Everything `hwirl bench-irl` runs with.
 #[derive(Debug, Clone, PartialEq, Serialize)]
+#[non_exhaustive]
 pub struct BenchConfig {
     /// The first seed (seeds `seed..seed + seeds` run).
     pub seed: u64,

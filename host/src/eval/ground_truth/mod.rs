@@ -42,6 +42,7 @@ pub use slippery::{
 
 /// Parameters of the gridworld generator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[non_exhaustive]
 pub struct GridworldParams {
     /// Cells per side, `N`.
     pub size: usize,
@@ -72,6 +73,7 @@ impl Default for GridworldParams {
 
 /// Parameters of the objectworld generator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[non_exhaustive]
 pub struct ObjectworldParams {
     /// Cells per side.
     pub size: usize,

@@ -47,6 +47,7 @@ impl std::str::FromStr for FolderFeatures {
 
 /// What `hwirl irl` runs with.
 #[derive(Debug, Clone, PartialEq, Serialize)]
+#[non_exhaustive]
 pub struct IrlFolderConfig {
     /// The learner (default: projection).
     pub learner: LearnerRef,
