@@ -4,7 +4,7 @@
 //! | module | what it holds |
 //! | --- | --- |
 //! | [`score`] | one scoring function: similarity over all states and visit-weighted, drive statistics |
-//! | `stats` | mean, sample standard deviation and count over seeds ([`stats::Stat`]) |
+//! | `stats` | mean, sample standard deviation and count over seeds ([`stats::Stat`]), the one-sided tests of "modified beats original" ([`PairedTest`]) |
 //! | `scale` | the cost curve of the generic solvers on gridworlds up to a million states (`hwirl bench-scale`) |
 //! | `ground_truth` | gridworld and objectworld with known rewards, expected value difference (`hwirl bench-irl`) |
 //!
@@ -39,4 +39,4 @@ pub use score::{
     ScoreReference, ScoreReport, ScoreRequest, Similarity, agreement, evaluate,
     policy_visit_weights, pooled, score, score_files, visit_weights,
 };
-pub use stats::Stat;
+pub use stats::{PairedTest, Stat};

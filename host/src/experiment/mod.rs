@@ -26,12 +26,14 @@
 //! | --- | --- |
 //! | this one | the experiment's configuration, its demonstrations and basis, one seed run |
 //! | [`compare`] | `hwirl compare`'s runs: every learner on the same seeds |
+//! | `paired` | Table 2's means over seeds, the gain and the tests of "modified beats original" ([`paired_summary`]), for `reproduce` and `sweep` |
 //! | [`train`] | `hwirl train`: one style (or a recording), on the experiment's basis |
 //! | `generic` | `hwirl solve` and `hwirl irl` on MDP folders |
 
 pub mod compare;
 mod forms;
 mod generic;
+pub(crate) mod paired;
 mod train;
 
 pub use compare::{CompareError, CompareSettings, SeedComparison, compare_seed};
@@ -41,6 +43,7 @@ pub use generic::{
     SOLVE_MAX_SWEEPS, SOLVE_TOLERANCE, SolveReport, SolveTolerance, export_highway, irl_folder,
     solve,
 };
+pub use paired::{PAPER_D, PAPER_MEAN, PairedSummary, SimilarityStats, Variants, paired_summary};
 pub use train::{
     Expert, ExportRequest, TrainError, TrainReport, Trained, demonstration_of, export_line,
     mean_zeta, projection_data, train,

@@ -39,9 +39,10 @@ pub(crate) mod sweep_figure;
 pub mod table2;
 mod train;
 
+pub use crate::experiment::{PAPER_D, PAPER_MEAN};
 pub use compare::{CompareReport, LearnerStats, ScoreStats, StyleStats, compare};
 pub use reproduce::{ReproduceConfig, ReproduceError, reproduce};
-pub use table2::{PAPER_D, PAPER_MEAN, table_csv, table_text};
+pub use table2::{table_csv, table_text};
 
 /// The one line every report prints for a learner whose runs stopped at its iteration cap
 /// (`None` when every run converged): `capped` of `runs` learning runs.

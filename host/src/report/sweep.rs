@@ -7,9 +7,9 @@
 //! parallel (each is deterministic in its seed, so the result does not depend on the
 //! order). Per cell the report holds its configuration, d, the Table 2 means (original and
 //! modified, over all states and visit-weighted) as mean ± sd over seeds, the gain
-//! (modified minus original, per seed) and the tests of "modified beats original" of
-//! [`crate::report::table2`]; `sweep.csv`, `sweep.json` and `sweep.svg`
-//! (`crate::report::sweep_figure`) are written atomically.
+//! (modified minus original, per seed) and the tests of "modified beats original", all
+//! from [`crate::experiment::paired_summary`], the code of Table 2; `sweep.csv`,
+//! `sweep.json` and `sweep.svg` (`crate::report::sweep_figure`) are written atomically.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -18,12 +18,12 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::config::{ConfigError, parse_values, set_value, write_config};
-use crate::eval::stats::Stat;
-use crate::experiment::{ExperimentConfig, ExperimentError, SeedResult, run_seed};
-use crate::io::files::{write_bytes_atomically, write_json_atomically};
-use crate::report::table2::{
-    PAPER_D, PAPER_MEAN, PairedTest, SimilarityStats, Variants, summarize,
+use crate::eval::stats::{PairedTest, Stat};
+use crate::experiment::{
+    ExperimentConfig, ExperimentError, PAPER_D, PAPER_MEAN, SeedResult, SimilarityStats, Variants,
+    paired_summary, run_seed,
 };
+use crate::io::files::{write_bytes_atomically, write_json_atomically};
 
 /// One swept setting: a dotted key and its values.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -191,7 +191,7 @@ pub fn sweep(
     let jobs: Vec<(usize, u64)> = (0..cells.len())
         .flat_map(|c| (0..seeds).map(move |k| (c, k)))
         .collect();
-    let runs: Vec<Result<(SeedResult, f64), SweepError>> = jobs
+    let runs: Vec<Result<SeedResult, SweepError>> = jobs
         .par_iter()
         .map(|&(c, k)| {
             let (labels, cell) = &cells[c];
@@ -199,7 +199,6 @@ pub fn sweep(
                 seed: cell.seed.wrapping_add(k),
                 ..*cell
             };
-            let start = std::time::Instant::now();
             let mut result = run_seed(&experiment, progress).map_err(|error| SweepError::Run {
                 cell: config
                     .axes
@@ -213,50 +212,26 @@ pub fn sweep(
             })?;
             // The report needs neither the drives nor their zetas: keep memory flat.
             result.demos = Vec::new();
-            Ok((result, start.elapsed().as_secs_f64()))
+            Ok(result)
         })
         .collect();
     let mut runs = runs.into_iter();
     let mut out = Vec::with_capacity(cells.len());
     for (values, cell) in cells {
-        let mut results = Vec::with_capacity(config.base.seeds);
-        let mut seconds = Vec::with_capacity(config.base.seeds);
-        for _ in 0..seeds {
-            let (r, s) = runs.next().expect("one run per (cell, seed)")?;
-            results.push(r);
-            seconds.push(s);
-        }
-        let report = summarize(&cell, &results, seconds);
-        let d: Vec<f64> = report.d_per_seed.iter().map(|&d| d as f64).collect();
-        let gain = |visited: bool| -> Stat {
-            let per_seed: Vec<f64> = results
-                .iter()
-                .map(|r| {
-                    r.styles
-                        .iter()
-                        .map(|s| {
-                            let (o, m) = (&s.original.similarity, &s.modified.similarity);
-                            if visited {
-                                m.similarity_visited - o.similarity_visited
-                            } else {
-                                m.similarity_all - o.similarity_all
-                            }
-                        })
-                        .sum::<f64>()
-                        / r.styles.len() as f64
-                })
-                .collect();
-            Stat::of(&per_seed)
-        };
+        let results = (0..seeds)
+            .map(|_| runs.next().expect("one run per (cell, seed)"))
+            .collect::<Result<Vec<SeedResult>, SweepError>>()?;
+        let d: Vec<f64> = results.iter().map(|r| r.pca.d() as f64).collect();
+        let summary = paired_summary(&results);
         out.push(Cell {
             values,
             config: cell,
-            seeds: report.seeds.clone(),
+            seeds: results.iter().map(|r| r.config.seed).collect(),
             d: Stat::of(&d),
-            mean: report.mean,
-            gain: gain(false),
-            gain_visited: gain(true),
-            tests: report.tests,
+            mean: summary.mean,
+            gain: summary.gain.similarity_all,
+            gain_visited: summary.gain.similarity_visited,
+            tests: summary.tests,
         });
     }
     Ok(SweepReport {

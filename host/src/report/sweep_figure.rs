@@ -317,9 +317,9 @@ fn first_label(report: &SweepReport, i: usize) -> String {
 mod tests {
     use super::*;
     use crate::experiment::ExperimentConfig;
+    use crate::experiment::{PAPER_D, PAPER_MEAN, SimilarityStats, Variants};
     use crate::names::StyleSet;
     use crate::report::sweep::Axis;
-    use crate::report::table2::{PAPER_D, PAPER_MEAN, SimilarityStats, Variants};
 
     fn cell(values: Vec<String>, o: f64, m: f64) -> Cell {
         let s = |x: f64| Stat::of(&[x - 0.01, x + 0.01]);

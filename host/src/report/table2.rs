@@ -10,49 +10,25 @@
 //!   state-visit frequency (exact, from the style's rule), which is what matters on the
 //!   road: states the style never reaches weigh nothing.
 //!
-//! "Modified beats original" is tested two ways: an exact one-sided sign test over all
-//! (style, seed) pairs, and, with two or more seeds, a one-sided paired t-test over the
-//! per-seed mean similarities.
+//! The means over the 19 styles and the tests of "modified beats original" (an exact
+//! one-sided sign test over all (style, seed) pairs, and, with two or more seeds, a
+//! one-sided paired t-test over the per-seed mean similarities) are
+//! [`crate::experiment::paired_summary`], which every cell of `hwirl sweep` uses too.
 
 use std::fmt::Write as _;
 
 use hwirl_core::highway::STATES;
 use hwirl_core::style::Style;
 use serde::Serialize;
-use statrs::distribution::{Binomial, ContinuousCDF, DiscreteCDF, StudentsT};
 
 use crate::eval::score::{Similarity, pooled};
-use crate::eval::stats::Stat;
-use crate::experiment::{ExperimentConfig, SeedResult};
+use crate::eval::stats::{PairedTest, Stat};
+use crate::experiment::{
+    ExperimentConfig, PAPER_D, PAPER_MEAN, PairedSummary, SeedResult, SimilarityStats, Variants,
+    paired_summary,
+};
 use crate::learn::Diagnostics;
 use hwirl_core::simulator::DriveSummary;
-
-/// The paper's reported mean similarities (Table 2): without and with importance rating.
-pub const PAPER_MEAN: Variants<f64> = Variants {
-    original: 0.7595,
-    modified: 0.8398,
-};
-
-/// The paper's number of abstract features (99.9% of the eigenvalue sum).
-pub const PAPER_D: usize = 11;
-
-/// A value for each of the two variants.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Variants<T> {
-    /// Without importance rating.
-    pub original: T,
-    /// With importance rating (rewards scaled by `sqrt(ev)`).
-    pub modified: T,
-}
-
-/// Statistics over seeds of the two similarities.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct SimilarityStats {
-    /// Over all 5000 states.
-    pub similarity_all: Stat,
-    /// Weighted by the style's visits.
-    pub similarity_visited: Stat,
-}
 
 /// One variant of one style over all seeds.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -90,26 +66,6 @@ pub struct StyleReport {
     pub modified: VariantReport,
     /// The style's own evaluation drives, pooled over seeds.
     pub style_drive: DriveSummary,
-}
-
-/// A one-sided test of "modified beats original".
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct PairedTest {
-    /// Which test.
-    pub test: String,
-    /// What was paired.
-    pub pairs: String,
-    /// Pairs where modified was higher / lower / equal (sign test), or the number of
-    /// pairs (t-test, in `better`).
-    pub better: usize,
-    /// Pairs where modified was lower.
-    pub worse: usize,
-    /// Ties.
-    pub ties: usize,
-    /// The t statistic (t-test only).
-    pub statistic: Option<f64>,
-    /// One-sided p-value for "modified > original".
-    pub p_value: f64,
 }
 
 /// Everything `report.json` holds.
@@ -214,53 +170,6 @@ fn variant_report(results: &[SeedResult], style: usize, modified: bool) -> Varia
     }
 }
 
-/// One-sided exact sign test: P(X >= better) for X ~ Binomial(better + worse, 1/2).
-fn sign_test(pairs: &str, diffs: &[f64]) -> PairedTest {
-    let better = diffs.iter().filter(|&&d| d > 0.0).count();
-    let worse = diffs.iter().filter(|&&d| d < 0.0).count();
-    let ties = diffs.len() - better - worse;
-    let n = (better + worse) as u64;
-    let p_value = if n == 0 || better == 0 {
-        1.0
-    } else {
-        Binomial::new(0.5, n).map_or(f64::NAN, |b| b.sf(better as u64 - 1))
-    };
-    PairedTest {
-        test: "exact one-sided sign test".into(),
-        pairs: pairs.into(),
-        better,
-        worse,
-        ties,
-        statistic: None,
-        p_value,
-    }
-}
-
-/// One-sided paired t-test of mean(diffs) > 0 (needs two or more pairs).
-fn paired_t(pairs: &str, diffs: &[f64]) -> Option<PairedTest> {
-    if diffs.len() < 2 {
-        return None;
-    }
-    let stat = Stat::of(diffs);
-    let (mean, sd) = (stat.mean, stat.sd.unwrap_or(0.0));
-    let n = diffs.len() as f64;
-    let t = mean / (sd / n.sqrt());
-    let p_value = if sd == 0.0 {
-        if mean > 0.0 { 0.0 } else { 1.0 }
-    } else {
-        StudentsT::new(0.0, 1.0, n - 1.0).map_or(f64::NAN, |d| d.sf(t))
-    };
-    Some(PairedTest {
-        test: "one-sided paired t-test".into(),
-        pairs: pairs.into(),
-        better: diffs.len(),
-        worse: 0,
-        ties: 0,
-        statistic: Some(t),
-        p_value,
-    })
-}
-
 /// Aggregate the seeds into the report.
 pub fn summarize(config: &ExperimentConfig, results: &[SeedResult], seconds: Vec<f64>) -> Report {
     let styles: Vec<StyleReport> = Style::ALL
@@ -274,64 +183,7 @@ pub fn summarize(config: &ExperimentConfig, results: &[SeedResult], seconds: Vec
             style_drive: pooled(results.iter().map(|r| &r.styles[i].own_drive)),
         })
         .collect();
-    // Per-seed means over the 19 styles.
-    let per_seed = |modified: bool, visited: bool| -> Vec<f64> {
-        results
-            .iter()
-            .map(|r| {
-                r.styles
-                    .iter()
-                    .map(|s| {
-                        let l = if modified { &s.modified } else { &s.original };
-                        if visited {
-                            l.similarity.similarity_visited
-                        } else {
-                            l.similarity.similarity_all
-                        }
-                    })
-                    .sum::<f64>()
-                    / r.styles.len() as f64
-            })
-            .collect()
-    };
-    let sim = |modified: bool| SimilarityStats {
-        similarity_all: Stat::of(&per_seed(modified, false)),
-        similarity_visited: Stat::of(&per_seed(modified, true)),
-    };
-    let diffs = |visited: bool| -> Vec<f64> {
-        results
-            .iter()
-            .flat_map(|r| {
-                r.styles.iter().map(move |s| {
-                    if visited {
-                        s.modified.similarity.similarity_visited
-                            - s.original.similarity.similarity_visited
-                    } else {
-                        s.modified.similarity.similarity_all - s.original.similarity.similarity_all
-                    }
-                })
-            })
-            .collect()
-    };
-    let seed_diffs = |visited: bool| -> Vec<f64> {
-        per_seed(true, visited)
-            .iter()
-            .zip(per_seed(false, visited))
-            .map(|(m, o)| m - o)
-            .collect()
-    };
-    let mut tests = vec![
-        sign_test("(style, seed) pairs, similarity_all", &diffs(false)),
-        sign_test("(style, seed) pairs, similarity_visited", &diffs(true)),
-    ];
-    tests.extend(paired_t(
-        "per-seed means, similarity_all",
-        &seed_diffs(false),
-    ));
-    tests.extend(paired_t(
-        "per-seed means, similarity_visited",
-        &seed_diffs(true),
-    ));
+    let PairedSummary { mean, tests, .. } = paired_summary(results);
     Report {
         config: *config,
         seeds: results.iter().map(|r| r.config.seed).collect(),
@@ -344,10 +196,7 @@ pub fn summarize(config: &ExperimentConfig, results: &[SeedResult], seconds: Vec
             .collect(),
         measures: Similarity2Doc::new(),
         styles,
-        mean: Variants {
-            original: sim(false),
-            modified: sim(true),
-        },
+        mean,
         paper_mean: PAPER_MEAN,
         paper_d: PAPER_D,
         tests,
@@ -570,117 +419,13 @@ pub fn table_csv(report: &Report) -> String {
 mod tests {
     use super::*;
 
-    #[test]
-    fn sign_test_matches_the_binomial_tail() {
-        // 9 better, 1 worse: P(X >= 9 | n = 10) = 11 / 1024.
-        let mut d = vec![0.1; 9];
-        d.push(-0.1);
-        d.push(0.0);
-        let t = sign_test("x", &d);
-        assert_eq!((t.better, t.worse, t.ties), (9, 1, 1));
-        assert!((t.p_value - 11.0 / 1024.0).abs() < 1e-12, "{}", t.p_value);
-        assert_eq!(sign_test("x", &[-1.0]).p_value, 1.0);
-    }
-
-    #[test]
-    fn paired_t_matches_a_hand_computation() {
-        // diffs 1, 2, 3: mean 2, sd 1, t = 2 / (1 / sqrt 3) = 3.464, df 2: p = 0.0371.
-        let t = paired_t("x", &[1.0, 2.0, 3.0]).unwrap();
-        assert!((t.statistic.unwrap() - 12f64.sqrt()).abs() < 1e-12);
-        assert!((t.p_value - 0.037_086).abs() < 1e-5, "{}", t.p_value);
-        assert!(paired_t("x", &[1.0]).is_none());
-    }
-
-    use crate::experiment::{LearnedStyle, StyleResult};
-    use crate::features::map::FeatureMap;
-    use crate::features::pca::{Pca, PcaParams};
-    use crate::learn::{Learned, Trace};
-    use crate::policy::TabularPolicy;
-
-    /// A learned variant with the given similarities and convergence.
-    fn variant(all: f64, visited: f64, iterations: usize, converged: bool) -> LearnedStyle {
-        LearnedStyle {
-            similarity: Similarity {
-                similarity_all: all,
-                similarity_visited: visited,
-            },
-            drive: DriveSummary::new(),
-            policy: TabularPolicy::from_policy(&Style::LN),
-            mu_e: Vec::new(),
-            learned: Learned {
-                policy: Vec::new(),
-                w: None,
-                diagnostics: Diagnostics {
-                    iterations,
-                    best_iteration: iterations / 2,
-                    converged,
-                    distance: Some(0.25),
-                    final_t: None,
-                    sweeps: 0,
-                    capped: 0,
-                },
-                trace: Trace::none(),
-            },
-            train_seconds: 0.0,
-        }
-    }
-
-    /// One seed whose 19 styles have the similarities `sims(i)`: (original all,
-    /// modified all, original visited, modified visited).
-    fn seed(seed: u64, pca: &Pca, sims: impl Fn(usize) -> [f64; 4]) -> SeedResult {
-        let config = ExperimentConfig {
-            seed,
-            ..ExperimentConfig::default()
-        };
-        let styles = Style::ALL
-            .iter()
-            .enumerate()
-            .map(|(i, &style)| {
-                let [o, m, ov, mv] = sims(i);
-                StyleResult {
-                    style,
-                    test_style: config.test_styles.contains(style),
-                    // The original stops at its cap of 40, the modified converges in 7.
-                    original: variant(o, ov, 40, false),
-                    modified: variant(m, mv, 7, true),
-                    own_drive: DriveSummary::new(),
-                }
-            })
-            .collect();
-        SeedResult {
-            config,
-            pca: pca.clone(),
-            features: [
-                FeatureMap::from_pca(pca, false),
-                FeatureMap::from_pca(pca, true),
-            ],
-            styles,
-            demos: Vec::new(),
-        }
-    }
-
     /// Two seeds of 19 styles, figures chosen so every aggregate is a short fraction.
     /// Seed 1: original 0.60 everywhere; modified 0.70 on the first 17 styles, 0.50 on MB
     /// (worse) and 0.60 on ROB (a tie). Seed 2: original 0.80, modified 0.90 everywhere.
     /// Visited: original 0.90; modified 0.80 (seed 1) and 0.85 (seed 2), worse throughout.
     #[test]
     fn summarize_matches_a_hand_computed_example() {
-        let pca = PcaParams::default()
-            .fit(&[
-                vec![1.0, 0.0, 0.0],
-                vec![0.0, 1.0, 0.0],
-                vec![0.0, 0.0, 1.0],
-            ])
-            .unwrap();
-        let one = seed(1, &pca, |i| {
-            let m = match i {
-                17 => 0.50,
-                18 => 0.60,
-                _ => 0.70,
-            };
-            [0.60, m, 0.90, 0.80]
-        });
-        let two = seed(2, &pca, |_| [0.80, 0.90, 0.90, 0.85]);
+        let [one, two] = crate::experiment::paired::tests::two_seeds();
         let config = ExperimentConfig::default();
         let report = summarize(&config, &[one, two], vec![3.0, 4.0]);
         let close = |got: f64, want: f64| {
