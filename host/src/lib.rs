@@ -40,9 +40,9 @@
 //! | [`folder`] | the MDP folder format | `transitions.csv`, `start.csv`, `features.csv`, demonstrations, rewards: read and written |
 //! | [`learn`] | learners | the [`Learner`] trait, its registry ([`LEARNERS`]) and every learner: projection, max-margin, maxent, MWAL, behaviour cloning |
 //! | [`eval`] | scoring | one scoring function, statistics over seeds, known-reward benchmarks, the solvers' cost curve |
-//! | [`experiment`] | experiments | the paper's experiment for one seed, `compare`'s runs, `train`, solve and IRL on folders |
+//! | [`experiment`] | experiments | the paper's experiment for one seed, Table 2's figures over seeds, `compare` over seeds and its statistics, `train`, solve and IRL on folders |
 //! | [`config`] | settings | the TOML form of every experiment setting: `--config` files, `--set` overrides, `config.toml`, range checks |
-//! | [`report`] | reports | `reproduce` over seeds and its files, Table 2, `compare` over seeds and its report, `sweep` over a grid of settings, figures and strips (`plots`) |
+//! | [`report`] | reports | `reproduce` over seeds and its files, Table 2, `compare`'s report, `sweep` over a grid of settings, figures and strips (`plots`) |
 //! | [`flash`] | flashing | the flashing client: SMP (MCUmgr) over loopback UDP or a serial line, bounded retries, resume |
 //! | [`tui`] | terminal | `hwirl play` and `hwirl watch` (`tui`) |
 //! | [`cli`] | the binary | the `hwirl` command line (`cli`): it parses arguments and calls the modules above |

@@ -35,7 +35,7 @@ pub(crate) fn run(args: CompareArgs, out: &mut dyn Write) -> Result<()> {
         crate::experiment::compare::progress_total(&config),
         "compare",
     );
-    let report = crate::report::compare(&config, &|| bar.inc(1))?;
+    let report = crate::experiment::compare::compare(&config, &|| bar.inc(1))?;
     bar.finish_and_clear();
     write_report(
         out,

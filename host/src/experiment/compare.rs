@@ -19,14 +19,19 @@
 //! (the max-margin step's cone solver can stop without a solution) does not stop the
 //! comparison: it is listed in the report's `failures` and left out of the statistics, so
 //! that style's figures for that learner are over fewer seeds and that seed's mean over
-//! styles is over the 18 styles it learned. The report, and the whole command over seeds,
-//! is [`crate::report::compare`].
+//! styles is over the 18 styles it learned.
+//!
+//! [`compare`] runs the whole comparison over seeds ([`compare_seed`] for each) and
+//! [`summarize`] turns the seeds into a [`CompareReport`]: statistics per style and
+//! learner over seeds. The `report` layer writes it (`CompareReport::text`, `write`,
+//! `svg`, in `crate::report::compare`).
 
 use hwirl_core::style::Style;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::eval::score::visit_weights;
+use crate::eval::stats::Stat;
 use crate::experiment::{
     ExperimentConfig, basis, demonstrations, feature_maps, learn_style, own_drive,
 };
@@ -111,14 +116,14 @@ impl CompareSettings {
     }
 }
 
-/// Number of progress ticks of [`crate::report::compare`] with `config`: one per (seed, style,
-/// entry).
+/// Number of progress ticks of [`compare`] with `config`: one per (seed, style, entry).
 pub fn progress_total(config: &ExperimentConfig) -> u64 {
     config.seeds as u64 * (Style::ALL.len() * config.compare.entries().len()) as u64
 }
 
 /// Why a comparison failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum CompareError {
     /// The PCA failed.
     #[error("seed {seed}: PCA: {error}")]
@@ -128,9 +133,12 @@ pub enum CompareError {
         /// The error.
         error: PcaError,
     },
-    /// The configuration is unusable.
-    #[error("invalid setting: {0}")]
-    Config(String),
+    /// No seeds to run (`seeds = 0`).
+    #[error("invalid setting: at least one seed")]
+    NoSeeds,
+    /// No learner to compare (`compare.learners` empty).
+    #[error("invalid setting: at least one learner")]
+    NoLearners,
 }
 
 /// The scores of one learned policy.
@@ -297,4 +305,314 @@ pub fn compare_seed(
         failures,
         own_drives,
     })
+}
+
+/// Mean and sd over seeds of every metric of a [`Score`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ScoreStats {
+    /// Similarity over all states.
+    pub similarity_all: Stat,
+    /// Visit-weighted similarity.
+    pub similarity_visited: Stat,
+    /// Collision rate.
+    pub collision_rate: Stat,
+    /// Off-road share.
+    pub off_road_fraction: Stat,
+    /// Training time in seconds.
+    pub train_seconds: Stat,
+}
+
+impl ScoreStats {
+    /// The statistics over `scores`.
+    pub fn of(scores: &[Score]) -> ScoreStats {
+        let col = |k: usize| Stat::of(&scores.iter().map(|s| s.metrics()[k]).collect::<Vec<_>>());
+        ScoreStats {
+            similarity_all: col(0),
+            similarity_visited: col(1),
+            collision_rate: col(2),
+            off_road_fraction: col(3),
+            train_seconds: col(4),
+        }
+    }
+
+    /// The statistics as an array, in the order of [`Score::METRICS`].
+    pub fn stats(&self) -> [Stat; 5] {
+        [
+            self.similarity_all,
+            self.similarity_visited,
+            self.collision_rate,
+            self.off_road_fraction,
+            self.train_seconds,
+        ]
+    }
+}
+
+/// One learner's statistics on one style (or on the mean over styles).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LearnerStats {
+    /// The learner and variant.
+    pub learner: Entry,
+    /// Its statistics over seeds.
+    #[serde(flatten)]
+    pub stats: ScoreStats,
+}
+
+/// One style's row of the report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StyleStats {
+    /// The style.
+    pub style: Style,
+    /// Whether it was held out of the PCA.
+    pub test_style: bool,
+    /// Per learner, in report order.
+    pub learners: Vec<LearnerStats>,
+    /// The style's own evaluation drive over seeds: collisions per step.
+    pub own_collision_rate: Stat,
+    /// The style's own evaluation drive over seeds: off-road share.
+    pub own_off_road_fraction: Stat,
+}
+
+/// The whole comparison, as `compare.json` holds it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CompareReport {
+    /// The configuration (its `compare.learners` are the learners compared).
+    pub config: ExperimentConfig,
+    /// The seeds run.
+    pub seeds: Vec<u64>,
+    /// Number of abstract features per seed.
+    pub d: Vec<usize>,
+    /// The learners (and variants) in report order.
+    pub learners: Vec<String>,
+    /// Per style, in Table 1 order.
+    pub styles: Vec<StyleStats>,
+    /// Per learner: the mean over the 19 styles of each seed, then mean and sd over seeds.
+    pub mean: Vec<LearnerStats>,
+    /// Every single successful run, so every figure can be recomputed.
+    pub runs: Vec<Run>,
+    /// Every failed run (left out of the statistics).
+    pub failures: Vec<Failure>,
+}
+
+/// Summarize seeds into the report.
+pub fn summarize(config: &ExperimentConfig, seeds: &[SeedComparison]) -> CompareReport {
+    let entries = config.compare.entries();
+    let all: Vec<Run> = seeds.iter().flat_map(|s| s.runs.iter().copied()).collect();
+    let styles = Style::ALL
+        .iter()
+        .enumerate()
+        .map(|(i, &style)| StyleStats {
+            style,
+            test_style: config.test_styles.contains(style),
+            own_collision_rate: Stat::of(
+                &seeds
+                    .iter()
+                    .filter_map(|s| s.own_drives.get(i).map(|d| d.collision_rate()))
+                    .collect::<Vec<_>>(),
+            ),
+            own_off_road_fraction: Stat::of(
+                &seeds
+                    .iter()
+                    .filter_map(|s| s.own_drives.get(i).map(|d| d.off_road_fraction()))
+                    .collect::<Vec<_>>(),
+            ),
+            learners: entries
+                .iter()
+                .map(|&learner| {
+                    let scores: Vec<Score> = all
+                        .iter()
+                        .filter(|r| r.style == style && r.learner == learner)
+                        .map(|r| r.score)
+                        .collect();
+                    LearnerStats {
+                        learner,
+                        stats: ScoreStats::of(&scores),
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    let mean = entries
+        .iter()
+        .map(|&learner| {
+            // Per seed, the mean over the styles it learned (all 19 unless one failed); then
+            // statistics over seeds.
+            let per_seed: Vec<Score> = seeds
+                .iter()
+                .filter(|s| s.runs.iter().any(|r| r.learner == learner))
+                .map(|s| {
+                    let mine: Vec<&Run> = s.runs.iter().filter(|r| r.learner == learner).collect();
+                    let n = mine.len() as f64;
+                    let avg = |k: usize| mine.iter().map(|r| r.score.metrics()[k]).sum::<f64>() / n;
+                    Score {
+                        similarity_all: avg(0),
+                        similarity_visited: avg(1),
+                        collision_rate: avg(2),
+                        off_road_fraction: avg(3),
+                        train_seconds: avg(4),
+                    }
+                })
+                .collect();
+            LearnerStats {
+                learner,
+                stats: ScoreStats::of(&per_seed),
+            }
+        })
+        .collect();
+    CompareReport {
+        config: *config,
+        seeds: seeds.iter().map(|s| s.seed).collect(),
+        d: seeds.iter().map(|s| s.d).collect(),
+        learners: entries.iter().map(Entry::name).collect(),
+        styles,
+        mean,
+        runs: all,
+        failures: seeds
+            .iter()
+            .flat_map(|s| s.failures.iter().cloned())
+            .collect(),
+    }
+}
+
+/// Run the whole comparison: every learner of `config.compare.learners` on `config.seeds`
+/// seeds from `config.seed`; `progress` is called once per finished (seed, style, entry).
+///
+/// # Errors
+/// [`CompareError`] for no seeds or no learners, or a basis that cannot be built.
+pub fn compare(
+    config: &ExperimentConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<CompareReport, CompareError> {
+    if config.seeds == 0 {
+        return Err(CompareError::NoSeeds);
+    }
+    if config.compare.learners.is_empty() {
+        return Err(CompareError::NoLearners);
+    }
+    let mut seeds = Vec::new();
+    for k in 0..config.seeds as u64 {
+        let c = ExperimentConfig {
+            seed: config.seed.wrapping_add(k),
+            ..*config
+        };
+        seeds.push(compare_seed(&c, progress)?);
+    }
+    Ok(summarize(config, &seeds))
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// One seed of every default entry on every style: entry `j` scores
+    /// `0.5 + 0.01 j + offset` over all states, style `i` collides at `0.001 i`; the even
+    /// entries converge.
+    pub(crate) fn seed_of(seed: u64, offset: f64) -> SeedComparison {
+        let runs = Style::ALL
+            .iter()
+            .enumerate()
+            .flat_map(|(i, &style)| {
+                ExperimentConfig::default()
+                    .compare
+                    .entries()
+                    .into_iter()
+                    .enumerate()
+                    .map(move |(j, learner)| Run {
+                        seed,
+                        style,
+                        learner,
+                        score: Score {
+                            similarity_all: 0.5 + 0.01 * j as f64 + offset,
+                            similarity_visited: 0.6,
+                            collision_rate: 0.001 * i as f64,
+                            off_road_fraction: 0.25,
+                            train_seconds: 1.0 + offset,
+                        },
+                        converged: j % 2 == 0,
+                    })
+            })
+            .collect();
+        SeedComparison {
+            seed,
+            d: 16,
+            runs,
+            failures: Vec::new(),
+            own_drives: Vec::new(),
+        }
+    }
+
+    /// The report of seeds 1 and 2 of [`seed_of`] (offsets 0 and 0.1), with `seeds = 2`.
+    pub(crate) fn two_seeds() -> CompareReport {
+        let config = ExperimentConfig {
+            seeds: 2,
+            ..ExperimentConfig::default()
+        };
+        summarize(&config, &[seed_of(1, 0.0), seed_of(2, 0.1)])
+    }
+
+    /// Seed 1 of [`seed_of`] with MM2's `max-margin-original` run failed, and seed 2.
+    pub(crate) fn with_a_failure() -> [SeedComparison; 2] {
+        let mut one = seed_of(1, 0.0);
+        let lost = one
+            .runs
+            .iter()
+            .position(|r| r.style == Style::MM2 && r.learner.name() == "max-margin-original")
+            .unwrap();
+        let run = one.runs.remove(lost);
+        one.failures.push(Failure {
+            seed: 1,
+            style: run.style,
+            learner: run.learner,
+            error: "max-margin step 16: the cone solver stopped".into(),
+        });
+        [one, seed_of(2, 0.1)]
+    }
+
+    #[test]
+    fn summaries_are_means_and_sample_sds_over_seeds() {
+        let report = two_seeds();
+        assert_eq!(report.seeds, vec![1, 2]);
+        let lm3 = &report.styles[10];
+        assert_eq!(lm3.style, Style::LM3);
+        assert!(lm3.test_style);
+        let last = lm3.learners.len() - 1;
+        let bc = lm3.learners[last];
+        assert_eq!(bc.learner.name(), "bc");
+        let expected = 0.5 + 0.01 * last as f64 + 0.05;
+        assert!((bc.stats.similarity_all.mean - expected).abs() < 1e-12);
+        // Two values 0.1 apart: sample sd 0.1 / sqrt(2).
+        let sd = bc.stats.similarity_all.sd.unwrap();
+        assert!((sd - 0.1 / 2f64.sqrt()).abs() < 1e-12, "{sd}");
+        // The mean over styles of collision_rate 0.001 * i, i = 0..19, is 0.009.
+        assert!((report.mean[0].stats.collision_rate.mean - 0.009).abs() < 1e-12);
+        assert_eq!(report.mean[0].stats.collision_rate.sd, Some(0.0));
+        assert_eq!(Stat::of(&[3.0]).sd, None);
+        assert_eq!(report.runs.len(), 2 * 19 * report.learners.len());
+    }
+
+    #[test]
+    fn failed_runs_are_left_out_of_the_statistics() {
+        let report = summarize(&ExperimentConfig::default(), &with_a_failure());
+        let mm2 = &report.styles[12];
+        assert_eq!(mm2.style, Style::MM2);
+        assert_eq!(mm2.learners[2].stats.similarity_all.n, 1);
+        assert!((mm2.learners[2].stats.similarity_all.mean - 0.62).abs() < 1e-12);
+        assert_eq!(report.mean[2].stats.similarity_all.n, 2);
+        assert_eq!(report.failures.len(), 1);
+    }
+
+    #[test]
+    fn no_seeds_or_no_learners_are_typed_errors_with_their_messages() {
+        let none = ExperimentConfig {
+            seeds: 0,
+            ..ExperimentConfig::default()
+        };
+        let e = compare(&none, &|| {}).unwrap_err();
+        assert_eq!(e, CompareError::NoSeeds);
+        assert_eq!(e.to_string(), "invalid setting: at least one seed");
+        let mut nobody = ExperimentConfig::default();
+        nobody.compare.learners = LearnerSet::EMPTY;
+        let e = compare(&nobody, &|| {}).unwrap_err();
+        assert!(matches!(e, CompareError::NoLearners), "{e:?}");
+        assert_eq!(e.to_string(), "invalid setting: at least one learner");
+    }
 }

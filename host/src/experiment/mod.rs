@@ -25,7 +25,7 @@
 //! | module | what it holds |
 //! | --- | --- |
 //! | this one | the experiment's configuration, its demonstrations and basis, one seed run |
-//! | [`compare`] | `hwirl compare`'s runs: every learner on the same seeds |
+//! | [`compare`] | `hwirl compare`: every learner on the same seeds, and the statistics over seeds |
 //! | `paired` | Table 2's means over seeds, the gain and the tests of "modified beats original" ([`paired_summary`]), for `reproduce` and `sweep` |
 //! | [`train`] | `hwirl train`: one style (or a recording), on the experiment's basis |
 //! | `generic` | `hwirl solve` and `hwirl irl` on MDP folders |

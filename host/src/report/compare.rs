@@ -1,216 +1,20 @@
-//! `hwirl compare` over seeds ([`compare`]) and its report: statistics per style and
-//! learner over seeds, the text table, `compare.csv`, `compare.json` and the grouped bar chart `compare.svg` (with the
-//! `plots` feature).
+//! The report of `hwirl compare`: what [`crate::experiment::compare::compare`] returns (a
+//! [`CompareReport`], statistics per style and learner over seeds) as the text table,
+//! `compare.csv`, `compare.json` and the grouped bar chart `compare.svg` (with the `plots`
+//! feature).
 
 use std::io;
 use std::path::Path;
 
 use hwirl_core::highway::STATES;
-use hwirl_core::style::Style;
 #[cfg(feature = "plots")]
 use plotters::prelude::*;
 #[cfg(feature = "plots")]
 use plotters::style::text_anchor::{HPos, Pos, VPos};
-use serde::Serialize;
 
 use crate::eval::stats::Stat;
-use crate::experiment::ExperimentConfig;
-use crate::experiment::compare::{
-    CompareError, Entry, Failure, Run, Score, SeedComparison, compare_seed,
-};
+use crate::experiment::compare::{CompareReport, Run, Score, ScoreStats, StyleStats};
 use crate::io::files::{write_atomically, write_json_atomically};
-
-/// Mean and sd over seeds of every metric of a [`Score`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct ScoreStats {
-    /// Similarity over all states.
-    pub similarity_all: Stat,
-    /// Visit-weighted similarity.
-    pub similarity_visited: Stat,
-    /// Collision rate.
-    pub collision_rate: Stat,
-    /// Off-road share.
-    pub off_road_fraction: Stat,
-    /// Training time in seconds.
-    pub train_seconds: Stat,
-}
-
-impl ScoreStats {
-    /// The statistics over `scores`.
-    pub fn of(scores: &[Score]) -> ScoreStats {
-        let col = |k: usize| Stat::of(&scores.iter().map(|s| s.metrics()[k]).collect::<Vec<_>>());
-        ScoreStats {
-            similarity_all: col(0),
-            similarity_visited: col(1),
-            collision_rate: col(2),
-            off_road_fraction: col(3),
-            train_seconds: col(4),
-        }
-    }
-
-    /// The statistics as an array, in the order of [`Score::METRICS`].
-    pub fn stats(&self) -> [Stat; 5] {
-        [
-            self.similarity_all,
-            self.similarity_visited,
-            self.collision_rate,
-            self.off_road_fraction,
-            self.train_seconds,
-        ]
-    }
-}
-
-/// One learner's statistics on one style (or on the mean over styles).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct LearnerStats {
-    /// The learner and variant.
-    pub learner: Entry,
-    /// Its statistics over seeds.
-    #[serde(flatten)]
-    pub stats: ScoreStats,
-}
-
-/// One style's row of the report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct StyleStats {
-    /// The style.
-    pub style: Style,
-    /// Whether it was held out of the PCA.
-    pub test_style: bool,
-    /// Per learner, in report order.
-    pub learners: Vec<LearnerStats>,
-    /// The style's own evaluation drive over seeds: collisions per step.
-    pub own_collision_rate: Stat,
-    /// The style's own evaluation drive over seeds: off-road share.
-    pub own_off_road_fraction: Stat,
-}
-
-/// The whole comparison, as `compare.json` holds it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CompareReport {
-    /// The configuration (its `compare.learners` are the learners compared).
-    pub config: ExperimentConfig,
-    /// The seeds run.
-    pub seeds: Vec<u64>,
-    /// Number of abstract features per seed.
-    pub d: Vec<usize>,
-    /// The learners (and variants) in report order.
-    pub learners: Vec<String>,
-    /// Per style, in Table 1 order.
-    pub styles: Vec<StyleStats>,
-    /// Per learner: the mean over the 19 styles of each seed, then mean and sd over seeds.
-    pub mean: Vec<LearnerStats>,
-    /// Every single successful run, so every figure can be recomputed.
-    pub runs: Vec<Run>,
-    /// Every failed run (left out of the statistics).
-    pub failures: Vec<Failure>,
-}
-
-/// Summarize seeds into the report.
-pub fn summarize(config: &ExperimentConfig, seeds: &[SeedComparison]) -> CompareReport {
-    let entries = config.compare.entries();
-    let all: Vec<Run> = seeds.iter().flat_map(|s| s.runs.iter().copied()).collect();
-    let styles = Style::ALL
-        .iter()
-        .enumerate()
-        .map(|(i, &style)| StyleStats {
-            style,
-            test_style: config.test_styles.contains(style),
-            own_collision_rate: Stat::of(
-                &seeds
-                    .iter()
-                    .filter_map(|s| s.own_drives.get(i).map(|d| d.collision_rate()))
-                    .collect::<Vec<_>>(),
-            ),
-            own_off_road_fraction: Stat::of(
-                &seeds
-                    .iter()
-                    .filter_map(|s| s.own_drives.get(i).map(|d| d.off_road_fraction()))
-                    .collect::<Vec<_>>(),
-            ),
-            learners: entries
-                .iter()
-                .map(|&learner| {
-                    let scores: Vec<Score> = all
-                        .iter()
-                        .filter(|r| r.style == style && r.learner == learner)
-                        .map(|r| r.score)
-                        .collect();
-                    LearnerStats {
-                        learner,
-                        stats: ScoreStats::of(&scores),
-                    }
-                })
-                .collect(),
-        })
-        .collect();
-    let mean = entries
-        .iter()
-        .map(|&learner| {
-            // Per seed, the mean over the styles it learned (all 19 unless one failed); then
-            // statistics over seeds.
-            let per_seed: Vec<Score> = seeds
-                .iter()
-                .filter(|s| s.runs.iter().any(|r| r.learner == learner))
-                .map(|s| {
-                    let mine: Vec<&Run> = s.runs.iter().filter(|r| r.learner == learner).collect();
-                    let n = mine.len() as f64;
-                    let avg = |k: usize| mine.iter().map(|r| r.score.metrics()[k]).sum::<f64>() / n;
-                    Score {
-                        similarity_all: avg(0),
-                        similarity_visited: avg(1),
-                        collision_rate: avg(2),
-                        off_road_fraction: avg(3),
-                        train_seconds: avg(4),
-                    }
-                })
-                .collect();
-            LearnerStats {
-                learner,
-                stats: ScoreStats::of(&per_seed),
-            }
-        })
-        .collect();
-    CompareReport {
-        config: *config,
-        seeds: seeds.iter().map(|s| s.seed).collect(),
-        d: seeds.iter().map(|s| s.d).collect(),
-        learners: entries.iter().map(Entry::name).collect(),
-        styles,
-        mean,
-        runs: all,
-        failures: seeds
-            .iter()
-            .flat_map(|s| s.failures.iter().cloned())
-            .collect(),
-    }
-}
-
-/// Run the whole comparison: every learner of `config.compare.learners` on `config.seeds`
-/// seeds from `config.seed`; `progress` is called once per finished (seed, style, entry).
-///
-/// # Errors
-/// [`CompareError`] for no seeds or no learners, or a basis that cannot be built.
-pub fn compare(
-    config: &ExperimentConfig,
-    progress: &(dyn Fn() + Sync),
-) -> Result<CompareReport, CompareError> {
-    if config.seeds == 0 {
-        return Err(CompareError::Config("at least one seed".into()));
-    }
-    if config.compare.learners.is_empty() {
-        return Err(CompareError::Config("at least one learner".into()));
-    }
-    let mut seeds = Vec::new();
-    for k in 0..config.seeds as u64 {
-        let c = ExperimentConfig {
-            seed: config.seed.wrapping_add(k),
-            ..*config
-        };
-        seeds.push(compare_seed(&c, progress)?);
-    }
-    Ok(summarize(config, &seeds))
-}
 
 fn fmt_stat(s: Stat, percent: bool) -> String {
     if s.n == 0 {
@@ -486,70 +290,15 @@ impl CompareReport {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use crate::experiment::compare::Failure;
-
-    fn seed_of(seed: u64, offset: f64) -> SeedComparison {
-        let runs = Style::ALL
-            .iter()
-            .enumerate()
-            .flat_map(|(i, &style)| {
-                ExperimentConfig::default()
-                    .compare
-                    .entries()
-                    .into_iter()
-                    .enumerate()
-                    .map(move |(j, learner)| Run {
-                        seed,
-                        style,
-                        learner,
-                        score: Score {
-                            similarity_all: 0.5 + 0.01 * j as f64 + offset,
-                            similarity_visited: 0.6,
-                            collision_rate: 0.001 * i as f64,
-                            off_road_fraction: 0.25,
-                            train_seconds: 1.0 + offset,
-                        },
-                        converged: j % 2 == 0,
-                    })
-            })
-            .collect();
-        SeedComparison {
-            seed,
-            d: 16,
-            runs,
-            failures: Vec::new(),
-            own_drives: Vec::new(),
-        }
-    }
+    use crate::experiment::ExperimentConfig;
+    use crate::experiment::compare::summarize;
+    use crate::experiment::compare::tests::{seed_of, two_seeds, with_a_failure};
 
     #[test]
-    fn summaries_are_means_and_sample_sds_over_seeds() {
-        let config = ExperimentConfig {
-            seeds: 2,
-            ..ExperimentConfig::default()
-        };
-        let report = summarize(&config, &[seed_of(1, 0.0), seed_of(2, 0.1)]);
-        assert_eq!(report.seeds, vec![1, 2]);
-        let lm3 = &report.styles[10];
-        assert_eq!(lm3.style, Style::LM3);
-        assert!(lm3.test_style);
-        let last = lm3.learners.len() - 1;
-        let bc = lm3.learners[last];
-        assert_eq!(bc.learner.name(), "bc");
-        let expected = 0.5 + 0.01 * last as f64 + 0.05;
-        assert!((bc.stats.similarity_all.mean - expected).abs() < 1e-12);
-        // Two values 0.1 apart: sample sd 0.1 / sqrt(2).
-        let sd = bc.stats.similarity_all.sd.unwrap();
-        assert!((sd - 0.1 / 2f64.sqrt()).abs() < 1e-12, "{sd}");
-        // The mean over styles of collision_rate 0.001 * i, i = 0..19, is 0.009.
-        assert!((report.mean[0].stats.collision_rate.mean - 0.009).abs() < 1e-12);
-        assert_eq!(report.mean[0].stats.collision_rate.sd, Some(0.0));
-        assert_eq!(Stat::of(&[3.0]).sd, None);
-        assert_eq!(report.runs.len(), 2 * 19 * report.learners.len());
-        // Runs that stopped at their cap are said in the text, per learner.
+    fn the_text_says_which_learners_stopped_at_their_cap() {
+        let report = two_seeds();
         let text = report.text();
-        let entries = config.compare.entries();
+        let entries = report.config.compare.entries();
         assert!(!text.contains(&format!("{}: NOT CONVERGED", entries[0].name())));
         assert!(text.contains(&format!(
             "{}: NOT CONVERGED in any of the 38 learning runs",
@@ -558,27 +307,8 @@ mod tests {
     }
 
     #[test]
-    fn failed_runs_are_listed_and_left_out() {
-        let mut one = seed_of(1, 0.0);
-        let lost = one
-            .runs
-            .iter()
-            .position(|r| r.style == Style::MM2 && r.learner.name() == "max-margin-original")
-            .unwrap();
-        let run = one.runs.remove(lost);
-        one.failures.push(Failure {
-            seed: 1,
-            style: run.style,
-            learner: run.learner,
-            error: "max-margin step 16: the cone solver stopped".into(),
-        });
-        let report = summarize(&ExperimentConfig::default(), &[one, seed_of(2, 0.1)]);
-        let mm2 = &report.styles[12];
-        assert_eq!(mm2.style, Style::MM2);
-        assert_eq!(mm2.learners[2].stats.similarity_all.n, 1);
-        assert!((mm2.learners[2].stats.similarity_all.mean - 0.62).abs() < 1e-12);
-        assert_eq!(report.mean[2].stats.similarity_all.n, 2);
-        assert_eq!(report.failures.len(), 1);
+    fn failed_runs_are_listed() {
+        let report = summarize(&ExperimentConfig::default(), &with_a_failure());
         assert!(report.text().contains("1 run(s) failed"));
         #[cfg(feature = "plots")]
         assert!(report.svg().is_ok());

@@ -1,12 +1,12 @@
 //! Reports a reader looks at, and the commands that end in them: the Table 2 report of
-//! `hwirl reproduce`, the comparison of `hwirl compare`, and, with the cargo feature `plots` (on by default), figures and
+//! `hwirl reproduce`, the files of the comparison of `hwirl compare`, and, with the cargo feature `plots` (on by default), figures and
 //! time-space strips drawn with plotters without system fonts.
 //!
 //! | module | what it holds |
 //! | --- | --- |
 //! | [`reproduce`] | `hwirl reproduce`: the seeds, then every file (report, figures, policies, strips, images) |
 //! | [`table2`] | `report.json`, `table2.csv` and the text of `hwirl reproduce` |
-//! | [`compare`] | `hwirl compare` over seeds: statistics, text, CSV, JSON and the bar chart |
+//! | `compare` | `hwirl compare`'s report ([`crate::experiment::compare::CompareReport`]): text, CSV, JSON and the bar chart |
 //! | [`sweep`] | `hwirl sweep`: the experiment over a grid of one or two settings, its CSV, JSON and figure |
 //! | `sweep_figure` | `sweep.svg`: similarity and gain against the swept value (`plots`) |
 //! | `chart` | the grouped bar chart as SVG (`plots`) |
@@ -40,7 +40,6 @@ pub mod table2;
 mod train;
 
 pub use crate::experiment::{PAPER_D, PAPER_MEAN};
-pub use compare::{CompareReport, LearnerStats, ScoreStats, StyleStats, compare};
 pub use reproduce::{ReproduceConfig, ReproduceError, reproduce};
 pub use table2::{table_csv, table_text};
 
