@@ -42,7 +42,8 @@
 //! | [`eval`] | scoring | one scoring function, statistics over seeds, known-reward benchmarks, the solvers' cost curve |
 //! | [`experiment`] | experiments | the paper's experiment for one seed, Table 2's figures over seeds, `compare` over seeds and its statistics, `train`, solve and IRL on folders |
 //! | [`config`] | settings | the TOML form of every experiment setting: `--config` files, `--set` overrides, `config.toml`, range checks |
-//! | [`report`] | reports | `reproduce` over seeds and its files, Table 2, `compare`'s report, `sweep` over a grid of settings, figures and strips (`plots`) |
+//! | [`sweep`] | sweeps | the experiment over a grid of one or two settings, set as `--set` would: per cell d, Table 2's means, the gain and the tests over seeds |
+//! | [`report`] | reports | `reproduce` over seeds and its files, Table 2, the files of `compare` and `sweep`, figures and strips (`plots`) |
 //! | [`flash`] | flashing | the flashing client: SMP (MCUmgr) over loopback UDP or a serial line, bounded retries, resume |
 //! | [`tui`] | terminal | `hwirl play` and `hwirl watch` (`tui`) |
 //! | [`cli`] | the binary | the `hwirl` command line (`cli`): it parses arguments and calls the modules above |
@@ -65,13 +66,15 @@
 //! | 7 | `eval` |
 //! | 8 | `experiment` |
 //! | 9 | `config` |
-//! | 10 | `report` |
-//! | 11 | `flash`, `tui` |
-//! | 12 | `cli` |
+//! | 10 | `sweep` |
+//! | 11 | `report` |
+//! | 12 | `flash`, `tui` |
+//! | 13 | `cli` |
 //!
 //! Results are computed in one layer and written in another: the files of a report are
 //! written by the `report` layer (for example `ScaleReport::write` lives in
-//! `report/scale.rs`, beside the figures, while `eval` computes the report).
+//! `report/scale.rs`, beside the figures, while `eval` computes the report; `compare` is
+//! computed in `experiment`, a sweep in `sweep`, and both are written by `report`).
 //!
 //! ## Cargo features
 //!
@@ -108,6 +111,7 @@ pub mod policy;
 pub mod report;
 pub mod seeds;
 pub mod solve;
+pub mod sweep;
 #[cfg(feature = "tui")]
 pub mod tui;
 

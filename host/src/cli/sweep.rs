@@ -1,6 +1,6 @@
 //! The experiment over a grid of settings (`hwirl sweep`).
 
-use crate::report::sweep::{Axis as SweepAxis, SweepConfig, sweep};
+use crate::sweep::{Axis as SweepAxis, SweepConfig, sweep};
 
 use super::prelude::*;
 use super::settings::{SettingsArgs, flag};

@@ -1,5 +1,5 @@
 //! Reports a reader looks at, and the commands that end in them: the Table 2 report of
-//! `hwirl reproduce`, the files of the comparison of `hwirl compare`, and, with the cargo feature `plots` (on by default), figures and
+//! `hwirl reproduce`, the files of `hwirl compare` and `hwirl sweep`, and, with the cargo feature `plots` (on by default), figures and
 //! time-space strips drawn with plotters without system fonts.
 //!
 //! | module | what it holds |
@@ -7,7 +7,7 @@
 //! | [`reproduce`] | `hwirl reproduce`: the seeds, then every file (report, figures, policies, strips, images) |
 //! | [`table2`] | `report.json`, `table2.csv` and the text of `hwirl reproduce` |
 //! | `compare` | `hwirl compare`'s report ([`crate::experiment::compare::CompareReport`]): text, CSV, JSON and the bar chart |
-//! | [`sweep`] | `hwirl sweep`: the experiment over a grid of one or two settings, its CSV, JSON and figure |
+//! | `sweep` | `hwirl sweep`'s files ([`crate::sweep::SweepReport`]): text, CSV, JSON and the figure |
 //! | `sweep_figure` | `sweep.svg`: similarity and gain against the swept value (`plots`) |
 //! | `chart` | the grouped bar chart as SVG (`plots`) |
 //! | `figures` | report figures as SVG: the paper's Fig. 2 and 3, `scale.svg` (`plots`) |
@@ -33,7 +33,7 @@ pub(crate) mod reproduce;
 mod scale;
 #[cfg(feature = "plots")]
 pub mod strip;
-pub mod sweep;
+mod sweep;
 #[cfg(feature = "plots")]
 pub(crate) mod sweep_figure;
 pub mod table2;

@@ -10,7 +10,7 @@
 use plotters::prelude::*;
 
 use crate::eval::stats::Stat;
-use crate::report::sweep::{Cell, SweepReport};
+use crate::sweep::{Cell, SweepReport};
 
 const LEFT: i32 = 64;
 const GAP: i32 = 30;
@@ -319,7 +319,7 @@ mod tests {
     use crate::experiment::ExperimentConfig;
     use crate::experiment::{PAPER_D, PAPER_MEAN, SimilarityStats, Variants};
     use crate::names::StyleSet;
-    use crate::report::sweep::Axis;
+    use crate::sweep::Axis;
 
     fn cell(values: Vec<String>, o: f64, m: f64) -> Cell {
         let s = |x: f64| Stat::of(&[x - 0.01, x + 0.01]);

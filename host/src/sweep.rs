@@ -1,0 +1,322 @@
+//! `hwirl sweep`: the paper's experiment over a grid of one or two settings, to see which
+//! of them drive the importance rating's gain.
+//!
+//! Every cell of the grid is the base configuration with the swept keys set (as
+//! `--set KEY=VALUE` would, through [`crate::config::set_value`], so every value is
+//! checked and an error names the key); every cell runs over the same seeds
+//! `seed..seed + seeds`. All (cell, seed) runs go in parallel (each is deterministic in
+//! its seed, so the result does not depend on the order). Per cell [`sweep`] returns its
+//! configuration, d, the Table 2 means (original and modified, over all states and
+//! visit-weighted) as mean ± sd over seeds, the gain (modified minus original, per seed)
+//! and the tests of "modified beats original", all from
+//! [`crate::experiment::paired_summary`], the code of Table 2. The `report` layer writes
+//! what it returns: the text, `sweep.csv`, `sweep.json` and `sweep.svg`
+//! ([`SweepReport::write`]).
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::config::{ConfigError, parse_values, set_value};
+use crate::eval::stats::{PairedTest, Stat};
+use crate::experiment::{
+    ExperimentConfig, ExperimentError, PAPER_D, PAPER_MEAN, SeedResult, SimilarityStats, Variants,
+    paired_summary, run_seed,
+};
+
+/// One swept setting: a dotted key and its values.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Axis {
+    /// The dotted key (`gamma`, `traffic.p`, ...).
+    pub key: String,
+    /// Its values, as TOML values (what [`crate::config::set_value`] takes).
+    #[serde(skip)]
+    values: Vec<toml::Value>,
+    /// The values as written in reports (TOML syntax: `0.99`, `[0.1, 0.2, 0.3]`).
+    pub labels: Vec<String>,
+}
+
+/// Why `--vary KEY=V1,V2,...` is not an axis.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum AxisError {
+    /// Not `KEY=VALUES` (the message of [`crate::config::split_set`]).
+    #[error("{0}")]
+    Set(String),
+    /// No value, or an empty one.
+    #[error("{key}: no value to sweep in {vary:?}")]
+    NoValue {
+        /// The key.
+        key: String,
+        /// The whole `KEY=V1,V2,...` as given.
+        vary: String,
+    },
+}
+
+impl Axis {
+    /// An axis from `KEY=V1,V2,...` (`traffic.p=[0.1,0.2,0.3],[0.2,0.3,0.4]` for list
+    /// values).
+    ///
+    /// # Errors
+    /// [`AxisError`] when there is no `=`, no key or no value.
+    pub fn parse(vary: &str) -> Result<Axis, AxisError> {
+        let (key, values) = crate::config::split_set(vary).map_err(AxisError::Set)?;
+        let values = parse_values(values);
+        if values.is_empty() || values.iter().any(|v| v.as_str() == Some("")) {
+            return Err(AxisError::NoValue {
+                key: key.to_owned(),
+                vary: vary.to_owned(),
+            });
+        }
+        let labels = values.iter().map(label).collect();
+        Ok(Axis {
+            key: key.to_owned(),
+            values,
+            labels,
+        })
+    }
+}
+
+/// A TOML value as one short label.
+fn label(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        toml::Value::Array(a) => {
+            format!("[{}]", a.iter().map(label).collect::<Vec<_>>().join(", "))
+        }
+        other => other.to_string(),
+    }
+}
+
+/// What `hwirl sweep` runs with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepConfig {
+    /// The base configuration (its `seed` and `seeds` are every cell's).
+    pub base: ExperimentConfig,
+    /// One or two swept settings.
+    pub axes: Vec<Axis>,
+}
+
+/// Why a sweep failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SweepError {
+    /// Not one or two axes.
+    #[error("give one or two --vary KEY=V1,V2,... (got {0})")]
+    Axes(usize),
+    /// A key is swept twice.
+    #[error("--vary {0} is given twice")]
+    Twice(String),
+    /// A swept value is not a valid setting.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// A run failed.
+    #[error("cell {cell}, seed {seed}: {error}")]
+    Run {
+        /// The cell, as `key=value`.
+        cell: String,
+        /// The seed.
+        seed: u64,
+        /// The error.
+        error: ExperimentError,
+    },
+}
+
+/// One cell of the grid over its seeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Cell {
+    /// The swept values (one per axis, as labels).
+    pub values: Vec<String>,
+    /// The cell's whole configuration.
+    pub config: ExperimentConfig,
+    /// Seeds run.
+    pub seeds: Vec<u64>,
+    /// Number of abstract features, over seeds.
+    pub d: Stat,
+    /// Means over the 19 styles, over seeds (Table 2).
+    pub mean: Variants<SimilarityStats>,
+    /// Modified minus original similarity over all states, per-seed means, over seeds.
+    pub gain: Stat,
+    /// The same over visit-weighted similarity.
+    pub gain_visited: Stat,
+    /// Tests of "modified beats original" (sign test over (style, seed) pairs; with two
+    /// or more seeds the paired t-test over per-seed means).
+    pub tests: Vec<PairedTest>,
+}
+
+/// Everything `sweep.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepReport {
+    /// The swept settings.
+    pub axes: Vec<Axis>,
+    /// The base configuration.
+    pub base: ExperimentConfig,
+    /// The cells, the last axis varying fastest.
+    pub cells: Vec<Cell>,
+    /// The paper's means (Table 2).
+    pub paper_mean: Variants<f64>,
+    /// The paper's d.
+    pub paper_d: usize,
+    /// Wall time of the whole sweep, seconds.
+    pub seconds: f64,
+}
+
+impl SweepConfig {
+    /// The configuration of every cell, the last axis varying fastest, with its labels.
+    ///
+    /// # Errors
+    /// [`SweepError`] for a bad grid or a value that is not a valid setting.
+    pub fn cells(&self) -> Result<Vec<(Vec<String>, ExperimentConfig)>, SweepError> {
+        if self.axes.is_empty() || self.axes.len() > 2 {
+            return Err(SweepError::Axes(self.axes.len()));
+        }
+        if self.axes.len() == 2 && self.axes[0].key == self.axes[1].key {
+            return Err(SweepError::Twice(self.axes[0].key.clone()));
+        }
+        let mut cells = vec![(Vec::new(), self.base)];
+        for axis in &self.axes {
+            let mut next = Vec::with_capacity(cells.len() * axis.values.len());
+            for (labels, config) in &cells {
+                for (value, name) in axis.values.iter().zip(&axis.labels) {
+                    let origin = format!("--vary {}={name}", axis.key);
+                    let config = set_value(config, &axis.key, value.clone(), &origin)?;
+                    let mut labels = labels.clone();
+                    labels.push(name.clone());
+                    next.push((labels, config));
+                }
+            }
+            cells = next;
+        }
+        Ok(cells)
+    }
+
+    /// Progress ticks of [`sweep`]: one per learned (style, variant, seed, cell).
+    pub fn progress_total(&self) -> u64 {
+        let cells: usize = self.axes.iter().map(|a| a.values.len()).product();
+        (cells * self.base.seeds * 2 * hwirl_core::style::Style::ALL.len()) as u64
+    }
+}
+
+/// Run the sweep; `progress` is called once per learned (style, variant) of every run.
+///
+/// # Errors
+/// [`SweepError`] for a bad grid or a failed run.
+pub fn sweep(
+    config: &SweepConfig,
+    progress: &(dyn Fn() + Sync),
+) -> Result<SweepReport, SweepError> {
+    let started = std::time::Instant::now();
+    let cells = config.cells()?;
+    let seeds = config.base.seeds as u64;
+    let jobs: Vec<(usize, u64)> = (0..cells.len())
+        .flat_map(|c| (0..seeds).map(move |k| (c, k)))
+        .collect();
+    let runs: Vec<Result<SeedResult, SweepError>> = jobs
+        .par_iter()
+        .map(|&(c, k)| {
+            let (labels, cell) = &cells[c];
+            let experiment = ExperimentConfig {
+                seed: cell.seed.wrapping_add(k),
+                ..*cell
+            };
+            let mut result = run_seed(&experiment, progress).map_err(|error| SweepError::Run {
+                cell: config
+                    .axes
+                    .iter()
+                    .zip(labels)
+                    .map(|(a, l)| format!("{}={l}", a.key))
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                seed: experiment.seed,
+                error,
+            })?;
+            // The report needs neither the drives nor their zetas: keep memory flat.
+            result.demos = Vec::new();
+            Ok(result)
+        })
+        .collect();
+    let mut runs = runs.into_iter();
+    let mut out = Vec::with_capacity(cells.len());
+    for (values, cell) in cells {
+        let results = (0..seeds)
+            .map(|_| runs.next().expect("one run per (cell, seed)"))
+            .collect::<Result<Vec<SeedResult>, SweepError>>()?;
+        let d: Vec<f64> = results.iter().map(|r| r.pca.d() as f64).collect();
+        let summary = paired_summary(&results);
+        out.push(Cell {
+            values,
+            config: cell,
+            seeds: results.iter().map(|r| r.config.seed).collect(),
+            d: Stat::of(&d),
+            mean: summary.mean,
+            gain: summary.gain.similarity_all,
+            gain_visited: summary.gain.similarity_visited,
+            tests: summary.tests,
+        });
+    }
+    Ok(SweepReport {
+        axes: config.axes.clone(),
+        base: config.base,
+        cells: out,
+        paper_mean: PAPER_MEAN,
+        paper_d: PAPER_D,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn axes_parse_numbers_lists_and_names() {
+        let a = Axis::parse("gamma=0.9,0.99").unwrap();
+        assert_eq!(a.labels, ["0.9", "0.99"]);
+        assert_eq!(
+            a.values,
+            [toml::Value::Float(0.9), toml::Value::Float(0.99)]
+        );
+        let t = Axis::parse("traffic.p=[0.1,0.2,0.3],[0.2,0.3,0.4]").unwrap();
+        assert_eq!(t.labels, ["[0.1, 0.2, 0.3]", "[0.2, 0.3, 0.4]"]);
+    }
+
+    #[test]
+    fn bad_axes_are_typed_errors_with_their_messages() {
+        let e = Axis::parse("gamma").unwrap_err();
+        assert!(matches!(&e, AxisError::Set(_)), "{e:?}");
+        assert_eq!(e.to_string(), "expected KEY=VALUE, got \"gamma\"");
+        let e = Axis::parse("gamma=").unwrap_err();
+        assert_eq!(
+            e,
+            AxisError::NoValue {
+                key: "gamma".into(),
+                vary: "gamma=".into()
+            }
+        );
+        assert_eq!(e.to_string(), "gamma: no value to sweep in \"gamma=\"");
+    }
+
+    #[test]
+    fn cells_vary_the_last_axis_fastest_and_check_every_value() {
+        let base = ExperimentConfig::default();
+        let config = SweepConfig {
+            base,
+            axes: vec![
+                Axis::parse("gamma=0.9,0.99").unwrap(),
+                Axis::parse("demo_steps=600,1200,4800").unwrap(),
+            ],
+        };
+        let cells = config.cells().unwrap();
+        assert_eq!(cells.len(), 6);
+        assert_eq!(cells[1].0, ["0.9", "1200"]);
+        assert_eq!(cells[1].1.gamma, 0.9);
+        assert_eq!(cells[5].1.demo_steps, 4800);
+        let bad = SweepConfig {
+            base,
+            axes: vec![Axis::parse("gamma=0.9,1.5").unwrap()],
+        };
+        let e = bad.cells().unwrap_err().to_string();
+        assert!(e.contains("gamma: must be in [0, 1), got 1.5"), "{e}");
+        let none = SweepConfig { base, axes: vec![] };
+        assert!(matches!(none.cells(), Err(SweepError::Axes(0))));
+    }
+}
