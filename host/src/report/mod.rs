@@ -1,13 +1,13 @@
 //! Reports a reader looks at, and the commands that end in them: the Table 2 report of
-//! `hwirl reproduce`, the comparison of `hwirl compare`, and, with the cargo feature `plots` (on by default), figures and
+//! `hwirl reproduce`, the files of `hwirl compare` and `hwirl sweep`, and, with the cargo feature `plots` (on by default), figures and
 //! time-space strips drawn with plotters without system fonts.
 //!
 //! | module | what it holds |
 //! | --- | --- |
 //! | [`reproduce`] | `hwirl reproduce`: the seeds, then every file (report, figures, policies, strips, images) |
 //! | [`table2`] | `report.json`, `table2.csv` and the text of `hwirl reproduce` |
-//! | [`compare`] | `hwirl compare` over seeds: statistics, text, CSV, JSON and the bar chart |
-//! | [`sweep`] | `hwirl sweep`: the experiment over a grid of one or two settings, its CSV, JSON and figure |
+//! | `compare` | `hwirl compare`'s report ([`crate::experiment::compare::CompareReport`]): text, CSV, JSON and the bar chart |
+//! | `sweep` | `hwirl sweep`'s files ([`crate::sweep::SweepReport`]): text, CSV, JSON and the figure |
 //! | `sweep_figure` | `sweep.svg`: similarity and gain against the swept value (`plots`) |
 //! | `chart` | the grouped bar chart as SVG (`plots`) |
 //! | `figures` | report figures as SVG: the paper's Fig. 2 and 3, `scale.svg` (`plots`) |
@@ -33,7 +33,7 @@ pub(crate) mod reproduce;
 mod scale;
 #[cfg(feature = "plots")]
 pub mod strip;
-pub mod sweep;
+mod sweep;
 #[cfg(feature = "plots")]
 pub(crate) mod sweep_figure;
 pub mod table2;
@@ -41,9 +41,10 @@ mod train;
 
 #[cfg(feature = "plots")]
 pub use chart::DrawError;
-pub use compare::{CompareReport, LearnerStats, ScoreStats, StyleStats, compare};
+
+pub use crate::experiment::{PAPER_D, PAPER_MEAN};
 pub use reproduce::{ReproduceConfig, ReproduceError, reproduce};
-pub use table2::{PAPER_D, PAPER_MEAN, table_csv, table_text};
+pub use table2::{table_csv, table_text};
 
 /// The one line every report prints for a learner whose runs stopped at its iteration cap
 /// (`None` when every run converged): `capped` of `runs` learning runs.

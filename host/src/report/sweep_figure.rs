@@ -11,7 +11,7 @@ use plotters::prelude::*;
 
 use crate::eval::stats::Stat;
 use crate::report::chart::DrawError;
-use crate::report::sweep::{Cell, SweepReport};
+use crate::sweep::{Cell, SweepReport};
 
 const LEFT: i32 = 64;
 const GAP: i32 = 30;
@@ -319,9 +319,9 @@ fn first_label(report: &SweepReport, i: usize) -> String {
 mod tests {
     use super::*;
     use crate::experiment::ExperimentConfig;
+    use crate::experiment::{PAPER_D, PAPER_MEAN, SimilarityStats, Variants};
     use crate::names::StyleSet;
-    use crate::report::sweep::Axis;
-    use crate::report::table2::{PAPER_D, PAPER_MEAN, SimilarityStats, Variants};
+    use crate::sweep::Axis;
 
     fn cell(values: Vec<String>, o: f64, m: f64) -> Cell {
         let s = |x: f64| Stat::of(&[x - 0.01, x + 0.01]);
