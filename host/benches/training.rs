@@ -7,7 +7,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use hwirl::eval::visit_weights;
 use hwirl::experiment::{ExperimentConfig, basis, demonstrations, learn_style, run_seed};
-use hwirl::features::{FeatureMap, PcaParams};
+use hwirl::features::{FeatureMap, PcaConfig};
 use hwirl::learn::{IrlConfig, Projection};
 use hwirl::mdp::{HighwayMdp, Mdp, Reward, SparseMdp};
 use hwirl::solve::{ViConfig, value_iteration};
@@ -67,7 +67,7 @@ fn pca(c: &mut Criterion) {
         .map(|d| d.zeta.clone())
         .collect();
     c.bench_function("pca/17x25000_gram", |b| {
-        b.iter(|| PcaParams::default().fit(black_box(&samples)).expect("pca"))
+        b.iter(|| PcaConfig::default().fit(black_box(&samples)).expect("pca"))
     });
 }
 

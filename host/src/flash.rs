@@ -11,12 +11,12 @@
 //! the client busy forever.
 //!
 //! ```no_run
-//! use hwirl::flash::{FlashOptions, Target, flash};
+//! use hwirl::flash::{FlashConfig, Target, flash};
 //!
 //! // Update a vehicle that serves SMP on loopback UDP (`hwirl-fw serve`).
 //! let image = std::fs::read("lm3.hwi")?;
 //! let target = Target::Udp("127.0.0.1:1337".parse()?);
-//! let report = flash(&target, &image, &FlashOptions::default(), &mut |done, total| {
+//! let report = flash(&target, &image, &FlashConfig::default(), &mut |done, total| {
 //!     eprintln!("{done}/{total} bytes");
 //! })?;
 //! println!("{report:?}");
@@ -60,7 +60,7 @@ impl std::fmt::Display for Target {
 
 /// How the client retries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct FlashOptions {
+pub struct FlashConfig {
     /// How long to wait for an answer.
     pub timeout: Duration,
     /// The first pause before a retransmission; it doubles on each consecutive failure.
@@ -71,9 +71,9 @@ pub struct FlashOptions {
     pub retries: u32,
 }
 
-impl Default for FlashOptions {
+impl Default for FlashConfig {
     fn default() -> Self {
-        FlashOptions {
+        FlashConfig {
             timeout: Duration::from_millis(1000),
             backoff: Duration::from_millis(5),
             max_backoff: Duration::from_millis(500),
@@ -299,7 +299,7 @@ fn open(target: &Target) -> Result<Box<dyn Link>, FlashError> {
 struct Client {
     link: Box<dyn Link>,
     seq: u8,
-    options: FlashOptions,
+    options: FlashConfig,
     retransmissions: u32,
 }
 
@@ -379,7 +379,7 @@ fn answers(header: &Header, request: &Request<'_>) -> bool {
 pub fn flash(
     target: &Target,
     image: &[u8],
-    options: &FlashOptions,
+    options: &FlashConfig,
     progress: Progress<'_>,
 ) -> Result<FlashReport, FlashError> {
     let len = u32::try_from(image.len()).map_err(|_| FlashError::TooLong(image.len()))?;

@@ -76,6 +76,25 @@
 //! `report/scale.rs`, beside the figures, while `eval` computes the report; `compare` is
 //! computed in `experiment`, a sweep in `sweep`, and both are written by `report`).
 //!
+//! ## Names
+//!
+//! One rule for the records of settings and of results, in every module:
+//!
+//! * `XConfig` holds the settings of X that a caller chooses, with documented defaults
+//!   (`Default`); a record that will grow is `#[non_exhaustive]`, so outside this crate it
+//!   is built from `XConfig::default()` and its fields set ([`experiment::ExperimentConfig`],
+//!   [`learn::MaxEntConfig`], [`solve::PiConfig`], ...). A learner's settings are an
+//!   `XConfig` that implements [`learn::LearnerConfig`]; [`learn::LearnerConfigs`] holds
+//!   one of each.
+//! * `XInput` is the data one call of X borrows, when it is more than a few arguments
+//!   ([`image::ExportInput`], [`eval::ScoreInput`]).
+//! * `XReport` is what X returns or writes: its values and how the run went
+//!   ([`solve::ViReport`], [`learn::MaxEntReport`], [`experiment::SeedReport`],
+//!   [`report::table2::Report`]); the parts of a report are named for what they hold
+//!   (`StyleRow`, `ScoreStats`).
+//! * `XError` is why X failed: a `thiserror` enum or struct that holds values, not
+//!   messages, `#[non_exhaustive]` where it will grow.
+//!
 //! ## Cargo features
 //!
 //! * `cli` (default): the `hwirl` binary's command line ([`cli`]), with `plots` and `tui`.

@@ -19,7 +19,7 @@ use serde::Serialize;
 use crate::config::{ConfigError, parse_values, set_value};
 use crate::eval::stats::{PairedTest, Stat};
 use crate::experiment::{
-    ExperimentConfig, ExperimentError, PAPER_D, PAPER_MEAN, SeedResult, SimilarityStats, Variants,
+    ExperimentConfig, ExperimentError, PAPER_D, PAPER_MEAN, SeedReport, SimilarityStats, Variants,
     paired_summary, run_seed,
 };
 
@@ -214,7 +214,7 @@ pub fn sweep(
     let jobs: Vec<(usize, u64)> = (0..cells.len())
         .flat_map(|c| (0..seeds).map(move |k| (c, k)))
         .collect();
-    let runs: Vec<Result<SeedResult, SweepError>> = jobs
+    let runs: Vec<Result<SeedReport, SweepError>> = jobs
         .par_iter()
         .map(|&(c, k)| {
             let (labels, cell) = &cells[c];
@@ -243,7 +243,7 @@ pub fn sweep(
     for (values, cell) in cells {
         let results = (0..seeds)
             .map(|_| runs.next().expect("one run per (cell, seed)"))
-            .collect::<Result<Vec<SeedResult>, SweepError>>()?;
+            .collect::<Result<Vec<SeedReport>, SweepError>>()?;
         let d: Vec<f64> = results.iter().map(|r| r.pca.d() as f64).collect();
         let summary = paired_summary(&results);
         out.push(Cell {

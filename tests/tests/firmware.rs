@@ -19,7 +19,7 @@ use hwirl::core::wire::image_digest;
 use hwirl::core::wire::smp::{BUF_SIZE, Request, Response, Upload, rc};
 use hwirl::demo::read_image_policy;
 use hwirl::demo::{DriveConfig as HostDrive, SummaryJson, drive as host_drive};
-use hwirl::flash::{FlashError, FlashOptions, FlashReport, Target, flash};
+use hwirl::flash::{FlashConfig, FlashError, FlashReport, Target, flash};
 use hwirl::image::{ExportInput, export_image};
 use hwirl::policy::TabularPolicy;
 use hwirl_fw::sim::flash::OpenError;
@@ -124,7 +124,7 @@ fn start_udp(
 fn flash_file(
     target: &Target,
     image: &Path,
-    options: &FlashOptions,
+    options: &FlashConfig,
 ) -> Result<FlashReport, FlashError> {
     let bytes = std::fs::read(image).unwrap();
     flash(target, &bytes, options, &mut |_, _| {})
@@ -155,10 +155,10 @@ fn export_flash_boot_drive_and_the_telemetry_equals_the_host_drive() {
     let lm3 = export_style(dir.path(), Style::LM3, 1);
     let mn = export_style(dir.path(), Style::MN, 2);
     let (target, fw) = start_udp(&flash_path, "127.0.14.1:1337", LinkFaults::default(), 2);
-    let first = flash_file(&target, &lm3, &FlashOptions::default()).unwrap();
+    let first = flash_file(&target, &lm3, &FlashConfig::default()).unwrap();
     let lm3_hash = image_hash(&lm3);
     assert_eq!(running(&first), ("0.0.0.1".into(), lm3_hash, true));
-    let second = flash_file(&target, &mn, &FlashOptions::default()).unwrap();
+    let second = flash_file(&target, &mn, &FlashConfig::default()).unwrap();
     let mn_hash = image_hash(&mn);
     assert_eq!(running(&second), ("0.0.0.2".into(), mn_hash, true));
     assert_eq!(second.states.len(), 2, "{:?}", second.states);
@@ -212,7 +212,7 @@ fn an_image_with_a_projection_reports_its_style_deviation() {
     let example = dir.path().join("example.hwi");
     std::fs::write(&example, include_bytes!("../../core/testdata/example.hwi")).unwrap();
     let (target, fw) = start_udp(&flash_path, "127.0.14.2:1337", LinkFaults::default(), 1);
-    flash_file(&target, &example, &FlashOptions::default()).unwrap();
+    flash_file(&target, &example, &FlashConfig::default()).unwrap();
     fw.join().unwrap().unwrap();
     let run = fw_drive(&flash_path, example_public_key(), 1200, 3);
     let d = run.telemetry.style_deviation.expect("a deviation");
@@ -227,8 +227,8 @@ fn an_image_with_a_projection_reports_its_style_deviation() {
 
 /// On loopback an answer takes well under a millisecond: short waits keep the noisy tests
 /// quick.
-fn noisy_options() -> FlashOptions {
-    FlashOptions {
+fn noisy_options() -> FlashConfig {
+    FlashConfig {
         timeout: Duration::from_millis(100),
         backoff: Duration::from_millis(1),
         max_backoff: Duration::from_millis(20),
@@ -360,15 +360,15 @@ fn an_interrupted_upload_resumes_and_completes() {
     };
     // Parameters and the first chunk get through, then nothing.
     let (relay_addr, heal) = relay(fw_addr, 2);
-    let options = FlashOptions {
+    let options = FlashConfig {
         timeout: Duration::from_millis(50),
         retries: 2,
-        ..FlashOptions::default()
+        ..FlashConfig::default()
     };
     let err = flash_file(&Target::Udp(relay_addr), &lm3, &options).unwrap_err();
     assert!(matches!(err, FlashError::Timeout { .. }), "{err}");
     heal.send(()).unwrap();
-    let r = flash_file(&Target::Udp(relay_addr), &lm3, &FlashOptions::default()).unwrap();
+    let r = flash_file(&Target::Udp(relay_addr), &lm3, &FlashConfig::default()).unwrap();
     fw.join().unwrap().unwrap();
     assert_eq!(running(&r).0, "0.0.0.1");
 }
@@ -386,8 +386,8 @@ fn a_tampered_image_is_refused_over_the_wire_and_the_old_one_keeps_running() {
     let hash = sha256(&bad[..hashed]);
     bad[hashed + 8..hashed + 40].copy_from_slice(&hash);
     let (target, fw) = start_udp(&flash_path, "127.0.14.5:1337", LinkFaults::default(), 2);
-    flash_file(&target, &lm3, &FlashOptions::default()).unwrap();
-    let err = flash(&target, &bad, &FlashOptions::default(), &mut |_, _| {}).unwrap_err();
+    flash_file(&target, &lm3, &FlashConfig::default()).unwrap();
+    let err = flash(&target, &bad, &FlashConfig::default(), &mut |_, _| {}).unwrap_err();
     // Stop the firmware (its one reset) to read its flash.
     let mut packet = [0u8; 64];
     let n = Request::Reset.encode(1, &mut packet).unwrap();
@@ -465,10 +465,10 @@ fn an_idle_or_non_reading_client_blocks_nobody() {
         }
     }
     assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
-    let quick = FlashOptions {
+    let quick = FlashConfig {
         timeout: Duration::from_millis(300),
         retries: 1,
-        ..FlashOptions::default()
+        ..FlashConfig::default()
     };
     let err = flash(&target, &lm3, &quick, &mut |_, _| {}).unwrap_err();
     assert!(
@@ -502,7 +502,7 @@ fn fake_firmware(addr: &str, answer: fn(&[u8], &mut [u8]) -> usize) -> SocketAdd
 /// Every retry is bounded: a silent firmware, and one that never advances the offset.
 #[test]
 fn every_client_retry_is_bounded() {
-    let quick = FlashOptions {
+    let quick = FlashConfig {
         timeout: Duration::from_millis(20),
         backoff: Duration::from_millis(1),
         max_backoff: Duration::from_millis(2),
@@ -579,7 +579,7 @@ fn the_host_only_talks_to_loopback() {
     let err = flash(
         &Target::Udp("10.0.0.1:1337".parse().unwrap()),
         &[0; 10],
-        &FlashOptions::default(),
+        &FlashConfig::default(),
         &mut |_, _| {},
     )
     .unwrap_err();

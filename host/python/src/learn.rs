@@ -6,7 +6,7 @@ use super::*;
 pub(crate) fn apply_settings(
     learner: &str,
     settings: Option<&Bound<'_, PyDict>>,
-    out: &mut LearnSettings,
+    out: &mut LearnerConfigs,
 ) -> PyResult<()> {
     let Some(settings) = settings else {
         return Ok(());
@@ -107,7 +107,7 @@ pub(crate) fn learn<'py>(
             "learn needs at least one non-empty demonstration",
         ));
     }
-    let mut config = LearnSettings::default();
+    let mut config = LearnerConfigs::default();
     apply_settings(method.name(), settings, &mut config)?;
     let (map, pca) = match (features, basis) {
         (Some(f), None) => {
@@ -120,7 +120,7 @@ pub(crate) fn learn<'py>(
         }
         (None, Some(b)) => {
             let b = episodes("basis", &b, ns, na)?;
-            let mut params = PcaParams::default();
+            let mut params = PcaConfig::default();
             params.variance_share = variance_share;
             let (map, pca) = py
                 .detach(|| FeatureMap::from_basis(&b, na, pairs, gamma, &params, importance))

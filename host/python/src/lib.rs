@@ -18,12 +18,12 @@ use hwirl::core::simulator::Simulator as CoreSimulator;
 use hwirl::core::style::Style;
 use hwirl::demo::DriveConfig;
 use hwirl::experiment::ExperimentConfig;
-use hwirl::features::{FeatureMap, PcaParams};
+use hwirl::features::{FeatureMap, PcaConfig};
 use hwirl::image::{
     ExportInput, build_image, inspect as inspect_image, read_public_key, read_signing_key,
 };
 use hwirl::learn::{
-    IrlConfig, MaxEntConfig, MwalConfig, Problem, Settings as LearnSettings, SoftBackup,
+    IrlConfig, LearnerConfigs, MaxEntConfig, MwalConfig, Problem, SoftBackup,
     highway_index_distance, parse_learner,
 };
 use hwirl::mdp::{HighwayMdp, Mdp as _, Reward, SparseMdp};

@@ -85,7 +85,7 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
             learner: args.learner,
             ..ExperimentConfig::default()
         };
-        let request = crate::experiment::ExportRequest {
+        let request = crate::experiment::ExportConfig {
             name: args.style.as_deref().unwrap_or(style.name()),
             sequence: args.seq,
             version: args.version,

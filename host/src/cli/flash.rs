@@ -46,10 +46,10 @@ pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
         .progress_chars("=> "),
     );
     bar.set_message(format!("flashing {}", args.image.display()));
-    let options = crate::flash::FlashOptions {
+    let options = crate::flash::FlashConfig {
         timeout: std::time::Duration::from_millis(args.timeout_ms.max(1)),
         retries: args.retries,
-        ..crate::flash::FlashOptions::default()
+        ..crate::flash::FlashConfig::default()
     };
     let report = crate::flash::flash(&target, &bytes, &options, &mut |done, total| {
         bar.set_length(total);

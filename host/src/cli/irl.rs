@@ -1,6 +1,6 @@
 //! Learning on an MDP folder (`hwirl irl`).
 
-use crate::experiment::{FolderFeatures, IrlFolderConfig, IrlInputs};
+use crate::experiment::{FolderFeatures, IrlFolderConfig, IrlFolderInput};
 
 use super::prelude::*;
 
@@ -55,7 +55,7 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
         importance: args.importance,
         pca: settings.pca,
     };
-    let inputs = IrlInputs {
+    let inputs = IrlFolderInput {
         mdp: args.mdp,
         demos: args.demos,
         basis: args.basis,

@@ -1,6 +1,6 @@
 //! Scoring a policy file (`hwirl score`).
 
-use crate::eval::{ScoreReference, ScoreRequest, score_files};
+use crate::eval::{ScoreInput, ScoreReference, score_files};
 use crate::experiment::ExperimentConfig;
 
 use super::prelude::*;
@@ -36,7 +36,7 @@ pub(crate) fn run(args: ScoreArgs, out: &mut dyn Write) -> Result<()> {
         (None, Some(path)) => ScoreReference::Policy(path),
         _ => bail!("give exactly one of --style and --reference"),
     };
-    let report = score_files(&ScoreRequest {
+    let report = score_files(&ScoreInput {
         policy: args.policy,
         reference,
         visits: args.visits,

@@ -31,12 +31,12 @@ pub(crate) mod stats;
 
 pub use ground_truth::{
     BenchConfig, BenchError, BenchProblem, BenchReport, BenchRun, BenchStats, GenerateError,
-    GridworldParams, ObjectworldParams, SlipperyGridworld, SlipperyReward, bench, bench_problem,
+    GridworldConfig, ObjectworldConfig, SlipperyGridworld, SlipperyReward, bench, bench_problem,
     gridworld, objectworld, slippery_gridworld, slippery_gridworld_with,
 };
 pub use scale::{SCALE_CSV_HEADER, ScaleConfig, ScaleError, ScaleReport, ScaleRow, bench_scale};
 pub use score::{
-    ScoreReference, ScoreReport, ScoreRequest, Similarity, agreement, evaluate,
-    policy_visit_weights, pooled, score, score_files, visit_weights,
+    ScoreInput, ScoreReference, ScoreReport, Similarity, agreement, evaluate, policy_visit_weights,
+    pooled, score, score_files, visit_weights,
 };
 pub use stats::{PairedTest, Stat};

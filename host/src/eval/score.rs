@@ -109,7 +109,7 @@ pub enum ScoreReference {
 
 /// `hwirl score`: a policy file against a style or another policy file.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ScoreRequest {
+pub struct ScoreInput {
     /// The policy scored (`state,action`, every highway state).
     pub policy: PathBuf,
     /// What it is compared with.
@@ -169,7 +169,7 @@ impl ScoreReport {
 ///
 /// # Errors
 /// An [`InputError`] naming the file and line of a bad policy or demonstration file.
-pub fn score_files(request: &ScoreRequest) -> Result<ScoreReport, InputError> {
+pub fn score_files(request: &ScoreInput) -> Result<ScoreReport, InputError> {
     let policy = TabularPolicy::read_csv(&request.policy)?;
     let (reference, name) = match &request.reference {
         ScoreReference::Style(style) => {

@@ -104,13 +104,13 @@ impl Serialize for Entry {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 #[non_exhaustive]
-pub struct CompareSettings {
+pub struct CompareConfig {
     /// The learners compared, in registry order (default: every learner of
     /// `hwirl learners`); `hwirl compare --learner NAME`, repeated, sets them.
     pub learners: LearnerSet,
 }
 
-impl CompareSettings {
+impl CompareConfig {
     /// The columns of the comparison.
     pub fn entries(&self) -> Vec<Entry> {
         Entry::of(self.learners)

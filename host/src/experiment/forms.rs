@@ -13,16 +13,16 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 #[non_exhaustive]
-pub struct OutputOptions {
+pub struct OutputConfig {
     /// Draw one time-space strip per style beside its learned policy (`reproduce`).
     pub strips: bool,
     /// Export a signed image of every learned policy of the first seed (`reproduce`).
     pub images: bool,
 }
 
-impl Default for OutputOptions {
+impl Default for OutputConfig {
     fn default() -> Self {
-        OutputOptions {
+        OutputConfig {
             strips: true,
             images: true,
         }

@@ -36,16 +36,16 @@ mod generic;
 pub(crate) mod paired;
 mod train;
 
-pub use compare::{CompareError, CompareSettings, SeedComparison, compare_seed};
-pub use forms::OutputOptions;
+pub use compare::{CompareConfig, CompareError, SeedComparison, compare_seed};
+pub use forms::OutputConfig;
 pub use generic::{
-    FeatureReport, FolderFeatures, GenericError, IrlFolderConfig, IrlInputs, IrlReport, MdpSource,
-    SOLVE_MAX_SWEEPS, SOLVE_TOLERANCE, SolveReport, SolveTolerance, export_highway, irl_folder,
-    solve,
+    FeatureReport, FolderFeatures, GenericError, IrlFolderConfig, IrlFolderInput, IrlFolderReport,
+    MdpSource, SOLVE_MAX_SWEEPS, SOLVE_TOLERANCE, SolveReport, SolveTolerance, export_highway,
+    irl_folder, solve,
 };
 pub use paired::{PAPER_D, PAPER_MEAN, PairedSummary, SimilarityStats, Variants, paired_summary};
 pub use train::{
-    Expert, ExportRequest, TrainError, TrainReport, Trained, demonstration_of, export_line,
+    Expert, ExportConfig, TrainError, TrainReport, Trained, demonstration_of, export_line,
     mean_zeta, projection_data, train,
 };
 
@@ -60,10 +60,12 @@ use crate::names::StyleSet;
 use crate::seeds;
 
 use crate::features::map::FeatureMap;
-use crate::features::pca::{Pca, PcaError, PcaParams};
+use crate::features::pca::{Pca, PcaConfig, PcaError};
 use crate::learn::bc::highway_index_distance;
 use crate::learn::registry::LearnerRef;
-use crate::learn::{IrlConfig, LearnError, Learned, Learner, LearnerConfig, Problem, Settings};
+use crate::learn::{
+    IrlConfig, LearnError, Learned, Learner, LearnerConfig, LearnerConfigs, Problem,
+};
 use crate::mdp::HighwayMdp;
 use crate::policy::TabularPolicy;
 use crate::solve::empirical_zeta;
@@ -112,13 +114,13 @@ pub struct ExperimentConfig {
     #[serde(with = "forms::start")]
     pub start: StartModel,
     /// PCA parameters.
-    pub pca: PcaParams,
+    pub pca: PcaConfig,
     /// Every learner's settings (gamma and seed come from this configuration).
-    pub learn: Settings,
+    pub learn: LearnerConfigs,
     /// What `hwirl compare` runs: its `learners`.
-    pub compare: CompareSettings,
+    pub compare: CompareConfig,
     /// What a run writes besides its report.
-    pub output: OutputOptions,
+    pub output: OutputConfig,
 }
 
 impl Default for ExperimentConfig {
@@ -135,10 +137,10 @@ impl Default for ExperimentConfig {
             learner: LearnerRef::default(),
             traffic: TrafficModel::DEFAULT,
             start: StartModel::DEFAULT,
-            pca: PcaParams::default(),
-            learn: Settings::default(),
-            compare: CompareSettings::default(),
-            output: OutputOptions::default(),
+            pca: PcaConfig::default(),
+            learn: LearnerConfigs::default(),
+            compare: CompareConfig::default(),
+            output: OutputConfig::default(),
         }
     }
 }
@@ -167,7 +169,7 @@ impl ExperimentConfig {
     /// bytes) depends on what was trained, not on how this struct is laid out: `seed`,
     /// `demo_steps`, `eval_steps`, `demo_noise`, `pca`, `irl` (the learner's name as
     /// `algorithm`, `gamma`, then the projection and max-margin settings), `traffic`; for
-    /// a learner with settings of its own beyond those, its section of [`Settings`]
+    /// a learner with settings of its own beyond those, its section of [`LearnerConfigs`]
     /// (`settings`, [`Learner::settings_section`]); and `demos_per_style`, `test_styles` and `start`
     /// where they are not the defaults. (`seeds`, `compare` and `output` decide no
     /// policy.)
@@ -190,7 +192,7 @@ impl ExperimentConfig {
             demo_steps: u32,
             eval_steps: u32,
             demo_noise: f64,
-            pca: &'a PcaParams,
+            pca: &'a PcaConfig,
             irl: Irl<'a>,
             traffic: &'a TrafficModel,
             #[serde(skip_serializing_if = "Option::is_none")]
@@ -338,7 +340,7 @@ pub fn demonstrations(config: &ExperimentConfig) -> Vec<Demonstration> {
 /// The PCA basis from the demonstrations of the styles that are not test styles.
 pub fn basis(
     demos: &[Demonstration],
-    params: &PcaParams,
+    params: &PcaConfig,
     test_styles: StyleSet,
 ) -> Result<Pca, PcaError> {
     let samples: Vec<Vec<f64>> = demos
@@ -415,7 +417,7 @@ pub fn learn_style(
 
 /// Both variants of one style.
 #[derive(Debug, Clone, Serialize)]
-pub struct StyleResult {
+pub struct StyleReport {
     /// The style.
     pub style: Style,
     /// Whether it was held out of the PCA.
@@ -430,7 +432,7 @@ pub struct StyleResult {
 
 /// The result of one seed of the experiment.
 #[derive(Debug, Clone)]
-pub struct SeedResult {
+pub struct SeedReport {
     /// The configuration.
     pub config: ExperimentConfig,
     /// The PCA basis.
@@ -438,7 +440,7 @@ pub struct SeedResult {
     /// The feature maps without and with importance rating.
     pub features: [FeatureMap; 2],
     /// Per style, in Table 1 order.
-    pub styles: Vec<StyleResult>,
+    pub styles: Vec<StyleReport>,
     /// The demonstrations.
     pub demos: Vec<Demonstration>,
 }
@@ -458,7 +460,7 @@ pub fn own_drive(style: Style, i: usize, config: &ExperimentConfig) -> DriveSumm
 pub fn run_seed(
     config: &ExperimentConfig,
     progress: &(dyn Fn() + Sync),
-) -> Result<SeedResult, ExperimentError> {
+) -> Result<SeedReport, ExperimentError> {
     let mdp = config.mdp();
     let demos = demonstrations(config);
     let pca = basis(&demos, &config.pca, config.test_styles)?;
@@ -489,7 +491,7 @@ pub fn run_seed(
     for (i, &style) in Style::ALL.iter().enumerate() {
         let original = learned.next().expect("two jobs per style")?;
         let modified = learned.next().expect("two jobs per style")?;
-        styles.push(StyleResult {
+        styles.push(StyleReport {
             style,
             test_style: config.test_styles.contains(style),
             original,
@@ -497,7 +499,7 @@ pub fn run_seed(
             own_drive: own_drive(style, i, config),
         });
     }
-    Ok(SeedResult {
+    Ok(SeedReport {
         config: config.clone(),
         pca,
         features: maps,

@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::eval::score::Similarity;
 use crate::eval::stats::{PairedTest, Stat, paired_t, sign_test};
-use crate::experiment::{LearnedStyle, SeedResult, StyleResult};
+use crate::experiment::{LearnedStyle, SeedReport, StyleReport};
 
 /// The paper's reported mean similarities (Table 2): without and with importance rating.
 pub const PAPER_MEAN: Variants<f64> = Variants {
@@ -66,12 +66,12 @@ fn measure(s: &Similarity, visited: bool) -> f64 {
 }
 
 /// One variant of a style's results.
-fn variant(s: &StyleResult, modified: bool) -> &LearnedStyle {
+fn variant(s: &StyleReport, modified: bool) -> &LearnedStyle {
     if modified { &s.modified } else { &s.original }
 }
 
 /// Modified minus original of every style of one seed, in Table 1 order.
-fn differences(r: &SeedResult, visited: bool) -> impl Iterator<Item = f64> + '_ {
+fn differences(r: &SeedReport, visited: bool) -> impl Iterator<Item = f64> + '_ {
     r.styles.iter().map(move |s| {
         measure(&s.modified.similarity, visited) - measure(&s.original.similarity, visited)
     })
@@ -79,7 +79,7 @@ fn differences(r: &SeedResult, visited: bool) -> impl Iterator<Item = f64> + '_ 
 
 /// Table 2's means, the gain and the tests over `results` (one per seed, each with its
 /// 19 styles).
-pub fn paired_summary(results: &[SeedResult]) -> PairedSummary {
+pub fn paired_summary(results: &[SeedReport]) -> PairedSummary {
     // Per-seed means over the 19 styles.
     let per_seed = |modified: bool, visited: bool| -> Vec<f64> {
         results
@@ -153,7 +153,7 @@ pub(crate) mod tests {
 
     use crate::experiment::ExperimentConfig;
     use crate::features::map::FeatureMap;
-    use crate::features::pca::{Pca, PcaParams};
+    use crate::features::pca::{Pca, PcaConfig};
     use crate::learn::{Diagnostics, Learned, Trace};
     use crate::policy::TabularPolicy;
 
@@ -187,7 +187,7 @@ pub(crate) mod tests {
 
     /// One seed whose 19 styles have the similarities `sims(i)`: (original all,
     /// modified all, original visited, modified visited).
-    fn seed(seed: u64, pca: &Pca, sims: impl Fn(usize) -> [f64; 4]) -> SeedResult {
+    fn seed(seed: u64, pca: &Pca, sims: impl Fn(usize) -> [f64; 4]) -> SeedReport {
         let config = ExperimentConfig {
             seed,
             ..ExperimentConfig::default()
@@ -197,7 +197,7 @@ pub(crate) mod tests {
             .enumerate()
             .map(|(i, &style)| {
                 let [o, m, ov, mv] = sims(i);
-                StyleResult {
+                StyleReport {
                     style,
                     test_style: config.test_styles.contains(style),
                     // The original stops at its cap of 40, the modified converges in 7.
@@ -207,7 +207,7 @@ pub(crate) mod tests {
                 }
             })
             .collect();
-        SeedResult {
+        SeedReport {
             config,
             pca: pca.clone(),
             features: [
@@ -224,8 +224,8 @@ pub(crate) mod tests {
     /// Seed 1: original 0.60 everywhere; modified 0.70 on the first 17 styles, 0.50 on MB
     /// (worse) and 0.60 on ROB (a tie). Seed 2: original 0.80, modified 0.90 everywhere.
     /// Visited: original 0.90; modified 0.80 (seed 1) and 0.85 (seed 2), worse throughout.
-    pub(crate) fn two_seeds() -> [SeedResult; 2] {
-        let pca = PcaParams::default()
+    pub(crate) fn two_seeds() -> [SeedReport; 2] {
+        let pca = PcaConfig::default()
             .fit(&[
                 vec![1.0, 0.0, 0.0],
                 vec![0.0, 1.0, 0.0],

@@ -232,7 +232,7 @@ pub fn projection_data(
 
 /// What goes into an exported image besides the policy.
 #[derive(Debug, Clone, Copy)]
-pub struct ExportRequest<'a> {
+pub struct ExportConfig<'a> {
     /// Style name stored in the image.
     pub name: &'a str,
     /// Sequence number (the MCUboot security counter).
@@ -394,7 +394,7 @@ impl Trained {
     /// Quantize, sign and write this policy as an image at `path` (atomically).
     pub fn export(
         &self,
-        request: &ExportRequest<'_>,
+        request: &ExportConfig<'_>,
         key: &SigningKey,
         path: &Path,
     ) -> Result<Exported, ExportError> {

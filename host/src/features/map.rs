@@ -6,7 +6,7 @@
 //! is `R(s, a) = sum_i w_i phi_i(s, a) sqrt(ev_i)` (the paper's modification). Rows that
 //! are zero on every feature (pairs no demonstration visited) are not stored.
 
-use crate::features::pca::{Pca, PcaError, PcaParams};
+use crate::features::pca::{Pca, PcaConfig, PcaError};
 use crate::solve::empirical_zeta;
 
 /// A feature map over `pairs` state-action pairs with `k` features, stored by non-zero
@@ -129,11 +129,11 @@ impl FeatureMap {
     /// not below `pairs`).
     ///
     /// ```
-    /// use hwirl::features::{FeatureMap, PcaParams};
+    /// use hwirl::features::{FeatureMap, PcaConfig};
     ///
     /// // Two states, two actions; two basis episodes that stay in different states.
     /// let basis = [vec![(0, 0), (0, 0)], vec![(1, 1), (1, 1)]];
-    /// let (map, pca) = FeatureMap::from_basis(&basis, 2, 4, 0.9, &PcaParams::default(), true).unwrap();
+    /// let (map, pca) = FeatureMap::from_basis(&basis, 2, 4, 0.9, &PcaConfig::default(), true).unwrap();
     /// assert_eq!((map.k(), pca.d()), (1, 1));
     /// ```
     pub fn from_basis(
@@ -141,7 +141,7 @@ impl FeatureMap {
         actions: usize,
         pairs: usize,
         gamma: f64,
-        params: &PcaParams,
+        params: &PcaConfig,
         importance: bool,
     ) -> Result<(FeatureMap, Pca), PcaError> {
         let samples: Vec<Vec<f64>> = basis
@@ -223,7 +223,7 @@ mod tests {
             vec![0.0, 0.5, 0.5, 0.0],
             vec![0.25, 0.25, 0.25, 0.25],
         ];
-        let pca = PcaParams::default().fit(&samples).unwrap();
+        let pca = PcaConfig::default().fit(&samples).unwrap();
         let plain = FeatureMap::from_pca(&pca, false);
         let rated = FeatureMap::from_pca(&pca, true);
         for s in &samples {
@@ -253,7 +253,7 @@ mod tests {
             vec![(1, 0), (1, 0), (0, 1)],
             vec![(2, 1), (0, 0), (0, 0)],
         ];
-        let params = PcaParams::default();
+        let params = PcaConfig::default();
         let (map, pca) = FeatureMap::from_basis(&basis, 2, 6, 0.9, &params, true).unwrap();
         let zetas: Vec<Vec<f64>> = basis
             .iter()
@@ -291,7 +291,7 @@ mod tests {
     fn basis_episodes_outside_the_mdp_are_an_error_not_a_panic() {
         let basis = vec![vec![(0, 0)], vec![(3, 1)]];
         let e =
-            FeatureMap::from_basis(&basis, 2, 6, 0.9, &PcaParams::default(), false).unwrap_err();
+            FeatureMap::from_basis(&basis, 2, 6, 0.9, &PcaConfig::default(), false).unwrap_err();
         assert_eq!(
             e,
             PcaError::Episode {

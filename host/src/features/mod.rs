@@ -7,7 +7,7 @@
 //! | `map` | feature maps `phi(s, a)`, linear rewards `phi w`, feature expectations, the importance rating |
 //!
 //! ```
-//! use hwirl::features::{FeatureMap, PcaParams};
+//! use hwirl::features::{FeatureMap, PcaConfig};
 //!
 //! // Three "zetas" over four pairs; the PCA keeps the directions they vary along.
 //! let zetas = vec![
@@ -15,7 +15,7 @@
 //!     vec![0.0, 0.5, 0.5, 0.0],
 //!     vec![0.0, 0.0, 0.5, 0.5],
 //! ];
-//! let pca = PcaParams::default().fit(&zetas).unwrap();
+//! let pca = PcaConfig::default().fit(&zetas).unwrap();
 //! assert_eq!(pca.d(), 2);
 //! // With the importance rating each abstract feature is scaled by sqrt(ev).
 //! let rated = FeatureMap::from_pca(&pca, true);
@@ -29,4 +29,4 @@ pub(crate) mod map;
 pub(crate) mod pca;
 
 pub use map::{FeatureError, FeatureMap};
-pub use pca::{Pca, PcaError, PcaParams};
+pub use pca::{Pca, PcaConfig, PcaError};

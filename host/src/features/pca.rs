@@ -13,10 +13,10 @@
 //! expectation is `mu = E^T (zeta - mean)`.
 //!
 //! ```
-//! use hwirl::features::PcaParams;
+//! use hwirl::features::PcaConfig;
 //!
 //! let samples = vec![vec![1.0, 0.0, 0.0], vec![0.0, 1.0, 0.0], vec![0.0, 0.0, 1.0]];
-//! let pca = PcaParams::default().fit(&samples).unwrap();
+//! let pca = PcaConfig::default().fit(&samples).unwrap();
 //! assert_eq!(pca.d(), 2); // three centred points span a plane
 //! assert!((pca.eigenvalues()[0] - pca.eigenvalues()[1]).abs() < 1e-12);
 //! ```
@@ -27,15 +27,15 @@ use nalgebra::{DMatrix, SymmetricEigen};
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 #[non_exhaustive]
-pub struct PcaParams {
+pub struct PcaConfig {
     /// Keep the fewest leading components whose eigenvalues reach this share of the sum
     /// of all eigenvalues, in `(0, 1]`. The paper uses 99.9%.
     pub variance_share: f64,
 }
 
-impl Default for PcaParams {
+impl Default for PcaConfig {
     fn default() -> Self {
-        PcaParams {
+        PcaConfig {
             variance_share: 0.999,
         }
     }
@@ -89,7 +89,7 @@ pub struct Pca {
 /// Eigenvalues of the Gram matrix below this fraction of the largest are numerically zero.
 const RANK_TOLERANCE: f64 = 1e-12;
 
-impl PcaParams {
+impl PcaConfig {
     /// Fit the PCA to `samples` (each a vector of the same length).
     pub fn fit(&self, samples: &[Vec<f64>]) -> Result<Pca, PcaError> {
         if !(self.variance_share > 0.0 && self.variance_share <= 1.0) {
@@ -232,7 +232,7 @@ mod tests {
     #[test]
     fn all_components_reconstruct_the_samples() {
         let samples = random_samples(17, 300, 1);
-        let pca = PcaParams {
+        let pca = PcaConfig {
             variance_share: 1.0,
         }
         .fit(&samples)
@@ -249,7 +249,7 @@ mod tests {
     #[test]
     fn eigenvalues_descend_are_non_negative_and_vectors_are_orthonormal() {
         let samples = random_samples(17, 200, 2);
-        let pca = PcaParams::default().fit(&samples).unwrap();
+        let pca = PcaConfig::default().fit(&samples).unwrap();
         let ev = pca.eigenvalues();
         assert!(ev.windows(2).all(|w| w[0] >= w[1]));
         assert!(ev.iter().all(|&x| x >= 0.0));
@@ -265,7 +265,7 @@ mod tests {
     #[test]
     fn eigenvalues_equal_the_variance_along_each_component() {
         let samples = random_samples(10, 50, 3);
-        let pca = PcaParams::default().fit(&samples).unwrap();
+        let pca = PcaConfig::default().fit(&samples).unwrap();
         for (i, &ev) in pca.kept_eigenvalues().iter().enumerate() {
             let var: f64 = samples
                 .iter()
@@ -292,7 +292,7 @@ mod tests {
             s(-1.0, 1.0, -1.0),
         ];
         let fit = |share| {
-            PcaParams {
+            PcaConfig {
                 variance_share: share,
             }
             .fit(&samples)
@@ -311,7 +311,7 @@ mod tests {
 
     #[test]
     fn bad_samples_are_refused() {
-        let p = PcaParams::default();
+        let p = PcaConfig::default();
         assert_eq!(p.fit(&[vec![1.0]]), Err(PcaError::TooFewSamples(1)));
         assert_eq!(
             p.fit(&[vec![1.0, 2.0], vec![1.0]]),
@@ -327,7 +327,7 @@ mod tests {
         );
         assert_eq!(p.fit(&[vec![1.0], vec![1.0]]), Err(PcaError::NoVariance));
         assert_eq!(
-            PcaParams {
+            PcaConfig {
                 variance_share: 0.0
             }
             .fit(&[vec![1.0], vec![2.0]]),

@@ -14,7 +14,7 @@
 //! They stop when `t <= epsilon * t^(1)` (`epsilon` is relative to the first distance, so
 //! that it means the same with and without the importance rating, which rescales the
 //! features) or after `max_iterations`, and output the policy found whose feature
-//! expectation is closest to `mu_E` (reported as [`IrlResult::best`]).
+//! expectation is closest to `mu_E` (reported as [`IrlReport::best`]).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -27,7 +27,7 @@ use serde::Serialize;
 use crate::features::map::FeatureMap;
 use crate::learn::settings::{LearnerConfig, SettingError, require_at_least_one, require_positive};
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, ProblemError, Settings, Trace,
+    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, ProblemError, Trace,
 };
 use crate::mdp::{Mdp, Reward};
 use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, value_iteration};
@@ -146,7 +146,7 @@ pub struct IrlIteration {
 
 /// The result of an IRL run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct IrlResult {
+pub struct IrlReport {
     /// Every iteration in order.
     pub iterations: Vec<IrlIteration>,
     /// Index into `iterations` of the output policy: the closest to the expert in
@@ -156,7 +156,7 @@ pub struct IrlResult {
     pub converged: bool,
 }
 
-impl IrlResult {
+impl IrlReport {
     /// The output policy.
     pub fn policy(&self) -> &[u8] {
         &self.iterations[self.best].policy
@@ -263,7 +263,7 @@ pub fn irl(
     problem: &Problem<'_>,
     algorithm: Algorithm,
     config: &IrlConfig,
-) -> Result<IrlResult, IrlError> {
+) -> Result<IrlReport, IrlError> {
     let (mdp, features, mu_e, gamma) = problem.parts();
     problem.check()?;
     crate::solve::check_actions(mdp)?;
@@ -353,7 +353,7 @@ pub fn irl(
         .enumerate()
         .min_by(|a, b| a.1.distance.total_cmp(&b.1.distance))
         .map_or(0, |(i, _)| i);
-    Ok(IrlResult {
+    Ok(IrlReport {
         iterations,
         best,
         converged,
@@ -478,7 +478,7 @@ fn learn_abbeel_ng(
     name: &'static str,
     algorithm: Algorithm,
     problem: &Problem<'_>,
-    settings: &Settings,
+    settings: &LearnerConfigs,
 ) -> Result<Learned, LearnError> {
     let run = irl(problem, algorithm, &settings.get::<IrlConfig>())
         .map_err(|e| LearnError::new(name, e))?;
@@ -512,7 +512,11 @@ impl Learner for Projection {
     fn settings_section(&self) -> Option<&'static str> {
         Some(IrlConfig::SECTION)
     }
-    fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError> {
+    fn learn(
+        &self,
+        problem: &Problem<'_>,
+        settings: &LearnerConfigs,
+    ) -> Result<Learned, LearnError> {
         learn_abbeel_ng(self.name(), Algorithm::Projection, problem, settings)
     }
 }
@@ -530,7 +534,11 @@ impl Learner for MaxMargin {
     fn settings_section(&self) -> Option<&'static str> {
         Some(IrlConfig::SECTION)
     }
-    fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError> {
+    fn learn(
+        &self,
+        problem: &Problem<'_>,
+        settings: &LearnerConfigs,
+    ) -> Result<Learned, LearnError> {
         learn_abbeel_ng(self.name(), Algorithm::MaxMargin, problem, settings)
     }
 }
@@ -695,7 +703,7 @@ mod tests {
         .unwrap();
         let features = FeatureMap::dense(2, 1, vec![1.0, 0.0]).unwrap();
         let problem = Problem::new(&mdp, &features, &[0.3], 1.0 - 1e-7);
-        let settings = Settings::default()
+        let settings = LearnerConfigs::default()
             .with(IrlConfig {
                 max_iterations: 1,
                 ..IrlConfig::default()

@@ -28,7 +28,7 @@
 use hwirl_core::highway::{ACTIONS, Action, STATES, State};
 
 use crate::demo::drive::Step;
-use crate::learn::{Diagnostics, LearnError, Learned, Learner, Problem, Settings, Trace};
+use crate::learn::{Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, Trace};
 use crate::mdp::MAX_ACTIONS;
 use crate::policy::TabularPolicy;
 
@@ -242,7 +242,11 @@ impl Learner for BehaviourCloning {
     fn learns_reward(&self) -> bool {
         false
     }
-    fn learn(&self, problem: &Problem<'_>, _settings: &Settings) -> Result<Learned, LearnError> {
+    fn learn(
+        &self,
+        problem: &Problem<'_>,
+        _settings: &LearnerConfigs,
+    ) -> Result<Learned, LearnError> {
         let cloned = clone_policy(
             problem.mdp.num_states(),
             problem.mdp.num_actions(),

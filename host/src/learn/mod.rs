@@ -4,7 +4,7 @@
 //! Every learning method of hwirl is one [`Learner`] (in the spirit of linfa's params ->
 //! fit): it takes a [`Problem`] (the MDP, the feature map, the expert's feature
 //! expectation `mu_E` and its demonstrations, the discount and a seed) and the
-//! [`Settings`] of every method, and returns what it [`Learned`]: the policy, the reward
+//! [`LearnerConfigs`] of every method, and returns what it [`Learned`]: the policy, the reward
 //! weights `w` where it learns a reward, and [`Diagnostics`] (iterations, convergence,
 //! the output's distance to the expert). Errors are one [`LearnError`] that names the
 //! learner.
@@ -28,7 +28,7 @@
 //! [`Trace`]) and one line in [`registry::LEARNERS`]; a learner with settings gives them a
 //! type of its own that implements [`LearnerConfig`] (defaults and a `check`, as linfa's
 //! parameters), names it as [`Learner::settings_section`] and adds it to the registry's
-//! list of sections: [`Settings`] then holds it and configurations set it as
+//! list of sections: [`LearnerConfigs`] then holds it and configurations set it as
 //! `[learn.SECTION]`, with no shared record to edit. The discount and the seed live in the
 //! [`Problem`] only.
 //!
@@ -36,7 +36,7 @@
 //! use hwirl::core::highway::{ACTIONS, PAIRS, STATES, State, TrafficModel};
 //! use hwirl::features::FeatureMap;
 //! use hwirl::mdp::HighwayMdp;
-//! use hwirl::learn::{Problem, Settings, learner};
+//! use hwirl::learn::{Problem, LearnerConfigs, learner};
 //!
 //! let mdp = HighwayMdp::new(TrafficModel::DEFAULT);
 //! // One feature: "the ego is in lane 1".
@@ -49,7 +49,7 @@
 //! let features = FeatureMap::dense(PAIRS, 1, phi).unwrap();
 //! let mu_e = [0.9];
 //! let problem = Problem::new(&mdp, &features, &mu_e, 0.9);
-//! let learned = learner("projection").unwrap().learn(&problem, &Settings::default()).unwrap();
+//! let learned = learner("projection").unwrap().learn(&problem, &LearnerConfigs::default()).unwrap();
 //! assert_eq!(learned.policy.len(), STATES);
 //! assert!(learned.w.is_some());
 //! ```
@@ -62,7 +62,7 @@ pub(crate) mod registry;
 pub(crate) mod settings;
 
 pub use abbeel_ng::{
-    Algorithm, BEST_RESPONSE_MAX_SWEEPS, IrlConfig, IrlError, IrlIteration, IrlResult, MaxMargin,
+    Algorithm, BEST_RESPONSE_MAX_SWEEPS, IrlConfig, IrlError, IrlIteration, IrlReport, MaxMargin,
     OCCUPANCY_MAX_STEPS, Projection, best_response, feature_expectation, irl, max_margin_step,
 };
 pub use bc::{
@@ -70,14 +70,14 @@ pub use bc::{
     clone_highway, clone_policy, highway_distance, highway_index_distance,
 };
 pub use maxent::{
-    MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntResult, OptimizerError, SoftBackup,
-    SoftReward, SoftSolution, SoftViConfig, maxent, soft_policy, soft_value_iteration,
+    MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntReport, OptimizerError, SoftBackup,
+    SoftReward, SoftViConfig, SoftViReport, maxent, soft_policy, soft_value_iteration,
 };
 pub use mwal::{
-    Mwal, MwalConfig, MwalError, MwalIteration, MwalResult, mwal, paper_beta, regret_per_round,
+    Mwal, MwalConfig, MwalError, MwalIteration, MwalReport, mwal, paper_beta, regret_per_round,
 };
 pub use registry::{LEARNERS, LearnerRef, LearnerSet, learner, learner_names, parse_learner};
-pub use settings::{LearnerConfig, SettingError, Settings, SettingsError};
+pub use settings::{LearnerConfig, LearnerConfigs, SetConfigError, SettingError};
 
 use serde::Serialize;
 
@@ -385,7 +385,7 @@ pub trait Learner: Sync {
     fn uses_features(&self) -> bool {
         self.learns_reward()
     }
-    /// The section of [`Settings`] this learner reads ([`LearnerConfig::SECTION`]), if it
+    /// The section of [`LearnerConfigs`] this learner reads ([`LearnerConfig::SECTION`]), if it
     /// has settings (default: none). Training fingerprints record it, so that two runs with
     /// different settings never share a fingerprint.
     fn settings_section(&self) -> Option<&'static str> {
@@ -396,7 +396,11 @@ pub trait Learner: Sync {
     /// # Errors
     /// [`LearnError`] naming this learner when its settings are out of range, the problem
     /// does not fit it, or its optimizer fails.
-    fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError>;
+    fn learn(
+        &self,
+        problem: &Problem<'_>,
+        settings: &LearnerConfigs,
+    ) -> Result<Learned, LearnError>;
 }
 
 impl std::fmt::Debug for dyn Learner {

@@ -55,16 +55,16 @@
 //!
 //! `margin(mu_bar) >= (1 / T) sum_t w^t . (mu^t - mu_E) - 2 B Delta_T`
 //!
-//! ([`MwalResult::mixture_margin`], [`MwalResult::mean_response`],
-//! [`MwalResult::regret`]), and every best response's `w^t . (mu^t - mu_E)` is at least
+//! ([`MwalReport::mixture_margin`], [`MwalReport::mean_response`],
+//! [`MwalReport::regret`]), and every best response's `w^t . (mu^t - mu_E)` is at least
 //! `v*` (up to the value-iteration tolerance), so `v*` lies between the mixture's margin
-//! and [`MwalResult::upper_bound`].
+//! and [`MwalReport::upper_bound`].
 //!
 //! # The output
 //!
 //! MWAL's guarantee is for the mixed policy (draw one of the `T` policies at the start and
-//! follow it), whose feature expectation is the average [`MwalResult::mixture_mu`]. hwirl
-//! stores one deterministic table per style, so the output policy ([`MwalResult::best`])
+//! follow it), whose feature expectation is the average [`MwalReport::mixture_mu`]. hwirl
+//! stores one deterministic table per style, so the output policy ([`MwalReport::best`])
 //! is the iterate with the best margin over the `2k` features, i.e. the smallest
 //! `|mu^t - mu_E|_inf`: that is the game's own objective restricted to the deterministic
 //! policies found, so the output's margin bounds its value loss against the expert for
@@ -81,7 +81,7 @@ use crate::learn::settings::{
     LearnerConfig, SettingError, require, require_at_least_one, require_positive,
 };
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, ProblemError, Settings, Trace,
+    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, ProblemError, Trace,
 };
 
 /// Settings of an MWAL run (section `learn.mwal`). The defaults are the documented ones
@@ -93,7 +93,7 @@ pub struct MwalConfig {
     /// Rounds `T` (policies computed, the first one for `w = 0` included). Default 40: on
     /// the highway one run then costs about what a 40-iteration projection run costs (the
     /// best responses dominate both), and the run's own certificate
-    /// ([`MwalResult::upper_bound`] minus [`MwalResult::mixture_margin`]) is reported.
+    /// ([`MwalReport::upper_bound`] minus [`MwalReport::mixture_margin`]) is reported.
     pub iterations: usize,
     /// The multiplicative factor `beta` in `(0, 1)`; `None` (the default) is the paper's
     /// `1 / (1 + sqrt(2 ln(2k) / T))` ([`paper_beta`]), for which the regret bound holds.
@@ -207,7 +207,7 @@ pub struct MwalIteration {
 
 /// The result of an MWAL run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct MwalResult {
+pub struct MwalReport {
     /// Every round in order.
     pub iterations: Vec<MwalIteration>,
     /// Index into `iterations` of the output policy: the best margin (smallest
@@ -233,7 +233,7 @@ pub struct MwalResult {
     pub beta: f64,
 }
 
-impl MwalResult {
+impl MwalReport {
     /// The output policy.
     pub fn policy(&self) -> &[u8] {
         &self.iterations[self.best].policy
@@ -308,7 +308,7 @@ fn loss_scale(features: &FeatureMap, mu_e: &[f64]) -> (f64, f64) {
 /// # Errors
 /// [`MwalError`] when the problem's shapes or discount or a setting are out of range
 /// (checked before any work), or a best response fails.
-pub fn mwal(problem: &Problem<'_>, config: &MwalConfig) -> Result<MwalResult, MwalError> {
+pub fn mwal(problem: &Problem<'_>, config: &MwalConfig) -> Result<MwalReport, MwalError> {
     let beta = check(problem, config)?;
     let (mdp, features, mu_e, gamma) = problem.parts();
     let k = features.k();
@@ -381,7 +381,7 @@ pub fn mwal(problem: &Problem<'_>, config: &MwalConfig) -> Result<MwalResult, Mw
         .iter()
         .map(|it| it.response)
         .fold(f64::INFINITY, f64::min);
-    Ok(MwalResult {
+    Ok(MwalReport {
         best,
         mixture_margin: -sup_distance(&mixture_mu, mu_e),
         mixture_distance: distance(&mixture_mu, mu_e),
@@ -413,7 +413,11 @@ impl Learner for Mwal {
     fn settings_section(&self) -> Option<&'static str> {
         Some(MwalConfig::SECTION)
     }
-    fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError> {
+    fn learn(
+        &self,
+        problem: &Problem<'_>,
+        settings: &LearnerConfigs,
+    ) -> Result<Learned, LearnError> {
         let run = mwal(problem, &settings.get::<MwalConfig>())
             .map_err(|e| LearnError::new(self.name(), e))?;
         let best = run.best_iteration();
@@ -443,7 +447,7 @@ mod tests {
     use hwirl_core::simulator::Rng;
 
     use super::*;
-    use crate::eval::ground_truth::{BenchProblem, GridworldParams, gridworld};
+    use crate::eval::ground_truth::{BenchProblem, GridworldConfig, gridworld};
     use crate::learn::abbeel_ng::feature_expectation;
     use crate::learn::testing::{random_features, random_mdp};
     use crate::mdp::Mdp;
@@ -593,9 +597,9 @@ mod tests {
     /// each of three seeds.
     #[test]
     fn mwal_is_near_optimal_on_the_gridworld_with_enough_demonstrations() {
-        let params = GridworldParams {
+        let params = GridworldConfig {
             size: 16,
-            ..GridworldParams::default()
+            ..GridworldConfig::default()
         };
         for seed in 1..=3 {
             let problem = gridworld(&params, seed).unwrap();
@@ -611,7 +615,7 @@ mod tests {
     #[ignore = "measurement: run in release with --ignored --nocapture"]
     fn measure_gridworld_normalized_evd() {
         for seed in 1..=5 {
-            let problem = gridworld(&GridworldParams::default(), seed).unwrap();
+            let problem = gridworld(&GridworldConfig::default(), seed).unwrap();
             let started = Instant::now();
             let nevd = gridworld_evd(&problem, 100, 500, seed);
             println!(

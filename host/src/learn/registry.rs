@@ -18,7 +18,7 @@ pub static LEARNERS: &[&dyn Learner] =
     &[&Projection, &MaxMargin, &MaxEnt, &Mwal, &BehaviourCloning];
 
 /// The learners' settings types ([`crate::learn::LearnerConfig`]), one per section, in
-/// the order `config.toml` writes them: what [`crate::learn::Settings`] holds.
+/// the order `config.toml` writes them: what [`crate::learn::LearnerConfigs`] holds.
 pub(crate) type Sections = (IrlConfig, MaxEntConfig, MwalConfig);
 
 /// The learner named `name` (case-insensitive), if there is one.
@@ -184,13 +184,17 @@ mod tests {
     /// by a learner.
     #[test]
     fn every_settings_section_belongs_to_a_learner() {
-        use crate::learn::Settings;
+        use crate::learn::LearnerConfigs;
         for l in LEARNERS {
             if let Some(section) = l.settings_section() {
-                assert!(Settings::sections().contains(&section), "{}", l.name());
+                assert!(
+                    LearnerConfigs::sections().contains(&section),
+                    "{}",
+                    l.name()
+                );
             }
         }
-        for section in Settings::sections() {
+        for section in LearnerConfigs::sections() {
             assert!(
                 LEARNERS
                     .iter()

@@ -2,7 +2,7 @@
 //! settings has a type of its own ([`crate::learn::IrlConfig`],
 //! [`crate::learn::MaxEntConfig`], [`crate::learn::MwalConfig`]) with documented defaults
 //! and a [`LearnerConfig::check`] that every entry point runs before any work, and
-//! [`Settings`] holds one of each, by type, for the registry's learners.
+//! [`LearnerConfigs`] holds one of each, by type, for the registry's learners.
 //!
 //! A configuration file has one section per type, `[learn.SECTION]`
 //! ([`LearnerConfig::SECTION`]), and `--set learn.SECTION.KEY=VALUE` sets one key of it.
@@ -14,9 +14,9 @@
 //! `registry.rs`); no shared record changes.
 //!
 //! ```
-//! use hwirl::learn::{LearnerConfig, MaxEntConfig, Settings};
+//! use hwirl::learn::{LearnerConfig, MaxEntConfig, LearnerConfigs};
 //!
-//! let mut settings = Settings::default();
+//! let mut settings = LearnerConfigs::default();
 //! assert_eq!(settings.get::<MaxEntConfig>(), MaxEntConfig::default());
 //! let mut maxent = MaxEntConfig::default();
 //! maxent.l2 = 0.5;
@@ -119,10 +119,10 @@ pub(crate) fn require_at_least_one<C: LearnerConfig>(
     Ok(())
 }
 
-/// Settings that [`Settings::set`] could not take.
+/// Settings that [`LearnerConfigs::set`] could not take.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
-pub enum SettingsError {
+pub enum SetConfigError {
     /// The type is no section of the registry's learners.
     #[error("no learner of the registry reads settings of section `{0}`")]
     NotRegistered(&'static str),
@@ -132,12 +132,12 @@ pub enum SettingsError {
 }
 
 /// The settings of every learner of the registry, one [`LearnerConfig`] of each type
-/// (their defaults unless set). Each learner reads its own with [`Settings::get`].
+/// (their defaults unless set). Each learner reads its own with [`LearnerConfigs::get`].
 /// Serialized as a map from section to settings, in the registry's order.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct Settings(pub(crate) crate::learn::registry::Sections);
+pub struct LearnerConfigs(pub(crate) crate::learn::registry::Sections);
 
-impl Settings {
+impl LearnerConfigs {
     /// The settings of type `C` (its defaults when `C` is no section of the registry).
     pub fn get<C: LearnerConfig>(&self) -> C {
         self.0
@@ -150,24 +150,24 @@ impl Settings {
     /// Set the settings of type `C`, after their [`LearnerConfig::check`].
     ///
     /// # Errors
-    /// [`SettingsError::Setting`] when a setting is out of range,
-    /// [`SettingsError::NotRegistered`] when no learner reads `C`; nothing changes.
-    pub fn set<C: LearnerConfig>(&mut self, config: C) -> Result<(), SettingsError> {
+    /// [`SetConfigError::Setting`] when a setting is out of range,
+    /// [`SetConfigError::NotRegistered`] when no learner reads `C`; nothing changes.
+    pub fn set<C: LearnerConfig>(&mut self, config: C) -> Result<(), SetConfigError> {
         config.check()?;
         let slot = self
             .0
             .find_mut(std::any::TypeId::of::<C>())
             .and_then(|s| s.downcast_mut::<C>())
-            .ok_or(SettingsError::NotRegistered(C::SECTION))?;
+            .ok_or(SetConfigError::NotRegistered(C::SECTION))?;
         *slot = config;
         Ok(())
     }
 
-    /// The same settings with `config` set ([`Settings::set`]).
+    /// The same settings with `config` set ([`LearnerConfigs::set`]).
     ///
     /// # Errors
-    /// As [`Settings::set`].
-    pub fn with<C: LearnerConfig>(mut self, config: C) -> Result<Settings, SettingsError> {
+    /// As [`LearnerConfigs::set`].
+    pub fn with<C: LearnerConfig>(mut self, config: C) -> Result<LearnerConfigs, SetConfigError> {
         self.set(config)?;
         Ok(self)
     }
@@ -188,14 +188,14 @@ impl Settings {
     /// Section `section`, serializing as its settings (for training fingerprints), if the
     /// registry has that section.
     pub(crate) fn section<'a>(&'a self, section: &'a str) -> Option<SectionRef<'a>> {
-        Settings::sections()
+        LearnerConfigs::sections()
             .contains(&section)
             .then_some(SectionRef(self, section))
     }
 }
 
-/// One section of [`Settings`], serializing as that section's settings.
-pub(crate) struct SectionRef<'a>(&'a Settings, &'a str);
+/// One section of [`LearnerConfigs`], serializing as that section's settings.
+pub(crate) struct SectionRef<'a>(&'a LearnerConfigs, &'a str);
 
 impl Serialize for SectionRef<'_> {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
@@ -216,7 +216,7 @@ pub(crate) trait SectionList:
     fn find_mut(&mut self, id: std::any::TypeId) -> Option<&mut dyn Any>;
     /// Check every value.
     fn check(&self) -> Result<(), SettingError>;
-    /// Serialize section `section` (nothing for no such section: [`Settings::section`]
+    /// Serialize section `section` (nothing for no such section: [`LearnerConfigs::section`]
     /// hands out only the registry's).
     fn write_one<S: Serializer>(&self, section: &str, serializer: S) -> Result<S::Ok, S::Error>;
     /// Read the value of the map's next entry into section `key`; `false` if there is no
@@ -284,29 +284,32 @@ section_list!(A 0, B 1, C 2, D 3, E 4, F 5);
 section_list!(A 0, B 1, C 2, D 3, E 4, F 5, G 6);
 section_list!(A 0, B 1, C 2, D 3, E 4, F 5, G 6, H 7);
 
-impl Serialize for Settings {
+impl Serialize for LearnerConfigs {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        let mut map = serializer.serialize_map(Some(Settings::sections().len()))?;
+        let mut map = serializer.serialize_map(Some(LearnerConfigs::sections().len()))?;
         self.0.write(&mut map)?;
         map.end()
     }
 }
 
-impl<'de> Deserialize<'de> for Settings {
+impl<'de> Deserialize<'de> for LearnerConfigs {
     /// Any subset of the sections (the rest keep their defaults); an unknown section is an
-    /// error listing the known ones. Ranges are not checked here ([`Settings::check`]).
-    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Settings, D::Error> {
+    /// error listing the known ones. Ranges are not checked here ([`LearnerConfigs::check`]).
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<LearnerConfigs, D::Error> {
         struct Sections;
         impl<'de> Visitor<'de> for Sections {
-            type Value = Settings;
+            type Value = LearnerConfigs;
             fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
                 f.write_str("a table of learners' settings")
             }
-            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Settings, A::Error> {
-                let mut settings = Settings::default();
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<LearnerConfigs, A::Error> {
+                let mut settings = LearnerConfigs::default();
                 while let Some(key) = map.next_key::<String>()? {
                     if !settings.0.read(&key, &mut map)? {
-                        return Err(serde::de::Error::unknown_field(&key, Settings::sections()));
+                        return Err(serde::de::Error::unknown_field(
+                            &key,
+                            LearnerConfigs::sections(),
+                        ));
                     }
                 }
                 Ok(settings)
@@ -323,7 +326,7 @@ mod tests {
 
     #[test]
     fn every_section_round_trips_through_toml_and_unknown_ones_are_named() {
-        let mut s = Settings::default();
+        let mut s = LearnerConfigs::default();
         s.set(IrlConfig {
             epsilon: 0.5,
             ..IrlConfig::default()
@@ -336,17 +339,17 @@ mod tests {
         .unwrap();
         let text = toml::to_string(&s).unwrap();
         assert!(text.starts_with("[irl]\nepsilon = 0.5\n"), "{text}");
-        let back: Settings = toml::from_str(&text).unwrap();
+        let back: LearnerConfigs = toml::from_str(&text).unwrap();
         assert_eq!(back, s);
         assert_eq!(back.get::<MwalConfig>().beta, Some(0.25));
         assert_eq!(back.get::<MaxEntConfig>(), MaxEntConfig::default());
-        let e = toml::from_str::<Settings>("[nope]\nx = 1\n").unwrap_err();
+        let e = toml::from_str::<LearnerConfigs>("[nope]\nx = 1\n").unwrap_err();
         assert!(
             e.message()
                 .starts_with("unknown field `nope`, expected one of `irl`, `maxent`, `mwal`"),
             "{e}"
         );
-        assert_eq!(Settings::sections(), ["irl", "maxent", "mwal"]);
+        assert_eq!(LearnerConfigs::sections(), ["irl", "maxent", "mwal"]);
     }
 
     /// A type that no learner reads is refused, not silently dropped.
@@ -360,9 +363,9 @@ mod tests {
                 Ok(())
             }
         }
-        let mut s = Settings::default();
-        assert_eq!(s.set(Other), Err(SettingsError::NotRegistered("other")));
-        assert_eq!(s, Settings::default());
+        let mut s = LearnerConfigs::default();
+        assert_eq!(s.set(Other), Err(SetConfigError::NotRegistered("other")));
+        assert_eq!(s, LearnerConfigs::default());
         assert!(s.section("other").is_none());
         let maxent = serde_json::to_string(&s.section("maxent").unwrap()).unwrap();
         assert!(

@@ -5,7 +5,7 @@ use hwirl_core::highway::STATES;
 
 use crate::eval::stats::Stat;
 use crate::report::chart::{BarChart, Cut, DrawError, Reference, Series, ShareLine};
-use crate::report::table2::{Report, StyleReport, pct};
+use crate::report::table2::{Report, StyleRow, pct};
 use plotters::prelude::*;
 
 // The paper's figures of `hwirl reproduce`.
@@ -68,7 +68,7 @@ pub fn eigenvalue_figure(report: &Report) -> Result<String, DrawError> {
 /// paper's means (solid) and hwirl's own (dashed) and the held-out styles marked.
 pub fn similarity_figure(report: &Report) -> Result<String, DrawError> {
     let k = report.seeds.len() > 1;
-    let series = |name: &str, colour, f: &dyn Fn(&StyleReport) -> Stat| Series {
+    let series = |name: &str, colour, f: &dyn Fn(&StyleRow) -> Stat| Series {
         name: name.into(),
         colour,
         values: report.styles.iter().map(|s| f(s).mean).collect(),

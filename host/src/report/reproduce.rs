@@ -8,7 +8,7 @@ use std::io;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::experiment::{ExperimentConfig, ExperimentError, SeedResult, run_seed};
+use crate::experiment::{ExperimentConfig, ExperimentError, SeedReport, run_seed};
 use crate::io::files::write_bytes_atomically;
 use crate::policy::TabularPolicy;
 #[cfg(feature = "plots")]
@@ -147,7 +147,7 @@ pub fn reproduce(
 /// on the image's dequantized reward instead of the float one.
 fn export_images(
     config: &ReproduceConfig,
-    first: &SeedResult,
+    first: &SeedReport,
 ) -> Result<Vec<ImageReport>, ReproduceError> {
     use crate::mdp::Reward;
     use crate::solve::{ViConfig, value_iteration};
@@ -276,7 +276,7 @@ fn export_images(
 fn write_outputs(
     config: &ReproduceConfig,
     report: &Report,
-    first: &SeedResult,
+    first: &SeedReport,
 ) -> Result<(), ReproduceError> {
     let out = &config.out;
     write(
@@ -319,7 +319,7 @@ fn write_outputs(
 /// One time-space strip per style: its demonstration above the learned (modified) policy
 /// on the demonstration's own traffic.
 #[cfg(feature = "plots")]
-fn write_strips(dir: &Path, first: &SeedResult) -> Result<(), ReproduceError> {
+fn write_strips(dir: &Path, first: &SeedReport) -> Result<(), ReproduceError> {
     use crate::demo::drive::drive;
     use crate::seeds;
 

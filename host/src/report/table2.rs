@@ -24,7 +24,7 @@ use serde::Serialize;
 use crate::eval::score::{Similarity, pooled};
 use crate::eval::stats::{PairedTest, Stat};
 use crate::experiment::{
-    ExperimentConfig, PAPER_D, PAPER_MEAN, PairedSummary, SeedResult, SimilarityStats, Variants,
+    ExperimentConfig, PAPER_D, PAPER_MEAN, PairedSummary, SeedReport, SimilarityStats, Variants,
     paired_summary,
 };
 use crate::learn::Diagnostics;
@@ -55,7 +55,7 @@ pub struct VariantReport {
 
 /// One style's results.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct StyleReport {
+pub struct StyleRow {
     /// Short name.
     pub style: String,
     /// Held out of the PCA (LM3, RM3).
@@ -86,7 +86,7 @@ pub struct Report {
     /// The measures, explained.
     pub measures: Similarity2Doc,
     /// Per style, in Table 1 order.
-    pub styles: Vec<StyleReport>,
+    pub styles: Vec<StyleRow>,
     /// Means over the 19 styles: statistics over seeds of the per-seed means.
     pub mean: Variants<SimilarityStats>,
     /// The paper's means (Table 2): similarity over all states.
@@ -140,7 +140,7 @@ impl Similarity2Doc {
     }
 }
 
-fn variant_report(results: &[SeedResult], style: usize, modified: bool) -> VariantReport {
+fn variant_report(results: &[SeedReport], style: usize, modified: bool) -> VariantReport {
     let learned: Vec<_> = results
         .iter()
         .map(|r| {
@@ -171,11 +171,11 @@ fn variant_report(results: &[SeedResult], style: usize, modified: bool) -> Varia
 }
 
 /// Aggregate the seeds into the report.
-pub fn summarize(config: &ExperimentConfig, results: &[SeedResult], seconds: Vec<f64>) -> Report {
-    let styles: Vec<StyleReport> = Style::ALL
+pub fn summarize(config: &ExperimentConfig, results: &[SeedReport], seconds: Vec<f64>) -> Report {
+    let styles: Vec<StyleRow> = Style::ALL
         .iter()
         .enumerate()
-        .map(|(i, &style)| StyleReport {
+        .map(|(i, &style)| StyleRow {
             style: style.name().to_owned(),
             test_style: config.test_styles.contains(style),
             original: variant_report(results, i, false),

@@ -59,7 +59,7 @@ mod krylov;
 mod multilevel;
 mod pi;
 
-pub use pi::{PI_FORCING, PiConfig, PiSolution, PiStats, SolveError};
+pub use pi::{PI_FORCING, PiConfig, PiReport, PiStats, SolveError};
 
 /// Policy iteration for the state-action reward `r`, optionally warm-started from `warm`
 /// values (one per state); see the module docs.
@@ -71,7 +71,7 @@ pub fn policy_iteration<M: Mdp + ?Sized>(
     r: &Reward,
     config: &PiConfig,
     warm: Option<&[f64]>,
-) -> Result<PiSolution, SolveError> {
+) -> Result<PiReport, SolveError> {
     check_inputs(
         mdp,
         r,
@@ -169,7 +169,7 @@ pub struct ViConfig {
 
 /// The result of [`value_iteration`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct ViSolution {
+pub struct ViReport {
     /// Values, one per state, within `error_bound` of the optimal values (sup norm).
     pub values: Vec<f64>,
     /// Q-values of `values`, one per pair.
@@ -231,7 +231,7 @@ pub fn value_iteration<M: Mdp + ?Sized>(
     r: &Reward,
     config: &ViConfig,
     warm: Option<&[f64]>,
-) -> Result<ViSolution, SolveError> {
+) -> Result<ViReport, SolveError> {
     check_inputs(
         mdp,
         r,
@@ -263,7 +263,7 @@ pub fn value_iteration<M: Mdp + ?Sized>(
     mdp.q_values(&v, r.values(), gamma, &mut q);
     let mut policy = vec![0; ns];
     greedy(&q, na, &mut policy);
-    Ok(ViSolution {
+    Ok(ViReport {
         values: v,
         q,
         policy,
@@ -333,7 +333,7 @@ pub fn solve_mdp<M: Mdp + ?Sized>(
     method: SolveMethod,
     config: &ViConfig,
     warm: Option<&[f64]>,
-) -> Result<ViSolution, SolveError> {
+) -> Result<ViReport, SolveError> {
     match method {
         SolveMethod::Vi => value_iteration(mdp, r, config, warm),
         SolveMethod::Pi => Ok(policy_iteration(mdp, r, &PiConfig::new(config), warm)?.solution),

@@ -75,7 +75,7 @@
 //! value iteration, the final `q` of the returned values is not counted.
 
 use super::krylov::{self, Bicgstab, Stop, bicgstab};
-use super::{ViConfig, ViSolution, greedy, greedy_keeping, span_of_difference};
+use super::{ViConfig, ViReport, greedy, greedy_keeping, span_of_difference};
 use crate::mdp::{MAX_ACTIONS, Mdp, Reward, RewardError};
 
 /// Evaluations stop at this fraction of their initial residual span (or at the absolute
@@ -220,9 +220,9 @@ pub struct PiStats {
 
 /// The result of [`policy_iteration`](super::policy_iteration).
 #[derive(Debug, Clone, PartialEq)]
-pub struct PiSolution {
+pub struct PiReport {
     /// The same solution and report as value iteration's.
-    pub solution: ViSolution,
+    pub solution: ViReport,
     /// How policy iteration got there.
     pub stats: PiStats,
 }
@@ -409,7 +409,7 @@ pub(super) fn iterate<'p, M: Mdp + ?Sized>(
     config: &PiConfig,
     warm: Option<&[f64]>,
     mut amg: Option<&mut (dyn Preconditioner + 'p)>,
-) -> PiSolution {
+) -> PiReport {
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let gamma = config.gamma;
     let scale = gamma / (1.0 - gamma);
@@ -495,8 +495,8 @@ pub(super) fn iterate<'p, M: Mdp + ?Sized>(
     }
     mdp.q_values(&v, r.values(), gamma, &mut q);
     greedy(&q, na, &mut policy);
-    PiSolution {
-        solution: ViSolution {
+    PiReport {
+        solution: ViReport {
             values: v,
             q,
             policy,
@@ -565,8 +565,8 @@ pub(super) mod tests {
     /// greedy policy except where two actions tie within the values' error (a tie is not a
     /// disagreement; unless `ties`, there must be none).
     pub(crate) fn assert_agree(
-        vi: &ViSolution,
-        pi: &ViSolution,
+        vi: &ViReport,
+        pi: &ViReport,
         actions: usize,
         tolerance: f64,
         ties: bool,
@@ -811,16 +811,16 @@ pub(super) mod tests {
     #[test]
     #[ignore = "a measurement; run in release with --nocapture"]
     fn measure_pi_against_vi_on_gridworlds() {
-        use crate::eval::ground_truth::{GridworldParams, gridworld};
+        use crate::eval::ground_truth::{GridworldConfig, gridworld};
         use std::time::Instant;
         let gamma = 0.999;
         let tolerance = 1e-6;
         for (size, macrocell) in [(32, 4), (64, 8), (128, 16), (256, 32)] {
-            let params = GridworldParams {
+            let params = GridworldConfig {
                 size,
                 macrocell,
                 gamma,
-                ..GridworldParams::default()
+                ..GridworldConfig::default()
             };
             let problem = gridworld(&params, 5).unwrap();
             let m = &problem.mdp;

@@ -7,11 +7,11 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::{
-    BenchProblem, GenerateError, GridworldParams, ObjectworldParams, gridworld, objectworld,
+    BenchProblem, GenerateError, GridworldConfig, ObjectworldConfig, gridworld, objectworld,
 };
 use crate::eval::stats::Stat;
 use crate::learn::registry::{LEARNERS, LearnerRef};
-use crate::learn::{LearnError, Problem, Settings};
+use crate::learn::{LearnError, LearnerConfigs, Problem};
 use crate::mdp::Mdp;
 use crate::seeds;
 use crate::solve::{PolicyRef, SolveError, empirical_zeta};
@@ -57,11 +57,11 @@ pub struct BenchConfig {
     /// Steps per demonstration.
     pub steps: usize,
     /// The gridworld.
-    pub gridworld: GridworldParams,
+    pub gridworld: GridworldConfig,
     /// The objectworld.
-    pub objectworld: ObjectworldParams,
+    pub objectworld: ObjectworldConfig,
     /// Every learner's settings (`gamma` and `seed` are set per problem).
-    pub learn: Settings,
+    pub learn: LearnerConfigs,
     /// The learners (default: the whole registry).
     pub learners: Vec<LearnerRef>,
 }
@@ -82,9 +82,9 @@ impl Default for BenchConfig {
             seeds: 1,
             episodes: 100,
             steps: 500,
-            gridworld: GridworldParams::default(),
-            objectworld: ObjectworldParams::default(),
-            learn: Settings::default(),
+            gridworld: GridworldConfig::default(),
+            objectworld: ObjectworldConfig::default(),
+            learn: LearnerConfigs::default(),
             learners: LEARNERS.iter().map(|&l| LearnerRef(l)).collect(),
         }
     }
@@ -303,9 +303,9 @@ mod tests {
         let config = BenchConfig {
             episodes: 60,
             steps: 300,
-            gridworld: GridworldParams {
+            gridworld: GridworldConfig {
                 size: 16,
-                ..GridworldParams::default()
+                ..GridworldConfig::default()
             },
             ..BenchConfig::default()
         };

@@ -43,7 +43,7 @@ pub use slippery::{
 /// Parameters of the gridworld generator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[non_exhaustive]
-pub struct GridworldParams {
+pub struct GridworldConfig {
     /// Cells per side, `N`.
     pub size: usize,
     /// Cells per macrocell side, `M` (dividing `N`).
@@ -56,12 +56,12 @@ pub struct GridworldParams {
     pub gamma: f64,
 }
 
-impl Default for GridworldParams {
+impl Default for GridworldConfig {
     /// 32 x 32 cells in 64 macrocells of 4 x 4 (Abbeel and Ng used 128 x 128 in 64 of 16 x
     /// 16; the smaller grid keeps the benchmark quick), 30% noise, 90% zero weights,
     /// gamma 0.99.
     fn default() -> Self {
-        GridworldParams {
+        GridworldConfig {
             size: 32,
             macrocell: 4,
             noise: 0.3,
@@ -74,7 +74,7 @@ impl Default for GridworldParams {
 /// Parameters of the objectworld generator.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[non_exhaustive]
-pub struct ObjectworldParams {
+pub struct ObjectworldConfig {
     /// Cells per side.
     pub size: usize,
     /// Number of objects.
@@ -89,11 +89,11 @@ pub struct ObjectworldParams {
     pub gamma: f64,
 }
 
-impl Default for ObjectworldParams {
+impl Default for ObjectworldConfig {
     /// 16 x 16 cells, 12 objects, 2 colours, distances 1..=8 (32 features), 30% noise,
     /// gamma 0.95.
     fn default() -> Self {
-        ObjectworldParams {
+        ObjectworldConfig {
             size: 16,
             objects: 12,
             colours: 2,
@@ -216,7 +216,7 @@ fn pair_features(state_phi: &[Vec<f64>], actions: usize) -> FeatureMap {
 }
 
 /// Abbeel and Ng's gridworld (see the module docs), seeded.
-pub fn gridworld(params: &GridworldParams, seed: u64) -> Result<BenchProblem, GenerateError> {
+pub fn gridworld(params: &GridworldConfig, seed: u64) -> Result<BenchProblem, GenerateError> {
     let (n, m) = (params.size, params.macrocell);
     if n == 0 || m == 0 || n % m != 0 || !(0.0..=1.0).contains(&params.noise) {
         return Err(GenerateError::GridworldSize {
@@ -252,7 +252,7 @@ pub fn gridworld(params: &GridworldParams, seed: u64) -> Result<BenchProblem, Ge
 }
 
 /// Levine et al.'s objectworld (see the module docs), seeded.
-pub fn objectworld(params: &ObjectworldParams, seed: u64) -> Result<BenchProblem, GenerateError> {
+pub fn objectworld(params: &ObjectworldConfig, seed: u64) -> Result<BenchProblem, GenerateError> {
     let n = params.size;
     if n == 0 || params.objects > n * n || params.colours < 2 || params.max_distance == 0 {
         return Err(GenerateError::ObjectworldSize);
@@ -332,7 +332,7 @@ pub fn objectworld(params: &ObjectworldParams, seed: u64) -> Result<BenchProblem
 }
 
 impl BenchProblem {
-    fn vi(&self, reward: &[f64]) -> Result<crate::solve::ViSolution, SolveError> {
+    fn vi(&self, reward: &[f64]) -> Result<crate::solve::ViReport, SolveError> {
         let r = Reward::new(reward.to_vec(), self.mdp.num_actions())?;
         let scale = r.max_abs().max(f64::MIN_POSITIVE) / (1.0 - self.gamma);
         let config = ViConfig {
@@ -442,9 +442,9 @@ mod tests {
 
     #[test]
     fn generators_are_seeded_and_well_formed() {
-        let p = GridworldParams {
+        let p = GridworldConfig {
             size: 8,
-            ..GridworldParams::default()
+            ..GridworldConfig::default()
         };
         let a = gridworld(&p, 5).unwrap();
         let b = gridworld(&p, 5).unwrap();
@@ -460,12 +460,12 @@ mod tests {
             .map(|(_, p)| p)
             .sum();
         assert!((p_east - 0.775).abs() < 1e-12);
-        let o = ObjectworldParams::default();
+        let o = ObjectworldConfig::default();
         let x = objectworld(&o, 9).unwrap();
         assert_eq!(x.features.k(), 2 * 2 * 8);
         assert_eq!(x.reward, objectworld(&o, 9).unwrap().reward);
         assert!(x.reward.iter().all(|r| [-1.0, 0.0, 1.0].contains(r)));
-        let e = gridworld(&GridworldParams { macrocell: 3, ..p }, 1).unwrap_err();
+        let e = gridworld(&GridworldConfig { macrocell: 3, ..p }, 1).unwrap_err();
         assert!(
             matches!(e, GenerateError::GridworldSize { macrocell: 3, .. }),
             "{e:?}"
@@ -475,20 +475,20 @@ mod tests {
                 .ends_with("must be a positive multiple of macrocell 3, noise in [0, 1]"),
             "{e}"
         );
-        let e = gridworld(&GridworldParams { gamma: 1.0, ..p }, 1).unwrap_err();
+        let e = gridworld(&GridworldConfig { gamma: 1.0, ..p }, 1).unwrap_err();
         assert_eq!(e, GenerateError::GridworldRange);
         assert_eq!(
             e.to_string(),
             "invalid generator parameters: gamma in [0, 1), sparsity in [0, 1]"
         );
-        let e = objectworld(&ObjectworldParams { colours: 1, ..o }, 9).unwrap_err();
+        let e = objectworld(&ObjectworldConfig { colours: 1, ..o }, 9).unwrap_err();
         assert_eq!(e, GenerateError::ObjectworldSize);
         assert_eq!(
             e.to_string(),
             "invalid generator parameters: objects must fit the grid, at least 2 colours and \
              distance 1"
         );
-        let e = objectworld(&ObjectworldParams { noise: 2.0, ..o }, 9).unwrap_err();
+        let e = objectworld(&ObjectworldConfig { noise: 2.0, ..o }, 9).unwrap_err();
         assert_eq!(e, GenerateError::ObjectworldRange);
         assert_eq!(
             e.to_string(),

@@ -163,7 +163,7 @@ fn macrocell_reward(side: usize, seed: u64) -> Reward {
     let cells = MACROCELLS.min(side);
     let k = cells * cells;
     // The same weights as the gridworld's at its default sparsity (Abbeel and Ng's 0.9).
-    let w = super::macrocell_weights(k, super::GridworldParams::default().sparsity, seed);
+    let w = super::macrocell_weights(k, super::GridworldConfig::default().sparsity, seed);
     let mut values = Vec::with_capacity(side * side * ACTIONS);
     for y in 0..side {
         for x in 0..side {

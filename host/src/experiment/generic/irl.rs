@@ -61,9 +61,9 @@ pub struct IrlFolderConfig {
     /// eigenvalue (the paper's importance rating). Default off.
     pub importance: bool,
     /// With [`FolderFeatures::Pca`]: the PCA's parameters (the paper's 99.9% share).
-    pub pca: PcaParams,
+    pub pca: PcaConfig,
     /// Every learner's settings.
-    pub learn: Settings,
+    pub learn: LearnerConfigs,
 }
 
 impl Default for IrlFolderConfig {
@@ -74,15 +74,15 @@ impl Default for IrlFolderConfig {
             seed: 0,
             features: FolderFeatures::Folder,
             importance: false,
-            pca: PcaParams::default(),
-            learn: Settings::default(),
+            pca: PcaConfig::default(),
+            learn: LearnerConfigs::default(),
         }
     }
 }
 
 /// The files `hwirl irl` learns from.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct IrlInputs {
+pub struct IrlFolderInput {
     /// The MDP folder.
     pub mdp: PathBuf,
     /// The expert's demonstrations (`episode,t,state,action`), one or more files whose
@@ -112,7 +112,7 @@ pub struct FeatureReport {
 
 /// `report.json` of `hwirl irl`.
 #[derive(Debug, Clone, Serialize)]
-pub struct IrlReport {
+pub struct IrlFolderReport {
     /// The settings.
     pub config: IrlFolderConfig,
     /// The features learned on.
@@ -152,10 +152,10 @@ pub struct IrlReport {
 /// [`FolderFeatures::Folder`]), a bad setting, a failed PCA or learner, or an output that
 /// cannot be written.
 pub fn irl_folder(
-    inputs: &IrlInputs,
+    inputs: &IrlFolderInput,
     config: &IrlFolderConfig,
     out: &Path,
-) -> Result<IrlReport, GenericError> {
+) -> Result<IrlFolderReport, GenericError> {
     check_gamma(config.gamma)?;
     let folder_features = config.features == FolderFeatures::Folder;
     if folder_features && config.importance {
@@ -255,7 +255,7 @@ pub fn irl_folder(
         write_reward(&r, &features.reward(w), mdp.num_actions()).map_err(write_err(&r))?;
     }
     let d = &learned.diagnostics;
-    let report = IrlReport {
+    let report = IrlFolderReport {
         config: config.clone(),
         features: feature_report,
         episodes: episodes.len(),

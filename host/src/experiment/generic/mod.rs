@@ -13,7 +13,7 @@ use serde::Serialize;
 
 use crate::experiment::{ExperimentConfig, demonstrate};
 use crate::features::map::FeatureMap;
-use crate::features::pca::{PcaError, PcaParams};
+use crate::features::pca::{PcaConfig, PcaError};
 use crate::folder::{
     read_demonstrations, read_folder, read_reward, write_demonstrations, write_episode_names,
     write_highway, write_policy, write_reward, write_values,
@@ -21,7 +21,7 @@ use crate::folder::{
 use crate::io::files::{CsvFile, InputError, write_json_atomically};
 use crate::io::output_set::{OutputSet, WriteError};
 use crate::learn::registry::LearnerRef;
-use crate::learn::{LearnError, Problem, Settings, Trace};
+use crate::learn::{LearnError, LearnerConfigs, Problem, Trace};
 use crate::mdp::{HighwayMdp, Mdp, Reward};
 use crate::seeds;
 use crate::solve::{
@@ -434,18 +434,18 @@ mod tests {
             "{e:?}"
         );
         assert_eq!(e.to_string(), "--demo-style names LN twice (at 1 and 3)");
-        let inputs = IrlInputs {
+        let inputs = IrlFolderInput {
             mdp: dir.path().to_path_buf(),
             demos: Vec::new(),
             basis: Vec::new(),
         };
-        let with_basis = IrlInputs {
+        let with_basis = IrlFolderInput {
             basis: vec![dir.path().join("basis.csv")],
             ..inputs.clone()
         };
         let folder = IrlFolderConfig::default();
         type Is = fn(&GenericError) -> bool;
-        let cases: [(&IrlInputs, IrlFolderConfig, Is, &str); 4] = [
+        let cases: [(&IrlFolderInput, IrlFolderConfig, Is, &str); 4] = [
             (
                 &inputs,
                 folder.clone(),

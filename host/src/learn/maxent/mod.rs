@@ -61,7 +61,7 @@ use crate::learn::settings::{
     LearnerConfig, SettingError, require, require_at_least_one, require_positive,
 };
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, Problem, ProblemError, Settings, Trace,
+    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, ProblemError, Trace,
 };
 use crate::solve::SolveError;
 use crate::solve::{OccupancyConfig, PolicyRef, occupancy};
@@ -70,7 +70,7 @@ mod fastmath;
 mod soft;
 
 pub use soft::{
-    SoftBackup, SoftReward, SoftSolution, SoftViConfig, soft_policy, soft_value_iteration,
+    SoftBackup, SoftReward, SoftViConfig, SoftViReport, soft_policy, soft_value_iteration,
 };
 
 /// Settings of [`maxent`] (section `learn.maxent`). The defaults are the documented ones
@@ -206,7 +206,7 @@ pub struct MaxEntEvaluation {
 
 /// The result of [`maxent`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct MaxEntResult {
+pub struct MaxEntReport {
     /// Every evaluation in order (the first is `w = 0`, the uniform policy).
     pub evaluations: Vec<MaxEntEvaluation>,
     /// Index into `evaluations` of the output: the smallest objective.
@@ -231,7 +231,7 @@ pub struct MaxEntResult {
     pub mu: Vec<f64>,
 }
 
-impl MaxEntResult {
+impl MaxEntReport {
     /// The output's evaluation.
     pub fn best_evaluation(&self) -> &MaxEntEvaluation {
         &self.evaluations[self.best]
@@ -249,7 +249,7 @@ struct Evaluated {
     u: Vec<f64>,
     objective: f64,
     gradient: Vec<f64>,
-    soft: SoftSolution,
+    soft: SoftViReport,
     mu: Vec<f64>,
 }
 
@@ -394,7 +394,7 @@ impl<M: SoftBackup + ?Sized> Gradient for &Dual<'_, M> {
 /// # Errors
 /// [`MaxEntError`] when the problem's shapes or discount or a setting are out of range
 /// (checked before any work), or the optimizer fails.
-pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntResult, MaxEntError> {
+pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntReport, MaxEntError> {
     let (mdp, features, mu_e, gamma) = problem.parts();
     let k = features.k();
     problem.check()?;
@@ -464,7 +464,7 @@ pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntResu
         .position(|e| e.objective == best_eval.objective)
         .unwrap_or(0);
     let na = mdp.num_actions();
-    Ok(MaxEntResult {
+    Ok(MaxEntReport {
         best,
         iterations,
         converged: norm(&best_eval.gradient) <= config.gradient_tolerance,
@@ -496,7 +496,11 @@ impl Learner for MaxEnt {
     fn settings_section(&self) -> Option<&'static str> {
         Some(MaxEntConfig::SECTION)
     }
-    fn learn(&self, problem: &Problem<'_>, settings: &Settings) -> Result<Learned, LearnError> {
+    fn learn(
+        &self,
+        problem: &Problem<'_>,
+        settings: &LearnerConfigs,
+    ) -> Result<Learned, LearnError> {
         let out = maxent(problem, &settings.get::<MaxEntConfig>())
             .map_err(|e| LearnError::new(self.name(), e))?;
         let best = out.best_evaluation();

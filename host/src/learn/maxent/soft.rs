@@ -28,7 +28,7 @@ pub type SoftViConfig = crate::solve::ViConfig;
 
 /// The result of [`soft_value_iteration`].
 #[derive(Debug, Clone, PartialEq)]
-pub struct SoftSolution {
+pub struct SoftViReport {
     /// Soft values, one per state, within `error_bound` of the fixed point (sup norm).
     pub values: Vec<f64>,
     /// Soft Q-values of `values`, one per pair.
@@ -41,7 +41,7 @@ pub struct SoftSolution {
     pub converged: bool,
 }
 
-impl SoftSolution {
+impl SoftViReport {
     /// The maximum causal entropy policy `pi(a | s)`, one row of `actions` per state (the
     /// softmax of each row of `q`, so every row sums to 1 exactly up to rounding).
     pub fn policy(&self, actions: usize) -> Vec<f64> {
@@ -227,7 +227,7 @@ pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
     r: &[f64],
     config: &SoftViConfig,
     warm: Option<&[f64]>,
-) -> SoftSolution {
+) -> SoftViReport {
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let gamma = config.gamma;
     let prepared = SoftReward::new(r.to_vec(), na);
@@ -255,7 +255,7 @@ pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
         }
     }
     mdp.q_values(&v, r, gamma, &mut q);
-    SoftSolution {
+    SoftViReport {
         values: v,
         q,
         sweeps,

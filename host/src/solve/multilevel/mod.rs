@@ -21,7 +21,7 @@
 //! An MDP whose aggregation stops shrinking (a level keeps more than 90% of the states)
 //! is solved without levels.
 
-use super::pi::{PiConfig, PiSolution, Preconditioner, Tuning, iterate};
+use super::pi::{PiConfig, PiReport, Preconditioner, Tuning, iterate};
 use crate::mdp::{Mdp, Reward, SparseMdp};
 
 mod aggregate;
@@ -142,7 +142,7 @@ pub(super) fn solve(
     config: &PiConfig,
     warm: Option<&[f64]>,
     hierarchy: Hierarchy,
-) -> PiSolution {
+) -> PiReport {
     let Hierarchy {
         aggregations,
         mut coarse,
