@@ -264,11 +264,7 @@ pub(super) fn expect_row<T: Targets, L: Lookup>(
         ) else {
             unreachable!("rows of {N} entries")
         };
-        let mut e = 0.0;
-        for k in 0..N {
-            e += probs.at(p[k]) * v[targets.at(n[k], s)];
-        }
-        e
+        expect_fixed(targets, probs, n, p, s, v)
     }
     match range.len() {
         1 => fixed::<1, T, L>(targets, probs, range, s, v),
@@ -289,6 +285,24 @@ pub(super) fn expect_row<T: Targets, L: Lookup>(
             e
         }
     }
+}
+
+/// [`expect_row`] of a row of exactly `N` entries, its successors `n` and probabilities `p`
+/// (of state `s`): the same sum, from 0 in stored order.
+#[inline(always)]
+pub(super) fn expect_fixed<const N: usize, T: Targets, L: Lookup>(
+    targets: T,
+    probs: L,
+    n: &[T::Elem; N],
+    p: &[L::Elem; N],
+    s: usize,
+    v: &[f64],
+) -> f64 {
+    let mut e = 0.0;
+    for k in 0..N {
+        e += probs.at(p[k]) * v[targets.at(n[k], s)];
+    }
+    e
 }
 
 pub(super) use with_layout;

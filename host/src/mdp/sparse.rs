@@ -9,7 +9,7 @@ use hwirl_core::start::StartModel;
 
 use super::layout::{
     Deltas, Direct, Indexed, Indices, Lookup, Probabilities, Successors, TABLE_SIZE, Targets,
-    expect_row, with_layout, with_lookup,
+    expect_fixed, expect_row, with_layout, with_lookup,
 };
 use super::{MAX_ACTIONS, Mdp, Reward};
 
@@ -21,6 +21,44 @@ const SWEEP_BLOCK: usize = 512;
 /// Below this many stored transitions a sweep runs on the calling thread: rayon's fork
 /// and join (a few microseconds) would cost more than the second core saves.
 const PARALLEL_ENTRIES: usize = 1 << 15;
+
+/// The arguments of a block of a sweep: its first state, the values, the rewards (one
+/// per pair of the MDP), the discount and the block's outputs.
+type Block<'a> = (usize, &'a [f64], &'a [f64], f64, &'a mut [f64]);
+
+/// `best.max(x)` for a `best` that is not NaN (a maximum folded from `-inf`): `x` when it
+/// is larger, else `best` (so a NaN `x` is skipped, and of `0.0` and `-0.0` the first
+/// stays), which is what `f64::max` computes on x86-64 (`maxsd` and a NaN test of `best`).
+/// Written out, the NaN test of `best`, always false here, is not made: one instruction.
+#[inline(always)]
+fn larger(best: f64, x: f64) -> f64 {
+    if x > best { x } else { best }
+}
+
+/// The longest rows a block of uniform rows is swept for by its own code (the highway's
+/// rows have 8 entries, a gridworld's 4).
+const UNIFORM_ROWS: u32 = 8;
+
+/// For each block of [`SWEEP_BLOCK`] states, the length all its rows share when they share
+/// one from 1 to [`UNIFORM_ROWS`], else 0: such a block is swept without reading its row
+/// offsets (the same sums).
+fn uniform_rows(row_start: &[u32], actions: usize) -> Vec<u8> {
+    let pairs = row_start.len() - 1;
+    let block = SWEEP_BLOCK * actions;
+    (0..pairs.div_ceil(block))
+        .map(|b| {
+            let offsets = &row_start[b * block..=((b + 1) * block).min(pairs)];
+            let n = offsets[1] - offsets[0];
+            let same = offsets.windows(2).all(|w| w[1] - w[0] == n);
+            // At most UNIFORM_ROWS = 8, so the length fits a byte.
+            if same && (1..=UNIFORM_ROWS).contains(&n) {
+                n as u8
+            } else {
+                0
+            }
+        })
+        .collect()
+}
 
 /// A finite MDP with transitions in compressed sparse rows: row `i` (a pair) lists its
 /// successor states and probabilities.
@@ -39,6 +77,8 @@ pub struct SparseMdp {
     next: Successors,
     prob: Probabilities,
     start: Vec<f64>,
+    /// [`uniform_rows`] of `row_start`.
+    block_rows: Vec<u8>,
 }
 
 /// Why a [`SparseMdp`] could not be built.
@@ -196,6 +236,7 @@ impl SparseMdp {
             states,
             actions,
             next: Successors::new(next, &row_start, actions),
+            block_rows: uniform_rows(&row_start, actions),
             row_start,
             prob: Probabilities::new(prob),
             start,
@@ -228,6 +269,7 @@ impl SparseMdp {
             states: STATES,
             actions: ACTIONS,
             next: Successors::new(next, &row_start, ACTIONS),
+            block_rows: uniform_rows(&row_start, ACTIONS),
             row_start,
             prob: Probabilities::new(prob),
             start: State::all()
@@ -286,17 +328,69 @@ impl SparseMdp {
         self.next.len() >= PARALLEL_ENTRIES
     }
 
-    /// [`Mdp::backup_max`] for the states `first..first + out.len()`: for each state, each
-    /// action's row summed in stored order, `r + gamma * e`, and the maximum folded from
-    /// `-inf` in action order, exactly as `q_values` and a fold over its rows would.
+    /// [`Mdp::backup_max`] for the block of states `first..first + out.len()` (`first` a
+    /// multiple of [`SWEEP_BLOCK`], at most that many states): for each state, each action's
+    /// row summed in stored order, `r + gamma * e`, and the maximum folded from `-inf` in
+    /// action order, exactly as `q_values` and a fold over its rows would.
     fn backup_block<T: Targets, L: Lookup>(
         &self,
-        (targets, probs): (T, L),
+        layout: (T, L),
         first: usize,
         v: &[f64],
         r: &[f64],
         gamma: f64,
         out: &mut [f64],
+    ) {
+        let args = (first, v, r, gamma, out);
+        match self.block_rows[first / SWEEP_BLOCK] {
+            1 => self.backup_uniform::<1, T, L>(layout, args),
+            2 => self.backup_uniform::<2, T, L>(layout, args),
+            3 => self.backup_uniform::<3, T, L>(layout, args),
+            4 => self.backup_uniform::<4, T, L>(layout, args),
+            5 => self.backup_uniform::<5, T, L>(layout, args),
+            6 => self.backup_uniform::<6, T, L>(layout, args),
+            7 => self.backup_uniform::<7, T, L>(layout, args),
+            8 => self.backup_uniform::<8, T, L>(layout, args),
+            _ => self.backup_rows(layout, args),
+        }
+    }
+
+    /// [`SparseMdp::backup_block`] for a block whose rows all have `N` entries: the rows
+    /// are consecutive runs of `N` from the block's first entry, so no offset is read; the
+    /// same sums in the same order.
+    fn backup_uniform<const N: usize, T: Targets, L: Lookup>(
+        &self,
+        (targets, probs): (T, L),
+        (first, v, r, gamma, out): Block<'_>,
+    ) {
+        let na = self.actions;
+        let p0 = first * na;
+        let pairs = out.len() * na;
+        let e0 = self.row_start[p0] as usize;
+        let entries = e0..e0 + pairs * N;
+        let (next, _) = targets.elems()[entries.clone()].as_chunks::<N>();
+        let (prob, _) = probs.elems()[entries].as_chunks::<N>();
+        let r = &r[p0..p0 + pairs];
+        for (s, (((o, ns), ps), rs)) in (first..).zip(
+            out.iter_mut()
+                .zip(next.chunks_exact(na))
+                .zip(prob.chunks_exact(na))
+                .zip(r.chunks_exact(na)),
+        ) {
+            let mut best = f64::NEG_INFINITY;
+            for ((n, p), &ra) in ns.iter().zip(ps).zip(rs) {
+                let e = expect_fixed(targets, probs, n, p, s, v);
+                best = larger(best, ra + gamma * e);
+            }
+            *o = best;
+        }
+    }
+
+    /// [`SparseMdp::backup_block`] for rows of any lengths, read from the row offsets.
+    fn backup_rows<T: Targets, L: Lookup>(
+        &self,
+        (targets, probs): (T, L),
+        (first, v, r, gamma, out): Block<'_>,
     ) {
         let na = self.actions;
         let p0 = first * na;
@@ -314,7 +408,7 @@ impl SparseMdp {
                 let hi = hi as usize;
                 let e = expect_row(targets, probs, lo..hi, s, v);
                 lo = hi;
-                best = best.max(ra + gamma * e);
+                best = larger(best, ra + gamma * e);
             }
             *o = best;
         }
@@ -401,12 +495,13 @@ impl Mdp for SparseMdp {
         self.check_lengths(v, r, v_out.len(), self.actions);
         with_layout!(self, targets, probs => {
             let layout = (targets, probs);
-            if !self.parallel() {
-                return self.backup_block(layout, 0, v, r, gamma, v_out);
-            }
-            v_out.par_chunks_mut(SWEEP_BLOCK).enumerate().for_each(|(b, out)| {
+            let block = |(b, out): (usize, &mut [f64])| {
                 self.backup_block(layout, b * SWEEP_BLOCK, v, r, gamma, out)
-            });
+            };
+            if !self.parallel() {
+                return v_out.chunks_mut(SWEEP_BLOCK).enumerate().for_each(block);
+            }
+            v_out.par_chunks_mut(SWEEP_BLOCK).enumerate().for_each(block);
         })
     }
 
@@ -537,9 +632,40 @@ mod tests {
         assert_eq!(far.successors(0).collect::<Vec<_>>(), [(40_000, 1.0)]);
     }
 
+    /// `mdp` with every block swept through its row offsets, as blocks of rows of
+    /// different lengths are.
+    fn by_offsets(mdp: &SparseMdp) -> SparseMdp {
+        SparseMdp {
+            block_rows: vec![0; mdp.block_rows.len()],
+            ..mdp.clone()
+        }
+    }
+
+    #[test]
+    fn blocks_of_rows_of_one_length_are_found() {
+        let highway = SparseMdp::from_highway(&TrafficModel::DEFAULT);
+        assert_eq!(highway.block_rows, vec![8; STATES.div_ceil(SWEEP_BLOCK)]);
+        // The 128 x 128 gridworld: rows of 4 but for the corners' (3), in the first and
+        // the last block.
+        let grid = slippery_gridworld(128, 0.3, 2).unwrap().mdp;
+        let mut rows = vec![4; 128 * 128 / SWEEP_BLOCK];
+        (rows[0], rows[31]) = (0, 0);
+        assert_eq!(grid.block_rows, rows);
+        let long = SparseMdp::new(
+            2,
+            1,
+            vec![0, 9, 18],
+            vec![0; 18],
+            vec![1.0 / 9.0; 18],
+            vec![0.5; 2],
+        );
+        assert_eq!(long.unwrap().block_rows, [0]);
+    }
+
     #[test]
     fn every_layout_sweeps_to_the_same_bits() {
-        // 128 x 128: parallel sweeps; the highway: its own few probabilities.
+        // 128 x 128: parallel sweeps; the highway: its own few probabilities. Each layout
+        // with its blocks of rows of one length swept as such and through the offsets.
         for mdp in [
             slippery_gridworld(128, 0.3, 2).unwrap().mdp,
             SparseMdp::from_highway(&TrafficModel::DEFAULT),
@@ -558,9 +684,10 @@ mod tests {
                 m.push_pairs(r.values(), &mut pairs);
                 [out, q, e, pushed, pairs].map(|x| bits(&x))
             };
-            let expected = sweep(&as_values(&mdp));
+            let expected = sweep(&by_offsets(&as_values(&mdp)));
             for other in layouts(&mdp) {
                 assert_eq!(sweep(&other), expected);
+                assert_eq!(sweep(&by_offsets(&other)), expected);
             }
         }
     }
