@@ -324,7 +324,7 @@ impl SparseMdp {
     }
 
     /// Whether a sweep is worth spreading over rayon's threads.
-    pub(super) fn parallel(&self) -> bool {
+    pub(crate) fn parallel(&self) -> bool {
         self.next.len() >= PARALLEL_ENTRIES
     }
 

@@ -53,7 +53,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::mdp::{MAX_ACTIONS, Mdp, Reward};
+use crate::mdp::{MAX_ACTIONS, Mdp, Reward, SparseMdp};
 
 mod krylov;
 mod multilevel;
@@ -240,6 +240,25 @@ pub fn value_iteration<M: Mdp + ?Sized>(
         config.max_sweeps,
         warm,
     )?;
+    // A sparse MDP this large forks and joins on rayon's pool in every sweep. Called from
+    // outside the pool, each sweep would hand its blocks to the pool's threads and put the
+    // caller to sleep until they are done (two thread wake-ups a sweep); run on a thread of
+    // the pool, the loop takes part in each sweep and the caller sleeps once. The same
+    // blocks and the same serial code per state either way: the same bits.
+    if mdp.sparse().is_some_and(SparseMdp::parallel) {
+        Ok(rayon::scope(|_| iterate(mdp, r, config, warm)))
+    } else {
+        Ok(iterate(mdp, r, config, warm))
+    }
+}
+
+/// [`value_iteration`] on checked inputs.
+fn iterate<M: Mdp + ?Sized>(
+    mdp: &M,
+    r: &Reward,
+    config: &ViConfig,
+    warm: Option<&[f64]>,
+) -> ViSolution {
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let gamma = config.gamma;
     let mut v = warm.map_or_else(|| vec![0.0; ns], <[f64]>::to_vec);
@@ -263,14 +282,14 @@ pub fn value_iteration<M: Mdp + ?Sized>(
     mdp.q_values(&v, r.values(), gamma, &mut q);
     let mut policy = vec![0; ns];
     greedy(&q, na, &mut policy);
-    Ok(ViSolution {
+    ViSolution {
         values: v,
         q,
         policy,
         sweeps,
         converged: error_bound <= config.tolerance,
         error_bound,
-    })
+    }
 }
 
 /// How to solve an MDP for a reward: `vi` or `pi` by name.
