@@ -709,12 +709,31 @@ mod tests {
             (bits(&out), bits(&q))
         };
         let default = sweep();
+        // The whole value iteration on the highway's rows (blocks of rows of one length),
+        // its loop on a thread of the pool.
+        let highway = SparseMdp::from_highway(&TrafficModel::DEFAULT);
+        let rh = Reward::new(random_vec(highway.num_pairs(), 15), ACTIONS).unwrap();
+        let config = crate::solve::ViConfig {
+            gamma: 0.99,
+            tolerance: 1e-6,
+            max_sweeps: 10_000,
+        };
+        let solve = || crate::solve::value_iteration(&highway, &rh, &config, None).unwrap();
+        let solved = solve();
         for threads in [1, 3] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap();
             assert_eq!(pool.install(sweep), default, "{threads} threads");
+            let other = pool.install(solve);
+            assert_eq!(
+                bits(&other.values),
+                bits(&solved.values),
+                "{threads} threads"
+            );
+            assert_eq!(bits(&other.q), bits(&solved.q), "{threads} threads");
+            assert_eq!(other, solved, "{threads} threads");
         }
     }
 
