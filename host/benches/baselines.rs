@@ -44,7 +44,9 @@ fn soft_vi(c: &mut Criterion) {
         tolerance: MaxEntConfig::default().soft_vi_tolerance,
         max_sweeps: 1_000_000,
     };
-    let sweeps = soft_value_iteration(&mdp, &r, &config, None).sweeps;
+    let sweeps = soft_value_iteration(&mdp, &r, &config, None)
+        .expect("soft value iteration")
+        .sweeps;
     eprintln!("soft value iteration, cold start: {sweeps} sweeps");
     c.bench_function("soft_vi/highway cold start, LM3 MaxEnt reward", |b| {
         b.iter(|| soft_value_iteration(&mdp, black_box(&r), &config, None))
@@ -56,7 +58,7 @@ fn soft_backup(c: &mut Criterion) {
     let sparse = SparseMdp::from_highway_with_start(highway.traffic(), highway.start_model());
     let problem = Problem::new(&highway, &features, &mu_e, 0.999);
     let out = maxent(&problem, &MaxEntConfig::default()).expect("maxent");
-    let r = SoftReward::new(features.reward(&out.w), ACTIONS);
+    let r = SoftReward::new(features.reward(&out.w), ACTIONS).expect("one reward per pair");
     let v = vec![0.0; STATES];
     let (mut q, mut v_out) = (vec![0.0; PAIRS], vec![0.0; STATES]);
     let mut group = c.benchmark_group("soft_backup");

@@ -229,7 +229,7 @@ fn hot_loops(c: &mut Criterion) {
     let policy: Vec<u8> = (0..ns).map(|s| ((s * 7 + s / 13) % na) as u8).collect();
     let mut out = vec![0.0; ns];
     let mut q = vec![0.0; ns * na];
-    let soft = SoftReward::new(r.values().to_vec(), na);
+    let soft = SoftReward::new(r.values().to_vec(), na).expect("one reward per pair");
     let grid = slippery_gridworld(128, 0.3, 1).expect("a gridworld");
     let grid_vi = ViConfig {
         tolerance: 1e-6 * grid.reward.max_abs() / (1.0 - GAMMA),

@@ -499,34 +499,31 @@ fn learn_abbeel_ng(
     })
 }
 
-impl Learner for Projection {
-    fn name(&self) -> &'static str {
-        "projection"
-    }
-    fn summary(&self) -> &'static str {
-        "Abbeel and Ng (2004), projection method: project mu_E onto the policies' feature expectations"
-    }
-    fn learns_reward(&self) -> bool {
-        true
-    }
-    fn settings_section(&self) -> Option<&'static str> {
-        Some(IrlConfig::SECTION)
-    }
-    fn learn(
-        &self,
-        problem: &Problem<'_>,
-        settings: &LearnerConfigs,
-    ) -> Result<Learned, LearnError> {
-        learn_abbeel_ng(self.name(), Algorithm::Projection, problem, settings)
-    }
+/// What makes Projection and MaxMargin two [`Learner`]s of one implementation.
+trait AbbeelNg: Sync {
+    /// The algorithm.
+    const ALGORITHM: Algorithm;
+    /// [`Learner::summary`].
+    const SUMMARY: &'static str;
 }
 
-impl Learner for MaxMargin {
+impl AbbeelNg for Projection {
+    const ALGORITHM: Algorithm = Algorithm::Projection;
+    const SUMMARY: &'static str = "Abbeel and Ng (2004), projection method: project mu_E onto the policies' feature expectations";
+}
+
+impl AbbeelNg for MaxMargin {
+    const ALGORITHM: Algorithm = Algorithm::MaxMargin;
+    const SUMMARY: &'static str =
+        "Abbeel and Ng (2004), max-margin method: a second-order cone program per iteration";
+}
+
+impl<T: AbbeelNg> Learner for T {
     fn name(&self) -> &'static str {
-        "max-margin"
+        T::ALGORITHM.name()
     }
     fn summary(&self) -> &'static str {
-        "Abbeel and Ng (2004), max-margin method: a second-order cone program per iteration"
+        T::SUMMARY
     }
     fn learns_reward(&self) -> bool {
         true
@@ -539,7 +536,7 @@ impl Learner for MaxMargin {
         problem: &Problem<'_>,
         settings: &LearnerConfigs,
     ) -> Result<Learned, LearnError> {
-        learn_abbeel_ng(self.name(), Algorithm::MaxMargin, problem, settings)
+        learn_abbeel_ng(self.name(), T::ALGORITHM, problem, settings)
     }
 }
 

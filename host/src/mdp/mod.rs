@@ -161,19 +161,7 @@ impl Reward {
     /// # Errors
     /// [`RewardError`] when `actions` is 0 or `values` is not a whole number of states.
     pub fn new(values: Vec<f64>, actions: usize) -> Result<Reward, RewardError> {
-        if actions == 0 {
-            return Err(RewardError::NoActions);
-        }
-        if !values.len().is_multiple_of(actions) {
-            return Err(RewardError::Shape {
-                values: values.len(),
-                actions,
-            });
-        }
-        let states = values.len() / actions;
-        if u32::try_from(states).is_err() {
-            return Err(RewardError::TooManyStates { states });
-        }
+        Reward::check_shape(values.len(), actions)?;
         let active = values
             .chunks_exact(actions)
             .enumerate()
@@ -185,6 +173,28 @@ impl Reward {
             actions,
             active,
         })
+    }
+
+    /// Check that `len` values are a whole number of states of `actions` each (and that
+    /// the states fit in `u32`): the shape check of every reward, plain or soft.
+    ///
+    /// # Errors
+    /// The [`RewardError`] that applies.
+    pub(crate) fn check_shape(len: usize, actions: usize) -> Result<(), RewardError> {
+        if actions == 0 {
+            return Err(RewardError::NoActions);
+        }
+        if !len.is_multiple_of(actions) {
+            return Err(RewardError::Shape {
+                values: len,
+                actions,
+            });
+        }
+        let states = len / actions;
+        if u32::try_from(states).is_err() {
+            return Err(RewardError::TooManyStates { states });
+        }
+        Ok(())
     }
 
     /// Actions per state, as the reward was built.

@@ -112,8 +112,8 @@ pub fn check_actions<M: Mdp + ?Sized>(mdp: &M) -> Result<(), SolveError> {
     }
 }
 
-/// Check the settings and inputs every solver shares.
-fn check_inputs<M: Mdp + ?Sized>(
+/// Check the settings and inputs every solver shares (soft value iteration too).
+pub(crate) fn check_inputs<M: Mdp + ?Sized>(
     mdp: &M,
     r: &Reward,
     gamma: f64,

@@ -271,10 +271,17 @@ struct Dual<'a, M: ?Sized> {
     log: RefCell<Vec<MaxEntEvaluation>>,
 }
 
-/// Raised inside the optimizer when the evaluation cap is hit, to stop it.
+/// Raised inside the optimizer to stop it: the evaluation cap is hit, or a soft value
+/// iteration refused its inputs.
 #[derive(Debug, thiserror::Error)]
-#[error("evaluation cap reached")]
-struct EvaluationCap;
+enum Stop {
+    /// The evaluation cap.
+    #[error("evaluation cap reached")]
+    Cap,
+    /// A soft value iteration refused its inputs.
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+}
 
 fn norm(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum::<f64>().sqrt()
@@ -286,17 +293,17 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 impl<M: SoftBackup + ?Sized> Dual<'_, M> {
     /// Evaluate `F` and its gradient at `u` (cached for the last point).
-    fn evaluate(&self, u: &[f64]) -> Result<(f64, Vec<f64>), EvaluationCap> {
+    fn evaluate(&self, u: &[f64]) -> Result<(f64, Vec<f64>), Stop> {
         if let Some(e) = self.last.borrow().as_ref()
             && e.u == u
         {
             return Ok((e.objective, e.gradient.clone()));
         }
         if self.log.borrow().len() >= self.config.max_evaluations {
-            return Err(EvaluationCap);
+            return Err(Stop::Cap);
         }
         let warm = self.last.borrow_mut().take().map(|e| e.soft.values);
-        let e = self.compute(u, warm);
+        let e = self.compute(u, warm)?;
         self.log.borrow_mut().push(MaxEntEvaluation {
             w: u.iter().map(|x| x * self.scale).collect(),
             objective: e.objective,
@@ -324,7 +331,7 @@ impl<M: SoftBackup + ?Sized> Dual<'_, M> {
     }
 
     /// `F(u) = f(scale u) + l2/2 |u|^2` and `grad F = scale (mu(w) - mu_E) + l2 u`.
-    fn compute(&self, u: &[f64], warm: Option<Vec<f64>>) -> Evaluated {
+    fn compute(&self, u: &[f64], warm: Option<Vec<f64>>) -> Result<Evaluated, SolveError> {
         let config = &self.config;
         let na = self.mdp.num_actions();
         let w: Vec<f64> = u.iter().map(|x| x * self.scale).collect();
@@ -338,7 +345,7 @@ impl<M: SoftBackup + ?Sized> Dual<'_, M> {
                 max_sweeps: 1_000_000,
             },
             warm.as_deref(),
-        );
+        )?;
         let pi = soft.policy(na);
         let zeta = occupancy(
             self.mdp,
@@ -360,13 +367,13 @@ impl<M: SoftBackup + ?Sized> Dual<'_, M> {
             .zip(u)
             .map(|((m, e), x)| self.scale * (m - e) + config.l2 * x)
             .collect();
-        Evaluated {
+        Ok(Evaluated {
             u: u.to_vec(),
             objective,
             gradient,
             soft,
             mu,
-        }
+        })
     }
 }
 
@@ -416,7 +423,7 @@ pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntRepo
         log: RefCell::new(Vec::new()),
     };
     // w = 0 is the uniform policy; its distance sets the scale of the problem.
-    let zero = dual.compute(&vec![0.0; k], None);
+    let zero = dual.compute(&vec![0.0; k], None)?;
     let g0 = norm(&zero.gradient);
     let mut iterations = 0;
     let stop_reason = if g0 == 0.0 {
@@ -432,8 +439,11 @@ pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntRepo
     } else {
         dual.scale = 1.0 / g0;
         // Log w = 0 in the scaled form, where its gradient norm is 1.
-        dual.evaluate(&vec![0.0; k])
-            .map_err(|e| MaxEntError::from(argmin::core::Error::new(e)))?;
+        match dual.evaluate(&vec![0.0; k]) {
+            Err(Stop::Solve(e)) => return Err(e.into()),
+            Err(e) => return Err(argmin::core::Error::new(e).into()),
+            Ok(_) => {}
+        }
         let solver = LBFGS::new(MoreThuenteLineSearch::new(), config.memory)
             .with_tolerance_grad(config.gradient_tolerance)?
             .with_tolerance_cost(0.0)?;
@@ -450,10 +460,11 @@ pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntRepo
                     .get_termination_reason()
                     .map_or_else(|| "stopped".to_owned(), |r| r.text().to_owned())
             }
-            Err(e) if e.downcast_ref::<EvaluationCap>().is_some() => {
-                format!("evaluation cap of {} reached", config.max_evaluations)
-            }
-            Err(e) => return Err(e.into()),
+            Err(e) => match e.downcast::<Stop>() {
+                Ok(Stop::Cap) => format!("evaluation cap of {} reached", config.max_evaluations),
+                Ok(Stop::Solve(e)) => return Err(e.into()),
+                Err(e) => return Err(e.into()),
+            },
         }
     };
     let scale = dual.scale;
@@ -576,7 +587,7 @@ mod tests {
         )
         .unwrap();
         let r = [0.0, 3f64.ln(), 1.0, 1.0];
-        let sol = soft_value_iteration(&mdp, &r, &TIGHT, None);
+        let sol = soft_value_iteration(&mdp, &r, &TIGHT, None).unwrap();
         assert!(sol.converged);
         let v1 = (1.0 + 2f64.ln()) / (1.0 - 0.9);
         let v0 = 0.9 * v1 + 4f64.ln();
@@ -589,7 +600,7 @@ mod tests {
         );
         assert_eq!(sol.greedy_policy(2), vec![1, 0]);
         // A warm start from the answer stops at once.
-        let warm = soft_value_iteration(&mdp, &r, &TIGHT, Some(&sol.values));
+        let warm = soft_value_iteration(&mdp, &r, &TIGHT, Some(&sol.values)).unwrap();
         assert!(warm.sweeps <= 2, "{}", warm.sweeps);
     }
 
@@ -637,7 +648,7 @@ mod tests {
         let mut previous = 0.0;
         for scale in [1.0, 10.0, 100.0, 1000.0] {
             let scaled: Vec<f64> = r.iter().map(|x| x * scale).collect();
-            let sol = soft_value_iteration(&mdp, &scaled, &TIGHT, None);
+            let sol = soft_value_iteration(&mdp, &scaled, &TIGHT, None).unwrap();
             let pi = sol.policy(3);
             // The least probability any state gives the hard-max action.
             let worst = (0..8)
@@ -677,7 +688,7 @@ mod tests {
             })
             .collect();
         let v: Vec<f64> = (0..STATES).map(|_| 50.0 * rng.next_f64()).collect();
-        let prepared = SoftReward::new(r, ACTIONS);
+        let prepared = SoftReward::new(r, ACTIONS).unwrap();
         let mut q = vec![0.0; PAIRS];
         let (mut a, mut b) = (vec![0.0; STATES], vec![0.0; STATES]);
         highway.soft_backup(&v, &prepared, 0.999, &mut q, &mut a);
@@ -742,6 +753,50 @@ mod tests {
         for row in out.soft_policy.chunks_exact(actions) {
             assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         }
+    }
+
+    /// Regression: `SoftReward::new(_, 0)` divided into chunks of 0 and panicked, and soft
+    /// value iteration indexed a reward of the wrong length or ran with any discount; both
+    /// now check their inputs as `value_iteration` does.
+    #[test]
+    fn soft_value_iteration_refuses_what_value_iteration_refuses() {
+        use crate::mdp::RewardError;
+        use crate::solve::SolveError;
+        assert_eq!(
+            SoftReward::new(vec![1.0; 4], 0).unwrap_err(),
+            RewardError::NoActions
+        );
+        assert!(matches!(
+            SoftReward::new(vec![1.0; 5], 2),
+            Err(RewardError::Shape {
+                values: 5,
+                actions: 2
+            })
+        ));
+        let mdp = random_mdp(4, 2, 1);
+        let ok = SoftViConfig {
+            gamma: 0.9,
+            tolerance: 1e-6,
+            max_sweeps: 1000,
+        };
+        assert_eq!(
+            soft_value_iteration(&mdp, &[0.0; 6], &ok, None).unwrap_err(),
+            SolveError::Reward { got: 6, pairs: 8 }
+        );
+        let discount = SoftViConfig { gamma: 1.0, ..ok };
+        assert_eq!(
+            soft_value_iteration(&mdp, &[0.0; 8], &discount, None).unwrap_err(),
+            SolveError::Gamma(1.0)
+        );
+        assert!(matches!(
+            soft_value_iteration(&mdp, &[0.0; 8], &ok, Some(&[0.0; 3])),
+            Err(SolveError::Warm { got: 3, states: 4 })
+        ));
+        assert!(
+            soft_value_iteration(&mdp, &[0.0; 8], &ok, None)
+                .unwrap()
+                .converged
+        );
     }
 
     #[test]

@@ -18,7 +18,8 @@
 use hwirl_core::highway::{ACTIONS, LANES, STATES};
 
 use super::fastmath::{exp_nonpositive, ln_positive};
-use crate::mdp::{HighwayMdp, Mdp, SparseMdp};
+use crate::mdp::{HighwayMdp, Mdp, Reward, RewardError, SparseMdp};
+use crate::solve::SolveError;
 use crate::solve::greedy;
 
 /// Settings of [`soft_value_iteration`]: the discount, the sup-norm bound on the error of
@@ -95,7 +96,12 @@ pub struct SoftReward {
 
 impl SoftReward {
     /// Prepare `values` (one per pair, `actions` per state; all finite).
-    pub fn new(values: Vec<f64>, actions: usize) -> SoftReward {
+    ///
+    /// # Errors
+    /// [`RewardError`] as [`Reward::new`]: no actions, or a length that is not a whole
+    /// number of states.
+    pub fn new(values: Vec<f64>, actions: usize) -> Result<SoftReward, RewardError> {
+        Reward::check_shape(values.len(), actions)?;
         let row_max: Vec<f64> = values
             .chunks_exact(actions)
             .map(|row| row.iter().copied().fold(f64::NEG_INFINITY, f64::max))
@@ -111,12 +117,12 @@ impl SoftReward {
             .filter(|(_, row)| row.iter().any(|&x| x != 0.0))
             .map(|(s, _)| s as u32)
             .collect();
-        SoftReward {
+        Ok(SoftReward {
             values,
             row_max,
             exp_shifted,
             active,
-        }
+        })
     }
 
     /// One value per pair.
@@ -222,15 +228,30 @@ impl SoftBackup for HighwayMdp {
 
 /// Soft value iteration for the reward `r` (one value per pair, in nats), optionally
 /// warm-started from `warm` values (one per state). See the module docs.
+///
+/// # Errors
+/// [`SolveError`] for the inputs [`crate::solve::value_iteration`] refuses: a discount,
+/// tolerance or cap out of range, a reward or warm start of the wrong length, or an MDP
+/// with no actions or more than a policy holds.
 pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
     mdp: &M,
     r: &[f64],
     config: &SoftViConfig,
     warm: Option<&[f64]>,
-) -> SoftViReport {
+) -> Result<SoftViReport, SolveError> {
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
     let gamma = config.gamma;
-    let prepared = SoftReward::new(r.to_vec(), na);
+    crate::solve::check_actions(mdp)?;
+    let reward = Reward::new(r.to_vec(), na)?;
+    crate::solve::check_inputs(
+        mdp,
+        &reward,
+        gamma,
+        config.tolerance,
+        config.max_sweeps,
+        warm,
+    )?;
+    let prepared = SoftReward::new(r.to_vec(), na)?;
     let mut v = warm.map_or_else(|| vec![0.0; ns], <[f64]>::to_vec);
     let mut next = vec![0.0; ns];
     let mut q = vec![0.0; ns * na];
@@ -255,11 +276,11 @@ pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
         }
     }
     mdp.q_values(&v, r, gamma, &mut q);
-    SoftViReport {
+    Ok(SoftViReport {
         values: v,
         q,
         sweeps,
         converged: error_bound <= config.tolerance,
         error_bound,
-    }
+    })
 }
