@@ -161,7 +161,19 @@ impl Reward {
     /// # Errors
     /// [`RewardError`] when `actions` is 0 or `values` is not a whole number of states.
     pub fn new(values: Vec<f64>, actions: usize) -> Result<Reward, RewardError> {
-        Reward::check_shape(values.len(), actions)?;
+        if actions == 0 {
+            return Err(RewardError::NoActions);
+        }
+        if !values.len().is_multiple_of(actions) {
+            return Err(RewardError::Shape {
+                values: values.len(),
+                actions,
+            });
+        }
+        let states = values.len() / actions;
+        if u32::try_from(states).is_err() {
+            return Err(RewardError::TooManyStates { states });
+        }
         let active = values
             .chunks_exact(actions)
             .enumerate()
@@ -175,26 +187,10 @@ impl Reward {
         })
     }
 
-    /// Check that `len` values are a whole number of states of `actions` each (and that
-    /// the states fit in `u32`): the shape check of every reward, plain or soft.
-    ///
-    /// # Errors
-    /// The [`RewardError`] that applies.
-    pub(crate) fn check_shape(len: usize, actions: usize) -> Result<(), RewardError> {
-        if actions == 0 {
-            return Err(RewardError::NoActions);
-        }
-        if !len.is_multiple_of(actions) {
-            return Err(RewardError::Shape {
-                values: len,
-                actions,
-            });
-        }
-        let states = len / actions;
-        if u32::try_from(states).is_err() {
-            return Err(RewardError::TooManyStates { states });
-        }
-        Ok(())
+    /// The values, the actions per state and the active states, for a prepared form of
+    /// the reward (the soft backup's) that keeps what this one checked and found.
+    pub(crate) fn into_parts(self) -> (Vec<f64>, usize, Vec<u32>) {
+        (self.values, self.actions, self.active)
     }
 
     /// Actions per state, as the reward was built.

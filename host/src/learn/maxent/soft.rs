@@ -101,7 +101,12 @@ impl SoftReward {
     /// [`RewardError`] as [`Reward::new`]: no actions, or a length that is not a whole
     /// number of states.
     pub fn new(values: Vec<f64>, actions: usize) -> Result<SoftReward, RewardError> {
-        Reward::check_shape(values.len(), actions)?;
+        Ok(SoftReward::from_reward(Reward::new(values, actions)?))
+    }
+
+    /// Prepare a checked reward, taking its values and its active states.
+    pub fn from_reward(reward: Reward) -> SoftReward {
+        let (values, actions, active) = reward.into_parts();
         let row_max: Vec<f64> = values
             .chunks_exact(actions)
             .map(|row| row.iter().copied().fold(f64::NEG_INFINITY, f64::max))
@@ -111,18 +116,12 @@ impl SoftReward {
             .zip(&row_max)
             .flat_map(|(row, &m)| row.iter().map(move |&x| (x - m).exp()))
             .collect();
-        let active = values
-            .chunks_exact(actions)
-            .enumerate()
-            .filter(|(_, row)| row.iter().any(|&x| x != 0.0))
-            .map(|(s, _)| s as u32)
-            .collect();
-        Ok(SoftReward {
+        SoftReward {
             values,
             row_max,
             exp_shifted,
             active,
-        })
+        }
     }
 
     /// One value per pair.
@@ -251,7 +250,7 @@ pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
         config.max_sweeps,
         warm,
     )?;
-    let prepared = SoftReward::new(r.to_vec(), na)?;
+    let prepared = SoftReward::from_reward(reward);
     let mut v = warm.map_or_else(|| vec![0.0; ns], <[f64]>::to_vec);
     let mut next = vec![0.0; ns];
     let mut q = vec![0.0; ns * na];
