@@ -16,6 +16,7 @@
 //! | [`table`] | the packed policy table (10 actions in 3 bytes, 1,500 bytes) with O(1) total lookup |
 //! | [`projection`] | the int8 feature projection, its quantizer, the fixed-point reward and the style deviation a vehicle reports (folder: `quantize`, `features`, `reward`, `deviation`) |
 //! | [`image`] | the signed image format (`core/IMAGE.md`): one checking constructor, a no-alloc builder (folder: `layout` (private offsets), `error`, `section`, `header`, `validate`, `build`, `example`) |
+//! | [`planner`] | on-board re-planning: value iteration of the highway with an image's reward for another [`TrafficModel`](highway::TrafficModel), in fixed point, in slices of bounded work, in 28 KB the caller owns ([`Planner`](planner::Planner), [`PlanBuffers`](planner::PlanBuffers)) |
 //! | [`wire`] | the management protocol shared by `hwirl flash` and the firmware: SMP (MCUmgr) packets, their CBOR bodies, serial framing |
 //!
 //! Everything has a fixed size known at compile time ([`highway::STATES`],
@@ -49,6 +50,7 @@ extern crate std;
 
 pub mod highway;
 pub mod image;
+pub mod planner;
 pub mod projection;
 pub mod simulator;
 pub mod start;

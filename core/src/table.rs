@@ -197,20 +197,34 @@ pub struct PackedPolicy {
 }
 
 impl PackedPolicy {
+    /// The policy that steers to lane 0 in every state (every group 0), usable in a
+    /// `static`: the buffer the on-board planner writes its plans into.
+    pub const ZERO: PackedPolicy = PackedPolicy {
+        groups: [[0u8; BYTES_PER_GROUP]; GROUPS],
+    };
+
     /// Pack 5000 actions given in state-index order.
     pub fn pack(actions: &[Action; STATES]) -> PackedPolicy {
         let (chunks, _) = actions.as_chunks::<ACTIONS_PER_GROUP>();
-        let mut groups = [[0u8; BYTES_PER_GROUP]; GROUPS];
-        for (out, chunk) in groups.iter_mut().zip(chunks) {
-            // Horner's rule from the highest digit: v < 5^10 < 2^24 throughout.
-            let v = chunk.iter().rev().fold(0u32, |v, a| {
-                v.wrapping_mul(ACTIONS as u32)
-                    .wrapping_add(u32::from(a.index()))
-            });
-            let [b0, b1, b2, _] = v.to_le_bytes();
+        let mut packed = PackedPolicy::ZERO;
+        for (g, chunk) in chunks.iter().enumerate() {
+            packed.set_group(g, chunk);
+        }
+        packed
+    }
+
+    /// Set the actions of group `g` (states `10g .. 10g + 9`); a `g` of 500 or more is
+    /// ignored.
+    pub(crate) fn set_group(&mut self, g: usize, actions: &[Action; ACTIONS_PER_GROUP]) {
+        // Horner's rule from the highest digit: v < 5^10 < 2^24 throughout.
+        let v = actions.iter().rev().fold(0u32, |v, a| {
+            v.wrapping_mul(ACTIONS as u32)
+                .wrapping_add(u32::from(a.index()))
+        });
+        let [b0, b1, b2, _] = v.to_le_bytes();
+        if let Some(out) = self.groups.get_mut(g) {
             *out = [b0, b1, b2];
         }
-        PackedPolicy { groups }
     }
 
     /// Pack the actions `policy` takes in all 5000 states.

@@ -228,16 +228,29 @@ impl<'a> Projection<'a> {
     /// The reward in fixed point: `sum_i c_i code_i`; the reward is this times
     /// [`Projection::reward_unit`].
     pub fn reward_fixed(&self, state: State, action: Action) -> i64 {
-        let q = self.quantized(state, action);
-        q.iter().zip(self.coef).fold(0i64, |acc, (&c, k)| {
-            // |k| <= 2^24 and |c| <= 127 over at most 16 terms: far inside i64.
-            acc.saturating_add(i64::from(k).saturating_mul(i64::from(c)))
-        })
+        self.reward_fixed_pair(pair_index(state, action))
     }
 
     /// The value of one unit of [`Projection::reward_fixed`].
     pub const fn reward_unit(&self) -> f32 {
         self.unit
+    }
+
+    /// [`Projection::reward_fixed`] of a dense pair index (0 out of range).
+    pub(crate) fn reward_fixed_pair(&self, pair: usize) -> i64 {
+        let q = self.quantized_pair(pair);
+        q.iter().zip(self.coef).fold(0i64, |acc, (&c, k)| {
+            // |k| <= 2^24 and |c| <= 128 over at most 16 terms: far inside i64.
+            acc.saturating_add(i64::from(k).saturating_mul(i64::from(c)))
+        })
+    }
+
+    /// A bound on `|reward_fixed|` over every pair and every code an image can hold:
+    /// `128 * sum_i |c_i|` (at most `2^35`).
+    pub(crate) fn reward_fixed_bound(&self) -> i64 {
+        self.coef.iter().fold(0i64, |acc, &k| {
+            acc.saturating_add(i64::from(k).saturating_abs().saturating_mul(128))
+        })
     }
 
     /// The reward `R(s,a) = sum_i w_i s_i phi_i(s,a)` of the dequantized features, computed

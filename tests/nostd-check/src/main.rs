@@ -22,11 +22,12 @@
 use embedded_storage::nor_flash::{
     ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
 };
-use hwirl_core::highway::{Action, STATES, State, TrafficModel};
+use hwirl_core::highway::{Action, LaneTraffic, STATES, State, TrafficModel};
 use hwirl_core::image::EXAMPLE_SECRET_KEY;
 use hwirl_core::image::{
     ImageBuilder, ImageError, POLICY_IMAGE_LEN, SigningKey, ValidImage, example_public_key,
 };
+use hwirl_core::planner::{PlanBuffers, PlanConfig, PlanReward, PlanStatus, Planner};
 use hwirl_core::projection::StyleTracker;
 use hwirl_core::simulator::{DriveSummary, Simulator};
 use hwirl_core::style::{Policy, Style};
@@ -133,7 +134,40 @@ fn image_checks() -> i32 {
     if ValidImage::validate(&buf, &signing.verifying_key()) != Err(ImageError::Hash) {
         return 18;
     }
-    firmware_checks()
+    planner_checks(&image)
+}
+
+/// On-board re-planning with the example image's projection reward, in slices, in
+/// buffers on the stack (no allocator).
+fn planner_checks(image: &ValidImage<'_>) -> i32 {
+    let Some(reward) = PlanReward::of(image) else {
+        return 30;
+    };
+    let dense = TrafficModel::new(
+        [LaneTraffic {
+            arrival: 0.8,
+            closing: 0.9,
+        }; 3],
+    );
+    let (Ok(dense), Some(projection)) = (dense, image.projection()) else {
+        return 31;
+    };
+    let Ok(mut planner) = Planner::new(&reward, projection.gamma(), &dense, PlanConfig::default())
+    else {
+        return 32;
+    };
+    let mut buffers = PlanBuffers::new();
+    let mut report = None;
+    for _ in 0..100_000 {
+        if let PlanStatus::Done(r) = planner.step(&reward, &mut buffers, 250) {
+            report = Some(r);
+            break;
+        }
+    }
+    match (report, buffers.policy()) {
+        (Some(r), Some(_)) if r.converged() => firmware_checks(),
+        _ => 33,
+    }
 }
 
 /// A NOR flash in RAM that refuses what a chip refuses (misaligned, out of range, a write
