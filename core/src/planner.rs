@@ -291,6 +291,7 @@ pub struct PlanReport {
     converged: bool,
     at_floor: bool,
     value_error: f32,
+    relative_error: f32,
 }
 
 impl PlanReport {
@@ -315,6 +316,14 @@ impl PlanReport {
     /// the rounding).
     pub const fn value_error(&self) -> f32 {
         self.value_error
+    }
+
+    /// The same bound up to one constant shared by every state (MacQueen's half-width
+    /// plus the rounding): what decides the policy, since a constant added to every value
+    /// changes no action. Two actions of one state whose exact Q-values differ by more than
+    /// twice this are ordered alike by the plan and by an exact solve.
+    pub const fn relative_error(&self) -> f32 {
+        self.relative_error
     }
 }
 
@@ -659,8 +668,10 @@ impl Planner {
         // |V* - V| <= (gamma max(|m|, |M|) + BACKUP_ERROR) / (1 - gamma), in value units.
         let g_ratio = self.gamma as f64 / self.one_minus_gamma as f64;
         let edge = low.unsigned_abs().max(high.unsigned_abs()) as f64;
-        let error =
-            g_ratio * edge + BACKUP_ERROR as f64 * GAMMA_ONE as f64 / self.one_minus_gamma as f64;
+        let rounding = BACKUP_ERROR as f64 * GAMMA_ONE as f64 / self.one_minus_gamma as f64;
+        let error = g_ratio * edge + rounding;
+        // Up to the constant g (m + M) / 2 shared by every state: half of g (M - m).
+        let relative = g_ratio * span as f64 / 2.0 + rounding;
         let within = self.within_tolerance(span);
         let at_floor = span <= FLOOR_SPAN && !within;
         let report = PlanReport {
@@ -668,6 +679,7 @@ impl Planner {
             converged: within || at_floor,
             at_floor,
             value_error: (error * f64::from(self.unit)) as f32,
+            relative_error: (relative * f64::from(self.unit)) as f32,
         };
         (Phase::Done(report), cost)
     }

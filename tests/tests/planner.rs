@@ -113,7 +113,7 @@ fn compare(style: Style, importance: bool, config: &ExperimentConfig) -> Vec<Agr
         // 2^-17, on values up to max|r| / (1 - gamma).
         let traffic_term = 6.0 * 2f64.powi(-17) * max_r / (1.0 - f64::from(gamma));
         let resolution =
-            2.0 * f64::from(report.value_error()) + traffic_term + 2.0 * vi.error_bound;
+            2.0 * f64::from(report.relative_error()) + traffic_term + 2.0 * vi.error_bound;
         let mut a = Agreement {
             states: STATES,
             ..Agreement::default()

@@ -167,7 +167,7 @@ fn the_fixed_point_policy_is_the_f64_policy_except_where_two_actions_tie_within_
         // Resolution: the planner's own error bound on both actions' values, plus the
         // quantized traffic (Q16: 2^-17 per probability, on values up to max|r|/(1-gamma)).
         let scale = 21_300.0 / (1.0 - gamma);
-        let resolution = 2.0 * f64::from(report.value_error()) + 6.0 * scale / 131_072.0;
+        let resolution = 2.0 * f64::from(report.relative_error()) + 6.0 * scale / 131_072.0;
         let mut differ = 0;
         for s in State::all() {
             let row = &q[usize::from(s.index()) * ACTIONS..][..ACTIONS];
