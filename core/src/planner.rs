@@ -36,7 +36,7 @@
 //! let mut buffers = PlanBuffers::new();
 //! // 200 backups of a traffic configuration per call, as a control loop would spend them.
 //! let report = loop {
-//!     if let PlanStatus::Done(report) = planner.step(&reward, &mut buffers, 200) {
+//!     if let PlanStatus::Done(report) = planner.step(&reward, &mut buffers, 200).unwrap() {
 //!         break report;
 //!     }
 //! };
@@ -80,7 +80,7 @@
 //! # Ranges (why nothing overflows)
 //!
 //! A raw reward (an int16 code of the reward section, or the projection's fixed-point dot
-//! product) is clamped to a bound `B` known before planning (`2^15`, or `128 sum |c_i|`),
+//! product) is within a bound `B` known before planning (`2^15`, or `128 sum |c_i|`),
 //! and scaled by `2^shift` with the largest `shift` for which the value range
 //! `cap = ceil((B 2^shift + 1) / (1 - gamma))` fits an `i32`. If every value is within
 //! `±cap`, every expectation is too (a rounded convex combination of integers), and so is
@@ -99,8 +99,8 @@
 use core::fmt;
 
 use crate::highway::{
-    ACTIONS, ARRIVAL, Action, GRIDS, LANE_STRIDE, LANES, NO_CAR, PAIRS, ROAD_LANES, RoadLane,
-    STATES, TrafficModel,
+    ACTIONS, ARRIVAL, Action, GRIDS, LANE_STRIDE, LANES, NO_CAR, ROAD_LANES, RoadLane, State,
+    TrafficModel,
 };
 use crate::image::ValidImage;
 use crate::projection::{MAX_DISCOUNT, Projection, RewardTable, is_valid_discount};
@@ -170,6 +170,42 @@ const fn saved_tables() -> ([u16; TRAFFIC_CONFIGS], [u16; SAVED_CONFIGS]) {
 }
 
 const SAVED: ([u16; TRAFFIC_CONFIGS], [u16; SAVED_CONFIGS]) = saved_tables();
+
+// Compile time: an index out of bounds is a build error, not a run-time panic.
+#[allow(clippy::indexing_slicing, clippy::arithmetic_side_effects)]
+const fn visit_table() -> [u16; TRAFFIC_CONFIGS] {
+    let mut out = [0u16; TRAFFIC_CONFIGS];
+    let mut k = 0;
+    while k < TRAFFIC_CONFIGS {
+        let d1 = ORDER[k / (GRIDS * GRIDS)] as usize;
+        let d2 = ORDER[(k / GRIDS) % GRIDS] as usize;
+        let d3 = ORDER[k % GRIDS] as usize;
+        out[k] = (d1 * GRIDS * GRIDS + d2 * GRIDS + d3) as u16;
+        k += 1;
+    }
+    out
+}
+
+// Compile time, as above.
+#[allow(clippy::indexing_slicing, clippy::arithmetic_side_effects)]
+const fn digit_table() -> [[u8; ROAD_LANES]; TRAFFIC_CONFIGS] {
+    let mut out = [[0u8; ROAD_LANES]; TRAFFIC_CONFIGS];
+    let mut t = 0;
+    while t < TRAFFIC_CONFIGS {
+        out[t] = [
+            (t / (GRIDS * GRIDS)) as u8,
+            ((t / GRIDS) % GRIDS) as u8,
+            (t % GRIDS) as u8,
+        ];
+        t += 1;
+    }
+    out
+}
+
+/// The configuration at each position of the visiting order.
+static VISIT: [u16; TRAFFIC_CONFIGS] = visit_table();
+/// The distances `(d1, d2, d3)` of each configuration.
+static DIGITS: [[u8; ROAD_LANES]; TRAFFIC_CONFIGS] = digit_table();
 /// The position of configuration `t` among the saved ones, or [`NOT_SAVED`].
 static SAVED_RANK: [u16; TRAFFIC_CONFIGS] = SAVED.0;
 /// The saved configurations in increasing order.
@@ -198,14 +234,6 @@ impl<'a> PlanReward<'a> {
             .or_else(|| image.projection().map(PlanReward::Projection))
     }
 
-    /// The raw integer reward of a dense pair index.
-    fn raw(&self, pair: usize) -> i64 {
-        match self {
-            PlanReward::Table(t) => i64::from(t.quantized_pair(pair)),
-            PlanReward::Projection(p) => p.reward_fixed_pair(pair),
-        }
-    }
-
     /// A bound on `|raw|` for any bytes the image format accepts.
     fn raw_bound(&self) -> i64 {
         match self {
@@ -219,6 +247,40 @@ impl<'a> PlanReward<'a> {
         match self {
             PlanReward::Table(t) => t.scale(),
             PlanReward::Projection(p) => p.reward_unit(),
+        }
+    }
+}
+
+/// The raw integer rewards of a state's five actions, as each kind of reward stores them.
+trait RawReward {
+    /// The raw rewards of the actions of state `s` (a dense index; 0 out of range).
+    fn raw_state(&self, s: usize) -> [i64; ACTIONS];
+}
+
+impl RawReward for RewardTable<'_> {
+    #[inline]
+    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
+        self.quantized_state(s).map(i64::from)
+    }
+}
+
+impl RawReward for Projection<'_> {
+    #[inline]
+    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
+        let first = s.saturating_mul(ACTIONS);
+        let mut out = [0i64; ACTIONS];
+        for (a, x) in out.iter_mut().enumerate() {
+            *x = self.reward_fixed_pair(first.saturating_add(a));
+        }
+        out
+    }
+}
+
+impl RawReward for PlanReward<'_> {
+    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
+        match self {
+            PlanReward::Table(t) => t.raw_state(s),
+            PlanReward::Projection(p) => p.raw_state(s),
         }
     }
 }
@@ -268,6 +330,9 @@ pub enum PlanError {
     Tolerance(f32),
     /// The sweep cap is 0.
     MaxSweeps,
+    /// [`Planner::step`] got a reward whose values may exceed the range the plan was set
+    /// up for (another reward than [`Planner::new`] got).
+    RewardChanged,
 }
 
 impl fmt::Display for PlanError {
@@ -278,6 +343,9 @@ impl fmt::Display for PlanError {
             }
             PlanError::Tolerance(t) => write!(f, "tolerance {t} is not a finite number >= 0"),
             PlanError::MaxSweeps => f.write_str("the sweep cap must be at least 1"),
+            PlanError::RewardChanged => {
+                f.write_str("the reward is not the one the plan was set up for")
+            }
         }
     }
 }
@@ -340,8 +408,10 @@ pub enum PlanStatus {
 /// the saved configurations, and two packed policies.
 #[derive(Clone, Debug)]
 pub struct PlanBuffers {
-    values: [i32; STATES],
-    saved: [i32; SAVED_CONFIGS * LANES],
+    /// Configuration-major: `values[t][lane]` is the value of state `lane * 1000 + t`, so
+    /// a backup reads each successor's five values with one bounds check.
+    values: [[i32; LANES]; TRAFFIC_CONFIGS],
+    saved: [[i32; LANES]; SAVED_CONFIGS],
     policies: [PackedPolicy; 2],
     published: Option<usize>,
     range: i64,
@@ -357,8 +427,8 @@ impl PlanBuffers {
     /// Empty buffers: values 0, no policy.
     pub const fn new() -> PlanBuffers {
         PlanBuffers {
-            values: [0; STATES],
-            saved: [0; SAVED_CONFIGS * LANES],
+            values: [[0; LANES]; TRAFFIC_CONFIGS],
+            saved: [[0; LANES]; SAVED_CONFIGS],
             policies: [PackedPolicy::ZERO, PackedPolicy::ZERO],
             published: None,
             range: 0,
@@ -373,16 +443,22 @@ impl PlanBuffers {
             .map(PackedPolicy::table)
     }
 
-    /// The values, state-index order, in the units of the plan that wrote them.
-    pub const fn values(&self) -> &[i32; STATES] {
-        &self.values
+    /// The value of `state` in the units of the plan that wrote it
+    /// ([`Planner::value_unit`]).
+    pub fn value(&self, state: State) -> i32 {
+        let i = usize::from(state.index());
+        self.values
+            .get(i % TRAFFIC_CONFIGS)
+            .and_then(|row| row.get(i / TRAFFIC_CONFIGS))
+            .copied()
+            .unwrap_or(0)
     }
 
     /// Forget the finished plan and the values (as at a reset: the image's table is the
     /// policy again).
     pub fn forget(&mut self) {
         self.published = None;
-        self.values = [0; STATES];
+        self.values = [[0; LANES]; TRAFFIC_CONFIGS];
         self.range = 0;
     }
 
@@ -397,7 +473,7 @@ impl PlanBuffers {
 
 /// The two outcomes of one lane's distance with their Q16 probabilities (summing to
 /// `2^16`).
-type Outcomes = [(usize, u64); 2];
+type Outcomes = [(u16, u32); 2];
 
 /// Where a plan is.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -418,15 +494,19 @@ enum Phase {
 /// in slices (see the [module docs](self)).
 #[derive(Clone, Debug)]
 pub struct Planner {
-    /// Per road lane: the Q16 arrival and closing probabilities.
-    traffic: [[u64; 2]; ROAD_LANES],
+    /// Per road lane and distance: the two next distances and their Q16 probabilities.
+    outcomes: [[Outcomes; GRIDS]; ROAD_LANES],
     /// The discount in Q32, below `2^32`.
     gamma: u64,
     /// `2^32 - gamma`.
     one_minus_gamma: u64,
-    /// Rewards are clamped to `±raw_bound` and scaled by `2^shift`.
+    /// The bound on the raw rewards the range is made for.
     raw_bound: i64,
-    shift: i32,
+    /// A raw reward `x` is `(x * multiplier + half) >> right_shift` value units: `x 2^shift`
+    /// rounded.
+    multiplier: i64,
+    half: i64,
+    right_shift: u32,
     /// Every value stays within `±cap`.
     cap: i64,
     /// The tolerance on MacQueen's half-width, in value units.
@@ -471,19 +551,34 @@ impl Planner {
         let one_minus_gamma = GAMMA_ONE.saturating_sub(gamma_q);
         let raw_bound = reward.raw_bound().max(1);
         let (shift, cap) = scale_for(raw_bound, one_minus_gamma);
-        let traffic = RoadLane::ALL.map(|k| {
+        let outcomes = RoadLane::ALL.map(|k| {
             let t = traffic.lane(k);
-            [q16(t.arrival), q16(t.closing)]
+            let (arrival, closing) = (q16(t.arrival), q16(t.closing));
+            let mut row = [[(0u16, 0u32); 2]; GRIDS];
+            for (d, slot) in (0u16..).zip(row.iter_mut()) {
+                let (a, p, b) = if d == 0 || d == u16::from(NO_CAR) {
+                    (u16::from(ARRIVAL), arrival, u16::from(NO_CAR))
+                } else {
+                    (d.saturating_sub(1), closing, d)
+                };
+                *slot = [(a, p), (b, (PROB_ONE as u32).saturating_sub(p))];
+            }
+            row
         });
         // The value scale max|r| / (1 - gamma) is cap, up to the rounding terms.
         let tolerance = (f64::from(config.tolerance) * cap as f64) as i64;
         let unit = libm::ldexpf(reward.raw_unit(), shift.saturating_neg());
         Ok(Planner {
-            traffic,
+            outcomes,
             gamma: gamma_q,
             one_minus_gamma,
             raw_bound,
-            shift,
+            multiplier: 1i64 << shift.max(0).unsigned_abs(),
+            half: match shift {
+                0.. => 0,
+                _ => 1i64 << shift.unsigned_abs().saturating_sub(1),
+            },
+            right_shift: shift.min(0).unsigned_abs(),
             cap,
             tolerance,
             max_sweeps: config.max_sweeps,
@@ -521,12 +616,32 @@ impl Planner {
 
     /// Run at most about `budget` backups of a traffic configuration (5 states each; a
     /// sweep is 1,000 of them, and the copies before each sweep cost about 34 more),
-    /// always making progress. `reward` must be the reward the plan was set up with (a
-    /// different one is clamped to the same range: never an overflow, but a meaningless
-    /// plan). When the plan finishes, its policy replaces the published one in `buffers`.
+    /// always making progress. `reward` is the reward the plan was set up with. When the
+    /// plan finishes, its policy replaces the published one in `buffers`.
+    ///
+    /// # Errors
+    /// [`PlanError::RewardChanged`] for a reward whose values may exceed the range this
+    /// plan was set up for (nothing is written then).
     pub fn step(
         &mut self,
         reward: &PlanReward<'_>,
+        buffers: &mut PlanBuffers,
+        budget: u32,
+    ) -> Result<PlanStatus, PlanError> {
+        if reward.raw_bound().max(1) > self.raw_bound {
+            return Err(PlanError::RewardChanged);
+        }
+        // One copy of the loop per kind of reward, so the reward's lookup inlines.
+        Ok(match reward {
+            PlanReward::Table(t) => self.run(t, buffers, budget),
+            PlanReward::Projection(p) => self.run(p, buffers, budget),
+        })
+    }
+
+    /// [`Planner::step`] for one kind of reward.
+    fn run<R: RawReward>(
+        &mut self,
+        reward: &R,
         buffers: &mut PlanBuffers,
         budget: u32,
     ) -> PlanStatus {
@@ -555,10 +670,8 @@ impl Planner {
             // Warm: the values are within this plan's range.
             return (Phase::Save(0), COPY_COST);
         }
-        for lane in 0..LANES {
-            if let Some(v) = buffers.values.get_mut(index(lane, t)) {
-                *v = 0;
-            }
+        if let Some(row) = buffers.values.get_mut(t) {
+            *row = [0; LANES];
         }
         let next = t.saturating_add(1);
         if next < TRAFFIC_CONFIGS {
@@ -571,11 +684,9 @@ impl Planner {
 
     fn save(&self, buffers: &mut PlanBuffers, r: usize) -> (Phase, u32) {
         let t = usize::from(SAVED_CONFIG.get(r).copied().unwrap_or(0));
-        for lane in 0..LANES {
-            let v = buffers.values.get(index(lane, t)).copied().unwrap_or(0);
-            if let Some(s) = buffers.saved.get_mut(saved_index(r, lane)) {
-                *s = v;
-            }
+        let row = buffers.values.get(t).copied().unwrap_or([0; LANES]);
+        if let Some(saved) = buffers.saved.get_mut(r) {
+            *saved = row;
         }
         let next = r.saturating_add(1);
         if next < SAVED_CONFIGS {
@@ -587,27 +698,24 @@ impl Planner {
         }
     }
 
-    fn sweep(
+    fn sweep<R: RawReward>(
         &mut self,
-        reward: &PlanReward<'_>,
+        reward: &R,
         buffers: &mut PlanBuffers,
         k: usize,
     ) -> (Phase, u32) {
         let t = visit(k);
-        let w = {
+        let g = {
             let values = &buffers.values;
             let saved = &buffers.saved;
-            self.expected(t, |lane, u| {
-                let at = match SAVED_RANK.get(u) {
-                    Some(&r) if r != NOT_SAVED => saved.get(saved_index(usize::from(r), lane)),
-                    _ => values.get(index(lane, u)),
-                };
-                i64::from(at.copied().unwrap_or(0))
-            })
+            self.discounted(&self.expected(t, |u| match SAVED_RANK.get(u) {
+                Some(&r) if r != NOT_SAVED => saved.get(usize::from(r)),
+                _ => values.get(u),
+            }))
         };
-        for lane in 0..LANES {
-            let (best, _) = self.best(reward, lane, t, &w);
-            if let Some(v) = buffers.values.get_mut(index(lane, t)) {
+        if let Some(row) = buffers.values.get_mut(t) {
+            for (lane, v) in row.iter_mut().enumerate() {
+                let (best, _) = self.best(&reward.raw_state(index(lane, t)), &g);
                 let change = best.saturating_sub(i64::from(*v));
                 self.low = self.low.min(change);
                 self.high = self.high.max(change);
@@ -631,17 +739,20 @@ impl Planner {
         }
     }
 
-    fn policy(&self, reward: &PlanReward<'_>, buffers: &mut PlanBuffers, g: usize) -> (Phase, u32) {
+    fn policy<R: RawReward>(
+        &self,
+        reward: &R,
+        buffers: &mut PlanBuffers,
+        g: usize,
+    ) -> (Phase, u32) {
         // Ten configurations (d1, d2, 0..9): the same ten-state group in every lane.
         let mut actions = [[Action::ALL[0]; ACTIONS_PER_GROUP]; LANES];
         for d3 in 0..GRIDS {
             let t = g.saturating_mul(GRIDS).saturating_add(d3);
             let values = &buffers.values;
-            let w = self.expected(t, |lane, u| {
-                i64::from(values.get(index(lane, u)).copied().unwrap_or(0))
-            });
+            let g = self.discounted(&self.expected(t, |u| values.get(u)));
             for (lane, group) in actions.iter_mut().enumerate() {
-                let (_, a) = self.best(reward, lane, t, &w);
+                let (_, a) = self.best(&reward.raw_state(index(lane, t)), &g);
                 if let Some(slot) = group.get_mut(d3) {
                     *slot = a;
                 }
@@ -694,76 +805,83 @@ impl Planner {
         lhs <= rhs
     }
 
-    /// The two outcomes of road lane `k` from distance `d`, with Q16 probabilities.
-    fn outcomes(&self, k: usize, d: usize) -> Outcomes {
-        let [arrival, closing] = self.traffic.get(k).copied().unwrap_or([PROB_ONE, PROB_ONE]);
-        let (a, p, b) = if d == 0 || d == usize::from(NO_CAR) {
-            (usize::from(ARRIVAL), arrival, usize::from(NO_CAR))
-        } else {
-            (d.saturating_sub(1), closing, d)
-        };
-        [(a, p), (b, PROB_ONE.saturating_sub(p))]
-    }
-
-    /// `W(a, t)` for every target lane `a`: the expected next value, `read(a, t')` giving
-    /// the previous sweep's value of state `(a, t')`.
+    /// `W(a, t)` for every target lane `a`: the expected next value. `source(t')` gives
+    /// the previous sweep's values of configuration `t'` (one per lane).
     // The ranges of the module docs: |value| < 2^31 and the weights of a sum add up to
     // 2^32 (or 2^16), so every product and partial sum is below 2^63.
     #[allow(clippy::arithmetic_side_effects)]
-    fn expected(&self, t: usize, read: impl Fn(usize, usize) -> i64) -> [i64; LANES] {
-        let d = [t / (GRIDS * GRIDS), (t / GRIDS) % GRIDS, t % GRIDS];
-        let [o1, o2, o3] = [0, 1, 2].map(|k| self.outcomes(k, d.get(k).copied().unwrap_or(0)));
+    fn expected<'s>(
+        &self,
+        t: usize,
+        source: impl Fn(usize) -> Option<&'s [i32; LANES]>,
+    ) -> [i64; LANES] {
+        let d = DIGITS.get(t).copied().unwrap_or([0; ROAD_LANES]);
+        let none = [(0u16, 0u32); 2];
+        let [o1, o2, o3] = [0, 1, 2].map(|k| {
+            let digit = usize::from(d.get(k).copied().unwrap_or(0));
+            self.outcomes
+                .get(k)
+                .and_then(|lane| lane.get(digit))
+                .copied()
+                .unwrap_or(none)
+        });
+        // The (d2, d3) outcomes with their Q32 weights, and where each of the eight
+        // successors' values are (d1 outcome major), resolved once for the five lanes.
         let mut q23 = [(0usize, 0u64); 4];
         for (slot, (&(n2, p2), &(n3, p3))) in q23.iter_mut().zip(
             o2.iter()
                 .flat_map(|x| core::iter::repeat_n(x, 2))
                 .zip(o3.iter().cycle()),
         ) {
-            *slot = (n2 * GRIDS + n3, p2 * p3);
+            *slot = (
+                usize::from(n2) * GRIDS + usize::from(n3),
+                u64::from(p2) * u64::from(p3),
+            );
         }
-        let mut w = [0i64; LANES];
-        for (lane, out) in w.iter_mut().enumerate() {
-            let mut sum = 0i64;
-            for &(n1, p1) in &o1 {
-                let base = n1 * GRIDS * GRIDS;
-                let mut x = 0i64;
-                for &(n23, q) in &q23 {
-                    x += q as i64 * read(lane, base + n23);
+        let mut sum = [0i64; LANES];
+        for &(n1, p1) in &o1 {
+            let base = usize::from(n1) * GRIDS * GRIDS;
+            let mut x = [0i64; LANES];
+            for &(n23, q) in &q23 {
+                let values = source(base + n23).copied().unwrap_or([0; LANES]);
+                for (xl, v) in x.iter_mut().zip(values) {
+                    *xl += q as i64 * i64::from(v);
                 }
-                sum += p1 as i64 * round_shift(x, 32);
             }
-            *out = round_shift(sum, 16);
+            for (sl, xl) in sum.iter_mut().zip(x) {
+                *sl += i64::from(p1) * round_shift(xl, 32);
+            }
         }
-        w
+        sum.map(|x| round_shift(x, 16))
     }
 
-    /// The best backed-up value of state `(lane, t)` and its action (ties to the lowest).
+    /// `round(gamma W(a, t))` for every target lane `a`.
+    // |w| <= cap < 2^31 and gamma < 2^32: each product is below 2^63.
     #[allow(clippy::arithmetic_side_effects)]
-    fn best(
-        &self,
-        reward: &PlanReward<'_>,
-        lane: usize,
-        t: usize,
-        w: &[i64; LANES],
-    ) -> (i64, Action) {
-        let pair = (lane * TRAFFIC_CONFIGS + t) * ACTIONS;
+    fn discounted(&self, w: &[i64; LANES]) -> [i64; LANES] {
+        w.map(|x| round_shift(self.gamma as i64 * x, 32))
+    }
+
+    /// The best backed-up value of a state whose raw rewards are `raw` (one per action),
+    /// with `g` from [`Planner::discounted`], and its action (ties to the lowest).
+    // |raw| <= raw_bound, so |r| <= cap - gamma cap - 1 (module docs): no sum overflows.
+    #[allow(clippy::arithmetic_side_effects)]
+    fn best(&self, raw: &[i64; ACTIONS], g: &[i64; LANES]) -> (i64, Action) {
         let mut best = (i64::MIN, Action::ALL[0]);
-        for (a, (&action, &wa)) in Action::ALL.iter().zip(w).enumerate() {
-            let raw = if pair + a < PAIRS {
-                reward.raw(pair + a)
-            } else {
-                0
-            };
-            let raw = raw.clamp(-self.raw_bound, self.raw_bound);
-            let r = if self.shift >= 0 {
-                raw << self.shift
-            } else {
-                round_shift(raw, self.shift.unsigned_abs())
-            };
-            // |wa| <= cap < 2^31 and gamma < 2^32: the product is below 2^63.
-            let q = r + round_shift(self.gamma as i64 * wa, 32);
-            if q > best.0 {
-                best = (q, action);
+        if self.right_shift == 0 {
+            // Rewards scaled up (the reward sections): no rounding.
+            for ((&action, &raw), &ga) in Action::ALL.iter().zip(raw).zip(g) {
+                let q = raw * self.multiplier + ga;
+                if q > best.0 {
+                    best = (q, action);
+                }
+            }
+        } else {
+            for ((&action, &raw), &ga) in Action::ALL.iter().zip(raw).zip(g) {
+                let q = ((raw + self.half) >> self.right_shift) + ga;
+                if q > best.0 {
+                    best = (q, action);
+                }
             }
         }
         best
@@ -794,8 +912,8 @@ fn scale_for(raw_bound: i64, one_minus_gamma: u64) -> (i32, i64) {
 }
 
 /// A probability in `(0, 1]` as Q16, `0..=2^16`.
-fn q16(p: f64) -> u64 {
-    ((p * PROB_ONE as f64 + 0.5) as u64).min(PROB_ONE)
+fn q16(p: f64) -> u32 {
+    ((p * PROB_ONE as f64 + 0.5) as u32).min(PROB_ONE as u32)
 }
 
 /// `x / 2^n` rounded to the nearest integer, halves up (`1 <= n <= 62`, `|x| < 2^63 -
@@ -807,22 +925,12 @@ const fn round_shift(x: i64, n: u32) -> i64 {
 
 /// The traffic configuration at position `k` of the visiting order.
 fn visit(k: usize) -> usize {
-    let digit = |i: usize| usize::from(ORDER.get(i % GRIDS).copied().unwrap_or(0));
-    let (o1, o2, o3) = (k / (GRIDS * GRIDS), k / GRIDS, k);
-    digit(o1)
-        .saturating_mul(GRIDS * GRIDS)
-        .saturating_add(digit(o2).saturating_mul(GRIDS))
-        .saturating_add(digit(o3))
+    usize::from(VISIT.get(k).copied().unwrap_or(0))
 }
 
 /// The dense index of state `(lane, t)`.
 const fn index(lane: usize, t: usize) -> usize {
     lane.saturating_mul(TRAFFIC_CONFIGS).saturating_add(t)
-}
-
-/// The slot of `(rank, lane)` among the saved values.
-const fn saved_index(rank: usize, lane: usize) -> usize {
-    rank.saturating_mul(LANES).saturating_add(lane)
 }
 
 #[cfg(test)]

@@ -2,8 +2,10 @@
 
 use super::{
     BuildError, CONTAINER_LEN, Codes, FINGERPRINT_LEN, ImageBuilder, ImageVersion,
-    PAYLOAD_HEADER_LEN, PublicKey, QuantizedProjection, SigningKey, projection_len,
+    PAYLOAD_HEADER_LEN, PublicKey, QuantizedProjection, QuantizedReward, SigningKey,
+    projection_len,
 };
+use crate::highway::PAIRS;
 use crate::table::{POLICY_LEN, PackedPolicy};
 
 /// The secret key of RFC 8032's first Ed25519 test vector. It is public knowledge: it
@@ -53,3 +55,27 @@ pub fn write_example_image(out: &mut [u8]) -> Result<usize, BuildError> {
 /// Size of the example image of `core/IMAGE.md`.
 pub const EXAMPLE_IMAGE_LEN: usize =
     CONTAINER_LEN + PAYLOAD_HEADER_LEN + POLICY_LEN + projection_len(2, true, true, 3);
+
+/// An image with the LM3 policy and a reward section of 25000 pseudo-random int16 codes
+/// (a fixed 64-bit linear congruential sequence, scale 1/32767), signed with
+/// [`EXAMPLE_SECRET_KEY`]: the reward the planner's benchmark and example plan. Returns
+/// its length.
+pub fn write_example_reward_image(out: &mut [u8]) -> Result<usize, BuildError> {
+    let mut codes = [0i16; PAIRS];
+    let mut x = 1u64;
+    for c in codes.iter_mut() {
+        x = x
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        // The top 16 bits of the state, as a signed code.
+        *c = i16::from_be_bytes([(x >> 56) as u8, (x >> 48) as u8]);
+    }
+    let policy = PackedPolicy::from_policy(&crate::style::Style::LM3);
+    ImageBuilder::new(&policy)
+        .style("random-reward")
+        .reward(QuantizedReward {
+            scale: 1.0 / 32_767.0,
+            values: &codes,
+        })
+        .write_signed(out, &SigningKey::from_bytes(&EXAMPLE_SECRET_KEY))
+}

@@ -89,7 +89,10 @@ mod version;
 
 pub use build::{Codes, ImageBuilder, QuantizedProjection, QuantizedReward};
 pub use error::{BuildError, ImageError};
-pub use example::{EXAMPLE_IMAGE_LEN, EXAMPLE_SECRET_KEY, example_public_key, write_example_image};
+pub use example::{
+    EXAMPLE_IMAGE_LEN, EXAMPLE_SECRET_KEY, example_public_key, write_example_image,
+    write_example_reward_image,
+};
 pub use header::Header;
 pub use key::{
     KeyError, MAX_PEM_LEN, PUBLIC_KEY_DER_LEN, key_hash, parse_public_key_pem,

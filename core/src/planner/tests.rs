@@ -1,5 +1,5 @@
 use super::*;
-use crate::highway::{LaneTraffic, State};
+use crate::highway::{LaneTraffic, PAIRS, STATES, State};
 use proptest::prelude::*;
 use std::vec;
 use std::vec::Vec;
@@ -41,7 +41,7 @@ fn run(
     budget: u32,
 ) -> PlanReport {
     for _ in 0..100_000_000u64 {
-        if let PlanStatus::Done(r) = planner.step(reward, buffers, budget) {
+        if let PlanStatus::Done(r) = planner.step(reward, buffers, budget).unwrap() {
             return r;
         }
     }
@@ -49,12 +49,16 @@ fn run(
 }
 
 /// One Jacobi sweep with two arrays: the reference the in-place sweep must equal.
-fn reference_sweep(planner: &Planner, reward: &PlanReward<'_>, old: &[i32; STATES]) -> Vec<i32> {
-    let mut new = vec![0i32; STATES];
-    for t in 0..TRAFFIC_CONFIGS {
-        let w = planner.expected(t, |lane, u| i64::from(old[index(lane, u)]));
-        for lane in 0..LANES {
-            new[index(lane, t)] = i32::try_from(planner.best(reward, lane, t, &w).0).unwrap();
+fn reference_sweep(
+    planner: &Planner,
+    reward: &PlanReward<'_>,
+    old: &[[i32; LANES]; TRAFFIC_CONFIGS],
+) -> Vec<[i32; LANES]> {
+    let mut new = vec![[0i32; LANES]; TRAFFIC_CONFIGS];
+    for (t, row) in new.iter_mut().enumerate() {
+        let g = planner.discounted(&planner.expected(t, |u| old.get(u)));
+        for (lane, v) in row.iter_mut().enumerate() {
+            *v = i32::try_from(planner.best(&reward.raw_state(index(lane, t)), &g).0).unwrap();
         }
     }
     new
@@ -89,7 +93,7 @@ fn every_backup_reads_the_previous_sweep_the_in_place_sweep_is_jacobi() {
     let mut checked = 0;
     while planner.report().is_none() {
         let before = planner.sweeps();
-        planner.step(&reward, &mut buffers, 1);
+        planner.step(&reward, &mut buffers, 1).unwrap();
         if planner.sweeps() != before {
             let expected = reference_sweep(&planner, &reward, &old);
             assert_eq!(
@@ -261,7 +265,7 @@ fn the_published_policy_stays_until_the_next_plan_finishes() {
     let mut b = Planner::new(&reward, 0.9, &other, PlanConfig::default()).unwrap();
     // Part way through the next plan (its policy pass included), the first plan is intact.
     for _ in 0..1100 {
-        assert_eq!(b.step(&reward, &mut buffers, 1), PlanStatus::Working);
+        assert_eq!(b.step(&reward, &mut buffers, 1), Ok(PlanStatus::Working));
         assert_eq!(buffers.policy().unwrap().as_bytes(), &planned[..]);
     }
     run(&mut b, &reward, &mut buffers, u32::MAX);
@@ -352,12 +356,38 @@ proptest! {
         prop_assert!(cap <= i64::from(i32::MAX));
         // A warm start from values at the edge of the range, all of one sign or mixed.
         let mut buffers = PlanBuffers::new();
-        for (i, x) in buffers.values.iter_mut().enumerate() {
+        for (i, x) in buffers.values.as_flattened_mut().iter_mut().enumerate() {
             let sign = match start { 0 => 1, s if s > 0 => 1, _ => if i % 2 == 0 { -1 } else { 1 } };
             *x = i32::try_from(sign * cap).unwrap();
         }
         buffers.range = cap;
         run(&mut planner, &reward, &mut buffers, u32::MAX);
-        prop_assert!(buffers.values.iter().all(|&x| i64::from(x).abs() <= cap));
+        prop_assert!(buffers.values.as_flattened().iter().all(|&x| i64::from(x).abs() <= cap));
     }
+}
+
+#[test]
+fn a_reward_of_a_larger_range_than_the_plan_was_set_up_for_is_refused() {
+    let bytes = table_bytes(&[100; PAIRS]);
+    let table = PlanReward::Table(RewardTable::from_checked(1.0, &bytes));
+    let mut image = std::vec![0u8; crate::image::MAX_IMAGE_LEN];
+    let n = crate::image::write_example_image(&mut image).unwrap();
+    let valid =
+        crate::image::ValidImage::validate(&image[..n], &crate::image::example_public_key())
+            .unwrap();
+    let projection = PlanReward::of(&valid).unwrap();
+    assert!(matches!(projection, PlanReward::Projection(_)));
+    let mut planner =
+        Planner::new(&table, 0.9, &TrafficModel::DEFAULT, PlanConfig::default()).unwrap();
+    let mut buffers = PlanBuffers::new();
+    // The example's projection bound (128 sum |c_i|, c_i up to 2^24) exceeds a table's 2^15.
+    assert_eq!(
+        planner.step(&projection, &mut buffers, 10),
+        Err(PlanError::RewardChanged)
+    );
+    assert_eq!(planner.sweeps(), 0);
+    assert!(matches!(
+        planner.step(&table, &mut buffers, 10),
+        Ok(PlanStatus::Working)
+    ));
 }
