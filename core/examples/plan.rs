@@ -13,11 +13,11 @@
 //! arithmetic's floor stops it first, which the output says). Discount 0.999, the
 //! default traffic, 1,000 backups per `step` call.
 
-use hwirl_core::highway::TrafficModel;
+use hwirl_core::highway::{LaneTraffic, TrafficModel};
 use hwirl_core::image::{
     MAX_IMAGE_LEN, ValidImage, example_public_key, write_example_image, write_example_reward_image,
 };
-use hwirl_core::planner::{PlanBuffers, PlanConfig, PlanReward, PlanStatus, Planner};
+use hwirl_core::planner::{PlanBuffers, PlanConfig, PlanReport, PlanReward, PlanStatus, Planner};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -39,17 +39,8 @@ fn main() {
     let config = PlanConfig::default()
         .with_tolerance(0.0)
         .with_max_sweeps(sweeps);
-    let mut planner =
-        Planner::new(&reward, 0.999, &TrafficModel::DEFAULT, config).expect("valid settings");
     let mut buffers = PlanBuffers::new();
-    let report = loop {
-        if let PlanStatus::Done(r) = planner
-            .step(&reward, &mut buffers, 1000)
-            .expect("the same reward")
-        {
-            break r;
-        }
-    };
+    let report = plan(&reward, &TrafficModel::DEFAULT, config, &mut buffers);
     let floor = if report.at_floor() {
         " (at the floor)"
     } else {
@@ -64,4 +55,58 @@ fn main() {
         hwirl_core::planner::PLAN_BUFFERS_LEN,
         std::mem::size_of::<Planner>()
     );
+    // Re-plan for other traffic with the default settings: warm from the values above,
+    // and cold.
+    let lanes = TrafficModel::DEFAULT.lanes();
+    let shifted = [
+        (
+            "dense",
+            lanes.map(|l| LaneTraffic {
+                arrival: (l.arrival * 2.0).min(1.0),
+                ..l
+            }),
+        ),
+        (
+            "sparse",
+            lanes.map(|l| LaneTraffic {
+                arrival: l.arrival / 4.0,
+                ..l
+            }),
+        ),
+        ("swapped", [lanes[2], lanes[1], lanes[0]]),
+    ];
+    for (name, lanes) in shifted {
+        let model = TrafficModel::new(lanes).expect("valid traffic");
+        let mut warm = buffers.clone();
+        let w = plan(&reward, &model, PlanConfig::default(), &mut warm);
+        let c = plan(
+            &reward,
+            &model,
+            PlanConfig::default(),
+            &mut PlanBuffers::new(),
+        );
+        println!(
+            "  re-plan for {name} traffic: {} sweeps warm, {} cold",
+            w.sweeps(),
+            c.sweeps()
+        );
+    }
+}
+
+/// Plan to the end in calls of 1,000 backups.
+fn plan(
+    reward: &PlanReward<'_>,
+    model: &TrafficModel,
+    config: PlanConfig,
+    buffers: &mut PlanBuffers,
+) -> PlanReport {
+    let mut planner = Planner::new(reward, 0.999, model, config).expect("valid settings");
+    loop {
+        if let PlanStatus::Done(r) = planner
+            .step(reward, buffers, 1000)
+            .expect("the same reward")
+        {
+            return r;
+        }
+    }
 }
