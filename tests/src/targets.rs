@@ -24,7 +24,7 @@ pub use firmware::{boot_from_flash, flash_session, frame_decode, smp_packet};
 pub type Target = fn(&[u8]);
 
 /// Every target by its name in `fuzz/fuzz_targets/`.
-pub const TARGETS: [(&str, Target); 8] = [
+pub const TARGETS: [(&str, Target); 9] = [
     ("state_index", state_index),
     ("image_validate", image_validate),
     ("image_roundtrip", image_roundtrip),
@@ -33,6 +33,7 @@ pub const TARGETS: [(&str, Target); 8] = [
     ("smp_packet", smp_packet),
     ("boot_from_flash", boot_from_flash),
     ("flash_session", flash_session),
+    ("planner", planner),
 ];
 
 /// Arbitrary bytes -> a state index: `State::from_index` is total and round-trips.
@@ -391,6 +392,75 @@ pub fn reader_results(text: &str) -> Vec<(&'static str, Result<(), hwirl::io::In
                 .map(drop),
         ),
     ]
+}
+
+/// Arbitrary traffic, discount and reward section -> the on-board planner: a valid
+/// setting plans (a few sweeps, in slices of arbitrary size) without overflow, every value
+/// stays within the plan's range, and a policy is published; an invalid one is refused.
+pub fn planner(data: &[u8]) {
+    use hwirl_core::highway::{LaneTraffic, TrafficModel};
+    use hwirl_core::image::{ImageBuilder, QuantizedReward};
+    use hwirl_core::planner::{PlanBuffers, PlanConfig, PlanReward, PlanStatus, Planner};
+    use hwirl_core::table::PackedPolicy;
+
+    let mut u = Unstructured::new(data);
+    let (Ok(p), Ok(v), Ok(gamma), Ok(sweeps), Ok(budget)) = (
+        <[f64; 3]>::arbitrary(&mut u),
+        <[f64; 3]>::arbitrary(&mut u),
+        f32::arbitrary(&mut u),
+        u.int_in_range(1u32..=3),
+        u.int_in_range(1u32..=5_000),
+    ) else {
+        return;
+    };
+    let Ok(traffic) = TrafficModel::new([0, 1, 2].map(|k| LaneTraffic {
+        arrival: p[k],
+        closing: v[k],
+    })) else {
+        return;
+    };
+    // The rest of the input as int16 codes, repeated over the 25000 pairs (the image
+    // format keeps codes in -32767..=32767).
+    let rest = u.take_rest();
+    let codes: Vec<i16> = if rest.len() < 2 {
+        vec![0; PAIRS]
+    } else {
+        rest.chunks_exact(2)
+            .map(|c| i16::from_le_bytes([c[0], c[1]]).max(-i16::MAX))
+            .cycle()
+            .take(PAIRS)
+            .collect()
+    };
+    let policy = PackedPolicy::from_policy(&hwirl_core::style::Style::LM3);
+    let mut bytes = vec![0u8; MAX_IMAGE_LEN];
+    let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+    let n = ImageBuilder::new(&policy)
+        .reward(QuantizedReward {
+            scale: 1.0,
+            values: &codes,
+        })
+        .write_signed(&mut bytes, &key)
+        .expect("a reward section of valid codes builds");
+    let image = ValidImage::validate(&bytes[..n], &example_public_key()).expect("it validates");
+    let reward = PlanReward::of(&image).expect("the image has a reward");
+    let config = PlanConfig::default().with_max_sweeps(sweeps);
+    let Ok(mut planner) = Planner::new(&reward, gamma, &traffic, config) else {
+        assert!(!(gamma > 0.0 && gamma <= hwirl_core::projection::MAX_DISCOUNT));
+        return;
+    };
+    let mut buffers = Box::new(PlanBuffers::new());
+    let mut calls = 0u32;
+    let report = loop {
+        calls += 1;
+        assert!(calls < 100_000, "the plan does not end");
+        if let PlanStatus::Done(r) = planner.step(&reward, &mut buffers, budget).unwrap() {
+            break r;
+        }
+    };
+    assert!(report.sweeps() >= 1 && report.sweeps() <= sweeps);
+    assert!(buffers.policy().is_some());
+    let range = planner.value_range();
+    assert!(State::all().all(|s| i64::from(buffers.value(s)).abs() <= range));
 }
 
 /// The target of that name in [`TARGETS`].
