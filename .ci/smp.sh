@@ -2,6 +2,9 @@
 # Interop with the real MCUmgr tools: unmodified smpmgr (pinned, in its own venv) against
 # `hwirl-fw serve`, over UDP and over a pseudo-terminal: upgrade, image state-read,
 # image state-write --confirm, os reset; then the firmware drives what smpmgr installed.
+# Then, over UDP, MCUmgr's staging (an upload alone does not boot; a state-write test marks
+# it pending; the reset tests it; its self-test confirms it) and the security counter (a
+# downgrade after the newer slot is damaged is refused, and the older image never boots).
 # Prints each upload's time.
 #
 # `upgrade` runs with smpmgr's default `--format mcuboot`: it parses the image's MCUboot
@@ -15,6 +18,7 @@ if [ "$("$venv/bin/pip" show smpmgr 2>/dev/null | sed -n 's/^Version: //p')" != 
     "$venv/bin/pip" install -q smpmgr==0.19.1 smpclient==7.3.0 smp==4.3.0
 fi
 smpmgr="$PWD/$venv/bin/smpmgr"
+smpmgr_python="$PWD/$venv/bin/python"
 cargo build -q -p hwirl -p hwirl-fw
 bin="$PWD/target/debug"
 work=$(mktemp -d)
@@ -73,4 +77,76 @@ session "--port $pty" pty
 wait
 "$bin/hwirl-fw" drive --flash pty.bin --ticks 100 --pubkey keys/hwirl.pub --json | grep -q '"sequence":2'
 grep -c "booted slot" udp.log pty.log
-echo "smpmgr interop passed over UDP and the pty"
+
+# The image hash smpmgr's state-write takes: the SHA256 TLV, read with smpclient's own
+# MCUboot parser (as `smpmgr upgrade` reads it).
+image_hash() {
+    "$smpmgr_python" -c 'import sys
+from smpclient.mcuboot import IMAGE_TLV, ImageInfo
+print(ImageInfo.load_file(sys.argv[1]).get_tlv(IMAGE_TLV.SHA256).value.hex())' "$1"
+}
+# The state-read entry of the image with version $2 in the state-read output $1, one line.
+entry() {
+    echo "$1" | tr -d '\n' | sed 's/ImageState(/\n/g' | grep "version='$2'" || true
+}
+expect() {
+    case "$1" in
+    *"$2"*) ;;
+    *)
+        echo "expected '$2' in: $1" >&2
+        return 1
+        ;;
+    esac
+}
+
+"$bin/hwirl-fw" serve --flash stage.bin --udp 127.0.37.2:1337 --pubkey keys/hwirl.pub --resets 4 >stage.log 2>&1 &
+wait_log stage.log "hwirl-fw: SMP over UDP on " >/dev/null
+ip="--ip 127.0.37.2"
+# shellcheck disable=SC2086
+$smpmgr $ip upgrade lm3.hwi >/dev/null
+# Run smpmgr with $1 (its words), then read the states: the image of version $2 has
+# each of the flags that follow.
+after() {
+    local words=$1 version=$2 e
+    shift 2
+    # shellcheck disable=SC2086 # the options are words
+    $smpmgr $ip $words >/dev/null
+    # shellcheck disable=SC2086
+    e=$(entry "$($smpmgr $ip image state-read)" "$version")
+    for flag in "$@"; do
+        expect "$e" "$flag"
+    done
+}
+# An upload alone stages the image: listed, bootable, not pending; a reset keeps it staged.
+after "image upload mn.hwi" 0.0.2 bootable=True pending=False
+after "os reset" 0.0.2 pending=False active=False
+# A test marks it pending; the reset boots it in its test state; its self-test confirms it.
+after "image state-write $(image_hash mn.hwi)" 0.0.2 pending=True
+after "os reset" 0.0.2 active=True confirmed=True
+# shellcheck disable=SC2086
+$smpmgr $ip image state-write --confirm >/dev/null
+# shellcheck disable=SC2086
+$smpmgr $ip os reset >/dev/null
+wait
+grep -q "self-test of sequence 2 passed" stage.log
+grep -q "security counter raised from 1 to 2" stage.log
+
+# One byte of slot B's image (sequence 2) overwritten: the older image in slot A is below the security
+# counter, so the fallback drives, and smpmgr's upgrade back to it is refused.
+printf '\x55' | dd of=stage.bin bs=1 seek=$((8192 + 454656 + 500)) conv=notrunc status=none
+"$bin/hwirl-fw" serve --flash stage.bin --udp 127.0.37.2:1337 --pubkey keys/hwirl.pub --resets 1 >down.log 2>&1 &
+wait_log down.log "hwirl-fw: SMP over UDP on " >/dev/null
+grep -q "booted no valid image" down.log
+grep -q "below the security counter 2" down.log
+# shellcheck disable=SC2086
+if out=$($smpmgr $ip upgrade lm3.hwi 2>&1); then
+    echo "smpmgr's downgrade after slot corruption was not refused: $out" >&2
+    exit 1
+fi
+expect "$out" "security counter"
+grep -q "refused: image sequence number is below the security counter (2)" down.log
+# shellcheck disable=SC2086
+$smpmgr $ip os reset >/dev/null
+wait
+"$bin/hwirl-fw" drive --flash stage.bin --ticks 100 --pubkey keys/hwirl.pub --json | grep -q '"boot":"fallback"'
+echo "smpmgr interop passed over UDP and the pty; staging, test, confirm and the security counter over UDP"

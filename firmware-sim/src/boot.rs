@@ -5,19 +5,23 @@
 //! and validates it in full (SHA-256, key hash and Ed25519 signature against the firmware's key,
 //! contents):
 //!
-//! | commit | image | attempt | confirm | state |
-//! | --- | --- | --- | --- | --- |
-//! | erased or broken | | | | `Empty` / `Incomplete` |
-//! | valid | fails validation | | | `Invalid` (never booted) |
-//! | valid | valid | erased | not magic | `Pending`: the next boot tests it |
-//! | valid | valid | written | not magic | `Attempted`: tested and not confirmed, so reverted |
-//! | valid | valid | | magic | `Confirmed` |
+//! | commit | image | test | attempt | confirm | state |
+//! | --- | --- | --- | --- | --- | --- |
+//! | erased or broken | | | | | `Empty` / `Incomplete` |
+//! | valid | fails validation | | | | `Invalid` (never booted) |
+//! | valid | valid | erased | erased | not magic | `Staged`: uploaded, never boots until marked |
+//! | valid | valid | written | erased | not magic | `Pending`: the next boot tests it |
+//! | valid | valid | | written | not magic | `Attempted`: tested and not confirmed, so reverted |
+//! | valid | valid | | | magic | `Confirmed` |
 //!
-//! [`boot`] then boots the `Confirmed` or `Pending` slot with the highest sequence number. A
-//! `Pending` slot gets its attempt flag written *before* it runs, so if it never confirms
-//! (a failed self-test, a crash, a power cut) the next boot finds it `Attempted` and goes
-//! back to the other slot. With no bootable slot the firmware drives the
-//! [`Fallback`](crate::fallback::Fallback) policy and says so ([`Boot::Fallback`]).
+//! A valid image whose sequence number is below the security counter
+//! ([`crate::counter`]) is `Revoked`, whatever its flags. [`boot`] then boots the
+//! `Confirmed` or `Pending` slot with the highest sequence number. A `Pending` slot gets its
+//! attempt flag written *before* it runs, so if it never confirms (a failed self-test, a
+//! crash, a power cut) the next boot finds it `Attempted` and goes back to the other slot.
+//! A `Confirmed` image above the counter raises it before it runs. With no bootable slot
+//! the firmware drives the [`Fallback`](crate::fallback::Fallback) policy and says so
+//! ([`Boot::Fallback`]).
 //!
 //! The chosen image is left in the caller's buffer (`image_len` bytes), validated.
 
@@ -25,9 +29,10 @@ use embedded_storage::nor_flash::{NorFlash, ReadNorFlash};
 use hwirl_core::image::{ImageError, PublicKey, ValidImage};
 use hwirl_core::wire::{Boot, STYLE_LEN, Slot, SlotState};
 
+use crate::counter;
 use crate::layout::{
     self, ATTEMPT_AT, ATTEMPT_MAGIC, COMMIT_AT, COMMIT_LEN, CONFIRM_AT, CONFIRM_MAGIC, Commit,
-    CommitField, FLAG_LEN,
+    CommitField, FLAG_LEN, TEST_AT, TEST_MAGIC,
 };
 
 /// What the firmware needs to know about its hardware and its build.
@@ -48,6 +53,8 @@ pub struct BootOutcome {
     pub slots: [SlotState; 2],
     /// Length of the booted image, which is in the caller's buffer (0 for the fallback).
     pub image_len: usize,
+    /// The security counter after the boot: no image below it boots or installs.
+    pub counter: u64,
 }
 
 impl BootOutcome {
@@ -99,7 +106,8 @@ fn read_flag<F: ReadNorFlash>(flash: &mut F, slot: Slot, at: u32) -> Result<[u8;
     Ok(f)
 }
 
-/// Scan one slot (see the module docs), loading its image into `buf`.
+/// Scan one slot (see the module docs, without the security counter), loading its image
+/// into `buf`.
 pub fn scan_slot<F: ReadNorFlash>(
     flash: &mut F,
     slot: Slot,
@@ -144,15 +152,17 @@ pub fn scan_slot<F: ReadNorFlash>(
     // A valid image's style name is 1..=16 ASCII characters: it always fits.
     let _ = style.push_str(valid.style_name());
     let confirmed = read_flag(flash, slot, CONFIRM_AT)? == CONFIRM_MAGIC;
-    let attempted = read_flag(flash, slot, ATTEMPT_AT)?
-        .iter()
-        .any(|&b| b != platform.erased);
+    let written = |f: [u8; FLAG_LEN]| f.iter().any(|&b| b != platform.erased);
+    let attempted = written(read_flag(flash, slot, ATTEMPT_AT)?);
+    let tested = written(read_flag(flash, slot, TEST_AT)?);
     let state = if confirmed {
         SlotState::Confirmed { sequence }
     } else if attempted {
         SlotState::Attempted { sequence }
-    } else {
+    } else if tested {
         SlotState::Pending { sequence }
+    } else {
+        SlotState::Staged { sequence }
     };
     Ok(SlotScan { state, len, style })
 }
@@ -165,11 +175,20 @@ const fn bootable(state: SlotState) -> Option<u64> {
     }
 }
 
-/// Boot: scan both slots, pick the bootable one with the highest sequence number, write
-/// its attempt flag if it is `Pending`, and leave its image in `buf`.
+/// A valid image's state below the security counter `counter`: revoked.
+pub const fn against_counter(state: SlotState, counter: u64) -> SlotState {
+    match state.sequence() {
+        Some(sequence) if sequence < counter => SlotState::Revoked { sequence, counter },
+        _ => state,
+    }
+}
+
+/// Boot: read the security counter, scan both slots, pick the bootable one with the
+/// highest sequence number, write its attempt flag if it is `Pending` (or raise the
+/// counter to it if it is `Confirmed` above it), and leave its image in `buf`.
 ///
 /// # Errors
-/// A flash error while reading the slots or writing the attempt flag.
+/// A flash error while reading the slots or writing the attempt flag or the counter.
 pub fn boot<F: NorFlash>(
     flash: &mut F,
     platform: &Platform,
@@ -192,8 +211,11 @@ pub fn boot<F: NorFlash>(
         [Slot::A, Slot::B]
     };
     let [first, last] = order;
-    let first_scan = scan_slot(flash, first, platform, buf)?;
-    let last_scan = scan_slot(flash, last, platform, buf)?;
+    let mut counter = counter::read(flash)?.value;
+    let mut first_scan = scan_slot(flash, first, platform, buf)?;
+    let mut last_scan = scan_slot(flash, last, platform, buf)?;
+    first_scan.state = against_counter(first_scan.state, counter);
+    last_scan.state = against_counter(last_scan.state, counter);
     let mut slots = [SlotState::Empty; 2];
     for (slot, s) in [(first, &first_scan), (last, &last_scan)] {
         if let Some(dst) = slots.get_mut(slot.index()) {
@@ -211,13 +233,16 @@ pub fn boot<F: NorFlash>(
             boot: Boot::Fallback,
             slots,
             image_len: 0,
+            counter,
         });
     };
     let scan = if slot == last {
         scan
     } else {
         // The winner was scanned first: load it again (and validate it again).
-        scan_slot(flash, slot, platform, buf)?
+        let mut again = scan_slot(flash, slot, platform, buf)?;
+        again.state = against_counter(again.state, counter);
+        again
     };
     let Some(sequence) = bootable(scan.state) else {
         // Changed between two reads: nothing safe to boot.
@@ -225,6 +250,7 @@ pub fn boot<F: NorFlash>(
             boot: Boot::Fallback,
             slots,
             image_len: 0,
+            counter,
         });
     };
     let confirmed = matches!(scan.state, SlotState::Confirmed { .. });
@@ -237,6 +263,12 @@ pub fn boot<F: NorFlash>(
         if let Some(dst) = slots.get_mut(slot.index()) {
             *dst = SlotState::Attempted { sequence };
         }
+    } else if sequence > counter {
+        // Confirmed, but a power cut came before the counter was raised: raise it now.
+        counter = counter::raise(flash, sequence)?;
+        for s in &mut slots {
+            *s = against_counter(*s, counter);
+        }
     }
     Ok(BootOutcome {
         boot: Boot::Image {
@@ -247,26 +279,51 @@ pub fn boot<F: NorFlash>(
         },
         slots,
         image_len: scan.len,
+        counter,
     })
 }
 
-/// Confirm the image in `slot` after a successful self-test: write its confirm flag.
-/// Returns whether the flag now reads as confirmed (false if the field was already
-/// written with something else, which a write cannot fix: the next boot reverts).
+/// Confirm the image in `slot` (after a successful self-test, or over SMP): write its
+/// confirm flag. Returns whether the flag now reads as confirmed (false if the field was
+/// already written with something else, which a write cannot fix: the next boot reverts).
+/// The caller raises the security counter ([`counter::raise`]) when the image runs.
 ///
 /// # Errors
 /// A flash error.
 pub fn confirm<F: NorFlash>(flash: &mut F, slot: Slot, erased: u8) -> Result<bool, F::Error> {
-    let field = read_flag(flash, slot, CONFIRM_AT)?;
-    if field == CONFIRM_MAGIC {
+    write_flag(flash, slot, CONFIRM_AT, &CONFIRM_MAGIC, erased)
+}
+
+/// Mark the staged image in `slot` for a test boot (MCUmgr's "test"): write its test flag.
+/// Returns whether the flag now reads as written.
+///
+/// # Errors
+/// A flash error.
+pub fn mark_test<F: NorFlash>(flash: &mut F, slot: Slot, erased: u8) -> Result<bool, F::Error> {
+    let field = read_flag(flash, slot, TEST_AT)?;
+    if field.iter().any(|&b| b != erased) {
+        // Written already (a torn write reads as marked, as a torn attempt flag does).
+        return Ok(true);
+    }
+    write_flag(flash, slot, TEST_AT, &TEST_MAGIC, erased)
+}
+
+/// Write the write-once flag at `at` of `slot`'s record sector to `magic` unless it is
+/// there; false when the field holds something else.
+fn write_flag<F: NorFlash>(
+    flash: &mut F,
+    slot: Slot,
+    at: u32,
+    magic: &[u8; FLAG_LEN],
+    erased: u8,
+) -> Result<bool, F::Error> {
+    let field = read_flag(flash, slot, at)?;
+    if field == *magic {
         return Ok(true);
     }
     if field.iter().any(|&b| b != erased) {
         return Ok(false);
     }
-    flash.write(
-        layout::record_sector(slot).saturating_add(CONFIRM_AT),
-        &CONFIRM_MAGIC,
-    )?;
-    Ok(read_flag(flash, slot, CONFIRM_AT)? == CONFIRM_MAGIC)
+    flash.write(layout::record_sector(slot).saturating_add(at), magic)?;
+    Ok(read_flag(flash, slot, at)? == *magic)
 }

@@ -1,19 +1,26 @@
-//! Where things are in flash: two boot record sectors, then image slots A and B.
+//! Where things are in flash: two boot record sectors, image slots A and B, then the two
+//! copies of the security counter.
 //!
 //! ```text
-//! offset 0        4096       8192                      8192 + SLOT_LEN            FLASH_LEN
-//! | records of A | records of B | slot A (111 sectors) | slot B (111 sectors) |
+//! offset 0        4096       8192                      8192 + SLOT_LEN     COUNTER_AT      FLASH_LEN
+//! | records of A | records of B | slot A (111 sectors) | slot B (111 sectors) | counter 0 | counter 1 |
 //! ```
 //!
 //! Each slot holds one image of at most [`SLOT_LEN`] bytes (>= `MAX_IMAGE_LEN`, the largest
-//! image with every section). Its record sector holds three write-once fields, written in
-//! this order and erased together with the slot when an update begins:
+//! image with every section). Its record sector holds four write-once fields, erased
+//! together with the slot when an update begins:
 //!
 //! | offset | size | field | meaning |
 //! | --- | --- | --- | --- |
-//! | 0 | 32 | commit | magic `HWBR`, record version, slot, image length, image CRC, sequence, CRC-32 of the record: the image is complete and verified. Written last in an update; a torn commit fails its CRC |
+//! | 0 | 32 | commit | magic `HWBR`, record version, slot, image length, image CRC, sequence, CRC-32 of the record: the image is complete and verified (staged). Written last in an upload; a torn commit fails its CRC |
 //! | 32 | 8 | attempt | any value but erased: the image was booted in its test state |
-//! | 40 | 8 | confirm | exactly [`CONFIRM_MAGIC`]: the image passed its self-test |
+//! | 40 | 8 | confirm | exactly [`CONFIRM_MAGIC`]: the image passed its self-test, or was confirmed over SMP (permanent) |
+//! | 48 | 8 | test | any value but erased: the image is marked for a test boot (MCUmgr's image state write "test") |
+//!
+//! The security counter (MCUboot's hardware rollback protection) has its own two sectors,
+//! one copy of [`CounterRecord`] in each, never erased with a slot. It only grows: a raise
+//! erases and writes the copy that does not hold the current value, so a power cut leaves
+//! the other copy intact, and the higher valid copy wins.
 //!
 //! Every field is a whole number of 8-byte words, so each is written with aligned writes
 //! for a flash write size of 1, 2, 4 or 8 bytes, and never written twice between erases.
@@ -33,8 +40,10 @@ pub const SLOT_SECTORS: usize = MAX_IMAGE_LEN.div_ceil(ERASE_SIZE);
 pub const SLOT_LEN: usize = SLOT_SECTORS * ERASE_SIZE;
 /// Bytes of the record area (one sector per slot).
 pub const RECORDS_LEN: usize = 2 * ERASE_SIZE;
+/// Offset of the first security counter sector (the second follows it).
+pub const COUNTER_AT: usize = RECORDS_LEN + 2 * SLOT_LEN;
 /// Bytes of the whole flash the firmware uses.
-pub const FLASH_LEN: usize = RECORDS_LEN + 2 * SLOT_LEN;
+pub const FLASH_LEN: usize = COUNTER_AT + 2 * ERASE_SIZE;
 
 /// Offset of the commit record within a record sector.
 pub const COMMIT_AT: u32 = 0;
@@ -44,7 +53,9 @@ pub const COMMIT_LEN: usize = 32;
 pub const ATTEMPT_AT: u32 = 32;
 /// Offset of the confirm flag within a record sector.
 pub const CONFIRM_AT: u32 = 40;
-/// Size of the attempt and confirm flags.
+/// Offset of the test flag within a record sector.
+pub const TEST_AT: u32 = 48;
+/// Size of the attempt, confirm and test flags.
 pub const FLAG_LEN: usize = 8;
 
 /// The commit record's magic.
@@ -55,13 +66,69 @@ pub const RECORD_VERSION: u8 = 1;
 pub const ATTEMPT_MAGIC: [u8; FLAG_LEN] = *b"ATTEMPT1";
 /// The value of the confirm flag.
 pub const CONFIRM_MAGIC: [u8; FLAG_LEN] = *b"CONFIRM1";
+/// The value of the test flag.
+pub const TEST_MAGIC: [u8; FLAG_LEN] = *b"TESTBOOT";
+/// The security counter record's magic.
+pub const COUNTER_MAGIC: [u8; 4] = *b"HWSC";
+/// Size of a security counter record.
+pub const COUNTER_LEN: usize = 24;
 
 const _: () = {
     assert!(SLOT_LEN >= MAX_IMAGE_LEN);
     assert!(FLASH_LEN <= u32::MAX as usize);
     assert!(COMMIT_LEN.is_multiple_of(MAX_WRITE_SIZE) && FLAG_LEN.is_multiple_of(MAX_WRITE_SIZE));
-    assert!((CONFIRM_AT as usize) + FLAG_LEN <= ERASE_SIZE);
+    assert!((TEST_AT as usize) + FLAG_LEN <= ERASE_SIZE);
+    assert!(COUNTER_LEN.is_multiple_of(MAX_WRITE_SIZE));
 };
+
+/// Offset of security counter copy `copy` (0 or 1; any other is copy 1).
+pub const fn counter_sector(copy: usize) -> u32 {
+    if copy == 0 {
+        COUNTER_AT as u32
+    } else {
+        (COUNTER_AT + ERASE_SIZE) as u32
+    }
+}
+
+/// One copy of the security counter: magic `HWSC`, record version, copy number, the
+/// value (u64), four zero bytes, CRC-32 of the bytes before it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CounterRecord {
+    /// The counter's value: no image with a lower sequence number boots or installs.
+    pub value: u64,
+}
+
+impl CounterRecord {
+    /// The record's bytes for copy `copy`.
+    pub fn encode(&self, copy: usize) -> [u8; COUNTER_LEN] {
+        let mut r = [0u8; COUNTER_LEN];
+        let head = [RECORD_VERSION, copy.min(1) as u8, 0, 0];
+        for (dst, src) in r.iter_mut().zip(
+            COUNTER_MAGIC
+                .iter()
+                .chain(&head)
+                .chain(&self.value.to_le_bytes()),
+        ) {
+            *dst = *src;
+        }
+        let crc = crc32(r.get(..20).unwrap_or(&[]));
+        if let Some(dst) = r.get_mut(20..24) {
+            dst.copy_from_slice(&crc.to_le_bytes());
+        }
+        r
+    }
+
+    /// Decode copy `copy`: `None` when erased, torn or damaged.
+    pub fn decode(bytes: &[u8; COUNTER_LEN], copy: usize) -> Option<CounterRecord> {
+        let crc_ok = u32::from_le_bytes(le(bytes, 20)) == crc32(bytes.get(..20).unwrap_or(&[]));
+        let head_ok = le::<4>(bytes, 0) == COUNTER_MAGIC
+            && le::<4>(bytes, 4) == [RECORD_VERSION, copy.min(1) as u8, 0, 0]
+            && le::<4>(bytes, 16) == [0; 4];
+        (crc_ok && head_ok).then(|| CounterRecord {
+            value: u64::from_le_bytes(le(bytes, 8)),
+        })
+    }
+}
 
 /// Offset of `slot`'s record sector.
 pub const fn record_sector(slot: Slot) -> u32 {
@@ -165,7 +232,8 @@ mod tests {
     fn layout_sizes() {
         assert_eq!(SLOT_SECTORS, 111);
         assert_eq!(SLOT_LEN, 454_656);
-        assert_eq!(FLASH_LEN, 917_504);
+        assert_eq!(FLASH_LEN, 925_696);
+        assert_eq!(counter_sector(1) as usize, FLASH_LEN - ERASE_SIZE);
         assert_eq!(slot_start(Slot::B) as usize, RECORDS_LEN + SLOT_LEN);
     }
 
@@ -197,5 +265,22 @@ mod tests {
         );
         assert_eq!(Commit::decode(&[0; 32], Slot::A, 0), CommitField::Erased);
         assert_eq!(Commit::decode(&[0; 32], Slot::A, 0xff), CommitField::Broken);
+    }
+
+    #[test]
+    fn counter_records_round_trip_and_damage_is_detected() {
+        let c = CounterRecord { value: 11 };
+        for copy in [0, 1] {
+            let bytes = c.encode(copy);
+            assert_eq!(CounterRecord::decode(&bytes, copy), Some(c));
+            assert_eq!(CounterRecord::decode(&bytes, 1 - copy), None);
+            for i in 0..COUNTER_LEN {
+                let mut torn = bytes;
+                torn[i] ^= 0x80;
+                assert_eq!(CounterRecord::decode(&torn, copy), None);
+            }
+        }
+        assert_eq!(CounterRecord::decode(&[0xff; COUNTER_LEN], 0), None);
+        assert_eq!(CounterRecord::decode(&[0; COUNTER_LEN], 0), None);
     }
 }

@@ -8,9 +8,10 @@
 //!
 //! | module | what it holds |
 //! | --- | --- |
-//! | [`layout`] | where things are in flash: two record sectors, slots A and B, the write-once boot record |
-//! | [`boot`] | boot selection: the valid slot with the highest sequence, test -> confirm -> revert |
+//! | [`layout`] | where things are in flash: two record sectors, slots A and B, the security counter; the write-once boot record |
+//! | [`boot`] | boot selection: the valid slot with the highest sequence not below the security counter, test -> confirm -> revert |
 //! | [`update`] | the SMP image upload's state machine: resumable from the offset it answers, one client at a time |
+//! | [`counter`] | the security counter (hardware rollback protection): two copies, raised when an image is confirmed |
 //! | [`control`] | the control loop: table lookup, style deviation, the simulated highway, the self-test |
 //! | [`fallback`] | the built-in policy when no image is valid: stay in lane, leave it when a collision is imminent |
 //! | [`firmware`] | the whole: boot, the SMP server (OS and image groups), the serial endpoint, confirm |
@@ -43,6 +44,7 @@ extern crate std;
 
 pub mod boot;
 pub mod control;
+pub mod counter;
 pub mod fallback;
 pub mod firmware;
 pub mod layout;

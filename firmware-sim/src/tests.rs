@@ -127,6 +127,21 @@ impl Host {
         }
     }
 
+    /// Image state write of `img` by its hash: a test, or a confirm (permanent).
+    fn mark<F: NorFlash>(
+        &mut self,
+        fw: &mut Firmware<F>,
+        img: &[u8],
+        confirm: bool,
+        buf: &mut [u8],
+    ) -> Got {
+        let r = Request::StateWrite {
+            hash: Some(image_hash(img)),
+            confirm,
+        };
+        self.send(fw, r, buf)
+    }
+
     /// Upload `img` from offset `off` on (announcing `sha`); the last answer.
     fn upload<F: NorFlash>(
         &mut self,
@@ -154,7 +169,8 @@ impl Host {
         }
     }
 
-    /// The whole update: upload, then reset (which boots and self-tests the new image).
+    /// The whole update as `smpmgr upgrade` does it: upload, then reset (which, right
+    /// after an upload, tests the new image: it boots, self-tests and is confirmed).
     fn update<F: NorFlash>(&mut self, fw: &mut Firmware<F>, img: &[u8], buf: &mut [u8]) -> Outcome {
         match self.upload(fw, img, image_digest(img), buf) {
             Got::Off(_) => {}
@@ -258,13 +274,18 @@ fn updates_alternate_slots_and_boot_the_highest_sequence() {
     flash.set_power_budget(Some(0));
     let fw = Firmware::start(flash, platform(0xff), &mut buf).unwrap();
     assert_eq!(booted_seq(&fw), Some(5));
+    // The older image is below the security counter, which the confirm raised to 5.
     assert_eq!(
         fw.booted().slots,
         [
             SlotState::Confirmed { sequence: 5 },
-            SlotState::Confirmed { sequence: 2 }
+            SlotState::Revoked {
+                sequence: 2,
+                counter: 5
+            }
         ]
     );
+    assert_eq!(fw.booted().counter, 5);
 }
 
 #[test]
@@ -407,7 +428,7 @@ fn chunks_are_idempotent_and_an_upload_resumes_from_the_offset_answered() {
         host.send(&mut fw, up(1280, last, false), &mut buf),
         Got::Off(img.len() as u32)
     );
-    assert_eq!(fw.booted().slots[0], SlotState::Pending { sequence: 1 });
+    assert_eq!(fw.booted().slots[0], SlotState::Staged { sequence: 1 });
     assert_eq!(host.send(&mut fw, Request::Reset, &mut buf), Got::Ok);
     assert!(matches!(
         fw.booted().boot,
@@ -497,8 +518,12 @@ fn a_refused_update_never_erases_the_only_valid_image() {
     assert_eq!(booted_seq(&fw), Some(1));
 }
 
+/// Finding (issue 25): `permanent` was reported by state-write but never by state-read,
+/// and an upload alone made the image boot at the next reset. As MCUmgr defines them: an
+/// upload stages the image; a test marks it pending; a confirm by hash makes it pending
+/// and permanent, and state-read says so.
 #[test]
-fn state_write_confirms_and_erase_clears_the_other_slot() {
+fn an_upload_stages_and_state_write_marks_it_pending_or_permanent() {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
     let mut host = Host::new();
@@ -508,18 +533,20 @@ fn state_write_confirms_and_erase_clears_the_other_slot() {
         Got::Off(_)
     ));
     let states = fw.states();
-    assert!(states[1].pending && !states[1].active);
-    // Test by hash: already pending. Confirm by hash: permanent.
-    let test = Request::StateWrite {
-        hash: Some(image_hash(&img)),
-        confirm: false,
-    };
-    assert_eq!(host.send(&mut fw, test, &mut buf), Got::Ok);
-    let permanent = Request::StateWrite {
-        hash: Some(image_hash(&img)),
-        confirm: true,
-    };
-    assert_eq!(host.send(&mut fw, permanent, &mut buf), Got::Ok);
+    assert!(states[1].bootable && !states[1].pending && !states[1].active);
+    // Staged: a power cycle (or any reset but the one right after the upload) keeps the
+    // running image.
+    fw.reboot(&mut buf).unwrap();
+    assert_eq!(booted_seq(&fw), Some(1));
+    assert_eq!(fw.booted().slots[1], SlotState::Staged { sequence: 2 });
+    assert!(!fw.states()[1].pending);
+    // Test by hash: pending.
+    assert_eq!(host.mark(&mut fw, &img, false, &mut buf), Got::Ok);
+    assert!(fw.states()[1].pending && !fw.states()[1].permanent);
+    // Confirm by hash: pending and permanent, in state-read too.
+    assert_eq!(host.mark(&mut fw, &img, true, &mut buf), Got::Ok);
+    let states = fw.states();
+    assert!(states[1].pending && states[1].permanent && !states[1].confirmed);
     fw.reboot(&mut buf).unwrap();
     assert!(matches!(
         fw.booted().boot,
@@ -529,12 +556,13 @@ fn state_write_confirms_and_erase_clears_the_other_slot() {
             ..
         }
     ));
-    // The older image cannot be marked for test: the highest sequence boots.
-    let old = Request::StateWrite {
-        hash: Some(image_hash(&image(Style::LM3, 1))),
-        confirm: false,
-    };
-    assert!(matches!(host.send(&mut fw, old, &mut buf), Got::Err(c, _) if c == rc::EBADSTATE));
+    let states = fw.states();
+    assert!(states[0].active && states[0].confirmed && !states[0].permanent);
+    // The older image cannot be marked for test: it is below the security counter.
+    let old = image(Style::LM3, 1);
+    assert!(
+        matches!(host.mark(&mut fw, &old, false, &mut buf), Got::Err(c, r) if c == rc::EBADSTATE && r.contains("security counter"))
+    );
     assert_eq!(
         host.send(&mut fw, Request::Erase { slot: None }, &mut buf),
         Got::Ok
@@ -549,6 +577,8 @@ fn state_write_confirms_and_erase_clears_the_other_slot() {
     assert_eq!(booted_seq(&fw), Some(2));
 }
 
+/// MCUmgr's test -> confirm -> revert: a test image boots once; unconfirmed, it reverts;
+/// confirmed over SMP (or by its self-test), it stays.
 #[test]
 fn a_tested_image_that_is_not_confirmed_reverts_and_state_write_confirms_it() {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
@@ -556,6 +586,7 @@ fn a_tested_image_that_is_not_confirmed_reverts_and_state_write_confirms_it() {
     let mut host = Host::new();
     let img = image(Style::MN, 2);
     host.upload(&mut fw, &img, image_digest(&img), &mut buf);
+    assert_eq!(host.mark(&mut fw, &img, false, &mut buf), Got::Ok);
     // A reboot without the self-test: the image runs in its test state.
     fw.reboot(&mut buf).unwrap();
     assert!(matches!(
@@ -566,19 +597,25 @@ fn a_tested_image_that_is_not_confirmed_reverts_and_state_write_confirms_it() {
             ..
         }
     ));
-    // Not confirmed: the next boot reverts.
+    let states = fw.states();
+    assert!(states[0].active && !states[0].confirmed);
+    assert!(!states[1].active && states[1].confirmed);
+    // Not confirmed: the next boot reverts, and the counter was never raised.
     fw.reboot(&mut buf).unwrap();
     assert_eq!(booted_seq(&fw), Some(1));
     assert_eq!(fw.booted().slots[1], SlotState::Attempted { sequence: 2 });
+    assert_eq!(fw.booted().counter, 1);
     // Again, now confirmed over SMP while it runs its test.
     let img = image(Style::MN, 3);
     host.upload(&mut fw, &img, image_digest(&img), &mut buf);
+    assert_eq!(host.mark(&mut fw, &img, false, &mut buf), Got::Ok);
     fw.reboot(&mut buf).unwrap();
     let confirm = Request::StateWrite {
         hash: None,
         confirm: true,
     };
     assert_eq!(host.send(&mut fw, confirm, &mut buf), Got::Ok);
+    assert_eq!(fw.booted().counter, 3);
     fw.reboot(&mut buf).unwrap();
     assert!(matches!(
         fw.booted().boot,
@@ -588,6 +625,352 @@ fn a_tested_image_that_is_not_confirmed_reverts_and_state_write_confirms_it() {
             ..
         }
     ));
+}
+
+/// The deviation for `smpmgr upgrade` (upload, then reset, no state write): the reset
+/// right after an upload tests the uploaded image; any request between them (a state
+/// read, an echo) keeps it staged.
+#[test]
+fn a_reset_right_after_an_upload_tests_it_and_any_request_between_keeps_it_staged() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
+    let mut host = Host::new();
+    let img = image(Style::MN, 2);
+    for between in [Request::StateRead, Request::Echo { d: "x" }] {
+        host.upload(&mut fw, &img, image_digest(&img), &mut buf);
+        assert_eq!(host.send(&mut fw, between, &mut buf), Got::Ok);
+        assert_eq!(host.send(&mut fw, Request::Reset, &mut buf), Got::Ok);
+        assert_eq!(booted_seq(&fw), Some(1));
+        assert_eq!(fw.booted().slots[1], SlotState::Staged { sequence: 2 });
+    }
+    let img = image(Style::MN, 3);
+    assert!(matches!(
+        host.update(&mut fw, &img, &mut buf),
+        Outcome::Booted(Boot::Image {
+            sequence: 3,
+            confirmed: true,
+            ..
+        })
+    ));
+}
+
+/// Finding (issue 25): the firmware answered SMP *response* packets with an error
+/// response, so one spoofed datagram made two servers (or one, to itself) ping-pong
+/// forever. A response, read or write, known command or not, is never answered.
+#[test]
+fn a_response_packet_is_never_answered() {
+    use hwirl_core::wire::smp::{Header, Op, group, os};
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[]), &mut buf);
+    let mut out = [0u8; BUF_SIZE];
+    let mut clock = FAST;
+    for op in [Op::Read, Op::Write] {
+        for (group, id) in [(group::OS, os::ECHO), (group::IMAGE, 0), (2, 0), (64, 9)] {
+            let request = Header {
+                op,
+                version: 1,
+                flags: 0,
+                len: 0,
+                group,
+                seq: 5,
+                id,
+            };
+            let mut packet = [0u8; 128];
+            // What a server answers (an error reply to an unknown command, say) ...
+            let n = Response::error(rc::ENOTSUP, "unsupported")
+                .encode(&request, &mut packet)
+                .unwrap();
+            assert!(Header::decode(&packet).unwrap().op.is_response());
+            // ... sent to a server is not answered.
+            let a = fw.handle(&packet[..n], 1, &mut out, &mut buf, &mut clock);
+            assert_eq!(a.len, 0, "answered a response {op:?} {group}/{id}");
+            let n = Response::Done.encode(&request, &mut packet).unwrap();
+            assert_eq!(
+                fw.handle(&packet[..n], 1, &mut out, &mut buf, &mut clock)
+                    .len,
+                0
+            );
+        }
+    }
+    // Requests still are.
+    let mut packet = [0u8; 64];
+    let n = Request::Echo { d: "hi" }.encode(3, &mut packet).unwrap();
+    assert!(
+        fw.handle(&packet[..n], 1, &mut out, &mut buf, &mut clock)
+            .len
+            > 0
+    );
+}
+
+/// The image states a freshly booted firmware reports for the same flash: the flash's
+/// truth.
+fn states_from_flash(fw: &Firmware<SimFlash<4>>) -> hwirl_core::wire::smp::ImageStates {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut flash = SimFlash::<4>::from_bytes(fw.flash().contents().to_vec(), 0xff, 1);
+    // A boot with no budget must not need to write for this comparison.
+    flash.set_power_budget(Some(0));
+    let mut again = Firmware::new(flash, platform(0xff));
+    again.reboot(&mut buf).unwrap();
+    again.states()
+}
+
+/// Finding (issue 25): `image state-read` listed an image that was already erased: an
+/// upload start erases the other slot, but the slot table in RAM was not updated (nor
+/// after a partial or refused upload). State-read tells the flash's truth.
+#[test]
+fn state_read_tells_the_flash_truth_after_an_upload_starts_or_fails() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
+    let mut host = Host::new();
+    let staged = image(Style::MN, 2);
+    host.upload(&mut fw, &staged, image_digest(&staged), &mut buf);
+    assert_eq!(fw.states().len(), 2);
+    assert_eq!(fw.states(), states_from_flash(&fw));
+    // The first chunk of another image erases slot B: seq 2 is gone.
+    let next = image(Style::RN, 3);
+    let first = Upload {
+        image: 0,
+        off: 0,
+        data: &next[..512],
+        len: Some(next.len() as u32),
+        sha: Some(image_digest(&next)),
+        upgrade: false,
+    };
+    assert_eq!(
+        host.send(&mut fw, Request::Upload(first), &mut buf),
+        Got::Off(512)
+    );
+    assert_eq!(fw.states().len(), 1, "{:?}", fw.states());
+    assert_eq!(fw.booted().slots[1], SlotState::Incomplete);
+    assert_eq!(fw.states(), states_from_flash(&fw));
+    // A whole upload that is refused at the end (a wrong sha) leaves nothing either.
+    let r = host.upload(&mut fw, &next, [7; 32], &mut buf);
+    assert!(matches!(r, Got::Err(c, _) if c == rc::ECORRUPT), "{r:?}");
+    assert_eq!(fw.states().len(), 1);
+    assert_eq!(fw.states(), states_from_flash(&fw));
+}
+
+/// Finding (issue 25): with both slots bad, a signed sequence-2 image was accepted after
+/// sequence 11 had been confirmed. Nothing below the security counter installs, whatever
+/// happened to the slots; the counter's own value installs again.
+#[test]
+fn with_both_slots_bad_an_image_below_the_security_counter_is_refused() {
+    let mut contents = flashed::<4>(0xff, &[image(Style::LM3, 10), image(Style::MN, 11)]);
+    for slot in Slot::ALL {
+        contents[crate::layout::slot_start(slot) as usize + 500] ^= 0x01;
+    }
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(contents, &mut buf);
+    assert_eq!(fw.booted().boot, Boot::Fallback);
+    assert_eq!(fw.booted().counter, 11);
+    let mut host = Host::new();
+    let r = host.update(&mut fw, &image(Style::RN, 2), &mut buf);
+    assert!(
+        refused(rc::EACCESSDENIED, "security counter (11)")(&r),
+        "{r:?}"
+    );
+    assert_eq!(fw.booted().boot, Boot::Fallback);
+    let r = host.update(&mut fw, &image(Style::RN, 11), &mut buf);
+    assert!(
+        matches!(
+            r,
+            Outcome::Booted(Boot::Image {
+                sequence: 11,
+                confirmed: true,
+                ..
+            })
+        ),
+        "{r:?}"
+    );
+}
+
+/// A cut while the counter is raised, after the confirm flag: the next boot raises it.
+#[test]
+fn a_confirmed_image_above_the_counter_raises_it_at_boot() {
+    let contents = flashed::<4>(0xff, &[image(Style::LM3, 1)]);
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(contents, &mut buf);
+    let img = image(Style::MN, 4);
+    let mut host = Host::new();
+    host.upload(&mut fw, &img, image_digest(&img), &mut buf);
+    // Permanent: the confirm flag is written now, the counter raised when it boots.
+    assert_eq!(host.mark(&mut fw, &img, true, &mut buf), Got::Ok);
+    assert_eq!(crate::counter::read(fw.flash_mut()).unwrap().value, 1);
+    fw.reboot(&mut buf).unwrap();
+    assert_eq!(booted_seq(&fw), Some(4));
+    assert_eq!(fw.booted().counter, 4);
+    assert_eq!(crate::counter::read(fw.flash_mut()).unwrap().value, 4);
+}
+
+/// Finding (issue 25): an upload's `upgrade: true` was ignored. As Zephyr does, an image
+/// whose version is not above the running one's is refused at the first chunk, before
+/// anything is erased; without the flag only the sequence rules apply.
+#[test]
+fn an_upgrade_upload_of_an_image_that_is_not_newer_is_refused_before_any_erase() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 3)]), &mut buf);
+    let mut host = Host::new();
+    let staged = image(Style::MN, 4);
+    host.upload(&mut fw, &staged, image_digest(&staged), &mut buf);
+    // Version 0.0.0.2 (sequence 5 would pass the sequence rules) below the running 0.0.0.3.
+    let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+    let mut older = std::vec![0u8; POLICY_IMAGE_LEN];
+    ImageBuilder::new(&PackedPolicy::from_policy(&Style::RN))
+        .style("RN")
+        .sequence(5)
+        .version(ImageVersion::new(0, 0, 0, 2))
+        .write_signed(&mut older, &key)
+        .unwrap();
+    let first = |upgrade| Upload {
+        image: 0,
+        off: 0,
+        data: &older[..512],
+        len: Some(older.len() as u32),
+        sha: Some(image_digest(&older)),
+        upgrade,
+    };
+    let r = host.send(&mut fw, Request::Upload(first(true)), &mut buf);
+    assert!(
+        matches!(&r, Got::Err(c, rsn) if *c == rc::EBADSTATE && rsn.contains("not newer than the running 0.0.0+3")),
+        "{r:?}"
+    );
+    // Nothing was erased: the staged image is still there.
+    assert_eq!(fw.booted().slots[1], SlotState::Staged { sequence: 4 });
+    assert_eq!(fw.states(), states_from_flash(&fw));
+    assert_eq!(
+        host.send(&mut fw, Request::Upload(first(false)), &mut buf),
+        Got::Off(512)
+    );
+}
+
+/// Finding (issue 25): image erase took any slot number as "the other slot". It numbers
+/// slots as state-read does (0 the running one, refused; 1 the other) and refuses others.
+#[test]
+fn image_erase_numbers_slots_as_state_read_and_range_checks_them() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[image(Style::LM3, 1)]), &mut buf);
+    let mut host = Host::new();
+    let staged = image(Style::MN, 2);
+    host.upload(&mut fw, &staged, image_digest(&staged), &mut buf);
+    for n in [2, 7, u32::MAX] {
+        let r = host.send(&mut fw, Request::Erase { slot: Some(n) }, &mut buf);
+        assert!(
+            matches!(r, Got::Err(c, _) if c == rc::EINVAL),
+            "slot {n}: {r:?}"
+        );
+    }
+    assert_eq!(fw.states().len(), 2);
+    let r = host.send(&mut fw, Request::Erase { slot: Some(0) }, &mut buf);
+    assert!(matches!(r, Got::Err(c, _) if c == rc::EBADSTATE), "{r:?}");
+    assert_eq!(
+        host.send(&mut fw, Request::Erase { slot: Some(1) }, &mut buf),
+        Got::Ok
+    );
+    assert_eq!(fw.states().len(), 1);
+    assert_eq!(fw.states(), states_from_flash(&fw));
+}
+
+/// Finding (issue 25): a UDP datagram over the buffer arrived cut and was answered as a
+/// truncated packet, a serial frame over it not at all. Both are answered EMSGSIZE.
+#[test]
+fn a_packet_over_the_buffer_is_answered_emsgsize() {
+    use crate::firmware::SerialEndpoint;
+    use crate::serial::{Serial, SerialError};
+    use hwirl_core::wire::serial::encode_frame;
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[]), &mut buf);
+    let mut out = [0u8; BUF_SIZE];
+    let mut clock = FAST;
+    let text = "x".repeat(3000);
+    let mut big = std::vec![0u8; 4096];
+    let n = Request::Echo { d: &text }.encode(9, &mut big).unwrap();
+    // What a transport with a buffer one byte larger than BUF_SIZE receives of it.
+    let a = fw.handle(&big[..BUF_SIZE + 1], 1, &mut out, &mut buf, &mut clock);
+    let (h, r) = Response::decode(&out[..a.len]).unwrap();
+    assert_eq!(h.seq, 9);
+    assert!(
+        matches!(r, Response::Error { rc: c, .. } if c == rc::EMSGSIZE),
+        "{r:?}"
+    );
+    // Over the serial port: a frame of the whole packet.
+    struct Port {
+        input: Vec<u8>,
+        output: Vec<u8>,
+    }
+    impl Serial for Port {
+        fn read(&mut self, b: &mut [u8]) -> Result<usize, SerialError> {
+            let n = b.len().min(self.input.len());
+            b[..n].copy_from_slice(&self.input[..n]);
+            self.input.drain(..n);
+            Ok(n)
+        }
+        fn write_all(&mut self, b: &[u8]) -> Result<(), SerialError> {
+            self.output.extend_from_slice(b);
+            Ok(())
+        }
+    }
+    let mut port = Port {
+        input: Vec::new(),
+        output: Vec::new(),
+    };
+    // `encode_frame` refuses a packet over a frame: frame it by hand as a client would.
+    assert!(encode_frame(&big[..n], &mut |_| Ok::<(), ()>(())).is_err());
+    let mut framed = std::vec![0x06, 0x09];
+    let mut body = ((n + 2) as u16).to_be_bytes().to_vec();
+    body.extend_from_slice(&big[..n]);
+    body.extend_from_slice(&[0, 0]);
+    let mut b64 = std::vec![0u8; body.len() * 2];
+    let m = {
+        use base64::Engine as _;
+        base64::engine::general_purpose::STANDARD
+            .encode_slice(&body, &mut b64)
+            .unwrap()
+    };
+    framed.extend_from_slice(&b64[..m]);
+    framed.push(b'\n');
+    port.input = framed;
+    let mut endpoint = SerialEndpoint::new();
+    while !port.input.is_empty() {
+        endpoint
+            .poll(&mut fw, &mut port, &mut buf, &mut clock)
+            .unwrap();
+    }
+    let mut decoder = hwirl_core::wire::serial::SerialDecoder::new();
+    let mut answers = Vec::new();
+    for &b in &port.output {
+        if let Some(Ok(p)) = decoder.push(b) {
+            answers.push(p.to_vec());
+        }
+    }
+    assert_eq!(answers.len(), 1, "{:?}", port.output);
+    assert!(matches!(
+        Response::decode(&answers[0]).unwrap().1,
+        Response::Error { rc: c, .. } if c == rc::EMSGSIZE
+    ));
+}
+
+/// Finding (issue 25): bootloader information (OS group, id 8) was answered ENOTSUP. As
+/// Zephyr's MCUmgr answers it for MCUboot: its name, and on `query: "mode"` its mode.
+#[test]
+fn bootloader_information_is_answered_as_zephyr_does() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[]), &mut buf);
+    let mut out = [0u8; BUF_SIZE];
+    let mut clock = FAST;
+    let mut ask = |query| {
+        let mut packet = [0u8; 64];
+        let n = Request::BootloaderInfo { query }
+            .encode(1, &mut packet)
+            .unwrap();
+        let a = fw.handle(&packet[..n], 1, &mut out, &mut buf, &mut clock);
+        std::format!("{:?}", Response::decode(&out[..a.len]).unwrap().1)
+    };
+    assert_eq!(ask(None), "Bootloader { name: \"MCUboot\" }");
+    assert_eq!(
+        ask(Some("mode")),
+        "BootMode { mode: 5, no_downgrade: true }"
+    );
+    assert!(ask(Some("colour")).contains(&std::format!("rc: {}", rc::ENOENT)));
 }
 
 #[test]
@@ -648,21 +1031,32 @@ fn an_image_that_fails_its_self_test_is_reverted() {
     );
 }
 
+/// Finding (issue 25): rollback was checked only against the running image, so one bit
+/// flipped in the newer slot booted the older image. The security counter, raised when
+/// the newer image was confirmed, keeps the older one from ever booting again.
 #[test]
-fn a_damaged_slot_is_never_used() {
+fn a_damaged_slot_is_never_used_and_the_older_image_below_the_counter_never_boots() {
     let mut contents = flashed::<4>(0xff, &[image(Style::LM3, 1), image(Style::MN, 2)]);
     // Flip one bit inside slot B's image (a policy byte).
     let b = crate::layout::slot_start(Slot::B) as usize;
     contents[b + 500] ^= 0x40;
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let fw = start(contents.clone(), &mut buf);
-    assert_eq!(booted_seq(&fw), Some(1));
+    assert_eq!(fw.booted().boot, Boot::Fallback);
+    assert_eq!(fw.booted().counter, 2);
     assert_eq!(
-        fw.booted().slots[1],
-        SlotState::Invalid {
-            error: ImageError::Hash
-        }
+        fw.booted().slots,
+        [
+            SlotState::Revoked {
+                sequence: 1,
+                counter: 2
+            },
+            SlotState::Invalid {
+                error: ImageError::Hash
+            }
+        ]
     );
+    assert!(fw.states().iter().all(|s| !s.bootable && !s.active));
     // Both damaged: the fallback.
     let a = crate::layout::slot_start(Slot::A) as usize;
     contents[a + 20] ^= 0x01;
@@ -720,7 +1114,9 @@ fn an_update_begun_during_a_test_boot_settles_the_test_first() {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let mut fw = start(old, &mut buf);
     let img = image(Style::MN, 2);
-    Host::new().upload(&mut fw, &img, image_digest(&img), &mut buf);
+    let mut host = Host::new();
+    host.upload(&mut fw, &img, image_digest(&img), &mut buf);
+    assert_eq!(host.mark(&mut fw, &img, false, &mut buf), Got::Ok);
     // A power cycle (no self-test yet): the new image runs in its test state.
     let mut fw = start(fw.into_flash().contents().to_vec(), &mut buf);
     assert!(matches!(
@@ -830,11 +1226,15 @@ pub(crate) fn sweep<const W: usize>(erased: u8, stride: u64) -> (u64, Survived) 
     (total, s)
 }
 
+/// Byte operations of a security counter raise: a sector erase and a record.
+const COUNTER_RAISE_OPS: u64 = (crate::layout::ERASE_SIZE + crate::layout::COUNTER_LEN) as u64;
+
 /// Random double and triple cuts: each life (boot, then the update if the new image is
-/// not running) gets its own random cut point: half of them anywhere, half in the last 64
-/// byte operations of a life (the commit record, the attempt and confirm flags), where
-/// uniform points would rarely fall. After the cuts, a reboot must boot the old or the
-/// new image, and an uncut retry must complete the update.
+/// not running) gets its own random cut point: a third of them anywhere, a third in the
+/// 64 byte operations before the security counter's raise (the commit record, the test,
+/// attempt and confirm flags), a third in the raise (the last byte operations of a life),
+/// where uniform points would rarely fall. After the cuts, a reboot must boot the old or
+/// the new image, and an uncut retry must complete the update.
 pub(crate) fn multi_cuts<const W: usize>(erased: u8, runs: u32, cuts: u32, seed: u64) -> Survived {
     let new = image(Style::MN, 2);
     let initial = flashed::<W>(erased, &[image(Style::LM3, 1)]);
@@ -852,10 +1252,10 @@ pub(crate) fn multi_cuts<const W: usize>(erased: u8, runs: u32, cuts: u32, seed:
         let mut contents = initial.clone();
         for cut in 0..cuts {
             let mut f = SimFlash::<W>::from_bytes(contents, erased, u64::from(run * 7 + cut));
-            let k = if rng.below(2) == 0 {
-                total.saturating_sub(1 + u64::from(rng.below(64)))
-            } else {
-                u64::from(rng.below(total as u32))
+            let k = match rng.below(3) {
+                0 => total.saturating_sub(COUNTER_RAISE_OPS + 1 + u64::from(rng.below(64))),
+                1 => total.saturating_sub(1 + u64::from(rng.below(COUNTER_RAISE_OPS as u32))),
+                _ => u64::from(rng.below(total as u32)),
             };
             f.set_power_budget(Some(k));
             contents = life(f, erased, &new, &mut buf).contents().to_vec();
@@ -886,10 +1286,11 @@ fn power_cut_sweep_exhaustive_write_size_4_erased_ff() {
         s.old,
         s.new
     );
-    // README: `cargo test` alone runs this sweep of 10,028 points; one (the cut right
-    // after the commit record) boots the new image, every other the old one.
-    assert_eq!(total, 10_028);
-    assert_eq!((s.points, s.old, s.new), (total, total - 1, 1));
+    // README: `cargo test` alone runs this sweep of 14,156 points; those between the test
+    // and attempt flags and those after the confirm flag (the security counter's raise)
+    // boot the new image, every other the old one.
+    assert_eq!(total, 14_156);
+    assert_eq!((s.points, s.new), (total, 8 + COUNTER_RAISE_OPS));
 }
 
 #[test]
@@ -927,14 +1328,17 @@ fn power_cut_sweep_full_matrix() {
             t.old,
             t.new
         );
-        // README's "Power cuts": an update is 10,028 byte operations with write sizes 1
-        // and 4, 10,032 with 8; every cut point survives; all but one boot the old image
-        // and the cut right after the commit record boots the new one; every random
-        // double and triple cut survives, each booting the old or the new image.
-        assert_eq!(total, if W == 8 { 10_032 } else { 10_028 }, "W={W}");
-        assert_eq!((s.points, s.old, s.new), (total, total - 1, 1), "W={W}");
-        // The seeded random cuts: 490 and 488 booted the old image, 10 and 12 the new.
-        for (cuts, m, old) in [(2, d, 490), (3, t, 488)] {
+        // README's "Power cuts": an update is 14,156 byte operations with write sizes 1
+        // and 4, 14,160 with 8 (4,120 of them the security counter's raise); every cut
+        // point survives, each booting the old or the new image: the new one after a cut
+        // between the test flag and the attempt flag, and after every cut once the confirm
+        // flag is written (the next boot raises the counter); every random double and
+        // triple cut survives, each booting the old or the new image.
+        assert_eq!(total, if W == 8 { 14_160 } else { 14_156 }, "W={W}");
+        assert_eq!(s.points, total, "W={W}");
+        assert_eq!(s.new, 8 + COUNTER_RAISE_OPS, "W={W}");
+        // The seeded random cuts: 147 and 80 booted the old image, 353 and 420 the new.
+        for (cuts, m, old) in [(2, d, 147), (3, t, 80)] {
             assert_eq!(
                 (m.points, m.old, m.new),
                 (500, old, 500 - old),
@@ -952,6 +1356,6 @@ fn power_cut_sweep_full_matrix() {
             .collect();
         runs.into_iter().map(|r| r.join().unwrap()).sum()
     });
-    // "every cut point survived in each of the six configurations ...: 60,176 in all".
-    assert_eq!(totals, 60_176);
+    // "every cut point survived in each of the six configurations ...: 84,944 in all".
+    assert_eq!(totals, 84_944);
 }

@@ -16,9 +16,11 @@
 //! then the sectors the image needs. The last chunk reads the slot back and checks the
 //! SHA-256 announced at the start, validates the image in full against the firmware's
 //! key, and refuses an image whose sequence number (its security counter, at most
-//! [`MAX_SEQUENCE`](hwirl_core::wire::MAX_SEQUENCE) by the image format) is not above the running one; only then does it write the commit record,
-//! as the last write of the upload. A committed image is pending: the next reset boots
-//! it in its test state (MCUboot's test -> confirm -> revert).
+//! [`MAX_SEQUENCE`](hwirl_core::wire::MAX_SEQUENCE) by the image format) is not above the
+//! running one, or is below the persistent security counter ([`crate::counter`]) whatever
+//! runs; only then does it write the commit record, as the last write of the upload. A
+//! committed image is staged: it boots only once an image state write marks it for a
+//! test (or confirms it), as MCUmgr defines it.
 //!
 //! An upload belongs to the client that began it until it completes or that client has
 //! been silent for [`SESSION_IDLE_US`]; another client is answered busy meanwhile. The
@@ -28,12 +30,15 @@
 use core::fmt;
 
 use embedded_storage::nor_flash::NorFlash;
-use hwirl_core::image::{ImageError, ValidImage};
+use hwirl_core::image::{ImageError, ImageVersion, ValidImage};
 use hwirl_core::wire::smp::Upload;
 use hwirl_core::wire::{Boot, Digest, ImageHasher, Slot, SlotState};
 
-use crate::boot::Platform;
+use crate::boot::{BootOutcome, Platform};
 use crate::layout::{self, COMMIT_AT, Commit, ERASE_SIZE, MAX_WRITE_SIZE, SLOT_LEN};
+
+/// What the firmware answers when its flash reports an error.
+pub const FLASH_ERROR: &str = "flash error on the vehicle";
 
 /// How long an upload stays its client's while that client is silent (10 s).
 pub const SESSION_IDLE_US: u64 = 10_000_000;
@@ -80,6 +85,19 @@ pub enum Refusal {
         /// The running image's sequence number.
         booted: u64,
     },
+    /// An upload with `upgrade: true` of an image whose version is not above the running
+    /// image's (Zephyr's rule for `upgrade`).
+    NotNewer {
+        /// The image's version.
+        version: ImageVersion,
+        /// The running image's version.
+        running: ImageVersion,
+    },
+    /// The image's sequence number is below the security counter (a rollback).
+    Revoked {
+        /// The security counter.
+        counter: u64,
+    },
     /// The flash reported an error.
     Flash,
 }
@@ -98,7 +116,15 @@ impl fmt::Display for Refusal {
                 f,
                 "image sequence number is not above the running image's ({booted})"
             ),
-            Refusal::Flash => f.write_str("flash error on the vehicle"),
+            Refusal::NotNewer { version, running } => write!(
+                f,
+                "upgrade: version {version} is not newer than the running {running}"
+            ),
+            Refusal::Revoked { counter } => write!(
+                f,
+                "image sequence number is below the security counter ({counter}): a rollback"
+            ),
+            Refusal::Flash => f.write_str(FLASH_ERROR),
         }
     }
 }
@@ -108,7 +134,7 @@ impl fmt::Display for Refusal {
 pub enum Step {
     /// Accepted (or not needed); the next offset expected.
     Next(u32),
-    /// The whole image is in, valid and committed to `slot` (pending); the image is in
+    /// The whole image is in, valid and committed to `slot` (staged); the image is in
     /// the buffer.
     Committed {
         /// The slot written.
@@ -131,6 +157,8 @@ pub struct Updater {
     /// The last upload that completed (length and sha), so that a chunk sent again after
     /// its answer was lost is answered "complete", not refused.
     done: Option<(u32, Option<Digest>)>,
+    /// A slot erased by an upload start since [`Updater::take_erased`] last asked.
+    erased: Option<Slot>,
 }
 
 /// Bytes read from flash at a time while hashing.
@@ -158,7 +186,14 @@ impl Updater {
         Updater {
             session: None,
             done: None,
+            erased: None,
         }
+    }
+
+    /// The slot an upload start erased since the last call, if any: whatever it held is
+    /// gone (what the slot table must say).
+    pub fn take_erased(&mut self) -> Option<Slot> {
+        self.erased.take()
     }
 
     /// The upload being received, if any.
@@ -180,9 +215,10 @@ impl Updater {
         self.done = None;
     }
 
-    /// Handle one upload chunk from `client` at `now_us`. `running` and `slots` are what
-    /// booted; `buf` is the image buffer (its length bounds the image length): the last
-    /// chunk reads the image into it to validate it.
+    /// Handle one upload chunk from `client` at `now_us`. `booted` is what booted (the
+    /// running image, the slot states, the security counter); `buf` is the image buffer
+    /// (its length bounds the image length): the last chunk reads the image into it to
+    /// validate it.
     #[allow(clippy::too_many_arguments)]
     pub fn upload<F: NorFlash>(
         &mut self,
@@ -191,10 +227,10 @@ impl Updater {
         now_us: u64,
         flash: &mut F,
         platform: &Platform,
-        running: &Boot,
-        slots: &[SlotState; 2],
+        booted: &BootOutcome,
         buf: &mut [u8],
     ) -> Step {
+        let (running, slots) = (&booted.boot, &booted.slots);
         const { assert!(F::WRITE_SIZE <= MAX_WRITE_SIZE) };
         if !self.free_for(client, now_us) {
             return Step::Refused(Refusal::Busy);
@@ -235,7 +271,7 @@ impl Updater {
         let s = *s;
         // Any outcome below ends the upload: the next start erases and begins again.
         self.session = None;
-        match finish(&s, flash, platform, running, buf) {
+        match finish(&s, flash, platform, booted, buf) {
             Ok(sequence) => {
                 self.done = Some((s.len, s.digest));
                 Step::Committed {
@@ -267,6 +303,7 @@ impl Updater {
         self.session = None;
         self.done = None;
         let slot = target_slot(running, slots);
+        self.erased = Some(slot);
         erase_slot(flash, slot, len as usize)?;
         self.session = Some(Session {
             slot,
@@ -330,7 +367,7 @@ fn finish<F: NorFlash>(
     s: &Session,
     flash: &mut F,
     platform: &Platform,
-    running: &Boot,
+    booted: &BootOutcome,
     buf: &mut [u8],
 ) -> Result<u64, Refusal> {
     let start = layout::slot_start(s.slot);
@@ -349,10 +386,15 @@ fn finish<F: NorFlash>(
     }
     let valid = ValidImage::validate(image, &platform.key).map_err(Refusal::Image)?;
     let sequence = valid.sequence();
-    if let Boot::Image { sequence: b, .. } = running
-        && sequence <= *b
+    if let Boot::Image { sequence: b, .. } = booted.boot
+        && sequence <= b
     {
-        return Err(Refusal::Stale { booted: *b });
+        return Err(Refusal::Stale { booted: b });
+    }
+    if sequence < booted.counter {
+        return Err(Refusal::Revoked {
+            counter: booted.counter,
+        });
     }
     let commit = Commit {
         len: s.len,

@@ -350,7 +350,10 @@ impl Client {
                         rc,
                         reason: rsn.to_string(),
                     }),
-                    Response::Echo { .. } | Response::Done => Ok(Answer::Done),
+                    Response::Echo { .. }
+                    | Response::Done
+                    | Response::Bootloader { .. }
+                    | Response::BootMode { .. } => Ok(Answer::Done),
                 };
             }
             failures += 1;

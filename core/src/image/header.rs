@@ -36,7 +36,26 @@ struct Tlvs {
     signature: Option<[u8; SIGNATURE_LEN]>,
 }
 
+/// The version field of an MCUboot header at the start of `bytes`.
+fn version_at(bytes: &[u8]) -> ImageVersion {
+    ImageVersion {
+        major: u8_at(bytes, mcuboot::VERSION_MAJOR),
+        minor: u8_at(bytes, mcuboot::VERSION_MINOR),
+        revision: u16_at(bytes, mcuboot::VERSION_REVISION),
+        build: u32_at(bytes, mcuboot::VERSION_BUILD),
+    }
+}
+
 impl Header {
+    /// The version the MCUboot header at the start of `bytes` declares, from the header's
+    /// fields alone (what the first chunk of an upload carries, before the image is
+    /// whole): `None` when `bytes` is shorter than the header or lacks MCUboot's magic.
+    /// Nothing else is checked; [`Header::read`] checks the whole image.
+    pub fn declared_version(bytes: &[u8]) -> Option<ImageVersion> {
+        (bytes.len() >= mcuboot::LEN && u32_at(bytes, mcuboot::MAGIC) == IMAGE_MAGIC)
+            .then(|| version_at(bytes))
+    }
+
     /// Read and check the container of `bytes`, stopping at the first failure: length
     /// and magic, header size, load address and flags, the body's size, both TLV areas
     /// (magic and total size; the last ends where the bytes end), each TLV (known kind,
@@ -96,12 +115,7 @@ impl Header {
             body_len,
             protected_tlv_len,
             image_len: u32::try_from(bytes.len()).unwrap_or(u32::MAX),
-            version: ImageVersion {
-                major: u8_at(bytes, mcuboot::VERSION_MAJOR),
-                minor: u8_at(bytes, mcuboot::VERSION_MINOR),
-                revision: u16_at(bytes, mcuboot::VERSION_REVISION),
-                build: u32_at(bytes, mcuboot::VERSION_BUILD),
-            },
+            version: version_at(bytes),
             hash: tlvs.hash.ok_or(missing(TLV_SHA256))?,
             key_hash: tlvs.key_hash.ok_or(missing(TLV_KEYHASH))?,
             signature: tlvs.signature.ok_or(missing(TLV_ED25519))?,

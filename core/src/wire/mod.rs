@@ -52,7 +52,21 @@ pub enum SlotState {
         /// The first failed check.
         error: ImageError,
     },
-    /// Valid and committed, not yet booted: the next boot tests it.
+    /// Valid and committed, not marked for a test: it never boots until an SMP image
+    /// state write marks it (MCUmgr's "test", or "confirm" for a permanent upgrade).
+    Staged {
+        /// The image's sequence number.
+        sequence: u64,
+    },
+    /// Valid and committed, but its sequence number is below the security counter: it
+    /// never boots (MCUboot's hardware rollback protection).
+    Revoked {
+        /// The image's sequence number.
+        sequence: u64,
+        /// The security counter it is below.
+        counter: u64,
+    },
+    /// Valid, committed and marked for a test: the next boot tests it.
     Pending {
         /// The image's sequence number.
         sequence: u64,
@@ -71,10 +85,12 @@ pub enum SlotState {
 }
 
 impl SlotState {
-    /// The sequence number of a slot holding a valid image.
+    /// The sequence number of a slot holding a valid image (bootable or not).
     pub const fn sequence(self) -> Option<u64> {
         match self {
-            SlotState::Pending { sequence }
+            SlotState::Staged { sequence }
+            | SlotState::Revoked { sequence, .. }
+            | SlotState::Pending { sequence }
             | SlotState::Attempted { sequence }
             | SlotState::Confirmed { sequence } => Some(sequence),
             _ => None,
@@ -83,14 +99,15 @@ impl SlotState {
 
     /// How much the slot's contents are worth keeping: an update overwrites the slot of
     /// least worth (nothing, then an unfinished update, then an image this firmware
-    /// refuses, then a reverted one, then a valid one).
+    /// refuses or that is below the security counter, then a reverted one, then a valid
+    /// one).
     pub const fn worth(self) -> u8 {
         match self {
             SlotState::Empty => 0,
             SlotState::Incomplete => 1,
-            SlotState::Invalid { .. } => 2,
+            SlotState::Invalid { .. } | SlotState::Revoked { .. } => 2,
             SlotState::Attempted { .. } => 3,
-            SlotState::Pending { .. } => 4,
+            SlotState::Staged { .. } | SlotState::Pending { .. } => 4,
             SlotState::Confirmed { .. } => 5,
         }
     }

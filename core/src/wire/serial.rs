@@ -60,8 +60,14 @@ const CRC16: crc::Crc<u16> = crc::Crc::<u16>::new(&crc::CRC_16_XMODEM);
 pub enum FrameError {
     /// Not base64, or base64 after the frame's end.
     Base64,
-    /// The frame's length is beyond [`MAX_FRAME`], or below the CRC's two bytes.
+    /// The frame's length is below the CRC's two bytes, or its bytes do not match it.
     Length,
+    /// The frame is longer than [`MAX_FRAME`]: the packet is over the receiver's buffer
+    /// (answered with `MGMT_ERR_EMSGSIZE`, so the header it began with is kept).
+    TooLong {
+        /// The first [`HEADER_LEN`](super::smp::HEADER_LEN) bytes of the packet.
+        header: [u8; super::smp::HEADER_LEN],
+    },
     /// The CRC does not match.
     Crc,
     /// A line longer than a line may be.
@@ -77,6 +83,7 @@ impl fmt::Display for FrameError {
             FrameError::Length => "SMP serial frame length out of range",
             FrameError::Crc => "SMP serial frame CRC mismatch",
             FrameError::LineTooLong => "SMP serial line too long",
+            FrameError::TooLong { .. } => "SMP serial frame over the buffer",
         })
     }
 }
@@ -265,12 +272,27 @@ impl SerialDecoder {
         self.padded = n < 3;
         for &b in out.get(..n).unwrap_or(&[]) {
             let Some(slot) = self.frame.get_mut(self.len) else {
-                return self.fail(FrameError::Length);
+                return self.too_long();
             };
             *slot = b;
             self.len = self.len.saturating_add(1);
         }
         None
+    }
+
+    /// A frame over [`MAX_FRAME`]: [`FrameError::TooLong`] with the packet's header when
+    /// it has arrived (else [`FrameError::Length`]); the rest of the frame is skipped.
+    fn too_long(&mut self) -> Option<Result<&[u8], FrameError>> {
+        // Only bytes this frame decoded (the buffer past `len` holds an older frame's).
+        let header = self
+            .frame
+            .get(..self.len)
+            .and_then(|f| f.get(2..2 + super::smp::HEADER_LEN))
+            .and_then(|h| h.try_into().ok());
+        match header {
+            Some(header) => self.fail(FrameError::TooLong { header }),
+            None => self.fail(FrameError::Length),
+        }
     }
 
     /// At a line's end: the packet if the frame is complete.
@@ -283,7 +305,10 @@ impl SerialDecoder {
             _ => return None,
         };
         let want = usize::from(u16::from_be_bytes([a, b]));
-        if want < 2 || want.saturating_add(2) > MAX_FRAME {
+        if want.saturating_add(2) > MAX_FRAME {
+            return self.too_long();
+        }
+        if want < 2 {
             return self.fail(FrameError::Length);
         }
         let have = self.len.saturating_sub(2);
@@ -370,6 +395,29 @@ mod tests {
         assert!(decode_all(b"\x06\t!!!!\n").first().unwrap().is_err());
         // A length beyond the buffer.
         assert_eq!(decode_all(b"\x06\t//8=\n"), [Err(FrameError::Length)]);
+        // A frame that declares more than the buffer, with its packet header: too long,
+        // with the header to answer EMSGSIZE to; its continuation lines are skipped.
+        let header = [2u8, 0, 0x10, 0, 0, 1, 7, 1];
+        let mut start = std::vec![0x0f, 0xff];
+        start.extend_from_slice(&header);
+        let mut line = std::vec![0x06, 0x09];
+        let b64 = |bytes: &[u8]| {
+            let mut out = [0u8; 32];
+            let n = STANDARD.encode_slice(bytes, &mut out).unwrap();
+            out[..n].to_vec()
+        };
+        line.extend_from_slice(&b64(&start[..9]));
+        let mut lines = line.clone();
+        lines.push(b'\n');
+        lines.extend_from_slice(b"\x04\x14AAAA\n");
+        // 9 bytes decode to 12 base64 characters: the header lacks its last byte.
+        assert_eq!(decode_all(&lines), [Err(FrameError::Length)]);
+        let mut line = std::vec![0x06, 0x09];
+        start.push(0);
+        start.push(0);
+        line.extend_from_slice(&b64(&start));
+        line.extend_from_slice(b"\n\x04\x14AAAA\n");
+        assert_eq!(decode_all(&line), [Err(FrameError::TooLong { header })]);
         // Too long to encode.
         assert!(encode_frame(&[0; MAX_FRAME], &mut |_| Ok::<(), ()>(())).is_err());
     }

@@ -1,17 +1,27 @@
 //! The firmware: boot, the SMP management endpoint, and the control loop's start, over
 //! any [`NorFlash`].
 //!
-//! [`Firmware::handle`] answers one SMP packet, whatever carried it (a UDP datagram, a
-//! serial frame through [`SerialEndpoint`]):
+//! [`Firmware::handle`] answers one SMP request packet, whatever carried it (a UDP
+//! datagram, a serial frame through [`SerialEndpoint`]); a response packet (operation 1
+//! or 3) is never answered, so two servers cannot answer each other's answers forever:
 //!
 //! | command | what the firmware does |
 //! | --- | --- |
 //! | OS echo, MCUmgr parameters | answers |
+//! | OS bootloader information | as Zephyr's MCUmgr for MCUboot: `bootloader: "MCUboot"`; with `query: "mode"`, mode 5 (direct XIP with revert: both slots run in place, the highest sequence boots, an unconfirmed test reverts) and `no-downgrade` |
 //! | OS reset | answers, then [`Firmware::reset`]: reboot; a pending image boots in its test state, runs its self-test and is confirmed, or reverted when it fails |
-//! | image state read | both slots' images: hash, version, bootable, pending, confirmed, active |
-//! | image state write | `confirm` without a hash (or with the running one's) confirms the running image; `confirm` with the other slot's hash makes its pending image permanent; a test of a pending image is already set |
-//! | image upload | see [`crate::update`]; the last chunk commits the image as pending |
-//! | image erase | erases the slot that is not running (unless another client uploads to it) |
+//! | image state read | both slots' images: hash, version, bootable, pending, confirmed, active, permanent, from the slot table, which every flash change updates |
+//! | image state write | as MCUmgr: a test with a staged image's hash marks it pending (the next reset tests it); `confirm` with its hash makes it pending and permanent (the next reset boots it confirmed); `confirm` without a hash (or with the running one's) confirms the running image |
+//! | image upload | see [`crate::update`]; the last chunk commits the image as staged |
+//! | image upload with `upgrade: true` | also refuses, at the first chunk and before any erase, an image whose header's version is not above the running image's (as Zephyr does) |
+//! | image erase | erases slot 1 (state-read's numbering: the slot that is not running), or the slot named, refusing the running one and any number but 0 and 1 (unless another client uploads to it) |
+//!
+//! One deviation from MCUmgr, for `smpmgr upgrade` (which sends an upload and then a
+//! reset, with no state write unless given `--slot 1` or `--confirm`): an OS reset that
+//! is the very next request after an upload completed (no other request, from any client,
+//! between them) marks the uploaded image for a test first, as a state write "test" would.
+//! A staged image is otherwise never booted: a power cycle, or a reset after any other
+//! request, leaves it staged.
 //!
 //! The image buffer is the caller's (a `static` on a vehicle; [`MAX_IMAGE_LEN`] bytes holds
 //! any image), passed to each call that needs it, so that the control loop can borrow the
@@ -21,15 +31,16 @@
 
 use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::highway::TrafficModel;
-use hwirl_core::image::ValidImage;
+use hwirl_core::image::{Header as ImageHeader, ImageVersion, ValidImage};
 use hwirl_core::wire::smp::{
     BUF_COUNT, BUF_SIZE, Header, ImageState, ImageStates, Request, Response, SmpError, VERSION_LEN,
-    rc,
+    mcuboot_mode, rc,
 };
 use hwirl_core::wire::{Boot, Digest, Slot, SlotState};
 
-use crate::boot::{self, BootOutcome, Platform, read_commit};
+use crate::boot::{self, BootOutcome, Platform, against_counter, read_commit};
 use crate::control::{Controller, Pilot, SELF_TEST_SEED, SELF_TEST_STEPS, self_test};
+use crate::counter;
 use crate::layout::{self, CommitField};
 use crate::serial::Clock;
 use crate::update::{self, ClientId, Refusal, Session, Step, Updater, target_slot};
@@ -79,6 +90,21 @@ impl<const N: usize> core::fmt::Write for Truncate<'_, N> {
     }
 }
 
+/// The answer to a request whose packet (with `header`) is over the firmware's
+/// [`BUF_SIZE`]-byte buffer: `MGMT_ERR_EMSGSIZE`, encoded into `out`; returns its length
+/// (0 for a response packet, which is never answered).
+pub fn oversized_answer(header: &Header, out: &mut [u8]) -> usize {
+    if header.op.is_response() {
+        return 0;
+    }
+    Response::error(
+        rc::EMSGSIZE,
+        format_args!("SMP packet over the {BUF_SIZE}-byte buffer"),
+    )
+    .encode(header, out)
+    .unwrap_or(0)
+}
+
 /// What answering a packet led to.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Answered {
@@ -87,6 +113,8 @@ pub struct Answered {
     pub len: usize,
     /// A reset was asked for: send the answer, then call [`Firmware::reset`].
     pub reset: bool,
+    /// The request was a refused upload chunk, and why (for the vehicle's log).
+    pub refused: Option<Refusal>,
 }
 
 /// The firmware state: flash, platform, what booted, the identities of both slots'
@@ -98,6 +126,22 @@ pub struct Firmware<F> {
     booted: BootOutcome,
     ids: [Option<ImageId>; 2],
     updater: Updater,
+    /// The slot the last request's upload committed: an OS reset as the next request
+    /// marks it for a test (the `smpmgr upgrade` deviation, see the module docs).
+    just_uploaded: Option<Slot>,
+    /// Why the request being answered was refused, if it was an upload refused.
+    refused: Option<Refusal>,
+    /// The last self-test's outcome, until [`Firmware::take_self_test`].
+    self_test: Option<SelfTest>,
+}
+
+/// A self-test's outcome (for the vehicle's log).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SelfTest {
+    /// The tested image's sequence number.
+    pub sequence: u64,
+    /// Passed and confirmed (else reverted).
+    pub passed: bool,
 }
 
 impl<F: NorFlash> Firmware<F> {
@@ -111,9 +155,13 @@ impl<F: NorFlash> Firmware<F> {
                 boot: Boot::Fallback,
                 slots: [SlotState::Empty; 2],
                 image_len: 0,
+                counter: 0,
             },
             ids: [None, None],
             updater: Updater::new(),
+            just_uploaded: None,
+            refused: None,
+            self_test: None,
         }
     }
 
@@ -133,6 +181,8 @@ impl<F: NorFlash> Firmware<F> {
     /// A flash error during boot.
     pub fn reboot(&mut self, buf: &mut [u8]) -> Result<(), F::Error> {
         self.updater = Updater::new();
+        self.just_uploaded = None;
+        self.self_test = None;
         self.booted = boot::boot(&mut self.flash, &self.platform, buf)?;
         // The other slot's identity: read it into the buffer, then the booted image back.
         let booted = self.booted.slot();
@@ -227,7 +277,8 @@ impl<F: NorFlash> Firmware<F> {
         }
     }
 
-    /// Confirm the running test image (after its self-test passed).
+    /// Confirm the running test image (after its self-test passed), and raise the
+    /// security counter to its sequence number.
     ///
     /// # Errors
     /// A flash error.
@@ -244,16 +295,19 @@ impl<F: NorFlash> Firmware<F> {
         if *confirmed {
             return Ok(true);
         }
-        let ok = boot::confirm(&mut self.flash, *slot, self.platform.erased)?;
-        if ok {
-            *confirmed = true;
-            if let Some(s) = self.booted.slots.get_mut(slot.index()) {
-                *s = SlotState::Confirmed {
-                    sequence: *sequence,
-                };
-            }
+        let (slot, sequence) = (*slot, *sequence);
+        if !boot::confirm(&mut self.flash, slot, self.platform.erased)? {
+            return Ok(false);
         }
-        Ok(ok)
+        *confirmed = true;
+        if let Some(s) = self.booted.slots.get_mut(slot.index()) {
+            *s = SlotState::Confirmed { sequence };
+        }
+        self.booted.counter = counter::raise(&mut self.flash, sequence)?;
+        for s in &mut self.booted.slots {
+            *s = against_counter(*s, self.booted.counter);
+        }
+        Ok(true)
     }
 
     /// Whether the running image is in its test state (booted, not yet confirmed).
@@ -291,13 +345,25 @@ impl<F: NorFlash> Firmware<F> {
         if !self.testing() {
             return Ok(true);
         }
+        let tested = self.booted.sequence();
         let mut c = Controller::new(self.pilot(buf), TrafficModel::DEFAULT, SELF_TEST_SEED);
         if self_test(&mut c, clock, SELF_TEST_STEPS).is_err() {
             // The attempt flag is set: this boot reverts to the other slot.
             self.reboot(buf)?;
+            self.self_test = tested.map(|sequence| SelfTest {
+                sequence,
+                passed: false,
+            });
             return Ok(false);
         }
-        self.confirm()
+        let passed = self.confirm()?;
+        self.self_test = tested.map(|sequence| SelfTest { sequence, passed });
+        Ok(passed)
+    }
+
+    /// The last self-test's outcome, if one ran since the last call (for the log).
+    pub fn take_self_test(&mut self) -> Option<SelfTest> {
+        self.self_test.take()
     }
 
     /// The reset an SMP `os reset` asks for (after its answer went out): reboot; a
@@ -312,7 +378,8 @@ impl<F: NorFlash> Firmware<F> {
         Ok(())
     }
 
-    /// Answer one SMP packet from `client` into `out` (at least [`BUF_SIZE`] bytes).
+    /// Answer one SMP request packet from `client` into `out` (at least [`BUF_SIZE`]
+    /// bytes). A response packet (a read or write answer) is not answered.
     pub fn handle<C: Clock>(
         &mut self,
         packet: &[u8],
@@ -324,14 +391,30 @@ impl<F: NorFlash> Firmware<F> {
         let none = Answered {
             len: 0,
             reset: false,
+            refused: None,
         };
         let Ok(header) = Header::decode(packet) else {
             return none;
         };
+        if header.op.is_response() {
+            // Answering an answer would let two servers (or one, to itself) ping-pong.
+            return none;
+        }
+        if packet.len() > BUF_SIZE {
+            // A transport passes a packet over the buffer on (cut after the buffer) so that
+            // it is answered as too long, not as a truncated packet.
+            return Answered {
+                len: oversized_answer(&header, out),
+                ..none
+            };
+        }
+        self.refused = None;
         let (response, reset) = match Request::decode(packet) {
             Ok((_, request)) => {
-                let reset = request == Request::Reset;
-                (self.respond(&request, client, buf, clock), reset)
+                let response = self.respond(&request, client, buf, clock);
+                let reset =
+                    request == Request::Reset && !matches!(response, Response::Error { .. });
+                (response, reset)
             }
             Err(e) => (Response::error(e.rc(), e), false),
         };
@@ -341,7 +424,11 @@ impl<F: NorFlash> Firmware<F> {
                 .encode(&header, out)
                 .unwrap_or(0),
         };
-        Answered { len, reset }
+        Answered {
+            len,
+            reset,
+            refused: self.refused.take(),
+        }
     }
 
     fn respond<'r, C: Clock>(
@@ -352,19 +439,54 @@ impl<F: NorFlash> Firmware<F> {
         clock: &mut C,
     ) -> Response<'r> {
         let now = clock.now_us();
+        // Only the request right after the upload's last chunk sees it (a chunk sent
+        // again after a lost answer is still that upload).
+        let just_uploaded = self.just_uploaded.take();
         match request {
             Request::Echo { d } => Response::Echo { r: d },
-            Request::Reset => Response::Done,
+            Request::Reset => {
+                if let Some(slot) = just_uploaded {
+                    // The `smpmgr upgrade` deviation (module docs): test what was uploaded.
+                    if let Err((code, reason)) = self.mark_test(slot) {
+                        return Response::error(code, reason);
+                    }
+                }
+                Response::Done
+            }
             Request::Params => Response::Params {
                 buf_size: BUF_SIZE as u32,
                 buf_count: BUF_COUNT,
             },
+            // As Zephyr's MCUmgr answers for MCUboot: the name, or the mode on query; the
+            // firmware never boots or installs an older image (its security counter).
+            Request::BootloaderInfo { query: None } => Response::Bootloader { name: "MCUboot" },
+            Request::BootloaderInfo {
+                query: Some("mode"),
+            } => Response::BootMode {
+                mode: mcuboot_mode::DIRECT_XIP_WITH_REVERT,
+                no_downgrade: true,
+            },
+            Request::BootloaderInfo { query: Some(_) } => Response::error(
+                rc::ENOENT,
+                "bootloader information: the query has no answer",
+            ),
             Request::StateRead => Response::States(self.states()),
             Request::StateWrite { hash, confirm } => self.state_write(*hash, *confirm),
             Request::Erase { slot } => self.erase(*slot, client, now, buf, clock),
             Request::Upload(u) => {
+                self.just_uploaded = just_uploaded;
                 if u.image != 0 {
                     return Response::error(rc::EINVAL, "hwirl has one image (image 0)");
+                }
+                if u.off == 0
+                    && u.upgrade
+                    && let Some(version) = ImageHeader::declared_version(u.data)
+                    && let Some(running) = self.running_version(buf)
+                    && version <= running
+                {
+                    // Zephyr's `upgrade`: refuse an image that is not newer, before any
+                    // erase.
+                    return self.refuse(Refusal::NotNewer { version, running });
                 }
                 if u.off == 0 && self.testing() && self.updater.free_for(client, now) {
                     // The upload erases the other slot, which holds the image a failed
@@ -379,10 +501,15 @@ impl<F: NorFlash> Firmware<F> {
                     now,
                     &mut self.flash,
                     &self.platform,
-                    &self.booted.boot,
-                    &self.booted.slots,
+                    &self.booted,
                     buf,
                 );
+                if let Some(slot) = self.updater.take_erased() {
+                    // An upload start erased it: what it held is gone (and what is written
+                    // now is not committed until the last chunk).
+                    self.forget(slot, SlotState::Incomplete);
+                    self.just_uploaded = None;
+                }
                 self.upload_answer(step, buf)
             }
         }
@@ -407,23 +534,15 @@ impl<F: NorFlash> Firmware<F> {
                     *dst = id;
                 }
                 if let Some(s) = self.booted.slots.get_mut(slot.index()) {
-                    *s = SlotState::Pending { sequence };
+                    *s = SlotState::Staged { sequence };
                 }
+                self.just_uploaded = Some(slot);
                 Response::Upload {
                     off: len,
                     matched: matched.then_some(true),
                 }
             }
-            Step::Refused(r) => {
-                let code = match r {
-                    Refusal::Busy => rc::EBUSY,
-                    Refusal::Digest => rc::ECORRUPT,
-                    Refusal::Image(_) | Refusal::Stale { .. } => rc::EACCESSDENIED,
-                    Refusal::TooLong { .. } | Refusal::NoSession => rc::EINVAL,
-                    Refusal::Flash => rc::EUNKNOWN,
-                };
-                Response::error(code, r)
-            }
+            Step::Refused(r) => self.refuse(r),
         };
         // The last chunk read the received image into `buf`, over the running one: put
         // the running image back, so the control loop keeps driving with it.
@@ -433,35 +552,107 @@ impl<F: NorFlash> Firmware<F> {
         answer
     }
 
+    /// The answer to a refused upload (remembered for [`Answered::refused`]).
+    fn refuse<'r>(&mut self, r: Refusal) -> Response<'r> {
+        self.refused = Some(r);
+        let code = match r {
+            Refusal::Busy => rc::EBUSY,
+            Refusal::Digest => rc::ECORRUPT,
+            Refusal::Image(_) | Refusal::Stale { .. } | Refusal::Revoked { .. } => {
+                rc::EACCESSDENIED
+            }
+            Refusal::NotNewer { .. } => rc::EBADSTATE,
+            Refusal::TooLong { .. } | Refusal::NoSession => rc::EINVAL,
+            Refusal::Flash => rc::EUNKNOWN,
+        };
+        Response::error(code, r)
+    }
+
+    /// The running image's version (from its header in `buf`), if an image runs.
+    fn running_version(&self, buf: &[u8]) -> Option<ImageVersion> {
+        self.booted.slot()?;
+        ImageHeader::declared_version(buf.get(..self.booted.image_len)?)
+    }
+
     /// The SMP slot number of `slot`: 0 for the running one (A when none runs).
     fn smp_slot(&self, slot: Slot) -> u8 {
         let primary = self.booted.slot().unwrap_or(Slot::A);
         u8::from(slot != primary)
     }
 
-    /// The image states of both slots, the running (primary) one first.
+    /// The slot of SMP slot number `n` (as [`Firmware::states`] numbers them).
+    fn slot_numbered(&self, n: u32) -> Option<Slot> {
+        let primary = self.booted.slot().unwrap_or(Slot::A);
+        match n {
+            0 => Some(primary),
+            1 => Some(primary.other()),
+            _ => None,
+        }
+    }
+
+    /// Record that `slot` now holds nothing valid (`state`: empty or incomplete).
+    fn forget(&mut self, slot: Slot, state: SlotState) {
+        if let Some(s) = self.booted.slots.get_mut(slot.index()) {
+            *s = state;
+        }
+        if let Some(id) = self.ids.get_mut(slot.index()) {
+            *id = None;
+        }
+    }
+
+    /// Mark the staged image in `slot` for a test boot (pending); the error is the `rc`
+    /// and reason to answer.
+    fn mark_test(&mut self, slot: Slot) -> Result<(), (u16, &'static str)> {
+        match boot::mark_test(&mut self.flash, slot, self.platform.erased) {
+            Ok(true) => {}
+            Ok(false) => return Err((rc::EBADSTATE, "the test flag is damaged")),
+            Err(_) => return Err((rc::EUNKNOWN, update::FLASH_ERROR)),
+        }
+        if let Some(s) = self.booted.slots.get_mut(slot.index())
+            && let SlotState::Staged { sequence } = *s
+        {
+            *s = SlotState::Pending { sequence };
+        }
+        Ok(())
+    }
+
+    /// The image states of both slots, the running (primary) one first, with MCUmgr's
+    /// flags: `pending` for an image the next reset boots (`permanent` too when it boots
+    /// confirmed, without a test), `confirmed` for the running confirmed image and for the
+    /// image a running test reverts to.
     pub fn states(&self) -> ImageStates {
         let mut out = ImageStates::new();
         let primary = self.booted.slot().unwrap_or(Slot::A);
+        let running_seq = self.booted.sequence();
         for slot in [primary, primary.other()] {
-            let (Some(Some(id)), Some(state)) = (
+            let (Some(Some(id)), Some(&state)) = (
                 self.ids.get(slot.index()),
                 self.booted.slots.get(slot.index()),
             ) else {
                 continue;
             };
             let active = self.booted.slot() == Some(slot);
-            let pending = matches!(state, SlotState::Pending { .. });
-            let confirmed = matches!(state, SlotState::Confirmed { .. });
+            let boots_next = |sequence: u64| running_seq.is_none_or(|r| sequence > r);
+            let (bootable, pending, confirmed, permanent) = match state {
+                SlotState::Staged { .. } => (true, false, false, false),
+                SlotState::Pending { sequence } => (true, boots_next(sequence), false, false),
+                SlotState::Confirmed { sequence } if !active && boots_next(sequence) => {
+                    (true, true, false, true)
+                }
+                SlotState::Confirmed { .. } => (true, false, true, false),
+                // The running test image; a reverted one cannot boot again.
+                SlotState::Attempted { .. } => (active, false, false, false),
+                _ => (false, false, false, false),
+            };
             let _ = out.push(ImageState {
                 slot: self.smp_slot(slot),
                 version: id.version.clone(),
                 hash: id.hash,
-                bootable: !matches!(state, SlotState::Attempted { .. }),
+                bootable,
                 pending,
                 confirmed,
                 active,
-                permanent: false,
+                permanent,
             });
         }
         out
@@ -474,6 +665,7 @@ impl<F: NorFlash> Firmware<F> {
     }
 
     fn state_write<'r>(&mut self, hash: Option<Digest>, confirm: bool) -> Response<'r> {
+        self.just_uploaded = None;
         let running = self.booted.slot();
         let slot = match hash {
             Some(h) => match self.slot_of(&h) {
@@ -486,15 +678,25 @@ impl<F: NorFlash> Firmware<F> {
         let Some(slot) = slot else {
             return Response::error(rc::EBADSTATE, "no image runs (the fallback drives)");
         };
-        let state = self.booted.slots.get(slot.index()).copied();
         if Some(slot) == running {
             if confirm && self.confirm().is_err() {
                 return Response::error(rc::EUNKNOWN, Refusal::Flash);
             }
             return Response::States(self.states());
         }
+        let state = self.booted.slots.get(slot.index()).copied();
+        let newer = state
+            .and_then(SlotState::sequence)
+            .is_some_and(|q| self.booted.sequence().is_none_or(|r| q > r));
         match state {
-            Some(SlotState::Pending { .. }) if confirm => {
+            Some(SlotState::Staged { .. } | SlotState::Pending { .. }) if !newer => {
+                Response::error(
+                    rc::EBADSTATE,
+                    "the firmware boots the highest sequence number: this image is older",
+                )
+            }
+            Some(SlotState::Staged { .. } | SlotState::Pending { .. }) if confirm => {
+                // Permanent: the next boot runs it confirmed, without a test.
                 match boot::confirm(&mut self.flash, slot, self.platform.erased) {
                     Ok(true) => {}
                     Ok(false) => {
@@ -502,19 +704,28 @@ impl<F: NorFlash> Firmware<F> {
                     }
                     Err(_) => return Response::error(rc::EUNKNOWN, Refusal::Flash),
                 }
-                let mut states = self.states();
-                for s in states.iter_mut() {
-                    if s.slot == self.smp_slot(slot) {
-                        s.permanent = true;
-                    }
+                if let Some(s) = self.booted.slots.get_mut(slot.index())
+                    && let Some(sequence) = s.sequence()
+                {
+                    *s = SlotState::Confirmed { sequence };
                 }
-                Response::States(states)
+                Response::States(self.states())
             }
-            // Committed images are pending already: the next reset tests them.
-            Some(SlotState::Pending { .. }) => Response::States(self.states()),
+            Some(SlotState::Staged { .. } | SlotState::Pending { .. }) => {
+                match self.mark_test(slot) {
+                    Ok(()) => Response::States(self.states()),
+                    Err((code, reason)) => Response::error(code, reason),
+                }
+            }
+            // Marked permanent already: a test or a confirm changes nothing.
+            Some(SlotState::Confirmed { .. }) if newer => Response::States(self.states()),
             Some(SlotState::Attempted { .. }) => Response::error(
                 rc::EBADSTATE,
                 "this image failed its test and was reverted: upload it again",
+            ),
+            Some(SlotState::Revoked { counter, .. }) => Response::error(
+                rc::EBADSTATE,
+                format_args!("this image is below the security counter ({counter})"),
             ),
             _ => Response::error(
                 rc::EBADSTATE,
@@ -531,7 +742,14 @@ impl<F: NorFlash> Firmware<F> {
         buf: &mut [u8],
         clock: &mut C,
     ) -> Response<'r> {
-        if slot == Some(0) {
+        let target = match slot.map(|n| self.slot_numbered(n)) {
+            None => target_slot(&self.booted.boot, &self.booted.slots),
+            Some(Some(s)) => s,
+            Some(None) => {
+                return Response::error(rc::EINVAL, "no such slot: slots are 0 and 1");
+            }
+        };
+        if Some(target) == self.booted.slot() {
             return Response::error(rc::EBADSTATE, "slot 0 runs: only slot 1 can be erased");
         }
         if !self.updater.free_for(client, now) {
@@ -541,20 +759,17 @@ impl<F: NorFlash> Firmware<F> {
         if self.test_and_confirm(buf, clock).is_err() {
             return Response::error(rc::EUNKNOWN, Refusal::Flash);
         }
-        let target = target_slot(&self.booted.boot, &self.booted.slots);
         if Some(target) == self.booted.slot() {
+            // The failed test reverted to the image in `target`.
             return Response::error(rc::EBADSTATE, "the running slot cannot be erased");
         }
         self.updater.clear();
+        self.just_uploaded = None;
         if let Err(r) = update::erase_used(&mut self.flash, target, self.platform.erased) {
+            self.forget(target, SlotState::Incomplete);
             return Response::error(rc::EUNKNOWN, r);
         }
-        if let Some(s) = self.booted.slots.get_mut(target.index()) {
-            *s = SlotState::Empty;
-        }
-        if let Some(id) = self.ids.get_mut(target.index()) {
-            *id = None;
-        }
+        self.forget(target, SlotState::Empty);
         Response::Done
     }
 }

@@ -2,12 +2,12 @@
 //! serial frames in, answers framed back, resets done on request.
 
 use embedded_storage::nor_flash::NorFlash;
-use hwirl_core::wire::serial::{SerialDecoder, encode_frame};
-use hwirl_core::wire::smp::BUF_SIZE;
+use hwirl_core::wire::serial::{FrameError, SerialDecoder, encode_frame};
+use hwirl_core::wire::smp::{BUF_SIZE, Header};
 
-use super::Firmware;
+use super::{Answered, Firmware, oversized_answer};
 use crate::serial::{Clock, Serial, SerialError};
-use crate::update::ClientId;
+use crate::update::{ClientId, Refusal};
 
 /// The SMP serial transport's state: the frame decoder and an answer buffer. One serial
 /// port is one client.
@@ -15,6 +15,7 @@ use crate::update::ClientId;
 pub struct SerialEndpoint {
     decoder: SerialDecoder,
     resets: u32,
+    refused: Option<Refusal>,
     out: [u8; BUF_SIZE],
     packet: [u8; BUF_SIZE],
 }
@@ -34,6 +35,7 @@ impl SerialEndpoint {
         SerialEndpoint {
             decoder: SerialDecoder::new(),
             resets: 0,
+            refused: None,
             out: [0; BUF_SIZE],
             packet: [0; BUF_SIZE],
         }
@@ -44,13 +46,19 @@ impl SerialEndpoint {
         self.resets
     }
 
+    /// The last upload refused on this port since the last call, and why (for the log).
+    pub fn take_refused(&mut self) -> Option<Refusal> {
+        self.refused.take()
+    }
+
     /// Forget a partly received frame (a new connection).
     pub fn link_reset(&mut self) {
         self.decoder.reset();
     }
 
     /// Read what arrived on `serial` and answer every complete frame (a damaged one is
-    /// dropped: the client times out and sends again). Returns the bytes read.
+    /// dropped: the client times out and sends again; one over the buffer is answered
+    /// `MGMT_ERR_EMSGSIZE`). Returns the bytes read.
     ///
     /// # Errors
     /// The serial link failed or closed, or the flash failed during a reset.
@@ -64,19 +72,29 @@ impl SerialEndpoint {
         let mut input = [0u8; 256];
         let n = serial.read(&mut input)?;
         for &byte in input.get(..n).unwrap_or(&[]) {
-            let len = match self.decoder.push(byte) {
+            let answered = match self.decoder.push(byte) {
                 Some(Ok(packet)) => {
                     let len = packet.len();
                     match self.packet.get_mut(..len) {
                         Some(dst) => dst.copy_from_slice(packet),
                         None => continue,
                     }
-                    len
+                    let packet = self.packet.get(..len).unwrap_or(&[]);
+                    fw.handle(packet, SERIAL_CLIENT, &mut self.out, buf, clock)
                 }
+                Some(Err(FrameError::TooLong { header })) => match Header::decode(&header) {
+                    Ok(h) => Answered {
+                        len: oversized_answer(&h, &mut self.out),
+                        reset: false,
+                        refused: None,
+                    },
+                    Err(_) => continue,
+                },
                 _ => continue,
             };
-            let packet = self.packet.get(..len).unwrap_or(&[]);
-            let answered = fw.handle(packet, SERIAL_CLIENT, &mut self.out, buf, clock);
+            if answered.refused.is_some() {
+                self.refused = answered.refused;
+            }
             let answer = self.out.get(..answered.len).unwrap_or(&[]);
             if !answer.is_empty() {
                 encode_frame(answer, &mut |line| serial.write_all(line))

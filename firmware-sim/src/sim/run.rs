@@ -17,7 +17,7 @@ use hwirl_core::highway::{Action, State, TrafficModel};
 use hwirl_core::image::{MAX_IMAGE_LEN, PublicKey};
 use hwirl_core::simulator::DriveSummary;
 use hwirl_core::style::Policy;
-use hwirl_core::wire::{Boot, SlotState};
+use hwirl_core::wire::{Boot, Slot, SlotState};
 use serde::Serialize;
 
 use crate::boot::Platform;
@@ -29,6 +29,7 @@ use crate::sim::flash::{FlashError, OpenError, SimFlash};
 use crate::sim::link::{FaultCounts, FaultyLink, LinkFaults};
 use crate::sim::pty::{Pty, StdClock};
 use crate::sim::udp::UdpEndpoint;
+use crate::update::Refusal;
 
 /// The flash model's parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -250,7 +251,57 @@ fn log_boot<F: NorFlash>(
     if config.dev_key {
         logw(log, DEV_KEY_WARNING)?;
     }
-    logw(log, &format!("hwirl-fw: booted {}", fw.booted().boot))
+    logw(log, &format!("hwirl-fw: booted {}", fw.booted().boot))?;
+    // Each slot that holds something the firmware does not boot, and why.
+    for (slot, state) in Slot::ALL.into_iter().zip(fw.booted().slots) {
+        if matches!(
+            state,
+            SlotState::Incomplete
+                | SlotState::Invalid { .. }
+                | SlotState::Revoked { .. }
+                | SlotState::Attempted { .. }
+        ) {
+            logw(
+                log,
+                &format!("hwirl-fw: slot {slot}: {}", slot_text(&state)),
+            )?;
+        }
+    }
+    Ok(())
+}
+
+/// Log what a request or a reset changed: a refused upload and its reason, a self-test's
+/// outcome, a raised security counter (`counter` is the one before).
+fn log_events<F: NorFlash>(
+    log: &mut dyn Write,
+    fw: &mut Firmware<F>,
+    refused: Option<(Refusal, &str)>,
+    counter: u64,
+) -> Result<(), SimError> {
+    if let Some((r, from)) = refused {
+        logw(log, &format!("hwirl-fw: upload from {from} refused: {r}"))?;
+    }
+    if let Some(t) = fw.take_self_test() {
+        let outcome = if t.passed {
+            "passed: confirmed"
+        } else {
+            "failed: reverted"
+        };
+        logw(
+            log,
+            &format!("hwirl-fw: self-test of sequence {} {outcome}", t.sequence),
+        )?;
+    }
+    if fw.booted().counter > counter {
+        logw(
+            log,
+            &format!(
+                "hwirl-fw: security counter raised from {counter} to {}",
+                fw.booted().counter
+            ),
+        )?;
+    }
+    Ok(())
 }
 
 fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Result<(), SimError> {
@@ -280,6 +331,7 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                 if quiet.is_none() && done(resets) {
                     quiet = Some(Instant::now());
                 }
+                let counter = fw.booted().counter;
                 let Some(served) = udp
                     .poll(&mut fw, &mut buf, &mut clock)
                     .map_err(io(format!("udp {at}")))?
@@ -294,6 +346,9 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                     logw(log, &format!("hwirl-fw: reset by {}", served.peer))?;
                     log_boot(log, config, &fw)?;
                 }
+                let peer = served.peer.to_string();
+                let refused = served.answered.refused.map(|r| (r, peer.as_str()));
+                log_events(log, &mut fw, refused, counter)?;
             }
             if udp.dropped() > 0 {
                 logw(
@@ -316,6 +371,7 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                 if quiet.is_none() && done(resets) {
                     quiet = Some(Instant::now());
                 }
+                let counter = fw.booted().counter;
                 match endpoint.poll(&mut fw, &mut link, &mut buf, &mut clock) {
                     Ok(n) if n > 0 && quiet.is_some() => quiet = Some(Instant::now()),
                     Ok(_) => {}
@@ -328,6 +384,8 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                     logw(log, "hwirl-fw: reset over the serial port")?;
                     log_boot(log, config, &fw)?;
                 }
+                let refused = endpoint.take_refused().map(|r| (r, "the serial port"));
+                log_events(log, &mut fw, refused, counter)?;
             }
             let c = link.counts();
             if c != FaultCounts::default() {
@@ -583,6 +641,12 @@ pub fn slot_text(state: &SlotState) -> String {
         SlotState::Empty => "empty".to_string(),
         SlotState::Incomplete => "incomplete (an update that did not finish)".to_string(),
         SlotState::Invalid { error } => format!("invalid: {error}"),
+        SlotState::Staged { sequence } => {
+            format!("sequence {sequence}, staged (not marked for a test: never boots)")
+        }
+        SlotState::Revoked { sequence, counter } => {
+            format!("sequence {sequence}, below the security counter {counter} (never boots)")
+        }
         SlotState::Pending { sequence } => format!("sequence {sequence}, pending its test boot"),
         SlotState::Attempted { sequence } => {
             format!("sequence {sequence}, tested but not confirmed (reverted)")

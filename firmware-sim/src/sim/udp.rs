@@ -62,7 +62,9 @@ impl UdpEndpoint {
             socket,
             faults,
             rng: Rng::new(faults.seed),
-            packet: std::vec![0; BUF_SIZE],
+            // One byte over the buffer: a longer datagram arrives cut to it and is answered
+            // EMSGSIZE by `Firmware::handle`, not as a truncated packet.
+            packet: std::vec![0; BUF_SIZE + 1],
             out: std::vec![0; BUF_SIZE],
             dropped: 0,
         })

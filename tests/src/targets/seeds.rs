@@ -92,16 +92,20 @@ pub fn cut_update(cut: Option<u64>) -> Vec<u8> {
 
 /// Byte operations of the uncut update of [`cut_update`], by phase: erasing the record
 /// sector and the image's sector (8,192), the image (1,680), the commit record (32), the
-/// attempt and confirm flags of the test boot (8 each).
-pub const CUT_POINTS: [(&str, u16); 8] = [
+/// test flag the reset right after the upload writes, the attempt and confirm flags of the
+/// test boot (8 each), the security counter's raise (4,096 + 24).
+pub const CUT_POINTS: [(&str, u16); 11] = [
     ("erase-record", 2_000),
     ("erase-slot", 6_000),
     ("image-first-chunk", 8_300),
     ("image-last-word", 9_978),
     ("commit-torn", 9_998),
     ("after-commit", 10_012),
-    ("attempt-torn", 10_017),
-    ("confirm-torn", 10_025),
+    ("test-torn", 10_017),
+    ("attempt-torn", 10_025),
+    ("confirm-torn", 10_033),
+    ("counter-erase", 12_000),
+    ("counter-torn", 14_140),
 ];
 
 /// Every seed of the firmware targets.

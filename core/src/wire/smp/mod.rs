@@ -10,6 +10,7 @@
 //! | OS 0 | 0 echo | `{d: text}` | `{r: text}` |
 //! | OS 0 | 5 reset | `{}` | `{}`, then the device resets |
 //! | OS 0 | 6 MCUmgr parameters (read) | `{}` | `{buf_size, buf_count}` |
+//! | OS 0 | 8 bootloader information (read) | `{query?}` | `{bootloader}`; with `query: "mode"`: `{mode, no-downgrade?}` |
 //! | image 1 | 0 state (read) | `{}` | `{images: [{slot, version, hash, bootable, pending, confirmed, active, permanent}]}` |
 //! | image 1 | 0 state (write) | `{hash?, confirm?}` | as read |
 //! | image 1 | 1 upload | `{off, data, len? image? sha? upgrade?}` (len, sha at off 0) | `{off, match?}` |
@@ -75,6 +76,11 @@ impl Op {
         }
     }
 
+    /// Whether this is an answer (read or write response): a server never answers one.
+    pub const fn is_response(self) -> bool {
+        matches!(self, Op::ReadRsp | Op::WriteRsp)
+    }
+
     /// The answer's operation.
     pub const fn response(self) -> Op {
         match self {
@@ -100,6 +106,16 @@ pub mod os {
     pub const RESET: u8 = 5;
     /// Read the MCUmgr parameters (buffer size and count).
     pub const PARAMS: u8 = 6;
+    /// Read the bootloader information (its name, or with a query its mode).
+    pub const BOOTLOADER_INFO: u8 = 8;
+}
+
+/// MCUboot's modes as the bootloader information's `mode` reports them (Zephyr's
+/// `MCUBOOT_MODE_*`).
+pub mod mcuboot_mode {
+    /// Both slots run in place; the highest version boots; a test image that is not
+    /// confirmed reverts: how hwirl's firmware boots.
+    pub const DIRECT_XIP_WITH_REVERT: i32 = 5;
 }
 
 /// Command ids of the image group.
@@ -469,6 +485,10 @@ mod tests {
             upgrade: false,
         }));
         round_trip(Request::Erase { slot: Some(1) });
+        round_trip(Request::BootloaderInfo { query: None });
+        round_trip(Request::BootloaderInfo {
+            query: Some("mode"),
+        });
     }
 
     /// Bytes as smpclient 7.3 sends them (header, then cbor2's map), checked by hand.

@@ -31,6 +31,11 @@ pub enum Request<'a> {
     Reset,
     /// OS MCUmgr parameters.
     Params,
+    /// OS bootloader information.
+    BootloaderInfo {
+        /// What to ask (`"mode"`), or its name when absent.
+        query: Option<&'a str>,
+    },
     /// Image state read.
     StateRead,
     /// Image state write: mark the image with `hash` for test, or confirm it (the running
@@ -57,6 +62,7 @@ impl<'a> Request<'a> {
             Request::Echo { .. } => (Op::Write, group::OS, os::ECHO),
             Request::Reset => (Op::Write, group::OS, os::RESET),
             Request::Params => (Op::Read, group::OS, os::PARAMS),
+            Request::BootloaderInfo { .. } => (Op::Read, group::OS, os::BOOTLOADER_INFO),
             Request::StateRead => (Op::Read, group::IMAGE, image::STATE),
             Request::StateWrite { .. } => (Op::Write, group::IMAGE, image::STATE),
             Request::Upload(_) => (Op::Write, group::IMAGE, image::UPLOAD),
@@ -95,6 +101,18 @@ impl<'a> Request<'a> {
             (Op::Read, group::OS, os::PARAMS) => {
                 skip_fields(&mut d)?;
                 Request::Params
+            }
+            (Op::Read, group::OS, os::BOOTLOADER_INFO) => {
+                let mut query = None;
+                fields(&mut d, |key, d| {
+                    if key == "query" {
+                        query = Some(d.str()?);
+                    } else {
+                        d.skip()?;
+                    }
+                    Ok(())
+                })?;
+                Request::BootloaderInfo { query }
             }
             (Op::Read, group::IMAGE, image::STATE) => {
                 skip_fields(&mut d)?;
@@ -170,6 +188,14 @@ impl<'a> Request<'a> {
                 Request::Reset | Request::Params | Request::StateRead => {
                     e.map(0)?;
                 }
+                Request::BootloaderInfo { query } => match query {
+                    Some(q) => {
+                        e.map(1)?.str("query")?.str(q)?;
+                    }
+                    None => {
+                        e.map(0)?;
+                    }
+                },
                 Request::StateWrite { hash, confirm } => {
                     e.map(u64::from(hash.is_some()).saturating_add(1))?;
                     if let Some(h) = hash {

@@ -43,6 +43,18 @@ pub enum Response<'a> {
         /// [`BUF_COUNT`].
         buf_count: u32,
     },
+    /// The bootloader information: its name.
+    Bootloader {
+        /// `"MCUboot"`.
+        name: &'a str,
+    },
+    /// The bootloader information's answer to `query: "mode"`.
+    BootMode {
+        /// The mode ([`mcuboot_mode`]).
+        mode: i32,
+        /// The bootloader refuses an image whose version is below the running one's.
+        no_downgrade: bool,
+    },
     /// The image states (state read and write).
     States(ImageStates),
     /// An upload's progress.
@@ -97,6 +109,16 @@ impl<'a> Response<'a> {
                         e.str("buf_size")?.u32(*buf_size)?;
                         e.str("buf_count")?.u32(*buf_count)?;
                     }
+                    Response::Bootloader { name } => {
+                        e.map(1)?.str("bootloader")?.str(name)?;
+                    }
+                    Response::BootMode { mode, no_downgrade } => {
+                        e.map(u64::from(*no_downgrade).saturating_add(1))?;
+                        e.str("mode")?.i32(*mode)?;
+                        if *no_downgrade {
+                            e.str("no-downgrade")?.bool(true)?;
+                        }
+                    }
                     Response::States(states) => {
                         e.map(1)?.str("images")?.array(states.len() as u64)?;
                         for s in states {
@@ -142,6 +164,7 @@ impl<'a> Response<'a> {
         let (header, body) = split(packet)?;
         let mut d = Decoder::new(body);
         let mut echo = None;
+        let (mut bootloader, mut mode, mut no_downgrade) = (None, None, false);
         let (mut buf_size, mut buf_count) = (None, None);
         let mut states: Option<ImageStates> = None;
         let (mut off, mut matched) = (None, None);
@@ -149,6 +172,9 @@ impl<'a> Response<'a> {
         fields(&mut d, |key, d| {
             match key {
                 "r" => echo = Some(d.str()?),
+                "bootloader" => bootloader = Some(d.str()?),
+                "mode" => mode = Some(d.i32()?),
+                "no-downgrade" => no_downgrade = d.bool()?,
                 "buf_size" => buf_size = Some(d.u32()?),
                 "buf_count" => buf_count = Some(d.u32()?),
                 "images" => states = Some(image_states(d)?),
@@ -177,6 +203,12 @@ impl<'a> Response<'a> {
             (group::OS, os::PARAMS) => Response::Params {
                 buf_size: buf_size.ok_or(SmpError::Missing("buf_size"))?,
                 buf_count: buf_count.ok_or(SmpError::Missing("buf_count"))?,
+            },
+            (group::OS, os::BOOTLOADER_INFO) => match (mode, bootloader) {
+                (Some(mode), _) => Response::BootMode { mode, no_downgrade },
+                (None, name) => Response::Bootloader {
+                    name: name.ok_or(SmpError::Missing("bootloader"))?,
+                },
             },
             (group::IMAGE, image::STATE) => {
                 Response::States(states.ok_or(SmpError::Missing("images"))?)

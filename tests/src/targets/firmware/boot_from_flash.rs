@@ -3,8 +3,9 @@
 
 use super::*;
 
-/// Bytes of each record sector an input may set (the commit record, attempt and confirm).
-pub const RECORD_WINDOW: usize = 48;
+/// Bytes of each record sector an input may set (the commit record, attempt, confirm
+/// and test).
+pub const RECORD_WINDOW: usize = 56;
 /// Bytes of each slot an input may set (a policy-only image and some).
 pub const SLOT_WINDOW: usize = 1792;
 
@@ -48,14 +49,16 @@ pub fn window_of(contents: &[u8]) -> Vec<u8> {
 
 /// Arbitrary flash contents -> boot selection (layout: [`boot_input`]). Never a panic,
 /// and, checked against an independent reading of the flash (the commit record, the
-/// image validated with [`ValidImage::validate`] and the firmware's key, the attempt and
-/// confirm flags):
+/// image validated with [`ValidImage::validate`] and the firmware's key, the test, attempt
+/// and confirm flags, the security counter's two copies):
 ///
 /// * boot on a healthy flash succeeds;
 /// * it boots a slot that reads as bootable, with the highest sequence among those, whose
 ///   image validates and is the one left in the buffer; or the fallback when no slot is
 ///   bootable;
-/// * it writes nothing but the attempt flag of a test boot;
+/// * it boots nothing below the security counter;
+/// * it writes nothing but the attempt flag of a test boot, or the security counter when a
+///   confirmed image above it boots (which it then raises to that image);
 /// * the slot states it reports agree with the reading;
 /// * booting again boots the same confirmed image, or reverts a test boot that was not
 ///   confirmed (never boots it twice).
@@ -123,7 +126,21 @@ struct Bootable {
     confirmed: bool,
 }
 
-fn read_slot(contents: &[u8], slot: Slot, platform: &Platform) -> Option<Bootable> {
+/// The security counter as an independent reading finds it: the higher valid copy.
+fn read_counter(contents: &[u8]) -> u64 {
+    (0..2)
+        .filter_map(|copy| {
+            let at = counter_sector(copy) as usize;
+            let r: [u8; COUNTER_LEN] = contents[at..at + COUNTER_LEN].try_into().expect("24");
+            CounterRecord::decode(&r, copy).map(|c| c.value)
+        })
+        .max()
+        .unwrap_or(0)
+}
+
+/// A valid image in `slot` the firmware may boot: committed, valid, confirmed or marked
+/// for a test and not attempted, and not below `counter`.
+fn read_slot(contents: &[u8], slot: Slot, platform: &Platform, counter: u64) -> Option<Bootable> {
     let rec = record_sector(slot) as usize;
     let at = |offset: u32, len: usize| {
         let start = rec + offset as usize;
@@ -143,10 +160,9 @@ fn read_slot(contents: &[u8], slot: Slot, platform: &Platform) -> Option<Bootabl
         return None;
     }
     let confirmed = at(CONFIRM_AT, FLAG_LEN) == CONFIRM_MAGIC;
-    let attempted = at(ATTEMPT_AT, FLAG_LEN)
-        .iter()
-        .any(|&b| b != platform.erased);
-    (confirmed || !attempted).then_some(Bootable {
+    let written = |offset| at(offset, FLAG_LEN).iter().any(|&b| b != platform.erased);
+    let (attempted, tested) = (written(ATTEMPT_AT), written(TEST_AT));
+    (commit.sequence >= counter && (confirmed || (tested && !attempted))).then_some(Bootable {
         sequence: commit.sequence,
         len,
         confirmed,
@@ -189,7 +205,8 @@ fn boot_twice<const W: usize>(model: Model, contents: Vec<u8>) {
 /// and the flash afterwards.
 fn boot_checked<const W: usize>(model: Model, contents: Vec<u8>) -> (BootOutcome, Vec<u8>) {
     let platform = platform(model.erased);
-    let reading = Slot::ALL.map(|s| read_slot(&contents, s, &platform));
+    let counter = read_counter(&contents);
+    let reading = Slot::ALL.map(|s| read_slot(&contents, s, &platform, counter));
     let mut flash = SimFlash::<W>::from_bytes(contents.clone(), model.erased, 1);
     let mut buf = vec![0u8; MAX_IMAGE_LEN];
     let outcome = boot::boot(&mut flash, &platform, &mut buf).expect("boot of a healthy flash");
@@ -222,14 +239,34 @@ fn boot_checked<const W: usize>(model: Model, contents: Vec<u8>) -> (BootOutcome
             }
         }
     }
+    // The counter: raised to a confirmed image above it, else untouched.
+    let raised = match outcome.boot {
+        Boot::Image {
+            sequence,
+            confirmed: true,
+            ..
+        } if sequence > counter => Some(sequence),
+        _ => None,
+    };
+    assert_eq!(outcome.counter, raised.unwrap_or(counter));
+    assert_eq!(read_counter(flash.contents()), outcome.counter);
+    let counters = counter_sector(0) as usize..FLASH_LEN;
+    if raised.is_some() {
+        expected[counters.clone()].copy_from_slice(&flash.contents()[counters]);
+    }
     assert!(
         flash.contents() == expected.as_slice(),
-        "boot wrote more than the attempt flag"
+        "boot wrote more than the attempt flag and the counter"
     );
     for slot in Slot::ALL {
         let state = outcome.slots[slot.index()];
         let booted = outcome.slot() == Some(slot);
         let want = reading[slot.index()].map(|r| match (r.confirmed, booted) {
+            // Bootable before the boot, below the counter the boot raised.
+            _ if r.sequence < outcome.counter => SlotState::Revoked {
+                sequence: r.sequence,
+                counter: outcome.counter,
+            },
             (true, _) => SlotState::Confirmed {
                 sequence: r.sequence,
             },

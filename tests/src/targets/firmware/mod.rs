@@ -38,8 +38,9 @@ use hwirl_core::wire::{Boot, Digest, Slot, SlotState, image_digest};
 use hwirl_fw::boot::{self, BootOutcome, Platform};
 use hwirl_fw::firmware::{Firmware, SerialEndpoint};
 use hwirl_fw::layout::{
-    ATTEMPT_AT, ATTEMPT_MAGIC, COMMIT_AT, COMMIT_LEN, CONFIRM_AT, CONFIRM_MAGIC, Commit,
-    CommitField, FLAG_LEN, FLASH_LEN, SLOT_LEN, record_sector, slot_start,
+    ATTEMPT_AT, ATTEMPT_MAGIC, COMMIT_AT, COMMIT_LEN, CONFIRM_AT, CONFIRM_MAGIC, COUNTER_LEN,
+    Commit, CommitField, CounterRecord, FLAG_LEN, FLASH_LEN, SLOT_LEN, TEST_AT, counter_sector,
+    record_sector, slot_start,
 };
 use hwirl_fw::serial::{Clock, Serial, SerialError};
 use hwirl_fw::sim::flash::SimFlash;
