@@ -57,7 +57,7 @@ fn errors_are_one_line() {
     assert!(!ok);
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(
-        err.contains("100 bytes, expected a flash file of 917504 bytes"),
+        err.contains("100 bytes, expected a flash file of 925696 bytes"),
         "{err}"
     );
     let key = dir.path().join("bad.pub");
@@ -170,7 +170,7 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
     fails_with(
         &["drive", "--flash", &p("empty.bin"), "--dev-key"],
         1,
-        &["empty.bin: 0 bytes, expected a flash file of 917504 bytes"],
+        &["empty.bin: 0 bytes, expected a flash file of 925696 bytes"],
     );
     assert_eq!(std::fs::metadata(p("empty.bin")).unwrap().len(), 0);
     // Flash files: the wrong size (named once), a folder, a missing folder.
@@ -189,7 +189,7 @@ fn every_bad_input_is_a_one_line_error_naming_what_and_where() {
         fails_with(
             sub,
             1,
-            &["short.bin: 100 bytes, expected a flash file of 917504 bytes"],
+            &["short.bin: 100 bytes, expected a flash file of 925696 bytes"],
         );
         let (_, _, err) = fw(sub);
         assert_eq!(err.matches("short.bin").count(), 1, "{err}");
@@ -284,7 +284,7 @@ fn an_empty_flash_drives_the_fallback_and_reports_it() {
         "{out}"
     );
     assert!(out.contains("2000 steps, 0 collisions"), "{out}");
-    assert_eq!(std::fs::metadata(flash).unwrap().len(), 917_504);
+    assert_eq!(std::fs::metadata(flash).unwrap().len(), 925_696);
     let (ok, out, _) = fw(&[
         "drive",
         "--flash",

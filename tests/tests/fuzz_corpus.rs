@@ -136,13 +136,16 @@ fn the_cut_session_seeds_cut_where_they_say() {
             &[Op::Update(Which::New)],
         ));
         assert_eq!(run.cuts, 1, "{name}");
-        // A cut before the commit record is complete keeps the old image; right after it
-        // the new one is pending and the next boot tests it; a cut in that test boot
-        // (the attempt or confirm flag) reverts it.
-        let want = if name == "after-commit" { 2 } else { 1 };
+        // A cut before the test flag keeps the old image (right after the commit record
+        // the new one is only staged); during or after the test flag it is pending and the
+        // next boot tests it; a cut in that test boot (the attempt flag, the confirm flag
+        // before it is whole) reverts it; once the confirm flag is whole (the counter's
+        // raise) the new image boots confirmed.
+        let new = ["test-torn", "counter-erase", "counter-torn"];
+        let want = if new.contains(&name) { 2 } else { 1 };
         assert_eq!(run.after_cuts, [Some(want)], "{name}");
     }
-    // The regression seed: cut after the commit, then an update begun in the test boot is
+    // The regression seed: cut in the test flag, then an update begun in the test boot is
     // cut while it erases slot A. The test boot was settled first: the new image stays.
     let seed = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../fuzz/corpus/flash_session/pending-then-update-before-self-test");

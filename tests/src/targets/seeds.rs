@@ -272,7 +272,7 @@ pub fn built_seeds() -> Vec<Seed> {
         session_input(
             m4,
             true,
-            Some(CUT_POINTS[5].1),
+            Some(CUT_POINTS[6].1),
             &[
                 Op::Update(Which::New),
                 Op::StateRead,

@@ -112,15 +112,21 @@ pub fn frame_run(data: &[u8]) -> FrameRun {
     }
 }
 
+/// A decoded frame: its packet, or the header of one over the buffer, or nothing.
+type Frame = Result<Vec<u8>, Option<[u8; HEADER_LEN]>>;
+
 /// The serial frames of `stream`, each checked to re-encode (see [`frame_decode`]).
-fn decode_stream(stream: &[u8]) -> Vec<Result<Vec<u8>, ()>> {
+fn decode_stream(stream: &[u8]) -> Vec<Frame> {
     let mut decoder = SerialDecoder::new();
-    let frames: Vec<Result<Vec<u8>, ()>> = stream
+    let frames: Vec<Frame> = stream
         .iter()
         .filter_map(|&b| {
-            decoder
-                .push(b)
-                .map(|r| r.map(<[u8]>::to_vec).map_err(|_| ()))
+            decoder.push(b).map(|r| {
+                r.map(<[u8]>::to_vec).map_err(|e| match e {
+                    FrameError::TooLong { header } => Some(header),
+                    _ => None,
+                })
+            })
         })
         .collect();
     for packet in frames.iter().flatten() {
@@ -147,7 +153,7 @@ fn serve_stream<const W: usize>(
     base: Base,
     sizes: &[usize],
     stream: &[u8],
-    packets: &[Result<Vec<u8>, ()>],
+    packets: &[Frame],
 ) -> Boot {
     let mut buf = vec![0u8; MAX_IMAGE_LEN];
     let flash = SimFlash::<W>::from_bytes(template(model, base).to_vec(), model.erased, 1);
@@ -183,19 +189,24 @@ fn serve_stream<const W: usize>(
                 .map(|r| r.expect("the firmware sends only valid frames").to_vec())
         })
         .collect();
-    let asked: Vec<&Vec<u8>> = packets
+    // Every request is answered (one over the buffer with EMSGSIZE); no response is.
+    let asked: Vec<Header> = packets
         .iter()
-        .flatten()
-        .filter(|p| Header::decode(p).is_ok())
+        .filter_map(|p| match p {
+            Ok(p) => Header::decode(p).ok(),
+            Err(Some(header)) => Header::decode(header).ok(),
+            Err(None) => None,
+        })
+        .filter(|h| !h.op.is_response())
         .collect();
     assert_eq!(
         answers.len(),
         asked.len(),
-        "one answer per packet with a header"
+        "one answer per request packet with a header"
     );
     for (request, answer) in asked.iter().zip(&answers) {
         let (h, _) = Response::decode(answer).expect("every answer decodes");
-        assert_eq!(h.seq, Header::decode(request).expect("a header").seq);
+        assert_eq!(h.seq, request.seq);
     }
     // The whole input as one datagram.
     let mut out = vec![0u8; BUF_SIZE];

@@ -32,8 +32,8 @@ use hwirl_core::image::{
 };
 use hwirl_core::style::Style;
 use hwirl_core::table::PackedPolicy;
-use hwirl_core::wire::serial::{SerialDecoder, encode_frame};
-use hwirl_core::wire::smp::{BUF_SIZE, Header, Request, Response, Upload};
+use hwirl_core::wire::serial::{FrameError, SerialDecoder, encode_frame};
+use hwirl_core::wire::smp::{BUF_SIZE, HEADER_LEN, Header, Request, Response, Upload};
 use hwirl_core::wire::{Boot, Digest, Slot, SlotState, image_digest};
 use hwirl_fw::boot::{self, BootOutcome, Platform};
 use hwirl_fw::firmware::{Firmware, SerialEndpoint};
