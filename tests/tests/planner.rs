@@ -61,7 +61,7 @@ fn plan(
 ) -> PlanReport {
     let mut planner = Planner::new(reward, gamma, model, PlanConfig::default()).unwrap();
     loop {
-        if let PlanStatus::Done(r) = planner.step(reward, buffers, 1000) {
+        if let PlanStatus::Done(r) = planner.step(reward, buffers, 1000).unwrap() {
             return r;
         }
     }

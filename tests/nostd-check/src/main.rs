@@ -159,7 +159,7 @@ fn planner_checks(image: &ValidImage<'_>) -> i32 {
     let mut buffers = PlanBuffers::new();
     let mut report = None;
     for _ in 0..100_000 {
-        if let PlanStatus::Done(r) = planner.step(&reward, &mut buffers, 250) {
+        if let Ok(PlanStatus::Done(r)) = planner.step(&reward, &mut buffers, 250) {
             report = Some(r);
             break;
         }
