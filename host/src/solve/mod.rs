@@ -8,7 +8,9 @@
 //! `v_{k+1} + gamma m / (1 - gamma)` and `v_{k+1} + gamma M / (1 - gamma)`. The solver
 //! returns the midpoint and stops as soon as the half-width
 //! `gamma (M - m) / (2 (1 - gamma))` is at most the sup-norm tolerance: the returned values
-//! are then within `tolerance` of `v*` in the sup norm. The span `M - m` shrinks with the
+//! are then within `tolerance` of `v*` in the sup norm. A run stopped by its sweep cap
+//! returns the midpoint of its last sweep's bounds too, so its reported `error_bound`
+//! bounds the values it returns. The span `M - m` shrinks with the
 //! mixing of the chain rather than with `gamma` alone, which is what makes a far-sighted
 //! discount (0.999) affordable.
 //!
@@ -112,7 +114,34 @@ pub fn check_actions<M: Mdp + ?Sized>(mdp: &M) -> Result<(), SolveError> {
     }
 }
 
-/// Check the settings and inputs every solver shares (soft value iteration too).
+/// Largest value scale `max|r| / (1 - gamma)` a solver accepts. Values of that size and
+/// the squares of value differences in the Krylov solver's dot products (over up to
+/// `u32::MAX` states) stay far from overflow; a larger scale would end in infinite or NaN
+/// values. Rescale such a reward: the optimal policy does not depend on its unit.
+pub const MAX_VALUE_SCALE: f64 = 1e100;
+
+/// Check that every reward value is finite and the value scale `max|r| / (1 - gamma)` is
+/// at most [`MAX_VALUE_SCALE`], for a `gamma` in `[0, 1)`.
+fn check_value_scale(r: &Reward, gamma: f64) -> Result<(), SolveError> {
+    if let Some((pair, &value)) = r.values().iter().enumerate().find(|(_, x)| !x.is_finite()) {
+        return Err(SolveError::RewardNotFinite { pair, value });
+    }
+    let max_abs = r.max_abs();
+    let scale = max_abs / (1.0 - gamma);
+    // The values are finite and 1 - gamma > 0: the scale is a number (or infinite).
+    if scale > MAX_VALUE_SCALE {
+        return Err(SolveError::ValueScale {
+            max_abs,
+            gamma,
+            scale,
+        });
+    }
+    Ok(())
+}
+
+/// Check the settings and inputs every solver shares (soft value iteration too): the
+/// discount, the reward's values and value scale, the tolerance, the sweep cap, the
+/// actions and the lengths of the reward and the warm start.
 pub(crate) fn check_inputs<M: Mdp + ?Sized>(
     mdp: &M,
     r: &Reward,
@@ -124,6 +153,7 @@ pub(crate) fn check_inputs<M: Mdp + ?Sized>(
     if !(0.0..1.0).contains(&gamma) {
         return Err(SolveError::Gamma(gamma));
     }
+    check_value_scale(r, gamma)?;
     if !(tolerance > 0.0 && tolerance.is_finite()) {
         return Err(SolveError::Tolerance(tolerance));
     }
@@ -266,18 +296,21 @@ fn iterate<M: Mdp + ?Sized>(
     let mut sweeps = 0;
     let mut error_bound = f64::INFINITY;
     let scale = gamma / (1.0 - gamma);
+    // The midpoint of the last sweep's bounds: the bound is about `v + shift`, so the
+    // shift is applied however the loop ends (converged or at the cap).
+    let mut shift = 0.0;
     while sweeps < config.max_sweeps {
         mdp.backup_max(&v, r, gamma, &mut next);
         sweeps += 1;
         let (lo, hi) = span_of_difference(&next, &v);
         std::mem::swap(&mut v, &mut next);
         error_bound = scale * (hi - lo) / 2.0;
+        shift = scale * (hi + lo) / 2.0;
         if error_bound <= config.tolerance {
-            let shift = scale * (hi + lo) / 2.0;
-            v.iter_mut().for_each(|x| *x += shift);
             break;
         }
     }
+    v.iter_mut().for_each(|x| *x += shift);
     let mut q = vec![0.0; ns * na];
     mdp.q_values(&v, r.values(), gamma, &mut q);
     let mut policy = vec![0; ns];
@@ -344,8 +377,10 @@ impl FromStr for SolveMethod {
 /// values (one per state). Policy iteration runs with [`PiConfig::new`]`(config)`.
 ///
 /// # Errors
-/// [`SolveError`] when `gamma` is not in `[0, 1)`, the tolerance is not positive and
-/// finite, `max_sweeps` is 0, or `r` or `warm` does not fit the MDP (for either method).
+/// [`SolveError`] when `gamma` is not in `[0, 1)`, a reward value is not finite or the
+/// value scale `max|r| / (1 - gamma)` is above [`MAX_VALUE_SCALE`], the tolerance is not
+/// positive and finite, `max_sweeps` is 0, or `r` or `warm` does not fit the MDP (for
+/// either method).
 pub fn solve_mdp<M: Mdp + ?Sized>(
     mdp: &M,
     r: &Reward,

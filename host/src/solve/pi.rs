@@ -12,7 +12,8 @@
 //! 3. **Improvement**: one Bellman backup `T V` of the evaluated values, its greedy policy,
 //!    and MacQueen's bounds from `T V - V`, exactly as [`value_iteration`](super::value_iteration)
 //!    computes them. Stop when the policy is stable and the bound is within the
-//!    tolerance; the returned values are the midpoint of the bounds, as value iteration's.
+//!    tolerance; the returned values are the midpoint of the bounds, as value iteration's
+//!    (also when the loop stops at the sweep cap: the bound is about the midpoint).
 //!
 //! # Values modulo constants
 //!
@@ -44,6 +45,18 @@
 //! ([`PiConfig::krylov_iterations`]) the evaluation continues from the best Krylov iterate
 //! with up to [`PiConfig::mpi_sweeps`] fixed-policy sweeps (modified policy iteration),
 //! stopping early at the same residual target. The next evaluation tries BiCGSTAB again.
+//!
+//! # When policy iteration stalls: value iteration
+//!
+//! An improvement step is *settled* when its policy is stable or its bound is within
+//! [`SETTLED`] times the tolerance. After [`STUCK_LIMIT`] settled steps without a new
+//! smallest bound, policy iteration has stopped making progress: its evaluations are at
+//! their precision floor, or (seen on an 80 x 80 gridworld with a constant step cost at
+//! gamma 0.99 and a tolerance of 1e-9) its policy flips between actions tied within the
+//! evaluations' rounding at every step, each new policy evaluated only to [`PI_FORCING`].
+//! It then hands the values over to value iteration for the rest of the sweep cap, which
+//! converges wherever value iteration from zero does; [`PiStats::value_iteration_sweeps`]
+//! counts its sweeps.
 //!
 //! # Large sparse MDPs: the multilevel method
 //!
@@ -82,9 +95,14 @@ use crate::mdp::{MAX_ACTIONS, Mdp, Reward, RewardError};
 /// target, whichever is larger).
 pub const PI_FORCING: f64 = 0.1;
 
-/// Consecutive stable-policy improvement steps without a new smallest bound after which
-/// policy iteration gives up (not converged): the evaluation is at the precision floor.
+/// Consecutive settled improvement steps without a new smallest bound after which policy
+/// iteration hands over to value iteration: its evaluations are at their precision floor,
+/// or its policy flips between actions tied within the evaluations' rounding.
 const STUCK_LIMIT: usize = 3;
+
+/// An improvement step is settled when its policy is stable or its bound is within this
+/// many times the tolerance (where a changing policy only flips between near-ties).
+const SETTLED: f64 = 10.0;
 
 /// Settings of [`policy_iteration`](super::policy_iteration).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -174,6 +192,28 @@ pub enum SolveError {
         /// Actions of the MDP.
         actions: usize,
     },
+    /// A reward value is NaN or infinite.
+    #[error("the reward of pair {pair} is {value}: rewards must be finite")]
+    RewardNotFinite {
+        /// The pair's index.
+        pair: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// The reward's value scale `max|r| / (1 - gamma)` overflows or is above
+    /// [`MAX_VALUE_SCALE`](super::MAX_VALUE_SCALE).
+    #[error(
+        "the reward's value scale max|r|/(1 - gamma) = {max_abs:e}/(1 - {gamma}) = {scale:e} is above {max:e}: rescale the reward",
+        max = super::MAX_VALUE_SCALE
+    )]
+    ValueScale {
+        /// `max|r|`.
+        max_abs: f64,
+        /// The discount.
+        gamma: f64,
+        /// `max|r| / (1 - gamma)` (infinite when it overflows).
+        scale: f64,
+    },
     /// A demonstrated pair is outside the MDP.
     #[error(
         "demonstrated pair (state {state}, action {action}) is outside the MDP ({actions} actions, {pairs} pairs)"
@@ -216,6 +256,9 @@ pub struct PiStats {
     /// Operator applications of the coarse levels' own solves (the cascade), not counted
     /// in the solution's `sweeps`.
     pub coarse_applications: usize,
+    /// Bellman sweeps of value iteration after policy iteration stopped making progress
+    /// (module docs; 0: not needed), counted in the solution's `sweeps`.
+    pub value_iteration_sweeps: usize,
 }
 
 /// The result of [`policy_iteration`](super::policy_iteration).
@@ -432,6 +475,7 @@ pub(super) fn iterate<'p, M: Mdp + ?Sized>(
     std::mem::swap(&mut v, &mut next);
     let mut error_bound = f64::INFINITY;
     let mut converged = false;
+    let (mut shift, mut stalled) = (0.0, false);
     let (mut best_bound, mut stuck, mut within_before) = (f64::INFINITY, 0, false);
     let mut forcing = PI_FORCING;
     // One application for the evaluation at least, one for the backup.
@@ -470,28 +514,49 @@ pub(super) fn iterate<'p, M: Mdp + ?Sized>(
         // A policy that still changes between two backups both within the tolerance only
         // flips between actions tied to within it: the values are as good as value
         // iteration's, which would stop at the first.
+        shift = scale * (hi + lo) / 2.0;
         if within && (stable || within_before) {
-            let shift = scale * (hi + lo) / 2.0;
-            v.iter_mut().for_each(|x| *x += shift);
             converged = true;
             break;
         }
         within_before = within;
         // A stable policy is likely the last: evaluate it to the target at once.
         forcing = if stable { 0.0 } else { PI_FORCING };
-        if stable {
+        if stable || error_bound <= SETTLED * config.tolerance {
             if error_bound < best_bound {
                 (best_bound, stuck) = (error_bound, 0);
             } else {
                 stuck += 1;
                 if stuck >= STUCK_LIMIT {
+                    stalled = true;
                     break;
                 }
             }
-        } else {
+        }
+        if !stable {
             stats.improvements += 1;
             std::mem::swap(&mut policy, &mut candidate);
         }
+    }
+    // The bound is about the midpoint `v + shift` of the last backup, however the loop
+    // ended (converged, stalled or at the cap).
+    v.iter_mut().for_each(|x| *x += shift);
+    if stalled && sweeps < config.max_sweeps {
+        // Value iteration from here converges wherever value iteration does.
+        let vi = ViConfig {
+            gamma,
+            tolerance: config.tolerance,
+            max_sweeps: config.max_sweeps - sweeps,
+        };
+        let solution = super::iterate(mdp, r, &vi, Some(&v));
+        stats.value_iteration_sweeps = solution.sweeps;
+        return PiReport {
+            solution: ViReport {
+                sweeps: sweeps + solution.sweeps,
+                ..solution
+            },
+            stats,
+        };
     }
     mdp.q_values(&v, r.values(), gamma, &mut q);
     greedy(&q, na, &mut policy);

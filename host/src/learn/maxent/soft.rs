@@ -257,6 +257,7 @@ pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
     let mut sweeps = 0;
     let mut error_bound = f64::INFINITY;
     let scale = gamma / (1.0 - gamma);
+    let mut shift = 0.0;
     while sweeps < config.max_sweeps {
         mdp.soft_backup(&v, &prepared, gamma, &mut q, &mut next);
         sweeps += 1;
@@ -268,12 +269,13 @@ pub fn soft_value_iteration<M: SoftBackup + ?Sized>(
         }
         std::mem::swap(&mut v, &mut next);
         error_bound = scale * (hi - lo) / 2.0;
+        shift = scale * (hi + lo) / 2.0;
         if error_bound <= config.tolerance {
-            let shift = scale * (hi + lo) / 2.0;
-            v.iter_mut().for_each(|x| *x += shift);
             break;
         }
     }
+    // The bound is about the midpoint `v + shift`, however the loop ended.
+    v.iter_mut().for_each(|x| *x += shift);
     mdp.q_values(&v, r, gamma, &mut q);
     Ok(SoftViReport {
         values: v,
