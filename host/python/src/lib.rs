@@ -217,6 +217,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Mdp>()?;
     m.add_class::<Simulator>()?;
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
+    m.add("SOLVE_TOLERANCE", hwirl::experiment::SOLVE_TOLERANCE)?;
     m.add_function(wrap_pyfunction!(occupancy, m)?)?;
     m.add_function(wrap_pyfunction!(empirical, m)?)?;
     m.add_function(wrap_pyfunction!(expectation, m)?)?;

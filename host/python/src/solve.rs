@@ -1,15 +1,18 @@
 //! Solving, occupancies and feature expectations of any tabular MDP.
 
 use super::*;
+use hwirl::experiment::{SOLVE_TOLERANCE, SolveTolerance};
 
-/// Value or policy iteration (`method` "vi" or "pi"): `(policy, values, q, report)`.
+/// Value or policy iteration (`method` "vi" or "pi"): `(policy, values, q, report)`. The
+/// tolerance is in reward units; without one, `hwirl solve`'s default
+/// ([`SOLVE_TOLERANCE`] of the value scale `max|r| / (1 - gamma)`).
 #[pyfunction]
 pub(crate) fn solve<'py>(
     py: Python<'py>,
     mdp: &Mdp,
     r: PyReadonlyArray1<'py, f64>,
     gamma: f64,
-    tolerance: f64,
+    tolerance: Option<f64>,
     max_sweeps: usize,
     method: &str,
 ) -> PyResult<Solved<'py>> {
@@ -17,7 +20,9 @@ pub(crate) fn solve<'py>(
         .parse()
         .map_err(|e: UnknownMethod| value_error(e.to_string()))?;
     check_gamma(gamma)?;
-    check_tolerance("tolerance", tolerance)?;
+    if let Some(t) = tolerance {
+        check_tolerance("tolerance", t)?;
+    }
     let m = mdp.soft();
     let pairs = m.num_states() * m.num_actions();
     let r = r.as_array().to_vec();
@@ -28,12 +33,18 @@ pub(crate) fn solve<'py>(
         )));
     }
     finite("r", &r)?;
+    let r = Reward::new(r, m.num_actions()).map_err(value_error)?;
+    let tolerance = match tolerance {
+        Some(t) => t,
+        None => SolveTolerance::Relative(SOLVE_TOLERANCE)
+            .absolute(r.max_abs(), gamma)
+            .map_err(value_error)?,
+    };
     let config = ViConfig {
         gamma,
         tolerance,
         max_sweeps,
     };
-    let r = Reward::new(r, m.num_actions()).map_err(value_error)?;
     let sol = py
         .detach(|| solve_mdp(m, &r, method, &config, None))
         .map_err(|e| value_error(e.to_string()))?;

@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 import hwirl
 from conftest import numpy_value_iteration, random_mdp
@@ -93,3 +94,129 @@ def test_feature_expectations_of_demos_and_of_policies(mdp):
     policy = np.zeros(20, dtype=np.int64)
     mu_pi = hwirl.feature_expectations(phi, 0.9, P=mdp, policy=policy, start=start)
     np.testing.assert_allclose(mu_pi, phi.T @ hwirl.occupancy(mdp, policy, start, 0.9), atol=1e-12)
+
+
+def slip_gridworld(side, slip):
+    """A side x side gridworld, four moves (up, right, down, left) that slip to a uniformly
+    random move with probability ``slip``; a wall keeps the agent in place. ``(S*A, S)`` CSR."""
+    states = side * side
+    s = np.arange(states)
+    x, y = s % side, s // side
+    targets = np.stack(
+        [
+            np.where(y > 0, s - side, s),
+            np.where(x + 1 < side, s + 1, s),
+            np.where(y + 1 < side, s + side, s),
+            np.where(x > 0, s - 1, s),
+        ],
+        axis=1,
+    )
+    rows, cols, vals = [], [], []
+    for a in range(4):
+        for m in range(4):
+            rows.append(s * 4 + a)
+            cols.append(targets[:, m])
+            vals.append(np.full(states, slip / 4 + (1 - slip) * (m == a)))
+    P = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(states * 4, states),
+    )
+    P.sum_duplicates()
+    return P
+
+
+def exact_values(P, r, gamma):
+    """``v*`` exactly: a tight solve's policy evaluated by ``spsolve``, with the largest
+    amount ``v*`` can exceed it (``max(T v - v) / (1 - gamma)``, checked to be tiny)."""
+    states = P.shape[1]
+    policy, _, _ = hwirl.solve(P, r, gamma, tolerance=1e-11)
+    rows = np.arange(states) * 4 + policy
+    A = sp.identity(states, format="csc") - gamma * P[rows].tocsc()
+    v = spla.spsolve(A, r[rows])
+    slack = ((r + gamma * (P @ v)).reshape(states, 4).max(axis=1) - v).max() / (1 - gamma)
+    assert slack < 1e-8
+    return v, slack
+
+
+def macrocell_reward(side, seed):
+    """A sparse reward: one weight per 4 x 4 macrocell, a fifth of them non-zero."""
+    rng = np.random.default_rng(seed)
+    cells = side // 4
+    w = np.where(rng.random(cells * cells) < 0.2, rng.random(cells * cells), 0.0)
+    s = np.arange(side * side)
+    return np.repeat(w[(s // side // 4) * cells + (s % side) // 4], 4)
+
+
+# Regression (issue 24): a solve stopped at its sweep cap returned the values before
+# MacQueen's shift with the bound of the shifted ones: on a 20% slip gridworld, vi capped
+# at 100 sweeps reported a bound of 3.55e-5 with a true error of 32.3.
+@pytest.mark.parametrize("method", ["vi", "pi"])
+@pytest.mark.parametrize("max_sweeps", [5, 100, 1000, 10_000_000])
+def test_the_error_bound_bounds_the_returned_values(method, max_sweeps):
+    gamma = 0.99
+    P = slip_gridworld(24, 0.2)
+    r = macrocell_reward(24, 3)
+    want, slack = exact_values(P, r, gamma)
+    _, values, report = hwirl.solve(P, r, gamma, tolerance=1e-8, method=method, max_sweeps=max_sweeps)
+    error = np.abs(values - want).max()
+    assert error <= report["error_bound"] + slack + 1e-9, (error, report["error_bound"], report["converged"])
+    if max_sweeps == 10_000_000:
+        assert report["converged"] and error <= 1e-8 + slack + 1e-9
+    if max_sweeps == 5:
+        assert not report["converged"]
+
+
+# Regression (issue 24): policy iteration at an absolute tolerance of 1e-9 on an 80 x 80
+# gridworld at gamma 0.99 ran to its cap of 10 million sweeps (its policy flipped between
+# tied actions, the bound stuck at 1.6e-9); value iteration converges in a few hundred.
+def test_policy_iteration_converges_where_value_iteration_does():
+    gamma = 0.99
+    P = slip_gridworld(80, 0.2)
+    r = np.full(P.shape[0], -0.04)
+    r[-4:] = 1.0  # the goal, the last cell
+    _, v_vi, vi = hwirl.solve(P, r, gamma, tolerance=1e-9, method="vi", max_sweeps=100_000)
+    _, v_pi, pi = hwirl.solve(P, r, gamma, tolerance=1e-9, method="pi", max_sweeps=100_000)
+    assert vi["converged"] and pi["converged"], (vi, pi["error_bound"], pi["sweeps"])
+    assert pi["error_bound"] <= 1e-9 and pi["sweeps"] <= 10 * vi["sweeps"]
+    np.testing.assert_allclose(v_pi, v_vi, atol=2e-9, rtol=0)
+
+
+def test_the_default_tolerance_is_relative_to_the_value_scale():
+    gamma = 0.99
+    P = slip_gridworld(8, 0.2)
+    r = macrocell_reward(8, 1) - 0.3
+    _, v, report = hwirl.solve(P, r, gamma)
+    scale = np.abs(r).max() / (1 - gamma)
+    assert report["tolerance"] == pytest.approx(hwirl.SOLVE_TOLERANCE * scale, rel=1e-12)
+    assert hwirl.SOLVE_TOLERANCE == 1e-9
+    # The same reward in other units takes the same sweeps, values in those units.
+    _, v_tiny, tiny = hwirl.solve(P, r * 1e-9, gamma)
+    assert tiny["sweeps"] == report["sweeps"] and tiny["converged"]
+    np.testing.assert_allclose(v_tiny, v * 1e-9, rtol=1e-6, atol=0)
+    # An explicit tolerance is in reward units.
+    assert hwirl.solve(P, r, gamma, tolerance=1e-3)[2]["tolerance"] == 1e-3
+
+
+# Regression (issue 24): a finite reward of 1e308 overflowed to inf/NaN values reported as
+# converged with a zero bound.
+@pytest.mark.parametrize("method", ["vi", "pi"])
+@pytest.mark.parametrize("tolerance", [None, 1e-9])
+@pytest.mark.parametrize("big", [1e308, -1e300, 1e99])
+def test_a_reward_whose_value_scale_overflows_is_refused(method, tolerance, big):
+    P = slip_gridworld(4, 0.2)
+    r = np.zeros(P.shape[0])
+    r[5] = big
+    with pytest.raises(ValueError, match=r"value scale max\|r\|/\(1 - gamma\)") as e:
+        hwirl.solve(P, r, 0.99, tolerance=tolerance, method=method)
+    assert "\n" not in str(e.value)
+    # 1e97 / (1 - 0.99) = 1e99 is within the limit (solved to the default, relative
+    # tolerance: an absolute 1e-9 is far below the rounding of values of 1e99).
+    r[5] = np.sign(big) * 1e97
+    _, values, report = hwirl.solve(P, r, 0.99, method=method)
+    assert np.isfinite(values).all() and report["converged"]
+
+
+def test_the_solve_docstring_names_both_methods():
+    doc = hwirl.solve.__doc__
+    assert "value or policy iteration" in doc and '"pi"' in doc
+    assert "SOLVE_TOLERANCE" in doc and "max|r| / (1 - gamma)" in doc

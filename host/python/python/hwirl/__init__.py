@@ -41,8 +41,10 @@ __all__ = [
     "image",
 ]
 
-#: Default sup-norm tolerance of :func:`solve` (absolute, in reward units), as ``hwirl solve``.
-SOLVE_TOLERANCE = 1e-9
+#: Default sup-norm tolerance of :func:`solve`, relative to the reward's value scale
+#: ``max|r| / (1 - gamma)`` (the values end within ``SOLVE_TOLERANCE * max|r| / (1 - gamma)``
+#: of the optimal ones, whatever the reward's units): ``hwirl solve``'s ``--tolerance`` default.
+SOLVE_TOLERANCE: float = _native.SOLVE_TOLERANCE
 #: Default L1 accuracy of :func:`occupancy`.
 OCCUPANCY_TOLERANCE = 1e-10
 
@@ -156,18 +158,27 @@ def solve(
     method: str = "vi",
     max_sweeps: int = 10_000_000,
 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-    """Solve a tabular MDP for reward ``r`` by value iteration.
+    """Solve a tabular MDP for reward ``r`` by value or policy iteration (``method``).
 
     Args:
         P: transitions of shape ``(S*A, S)`` (dense or scipy.sparse), or ``"highway"``.
         r: the reward per pair, shape ``(S*A,)`` (or ``(S, A)``), or per state ``(S,)``
             (the same for every action).
         gamma: the discount, in ``[0, 1)``.
-        tolerance: sup-norm bound on the values' error (default :data:`SOLVE_TOLERANCE`).
+        tolerance: sup-norm bound on the values' error, in reward units. Default ``None``:
+            :data:`SOLVE_TOLERANCE` times the value scale ``max|r| / (1 - gamma)``, as
+            ``hwirl solve``'s default ``--tolerance``; ``report["tolerance"]`` is the bound
+            used, in reward units.
         method: ``"vi"`` (value iteration, MacQueen bounds) or ``"pi"`` (policy iteration:
-            BiCGSTAB policy evaluation, modified policy iteration when it stalls; the same
-            error-bound report).
+            BiCGSTAB policy evaluation, modified policy iteration when it stalls, value
+            iteration when it stops making progress; the same error-bound report).
         max_sweeps: sweep cap; ``report["converged"]`` says whether the tolerance was met.
+            A solve stopped by the cap still returns values within ``report["error_bound"]``
+            of the optimal ones.
+
+    Raises:
+        ValueError: for a bad setting or input, among them a reward whose value scale
+            ``max|r| / (1 - gamma)`` is above 1e100 (rescale it).
 
     Returns:
         ``(policy, values, report)``: the greedy policy (int64, ``S``; ties to the lowest
@@ -178,7 +189,7 @@ def solve(
         raise ValueError(f'unknown method {method!r}: "vi" or "pi"')
     mdp = _mdp(P)
     rv = _reward(r, mdp.states, mdp.actions)
-    tol = SOLVE_TOLERANCE if tolerance is None else float(tolerance)
+    tol = None if tolerance is None else float(tolerance)
     policy, values, q, report = _native.solve(mdp, rv, float(gamma), tol, int(max_sweeps), method)
     report["q"] = q
     return policy, values, report
