@@ -107,6 +107,20 @@ pub enum SweepError {
     /// A key is swept twice.
     #[error("--vary {0} is given twice")]
     Twice(String),
+    /// More runs (cells x seeds) than [`crate::io::MAX_SWEEP_RUNS`], refused before any
+    /// cell is built.
+    #[error(
+        "a grid of {cells} cells x {seeds} seeds is {runs} runs, more than the limit of {} runs of a sweep",
+        crate::io::MAX_SWEEP_RUNS
+    )]
+    TooManyRuns {
+        /// Cells of the grid (the product of the axes' lengths).
+        cells: usize,
+        /// Seeds per cell.
+        seeds: usize,
+        /// Their product (saturating).
+        runs: usize,
+    },
     /// A swept value is not a valid setting.
     #[error(transparent)]
     Config(#[from] ConfigError),
@@ -173,6 +187,15 @@ impl SweepConfig {
         if self.axes.len() == 2 && self.axes[0].key == self.axes[1].key {
             return Err(SweepError::Twice(self.axes[0].key.clone()));
         }
+        let cells = self
+            .axes
+            .iter()
+            .fold(1usize, |n, a| n.saturating_mul(a.values.len()));
+        let seeds = self.base.seeds;
+        let runs = cells.saturating_mul(seeds);
+        if runs > crate::io::MAX_SWEEP_RUNS {
+            return Err(SweepError::TooManyRuns { cells, seeds, runs });
+        }
         let mut cells = vec![(Vec::new(), self.base.clone())];
         for axis in &self.axes {
             let mut next = Vec::with_capacity(cells.len() * axis.values.len());
@@ -195,8 +218,13 @@ impl SweepConfig {
 
     /// Progress ticks of [`sweep`]: one per learned (style, variant, seed, cell).
     pub fn progress_total(&self) -> u64 {
-        let cells: usize = self.axes.iter().map(|a| a.values.len()).product();
-        (cells * self.base.seeds * 2 * hwirl_core::style::Style::ALL.len()) as u64
+        let cells = self
+            .axes
+            .iter()
+            .fold(1u64, |n, a| n.saturating_mul(a.values.len() as u64));
+        cells
+            .saturating_mul(self.base.seeds as u64)
+            .saturating_mul(2 * hwirl_core::style::Style::ALL.len() as u64)
     }
 }
 
@@ -297,6 +325,43 @@ mod tests {
             }
         );
         assert_eq!(e.to_string(), "gamma: no value to sweep in \"gamma=\"");
+    }
+
+    /// Regression (issue 24 §2): a grid of 4e6 cells x 1000 seeds was accepted and built
+    /// cell by cell (40,000 cells here); over the limit of runs it is refused first, naming the product.
+    #[test]
+    fn a_grid_over_the_limit_of_runs_is_refused_before_any_cell_is_built() {
+        let values: Vec<String> = (0..40_000).map(|i| i.to_string()).collect();
+        let mut base = ExperimentConfig::default();
+        base.seeds = 1000;
+        let config = SweepConfig {
+            base,
+            axes: vec![Axis::parse(&format!("seed={}", values.join(","))).unwrap()],
+        };
+        let e = config.cells().unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SweepError::TooManyRuns {
+                    cells: 40_000,
+                    seeds: 1000,
+                    runs: 40_000_000
+                }
+            ),
+            "{e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "a grid of 40000 cells x 1000 seeds is 40000000 runs, more than the limit of 10000 \
+             runs of a sweep"
+        );
+        let mut base = ExperimentConfig::default();
+        base.seeds = 1000;
+        let limit = SweepConfig {
+            base,
+            axes: vec![Axis::parse(&format!("seed={}", values[..10].join(","))).unwrap()],
+        };
+        assert_eq!(limit.cells().unwrap().len(), 10);
     }
 
     #[test]

@@ -253,7 +253,7 @@ fn bad_settings_are_one_line_naming_the_key_and_line() {
         ),
         (
             "demo_steps = 0\n",
-            &["bad.toml:1:", "demo_steps: must be at least 1"][..],
+            &["bad.toml:1:", "demo_steps: must be in 1..=1000000, got 0"][..],
         ),
         (
             "[traffic]\np = [0.2, 0.3]\nv = [0.3, 0.5, 0.7]\n",
@@ -394,4 +394,78 @@ fn a_tiny_sweep_writes_csv_json_svg_and_its_config() {
         "svg lacks its labels"
     );
     assert!(read(&dir.join("config.toml")).contains("demo_steps = 300"));
+}
+
+/// Regression (issue 24 §2): `demo_steps`, `demos_per_style` and `seeds` had no upper
+/// bound from a file or `--set` (memory grew without end) while `--seeds` refused over
+/// 1000, and `hwirl sweep` started a grid of any size. Each count has one limit, checked
+/// by the configuration's validation for every entry point, before any work; a sweep over
+/// its limit of runs is refused up front, naming the product.
+#[test]
+fn every_count_has_one_limit_from_a_file_a_set_a_flag_and_a_sweep() {
+    let tmp = tempfile::tempdir().unwrap();
+    let file = tmp.path().join("big.toml");
+    let f = file.to_str().unwrap();
+    let out = tmp.path().join("o");
+    let out = out.to_str().unwrap();
+    for (text, fragment) in [
+        (
+            "seeds = 1001\n",
+            "big.toml:1: seeds: must be in 1..=1000, got 1001",
+        ),
+        (
+            "demos_per_style = 1001\n",
+            "big.toml:1: demos_per_style: must be in 1..=1000, got 1001",
+        ),
+        (
+            "demo_steps = 1000001\n",
+            "big.toml:1: demo_steps: must be in 1..=1000000, got 1000001",
+        ),
+        (
+            "eval_steps = 4000000000\n",
+            "big.toml:1: eval_steps: must be in 1..=5000000, got 4000000000",
+        ),
+        (
+            "demo_steps = 2000\ndemos_per_style = 1000\n",
+            "demo_steps: demo_steps x demos_per_style = 2000000 is more than the limit of \
+             1000000 demonstration steps per style",
+        ),
+    ] {
+        std::fs::write(&file, text).unwrap();
+        let (ok, _, err) = hwirl(&["reproduce", "--config", f, "--out", out]);
+        assert!(!ok, "{text} was accepted");
+        assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+        assert!(err.contains(fragment), "`{err}` lacks `{fragment}`");
+    }
+    let many: Vec<String> = (1..=11).map(|i| format!("0.{i:02}")).collect();
+    let vary = format!("gamma={}", many.join(","));
+    for (args, fragment) in [
+        (
+            &["reproduce", "--set", "seeds=1001", "--out", out][..],
+            "--set seeds=1001: seeds: must be in 1..=1000, got 1001",
+        ),
+        (
+            &["compare", "--set", "demos_per_style=5000", "--out", out][..],
+            "demos_per_style: must be in 1..=1000, got 5000",
+        ),
+        (
+            &["reproduce", "--seeds", "1001", "--out", out][..],
+            "1..=1000",
+        ),
+        (
+            &["sweep", "--vary", &vary, "--seeds", "1000", "--out", out][..],
+            "a grid of 11 cells x 1000 seeds is 11000 runs, more than the limit of 10000 runs of a sweep",
+        ),
+    ] {
+        let started = std::time::Instant::now();
+        let (ok, _, err) = hwirl(args);
+        assert!(!ok, "{args:?} was accepted");
+        assert_eq!(err.trim_end().lines().count(), 1, "not one line: {err}");
+        assert!(err.contains(fragment), "`{err}` lacks `{fragment}`");
+        assert!(
+            started.elapsed() < std::time::Duration::from_secs(30),
+            "{args:?} worked before it refused"
+        );
+    }
+    assert!(!Path::new(out).exists(), "a refused run wrote output");
 }

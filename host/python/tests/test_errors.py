@@ -66,7 +66,7 @@ def test_highway_errors():
         hwirl.highway.transitions(traffic=([0.1], [0.2]))
     with pytest.raises(ValueError):
         hwirl.highway.transitions(traffic=([1.5, 0.1, 0.1], [0.2, 0.2, 0.2]))
-    with pytest.raises(ValueError, match="seeds: must be at least 1"):
+    with pytest.raises(ValueError, match="seeds: must be in 1..=1000, got 0"):
         hwirl.reproduce(seeds=0)
     with pytest.raises(ValueError, match="colour: unknown field"):
         hwirl.reproduce(colour="red")

@@ -8,7 +8,7 @@ pub(crate) struct CompareArgs {
     #[command(flatten)]
     settings: SettingsArgs,
     /// Number of seeds (seed, seed + 1, ...): the same as `--set seeds=K` (default 1).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=crate::io::MAX_SEEDS as u64))]
     seeds: Option<u64>,
     /// The first seed: the same as `--set seed=N` (default 1).
     #[arg(long)]

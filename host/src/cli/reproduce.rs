@@ -16,7 +16,7 @@ pub(crate) struct ReproduceArgs {
     seed: Option<u64>,
     /// Number of seeds: seed, seed + 1, ... (means and standard deviations over them);
     /// the same as `--set seeds=K` (default 1).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=crate::io::MAX_SEEDS as u64))]
     seeds: Option<u64>,
     /// Output folder.
     #[arg(long, default_value = "out")]

@@ -14,7 +14,7 @@ pub(crate) struct SweepArgs {
     #[arg(long = "vary", value_name = "KEY=V1,V2,...", required = true, value_parser = SweepAxis::parse)]
     axes: Vec<SweepAxis>,
     /// Seeds per cell (seed, seed + 1, ...): the same as `--set seeds=K`.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1000))]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=crate::io::MAX_SEEDS as u64))]
     seeds: Option<u64>,
     /// The first seed: the same as `--set seed=N`.
     #[arg(long)]

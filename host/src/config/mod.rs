@@ -110,6 +110,30 @@ pub enum Problem {
         /// The count.
         got: usize,
     },
+    /// A count outside its bounds (the limits of [`crate::io`]'s budget).
+    #[error("must be in {min}..={max}, got {got}")]
+    Bounds {
+        /// The least value.
+        min: u64,
+        /// The largest value.
+        max: u64,
+        /// The value.
+        got: u64,
+    },
+    /// Two counts whose product is over its limit (`demo_steps x demos_per_style`).
+    #[error("{key} x {other} = {product} is more than the limit of {limit} {what}")]
+    Product {
+        /// This key (the one the error names).
+        key: &'static str,
+        /// The other factor's key.
+        other: &'static str,
+        /// The product.
+        product: u64,
+        /// The limit.
+        limit: u64,
+        /// What is counted (`demonstration steps per style`).
+        what: &'static str,
+    },
     /// An empty list of learners.
     #[error("must be at least one learner (`hwirl learners` lists them), got none")]
     NoLearner,
@@ -149,7 +173,9 @@ impl fmt::Display for ConfigError {
                     (None, None) => {}
                 }
             }
-            Origin::Option { option, argument } => write!(f, "{option} {argument}: ")?,
+            Origin::Option { option, argument } => {
+                write!(f, "{option} {argument}: ")?
+            }
         }
         match &self.key {
             Some(key) => write!(f, "{key}: {}", self.problem),
@@ -366,7 +392,7 @@ mod tests {
         );
         assert_eq!(
             e("demo_steps = 0\n"),
-            "c.toml:1: demo_steps: must be at least 1, got 0"
+            "c.toml:1: demo_steps: must be in 1..=1000000, got 0"
         );
         let p = e("[traffic]\np = [0.2, 1.5, 0.3]\n");
         assert!(
@@ -401,6 +427,44 @@ mod tests {
             syntax.starts_with("c.toml:1:") && !syntax.contains('\n'),
             "{syntax}"
         );
+    }
+
+    /// Regression (issue 24 §2): `seeds`, `demo_steps`, `demos_per_style` and
+    /// `eval_steps` had no upper bound from a file or `--set`; each has one limit, the
+    /// same from both, and `demo_steps x demos_per_style` has one too.
+    #[test]
+    fn every_count_has_one_limit_from_a_file_and_a_set() {
+        for (key, max) in [
+            ("seeds", 1000u64),
+            ("demo_steps", 1_000_000),
+            ("demos_per_style", 1000),
+            ("eval_steps", 5_000_000),
+        ] {
+            let over = max + 1;
+            let file = parse_config(&format!("{key} = {over}\n"), None).unwrap_err();
+            assert_eq!(
+                file.to_string(),
+                format!("line 1: {key}: must be in 1..={max}, got {over}")
+            );
+            let set = apply_set(&ExperimentConfig::default(), &format!("{key}={over}"));
+            assert_eq!(
+                set.unwrap_err().to_string(),
+                format!("--set {key}={over}: {key}: must be in 1..={max}, got {over}")
+            );
+            // (The largest of each, with one-step demonstrations beside it: the product.)
+            let largest = match key {
+                "demo_steps" => format!("{key} = {max}\n"),
+                _ => format!("demo_steps = 1\n{key} = {max}\n"),
+            };
+            assert!(parse_config(&largest, None).is_ok(), "{largest}");
+        }
+        let e = parse_config("demo_steps = 1001\ndemos_per_style = 1000\n", None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "line 1: demo_steps: demo_steps x demos_per_style = 1001000 is more than the limit \
+             of 1000000 demonstration steps per style"
+        );
+        assert!(parse_config("demo_steps = 1000\ndemos_per_style = 1000\n", None).is_ok());
     }
 
     /// A file that cannot be read, or sets no key: typed problems naming the file.

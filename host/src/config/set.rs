@@ -160,11 +160,12 @@ mod tests {
             (
                 "demo_steps=0".to_owned(),
                 Some("demo_steps"),
-                Problem::Count {
-                    rule: "at least 1",
+                Problem::Bounds {
+                    min: 1,
+                    max: 1_000_000,
                     got: 0,
                 },
-                "--set demo_steps=0: demo_steps: must be at least 1, got 0".to_owned(),
+                "--set demo_steps=0: demo_steps: must be in 1..=1000000, got 0".to_owned(),
             ),
             (
                 format!("test_styles={all_but_one}"),

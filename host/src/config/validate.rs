@@ -1,10 +1,12 @@
 //! The range checks of a configuration that its types do not make: every error names its
 //! dotted key.
 
+use hwirl_core::simulator::MAX_DRIVE_STEPS;
 use hwirl_core::style::Style;
 
 use super::Problem;
 use crate::experiment::ExperimentConfig;
+use crate::io::{MAX_DEMO_STEPS, MAX_DEMOS_PER_STYLE, MAX_SEEDS};
 
 /// A setting's value as the [`Problem`] of being out of `rule`: a number as
 /// [`Problem::Range`], a count as [`Problem::Count`].
@@ -53,22 +55,41 @@ pub fn validate(c: &ExperimentConfig) -> Result<(), (String, Problem)> {
             Err((key.to_owned(), got.out_of(rule)))
         }
     }
+    /// A count in `1..=max` (the limits of the budget, [`crate::io`]).
+    fn count(key: &'static str, got: u64, max: u64) -> Result<(), (String, Problem)> {
+        if (1..=max).contains(&got) {
+            Ok(())
+        } else {
+            Err((key.to_owned(), Problem::Bounds { min: 1, max, got }))
+        }
+    }
     check((0.0..1.0).contains(&c.gamma), "gamma", "in [0, 1)", c.gamma)?;
-    check(c.seeds >= 1, "seeds", "at least 1", c.seeds)?;
-    check(c.demo_steps > 0, "demo_steps", "at least 1", c.demo_steps)?;
-    check(
-        c.demos_per_style > 0,
+    count("seeds", c.seeds as u64, MAX_SEEDS as u64)?;
+    let drive = u64::from(MAX_DRIVE_STEPS);
+    count("demo_steps", c.demo_steps.into(), MAX_DEMO_STEPS)?;
+    count(
         "demos_per_style",
-        "at least 1",
-        c.demos_per_style,
+        c.demos_per_style.into(),
+        MAX_DEMOS_PER_STYLE.into(),
     )?;
+    let per_style = u64::from(c.demo_steps) * u64::from(c.demos_per_style);
+    if per_style > MAX_DEMO_STEPS {
+        let problem = Problem::Product {
+            key: "demo_steps",
+            other: "demos_per_style",
+            product: per_style,
+            limit: MAX_DEMO_STEPS,
+            what: "demonstration steps per style",
+        };
+        return Err(("demo_steps".to_owned(), problem));
+    }
     check(
         (0.0..=1.0).contains(&c.demo_noise),
         "demo_noise",
         "in [0, 1]",
         c.demo_noise,
     )?;
-    check(c.eval_steps > 0, "eval_steps", "at least 1", c.eval_steps)?;
+    count("eval_steps", c.eval_steps.into(), drive)?;
     let basis = Style::ALL.len() - c.test_styles.len();
     check(
         basis >= 2,

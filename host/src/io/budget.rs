@@ -18,6 +18,11 @@
 //! | episodes of a demonstrations file | [`MAX_EPISODES`] | each new episode |
 //! | behaviour cloning's nearest-visited-state search (`irl --learner bc`) | [`crate::MAX_CLONE_DISTANCES`] distances (unvisited x visited states) | before the search |
 //! | a drive, a recording or a firmware drive | [`hwirl_core::simulator::MAX_DRIVE_STEPS`] | the argument, and each recorded row |
+//! | an MDP given as arrays (Python) | [`MAX_STATES`] pairs, [`crate::MAX_ACTIONS`] actions | [`crate::mdp::check_shape`], on the shape, before the arrays are copied |
+//! | the seeds of a run (`seeds`, `--seeds`) | [`MAX_SEEDS`] | the configuration's validation ([`crate::config::validate`]) |
+//! | `eval_steps` | [`hwirl_core::simulator::MAX_DRIVE_STEPS`] | the configuration's validation |
+//! | `demo_steps`, and `demo_steps` x `demos_per_style`; `demos_per_style` | [`MAX_DEMO_STEPS`]; [`MAX_DEMOS_PER_STYLE`] | the configuration's validation |
+//! | the runs of a sweep (cells x seeds) | [`MAX_SWEEP_RUNS`] | [`crate::sweep::SweepConfig::cells`], before any cell is built |
 //!
 //! Reading a CSV file of `n` bytes holds at most about `6 n` bytes while it is parsed (the
 //! text, the trimmed fields, four bytes per field end and per line number) and about `3 n`
@@ -40,3 +45,18 @@ pub const MAX_PAIR_FEATURES: usize = 1 << 25;
 
 /// Largest number of episodes in a demonstrations file.
 pub const MAX_EPISODES: usize = 1_000_000;
+
+/// Most seeds one run goes over (`seeds` in a configuration, `--seeds`): each seed is a
+/// whole experiment.
+pub const MAX_SEEDS: usize = 1000;
+
+/// Most demonstrations per style (`demos_per_style`).
+pub const MAX_DEMOS_PER_STYLE: u32 = 1000;
+
+/// Most demonstration steps per style: `demo_steps`, and `demo_steps x demos_per_style`
+/// (the 19 styles' drives are held at once, 8 bytes a step: 152 MB at this limit; the
+/// paper's is 1200).
+pub const MAX_DEMO_STEPS: u64 = 1_000_000;
+
+/// Most runs of the experiment in one sweep: cells x seeds.
+pub const MAX_SWEEP_RUNS: usize = 10_000;

@@ -27,6 +27,9 @@ pub(crate) mod budget;
 pub(crate) mod files;
 pub(crate) mod output_set;
 
-pub use budget::{MAX_CSV_BYTES, MAX_EPISODES, MAX_PAIR_FEATURES, MAX_STATES, MAX_TEXT_BYTES};
+pub use budget::{
+    MAX_CSV_BYTES, MAX_DEMO_STEPS, MAX_DEMOS_PER_STYLE, MAX_EPISODES, MAX_PAIR_FEATURES, MAX_SEEDS,
+    MAX_STATES, MAX_SWEEP_RUNS, MAX_TEXT_BYTES,
+};
 pub use files::InputError;
 pub use output_set::WriteError;
