@@ -108,12 +108,7 @@ pub fn read_mdp(transitions: &CsvFile, start: &CsvFile) -> Result<SparseMdp, Inp
             "no transitions (only a header)",
         ));
     }
-    if states.saturating_mul(actions) > MAX_STATES {
-        return Err(InputError::whole(
-            transitions.path(),
-            format!("{states} states x {actions} actions is more than {MAX_STATES} pairs"),
-        ));
-    }
+    check_size(transitions, states, actions)?;
     // Order by (pair, next state) to build CSR rows and find duplicates: a counting sort
     // by pair (stable, linear), then each pair's few entries by next state (stable, and
     // skipped when the file lists them in order, as exported files do).
@@ -210,14 +205,7 @@ pub fn read_mdp(transitions: &CsvFile, start: &CsvFile) -> Result<SparseMdp, Inp
 /// or action, more than [`MAX_ACTIONS`] actions, more than [`MAX_STATES`] pairs): the
 /// readers size their tables by these before reading a row.
 fn check_size(csv: &CsvFile, states: usize, actions: usize) -> Result<(), InputError> {
-    let pairs =
-        check_shape(states, actions).map_err(|e| InputError::whole(csv.path(), e.to_string()))?;
-    if pairs > MAX_STATES {
-        return Err(InputError::whole(
-            csv.path(),
-            format!("{states} states x {actions} actions is more than {MAX_STATES} pairs"),
-        ));
-    }
+    check_shape(states, actions).map_err(|e| InputError::whole(csv.path(), e.to_string()))?;
     Ok(())
 }
 

@@ -46,8 +46,7 @@ use hwirl_core::start::StartModel;
 mod layout;
 mod sparse;
 
-pub(crate) use sparse::check_shape;
-pub use sparse::{SUM_TOLERANCE, SparseMdp, SparseMdpError};
+pub use sparse::{SUM_TOLERANCE, SparseMdp, SparseMdpError, check_shape};
 
 /// States per ego lane: one block of `GRIDS^ROAD_LANES` (10 x 10 x 10) traffic configurations.
 const BLOCK: usize = LANE_STRIDE;

@@ -113,6 +113,18 @@ pub enum SparseMdpError {
         /// Number of actions.
         actions: usize,
     },
+    /// More state-action pairs than the budget of an MDP ([`crate::io::MAX_STATES`]),
+    /// refused before anything of that size is allocated.
+    #[error(
+        "{states} states x {actions} actions is more than {} pairs (the limit of an MDP)",
+        crate::io::MAX_STATES
+    )]
+    OverBudget {
+        /// Number of states.
+        states: usize,
+        /// Number of actions.
+        actions: usize,
+    },
     /// The row pointer does not describe `pairs + 1` non-decreasing offsets.
     #[error("row offsets must be {pairs} + 1 non-decreasing values ending at {entries}")]
     Rows {
@@ -169,12 +181,22 @@ pub const SUM_TOLERANCE: f64 = 1e-9;
 
 /// The number of pairs of an MDP of `states` x `actions`, or why there cannot be one:
 /// no state or no action, more than [`MAX_ACTIONS`] actions, more states than `u32`
-/// successors name, or more pairs than `usize` counts.
+/// successors name, more pairs than `usize` counts, or more than the budget of
+/// [`crate::io::MAX_STATES`] pairs. Every reader of an MDP (files, Python arrays) calls it
+/// with the sizes alone, before it allocates anything of them.
+///
+/// ```
+/// use hwirl::mdp::{SparseMdpError, check_shape};
+///
+/// assert_eq!(check_shape(5000, 5), Ok(25_000));
+/// let e = check_shape(100_000_000, 1).unwrap_err();
+/// assert!(matches!(e, SparseMdpError::OverBudget { .. }), "{e}");
+/// ```
 ///
 /// # Errors
-/// [`SparseMdpError::Empty`], [`SparseMdpError::TooManyActions`] or
-/// [`SparseMdpError::TooManyPairs`].
-pub(crate) fn check_shape(states: usize, actions: usize) -> Result<usize, SparseMdpError> {
+/// [`SparseMdpError::Empty`], [`SparseMdpError::TooManyActions`],
+/// [`SparseMdpError::TooManyPairs`] or [`SparseMdpError::OverBudget`].
+pub fn check_shape(states: usize, actions: usize) -> Result<usize, SparseMdpError> {
     if states == 0 || actions == 0 {
         return Err(SparseMdpError::Empty { states, actions });
     }
@@ -185,7 +207,11 @@ pub(crate) fn check_shape(states: usize, actions: usize) -> Result<usize, Sparse
     if u32::try_from(states).is_err() {
         return Err(too_many);
     }
-    states.checked_mul(actions).ok_or(too_many)
+    let pairs = states.checked_mul(actions).ok_or(too_many)?;
+    if pairs > crate::io::MAX_STATES {
+        return Err(SparseMdpError::OverBudget { states, actions });
+    }
+    Ok(pairs)
 }
 
 impl SparseMdp {
