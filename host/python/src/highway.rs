@@ -6,14 +6,14 @@ use super::*;
 #[pyfunction]
 #[pyo3(signature = (traffic=None))]
 #[allow(clippy::type_complexity)]
-pub(crate) fn highway_transitions(
-    py: Python<'_>,
-    traffic: Option<(Vec<f64>, Vec<f64>)>,
+pub(crate) fn highway_transitions<'py>(
+    py: Python<'py>,
+    traffic: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(
-    Bound<'_, PyArray1<i64>>,
-    Bound<'_, PyArray1<i64>>,
-    Bound<'_, PyArray1<f64>>,
-    Bound<'_, PyArray1<f64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
 )> {
     let sparse = SparseMdp::from_highway(&traffic_of(traffic)?);
     let mut indptr = Vec::with_capacity(PAIRS + 1);
@@ -76,16 +76,20 @@ pub(crate) fn highway_policy(policy: &PyReadonlyArray1<'_, i64>) -> PyResult<Tab
 }
 
 /// Drive a highway policy on the seeded simulator: states, actions and the summary.
+/// `steps` is in `1..=MAX_DRIVE_STEPS`, the limit of every drive (`hwirl drive --steps`).
 #[pyfunction]
-#[pyo3(signature = (policy, steps, seed, noise=0.0, traffic=None))]
+#[pyo3(signature = (policy, steps, seed, noise=None, traffic=None))]
 pub(crate) fn drive<'py>(
     py: Python<'py>,
     policy: PyReadonlyArray1<'py, i64>,
-    steps: u32,
-    seed: u64,
-    noise: f64,
-    traffic: Option<(Vec<f64>, Vec<f64>)>,
+    steps: &Bound<'py, PyAny>,
+    seed: &Bound<'py, PyAny>,
+    noise: Option<&Bound<'py, PyAny>>,
+    traffic: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let steps = integer("steps", steps, 1, MAX_DRIVE_STEPS.into())? as u32;
+    let seed = integer("seed", seed, 0, u64::MAX)?;
+    let noise = noise.map_or(Ok(0.0), |n| real("noise", n))?;
     let table = highway_policy(&policy)?;
     if !(0.0..=1.0).contains(&noise) {
         return Err(value_error(format!("noise must be in [0, 1], got {noise}")));
@@ -127,7 +131,8 @@ impl Simulator {
     /// A simulator at a start state drawn from the start distribution with `seed`.
     #[new]
     #[pyo3(signature = (seed, traffic=None))]
-    fn new(seed: u64, traffic: Option<(Vec<f64>, Vec<f64>)>) -> PyResult<Simulator> {
+    fn new(seed: &Bound<'_, PyAny>, traffic: Option<&Bound<'_, PyAny>>) -> PyResult<Simulator> {
+        let seed = integer("seed", seed, 0, u64::MAX)?;
         Ok(Simulator {
             sim: CoreSimulator::new(traffic_of(traffic)?, seed),
         })
@@ -140,11 +145,13 @@ impl Simulator {
     }
 
     /// Steer to lane `action`; returns the new state's index and whether it is a collision.
-    fn step(&mut self, action: i64) -> PyResult<(u16, bool)> {
+    fn step(&mut self, action: &Bound<'_, PyAny>) -> PyResult<(u16, bool)> {
+        let last = ACTIONS as u64 - 1;
+        let action = integer("action", action, 0, last)?;
         let action = u8::try_from(action)
             .ok()
             .and_then(Action::from_index)
-            .ok_or_else(|| value_error(format!("action must be in 0..5, got {action}")))?;
+            .ok_or_else(|| value_error(format!("action must be in 0..={last}, got {action}")))?;
         let state = self.sim.step(action);
         Ok((state.index(), state.is_collision()))
     }
@@ -152,17 +159,24 @@ impl Simulator {
 
 /// The state's `(lane, d1, d2, d3)`.
 #[pyfunction]
-pub(crate) fn state_components(index: u16) -> PyResult<(u8, u8, u8, u8)> {
-    let state = State::from_index(index)
-        .ok_or_else(|| value_error(format!("state must be in 0..{STATES}, got {index}")))?;
+pub(crate) fn state_components(index: &Bound<'_, PyAny>) -> PyResult<(u8, u8, u8, u8)> {
+    let state = state_of(index)?;
     let [d1, d2, d3] = RoadLane::ALL.map(|k| state.distance(k));
     Ok((state.lane().index(), d1, d2, d3))
 }
 
 /// The road as `hwirl watch` draws it, as text.
 #[pyfunction]
-pub(crate) fn road_text(index: u16, title: &str, note: String) -> PyResult<String> {
-    let state = State::from_index(index)
-        .ok_or_else(|| value_error(format!("state must be in 0..{STATES}, got {index}")))?;
+pub(crate) fn road_text(index: &Bound<'_, PyAny>, title: &str, note: String) -> PyResult<String> {
+    let state = state_of(index)?;
     Ok(RoadPane { state, title, note }.text())
+}
+
+/// A highway state from its dense index, an integer in `0..STATES`.
+fn state_of(index: &Bound<'_, PyAny>) -> PyResult<State> {
+    let index = integer("state", index, 0, STATES as u64 - 1)?;
+    u16::try_from(index)
+        .ok()
+        .and_then(State::from_index)
+        .ok_or_else(|| value_error(format!("state must be in 0..{STATES}, got {index}")))
 }

@@ -2,6 +2,11 @@
 
 use super::*;
 
+/// A count setting: an integer in `0..=usize::MAX` (the learner's check sets the range).
+fn count(key: &str, value: &Bound<'_, PyAny>) -> PyResult<usize> {
+    Ok(integer(key, value, 0, usize::MAX as u64)? as usize)
+}
+
 /// Apply `key=value` settings to the section of the learner that reads them.
 pub(crate) fn apply_settings(
     learner: &str,
@@ -17,13 +22,13 @@ pub(crate) fn apply_settings(
             "maxent" => {
                 let mut m = out.get::<MaxEntConfig>();
                 match key.as_str() {
-                    "gradient_tolerance" => m.gradient_tolerance = value.extract()?,
-                    "max_iterations" => m.max_iterations = value.extract()?,
-                    "max_evaluations" => m.max_evaluations = value.extract()?,
-                    "memory" => m.memory = value.extract()?,
-                    "l2" => m.l2 = value.extract()?,
-                    "soft_vi_tolerance" => m.soft_vi_tolerance = value.extract()?,
-                    "occupancy_tolerance" => m.occupancy_tolerance = value.extract()?,
+                    "gradient_tolerance" => m.gradient_tolerance = real(&key, &value)?,
+                    "max_iterations" => m.max_iterations = count(&key, &value)?,
+                    "max_evaluations" => m.max_evaluations = count(&key, &value)?,
+                    "memory" => m.memory = count(&key, &value)?,
+                    "l2" => m.l2 = real(&key, &value)?,
+                    "soft_vi_tolerance" => m.soft_vi_tolerance = real(&key, &value)?,
+                    "occupancy_tolerance" => m.occupancy_tolerance = real(&key, &value)?,
                     _ => {}
                 }
                 out.set(m).map_err(value_error)?;
@@ -41,10 +46,12 @@ pub(crate) fn apply_settings(
             "mwal" => {
                 let mut m = out.get::<MwalConfig>();
                 match key.as_str() {
-                    "iterations" => m.iterations = value.extract()?,
-                    "beta" => m.beta = value.extract()?,
-                    "vi_tolerance" => m.vi_tolerance = value.extract()?,
-                    "occupancy_tolerance" => m.occupancy_tolerance = value.extract()?,
+                    "iterations" => m.iterations = count(&key, &value)?,
+                    "beta" => {
+                        m.beta = (!value.is_none()).then(|| real(&key, &value)).transpose()?
+                    }
+                    "vi_tolerance" => m.vi_tolerance = real(&key, &value)?,
+                    "occupancy_tolerance" => m.occupancy_tolerance = real(&key, &value)?,
                     _ => {}
                 }
                 out.set(m).map_err(value_error)?;
@@ -53,10 +60,10 @@ pub(crate) fn apply_settings(
             _ => {
                 let mut m = out.get::<IrlConfig>();
                 match key.as_str() {
-                    "epsilon" => m.epsilon = value.extract()?,
-                    "max_iterations" => m.max_iterations = value.extract()?,
-                    "vi_tolerance" => m.vi_tolerance = value.extract()?,
-                    "occupancy_tolerance" => m.occupancy_tolerance = value.extract()?,
+                    "epsilon" => m.epsilon = real(&key, &value)?,
+                    "max_iterations" => m.max_iterations = count(&key, &value)?,
+                    "vi_tolerance" => m.vi_tolerance = real(&key, &value)?,
+                    "occupancy_tolerance" => m.occupancy_tolerance = real(&key, &value)?,
                     _ => {}
                 }
                 out.set(m).map_err(value_error)?;
@@ -81,21 +88,26 @@ pub(crate) fn apply_settings(
 
 /// Learn from demonstrations with a learner of the registry.
 #[pyfunction]
-#[pyo3(signature = (mdp, demos, gamma, learner, *, features=None, basis=None, importance=false, variance_share=0.999, seed=0, settings=None))]
+#[pyo3(signature = (mdp, demos, gamma, learner, *, features=None, basis=None, importance=false, variance_share=None, seed=None, settings=None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn learn<'py>(
     py: Python<'py>,
     mdp: &Mdp,
     demos: Vec<PyReadonlyArray2<'py, i64>>,
-    gamma: f64,
+    gamma: &Bound<'py, PyAny>,
     learner: &str,
     features: Option<PyReadonlyArray2<'py, f64>>,
     basis: Option<Vec<PyReadonlyArray2<'py, i64>>>,
     importance: bool,
-    variance_share: f64,
-    seed: u64,
+    variance_share: Option<&Bound<'py, PyAny>>,
+    seed: Option<&Bound<'py, PyAny>>,
     settings: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let gamma = real("gamma", gamma)?;
+    let variance_share = variance_share.map_or(Ok(PcaConfig::default().variance_share), |v| {
+        real("variance_share", v)
+    })?;
+    let seed = seed.map_or(Ok(0), |s| integer("seed", s, 0, u64::MAX))?;
     check_gamma(gamma)?;
     let method = parse_learner(learner).map_err(value_error)?;
     let m = mdp.soft();

@@ -9,15 +9,14 @@
 
 use std::path::PathBuf;
 
-use hwirl::config::{apply_set, parse_config};
+use hwirl::config::load_config;
 use hwirl::core::highway::{
     ACTIONS, Action, LaneTraffic, PAIRS, RoadLane, STATES, State, TrafficModel,
 };
 use hwirl::core::image::ImageVersion;
-use hwirl::core::simulator::Simulator as CoreSimulator;
+use hwirl::core::simulator::{MAX_DRIVE_STEPS, Simulator as CoreSimulator};
 use hwirl::core::style::Style;
 use hwirl::demo::DriveConfig;
-use hwirl::experiment::ExperimentConfig;
 use hwirl::features::{FeatureMap, PcaConfig};
 use hwirl::image::{
     ExportInput, build_image, inspect as inspect_image, read_public_key, read_signing_key,
@@ -26,7 +25,7 @@ use hwirl::learn::{
     IrlConfig, LearnerConfigs, MaxEntConfig, MwalConfig, Problem, SoftBackup,
     highway_index_distance, parse_learner,
 };
-use hwirl::mdp::{HighwayMdp, Mdp as _, Reward, SparseMdp};
+use hwirl::mdp::{HighwayMdp, Mdp as _, Reward, SparseMdp, check_shape};
 use hwirl::policy::TabularPolicy;
 use hwirl::report::{ReproduceConfig, reproduce as reproduce_report};
 use hwirl::solve::{
@@ -35,9 +34,9 @@ use hwirl::solve::{
 };
 use hwirl::tui::RoadPane;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyOverflowError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyString};
 
 mod highway;
 mod learn;
@@ -61,6 +60,60 @@ pub(crate) fn to_python<T: serde::Serialize>(py: Python<'_>, value: &T) -> PyRes
     Ok(loads.call1((json,))?.unbind())
 }
 
+/// A `TypeError` naming the argument and the type it got.
+pub(crate) fn type_error(name: &str, want: &str, value: &Bound<'_, PyAny>) -> PyErr {
+    let got = value
+        .get_type()
+        .name()
+        .map_or_else(|_| "?".to_owned(), |n| n.to_string());
+    PyTypeError::new_err(format!("{name} must be {want}, got {got}"))
+}
+
+/// A value as it goes into a message: its `str`, or its size when that would be long.
+fn shown(value: &Bound<'_, PyAny>) -> String {
+    match value.str() {
+        Ok(s) if s.to_string().len() <= 40 => s.to_string(),
+        _ => "a larger integer".to_owned(),
+    }
+}
+
+/// An integer argument in `min..=max`: a Python `int` or a numpy integer (not a bool, a
+/// float or a string: `TypeError`, never coerced); out of range, however large, a
+/// `ValueError` naming the range (never `OverflowError`).
+pub(crate) fn integer(name: &str, value: &Bound<'_, PyAny>, min: u64, max: u64) -> PyResult<u64> {
+    if value.is_instance_of::<PyBool>() || value.is_instance_of::<PyFloat>() {
+        return Err(type_error(name, "an integer", value));
+    }
+    let out_of_range = || {
+        value_error(format!(
+            "{name} must be in {min}..={max}, got {}",
+            shown(value)
+        ))
+    };
+    match value.extract::<u64>() {
+        Ok(n) if (min..=max).contains(&n) => Ok(n),
+        Ok(_) => Err(out_of_range()),
+        Err(e) if e.is_instance_of::<PyOverflowError>(value.py()) => Err(out_of_range()),
+        Err(_) => Err(type_error(name, "an integer", value)),
+    }
+}
+
+/// A real argument: a Python `int` or `float` or a numpy number (not a bool or a string:
+/// `TypeError`, never coerced); an integer too large for a float is a `ValueError`.
+pub(crate) fn real(name: &str, value: &Bound<'_, PyAny>) -> PyResult<f64> {
+    if value.is_instance_of::<PyBool>() || value.is_instance_of::<PyString>() {
+        return Err(type_error(name, "a real number", value));
+    }
+    match value.extract::<f64>() {
+        Ok(x) => Ok(x),
+        Err(e) if e.is_instance_of::<PyOverflowError>(value.py()) => Err(value_error(format!(
+            "{name} must be a finite number, got {}",
+            shown(value)
+        ))),
+        Err(_) => Err(type_error(name, "a real number", value)),
+    }
+}
+
 pub(crate) fn check_gamma(gamma: f64) -> PyResult<()> {
     if (0.0..1.0).contains(&gamma) {
         Ok(())
@@ -79,10 +132,32 @@ pub(crate) fn check_tolerance(name: &str, tolerance: f64) -> PyResult<()> {
     }
 }
 
-pub(crate) fn traffic_of(traffic: Option<(Vec<f64>, Vec<f64>)>) -> PyResult<TrafficModel> {
-    let Some((arrival, closing)) = traffic else {
+/// A sequence of real numbers ([`real`] each; a string is no sequence of numbers).
+pub(crate) fn reals(name: &str, values: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+    if values.is_instance_of::<PyString>() {
+        return Err(type_error(name, "a sequence of numbers", values));
+    }
+    values
+        .try_iter()
+        .map_err(|_| type_error(name, "a sequence of numbers", values))?
+        .enumerate()
+        .map(|(i, x)| real(&format!("{name}[{i}]"), &x?))
+        .collect()
+}
+
+/// The traffic model of `(arrival, closing)` (`None`: the default), checked by
+/// [`TrafficModel::new`].
+pub(crate) fn traffic_of(traffic: Option<&Bound<'_, PyAny>>) -> PyResult<TrafficModel> {
+    let Some(traffic) = traffic.filter(|t| !t.is_none()) else {
         return Ok(TrafficModel::DEFAULT);
     };
+    let pair: (Bound<'_, PyAny>, Bound<'_, PyAny>) = traffic
+        .extract()
+        .map_err(|_| value_error("traffic must be (arrival, closing), three probabilities each"))?;
+    let (arrival, closing) = (
+        reals("traffic arrival", &pair.0)?,
+        reals("traffic closing", &pair.1)?,
+    );
     let lanes = RoadLane::ALL.len();
     if arrival.len() != lanes || closing.len() != lanes {
         return Err(value_error(format!(
@@ -135,19 +210,7 @@ impl Mdp {
         data: PyReadonlyArray1<'_, f64>,
         start: PyReadonlyArray1<'_, f64>,
     ) -> PyResult<Mdp> {
-        if states == 0 || actions == 0 {
-            return Err(value_error(
-                "an MDP needs at least one state and one action",
-            ));
-        }
-        if actions > usize::from(u8::MAX) + 1 {
-            return Err(value_error(format!(
-                "at most 256 actions are supported, got {actions}"
-            )));
-        }
-        if u32::try_from(states).is_err() {
-            return Err(value_error(format!("too many states: {states}")));
-        }
+        check_shape(states, actions).map_err(value_error)?;
         let row_start = indptr
             .as_array()
             .iter()
@@ -172,10 +235,27 @@ impl Mdp {
     /// The highway with its factored solver.
     #[staticmethod]
     #[pyo3(signature = (traffic=None))]
-    fn highway(traffic: Option<(Vec<f64>, Vec<f64>)>) -> PyResult<Mdp> {
+    fn highway(traffic: Option<&Bound<'_, PyAny>>) -> PyResult<Mdp> {
         Ok(Mdp {
             model: Model::Highway(HighwayMdp::new(traffic_of(traffic)?)),
         })
+    }
+
+    /// The number of pairs of a `rows x states` transition matrix, `(states, actions)`,
+    /// checked ([`check_shape`]: at least one of each, the budget of pairs) from the
+    /// shape alone, before the matrix is converted.
+    #[staticmethod]
+    fn shape(rows: &Bound<'_, PyAny>, states: &Bound<'_, PyAny>) -> PyResult<(usize, usize)> {
+        let rows = integer("P.shape[0]", rows, 0, u64::MAX)?;
+        let states = integer("P.shape[1]", states, 0, u64::MAX)? as usize;
+        if states == 0 || rows == 0 || rows % states as u64 != 0 {
+            return Err(value_error(format!(
+                "P must have shape (S*A, S) with S, A >= 1, got ({rows}, {states})"
+            )));
+        }
+        let actions = usize::try_from(rows / states as u64).unwrap_or(usize::MAX);
+        check_shape(states, actions).map_err(value_error)?;
+        Ok((states, actions))
     }
 
     /// Number of states.

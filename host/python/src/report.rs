@@ -2,25 +2,20 @@
 
 use super::*;
 
-/// `hwirl reproduce`: the report dict `report.json` holds. `config` is the text of a
-/// configuration file (TOML, as `config.toml`), `sets` are `KEY=VALUE` overrides applied
-/// after it, as `--config` and `--set` do.
+/// `hwirl reproduce`: the report dict `report.json` holds. `config` is a configuration
+/// file (TOML, as `config.toml`), read as `--config` reads it (the bounded reader: a
+/// regular file of at most 64 KiB); `sets` are `KEY=VALUE` overrides applied after it, as
+/// `--set` does.
 #[pyfunction]
 #[pyo3(signature = (out, config=None, sets=Vec::new(), key=None))]
 pub(crate) fn reproduce(
     py: Python<'_>,
     out: PathBuf,
-    config: Option<&str>,
+    config: Option<PathBuf>,
     sets: Vec<String>,
     key: Option<PathBuf>,
 ) -> PyResult<Py<PyAny>> {
-    let mut experiment = match config {
-        Some(text) => parse_config(text, None).map_err(value_error)?,
-        None => ExperimentConfig::default(),
-    };
-    for set in &sets {
-        experiment = apply_set(&experiment, set).map_err(value_error)?;
-    }
+    let experiment = load_config(config.as_deref(), &sets).map_err(value_error)?;
     let config = ReproduceConfig {
         experiment,
         out,
@@ -40,10 +35,11 @@ pub(crate) fn export_image<'py>(
     policy: PyReadonlyArray1<'py, i64>,
     key_file: PathBuf,
     style: &str,
-    sequence: u32,
+    sequence: &Bound<'py, PyAny>,
     version: &str,
     reward: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyBytes>> {
+    let sequence = integer("sequence", sequence, 0, u32::MAX.into())? as u32;
     let table = highway_policy(&policy)?;
     let key = read_signing_key(&key_file).map_err(value_error)?;
     let reward = reward.map(|r| r.as_array().to_vec());

@@ -56,6 +56,10 @@ def _mdp(P: Any, start: Any = None) -> _native.Mdp:
             raise ValueError(f'P must be an array, a scipy.sparse matrix or "highway", got {P!r}')
         return _native.Mdp.highway()
     if hasattr(P, "tocsr") and hasattr(P, "nnz"):  # scipy.sparse, matrix or array
+        if len(P.shape) != 2:
+            raise ValueError(f"P must have shape (S*A, S), got {P.shape}")
+        # The budget of an MDP, on the shape alone, before anything of its size is made.
+        _native.Mdp.shape(*P.shape)
         csr = P.tocsr(copy=True)
         csr.sum_duplicates()
         csr.eliminate_zeros()
@@ -68,15 +72,14 @@ def _mdp(P: Any, start: Any = None) -> _native.Mdp:
             raise ValueError(f"P must have shape (S*A, S), got {dense.shape}")
         if not (np.issubdtype(dense.dtype, np.floating) or np.issubdtype(dense.dtype, np.integer)):
             raise ValueError(f"P must hold real numbers, got dtype {dense.dtype}")
+        _native.Mdp.shape(*dense.shape)
         dense = dense.astype(np.float64, copy=False)
         rows, states = dense.shape
         r, c = np.nonzero(dense)  # row-major order: CSR directly
         indptr = np.zeros(rows + 1, dtype=np.int64)
         np.cumsum(np.bincount(r, minlength=rows), out=indptr[1:])
         indices, data = c, dense[r, c]
-    if states == 0 or rows == 0 or rows % states != 0:
-        raise ValueError(f"P must have shape (S*A, S) with S, A >= 1, got ({rows}, {states})")
-    actions = rows // states
+    states, actions = _native.Mdp.shape(rows, states)
     if start is None:
         start_v = np.full(states, 1.0 / states)
     else:
@@ -178,8 +181,8 @@ def solve(
         raise ValueError(f'unknown method {method!r}: "vi" or "pi"')
     mdp = _mdp(P)
     rv = _reward(r, mdp.states, mdp.actions)
-    tol = SOLVE_TOLERANCE if tolerance is None else float(tolerance)
-    policy, values, q, report = _native.solve(mdp, rv, float(gamma), tol, int(max_sweeps), method)
+    tol = SOLVE_TOLERANCE if tolerance is None else tolerance
+    policy, values, q, report = _native.solve(mdp, rv, gamma, tol, max_sweeps, method)
     report["q"] = q
     return policy, values, report
 
@@ -212,8 +215,8 @@ def occupancy(
         if pol.shape != (mdp.states, mdp.actions):
             raise ValueError(f"a stochastic policy must have shape ({mdp.states}, {mdp.actions}), got {pol.shape}")
         stochastic = _vector("policy", pol.reshape(-1))
-        return _native.occupancy(mdp, float(gamma), float(tolerance), stochastic=stochastic)
-    return _native.occupancy(mdp, float(gamma), float(tolerance), policy=_actions("policy", pol, mdp.states))
+        return _native.occupancy(mdp, gamma, tolerance, stochastic=stochastic)
+    return _native.occupancy(mdp, gamma, tolerance, policy=_actions("policy", pol, mdp.states))
 
 
 def feature_expectations(
@@ -245,7 +248,7 @@ def feature_expectations(
         if P is None:
             raise ValueError("demos need P (or the number of states and actions it gives)")
         mdp = _mdp(P)
-        zeta = _native.empirical(mdp.states, mdp.actions, _episodes("demos", demos), float(gamma))
+        zeta = _native.empirical(mdp.states, mdp.actions, _episodes("demos", demos), gamma)
     else:
         zeta = occupancy(P, policy, start, gamma)
     return _native.expectation(phi, zeta)
@@ -302,14 +305,14 @@ def learn(
         raise ValueError("the highway has its own start distribution: pass start=None")
     mdp = _mdp(P, start)
     eps = _episodes("demos", demos)
-    kwargs: dict[str, Any] = dict(importance=bool(importance), seed=int(seed), settings=settings)
+    kwargs: dict[str, Any] = dict(importance=bool(importance), seed=seed, settings=settings)
     if isinstance(features, str):
         if features != "pca":
             raise ValueError(f'features must be an array or "pca", got {features!r}')
         if basis is None:
             raise ValueError('features="pca" needs basis demonstrations (basis=[...])')
         kwargs["basis"] = _episodes("basis", basis)
-        kwargs["variance_share"] = float(variance_share)
+        kwargs["variance_share"] = variance_share
     else:
         if basis is not None:
             raise ValueError('basis demonstrations are only used with features="pca"')
@@ -317,7 +320,7 @@ def learn(
         if phi.ndim != 2:
             raise ValueError(f"features must have shape (S*A, k), got {phi.shape}")
         kwargs["features"] = np.ascontiguousarray(phi, dtype=np.float64)
-    return _native.learn(mdp, eps, float(gamma), str(learner), **kwargs)
+    return _native.learn(mdp, eps, gamma, str(learner), **kwargs)
 
 
 #: Older keyword names of :func:`reproduce` and the configuration key each one sets.
@@ -371,11 +374,11 @@ def reproduce(config: Mapping[str, Any] | str | os.PathLike | None = None, **ove
     asked for (this module draws no figures). Unknown keys and values out of range raise
     ``ValueError`` naming the key.
     """
-    text = None
+    path = None
     settings: dict[str, Any] = {"strips": False}
     if isinstance(config, (str, os.PathLike)):
-        with open(config, encoding="utf-8") as f:
-            text = f.read()
+        # Read by the library as `--config` reads it: a regular file of at most 64 KiB.
+        path = os.fspath(config)
         settings = {}
     elif config is not None:
         settings.update(config)
@@ -385,6 +388,6 @@ def reproduce(config: Mapping[str, Any] | str | os.PathLike | None = None, **ove
     sets = _settings("", settings)
     key = None if key is None else os.fspath(key)
     if out is not None:
-        return _native.reproduce(os.fspath(out), text, sets, key)
+        return _native.reproduce(os.fspath(out), path, sets, key)
     with tempfile.TemporaryDirectory(prefix="hwirl-reproduce-") as tmp:
-        return _native.reproduce(tmp, text, sets, key)
+        return _native.reproduce(tmp, path, sets, key)

@@ -87,11 +87,14 @@ class HighwayEnv(gymnasium.Env):
         return {"state": int(self._state), "collision": collision, "collisions": self._collisions}
 
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None) -> tuple[Any, dict]:
+        # reset(seed=N) drives the traffic of `hwirl drive --seed N` (the simulator checks
+        # it first: an integer in 0..2**64); without a seed, the next simulator seed comes
+        # from the environment's own generator.
+        if seed is not None:
+            self._sim = _native.Simulator(seed, self._traffic)
         super().reset(seed=seed)
-        # reset(seed=N) drives the traffic of `hwirl drive --seed N`; without a seed, the
-        # next simulator seed comes from the environment's own generator.
-        sim_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
-        self._sim = _native.Simulator(int(sim_seed), self._traffic)
+        if seed is None:
+            self._sim = _native.Simulator(int(self.np_random.integers(0, 2**63 - 1)), self._traffic)
         self._state = self._sim.state
         self._steps = 0
         self._collisions = 0
@@ -100,11 +103,10 @@ class HighwayEnv(gymnasium.Env):
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict]:
         if self._sim is None:
             raise gymnasium.error.ResetNeeded("call reset() before step()")
-        a = int(action)
-        if not 0 <= a < ACTIONS:
-            raise ValueError(f"action must be in 0..5, got {action}")
-        r = float(self._reward[self._state * ACTIONS + a])
-        self._state, collision = self._sim.step(a)
+        state = self._state
+        # The simulator checks the action: an integer in 0..5 (not a float or a bool).
+        self._state, collision = self._sim.step(action)
+        r = float(self._reward[state * ACTIONS + int(action)])
         self._steps += 1
         self._collisions += int(collision)
         truncated = self.max_episode_steps is not None and self._steps >= self.max_episode_steps
@@ -115,7 +117,7 @@ class HighwayEnv(gymnasium.Env):
             return None
         note = f"{self._collisions} collisions"
         title = f"hwirl/Highway-v0 t={self._steps}"
-        return _native.road_text(int(self._state), title[:24], note)
+        return _native.road_text(self._state, title[:24], note)
 
 
 gymnasium.register(id="hwirl/Highway-v0", entry_point="hwirl.gym:HighwayEnv")

@@ -20,13 +20,14 @@ Traffic = Optional[Tuple[Sequence[float], Sequence[float]]]
 
 
 def _traffic(traffic: Traffic) -> Any:
+    # The numbers are checked (types, then ranges) by the library.
     if traffic is None:
         return None
     try:
         arrival, closing = traffic
-        return [float(x) for x in arrival], [float(x) for x in closing]
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"traffic must be (arrival, closing), three probabilities each: {e}") from None
+    except (TypeError, ValueError):
+        raise ValueError("traffic must be (arrival, closing), three probabilities each") from None
+    return arrival, closing
 
 
 def transitions(traffic: Traffic = None) -> tuple[Any, np.ndarray]:
@@ -56,7 +57,7 @@ def rule_policy(name: str) -> np.ndarray:
 
 def state_components(state: int) -> tuple[int, int, int, int]:
     """``(lane, d1, d2, d3)`` of a state index."""
-    return _native.state_components(int(state))
+    return _native.state_components(state)
 
 
 def drive(
@@ -71,6 +72,9 @@ def drive(
 
     Args:
         policy: a style name or one action per state (5000 integers).
+        steps: the number of steps, an integer in ``1..=5_000_000`` (the limit of
+            ``hwirl drive --steps``).
+        seed: the traffic seed, an integer in ``0..2**64``.
         noise: probability of a random action at each step.
 
     Returns:
@@ -84,9 +88,7 @@ def drive(
         from . import _actions
 
         table = _actions("policy", policy, STATES)
-    if steps < 0 or seed < 0:
-        raise ValueError("steps and seed must not be negative")
-    return _native.drive(table, int(steps), int(seed), float(noise), _traffic(traffic))
+    return _native.drive(table, steps, seed, noise, _traffic(traffic))
 
 
 def demonstration(policy: Union[str, Any], steps: int = 1200, seed: int = 1, *, noise: float = 0.0) -> np.ndarray:

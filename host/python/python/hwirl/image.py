@@ -41,9 +41,7 @@ def export(
         from . import _vector
 
         r = _vector("reward", reward, 25000)
-    if not 0 <= sequence <= 0xFFFFFFFF:
-        raise ValueError("sequence must be in 0..=4294967295 (a u32 security counter)")
-    data = _native.export_image(table, os.fspath(key_file), str(style), int(sequence), str(version), r)
+    data = _native.export_image(table, os.fspath(key_file), str(style), sequence, str(version), r)
     if path is not None:
         with open(path, "wb") as f:
             f.write(data)
