@@ -8,11 +8,13 @@ pub(crate) fn solve<'py>(
     py: Python<'py>,
     mdp: &Mdp,
     r: PyReadonlyArray1<'py, f64>,
-    gamma: f64,
-    tolerance: f64,
-    max_sweeps: usize,
+    gamma: &Bound<'py, PyAny>,
+    tolerance: &Bound<'py, PyAny>,
+    max_sweeps: &Bound<'py, PyAny>,
     method: &str,
 ) -> PyResult<Solved<'py>> {
+    let (gamma, tolerance) = (real("gamma", gamma)?, real("tolerance", tolerance)?);
+    let max_sweeps = integer("max_sweeps", max_sweeps, 0, usize::MAX as u64)? as usize;
     let method: SolveMethod = method
         .parse()
         .map_err(|e: UnknownMethod| value_error(e.to_string()))?;
@@ -95,11 +97,12 @@ pub(crate) fn deterministic(
 pub(crate) fn occupancy<'py>(
     py: Python<'py>,
     mdp: &Mdp,
-    gamma: f64,
-    tolerance: f64,
+    gamma: &Bound<'py, PyAny>,
+    tolerance: &Bound<'py, PyAny>,
     policy: Option<PyReadonlyArray1<'py, i64>>,
     stochastic: Option<PyReadonlyArray1<'py, f64>>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let (gamma, tolerance) = (real("gamma", gamma)?, real("tolerance", tolerance)?);
     check_gamma(gamma)?;
     check_tolerance("tolerance", tolerance)?;
     let m = mdp.soft();
@@ -180,8 +183,9 @@ pub(crate) fn empirical<'py>(
     states: usize,
     actions: usize,
     demos: Vec<PyReadonlyArray2<'py, i64>>,
-    gamma: f64,
+    gamma: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let gamma = real("gamma", gamma)?;
     check_gamma(gamma)?;
     let demos = episodes("demos", &demos, states, actions)?;
     let zeta = empirical_zeta(demos, actions, states * actions, gamma).map_err(value_error)?;
