@@ -385,3 +385,48 @@ fn irl_reports_best_responses_stopped_at_their_caps() {
     assert!(!out.contains("CAPPED"), "{out}");
     assert!(json(&d.join("o9"), "report.json").get("capped").is_none());
 }
+
+/// Regression (issue 24 §3): `irl --seed 5` wrote `seed = 1` into config.toml (and every
+/// key of the highway experiment, which irl does not read), so re-running from the file
+/// gave other results, and `--set seed=5` was ignored. The seed is one key: the flag, the
+/// `--set` and the file give the same run, and config.toml holds only irl's keys.
+#[test]
+fn irl_records_and_honours_its_seed_and_writes_only_its_own_keys() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    ok(d, "export-mdp --out hw --demo-style LN");
+    let irl = "irl --mdp hw --demos hw/demonstrations.csv";
+    ok(
+        d,
+        &format!("{irl} --seed 5 --set learn.irl.max_iterations=3 --learner max-margin --out a"),
+    );
+    let config = read(&d.join("a"), "config.toml");
+    assert!(config.contains("seed = 5\n"), "{config}");
+    assert!(config.contains("learner = \"max-margin\""), "{config}");
+    assert!(config.contains("max_iterations = 3"), "{config}");
+    for other in [
+        "demo_steps",
+        "eval_steps",
+        "[traffic]",
+        "[start]",
+        "test_styles",
+        "[output]",
+    ] {
+        assert!(
+            !config.contains(other),
+            "irl's config.toml holds `{other}`: {config}"
+        );
+    }
+    ok(d, &format!("{irl} --config a/config.toml --out b"));
+    ok(
+        d,
+        &format!(
+            "{irl} --set seed=5 --set learner=max-margin --set learn.irl.max_iterations=3 --out c"
+        ),
+    );
+    let policy = read(&d.join("a"), "policy.csv");
+    assert_eq!(read(&d.join("b"), "policy.csv"), policy);
+    assert_eq!(read(&d.join("c"), "policy.csv"), policy);
+    assert_eq!(read(&d.join("b"), "config.toml"), config);
+    assert_eq!(read(&d.join("c"), "config.toml"), config);
+}

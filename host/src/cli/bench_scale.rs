@@ -26,6 +26,19 @@ pub(crate) struct BenchScaleArgs {
 
 /// Run the command.
 pub(crate) fn run(args: BenchScaleArgs, out: &mut dyn Write) -> Result<()> {
+    let largest = ScaleConfig::default()
+        .sides
+        .iter()
+        .map(|&s| s * s)
+        .max()
+        .unwrap_or(0);
+    if args.max_states > largest {
+        // Not capped in silence: say where the grids end.
+        eprintln!(
+            "note: --max-states {}: the largest gridworld has {largest} states; running the grids up to it",
+            args.max_states
+        );
+    }
     let mut config = ScaleConfig {
         reward: args.reward,
         ..ScaleConfig::default()

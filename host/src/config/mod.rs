@@ -92,7 +92,7 @@ pub enum Problem {
     /// The TOML parser refused the text, or a setting its value (an unknown field, a wrong
     /// type, an unknown learner or style, ...): its message, on one line. (Boxed: the
     /// parser's error is large, and configuration errors are returned by value.)
-    #[error("{}", .0.message().trim().replace('\n', " "))]
+    #[error("{}", cut(&.0.message().trim().replace('\n', " "), 4 * SHOWN))]
     Toml(#[source] Box<toml::de::Error>),
     /// A number out of its range.
     #[error("must be {rule}, got {got}")]
@@ -174,12 +174,27 @@ impl fmt::Display for ConfigError {
                 }
             }
             Origin::Option { option, argument } => {
-                write!(f, "{option} {argument}: ")?
+                write!(f, "{option} {}: ", cut(argument, SHOWN))?
             }
         }
         match &self.key {
-            Some(key) => write!(f, "{key}: {}", self.problem),
+            Some(key) => write!(f, "{}: {}", cut(key, SHOWN), self.problem),
             None => write!(f, "{}", self.problem),
+        }
+    }
+}
+
+/// Most characters of a user's key or argument an error repeats (the parser's message:
+/// four times as many).
+const SHOWN: usize = 80;
+
+/// `text`, cut to `most` characters (an ellipsis and the length for the rest), so that a
+/// long dotted key does not make a 10,000-character error line.
+fn cut(text: &str, most: usize) -> std::borrow::Cow<'_, str> {
+    match text.char_indices().nth(most) {
+        None => text.into(),
+        Some((end, _)) => {
+            format!("{}... ({} characters)", &text[..end], text.chars().count()).into()
         }
     }
 }
@@ -210,6 +225,29 @@ fn to_toml<T: Serialize + ?Sized>(value: &T) -> Result<String, ConfigTomlError> 
 pub fn write_config(dir: &Path, config: &ExperimentConfig) -> std::io::Result<()> {
     let text = config_toml(config).map_err(std::io::Error::other)?;
     write_bytes_atomically(&dir.join(CONFIG_FILE), text.as_bytes())
+}
+
+/// Write `config.toml` into `dir` with only the top-level `keys` of the configuration
+/// (those that apply to the command that ran, e.g. `hwirl irl`'s seed, discount, learner,
+/// PCA and learner settings), atomically. Reading it back gives those settings and the
+/// defaults of the rest.
+///
+/// # Errors
+/// The write error, or a configuration that does not serialize (nothing is written).
+pub fn write_config_keys(
+    dir: &Path,
+    config: &ExperimentConfig,
+    keys: &[&str],
+) -> std::io::Result<()> {
+    let text = config_toml_keys(config, keys).map_err(std::io::Error::other)?;
+    write_bytes_atomically(&dir.join(CONFIG_FILE), text.as_bytes())
+}
+
+/// The TOML of the top-level `keys` of a configuration.
+fn config_toml_keys(config: &ExperimentConfig, keys: &[&str]) -> Result<String, ConfigTomlError> {
+    let mut table = toml::Table::try_from(config).map_err(ConfigTomlError)?;
+    table.retain(|key, _| keys.contains(&&key[..]));
+    to_toml(&table)
 }
 
 /// Parse a configuration from TOML text (`file` names it in errors): missing settings keep
@@ -427,6 +465,42 @@ mod tests {
             syntax.starts_with("c.toml:1:") && !syntax.contains('\n'),
             "{syntax}"
         );
+    }
+
+    /// Regression (issue 24 §3): `--set` of a 10,000-character dotted key gave an error
+    /// line of 10,070 characters; the key and the parser's message are cut.
+    #[test]
+    fn a_long_dotted_key_is_cut_in_its_error() {
+        let key = vec!["k"; 5000].join(".");
+        let e = apply_set(&ExperimentConfig::default(), &format!("{key}=1")).unwrap_err();
+        let e = e.to_string();
+        assert!(e.len() < 600, "{} characters: {e}", e.len());
+        assert!(e.contains("(10001 characters)"), "{e}");
+        let long = "x".repeat(10_000);
+        let e = apply_set(&ExperimentConfig::default(), &format!("{long}=1")).unwrap_err();
+        assert!(e.to_string().len() < 600, "{e}");
+    }
+
+    /// Regression (issue 24 §3): a `traffic.p` or `traffic.v` of more than three values in
+    /// a file was cut to three (15,000 values accepted) while `--set` refused four.
+    #[test]
+    fn traffic_lists_of_other_than_three_values_are_refused_from_a_file() {
+        let many = vec!["0.1"; 15_000].join(", ");
+        for text in [
+            "[traffic]\np = [0.1, 0.2, 0.3, 0.4]\n".to_owned(),
+            format!("[traffic]\nv = [{many}]\n"),
+            "[traffic]\np = [0.1, 0.2]\n".to_owned(),
+        ] {
+            let e = parse_config(&text, Some(Path::new("c.toml"))).unwrap_err();
+            let e = e.to_string();
+            assert!(e.starts_with("c.toml:2: traffic."), "{e}");
+            assert!(
+                e.contains("invalid length") && e.contains("3 values, one per road lane"),
+                "{e}"
+            );
+        }
+        assert!(apply_set(&ExperimentConfig::default(), "traffic.p=0.1,0.2,0.3,0.4").is_err());
+        assert!(parse_config("[traffic]\np = [0.1, 0.2, 0.3]\n", None).is_ok());
     }
 
     /// Regression (issue 24 §2): `seeds`, `demo_steps`, `demos_per_style` and

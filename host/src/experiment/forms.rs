@@ -38,8 +38,19 @@ pub(crate) mod traffic {
     #[derive(Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]
     struct Lanes {
+        #[serde(deserialize_with = "per_road_lane")]
         p: [f64; 3],
+        #[serde(deserialize_with = "per_road_lane")]
         v: [f64; 3],
+    }
+
+    /// Exactly three values, one per road lane (serde's arrays read the first three of a
+    /// longer TOML array and drop the rest).
+    fn per_road_lane<'de, D: Deserializer<'de>>(d: D) -> Result<[f64; 3], D::Error> {
+        let values = Vec::<f64>::deserialize(d)?;
+        <[f64; 3]>::try_from(values.as_slice()).map_err(|_| {
+            serde::de::Error::invalid_length(values.len(), &"3 values, one per road lane 1, 2, 3")
+        })
     }
 
     impl From<&TrafficModel> for Lanes {

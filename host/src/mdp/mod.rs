@@ -792,6 +792,19 @@ mod tests {
             bad.unwrap_err().to_string(),
             "start distribution: sums to 0.5, not 1"
         );
+        // Regression (issue 24 §3): a start of [1.5, -0.5] said "sums to 1, not 1".
+        let bad = SparseMdp::new(
+            2,
+            1,
+            vec![0, 1, 2],
+            vec![1, 0],
+            vec![1.0, 1.0],
+            vec![1.5, -0.5],
+        );
+        assert_eq!(
+            bad.unwrap_err().to_string(),
+            "start distribution: entry 1 is -0.5, not a probability"
+        );
         let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![1.0, 1.0], vec![1.0]);
         assert_eq!(
             bad,

@@ -159,11 +159,19 @@ pub enum SparseMdpError {
         /// Number of states.
         states: usize,
     },
-    /// The start distribution has a negative or NaN entry, or does not sum to 1.
+    /// The start distribution does not sum to 1.
     #[error("start distribution: sums to {sum}, not 1")]
     StartSum {
         /// Its sum.
         sum: f64,
+    },
+    /// The start distribution has a negative or NaN entry (whatever its sum).
+    #[error("start distribution: entry {state} is {p}, not a probability")]
+    StartEntry {
+        /// The state.
+        state: usize,
+        /// Its entry.
+        p: f64,
     },
     /// More transitions than `u32` offsets can address.
     #[error(
@@ -263,8 +271,14 @@ impl SparseMdp {
                 states,
             });
         }
+        if let Some(state) = start.iter().position(|&p| p.is_nan() || p < 0.0) {
+            return Err(SparseMdpError::StartEntry {
+                state,
+                p: start[state],
+            });
+        }
         let total: f64 = start.iter().sum();
-        if start.iter().any(|&p| p.is_nan() || p < 0.0) || (total - 1.0).abs() > SUM_TOLERANCE {
+        if (total - 1.0).abs() > SUM_TOLERANCE {
             return Err(SparseMdpError::StartSum { sum: total });
         }
         // Every offset is at most `entries`, checked above to fit.
