@@ -332,10 +332,12 @@ mod tests {
     #[test]
     fn a_grid_over_the_limit_of_runs_is_refused_before_any_cell_is_built() {
         let values: Vec<String> = (0..40_000).map(|i| i.to_string()).collect();
-        let mut base = ExperimentConfig::default();
-        base.seeds = 1000;
+        let base = ExperimentConfig {
+            seeds: 1000,
+            ..ExperimentConfig::default()
+        };
         let config = SweepConfig {
-            base,
+            base: base.clone(),
             axes: vec![Axis::parse(&format!("seed={}", values.join(","))).unwrap()],
         };
         let e = config.cells().unwrap_err();
@@ -355,8 +357,6 @@ mod tests {
             "a grid of 40000 cells x 1000 seeds is 40000000 runs, more than the limit of 10000 \
              runs of a sweep"
         );
-        let mut base = ExperimentConfig::default();
-        base.seeds = 1000;
         let limit = SweepConfig {
             base,
             axes: vec![Axis::parse(&format!("seed={}", values[..10].join(","))).unwrap()],

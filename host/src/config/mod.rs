@@ -120,19 +120,14 @@ pub enum Problem {
         /// The value.
         got: u64,
     },
-    /// Two counts whose product is over its limit (`demo_steps x demos_per_style`).
-    #[error("{key} x {other} = {product} is more than the limit of {limit} {what}")]
-    Product {
-        /// This key (the one the error names).
-        key: &'static str,
-        /// The other factor's key.
-        other: &'static str,
+    /// `demo_steps x demos_per_style` over [`crate::io::MAX_DEMO_STEPS`].
+    #[error(
+        "demo_steps x demos_per_style = {product} is more than the limit of {limit} demonstration steps per style",
+        limit = crate::io::MAX_DEMO_STEPS
+    )]
+    DemoSteps {
         /// The product.
         product: u64,
-        /// The limit.
-        limit: u64,
-        /// What is counted (`demonstration steps per style`).
-        what: &'static str,
     },
     /// An empty list of learners.
     #[error("must be at least one learner (`hwirl learners` lists them), got none")]
@@ -225,29 +220,6 @@ fn to_toml<T: Serialize + ?Sized>(value: &T) -> Result<String, ConfigTomlError> 
 pub fn write_config(dir: &Path, config: &ExperimentConfig) -> std::io::Result<()> {
     let text = config_toml(config).map_err(std::io::Error::other)?;
     write_bytes_atomically(&dir.join(CONFIG_FILE), text.as_bytes())
-}
-
-/// Write `config.toml` into `dir` with only the top-level `keys` of the configuration
-/// (those that apply to the command that ran, e.g. `hwirl irl`'s seed, discount, learner,
-/// PCA and learner settings), atomically. Reading it back gives those settings and the
-/// defaults of the rest.
-///
-/// # Errors
-/// The write error, or a configuration that does not serialize (nothing is written).
-pub fn write_config_keys(
-    dir: &Path,
-    config: &ExperimentConfig,
-    keys: &[&str],
-) -> std::io::Result<()> {
-    let text = config_toml_keys(config, keys).map_err(std::io::Error::other)?;
-    write_bytes_atomically(&dir.join(CONFIG_FILE), text.as_bytes())
-}
-
-/// The TOML of the top-level `keys` of a configuration.
-fn config_toml_keys(config: &ExperimentConfig, keys: &[&str]) -> Result<String, ConfigTomlError> {
-    let mut table = toml::Table::try_from(config).map_err(ConfigTomlError)?;
-    table.retain(|key, _| keys.contains(&&key[..]));
-    to_toml(&table)
 }
 
 /// Parse a configuration from TOML text (`file` names it in errors): missing settings keep

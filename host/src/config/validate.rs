@@ -74,14 +74,10 @@ pub fn validate(c: &ExperimentConfig) -> Result<(), (String, Problem)> {
     )?;
     let per_style = u64::from(c.demo_steps) * u64::from(c.demos_per_style);
     if per_style > MAX_DEMO_STEPS {
-        let problem = Problem::Product {
-            key: "demo_steps",
-            other: "demos_per_style",
-            product: per_style,
-            limit: MAX_DEMO_STEPS,
-            what: "demonstration steps per style",
-        };
-        return Err(("demo_steps".to_owned(), problem));
+        return Err((
+            "demo_steps".to_owned(),
+            Problem::DemoSteps { product: per_style },
+        ));
     }
     check(
         (0.0..=1.0).contains(&c.demo_noise),
