@@ -92,7 +92,7 @@ pub enum Problem {
     /// The TOML parser refused the text, or a setting its value (an unknown field, a wrong
     /// type, an unknown learner or style, ...): its message, on one line. (Boxed: the
     /// parser's error is large, and configuration errors are returned by value.)
-    #[error("{}", .0.message().trim().replace('\n', " "))]
+    #[error("{}", cut(&.0.message().trim().replace('\n', " "), 4 * SHOWN))]
     Toml(#[source] Box<toml::de::Error>),
     /// A number out of its range.
     #[error("must be {rule}, got {got}")]
@@ -109,6 +109,25 @@ pub enum Problem {
         rule: &'static str,
         /// The count.
         got: usize,
+    },
+    /// A count outside its bounds (the limits of [`crate::io`]'s budget).
+    #[error("must be in {min}..={max}, got {got}")]
+    Bounds {
+        /// The least value.
+        min: u64,
+        /// The largest value.
+        max: u64,
+        /// The value.
+        got: u64,
+    },
+    /// `demo_steps x demos_per_style` over [`crate::io::MAX_DEMO_STEPS`].
+    #[error(
+        "demo_steps x demos_per_style = {product} is more than the limit of {limit} demonstration steps per style",
+        limit = crate::io::MAX_DEMO_STEPS
+    )]
+    DemoSteps {
+        /// The product.
+        product: u64,
     },
     /// An empty list of learners.
     #[error("must be at least one learner (`hwirl learners` lists them), got none")]
@@ -149,11 +168,28 @@ impl fmt::Display for ConfigError {
                     (None, None) => {}
                 }
             }
-            Origin::Option { option, argument } => write!(f, "{option} {argument}: ")?,
+            Origin::Option { option, argument } => {
+                write!(f, "{option} {}: ", cut(argument, SHOWN))?
+            }
         }
         match &self.key {
-            Some(key) => write!(f, "{key}: {}", self.problem),
+            Some(key) => write!(f, "{}: {}", cut(key, SHOWN), self.problem),
             None => write!(f, "{}", self.problem),
+        }
+    }
+}
+
+/// Most characters of a user's key or argument an error repeats (the parser's message:
+/// four times as many).
+const SHOWN: usize = 80;
+
+/// `text`, cut to `most` characters (an ellipsis and the length for the rest), so that a
+/// long dotted key does not make a 10,000-character error line.
+fn cut(text: &str, most: usize) -> std::borrow::Cow<'_, str> {
+    match text.char_indices().nth(most) {
+        None => text.into(),
+        Some((end, _)) => {
+            format!("{}... ({} characters)", &text[..end], text.chars().count()).into()
         }
     }
 }
@@ -366,7 +402,7 @@ mod tests {
         );
         assert_eq!(
             e("demo_steps = 0\n"),
-            "c.toml:1: demo_steps: must be at least 1, got 0"
+            "c.toml:1: demo_steps: must be in 1..=1000000, got 0"
         );
         let p = e("[traffic]\np = [0.2, 1.5, 0.3]\n");
         assert!(
@@ -401,6 +437,80 @@ mod tests {
             syntax.starts_with("c.toml:1:") && !syntax.contains('\n'),
             "{syntax}"
         );
+    }
+
+    /// Regression (issue 24 §3): `--set` of a 10,000-character dotted key gave an error
+    /// line of 10,070 characters; the key and the parser's message are cut.
+    #[test]
+    fn a_long_dotted_key_is_cut_in_its_error() {
+        let key = vec!["k"; 5000].join(".");
+        let e = apply_set(&ExperimentConfig::default(), &format!("{key}=1")).unwrap_err();
+        let e = e.to_string();
+        assert!(e.len() < 600, "{} characters: {e}", e.len());
+        assert!(e.contains("(10001 characters)"), "{e}");
+        let long = "x".repeat(10_000);
+        let e = apply_set(&ExperimentConfig::default(), &format!("{long}=1")).unwrap_err();
+        assert!(e.to_string().len() < 600, "{e}");
+    }
+
+    /// Regression (issue 24 §3): a `traffic.p` or `traffic.v` of more than three values in
+    /// a file was cut to three (15,000 values accepted) while `--set` refused four.
+    #[test]
+    fn traffic_lists_of_other_than_three_values_are_refused_from_a_file() {
+        let many = vec!["0.1"; 15_000].join(", ");
+        for text in [
+            "[traffic]\np = [0.1, 0.2, 0.3, 0.4]\n".to_owned(),
+            format!("[traffic]\nv = [{many}]\n"),
+            "[traffic]\np = [0.1, 0.2]\n".to_owned(),
+        ] {
+            let e = parse_config(&text, Some(Path::new("c.toml"))).unwrap_err();
+            let e = e.to_string();
+            assert!(e.starts_with("c.toml:2: traffic."), "{e}");
+            assert!(
+                e.contains("invalid length") && e.contains("3 values, one per road lane"),
+                "{e}"
+            );
+        }
+        assert!(apply_set(&ExperimentConfig::default(), "traffic.p=0.1,0.2,0.3,0.4").is_err());
+        assert!(parse_config("[traffic]\np = [0.1, 0.2, 0.3]\n", None).is_ok());
+    }
+
+    /// Regression (issue 24 §2): `seeds`, `demo_steps`, `demos_per_style` and
+    /// `eval_steps` had no upper bound from a file or `--set`; each has one limit, the
+    /// same from both, and `demo_steps x demos_per_style` has one too.
+    #[test]
+    fn every_count_has_one_limit_from_a_file_and_a_set() {
+        for (key, max) in [
+            ("seeds", 1000u64),
+            ("demo_steps", 1_000_000),
+            ("demos_per_style", 1000),
+            ("eval_steps", 5_000_000),
+        ] {
+            let over = max + 1;
+            let file = parse_config(&format!("{key} = {over}\n"), None).unwrap_err();
+            assert_eq!(
+                file.to_string(),
+                format!("line 1: {key}: must be in 1..={max}, got {over}")
+            );
+            let set = apply_set(&ExperimentConfig::default(), &format!("{key}={over}"));
+            assert_eq!(
+                set.unwrap_err().to_string(),
+                format!("--set {key}={over}: {key}: must be in 1..={max}, got {over}")
+            );
+            // (The largest of each, with one-step demonstrations beside it: the product.)
+            let largest = match key {
+                "demo_steps" => format!("{key} = {max}\n"),
+                _ => format!("demo_steps = 1\n{key} = {max}\n"),
+            };
+            assert!(parse_config(&largest, None).is_ok(), "{largest}");
+        }
+        let e = parse_config("demo_steps = 1001\ndemos_per_style = 1000\n", None).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "line 1: demo_steps: demo_steps x demos_per_style = 1001000 is more than the limit \
+             of 1000000 demonstration steps per style"
+        );
+        assert!(parse_config("demo_steps = 1000\ndemos_per_style = 1000\n", None).is_ok());
     }
 
     /// A file that cannot be read, or sets no key: typed problems naming the file.

@@ -46,8 +46,7 @@ use hwirl_core::start::StartModel;
 mod layout;
 mod sparse;
 
-pub(crate) use sparse::check_shape;
-pub use sparse::{SUM_TOLERANCE, SparseMdp, SparseMdpError};
+pub use sparse::{SUM_TOLERANCE, SparseMdp, SparseMdpError, check_shape};
 
 /// States per ego lane: one block of `GRIDS^ROAD_LANES` (10 x 10 x 10) traffic configurations.
 const BLOCK: usize = LANE_STRIDE;
@@ -792,6 +791,19 @@ mod tests {
         assert_eq!(
             bad.unwrap_err().to_string(),
             "start distribution: sums to 0.5, not 1"
+        );
+        // Regression (issue 24 §3): a start of [1.5, -0.5] said "sums to 1, not 1".
+        let bad = SparseMdp::new(
+            2,
+            1,
+            vec![0, 1, 2],
+            vec![1, 0],
+            vec![1.0, 1.0],
+            vec![1.5, -0.5],
+        );
+        assert_eq!(
+            bad.unwrap_err().to_string(),
+            "start distribution: entry 1 is -0.5, not a probability"
         );
         let bad = SparseMdp::new(2, 1, vec![0, 1, 2], vec![1, 0], vec![1.0, 1.0], vec![1.0]);
         assert_eq!(

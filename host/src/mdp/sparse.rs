@@ -113,6 +113,18 @@ pub enum SparseMdpError {
         /// Number of actions.
         actions: usize,
     },
+    /// More state-action pairs than the budget of an MDP ([`crate::io::MAX_STATES`]),
+    /// refused before anything of that size is allocated.
+    #[error(
+        "{states} states x {actions} actions is more than {} pairs (the limit of an MDP)",
+        crate::io::MAX_STATES
+    )]
+    OverBudget {
+        /// Number of states.
+        states: usize,
+        /// Number of actions.
+        actions: usize,
+    },
     /// The row pointer does not describe `pairs + 1` non-decreasing offsets.
     #[error("row offsets must be {pairs} + 1 non-decreasing values ending at {entries}")]
     Rows {
@@ -147,11 +159,19 @@ pub enum SparseMdpError {
         /// Number of states.
         states: usize,
     },
-    /// The start distribution has a negative or NaN entry, or does not sum to 1.
+    /// The start distribution does not sum to 1.
     #[error("start distribution: sums to {sum}, not 1")]
     StartSum {
         /// Its sum.
         sum: f64,
+    },
+    /// The start distribution has a negative or NaN entry (whatever its sum).
+    #[error("start distribution: entry {state} is {p}, not a probability")]
+    StartEntry {
+        /// The state.
+        state: usize,
+        /// Its entry.
+        p: f64,
     },
     /// More transitions than `u32` offsets can address.
     #[error(
@@ -169,12 +189,22 @@ pub const SUM_TOLERANCE: f64 = 1e-9;
 
 /// The number of pairs of an MDP of `states` x `actions`, or why there cannot be one:
 /// no state or no action, more than [`MAX_ACTIONS`] actions, more states than `u32`
-/// successors name, or more pairs than `usize` counts.
+/// successors name, more pairs than `usize` counts, or more than the budget of
+/// [`crate::io::MAX_STATES`] pairs. Every reader of an MDP (files, Python arrays) calls it
+/// with the sizes alone, before it allocates anything of them.
+///
+/// ```
+/// use hwirl::mdp::{SparseMdpError, check_shape};
+///
+/// assert_eq!(check_shape(5000, 5), Ok(25_000));
+/// let e = check_shape(100_000_000, 1).unwrap_err();
+/// assert!(matches!(e, SparseMdpError::OverBudget { .. }), "{e}");
+/// ```
 ///
 /// # Errors
-/// [`SparseMdpError::Empty`], [`SparseMdpError::TooManyActions`] or
-/// [`SparseMdpError::TooManyPairs`].
-pub(crate) fn check_shape(states: usize, actions: usize) -> Result<usize, SparseMdpError> {
+/// [`SparseMdpError::Empty`], [`SparseMdpError::TooManyActions`],
+/// [`SparseMdpError::TooManyPairs`] or [`SparseMdpError::OverBudget`].
+pub fn check_shape(states: usize, actions: usize) -> Result<usize, SparseMdpError> {
     if states == 0 || actions == 0 {
         return Err(SparseMdpError::Empty { states, actions });
     }
@@ -185,7 +215,11 @@ pub(crate) fn check_shape(states: usize, actions: usize) -> Result<usize, Sparse
     if u32::try_from(states).is_err() {
         return Err(too_many);
     }
-    states.checked_mul(actions).ok_or(too_many)
+    let pairs = states.checked_mul(actions).ok_or(too_many)?;
+    if pairs > crate::io::MAX_STATES {
+        return Err(SparseMdpError::OverBudget { states, actions });
+    }
+    Ok(pairs)
 }
 
 impl SparseMdp {
@@ -237,8 +271,14 @@ impl SparseMdp {
                 states,
             });
         }
+        if let Some(state) = start.iter().position(|&p| p.is_nan() || p < 0.0) {
+            return Err(SparseMdpError::StartEntry {
+                state,
+                p: start[state],
+            });
+        }
         let total: f64 = start.iter().sum();
-        if start.iter().any(|&p| p.is_nan() || p < 0.0) || (total - 1.0).abs() > SUM_TOLERANCE {
+        if (total - 1.0).abs() > SUM_TOLERANCE {
             return Err(SparseMdpError::StartSum { sum: total });
         }
         // Every offset is at most `entries`, checked above to fit.
