@@ -609,7 +609,7 @@ impl Planner {
         self.cap
     }
 
-    /// Reward units per value unit of [`PlanBuffers::values`].
+    /// Reward units per value unit of [`PlanBuffers::value`].
     pub const fn value_unit(&self) -> f32 {
         self.unit
     }
