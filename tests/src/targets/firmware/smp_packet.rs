@@ -10,9 +10,9 @@ use super::*;
 ///
 /// * a packet that decodes as a request (or as a response) re-encodes to a packet that
 ///   decodes to the same message;
-/// * the firmware (on a flash holding the old image) answers a packet with a header with
-///   a response that decodes and carries the packet's sequence number, and does not
-///   answer a packet without one;
+/// * the firmware (on a flash holding the old image) answers a request with a response
+///   that decodes and carries the request's sequence number, and answers neither a
+///   response packet (op 1 or 3) nor a packet without a header;
 /// * after the answer (and the reset it may ask for), what runs is in the image buffer
 ///   and validates.
 pub fn smp_packet(data: &[u8]) {
@@ -25,6 +25,9 @@ pub fn smp_packet(data: &[u8]) {
     let mut clock = StepClock::default();
     let a = fw.handle(data, 1, &mut out, &mut buf, &mut clock);
     match Header::decode(data) {
+        Ok(h) if h.op.is_response() => {
+            assert_eq!(a.len, 0, "a response packet is never answered");
+        }
         Ok(h) => {
             let (back, _) = Response::decode(&out[..a.len]).expect("the answer decodes");
             assert_eq!(back.seq, h.seq);
