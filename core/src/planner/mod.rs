@@ -99,12 +99,14 @@
 use core::fmt;
 
 use crate::highway::{
-    ACTIONS, ARRIVAL, Action, GRIDS, LANE_STRIDE, LANES, NO_CAR, ROAD_LANES, RoadLane, State,
-    TrafficModel,
+    ACTIONS, ARRIVAL, Action, GRIDS, LANE_STRIDE, LANES, NO_CAR, ROAD_LANES, RoadLane, TrafficModel,
 };
-use crate::image::ValidImage;
-use crate::projection::{MAX_DISCOUNT, Projection, RewardTable, is_valid_discount};
-use crate::table::{ACTIONS_PER_GROUP, PackedPolicy, PolicyTable};
+#[cfg(test)]
+use crate::projection::RewardTable;
+use crate::projection::{MAX_DISCOUNT, is_valid_discount};
+use crate::table::ACTIONS_PER_GROUP;
+#[cfg(test)]
+use crate::table::PolicyTable;
 
 /// Number of traffic configurations `(d1, d2, d3)`: 1,000.
 pub const TRAFFIC_CONFIGS: usize = LANE_STRIDE;
@@ -128,9 +130,6 @@ pub const PLAN_BUFFERS_LEN: usize = core::mem::size_of::<PlanBuffers>();
 // The goal for a controller: the plan's memory within 32 KB.
 const _: () = assert!(PLAN_BUFFERS_LEN <= 32 * 1024);
 
-/// The visiting order of one distance within a sweep (see the [module docs](self)).
-const ORDER: [u8; GRIDS] = [0, 9, 8, 7, 6, 5, 4, 3, 2, 1];
-
 /// Probability one in Q16.
 const PROB_ONE: u64 = 1 << 16;
 
@@ -141,149 +140,6 @@ const GAMMA_ONE: u64 = 1 << 32;
 /// clearing one configuration's 5 values.
 const BACKUP_COST: u32 = 8;
 const COPY_COST: u32 = 1;
-
-/// Marks a configuration without a distance 0 in [`SAVED_RANK`].
-const NOT_SAVED: u16 = u16::MAX;
-
-/// Whether configuration `t` has a distance 0.
-const fn has_zero(t: usize) -> bool {
-    t.is_multiple_of(GRIDS) || (t / GRIDS).is_multiple_of(GRIDS) || t / (GRIDS * GRIDS) == 0
-}
-
-// Compile time: an index out of bounds is a build error, not a run-time panic.
-#[allow(clippy::indexing_slicing, clippy::arithmetic_side_effects)]
-const fn saved_tables() -> ([u16; TRAFFIC_CONFIGS], [u16; SAVED_CONFIGS]) {
-    let mut rank = [NOT_SAVED; TRAFFIC_CONFIGS];
-    let mut config = [0u16; SAVED_CONFIGS];
-    let mut t = 0;
-    let mut r = 0;
-    while t < TRAFFIC_CONFIGS {
-        if has_zero(t) {
-            rank[t] = r as u16;
-            config[r] = t as u16;
-            r += 1;
-        }
-        t += 1;
-    }
-    assert!(r == SAVED_CONFIGS);
-    (rank, config)
-}
-
-const SAVED: ([u16; TRAFFIC_CONFIGS], [u16; SAVED_CONFIGS]) = saved_tables();
-
-// Compile time: an index out of bounds is a build error, not a run-time panic.
-#[allow(clippy::indexing_slicing, clippy::arithmetic_side_effects)]
-const fn visit_table() -> [u16; TRAFFIC_CONFIGS] {
-    let mut out = [0u16; TRAFFIC_CONFIGS];
-    let mut k = 0;
-    while k < TRAFFIC_CONFIGS {
-        let d1 = ORDER[k / (GRIDS * GRIDS)] as usize;
-        let d2 = ORDER[(k / GRIDS) % GRIDS] as usize;
-        let d3 = ORDER[k % GRIDS] as usize;
-        out[k] = (d1 * GRIDS * GRIDS + d2 * GRIDS + d3) as u16;
-        k += 1;
-    }
-    out
-}
-
-// Compile time, as above.
-#[allow(clippy::indexing_slicing, clippy::arithmetic_side_effects)]
-const fn digit_table() -> [[u8; ROAD_LANES]; TRAFFIC_CONFIGS] {
-    let mut out = [[0u8; ROAD_LANES]; TRAFFIC_CONFIGS];
-    let mut t = 0;
-    while t < TRAFFIC_CONFIGS {
-        out[t] = [
-            (t / (GRIDS * GRIDS)) as u8,
-            ((t / GRIDS) % GRIDS) as u8,
-            (t % GRIDS) as u8,
-        ];
-        t += 1;
-    }
-    out
-}
-
-/// The configuration at each position of the visiting order.
-static VISIT: [u16; TRAFFIC_CONFIGS] = visit_table();
-/// The distances `(d1, d2, d3)` of each configuration.
-static DIGITS: [[u8; ROAD_LANES]; TRAFFIC_CONFIGS] = digit_table();
-/// The position of configuration `t` among the saved ones, or [`NOT_SAVED`].
-static SAVED_RANK: [u16; TRAFFIC_CONFIGS] = SAVED.0;
-/// The saved configurations in increasing order.
-static SAVED_CONFIG: [u16; SAVED_CONFIGS] = SAVED.1;
-
-/// The reward a [`Planner`] plans for, from a validated image.
-// The projection variant is larger (its per-feature arrays, about 440 bytes), but a
-// reward is made once per plan and passed by reference: boxing is not an option without
-// an allocator.
-#[allow(clippy::large_enum_variant)]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum PlanReward<'a> {
-    /// The image's reward section: int16 codes with one scale.
-    Table(RewardTable<'a>),
-    /// The image's projection: `R(s,a) = sum_i w_i s_i phi_i(s,a)` in fixed point.
-    Projection(Projection<'a>),
-}
-
-impl<'a> PlanReward<'a> {
-    /// The reward an image carries: its reward section if it has one, else its
-    /// projection; `None` for an image with neither (it can only replay its table).
-    pub fn of(image: &ValidImage<'a>) -> Option<PlanReward<'a>> {
-        image
-            .reward()
-            .map(PlanReward::Table)
-            .or_else(|| image.projection().map(PlanReward::Projection))
-    }
-
-    /// A bound on `|raw|` for any bytes the image format accepts.
-    fn raw_bound(&self) -> i64 {
-        match self {
-            PlanReward::Table(_) => 1 << 15,
-            PlanReward::Projection(p) => p.reward_fixed_bound(),
-        }
-    }
-
-    /// The reward of one raw unit.
-    fn raw_unit(&self) -> f32 {
-        match self {
-            PlanReward::Table(t) => t.scale(),
-            PlanReward::Projection(p) => p.reward_unit(),
-        }
-    }
-}
-
-/// The raw integer rewards of a state's five actions, as each kind of reward stores them.
-trait RawReward {
-    /// The raw rewards of the actions of state `s` (a dense index; 0 out of range).
-    fn raw_state(&self, s: usize) -> [i64; ACTIONS];
-}
-
-impl RawReward for RewardTable<'_> {
-    #[inline]
-    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
-        self.quantized_state(s).map(i64::from)
-    }
-}
-
-impl RawReward for Projection<'_> {
-    #[inline]
-    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
-        let first = s.saturating_mul(ACTIONS);
-        let mut out = [0i64; ACTIONS];
-        for (a, x) in out.iter_mut().enumerate() {
-            *x = self.reward_fixed_pair(first.saturating_add(a));
-        }
-        out
-    }
-}
-
-impl RawReward for PlanReward<'_> {
-    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
-        match self {
-            PlanReward::Table(t) => t.raw_state(s),
-            PlanReward::Projection(p) => p.raw_state(s),
-        }
-    }
-}
 
 /// Settings of a plan.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -402,73 +258,6 @@ pub enum PlanStatus {
     Working,
     /// The plan is finished and its policy published ([`PlanBuffers::policy`]).
     Done(PlanReport),
-}
-
-/// The memory a plan writes, owned by the caller (a `static` on a controller): values,
-/// the saved configurations, and two packed policies.
-#[derive(Clone, Debug)]
-pub struct PlanBuffers {
-    /// Configuration-major: `values[t][lane]` is the value of state `lane * 1000 + t`, so
-    /// a backup reads each successor's five values with one bounds check.
-    values: [[i32; LANES]; TRAFFIC_CONFIGS],
-    saved: [[i32; LANES]; SAVED_CONFIGS],
-    policies: [PackedPolicy; 2],
-    published: Option<usize>,
-    range: i64,
-}
-
-impl Default for PlanBuffers {
-    fn default() -> Self {
-        PlanBuffers::new()
-    }
-}
-
-impl PlanBuffers {
-    /// Empty buffers: values 0, no policy.
-    pub const fn new() -> PlanBuffers {
-        PlanBuffers {
-            values: [[0; LANES]; TRAFFIC_CONFIGS],
-            saved: [[0; LANES]; SAVED_CONFIGS],
-            policies: [PackedPolicy::ZERO, PackedPolicy::ZERO],
-            published: None,
-            range: 0,
-        }
-    }
-
-    /// The policy of the last finished plan, or `None` before one finished (or after
-    /// [`PlanBuffers::forget`]).
-    pub fn policy(&self) -> Option<PolicyTable<'_>> {
-        self.published
-            .and_then(|i| self.policies.get(i))
-            .map(PackedPolicy::table)
-    }
-
-    /// The value of `state` in the units of the plan that wrote it
-    /// ([`Planner::value_unit`]).
-    pub fn value(&self, state: State) -> i32 {
-        let i = usize::from(state.index());
-        self.values
-            .get(i % TRAFFIC_CONFIGS)
-            .and_then(|row| row.get(i / TRAFFIC_CONFIGS))
-            .copied()
-            .unwrap_or(0)
-    }
-
-    /// Forget the finished plan and the values (as at a reset: the image's table is the
-    /// policy again).
-    pub fn forget(&mut self) {
-        self.published = None;
-        self.values = [[0; LANES]; TRAFFIC_CONFIGS];
-        self.range = 0;
-    }
-
-    /// The policy buffer a plan writes: the one not published.
-    fn draft_index(&self) -> usize {
-        match self.published {
-            Some(0) => 1,
-            _ => 0,
-        }
-    }
 }
 
 /// The two outcomes of one lane's distance with their Q16 probabilities (summing to
@@ -932,6 +721,17 @@ fn visit(k: usize) -> usize {
 const fn index(lane: usize, t: usize) -> usize {
     lane.saturating_mul(TRAFFIC_CONFIGS).saturating_add(t)
 }
+
+mod buffers;
+mod order;
+mod reward;
+
+pub use buffers::PlanBuffers;
+#[cfg(test)]
+use order::has_zero;
+use order::{DIGITS, NOT_SAVED, SAVED_CONFIG, SAVED_RANK, VISIT};
+pub use reward::PlanReward;
+use reward::RawReward;
 
 #[cfg(test)]
 mod tests;

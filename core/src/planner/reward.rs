@@ -1,0 +1,81 @@
+//! The rewards a plan reads: an image's reward section or its projection.
+
+use crate::highway::ACTIONS;
+use crate::image::ValidImage;
+use crate::projection::{Projection, RewardTable};
+
+/// The reward a [`Planner`](super::Planner) plans for, from a validated image.
+// The projection variant is larger (its per-feature arrays, about 440 bytes), but a
+// reward is made once per plan and passed by reference: boxing is not an option without
+// an allocator.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PlanReward<'a> {
+    /// The image's reward section: int16 codes with one scale.
+    Table(RewardTable<'a>),
+    /// The image's projection: `R(s,a) = sum_i w_i s_i phi_i(s,a)` in fixed point.
+    Projection(Projection<'a>),
+}
+
+impl<'a> PlanReward<'a> {
+    /// The reward an image carries: its reward section if it has one, else its
+    /// projection; `None` for an image with neither (it can only replay its table).
+    pub fn of(image: &ValidImage<'a>) -> Option<PlanReward<'a>> {
+        image
+            .reward()
+            .map(PlanReward::Table)
+            .or_else(|| image.projection().map(PlanReward::Projection))
+    }
+
+    /// A bound on `|raw|` for any bytes the image format accepts.
+    pub(super) fn raw_bound(&self) -> i64 {
+        match self {
+            PlanReward::Table(_) => 1 << 15,
+            PlanReward::Projection(p) => p.reward_fixed_bound(),
+        }
+    }
+
+    /// The reward of one raw unit.
+    pub(super) fn raw_unit(&self) -> f32 {
+        match self {
+            PlanReward::Table(t) => t.scale(),
+            PlanReward::Projection(p) => p.reward_unit(),
+        }
+    }
+}
+
+/// The raw integer rewards of a state's five actions, as each kind of reward stores them.
+pub(super) trait RawReward {
+    /// The raw rewards of the actions of state `s` (a dense index; 0 out of range).
+    fn raw_state(&self, s: usize) -> [i64; ACTIONS];
+}
+
+impl RawReward for RewardTable<'_> {
+    #[inline]
+    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
+        self.quantized_state(s).map(i64::from)
+    }
+}
+
+impl RawReward for Projection<'_> {
+    #[inline]
+    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
+        let first = s.saturating_mul(ACTIONS);
+        let mut out = [0i64; ACTIONS];
+        for (a, x) in out.iter_mut().enumerate() {
+            *x = self.reward_fixed_pair(first.saturating_add(a));
+        }
+        out
+    }
+}
+
+// The tests' reference sweep reads any reward through one type.
+#[cfg(test)]
+impl RawReward for PlanReward<'_> {
+    fn raw_state(&self, s: usize) -> [i64; ACTIONS] {
+        match self {
+            PlanReward::Table(t) => t.raw_state(s),
+            PlanReward::Projection(p) => p.raw_state(s),
+        }
+    }
+}
