@@ -16,7 +16,10 @@ cargo fmt --manifest-path host/python/Cargo.toml --check
 cargo clippy --locked --manifest-path host/python/Cargo.toml -- -D warnings
 
 step "the hwirl binary the tests compare against (hwirl reproduce)"
-cargo build --release -p hwirl
+# The debug build the README session and the interop steps already made (the same package
+# selection, so nothing is compiled again): its reproduce takes about 2.5 s, and a release
+# build only for this comparison cost about six minutes of CI.
+cargo build -q -p hwirl -p hwirl-fw
 
 step "fresh virtual environment, pinned packages, pip install ./host/python"
 venv="$target/python-venv"
@@ -28,7 +31,7 @@ python3 -m venv "$venv"
 step "pytest (host/python/tests)"
 status=0
 # From the tests folder, so `import hwirl` is the installed package, not the source tree.
-(cd host/python/tests && HWIRL_CLI="$target/release/hwirl" "$venv/bin/python" -m pytest -q -p no:cacheprovider) || status=$?
+(cd host/python/tests && HWIRL_CLI="$target/debug/hwirl" "$venv/bin/python" -m pytest -q -p no:cacheprovider) || status=$?
 if [ "$status" -eq 5 ]; then
     echo "pytest collected no tests: that is a failure here" >&2
 fi
