@@ -27,7 +27,8 @@
 
 use embedded_storage::nor_flash::{NorFlash, ReadNorFlash};
 use hwirl_core::image::{ImageError, PublicKey, ValidImage};
-use hwirl_core::wire::{Boot, STYLE_LEN, Slot, SlotState};
+use hwirl_core::wire::smp::VERSION_LEN;
+use hwirl_core::wire::{Boot, Digest, STYLE_LEN, Slot, SlotState};
 
 use crate::counter;
 use crate::layout::{
@@ -44,6 +45,48 @@ pub struct Platform {
     pub erased: u8,
 }
 
+/// What SMP calls an image's identity: its hash and version.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct ImageId {
+    /// The image hash (`image state-read`'s `hash`, what `state-write` names).
+    pub hash: Digest,
+    /// The version, `major.minor.revision.build`.
+    pub version: heapless::String<VERSION_LEN>,
+}
+
+/// The one place that says what an image's SMP hash and version are: MCUboot's image
+/// hash (the SHA256 TLV) and the header's version as Zephyr's image manager prints it
+/// (`major.minor.revision`, then `.build` when the build number is not 0).
+pub fn image_id(image: &ValidImage<'_>) -> ImageId {
+    let mut version = heapless::String::new();
+    let v = image.version();
+    let _ = core::fmt::write(
+        &mut Truncate(&mut version),
+        format_args!("{}.{}.{}", v.major, v.minor, v.revision),
+    );
+    if v.build != 0 {
+        let _ = core::fmt::write(&mut Truncate(&mut version), format_args!(".{}", v.build));
+    }
+    ImageId {
+        hash: *image.hash(),
+        version,
+    }
+}
+
+/// A `fmt::Write` into a `heapless::String` that keeps what fits.
+struct Truncate<'a, const N: usize>(&'a mut heapless::String<N>);
+
+impl<const N: usize> core::fmt::Write for Truncate<'_, N> {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        for c in s.chars() {
+            if self.0.push(c).is_err() {
+                break;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The result of a boot.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct BootOutcome {
@@ -55,6 +98,9 @@ pub struct BootOutcome {
     pub image_len: usize,
     /// The security counter after the boot: no image below it boots or installs.
     pub counter: u64,
+    /// The identities of the images in slots A and B (`None`: no valid image), from the
+    /// boot's scan, which validated them.
+    pub ids: [Option<ImageId>; 2],
 }
 
 impl BootOutcome {
@@ -84,6 +130,9 @@ pub struct SlotScan {
     pub len: usize,
     /// The style name (empty unless the image validated).
     pub style: heapless::String<STYLE_LEN>,
+    /// The image's identity (`None` unless the image validated and its commit record
+    /// describes it).
+    pub id: Option<ImageId>,
 }
 
 /// Read `slot`'s commit record.
@@ -118,6 +167,7 @@ pub fn scan_slot<F: ReadNorFlash>(
         state,
         len: 0,
         style: heapless::String::new(),
+        id: None,
     };
     let commit = match read_commit(flash, slot, platform.erased)? {
         CommitField::Valid(c) => c,
@@ -164,7 +214,12 @@ pub fn scan_slot<F: ReadNorFlash>(
     } else {
         SlotState::Staged { sequence }
     };
-    Ok(SlotScan { state, len, style })
+    Ok(SlotScan {
+        state,
+        len,
+        style,
+        id: Some(image_id(&valid)),
+    })
 }
 
 /// The sequence number of a bootable slot state.
@@ -222,6 +277,12 @@ pub fn boot<F: NorFlash>(
             *dst = s.state;
         }
     }
+    let mut ids = [None, None];
+    for (slot, s) in [(first, &first_scan), (last, &last_scan)] {
+        if let Some(dst) = ids.get_mut(slot.index()) {
+            dst.clone_from(&s.id);
+        }
+    }
     let winner = match (bootable(first_scan.state), bootable(last_scan.state)) {
         (None, None) => None,
         (Some(f), Some(l)) if f > l => Some((first, first_scan)),
@@ -234,6 +295,7 @@ pub fn boot<F: NorFlash>(
             slots,
             image_len: 0,
             counter,
+            ids,
         });
     };
     let scan = if slot == last {
@@ -251,6 +313,7 @@ pub fn boot<F: NorFlash>(
             slots,
             image_len: 0,
             counter,
+            ids,
         });
     };
     let confirmed = matches!(scan.state, SlotState::Confirmed { .. });
@@ -280,6 +343,7 @@ pub fn boot<F: NorFlash>(
         slots,
         image_len: scan.len,
         counter,
+        ids,
     })
 }
 

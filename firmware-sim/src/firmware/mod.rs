@@ -33,62 +33,22 @@ use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::highway::TrafficModel;
 use hwirl_core::image::{Header as ImageHeader, ImageVersion, ValidImage};
 use hwirl_core::wire::smp::{
-    BUF_COUNT, BUF_SIZE, Header, ImageState, ImageStates, Request, Response, SmpError, VERSION_LEN,
+    BUF_COUNT, BUF_SIZE, Header, ImageState, ImageStates, Request, Response, SmpError,
     mcuboot_mode, rc,
 };
 use hwirl_core::wire::{Boot, Digest, Slot, SlotState};
 
-use crate::boot::{self, BootOutcome, Platform, against_counter, read_commit};
+use crate::boot::{self, BootOutcome, Platform, against_counter};
 use crate::control::{Controller, Pilot, SELF_TEST_SEED, SELF_TEST_STEPS, self_test};
 use crate::counter;
-use crate::layout::{self, CommitField};
+use crate::layout;
 use crate::serial::Clock;
 use crate::update::{self, ClientId, Refusal, Session, Step, Updater, target_slot};
 
 /// The firmware's name and version.
 pub const FIRMWARE_NAME: &str = concat!("hwirl-fw ", env!("CARGO_PKG_VERSION"));
 
-/// What SMP calls an image's identity: its hash and version.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ImageId {
-    /// The image hash (`image state-read`'s `hash`, what `state-write` names).
-    pub hash: Digest,
-    /// The version, `major.minor.revision.build`.
-    pub version: heapless::String<VERSION_LEN>,
-}
-
-/// The one place that says what an image's SMP hash and version are: MCUboot's image
-/// hash (the SHA256 TLV) and the header's version as Zephyr's image manager prints it
-/// (`major.minor.revision`, then `.build` when the build number is not 0).
-pub fn image_id(image: &ValidImage<'_>) -> ImageId {
-    let mut version = heapless::String::new();
-    let v = image.version();
-    let _ = core::fmt::write(
-        &mut Truncate(&mut version),
-        format_args!("{}.{}.{}", v.major, v.minor, v.revision),
-    );
-    if v.build != 0 {
-        let _ = core::fmt::write(&mut Truncate(&mut version), format_args!(".{}", v.build));
-    }
-    ImageId {
-        hash: *image.hash(),
-        version,
-    }
-}
-
-/// A `fmt::Write` into a `heapless::String` that keeps what fits.
-struct Truncate<'a, const N: usize>(&'a mut heapless::String<N>);
-
-impl<const N: usize> core::fmt::Write for Truncate<'_, N> {
-    fn write_str(&mut self, s: &str) -> core::fmt::Result {
-        for c in s.chars() {
-            if self.0.push(c).is_err() {
-                break;
-            }
-        }
-        Ok(())
-    }
-}
+pub use crate::boot::{ImageId, image_id};
 
 /// The answer to a request whose packet (with `header`) is over the firmware's
 /// [`BUF_SIZE`]-byte buffer: `MGMT_ERR_EMSGSIZE`, encoded into `out`; returns its length
@@ -124,7 +84,6 @@ pub struct Firmware<F> {
     flash: F,
     platform: Platform,
     booted: BootOutcome,
-    ids: [Option<ImageId>; 2],
     updater: Updater,
     /// The slot the last request's upload committed: an OS reset as the next request
     /// marks it for a test (the `smpmgr upgrade` deviation, see the module docs).
@@ -156,8 +115,8 @@ impl<F: NorFlash> Firmware<F> {
                 slots: [SlotState::Empty; 2],
                 image_len: 0,
                 counter: 0,
+                ids: [None, None],
             },
-            ids: [None, None],
             updater: Updater::new(),
             just_uploaded: None,
             refused: None,
@@ -183,48 +142,10 @@ impl<F: NorFlash> Firmware<F> {
         self.updater = Updater::new();
         self.just_uploaded = None;
         self.self_test = None;
+        // The boot's scan validated both slots and left the booted image in `buf`; their
+        // identities come from that scan, not from reading and validating them again.
         self.booted = boot::boot(&mut self.flash, &self.platform, buf)?;
-        // The other slot's identity: read it into the buffer, then the booted image back.
-        let booted = self.booted.slot();
-        self.ids = [None, None];
-        for slot in Slot::ALL {
-            if Some(slot) != booted {
-                let id = self.scan_id(slot, buf)?;
-                if let Some(dst) = self.ids.get_mut(slot.index()) {
-                    *dst = id;
-                }
-            }
-        }
-        self.reload(buf)?;
-        if let Some(slot) = booted {
-            let id = buf
-                .get(..self.booted.image_len)
-                .and_then(|b| ValidImage::validate(b, &self.platform.key).ok())
-                .map(|v| image_id(&v));
-            if let Some(dst) = self.ids.get_mut(slot.index()) {
-                *dst = id;
-            }
-        }
         Ok(())
-    }
-
-    /// The identity of the valid image in `slot`, read through `buf`.
-    fn scan_id(&mut self, slot: Slot, buf: &mut [u8]) -> Result<Option<ImageId>, F::Error> {
-        let state = self.booted.slots.get(slot.index()).copied();
-        if state.and_then(SlotState::sequence).is_none() {
-            return Ok(None);
-        }
-        let CommitField::Valid(c) = read_commit(&mut self.flash, slot, self.platform.erased)?
-        else {
-            return Ok(None);
-        };
-        let Some(image) = buf.get_mut(..c.len as usize) else {
-            return Ok(None);
-        };
-        self.flash.read(layout::slot_start(slot), image)?;
-        Ok(ValidImage::validate(image, &self.platform.key)
-            .ok()
-            .map(|v| image_id(&v)))
     }
 
     /// What booted.
@@ -234,7 +155,7 @@ impl<F: NorFlash> Firmware<F> {
 
     /// The identities of the images in slots A and B (`None`: no valid image).
     pub const fn image_ids(&self) -> &[Option<ImageId>; 2] {
-        &self.ids
+        &self.booted.ids
     }
 
     /// The upload being received, if any.
@@ -530,7 +451,7 @@ impl<F: NorFlash> Firmware<F> {
                     .get(..len as usize)
                     .and_then(|b| ValidImage::validate(b, &self.platform.key).ok())
                     .map(|v| image_id(&v));
-                if let Some(dst) = self.ids.get_mut(slot.index()) {
+                if let Some(dst) = self.booted.ids.get_mut(slot.index()) {
                     *dst = id;
                 }
                 if let Some(s) = self.booted.slots.get_mut(slot.index()) {
@@ -595,7 +516,7 @@ impl<F: NorFlash> Firmware<F> {
         if let Some(s) = self.booted.slots.get_mut(slot.index()) {
             *s = state;
         }
-        if let Some(id) = self.ids.get_mut(slot.index()) {
+        if let Some(id) = self.booted.ids.get_mut(slot.index()) {
             *id = None;
         }
     }
@@ -626,7 +547,7 @@ impl<F: NorFlash> Firmware<F> {
         let running_seq = self.booted.sequence();
         for slot in [primary, primary.other()] {
             let (Some(Some(id)), Some(&state)) = (
-                self.ids.get(slot.index()),
+                self.booted.ids.get(slot.index()),
                 self.booted.slots.get(slot.index()),
             ) else {
                 continue;
@@ -661,7 +582,7 @@ impl<F: NorFlash> Firmware<F> {
     fn slot_of(&self, hash: &Digest) -> Option<Slot> {
         Slot::ALL
             .into_iter()
-            .find(|s| matches!(self.ids.get(s.index()), Some(Some(id)) if id.hash == *hash))
+            .find(|s| matches!(self.booted.ids.get(s.index()), Some(Some(id)) if id.hash == *hash))
     }
 
     fn state_write<'r>(&mut self, hash: Option<Digest>, confirm: bool) -> Response<'r> {
