@@ -57,6 +57,34 @@ pub(crate) fn apply_settings(
                 out.set(m).map_err(value_error)?;
                 ["iterations", "beta", "vi_tolerance", "occupancy_tolerance"].as_slice()
             }
+            "deep-maxent" => {
+                let mut m = out.get::<DeepMaxEntConfig>();
+                match key.as_str() {
+                    "hidden_layers" => m.hidden_layers = count(&key, &value)?,
+                    "hidden_units" => m.hidden_units = count(&key, &value)?,
+                    "learning_rate" => m.learning_rate = real(&key, &value)?,
+                    "epochs" => m.epochs = count(&key, &value)?,
+                    "l2" => m.l2 = real(&key, &value)?,
+                    "gap_tolerance" => m.gap_tolerance = real(&key, &value)?,
+                    "seed" => m.seed = integer(&key, &value, 0, i64::MAX as u64)?,
+                    "soft_vi_tolerance" => m.soft_vi_tolerance = real(&key, &value)?,
+                    "occupancy_tolerance" => m.occupancy_tolerance = real(&key, &value)?,
+                    _ => {}
+                }
+                out.set(m).map_err(value_error)?;
+                [
+                    "hidden_layers",
+                    "hidden_units",
+                    "learning_rate",
+                    "epochs",
+                    "l2",
+                    "gap_tolerance",
+                    "seed",
+                    "soft_vi_tolerance",
+                    "occupancy_tolerance",
+                ]
+                .as_slice()
+            }
             _ => {
                 let mut m = out.get::<IrlConfig>();
                 match key.as_str() {

@@ -22,7 +22,7 @@ use hwirl::image::{
     ExportInput, build_image, inspect as inspect_image, read_public_key, read_signing_key,
 };
 use hwirl::learn::{
-    IrlConfig, LearnerConfigs, MaxEntConfig, MwalConfig, Problem, SoftBackup,
+    DeepMaxEntConfig, IrlConfig, LearnerConfigs, MaxEntConfig, MwalConfig, Problem, SoftBackup,
     highway_index_distance, parse_learner,
 };
 use hwirl::mdp::{HighwayMdp, Mdp as _, Reward, SparseMdp, check_shape};

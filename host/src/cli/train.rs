@@ -97,7 +97,7 @@ pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
             100.0 * sim.similarity_visited
         )?;
     }
-    let reward = if trained.learned.w.is_some() {
+    let reward = if trained.learned.w.is_some() || trained.learned.table.is_some() {
         "reward.csv, "
     } else {
         ""

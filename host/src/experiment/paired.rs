@@ -168,6 +168,7 @@ pub(crate) mod tests {
             policy: TabularPolicy::from_policy(&Style::LN),
             mu_e: Vec::new(),
             learned: Learned {
+                table: None,
                 policy: Vec::new(),
                 w: None,
                 diagnostics: Diagnostics {

@@ -360,8 +360,8 @@ pub enum ExportError {
     /// The core's builder refused the input.
     #[error("cannot build the image: {0}")]
     Build(#[from] BuildError),
-    /// A reward or projection section was asked for a learner that learns no reward.
-    #[error("learner {0} learns no reward: the image can hold its policy only")]
+    /// A reward or projection section was asked for a learner that learns no linear reward.
+    #[error("learner {0} learns no linear reward: the image can hold its policy only")]
     NoReward(String),
     /// Writing the image failed.
     #[error("{path}: cannot write: {source}")]

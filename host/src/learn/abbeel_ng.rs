@@ -484,6 +484,7 @@ fn learn_abbeel_ng(
         .map_err(|e| LearnError::new(name, e))?;
     let best = run.best_iteration();
     Ok(Learned {
+        table: None,
         policy: best.policy.clone(),
         w: Some(best.w.clone()),
         diagnostics: Diagnostics {

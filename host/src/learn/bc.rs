@@ -255,6 +255,7 @@ impl Learner for BehaviourCloning {
         )
         .map_err(|e| LearnError::new(self.name(), e))?;
         Ok(Learned {
+            table: None,
             policy: cloned.policy,
             w: None,
             diagnostics: Diagnostics {

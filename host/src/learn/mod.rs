@@ -56,6 +56,7 @@
 
 pub(crate) mod abbeel_ng;
 pub(crate) mod bc;
+pub mod deep_maxent;
 pub(crate) mod maxent;
 pub(crate) mod mwal;
 pub(crate) mod registry;
@@ -68,6 +69,9 @@ pub use abbeel_ng::{
 pub use bc::{
     BehaviourCloning, CloneError, Cloned, ClonedHighway, LANE_WEIGHT, MAX_CLONE_DISTANCES,
     clone_highway, clone_policy, highway_distance, highway_index_distance,
+};
+pub use deep_maxent::{
+    DeepMaxEnt, DeepMaxEntConfig, DeepMaxEntEpoch, DeepMaxEntError, DeepMaxEntReport, deep_maxent,
 };
 pub use maxent::{
     MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntReport, OptimizerError, SoftBackup,
@@ -248,8 +252,12 @@ pub(crate) fn is_zero(n: &usize) -> bool {
 pub struct Learned {
     /// The learned policy: one action per state.
     pub policy: Vec<u8>,
-    /// The reward weights on the problem's features, for a learner that learns a reward.
+    /// The reward weights on the problem's features, for a learner that learns a linear
+    /// reward.
     pub w: Option<Vec<f64>>,
+    /// The learned reward on every pair, for a learner whose reward is not linear in the
+    /// features (deep-maxent); `None` for the others (their reward is `phi w`).
+    pub table: Option<Vec<f64>>,
     /// How the run went.
     pub diagnostics: Diagnostics,
     /// The learner's own record of the run, for reports.
@@ -274,10 +282,13 @@ impl Learned {
         })
     }
 
-    /// The learned reward `r(s, a) = phi(s, a) . w`, one value per pair, for a learner that
-    /// learns one.
+    /// The learned reward, one value per pair, for a learner that learns one:
+    /// `r(s, a) = phi(s, a) . w` for a linear reward, else its [`Learned::table`].
     pub fn reward(&self, features: &FeatureMap) -> Option<Vec<f64>> {
-        self.w.as_ref().map(|w| features.reward(w))
+        match &self.w {
+            Some(w) => Some(features.reward(w)),
+            None => self.table.clone(),
+        }
     }
 }
 
@@ -383,6 +394,12 @@ pub trait Learner: Sync {
     /// Whether it uses the features (and so runs with and without the importance rating).
     /// Default: the same as [`Learner::learns_reward`].
     fn uses_features(&self) -> bool {
+        self.learns_reward()
+    }
+    /// Whether its reward is linear in the features, with weights [`Learned::w`] (which an
+    /// image carries as its projection and weights). Default: the same as
+    /// [`Learner::learns_reward`]; false for a non-linear reward (deep-maxent).
+    fn linear_reward(&self) -> bool {
         self.learns_reward()
     }
     /// The section of [`LearnerConfigs`] this learner reads ([`LearnerConfig::SECTION`]), if it

@@ -432,6 +432,7 @@ impl Learner for Mwal {
             capped: run.iterations.iter().filter(|i| i.capped).count(),
         };
         Ok(Learned {
+            table: None,
             policy: best.policy.clone(),
             w: Some(best.w.clone()),
             diagnostics,

@@ -9,17 +9,24 @@ use serde::Serialize;
 use crate::learn::Learner;
 use crate::learn::abbeel_ng::{IrlConfig, MaxMargin, Projection};
 use crate::learn::bc::BehaviourCloning;
+use crate::learn::deep_maxent::{DeepMaxEnt, DeepMaxEntConfig};
 use crate::learn::maxent::{MaxEnt, MaxEntConfig};
 use crate::learn::mwal::{Mwal, MwalConfig};
 use crate::names::{NameSet, Named, UnknownName};
 
 /// Every learner, in report order.
-pub static LEARNERS: &[&dyn Learner] =
-    &[&Projection, &MaxMargin, &MaxEnt, &Mwal, &BehaviourCloning];
+pub static LEARNERS: &[&dyn Learner] = &[
+    &Projection,
+    &MaxMargin,
+    &MaxEnt,
+    &Mwal,
+    &DeepMaxEnt,
+    &BehaviourCloning,
+];
 
 /// The learners' settings types ([`crate::learn::LearnerConfig`]), one per section, in
 /// the order `config.toml` writes them: what [`crate::learn::LearnerConfigs`] holds.
-pub(crate) type Sections = (IrlConfig, MaxEntConfig, MwalConfig);
+pub(crate) type Sections = (IrlConfig, MaxEntConfig, MwalConfig, DeepMaxEntConfig);
 
 /// The learner named `name` (case-insensitive), if there is one.
 pub fn learner(name: &str) -> Option<&'static dyn Learner> {

@@ -349,7 +349,10 @@ mod tests {
                 .starts_with("unknown field `nope`, expected one of `irl`, `maxent`, `mwal`"),
             "{e}"
         );
-        assert_eq!(LearnerConfigs::sections(), ["irl", "maxent", "mwal"]);
+        assert_eq!(
+            LearnerConfigs::sections(),
+            ["irl", "maxent", "mwal", "deep_maxent"]
+        );
     }
 
     /// A type that no learner reads is refused, not silently dropped.

@@ -133,9 +133,9 @@ pub fn reproduce(
         seconds.push(start.elapsed().as_secs_f64());
     }
     let mut report = summarize(&config.experiment, &results, seconds);
-    // A learner without a reward has no reward or projection section to export; its
-    // policies are in policies/ (and `hwirl export --policy` packs one).
-    if config.experiment.output.images && config.experiment.learner.get().learns_reward() {
+    // A learner without a linear reward has no weights for a reward or projection section
+    // to export; its policies are in policies/ (and `hwirl export --policy` packs one).
+    if config.experiment.output.images && config.experiment.learner.get().linear_reward() {
         report.images = export_images(config, &results[0])?;
     }
     write_outputs(config, &report, &results[0])?;

@@ -314,10 +314,10 @@ pub fn table_text(report: &Report) -> String {
         c.eval_steps
     );
     let _ = writeln!(out, "{}", convergence_line(report));
-    if !c.learner.get().learns_reward() {
+    if !c.learner.get().linear_reward() {
         let _ = writeln!(
             out,
-            "images: none: {} learns no reward (its policies are in policies/; `hwirl export --policy` packs one)",
+            "images: none: {} learns no linear reward (its policies are in policies/; `hwirl export --policy` packs one)",
             c.learner.name()
         );
     }

@@ -136,7 +136,7 @@ pub struct IrlFolderReport {
     /// tolerance ([`crate::learn::Diagnostics::capped`]); written only when not 0.
     #[serde(skip_serializing_if = "crate::learn::is_zero")]
     pub capped: usize,
-    /// The learned reward weights, where the learner learns a reward.
+    /// The learned reward weights, where the learner learns a linear reward.
     pub w: Option<Vec<f64>>,
     /// The learner's record of every iteration.
     pub history: Trace,
@@ -243,16 +243,14 @@ pub fn irl_folder(
     let p = out.join("policy.csv");
     write_policy(&p, &learned.policy).map_err(write_err(&p))?;
     // The random initial policy of the projection method has no weights: its reward is 0.
-    let w = learned.w.as_ref().map(|w| {
-        if w.is_empty() {
-            vec![0.0; features.k()]
-        } else {
-            w.clone()
-        }
-    });
-    if let Some(w) = &w {
+    // A non-linear reward (deep-maxent) is its table.
+    let reward = match &learned.w {
+        Some(w) if w.is_empty() => Some(vec![0.0; features.pairs()]),
+        _ => learned.reward(&features),
+    };
+    if let Some(reward) = &reward {
         let r = out.join("reward.csv");
-        write_reward(&r, &features.reward(w), mdp.num_actions()).map_err(write_err(&r))?;
+        write_reward(&r, reward, mdp.num_actions()).map_err(write_err(&r))?;
     }
     let d = &learned.diagnostics;
     let report = IrlFolderReport {
@@ -266,7 +264,13 @@ pub fn irl_folder(
         best_iteration: d.best_iteration,
         converged: d.converged,
         capped: d.capped,
-        w,
+        w: learned.w.as_ref().map(|w| {
+            if w.is_empty() {
+                vec![0.0; features.k()]
+            } else {
+                w.clone()
+            }
+        }),
         history: learned.trace,
     };
     write_json(&out.join("report.json"), &report)?;

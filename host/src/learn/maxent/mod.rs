@@ -525,6 +525,7 @@ impl Learner for MaxEnt {
             capped: 0,
         };
         Ok(Learned {
+            table: None,
             w: Some(out.w),
             policy: out.policy,
             diagnostics,

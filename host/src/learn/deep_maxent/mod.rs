@@ -1,0 +1,399 @@
+//! Deep maximum entropy IRL (Wulfmeier, Ondruska and Posner, 2015): a non-linear reward
+//! `r(s, a) = f_theta(phi(s, a))`, a small multilayer perceptron ([`mlp::Mlp`]) over the
+//! problem's features, trained by the maximum causal entropy gradient.
+//!
+//! # The gradient
+//!
+//! The demonstrations' log-likelihood under the soft policy of a reward `r` has the
+//! gradient `zeta_E - zeta_r` with respect to `r(s, a)`: the expert's discounted
+//! state-action occupancy ([`crate::solve::empirical_zeta`] of the demonstrations) minus the
+//! soft policy's own ([`crate::solve::occupancy`], exact), both normalized to sum 1 as
+//! everywhere in hwirl. Back-propagating it through the network gives the gradient in
+//! `theta`: `sum_(s,a) (zeta_r - zeta_E)(s, a) d f_theta(phi(s, a)) / d theta` (of the
+//! negative log-likelihood, which is minimized), plus `l2 theta` on the weights. Each
+//! epoch is one soft value iteration ([`crate::learn::soft_value_iteration`], warm-started
+//! from the previous epoch's values), one occupancy and one Adam step. A linear network
+//! (no hidden layer) is linear maximum entropy IRL with a first-order optimizer.
+//!
+//! Pairs no demonstration visited have no stored feature row: `phi = 0` there, so they
+//! share one reward `f_theta(0)`, and their gradient is one back-propagation weighted by
+//! their summed occupancy gap.
+//!
+//! It runs `epochs` epochs, or stops earlier when the occupancy gap
+//! `|zeta_E - zeta_r|_1` (in `[0, 2]`) reaches `gap_tolerance`; the output is the epoch
+//! with the smallest gap, and its policy the greedy policy of that reward's soft
+//! `Q`-values. Deterministic: the network's initial weights come from `seed`, and every
+//! sum runs in a fixed order.
+
+use serde::Serialize;
+
+use crate::learn::settings::{
+    LearnerConfig, SettingError, require, require_at_least_one, require_positive,
+};
+use crate::learn::{
+    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, ProblemError, SoftViConfig,
+    Trace, soft_value_iteration,
+};
+use crate::solve::{OccupancyConfig, PolicyRef, SolveError, empirical_zeta, occupancy};
+use hwirl_core::simulator::Rng;
+
+pub mod mlp;
+
+use mlp::{Adam, Mlp, Scratch};
+
+/// Settings of [`deep_maxent`] (section `learn.deep_maxent`). The discount comes from the
+/// [`Problem`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[non_exhaustive]
+pub struct DeepMaxEntConfig {
+    /// Hidden layers (0: a linear reward). Default 2, as Wulfmeier et al.'s objectworld
+    /// network.
+    pub hidden_layers: usize,
+    /// Units per hidden layer. Default 32.
+    pub hidden_units: usize,
+    /// Adam's step size. Default 0.01.
+    pub learning_rate: f64,
+    /// Epochs (one soft value iteration, one occupancy and one Adam step each): the cap.
+    /// Default 200.
+    pub epochs: usize,
+    /// L2 penalty on the network's weights (not its biases). Default 1e-4.
+    pub l2: f64,
+    /// Stop when the occupancy gap `|zeta_E - zeta_r|_1` is at most this. Default 0.01.
+    pub gap_tolerance: f64,
+    /// Seed of the network's initial weights. Default 1.
+    pub seed: u64,
+    /// Sup-norm tolerance of every soft value iteration, in nats. Default 1e-4 (as
+    /// maximum entropy IRL's).
+    pub soft_vi_tolerance: f64,
+    /// L1 accuracy of every exact occupancy. Default 1e-10.
+    pub occupancy_tolerance: f64,
+}
+
+impl Default for DeepMaxEntConfig {
+    fn default() -> Self {
+        DeepMaxEntConfig {
+            hidden_layers: 2,
+            hidden_units: 32,
+            learning_rate: 0.01,
+            epochs: 200,
+            l2: 1e-4,
+            gap_tolerance: 0.01,
+            seed: 1,
+            soft_vi_tolerance: 1e-4,
+            occupancy_tolerance: 1e-10,
+        }
+    }
+}
+
+/// The largest network: hidden layers and units per layer.
+pub const MAX_HIDDEN_LAYERS: usize = 8;
+/// The widest hidden layer.
+pub const MAX_HIDDEN_UNITS: usize = 1024;
+/// The most epochs of one run.
+pub const MAX_EPOCHS: usize = 100_000;
+
+impl LearnerConfig for DeepMaxEntConfig {
+    const SECTION: &'static str = "deep_maxent";
+
+    fn check(&self) -> Result<(), SettingError> {
+        require::<Self>(
+            self.hidden_layers <= MAX_HIDDEN_LAYERS,
+            "hidden_layers",
+            "at most 8",
+            self.hidden_layers as f64,
+        )?;
+        require_at_least_one::<Self>(&[
+            ("hidden_units", self.hidden_units),
+            ("epochs", self.epochs),
+        ])?;
+        require::<Self>(
+            self.hidden_units <= MAX_HIDDEN_UNITS,
+            "hidden_units",
+            "at most 1024",
+            self.hidden_units as f64,
+        )?;
+        require::<Self>(
+            self.epochs <= MAX_EPOCHS,
+            "epochs",
+            "at most 100000",
+            self.epochs as f64,
+        )?;
+        require::<Self>(
+            self.l2.is_finite() && self.l2 >= 0.0,
+            "l2",
+            "finite and at least 0",
+            self.l2,
+        )?;
+        // A configuration file records the seed as a TOML integer, which is an i64.
+        require::<Self>(
+            i64::try_from(self.seed).is_ok(),
+            "seed",
+            "at most 2^63 - 1",
+            self.seed as f64,
+        )?;
+        require_positive::<Self>(&[
+            ("learning_rate", self.learning_rate),
+            ("gap_tolerance", self.gap_tolerance),
+            ("soft_vi_tolerance", self.soft_vi_tolerance),
+            ("occupancy_tolerance", self.occupancy_tolerance),
+        ])
+    }
+}
+
+/// Why a deep maximum entropy run failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DeepMaxEntError {
+    /// The problem's shapes or discount are out of range ([`Problem::check`]).
+    #[error(transparent)]
+    Problem(#[from] ProblemError),
+    /// A setting is out of range.
+    #[error("invalid setting: {0}")]
+    Setting(#[from] SettingError),
+    /// The MDP cannot be solved, or a demonstration leaves it.
+    #[error(transparent)]
+    Solve(#[from] SolveError),
+    /// The problem has no demonstrations: the gradient needs the expert's occupancy of
+    /// every state-action pair, not only its feature expectation.
+    #[error("deep-maxent learns from the demonstrations themselves, and the problem has none")]
+    NoDemonstrations,
+    /// The reward became NaN or infinite (a learning rate far too large).
+    #[error("the network's reward is not finite at epoch {0} (try a smaller learning_rate)")]
+    NotFinite(usize),
+}
+
+/// One epoch of training.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeepMaxEntEpoch {
+    /// The occupancy gap `|zeta_E - zeta_r|_1` before this epoch's step (in `[0, 2]`).
+    pub gap: f64,
+    /// `|mu_E - mu_r|`, the distance in the problem's feature space.
+    pub distance: f64,
+    /// The norm of the gradient in `theta` (with the L2 term).
+    pub gradient_norm: f64,
+    /// Soft value iteration sweeps spent.
+    pub sweeps: usize,
+}
+
+/// The result of [`deep_maxent`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DeepMaxEntReport {
+    /// Every epoch in order: the training curve.
+    pub epochs: Vec<DeepMaxEntEpoch>,
+    /// Index into `epochs` of the output: the smallest gap.
+    pub best: usize,
+    /// Whether the gap reached `gap_tolerance` (false: it stopped at its epoch cap).
+    pub converged: bool,
+    /// The output network.
+    pub network: Mlp,
+    /// The output reward `r(s, a)`, one value per pair.
+    #[serde(skip)]
+    pub reward: Vec<f64>,
+    /// The greedy policy of the output reward's soft Q-values.
+    #[serde(skip)]
+    pub policy: Vec<u8>,
+}
+
+impl DeepMaxEntReport {
+    /// Total soft value iteration sweeps.
+    pub fn sweeps(&self) -> usize {
+        self.epochs.iter().map(|e| e.sweeps).sum()
+    }
+}
+
+/// The network's reward on every pair: `f_theta(phi(s, a))` for the stored rows, and
+/// `f_theta(0)` elsewhere.
+fn reward_of(net: &Mlp, rows: &[u32], phi: &[Vec<f64>], pairs: usize, s: &mut Scratch) -> Vec<f64> {
+    let k = net.sizes[0];
+    let mut r = vec![net.forward(&vec![0.0; k], s); pairs];
+    for (&pair, x) in rows.iter().zip(phi) {
+        r[pair as usize] = net.forward(x, s);
+    }
+    r
+}
+
+/// Run deep maximum entropy IRL on `problem` (its MDP, features, demonstrations and
+/// discount; see the module docs).
+///
+/// # Errors
+/// [`DeepMaxEntError`] when the problem's shapes or discount or a setting are out of range,
+/// or the problem has no demonstrations (checked before any work), or a soft value
+/// iteration refuses the reward.
+pub fn deep_maxent(
+    problem: &Problem<'_>,
+    config: &DeepMaxEntConfig,
+) -> Result<DeepMaxEntReport, DeepMaxEntError> {
+    let (mdp, features, mu_e, gamma) = problem.parts();
+    problem.check()?;
+    crate::solve::check_actions(mdp)?;
+    config.check()?;
+    if problem.demos.iter().all(Vec::is_empty) {
+        return Err(DeepMaxEntError::NoDemonstrations);
+    }
+    let (na, pairs, k) = (mdp.num_actions(), mdp.num_pairs(), features.k());
+    let zeta_e = empirical_zeta(
+        problem.demos.iter().map(|d| d.iter().copied()),
+        na,
+        pairs,
+        gamma,
+    )?;
+    let rows = features.rows();
+    let phi: Vec<Vec<f64>> = rows.iter().map(|&p| features.phi(p as usize)).collect();
+    let mut stored = vec![false; pairs];
+    rows.iter().for_each(|&p| stored[p as usize] = true);
+    let mut net = Mlp::new(
+        k,
+        config.hidden_layers,
+        config.hidden_units,
+        &mut Rng::new(config.seed),
+    );
+    let mask = net.weight_mask();
+    let mut adam = Adam::new(net.len(), config.learning_rate);
+    let mut scratch = Scratch::default();
+    let mut grad = vec![0.0; net.len()];
+    let mut epochs = Vec::with_capacity(config.epochs.min(1024));
+    let mut warm: Option<Vec<f64>> = None;
+    let mut best: Option<(f64, Mlp, Vec<f64>, Vec<u8>)> = None;
+    let mut converged = false;
+    for epoch in 0..config.epochs {
+        let r = reward_of(&net, rows, &phi, pairs, &mut scratch);
+        if r.iter().any(|x| !x.is_finite()) {
+            return Err(DeepMaxEntError::NotFinite(epoch));
+        }
+        let soft = soft_value_iteration(
+            mdp,
+            &r,
+            &SoftViConfig {
+                gamma,
+                tolerance: config.soft_vi_tolerance,
+                max_sweeps: 1_000_000,
+            },
+            warm.as_deref(),
+        )?;
+        let pi = soft.policy(na);
+        let zeta = occupancy(
+            mdp,
+            PolicyRef::Stochastic(&pi),
+            &OccupancyConfig {
+                gamma,
+                tolerance: config.occupancy_tolerance,
+                max_steps: 1_000_000,
+            },
+        )
+        .zeta;
+        // d(-log-likelihood)/dr = zeta_r - zeta_E, back-propagated into theta.
+        let coef: Vec<f64> = zeta.iter().zip(&zeta_e).map(|(z, e)| z - e).collect();
+        let gap = coef.iter().map(|c| c.abs()).sum::<f64>();
+        let mu = features.expectation(&zeta);
+        let distance = mu
+            .iter()
+            .zip(mu_e)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if best.as_ref().is_none_or(|b| gap < b.0) {
+            best = Some((gap, net.clone(), r.clone(), soft.greedy_policy(na)));
+        }
+        grad.iter_mut().for_each(|g| *g = 0.0);
+        let unstored: f64 = coef
+            .iter()
+            .zip(&stored)
+            .filter(|(_, s)| !**s)
+            .map(|(c, _)| c)
+            .sum();
+        if unstored != 0.0 {
+            net.forward(&vec![0.0; k], &mut scratch);
+            net.backward(unstored, &mut grad, &mut scratch);
+        }
+        for (&pair, x) in rows.iter().zip(&phi) {
+            let c = coef[pair as usize];
+            if c != 0.0 {
+                net.forward(x, &mut scratch);
+                net.backward(c, &mut grad, &mut scratch);
+            }
+        }
+        grad.iter_mut()
+            .zip(&net.theta)
+            .zip(&mask)
+            .filter(|(_, w)| **w)
+            .for_each(|((g, t), _)| *g += config.l2 * t);
+        epochs.push(DeepMaxEntEpoch {
+            gap,
+            distance,
+            gradient_norm: grad.iter().map(|g| g * g).sum::<f64>().sqrt(),
+            sweeps: soft.sweeps,
+        });
+        if gap <= config.gap_tolerance {
+            converged = true;
+            break;
+        }
+        adam.step(&mut net.theta, &grad);
+        warm = Some(soft.values);
+    }
+    let (best_gap, network, reward, policy) = best.expect("at least one epoch runs");
+    let best = epochs
+        .iter()
+        .position(|e| e.gap == best_gap)
+        .unwrap_or_default();
+    Ok(DeepMaxEntReport {
+        epochs,
+        best,
+        converged,
+        network,
+        reward,
+        policy,
+    })
+}
+
+/// Deep maximum entropy IRL as a [`Learner`]; its policy is the greedy policy of the
+/// output reward's soft Q-values. The reward is non-linear, so [`Learned::w`] is `None` and
+/// [`Learned::table`] holds it.
+#[derive(Debug, Clone, Copy)]
+pub struct DeepMaxEnt;
+
+impl Learner for DeepMaxEnt {
+    fn name(&self) -> &'static str {
+        "deep-maxent"
+    }
+    fn summary(&self) -> &'static str {
+        "Wulfmeier et al. (2015), deep maximum entropy IRL: a tanh network reward trained by the maximum causal entropy gradient with Adam"
+    }
+    fn learns_reward(&self) -> bool {
+        true
+    }
+    fn linear_reward(&self) -> bool {
+        false
+    }
+    fn settings_section(&self) -> Option<&'static str> {
+        Some(DeepMaxEntConfig::SECTION)
+    }
+    fn learn(
+        &self,
+        problem: &Problem<'_>,
+        settings: &LearnerConfigs,
+    ) -> Result<Learned, LearnError> {
+        let out = deep_maxent(problem, &settings.get::<DeepMaxEntConfig>())
+            .map_err(|e| LearnError::new(self.name(), e))?;
+        let best = &out.epochs[out.best];
+        let diagnostics = Diagnostics {
+            iterations: out.epochs.len(),
+            best_iteration: out.best,
+            converged: out.converged,
+            distance: Some(best.distance),
+            final_t: Some(best.gap),
+            sweeps: out.sweeps(),
+            capped: 0,
+        };
+        Ok(Learned {
+            w: None,
+            table: Some(out.reward.clone()),
+            policy: out.policy.clone(),
+            diagnostics,
+            trace: Trace::of(&out.epochs).map_err(|e| LearnError::new(self.name(), e))?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;
