@@ -66,7 +66,11 @@ pub struct DeepMaxEntConfig {
     /// Sup-norm tolerance of every soft value iteration, in nats. Default 1e-4 (as
     /// maximum entropy IRL's).
     pub soft_vi_tolerance: f64,
-    /// L1 accuracy of every exact occupancy. Default 1e-10.
+    /// L1 accuracy of every exact occupancy. Default 1e-6: far below the occupancy gaps
+    /// an Adam step follows (0.1 to 1 on the benchmarks), and the occupancy was 42% of a
+    /// run's time at maximum entropy IRL's 1e-10, which its line search needs (on
+    /// `hwirl bench-irl --demos 8`, 1e-6 gave the same EVD within its seed-to-seed spread
+    /// and ran 25% faster).
     pub occupancy_tolerance: f64,
 }
 
@@ -81,7 +85,7 @@ impl Default for DeepMaxEntConfig {
             gap_tolerance: 0.01,
             seed: 1,
             soft_vi_tolerance: 1e-4,
-            occupancy_tolerance: 1e-10,
+            occupancy_tolerance: 1e-6,
         }
     }
 }
