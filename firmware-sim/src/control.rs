@@ -72,6 +72,13 @@ pub struct Controller<'a> {
 impl<'a> Controller<'a> {
     /// A controller driving `pilot` on a highway with `traffic`, seeded with `seed`.
     pub fn new(pilot: Pilot<'a>, traffic: TrafficModel, seed: u64) -> Controller<'a> {
+        Controller::resume(pilot, (Simulator::new(traffic, seed), DriveSummary::new()))
+    }
+
+    /// A controller driving `pilot` on, from where `drive` left off (the highway and the
+    /// drive so far, as [`Controller::into_drive`] gave them): the car keeps driving
+    /// through a reset, with a new pilot and a new style tracker.
+    pub fn resume(pilot: Pilot<'a>, (sim, summary): (Simulator, DriveSummary)) -> Controller<'a> {
         let style = match pilot {
             Pilot::Image(image) => image.projection().map(|p| (p, StyleTracker::new(&p))),
             Pilot::Fallback => None,
@@ -79,9 +86,14 @@ impl<'a> Controller<'a> {
         Controller {
             pilot,
             style,
-            sim: Simulator::new(traffic, seed),
-            summary: DriveSummary::new(),
+            sim,
+            summary,
         }
+    }
+
+    /// The highway and the drive so far, without the pilot (which borrows the image).
+    pub fn into_drive(self) -> (Simulator, DriveSummary) {
+        (self.sim, self.summary)
     }
 
     /// One control step: returns the state the ego was in and the action it took.

@@ -13,10 +13,11 @@
 //! | [`update`] | the SMP image upload's state machine: resumable from the offset it answers, one client at a time |
 //! | [`counter`] | the security counter (hardware rollback protection): two copies, raised when an image is confirmed |
 //! | [`control`] | the control loop: table lookup, style deviation, the simulated highway, the self-test |
+//! | [`schedule`] | the one cooperative main loop's order (control step, background slice, management) and its timing rule |
 //! | [`fallback`] | the built-in policy when no image is valid: stay in lane, leave it when a collision is imminent |
 //! | [`firmware`] | the whole: boot, the SMP server (OS and image groups), the serial endpoint, confirm |
 //! | [`serial`] | the serial and clock traits |
-//! | `sim` (feature `std`) | the simulated hardware: file-backed NOR flash with power cuts and a lock, a faulty link, SMP over loopback UDP and a pseudo-terminal, a clock; `serve` and `drive` |
+//! | `sim` (feature `std`) | the simulated hardware: file-backed NOR flash with power cuts and a lock, a faulty link, SMP over loopback UDP and a pseudo-terminal, a clock; `serve`, `drive` and `run` |
 //!
 //! The management protocol (SMP) and the image format are not here: they are defined once in
 //! [`hwirl_core::wire`] and [`hwirl_core::image`], which the host's `hwirl flash` uses too.
@@ -48,6 +49,7 @@ pub mod counter;
 pub mod fallback;
 pub mod firmware;
 pub mod layout;
+pub mod schedule;
 pub mod serial;
 #[cfg(feature = "std")]
 pub mod sim;

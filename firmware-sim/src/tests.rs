@@ -992,8 +992,8 @@ fn echo_parameters_and_bad_packets() {
         matches!(Response::decode(&out[..a.len]).unwrap().1, Response::Params { buf_size, .. } if buf_size as usize == BUF_SIZE)
     );
     // An unknown command is answered ENOTSUP; a short packet is not answered.
-    let stats = [0u8, 0, 0, 1, 0, 2, 9, 0, 0xa0];
-    let a = fw.handle(&stats, 1, &mut out, &mut buf, &mut clock);
+    let settings = [0u8, 0, 0, 1, 0, 3, 9, 0, 0xa0];
+    let a = fw.handle(&settings, 1, &mut out, &mut buf, &mut clock);
     assert!(
         matches!(Response::decode(&out[..a.len]).unwrap().1, Response::Error { rc: c, .. } if c == rc::ENOTSUP)
     );
@@ -1359,3 +1359,5 @@ fn power_cut_sweep_full_matrix() {
     // "every cut point survived in each of the six configurations ...: 84,944 in all".
     assert_eq!(totals, 84_944);
 }
+
+mod managed;

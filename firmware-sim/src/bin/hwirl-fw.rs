@@ -10,6 +10,7 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use hwirl_cli::parse_probability;
 use hwirl_fw::sim::link::LinkFaults;
+use hwirl_fw::sim::main_loop::{RunConfig, run as run_vehicle};
 use hwirl_fw::sim::run::{
     DEV_KEY_WARNING, DriveConfig, FlashModel, ServeConfig, SimError, Transport, drive,
     firmware_key, serve,
@@ -41,6 +42,16 @@ enum Command {
         hwirl-fw drive --flash flash.bin --ticks 12000 --seed 7 --json --pubkey keys/hwirl.pub"
     )]
     Drive(DriveArgs),
+    /// Boot, then drive at the 10 Hz control period while serving SMP over loopback UDP and
+    /// a pseudo-terminal at once, in one cooperative main loop: upload, test and confirm
+    /// while the car drives; the new image drives after the reset. Logs the worst control
+    /// step (from its scheduled start to its end) and the overruns at exit.
+    #[command(
+        after_help = "Examples:\n  hwirl-fw run --flash flash.bin --udp 127.0.0.1:1337 --serial-pty --pubkey keys/hwirl.pub\n  \
+        smpmgr --ip 127.0.0.1 upgrade lm3.hwi\n  \
+        smpmgr --ip 127.0.0.1 statistics get drive"
+    )]
+    Run(RunArgs),
 }
 
 #[derive(Debug, Args)]
@@ -85,6 +96,16 @@ struct ServeArgs {
     /// Serve SMP serial framing on a new pseudo-terminal, whose path is printed.
     #[arg(long, conflicts_with = "udp")]
     serial_pty: bool,
+    #[command(flatten)]
+    link: LinkArgs,
+    /// Exit after this many resets (`smpmgr os reset`, the end of `upgrade`; default:
+    /// serve until killed).
+    #[arg(long, value_name = "N")]
+    resets: Option<u32>,
+}
+
+#[derive(Debug, Args)]
+struct LinkArgs {
     /// Probability that the link drops a byte (serial) or a datagram (UDP), each way.
     #[arg(long, default_value_t = 0.0, value_parser = parse_probability)]
     link_drop: f64,
@@ -97,8 +118,38 @@ struct ServeArgs {
     /// Seed of the link faults.
     #[arg(long, default_value_t = 1)]
     link_seed: u64,
-    /// Exit after this many resets (`smpmgr os reset`, the end of `upgrade`; default:
-    /// serve until killed).
+}
+
+impl LinkArgs {
+    fn faults(&self) -> LinkFaults {
+        LinkFaults {
+            drop: self.link_drop,
+            duplicate: self.link_dup,
+            corrupt: self.link_corrupt,
+            seed: self.link_seed,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    #[command(flatten)]
+    flash: FlashArgs,
+    /// Serve SMP over UDP on this loopback address (127.0.0.0/8 or ::1; smpmgr uses port
+    /// 1337).
+    #[arg(long, value_name = "ADDR:PORT", required_unless_present = "serial_pty")]
+    udp: Option<SocketAddr>,
+    /// Also (or only) serve SMP serial framing on a new pseudo-terminal, whose path is
+    /// printed.
+    #[arg(long)]
+    serial_pty: bool,
+    #[command(flatten)]
+    link: LinkArgs,
+    /// Seed of the traffic simulator.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Exit after this many resets and half a second of quiet (default: run until
+    /// killed).
     #[arg(long, value_name = "N")]
     resets: Option<u32>,
 }
@@ -149,15 +200,25 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 dev_key,
                 transport,
                 model: args.flash.model(),
-                faults: LinkFaults {
-                    drop: args.link_drop,
-                    duplicate: args.link_dup,
-                    corrupt: args.link_corrupt,
-                    seed: args.link_seed,
-                },
+                faults: args.link.faults(),
                 resets: args.resets,
             };
             serve(&config, out).map_err(|e| name_the_file(e, &config.flash))?;
+        }
+        Command::Run(args) => {
+            let (key, dev_key) = firmware_key(args.flash.pubkey.as_deref(), args.flash.dev_key)?;
+            let config = RunConfig {
+                flash: args.flash.flash.clone(),
+                key,
+                dev_key,
+                model: args.flash.model(),
+                faults: args.link.faults(),
+                udp: args.udp,
+                serial_pty: args.serial_pty,
+                seed: args.seed,
+                resets: args.resets,
+            };
+            run_vehicle(&config, out).map_err(|e| name_the_file(e, &config.flash))?;
         }
         Command::Drive(args) => {
             let (key, dev_key) = firmware_key(args.flash.pubkey.as_deref(), args.flash.dev_key)?;
@@ -215,6 +276,6 @@ mod tests {
             );
             seen += 1;
         }
-        assert_eq!(seen, 2);
+        assert_eq!(seen, 3);
     }
 }

@@ -14,6 +14,7 @@
 //! | image state write | as MCUmgr: a test with a staged image's hash marks it pending (the next reset tests it); `confirm` with its hash makes it pending and permanent (the next reset boots it confirmed); `confirm` without a hash (or with the running one's) confirms the running image |
 //! | image upload | see [`crate::update`]; the last chunk commits the image as staged |
 //! | image upload with `upgrade: true` | also refuses, at the first chunk and before any erase, an image whose header's version is not above the running image's (as Zephyr does) |
+//! | statistics list, group data | the groups `drive` and `firmware` ([`hwirl_core::wire::smp::stats`]): the drive the control loop reports ([`Firmware::report_drive`]), boots, refused uploads, the security counter, the flash's erases (in total and of the sector erased most, counted by [`WearCounter`]) |
 //! | image erase | erases slot 1 (state-read's numbering: the slot that is not running), or the slot named, refusing the running one and any number but 0 and 1 (unless another client uploads to it) |
 //!
 //! One deviation from MCUmgr, for `smpmgr upgrade` (which sends an upload and then a
@@ -29,11 +30,11 @@
 //!
 //! [`MAX_IMAGE_LEN`]: hwirl_core::image::MAX_IMAGE_LEN
 
-use embedded_storage::nor_flash::NorFlash;
+use embedded_storage::nor_flash::{NorFlash, ReadNorFlash};
 use hwirl_core::highway::TrafficModel;
 use hwirl_core::image::{Header as ImageHeader, ImageVersion, ValidImage};
 use hwirl_core::wire::smp::{
-    BUF_COUNT, BUF_SIZE, Header, ImageState, ImageStates, Request, Response, SmpError, VERSION_LEN,
+    BUF_COUNT, BUF_SIZE, Header, ImageState, ImageStates, Request, Response, SmpError,
     mcuboot_mode, rc,
 };
 use hwirl_core::wire::{Boot, Digest, Slot, SlotState};
@@ -47,48 +48,6 @@ use crate::update::{self, ClientId, Refusal, Session, Step, Updater, target_slot
 
 /// The firmware's name and version.
 pub const FIRMWARE_NAME: &str = concat!("hwirl-fw ", env!("CARGO_PKG_VERSION"));
-
-/// What SMP calls an image's identity: its hash and version.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct ImageId {
-    /// The image hash (`image state-read`'s `hash`, what `state-write` names).
-    pub hash: Digest,
-    /// The version, `major.minor.revision.build`.
-    pub version: heapless::String<VERSION_LEN>,
-}
-
-/// The one place that says what an image's SMP hash and version are: MCUboot's image
-/// hash (the SHA256 TLV) and the header's version as Zephyr's image manager prints it
-/// (`major.minor.revision`, then `.build` when the build number is not 0).
-pub fn image_id(image: &ValidImage<'_>) -> ImageId {
-    let mut version = heapless::String::new();
-    let v = image.version();
-    let _ = core::fmt::write(
-        &mut Truncate(&mut version),
-        format_args!("{}.{}.{}", v.major, v.minor, v.revision),
-    );
-    if v.build != 0 {
-        let _ = core::fmt::write(&mut Truncate(&mut version), format_args!(".{}", v.build));
-    }
-    ImageId {
-        hash: *image.hash(),
-        version,
-    }
-}
-
-/// A `fmt::Write` into a `heapless::String` that keeps what fits.
-struct Truncate<'a, const N: usize>(&'a mut heapless::String<N>);
-
-impl<const N: usize> core::fmt::Write for Truncate<'_, N> {
-    fn write_str(&mut self, s: &str) -> core::fmt::Result {
-        for c in s.chars() {
-            if self.0.push(c).is_err() {
-                break;
-            }
-        }
-        Ok(())
-    }
-}
 
 /// The answer to a request whose packet (with `header`) is over the firmware's
 /// [`BUF_SIZE`]-byte buffer: `MGMT_ERR_EMSGSIZE`, encoded into `out`; returns its length
@@ -121,7 +80,7 @@ pub struct Answered {
 /// images and the upload state machine. Fixed size, no heap.
 #[derive(Debug)]
 pub struct Firmware<F> {
-    flash: F,
+    flash: WearCounter<F>,
     platform: Platform,
     booted: BootOutcome,
     ids: [Option<ImageId>; 2],
@@ -133,6 +92,8 @@ pub struct Firmware<F> {
     refused: Option<Refusal>,
     /// The last self-test's outcome, until [`Firmware::take_self_test`].
     self_test: Option<SelfTest>,
+    /// Boots, refusals and the drive, for the statistics.
+    counts: Counts,
 }
 
 /// A self-test's outcome (for the vehicle's log).
@@ -149,7 +110,7 @@ impl<F: NorFlash> Firmware<F> {
     /// [`Firmware::reboot`]). Keeps the flash even when that boot fails.
     pub const fn new(flash: F, platform: Platform) -> Self {
         Firmware {
-            flash,
+            flash: WearCounter::new(flash),
             platform,
             booted: BootOutcome {
                 boot: Boot::Fallback,
@@ -162,6 +123,7 @@ impl<F: NorFlash> Firmware<F> {
             just_uploaded: None,
             refused: None,
             self_test: None,
+            counts: Counts::new(),
         }
     }
 
@@ -183,6 +145,7 @@ impl<F: NorFlash> Firmware<F> {
         self.updater = Updater::new();
         self.just_uploaded = None;
         self.self_test = None;
+        self.counts.boots = self.counts.boots.saturating_add(1);
         self.booted = boot::boot(&mut self.flash, &self.platform, buf)?;
         // The other slot's identity: read it into the buffer, then the booted image back.
         let booted = self.booted.slot();
@@ -249,17 +212,17 @@ impl<F: NorFlash> Firmware<F> {
 
     /// The flash.
     pub const fn flash(&self) -> &F {
-        &self.flash
+        self.flash.inner()
     }
 
     /// The flash, mutably (for the harness: power cuts, statistics).
     pub fn flash_mut(&mut self) -> &mut F {
-        &mut self.flash
+        self.flash.inner_mut()
     }
 
     /// Give the flash back (a power-off).
     pub fn into_flash(self) -> F {
-        self.flash
+        self.flash.into_inner()
     }
 
     /// The pilot for the booted image in `buf` (the fallback if none booted). The image is
@@ -470,6 +433,7 @@ impl<F: NorFlash> Firmware<F> {
                 rc::ENOENT,
                 "bootloader information: the query has no answer",
             ),
+            Request::StatList | Request::StatGroup { .. } => self.statistics_answer(request),
             Request::StateRead => Response::States(self.states()),
             Request::StateWrite { hash, confirm } => self.state_write(*hash, *confirm),
             Request::Erase { slot } => self.erase(*slot, client, now, buf, clock),
@@ -555,6 +519,7 @@ impl<F: NorFlash> Firmware<F> {
     /// The answer to a refused upload (remembered for [`Answered::refused`]).
     fn refuse<'r>(&mut self, r: Refusal) -> Response<'r> {
         self.refused = Some(r);
+        self.counts.refused = self.counts.refused.saturating_add(1);
         let code = match r {
             Refusal::Busy => rc::EBUSY,
             Refusal::Digest => rc::ECORRUPT,
@@ -774,5 +739,10 @@ impl<F: NorFlash> Firmware<F> {
     }
 }
 
+mod identity;
 mod serial_endpoint;
+mod stats;
+pub use identity::{ImageId, image_id};
 pub use serial_endpoint::{SERIAL_CLIENT, SerialEndpoint};
+use stats::Counts;
+pub use stats::{SECTORS, WearCounter};

@@ -89,6 +89,12 @@ impl<S: Serial> FaultyLink<S> {
         &self.inner
     }
 
+    /// Whether bytes already read from the wrapped link wait to be taken (a read returns
+    /// them without waiting).
+    pub fn has_pending(&self) -> bool {
+        !self.pending.is_empty()
+    }
+
     /// The faults injected so far.
     pub const fn counts(&self) -> FaultCounts {
         self.counts

@@ -8,6 +8,7 @@
 //! | [`pty`] | a serial port on a pseudo-terminal, and the wall clock |
 //! | [`udp`] | SMP over a loopback UDP socket |
 //! | [`run`] | `hwirl-fw serve` and `hwirl-fw drive` as library functions |
+//! | [`main_loop`] | `hwirl-fw run`: drive while managed, one cooperative loop over both ports |
 //!
 //! This is test equipment, not vehicle code: it may allocate and use std. Offsets and
 //! counters here are bounded by the flash size and checked before use, so plain integer
@@ -16,6 +17,7 @@
 
 pub mod flash;
 pub mod link;
+pub mod main_loop;
 pub mod pty;
 pub mod run;
 pub mod udp;

@@ -11,7 +11,7 @@
 use std::ffi::OsStr;
 use std::fs::File;
 use std::io::{ErrorKind, Read, Write};
-use std::os::fd::{AsFd, OwnedFd};
+use std::os::fd::{AsFd, BorrowedFd, OwnedFd};
 use std::os::unix::ffi::OsStrExt;
 use std::path::PathBuf;
 #[allow(unused_imports)]
@@ -38,6 +38,7 @@ pub struct Pty {
     /// The terminal side, held open (raw mode, no hang-up when a client closes it).
     _terminal: File,
     path: PathBuf,
+    read_wait: Duration,
 }
 
 fn timespec(d: Duration) -> Timespec {
@@ -68,6 +69,7 @@ impl Pty {
             master: File::from(master),
             _terminal: terminal,
             path,
+            read_wait: POLL_INTERVAL,
         })
     }
 
@@ -76,15 +78,27 @@ impl Pty {
         &self.path
     }
 
+    /// How long a read waits for bytes ([`POLL_INTERVAL`] unless set; zero: a read only
+    /// takes what arrived, for a loop that waits on several ports itself).
+    pub fn set_read_wait(&mut self, d: Duration) {
+        self.read_wait = d;
+    }
+
     fn wait(&self, flags: PollFlags, d: Duration) -> bool {
         let mut fds = [PollFd::new(&self.master, flags)];
         matches!(poll(&mut fds, Some(&timespec(d))), Ok(n) if n > 0)
     }
 }
 
+impl AsFd for Pty {
+    fn as_fd(&self) -> BorrowedFd<'_> {
+        self.master.as_fd()
+    }
+}
+
 impl Serial for Pty {
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, SerialError> {
-        if !self.wait(PollFlags::IN, POLL_INTERVAL) {
+        if !self.wait(PollFlags::IN, self.read_wait) {
             return Ok(0);
         }
         match self.master.read(buf) {

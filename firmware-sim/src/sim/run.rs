@@ -28,7 +28,7 @@ use crate::serial::SerialError;
 use crate::sim::flash::{FlashError, OpenError, SimFlash};
 use crate::sim::link::{FaultCounts, FaultyLink, LinkFaults};
 use crate::sim::pty::{Pty, StdClock};
-use crate::sim::udp::UdpEndpoint;
+use crate::sim::udp::{Served, UdpEndpoint};
 use crate::update::Refusal;
 
 /// The flash model's parameters.
@@ -99,7 +99,7 @@ pub enum SimError {
     BuiltInKey,
 }
 
-fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> SimError {
+pub(crate) fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> SimError {
     let what = what.into();
     move |error| SimError::Io { what, error }
 }
@@ -168,6 +168,7 @@ macro_rules! with_write_size {
         }
     };
 }
+pub(crate) use with_write_size;
 
 /// Where `hwirl-fw serve` listens.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -223,7 +224,7 @@ pub fn serve(config: &ServeConfig, log: &mut dyn Write) -> Result<(), SimError> 
 
 /// Opens the flash file (created erased when missing) and boots the firmware from it, with
 /// `buf` as its image buffer: what `serve` and `drive` both start with.
-fn boot_file<const W: usize>(
+pub(crate) fn boot_file<const W: usize>(
     path: &Path,
     model: FlashModel,
     key: PublicKey,
@@ -237,18 +238,18 @@ fn boot_file<const W: usize>(
     Ok(Firmware::start(flash, platform, buf)?)
 }
 
-fn logw(log: &mut dyn Write, line: &str) -> Result<(), SimError> {
+pub(crate) fn logw(log: &mut dyn Write, line: &str) -> Result<(), SimError> {
     writeln!(log, "{line}")
         .and_then(|()| log.flush())
         .map_err(io("log"))
 }
 
-fn log_boot<F: NorFlash>(
+pub(crate) fn log_boot<F: NorFlash>(
     log: &mut dyn Write,
-    config: &ServeConfig,
+    dev_key: bool,
     fw: &Firmware<F>,
 ) -> Result<(), SimError> {
-    if config.dev_key {
+    if dev_key {
         logw(log, DEV_KEY_WARNING)?;
     }
     logw(log, &format!("hwirl-fw: booted {}", fw.booted().boot))?;
@@ -272,7 +273,7 @@ fn log_boot<F: NorFlash>(
 
 /// Log what a request or a reset changed: a refused upload and its reason, a self-test's
 /// outcome, a raised security counter (`counter` is the one before).
-fn log_events<F: NorFlash>(
+pub(crate) fn log_events<F: NorFlash>(
     log: &mut dyn Write,
     fw: &mut Firmware<F>,
     refused: Option<(Refusal, &str)>,
@@ -304,6 +305,25 @@ fn log_events<F: NorFlash>(
     Ok(())
 }
 
+/// Log what serving one datagram led to (a reset and the boot after it, the events, as
+/// [`log_events`]; `counter` is the security counter before); returns whether it reset.
+pub(crate) fn log_served<F: NorFlash>(
+    log: &mut dyn Write,
+    dev_key: bool,
+    fw: &mut Firmware<F>,
+    served: &Served,
+    counter: u64,
+) -> Result<bool, SimError> {
+    if served.answered.reset {
+        logw(log, &format!("hwirl-fw: reset by {}", served.peer))?;
+        log_boot(log, dev_key, fw)?;
+    }
+    let peer = served.peer.to_string();
+    let refused = served.answered.refused.map(|r| (r, peer.as_str()));
+    log_events(log, fw, refused, counter)?;
+    Ok(served.answered.reset)
+}
+
 fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Result<(), SimError> {
     // The port first: a bad or busy address must not create a flash file.
     let (mut socket, mut pty) = (None, None);
@@ -316,7 +336,7 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let mut fw = boot_file::<W>(&config.flash, config.model, config.key, &mut buf)?;
     let mut clock = StdClock::new();
-    log_boot(log, config, &fw)?;
+    log_boot(log, config.dev_key, &fw)?;
     let mut resets = 0u32;
     let done = |resets: u32| config.resets.is_some_and(|n| resets >= n);
     if let Some(socket) = socket {
@@ -341,14 +361,7 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                 if quiet.is_some() {
                     quiet = Some(Instant::now());
                 }
-                if served.answered.reset {
-                    resets += 1;
-                    logw(log, &format!("hwirl-fw: reset by {}", served.peer))?;
-                    log_boot(log, config, &fw)?;
-                }
-                let peer = served.peer.to_string();
-                let refused = served.answered.refused.map(|r| (r, peer.as_str()));
-                log_events(log, &mut fw, refused, counter)?;
+                resets += u32::from(log_served(log, config.dev_key, &mut fw, &served, counter)?);
             }
             if udp.dropped() > 0 {
                 logw(
@@ -382,7 +395,7 @@ fn serve_with<const W: usize>(config: &ServeConfig, log: &mut dyn Write) -> Resu
                 if endpoint.resets() > resets {
                     resets = endpoint.resets();
                     logw(log, "hwirl-fw: reset over the serial port")?;
-                    log_boot(log, config, &fw)?;
+                    log_boot(log, config.dev_key, &fw)?;
                 }
                 let refused = endpoint.take_refused().map(|r| (r, "the serial port"));
                 log_events(log, &mut fw, refused, counter)?;

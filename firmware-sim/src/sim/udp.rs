@@ -78,6 +78,11 @@ impl UdpEndpoint {
         self.socket.local_addr()
     }
 
+    /// The socket (for a loop that waits on several ports itself).
+    pub const fn socket(&self) -> &UdpSocket {
+        &self.socket
+    }
+
     /// Datagrams dropped by the injected faults.
     pub const fn dropped(&self) -> u64 {
         self.dropped

@@ -15,6 +15,8 @@
 //! | image 1 | 0 state (write) | `{hash?, confirm?}` | as read |
 //! | image 1 | 1 upload | `{off, data, len? image? sha? upgrade?}` (len, sha at off 0) | `{off, match?}` |
 //! | image 1 | 5 erase | `{slot?}` | `{}` |
+//! | statistics 2 | 0 group data (read) | `{name}` | `{name, fields: {field: value}}` ([`stats`]) |
+//! | statistics 2 | 1 list of groups (read) | `{}` | `{stat_list: [name]}` |
 //!
 //! An error is answered `{rc, rsn}`: an `MGMT_ERR` code ([`rc`]) and a one-line reason
 //! (smpclient reads it as its `ErrorV1`). Decoding never panics and never allocates:
@@ -96,6 +98,8 @@ pub mod group {
     pub const OS: u16 = 0;
     /// Image management: state, upload, erase.
     pub const IMAGE: u16 = 1;
+    /// Statistics management: list the groups, read one ([`super::stats`]).
+    pub const STATISTICS: u16 = 2;
 }
 
 /// Command ids of the OS group.
@@ -284,6 +288,7 @@ impl From<minicbor::decode::Error> for SmpError {
 
 mod request;
 mod response;
+pub mod stats;
 pub use request::{Request, Upload};
 pub use response::{ImageState, ImageStates, Response};
 
@@ -489,6 +494,8 @@ mod tests {
         round_trip(Request::BootloaderInfo {
             query: Some("mode"),
         });
+        round_trip(Request::StatList);
+        round_trip(Request::StatGroup { name: "drive" });
     }
 
     /// Bytes as smpclient 7.3 sends them (header, then cbor2's map), checked by hand.
@@ -509,10 +516,10 @@ mod tests {
         let mut bad = echo;
         bad[11] = 0x42; // bytes, not text
         assert!(Request::decode(&bad).is_err());
-        let stat = [0x00, 0, 0, 1, 0, 2, 0, 0, 0xa0];
+        let settings = [0x00, 0, 0, 1, 0, 3, 0, 0, 0xa0];
         assert_eq!(
-            Request::decode(&stat).unwrap_err(),
-            SmpError::Unsupported { group: 2, id: 0 }
+            Request::decode(&settings).unwrap_err(),
+            SmpError::Unsupported { group: 3, id: 0 }
         );
     }
 

@@ -48,6 +48,13 @@ pub enum Request<'a> {
     },
     /// Image upload.
     Upload(Upload<'a>),
+    /// Statistics: the list of groups.
+    StatList,
+    /// Statistics: one group's values.
+    StatGroup {
+        /// The group's name.
+        name: &'a str,
+    },
     /// Image erase (the slot that is not running).
     Erase {
         /// The slot (1, the secondary, if absent).
@@ -67,6 +74,8 @@ impl<'a> Request<'a> {
             Request::StateWrite { .. } => (Op::Write, group::IMAGE, image::STATE),
             Request::Upload(_) => (Op::Write, group::IMAGE, image::UPLOAD),
             Request::Erase { .. } => (Op::Write, group::IMAGE, image::ERASE),
+            Request::StatList => (Op::Read, group::STATISTICS, stats::id::LIST_OF_GROUPS),
+            Request::StatGroup { .. } => (Op::Read, group::STATISTICS, stats::id::GROUP_DATA),
         }
     }
 
@@ -80,20 +89,9 @@ impl<'a> Request<'a> {
         let route = (header.op, header.group, header.id);
         let mut d = Decoder::new(body);
         let request = match route {
-            (Op::Write, group::OS, os::ECHO) => {
-                let mut text = None;
-                fields(&mut d, |key, d| {
-                    if key == "d" {
-                        text = Some(d.str()?);
-                    } else {
-                        d.skip()?;
-                    }
-                    Ok(())
-                })?;
-                Request::Echo {
-                    d: text.ok_or(SmpError::Missing("d"))?,
-                }
-            }
+            (Op::Write, group::OS, os::ECHO) => Request::Echo {
+                d: text_field(&mut d, "d")?.ok_or(SmpError::Missing("d"))?,
+            },
             (Op::Write, group::OS, os::RESET) => {
                 skip_fields(&mut d)?;
                 Request::Reset
@@ -102,18 +100,9 @@ impl<'a> Request<'a> {
                 skip_fields(&mut d)?;
                 Request::Params
             }
-            (Op::Read, group::OS, os::BOOTLOADER_INFO) => {
-                let mut query = None;
-                fields(&mut d, |key, d| {
-                    if key == "query" {
-                        query = Some(d.str()?);
-                    } else {
-                        d.skip()?;
-                    }
-                    Ok(())
-                })?;
-                Request::BootloaderInfo { query }
-            }
+            (Op::Read, group::OS, os::BOOTLOADER_INFO) => Request::BootloaderInfo {
+                query: text_field(&mut d, "query")?,
+            },
             (Op::Read, group::IMAGE, image::STATE) => {
                 skip_fields(&mut d)?;
                 Request::StateRead
@@ -168,6 +157,13 @@ impl<'a> Request<'a> {
                 })?;
                 Request::Erase { slot }
             }
+            (Op::Read, group::STATISTICS, stats::id::LIST_OF_GROUPS) => {
+                skip_fields(&mut d)?;
+                Request::StatList
+            }
+            (Op::Read, group::STATISTICS, stats::id::GROUP_DATA) => Request::StatGroup {
+                name: text_field(&mut d, "name")?.ok_or(SmpError::Missing("name"))?,
+            },
             (_, group, id) => return Err(SmpError::Unsupported { group, id }),
         };
         Ok((header, request))
@@ -185,7 +181,7 @@ impl<'a> Request<'a> {
                 Request::Echo { d } => {
                     e.map(1)?.str("d")?.str(d)?;
                 }
-                Request::Reset | Request::Params | Request::StateRead => {
+                Request::Reset | Request::Params | Request::StateRead | Request::StatList => {
                     e.map(0)?;
                 }
                 Request::BootloaderInfo { query } => match query {
@@ -223,6 +219,9 @@ impl<'a> Request<'a> {
                     }
                     e.str("off")?.u32(u.off)?.str("data")?.bytes(u.data)?;
                 }
+                Request::StatGroup { name } => {
+                    e.map(1)?.str("name")?.str(name)?;
+                }
                 Request::Erase { slot } => match slot {
                     Some(s) => {
                         e.map(1)?.str("slot")?.u32(*s)?;
@@ -235,4 +234,18 @@ impl<'a> Request<'a> {
             Ok(())
         })
     }
+}
+
+/// The text field `key` of a body whose other fields are skipped.
+fn text_field<'b>(d: &mut Decoder<'b>, key: &str) -> Result<Option<&'b str>, SmpError> {
+    let mut text = None;
+    fields(d, |k, d| {
+        if k == key {
+            text = Some(d.str()?);
+        } else {
+            d.skip()?;
+        }
+        Ok(())
+    })?;
+    Ok(text)
 }

@@ -64,6 +64,10 @@ pub enum Response<'a> {
         /// At the end: whether the received image has the announced SHA-256.
         matched: Option<bool>,
     },
+    /// The statistics groups' names.
+    StatList(stats::GroupNames<'a>),
+    /// One statistics group's values.
+    Stats(stats::StatGroup<'a>),
     /// An error: an `MGMT_ERR` code and a reason.
     Error {
         /// The code ([`rc`]).
@@ -145,6 +149,19 @@ impl<'a> Response<'a> {
                             e.str("match")?.bool(*m)?;
                         }
                     }
+                    Response::StatList(names) => {
+                        e.map(1)?.str("stat_list")?.array(names.len() as u64)?;
+                        for n in names {
+                            e.str(n)?;
+                        }
+                    }
+                    Response::Stats(g) => {
+                        e.map(2)?.str("name")?.str(g.name)?;
+                        e.str("fields")?.map(g.fields.len() as u64)?;
+                        for (k, v) in &g.fields {
+                            e.str(k)?.u64(*v)?;
+                        }
+                    }
                     Response::Error { rc, rsn } => {
                         e.map(2)?.str("rc")?.u16(*rc)?.str("rsn")?.str(rsn)?;
                     }
@@ -169,6 +186,7 @@ impl<'a> Response<'a> {
         let mut states: Option<ImageStates> = None;
         let (mut off, mut matched) = (None, None);
         let (mut code, mut rsn) = (None, heapless::String::new());
+        let (mut stat_list, mut stat_name, mut stat_fields) = (None, None, None);
         fields(&mut d, |key, d| {
             match key {
                 "r" => echo = Some(d.str()?),
@@ -189,6 +207,9 @@ impl<'a> Response<'a> {
                     }
                 }
                 "err" => code = Some(v2_error(d)?),
+                "stat_list" => stat_list = Some(stats::group_names(d)?),
+                "name" => stat_name = Some(d.str()?),
+                "fields" => stat_fields = Some(stats::group_fields(d)?),
                 _ => d.skip()?,
             }
             Ok(())
@@ -217,6 +238,13 @@ impl<'a> Response<'a> {
                 off: off.ok_or(SmpError::Missing("off"))?,
                 matched,
             },
+            (group::STATISTICS, stats::id::LIST_OF_GROUPS) => {
+                Response::StatList(stat_list.ok_or(SmpError::Missing("stat_list"))?)
+            }
+            (group::STATISTICS, stats::id::GROUP_DATA) => Response::Stats(stats::StatGroup {
+                name: stat_name.ok_or(SmpError::Missing("name"))?,
+                fields: stat_fields.ok_or(SmpError::Missing("fields"))?,
+            }),
             _ => Response::Done,
         };
         Ok((header, response))

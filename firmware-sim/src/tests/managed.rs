@@ -1,0 +1,279 @@
+//! The statistics group through `Firmware::handle`, and the vehicle driving while it is
+//! managed (`sim::main_loop::run`) over real UDP.
+
+use std::net::{SocketAddr, UdpSocket};
+use std::string::String;
+use std::time::{Duration, Instant};
+
+use embedded_storage::nor_flash::NorFlash;
+use hwirl_core::highway::PAIRS;
+use hwirl_core::image::{
+    Codes, EXAMPLE_SECRET_KEY, ImageBuilder, ImageVersion, MAX_IMAGE_LEN, QuantizedProjection,
+    QuantizedReward, SigningKey,
+};
+use hwirl_core::simulator::DriveSummary;
+use hwirl_core::style::Style;
+use hwirl_core::table::PackedPolicy;
+use hwirl_core::wire::image_digest;
+use hwirl_core::wire::smp::stats::{FIRMWARE, GROUPS};
+use hwirl_core::wire::smp::{BUF_SIZE, Request, Response, Upload, rc};
+
+use super::*;
+use crate::control::CONTROL_PERIOD_US;
+use crate::firmware::{SECTORS, WearCounter};
+use crate::layout::{ERASE_SIZE, slot_start};
+use crate::sim::link::LinkFaults;
+use crate::sim::main_loop::{RunConfig, run};
+use crate::sim::run::FlashModel;
+
+fn clock() -> FakeClock {
+    FAST
+}
+
+/// The fields of statistics group `name`, read through `handle`.
+fn stat_group<F: NorFlash>(fw: &mut Firmware<F>, name: &str, buf: &mut [u8]) -> Vec<(String, u64)> {
+    let mut packet = [0u8; BUF_SIZE];
+    let n = Request::StatGroup { name }.encode(1, &mut packet).unwrap();
+    let mut out = [0u8; BUF_SIZE];
+    let a = fw.handle(&packet[..n], 9, &mut out, buf, &mut clock());
+    match Response::decode(&out[..a.len]).unwrap().1 {
+        Response::Stats(g) => {
+            assert_eq!(g.name, name);
+            g.fields.iter().map(|(k, v)| (k.to_string(), *v)).collect()
+        }
+        other => panic!("not a group: {other:?}"),
+    }
+}
+
+fn field(fields: &[(String, u64)], name: &str) -> u64 {
+    fields.iter().find(|f| f.0 == name).map(|f| f.1).unwrap()
+}
+
+#[test]
+fn erases_are_counted_per_sector() {
+    let mut flash = WearCounter::new(SimFlash::<4>::in_memory(FLASH_LEN, 0xff, 1));
+    let e = ERASE_SIZE as u32;
+    flash.erase(2 * e, 5 * e).unwrap();
+    flash.erase(3 * e, 4 * e).unwrap();
+    assert_eq!(&flash.erases()[..6], &[0, 0, 1, 2, 1, 0]);
+    assert_eq!(flash.totals(), (4, 2));
+    assert_eq!(flash.erases().len(), SECTORS);
+}
+
+#[test]
+fn statistics_list_the_groups_and_count_boots_refusals_erases_and_the_drive() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[]), &mut buf);
+    let mut packet = [0u8; BUF_SIZE];
+    let n = Request::StatList.encode(1, &mut packet).unwrap();
+    let mut out = [0u8; BUF_SIZE];
+    let a = fw.handle(&packet[..n], 9, &mut out, &mut buf, &mut clock());
+    let Response::StatList(names) = Response::decode(&out[..a.len]).unwrap().1 else {
+        panic!("not a list")
+    };
+    assert_eq!(names.as_slice(), &GROUPS);
+    drop(names);
+
+    let before = stat_group(&mut fw, FIRMWARE, &mut buf);
+    assert_eq!(field(&before, "boots"), 1);
+    assert_eq!(field(&before, "flash_erases"), 0);
+    let mut host = Host::new();
+    let lm3 = image(Style::LM3, 1);
+    assert!(matches!(
+        host.update(&mut fw, &lm3, &mut buf),
+        Outcome::Booted(_)
+    ));
+    let mut bad = image(Style::MN, 2);
+    bad[600] ^= 1;
+    assert!(matches!(
+        host.update(&mut fw, &bad, &mut buf),
+        Outcome::Refused(..)
+    ));
+    let s = stat_group(&mut fw, FIRMWARE, &mut buf);
+    assert_eq!(field(&s, "boots"), 2);
+    assert_eq!(field(&s, "refused_uploads"), 1);
+    assert_eq!(field(&s, "security_counter"), 1);
+    let erases = fw.erases();
+    let total: u64 = erases.iter().map(|&n| u64::from(n)).sum();
+    assert_eq!(field(&s, "flash_erases"), total);
+    assert_eq!(
+        field(&s, "max_sector_erases"),
+        u64::from(*erases.iter().max().unwrap())
+    );
+    // Both uploads erased the start of their slot.
+    for slot in Slot::ALL {
+        assert!(erases[slot_start(slot) as usize / ERASE_SIZE] >= 1);
+    }
+
+    // The drive, as the control loop reports it.
+    let drive = stat_group(&mut fw, "drive", &mut buf);
+    assert_eq!(field(&drive, "steps"), 0);
+    assert!(drive.iter().all(|f| f.0 != "style_dev_ppm"));
+    let mut summary = DriveSummary::new();
+    let mut c = crate::control::Controller::new(Pilot::Fallback, Default::default(), 5);
+    for _ in 0..300 {
+        c.step();
+    }
+    summary.merge(c.summary());
+    fw.report_drive(&summary, Some(0.25));
+    let drive = stat_group(&mut fw, "drive", &mut buf);
+    assert_eq!(field(&drive, "steps"), 300);
+    assert_eq!(field(&drive, "collisions"), u64::from(summary.collisions()));
+    let [l0, _, _, _, l4] = summary.lane_steps();
+    assert_eq!(field(&drive, "off_road_steps"), u64::from(l0 + l4));
+    assert_eq!(field(&drive, "style_dev_ppm"), 250_000);
+
+    let mut packet = [0u8; BUF_SIZE];
+    let n = Request::StatGroup {
+        name: "smp_svr_stats",
+    }
+    .encode(1, &mut packet)
+    .unwrap();
+    let a = fw.handle(&packet[..n], 9, &mut out, &mut buf, &mut clock());
+    assert!(matches!(
+        Response::decode(&out[..a.len]).unwrap().1,
+        Response::Error { rc: rc::ENOENT, .. }
+    ));
+}
+
+/// An image of 452,124 bytes (the format's largest: a dense projection with d = 16,
+/// importance rating, a reward) with sequence and version `seq`.
+fn largest_image(seq: u32) -> Vec<u8> {
+    let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+    let codes: Vec<i8> = (0..PAIRS * 16).map(|i| (i % 7) as i8 - 3).collect();
+    let unit = [0.5f32; 16];
+    let reward = std::vec![-3i16; PAIRS];
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let n = ImageBuilder::new(&PackedPolicy::from_policy(&Style::LM3))
+        .style("LM3")
+        .sequence(seq)
+        .version(ImageVersion::new(0, 0, 0, seq))
+        .projection(QuantizedProjection {
+            gamma: 0.9,
+            scales: &unit,
+            mu_e: &unit,
+            centre: &unit,
+            w: &unit,
+            sqrt_ev: Some(&unit),
+            codes: Codes::Dense(&codes),
+        })
+        .reward(QuantizedReward {
+            scale: 0.5,
+            values: &reward,
+        })
+        .write_signed(&mut buf, &key)
+        .unwrap();
+    buf.truncate(n);
+    buf
+}
+
+/// An SMP client over UDP.
+struct Udp(UdpSocket, u8);
+
+impl Udp {
+    fn send(&mut self, r: Request<'_>) -> Option<Vec<u8>> {
+        self.1 = self.1.wrapping_add(1);
+        let mut packet = [0u8; BUF_SIZE];
+        let n = r.encode(self.1, &mut packet).unwrap();
+        let mut answer = [0u8; BUF_SIZE];
+        for _ in 0..20 {
+            // Refused until the vehicle has bound its port: sent again.
+            if self.0.send(&packet[..n]).is_err() {
+                std::thread::sleep(Duration::from_millis(100));
+                continue;
+            }
+            match self.0.recv(&mut answer) {
+                Ok(m) if Response::decode(&answer[..m]).is_ok_and(|(h, _)| h.seq == self.1) => {
+                    return Some(answer[..m].to_vec());
+                }
+                Ok(_) => {}
+                Err(_) => std::thread::sleep(Duration::from_millis(100)),
+            }
+        }
+        None
+    }
+
+    fn steps(&mut self) -> u64 {
+        let a = self.send(Request::StatGroup { name: "drive" }).unwrap();
+        let Response::Stats(g) = Response::decode(&a).unwrap().1 else {
+            panic!("not a group")
+        };
+        g.fields.iter().find(|f| f.0 == "steps").unwrap().1
+    }
+}
+
+/// Finding (issue 25 §2): `serve` managed and `drive` drove; a vehicle does both. Over
+/// real UDP, the largest image is uploaded, marked for a test and the vehicle reset while
+/// the car drives: the steps go on at their period through the upload (none overruns
+/// it), the new image drives after the reset, and the drive continues.
+#[test]
+fn the_car_drives_at_its_period_while_the_largest_image_is_uploaded_and_swapped_at_reset() {
+    let dir = tempfile::tempdir().unwrap();
+    let addr: SocketAddr = "127.0.25.1:1337".parse().unwrap();
+    let config = RunConfig {
+        flash: dir.path().join("flash.bin"),
+        key: example_public_key(),
+        dev_key: false,
+        model: FlashModel::default(),
+        faults: LinkFaults::default(),
+        udp: Some(addr),
+        serial_pty: false,
+        seed: 7,
+        resets: Some(1),
+    };
+    let vehicle = std::thread::spawn(move || run(&config, &mut std::io::sink()));
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    socket.connect(addr).unwrap();
+    socket
+        .set_read_timeout(Some(Duration::from_millis(250)))
+        .unwrap();
+    let mut client = Udp(socket, 0);
+    let img = largest_image(3);
+    let start = Instant::now();
+    let s0 = client.steps();
+    let mut off = 0usize;
+    while off < img.len() {
+        let end = (off + 1024).min(img.len());
+        let u = Upload {
+            image: 0,
+            off: off as u32,
+            data: &img[off..end],
+            len: (off == 0).then_some(img.len() as u32),
+            sha: (off == 0).then_some(image_digest(&img)),
+            upgrade: false,
+        };
+        // Paced as over a slow link (the whole upload takes about a second), so that
+        // steps fall between the chunks.
+        std::thread::sleep(Duration::from_millis(2));
+        let a = client.send(Request::Upload(u)).unwrap();
+        match Response::decode(&a).unwrap().1 {
+            Response::Upload { off: next, .. } => off = next as usize,
+            other => panic!("upload refused: {other:?}"),
+        }
+    }
+    let s1 = client.steps();
+    let took = start.elapsed();
+    // A step per period during the upload (at least half of them: the clock's reads and
+    // the client's round trips are not exact).
+    let periods = took.as_micros() as u64 / CONTROL_PERIOD_US;
+    assert!(periods >= 5, "the upload took {took:?}");
+    assert!(s1 - s0 >= periods / 2, "{} steps in {took:?}", s1 - s0);
+    let hash = image_hash(&img);
+    let states = client
+        .send(Request::StateWrite {
+            hash: Some(hash),
+            confirm: false,
+        })
+        .unwrap();
+    assert!(matches!(
+        Response::decode(&states).unwrap().1,
+        Response::States(_)
+    ));
+    client.send(Request::Reset).unwrap();
+    let report = vehicle.join().unwrap().unwrap();
+    assert_eq!(report.sequence, Some(3));
+    assert_eq!(report.resets, 1);
+    assert_eq!(report.overruns, 0, "{}", report.text());
+    assert!(report.worst.step_us <= CONTROL_PERIOD_US);
+    assert!(u64::from(report.drive.steps()) > s1);
+}
