@@ -353,7 +353,9 @@ impl Client {
                     Response::Echo { .. }
                     | Response::Done
                     | Response::Bootloader { .. }
-                    | Response::BootMode { .. } => Ok(Answer::Done),
+                    | Response::BootMode { .. }
+                    | Response::StatList(_)
+                    | Response::Stats(_) => Ok(Answer::Done),
                 };
             }
             failures += 1;
