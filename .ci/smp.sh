@@ -5,6 +5,9 @@
 # Then, over UDP, MCUmgr's staging (an upload alone does not boot; a state-write test marks
 # it pending; the reset tests it; its self-test confirms it) and the security counter (a
 # downgrade after the newer slot is damaged is refused, and the older image never boots).
+# Last, `hwirl-fw run` drives while smpmgr manages it over UDP and the pty at once: the
+# statistics group (list, get), an upload and a state-read while the car drives, a test
+# and the reset that swaps the image; no control step overran its period.
 # Prints each upload's time.
 #
 # `upgrade` runs with smpmgr's default `--format mcuboot`: it parses the image's MCUboot
@@ -149,4 +152,41 @@ grep -q "refused: image sequence number is below the security counter (2)" down.
 $smpmgr $ip os reset >/dev/null
 wait
 "$bin/hwirl-fw" drive --flash stage.bin --ticks 100 --pubkey keys/hwirl.pub --json | grep -q '"boot":"fallback"'
-echo "smpmgr interop passed over UDP and the pty; staging, test, confirm and the security counter over UDP"
+
+# Drive while managed: `hwirl-fw run` drives at its period while smpmgr uploads over UDP,
+# reads the states over the pty and the statistics over UDP; the reset swaps the image.
+"$bin/hwirl-fw" run --flash run.bin --udp 127.0.37.3:1337 --serial-pty --pubkey keys/hwirl.pub --resets 1 >run.log 2>&1 &
+pty=$(wait_log run.log "hwirl-fw: SMP serial on ")
+ip="--ip 127.0.37.3"
+# The value of field $2 in the output of `smpmgr statistics get` ($1).
+field() {
+    echo "$1" | tr -d ' \n' | sed -n "s/.*'$2':\([0-9]*\).*/\1/p"
+}
+# shellcheck disable=SC2086
+groups=$($smpmgr $ip statistics list)
+expect "$groups" drive
+expect "$groups" firmware
+# shellcheck disable=SC2086
+before=$(field "$($smpmgr $ip statistics get drive)" steps)
+# shellcheck disable=SC2086
+$smpmgr $ip image upload lm3.hwi >/dev/null
+e=$(entry "$($smpmgr --port "$pty" image state-read)" 0.0.1)
+expect "$e" bootable=True
+# shellcheck disable=SC2086
+after=$(field "$($smpmgr $ip statistics get drive)" steps)
+[ "$after" -gt "$before" ] || { echo "the car did not drive during the upload ($before -> $after steps)" >&2; exit 1; }
+# shellcheck disable=SC2086
+fw=$($smpmgr $ip statistics get firmware)
+[ "$(field "$fw" flash_erases)" -ge 1 ] || { echo "no erase counted: $fw" >&2; exit 1; }
+[ "$(field "$fw" boots)" = 1 ] || { echo "boots: $fw" >&2; exit 1; }
+# shellcheck disable=SC2086
+$smpmgr $ip image state-write "$(image_hash lm3.hwi)" >/dev/null
+# shellcheck disable=SC2086
+$smpmgr $ip os reset >/dev/null
+wait
+grep -q "self-test of sequence 1 passed" run.log
+grep "^hwirl-fw: drove " run.log
+grep -q "; 0 overruns$" run.log
+"$bin/hwirl-fw" drive --flash run.bin --ticks 100 --pubkey keys/hwirl.pub --json | grep -q '"sequence":1'
+echo "smpmgr interop passed over UDP and the pty; staging, test, confirm and the security counter over UDP;"
+echo "statistics and drive-while-managed ($before -> $after steps during the upload)"
