@@ -271,6 +271,8 @@ fn the_car_drives_at_its_period_while_the_largest_image_is_uploaded_and_swapped_
     ));
     client.send(Request::Reset).unwrap();
     let report = vehicle.join().unwrap().unwrap();
+    // The figure BENCHMARKS.md quotes (`--nocapture` shows it).
+    std::eprintln!("{} bytes uploaded in {took:?}; {}", img.len(), report.text());
     assert_eq!(report.sequence, Some(3));
     assert_eq!(report.resets, 1);
     assert_eq!(report.overruns, 0, "{}", report.text());
