@@ -11,6 +11,7 @@
 //! | [`layout`] | where things are in flash: two record sectors, slots A and B, the security counter; the write-once boot record |
 //! | [`boot`] | boot selection: the valid slot with the highest sequence not below the security counter, test -> confirm -> revert |
 //! | [`update`] | the SMP image upload's state machine: resumable from the offset it answers, one client at a time |
+//! | [`wear`] | flash wear: the erase budget upload starts draw from (two starts of the largest image at once, one more every 10 s) |
 //! | [`counter`] | the security counter (hardware rollback protection): two copies, raised when an image is confirmed |
 //! | [`control`] | the control loop: table lookup, style deviation, the simulated highway, the self-test |
 //! | [`schedule`] | the one cooperative main loop's order (control step, background slice, management) and its timing rule |
@@ -54,6 +55,7 @@ pub mod serial;
 #[cfg(feature = "std")]
 pub mod sim;
 pub mod update;
+pub mod wear;
 
 use hwirl_core::image::PublicKey;
 use hwirl_core::simulator::{DriveSummary, Simulator};

@@ -25,7 +25,8 @@
 //! An upload belongs to the client that began it until it completes or that client has
 //! been silent for [`SESSION_IDLE_US`]; another client is answered busy meanwhile. The
 //! session lives in RAM: it survives a lost link (the client resumes with the same
-//! `sha` from the offset the firmware answers), not a reset.
+//! `sha` from the offset the firmware answers), not a reset. Upload starts draw their
+//! erases from a budget ([`crate::wear`]): one it cannot pay for is refused busy.
 
 use core::fmt;
 
@@ -36,6 +37,7 @@ use hwirl_core::wire::{Boot, Digest, ImageHasher, Slot, SlotState};
 
 use crate::boot::{BootOutcome, Platform};
 use crate::layout::{self, COMMIT_AT, Commit, ERASE_SIZE, MAX_WRITE_SIZE, SLOT_LEN};
+use crate::wear::{EraseBudget, start_sectors};
 
 /// What the firmware answers when its flash reports an error.
 pub const FLASH_ERROR: &str = "flash error on the vehicle";
@@ -98,6 +100,11 @@ pub enum Refusal {
         /// The security counter.
         counter: u64,
     },
+    /// The upload start would erase more than the erase budget holds now ([`crate::wear`]).
+    RateLimited {
+        /// Milliseconds until it does.
+        wait_ms: u64,
+    },
     /// The flash reported an error.
     Flash,
 }
@@ -123,6 +130,10 @@ impl fmt::Display for Refusal {
             Refusal::Revoked { counter } => write!(
                 f,
                 "image sequence number is below the security counter ({counter}): a rollback"
+            ),
+            Refusal::RateLimited { wait_ms } => write!(
+                f,
+                "upload starts are rate-limited (flash wear): retry in {wait_ms} ms"
             ),
             Refusal::Flash => f.write_str(FLASH_ERROR),
         }
@@ -159,6 +170,8 @@ pub struct Updater {
     done: Option<(u32, Option<Digest>)>,
     /// A slot erased by an upload start since [`Updater::take_erased`] last asked.
     erased: Option<Slot>,
+    /// What upload starts may erase ([`crate::wear`]); kept through a reboot.
+    budget: EraseBudget,
 }
 
 /// Bytes read from flash at a time while hashing.
@@ -187,6 +200,15 @@ impl Updater {
             session: None,
             done: None,
             erased: None,
+            budget: EraseBudget::new(),
+        }
+    }
+
+    /// The state machine after a reboot: no upload, the erase budget as it was.
+    pub const fn rebooted(&self) -> Updater {
+        Updater {
+            budget: self.budget,
+            ..Updater::new()
         }
     }
 
@@ -250,7 +272,9 @@ impl Updater {
             let resume = self
                 .session
                 .is_some_and(|s| s.digest.is_some() && s.digest == u.sha && s.len == len);
-            if !resume && let Err(r) = self.begin(len, u.sha, client, flash, running, slots, buf) {
+            if !resume
+                && let Err(r) = self.begin(len, u.sha, client, now_us, flash, running, slots, buf)
+            {
                 self.session = None;
                 return Step::Refused(r);
             }
@@ -291,6 +315,7 @@ impl Updater {
         len: u32,
         digest: Option<Digest>,
         client: ClientId,
+        now_us: u64,
         flash: &mut F,
         running: &Boot,
         slots: &[SlotState; 2],
@@ -299,6 +324,11 @@ impl Updater {
         let max = SLOT_LEN.min(buf.len());
         if len == 0 || len as usize > max {
             return Err(Refusal::TooLong { max: max as u32 });
+        }
+        if let Err(wait_us) = self.budget.take(start_sectors(len), now_us) {
+            return Err(Refusal::RateLimited {
+                wait_ms: wait_us.div_ceil(1000),
+            });
         }
         self.session = None;
         self.done = None;

@@ -142,7 +142,7 @@ impl<F: NorFlash> Firmware<F> {
     /// # Errors
     /// A flash error during boot.
     pub fn reboot(&mut self, buf: &mut [u8]) -> Result<(), F::Error> {
-        self.updater = Updater::new();
+        self.updater = self.updater.rebooted();
         self.just_uploaded = None;
         self.self_test = None;
         self.counts.boots = self.counts.boots.saturating_add(1);
@@ -521,7 +521,7 @@ impl<F: NorFlash> Firmware<F> {
         self.refused = Some(r);
         self.counts.refused = self.counts.refused.saturating_add(1);
         let code = match r {
-            Refusal::Busy => rc::EBUSY,
+            Refusal::Busy | Refusal::RateLimited { .. } => rc::EBUSY,
             Refusal::Digest => rc::ECORRUPT,
             Refusal::Image(_) | Refusal::Stale { .. } | Refusal::Revoked { .. } => {
                 rc::EACCESSDENIED

@@ -272,10 +272,64 @@ fn the_car_drives_at_its_period_while_the_largest_image_is_uploaded_and_swapped_
     client.send(Request::Reset).unwrap();
     let report = vehicle.join().unwrap().unwrap();
     // The figure BENCHMARKS.md quotes (`--nocapture` shows it).
-    std::eprintln!("{} bytes uploaded in {took:?}; {}", img.len(), report.text());
+    std::eprintln!(
+        "{} bytes uploaded in {took:?}; {}",
+        img.len(),
+        report.text()
+    );
     assert_eq!(report.sequence, Some(3));
     assert_eq!(report.resets, 1);
     assert_eq!(report.overruns, 0, "{}", report.text());
     assert!(report.worst.step_us <= CONTROL_PERIOD_US);
     assert!(u64::from(report.drive.steps()) > s1);
+}
+
+/// Finding (issue 25 §1): every upload start erases up to 112 sectors, and 100 starts in
+/// 0.11 s wrote 45.9 MB. Starts draw from an erase budget: two of the largest image at
+/// once, then one every 10 s; a reset does not refill it; small images cost little.
+#[test]
+fn upload_starts_are_rate_limited_by_the_sectors_they_erase() {
+    let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
+    let mut fw = start(flashed::<4>(0xff, &[]), &mut buf);
+    let mut host = Host::new();
+    host.chunk = 1024;
+    let big = largest_image(1);
+    let begin = |host: &mut Host, fw: &mut Firmware<SimFlash<4>>, buf: &mut [u8]| {
+        let u = Upload {
+            image: 0,
+            off: 0,
+            data: &big[..1024],
+            len: Some(big.len() as u32),
+            sha: Some(image_digest(&big)),
+            upgrade: false,
+        };
+        host.send(fw, Request::Upload(u), buf)
+    };
+    assert_eq!(begin(&mut host, &mut fw, &mut buf), Got::Off(1024));
+    // A reset drops the upload, so the same start erases again.
+    assert_eq!(host.send(&mut fw, Request::Reset, &mut buf), Got::Ok);
+    assert_eq!(begin(&mut host, &mut fw, &mut buf), Got::Off(1024));
+    assert_eq!(host.send(&mut fw, Request::Reset, &mut buf), Got::Ok);
+    let erased = fw.erases().iter().map(|&n| u64::from(n)).sum::<u64>();
+    match begin(&mut host, &mut fw, &mut buf) {
+        Got::Err(rc::EBUSY, rsn) => assert!(rsn.contains("rate-limited"), "{rsn}"),
+        other => panic!("a third start at once was not refused: {other:?}"),
+    }
+    // Refused before any erase.
+    assert_eq!(
+        fw.erases().iter().map(|&n| u64::from(n)).sum::<u64>(),
+        erased
+    );
+    // Ten seconds later one more start of the largest image is paid for, and it installs.
+    host.clock.now += crate::wear::REFILL_US;
+    assert!(matches!(
+        host.update(&mut fw, &big, &mut buf),
+        Outcome::Booted(Boot::Image { sequence: 1, .. })
+    ));
+    // Small images cost two sectors a start.
+    host.clock.now += crate::wear::REFILL_US;
+    assert!(matches!(
+        host.update(&mut fw, &image(Style::MN, 2), &mut buf),
+        Outcome::Booted(Boot::Image { sequence: 2, .. })
+    ));
 }
