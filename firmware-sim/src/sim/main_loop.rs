@@ -42,6 +42,12 @@ use crate::sim::run::{
 };
 use crate::sim::udp::UdpEndpoint;
 
+/// How long an answer on the serial port may wait for its client to read (then it is
+/// dropped, and the port's partial frame forgotten): a client that writes but never reads
+/// delays the loop by at most this per pass, not the `serve` harness's
+/// [`WRITE_TIMEOUT`](crate::sim::pty::WRITE_TIMEOUT).
+pub const SERIAL_WRITE_WAIT: Duration = Duration::from_millis(10);
+
 /// What `hwirl-fw run` runs with.
 #[derive(Clone, Debug)]
 pub struct RunConfig {
@@ -156,6 +162,7 @@ fn run_with<const W: usize>(
         true => {
             let mut p = Pty::open().map_err(io("cannot open a pseudo-terminal"))?;
             p.set_read_wait(Duration::ZERO);
+            p.set_write_wait(SERIAL_WRITE_WAIT);
             Some(FaultyLink::new(p, config.faults))
         }
         false => None,

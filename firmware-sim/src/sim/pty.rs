@@ -39,6 +39,7 @@ pub struct Pty {
     _terminal: File,
     path: PathBuf,
     read_wait: Duration,
+    write_wait: Duration,
 }
 
 fn timespec(d: Duration) -> Timespec {
@@ -70,6 +71,7 @@ impl Pty {
             _terminal: terminal,
             path,
             read_wait: POLL_INTERVAL,
+            write_wait: WRITE_TIMEOUT,
         })
     }
 
@@ -82,6 +84,12 @@ impl Pty {
     /// takes what arrived, for a loop that waits on several ports itself).
     pub fn set_read_wait(&mut self, d: Duration) {
         self.read_wait = d;
+    }
+
+    /// How long a write may wait for the client to drain the terminal ([`WRITE_TIMEOUT`]
+    /// unless set): a loop that also drives keeps it short.
+    pub fn set_write_wait(&mut self, d: Duration) {
+        self.write_wait = d;
     }
 
     fn wait(&self, flags: PollFlags, d: Duration) -> bool {
@@ -117,7 +125,7 @@ impl Serial for Pty {
     }
 
     fn write_all(&mut self, mut bytes: &[u8]) -> Result<(), SerialError> {
-        let deadline = Instant::now() + WRITE_TIMEOUT;
+        let deadline = Instant::now() + self.write_wait;
         while !bytes.is_empty() {
             match self.master.write(bytes) {
                 Ok(n) => bytes = bytes.get(n..).unwrap_or(&[]),

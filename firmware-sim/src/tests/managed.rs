@@ -167,10 +167,34 @@ fn largest_image(seq: u32) -> Vec<u8> {
     buf
 }
 
+/// A vehicle on UDP `addr` (and the pty with `serial_pty`) that stops after one reset.
+fn vehicle(dir: &std::path::Path, addr: SocketAddr, serial_pty: bool) -> RunConfig {
+    RunConfig {
+        flash: dir.join("flash.bin"),
+        key: example_public_key(),
+        dev_key: false,
+        model: FlashModel::default(),
+        faults: LinkFaults::default(),
+        udp: Some(addr),
+        serial_pty,
+        seed: 7,
+        resets: Some(1),
+    }
+}
+
 /// An SMP client over UDP.
 struct Udp(UdpSocket, u8);
 
 impl Udp {
+    fn to(addr: SocketAddr) -> Udp {
+        let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+        socket.connect(addr).unwrap();
+        socket
+            .set_read_timeout(Some(Duration::from_millis(250)))
+            .unwrap();
+        Udp(socket, 0)
+    }
+
     fn send(&mut self, r: Request<'_>) -> Option<Vec<u8>> {
         self.1 = self.1.wrapping_add(1);
         let mut packet = [0u8; BUF_SIZE];
@@ -210,24 +234,9 @@ impl Udp {
 fn the_car_drives_at_its_period_while_the_largest_image_is_uploaded_and_swapped_at_reset() {
     let dir = tempfile::tempdir().unwrap();
     let addr: SocketAddr = "127.0.25.1:1337".parse().unwrap();
-    let config = RunConfig {
-        flash: dir.path().join("flash.bin"),
-        key: example_public_key(),
-        dev_key: false,
-        model: FlashModel::default(),
-        faults: LinkFaults::default(),
-        udp: Some(addr),
-        serial_pty: false,
-        seed: 7,
-        resets: Some(1),
-    };
+    let config = vehicle(dir.path(), addr, false);
     let vehicle = std::thread::spawn(move || run(&config, &mut std::io::sink()));
-    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
-    socket.connect(addr).unwrap();
-    socket
-        .set_read_timeout(Some(Duration::from_millis(250)))
-        .unwrap();
-    let mut client = Udp(socket, 0);
+    let mut client = Udp::to(addr);
     let img = largest_image(3);
     let start = Instant::now();
     let s0 = client.steps();
@@ -332,4 +341,70 @@ fn upload_starts_are_rate_limited_by_the_sectors_they_erase() {
         host.update(&mut fw, &image(Style::MN, 2), &mut buf),
         Outcome::Booted(Boot::Image { sequence: 2, .. })
     ));
+}
+
+/// A log shared with the test while the vehicle writes it.
+#[derive(Clone, Default)]
+struct SharedLog(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+
+impl std::io::Write for SharedLog {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().extend_from_slice(b);
+        Ok(b.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Finding (issue 25 §1): a serial client that writes but never reads stalled the loop
+/// (each answer waited up to a second for it). While one floods the pty with echo
+/// requests and never reads, the car keeps its period and a UDP client is answered.
+#[test]
+fn a_serial_client_that_writes_but_never_reads_stalls_nobody() {
+    use std::io::Write as _;
+    let dir = tempfile::tempdir().unwrap();
+    let addr: SocketAddr = "127.0.25.2:1337".parse().unwrap();
+    let config = vehicle(dir.path(), addr, true);
+    let log = SharedLog::default();
+    let mut vehicle_log = log.clone();
+    let vehicle = std::thread::spawn(move || run(&config, &mut vehicle_log));
+    let path = loop {
+        let text = String::from_utf8_lossy(&log.0.lock().unwrap()).to_string();
+        if let Some(p) = text
+            .lines()
+            .find_map(|l| l.strip_prefix("hwirl-fw: SMP serial on "))
+        {
+            break p.to_string();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let flood = std::thread::spawn(move || {
+        let mut port = std::fs::OpenOptions::new().write(true).open(path).unwrap();
+        let text = "x".repeat(1_000);
+        let mut packet = [0u8; BUF_SIZE];
+        let n = Request::Echo { d: &text }.encode(1, &mut packet).unwrap();
+        let until = Instant::now() + Duration::from_millis(1_500);
+        while Instant::now() < until {
+            let _ = hwirl_core::wire::serial::encode_frame(&packet[..n], &mut |line| {
+                port.write_all(line)
+            });
+        }
+        port
+    });
+    let mut client = Udp::to(addr);
+    let start = Instant::now();
+    let mut slowest = Duration::ZERO;
+    while start.elapsed() < Duration::from_millis(1_500) {
+        let t = Instant::now();
+        client.steps();
+        slowest = slowest.max(t.elapsed());
+    }
+    let port = flood.join().unwrap();
+    client.send(Request::Reset).unwrap();
+    let report = vehicle.join().unwrap().unwrap();
+    drop(port);
+    assert_eq!(report.overruns, 0, "{}", report.text());
+    assert!(slowest < Duration::from_millis(250), "{slowest:?}");
 }
