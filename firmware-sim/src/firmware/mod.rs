@@ -14,6 +14,7 @@
 //! | image state write | as MCUmgr: a test with a staged image's hash marks it pending (the next reset tests it); `confirm` with its hash makes it pending and permanent (the next reset boots it confirmed); `confirm` without a hash (or with the running one's) confirms the running image |
 //! | image upload | see [`crate::update`]; the last chunk commits the image as staged |
 //! | image upload with `upgrade: true` | also refuses, at the first chunk and before any erase, an image whose header's version is not above the running image's (as Zephyr does) |
+//! | statistics list, group data | the groups `drive` and `firmware` ([`hwirl_core::wire::smp::stats`]): the drive the control loop reports ([`Firmware::report_drive`]), boots, refused uploads, the security counter, the flash's erases (in total and of the sector erased most, counted by [`WearCounter`]) |
 //! | image erase | erases slot 1 (state-read's numbering: the slot that is not running), or the slot named, refusing the running one and any number but 0 and 1 (unless another client uploads to it) |
 //!
 //! One deviation from MCUmgr, for `smpmgr upgrade` (which sends an upload and then a
@@ -29,7 +30,7 @@
 //!
 //! [`MAX_IMAGE_LEN`]: hwirl_core::image::MAX_IMAGE_LEN
 
-use embedded_storage::nor_flash::NorFlash;
+use embedded_storage::nor_flash::{NorFlash, ReadNorFlash};
 use hwirl_core::highway::TrafficModel;
 use hwirl_core::image::{Header as ImageHeader, ImageVersion, ValidImage};
 use hwirl_core::wire::smp::{
@@ -47,8 +48,6 @@ use crate::update::{self, ClientId, Refusal, Session, Step, Updater, target_slot
 
 /// The firmware's name and version.
 pub const FIRMWARE_NAME: &str = concat!("hwirl-fw ", env!("CARGO_PKG_VERSION"));
-
-pub use crate::boot::{ImageId, image_id};
 
 /// The answer to a request whose packet (with `header`) is over the firmware's
 /// [`BUF_SIZE`]-byte buffer: `MGMT_ERR_EMSGSIZE`, encoded into `out`; returns its length
@@ -81,7 +80,7 @@ pub struct Answered {
 /// images and the upload state machine. Fixed size, no heap.
 #[derive(Debug)]
 pub struct Firmware<F> {
-    flash: F,
+    flash: WearCounter<F>,
     platform: Platform,
     booted: BootOutcome,
     updater: Updater,
@@ -92,6 +91,8 @@ pub struct Firmware<F> {
     refused: Option<Refusal>,
     /// The last self-test's outcome, until [`Firmware::take_self_test`].
     self_test: Option<SelfTest>,
+    /// Boots, refusals and the drive, for the statistics.
+    counts: Counts,
 }
 
 /// A self-test's outcome (for the vehicle's log).
@@ -108,7 +109,7 @@ impl<F: NorFlash> Firmware<F> {
     /// [`Firmware::reboot`]). Keeps the flash even when that boot fails.
     pub const fn new(flash: F, platform: Platform) -> Self {
         Firmware {
-            flash,
+            flash: WearCounter::new(flash),
             platform,
             booted: BootOutcome {
                 boot: Boot::Fallback,
@@ -121,6 +122,7 @@ impl<F: NorFlash> Firmware<F> {
             just_uploaded: None,
             refused: None,
             self_test: None,
+            counts: Counts::new(),
         }
     }
 
@@ -139,9 +141,10 @@ impl<F: NorFlash> Firmware<F> {
     /// # Errors
     /// A flash error during boot.
     pub fn reboot(&mut self, buf: &mut [u8]) -> Result<(), F::Error> {
-        self.updater = Updater::new();
+        self.updater = self.updater.rebooted();
         self.just_uploaded = None;
         self.self_test = None;
+        self.counts.boots = self.counts.boots.saturating_add(1);
         // The boot's scan validated both slots and left the booted image in `buf`; their
         // identities come from that scan, not from reading and validating them again.
         self.booted = boot::boot(&mut self.flash, &self.platform, buf)?;
@@ -170,17 +173,17 @@ impl<F: NorFlash> Firmware<F> {
 
     /// The flash.
     pub const fn flash(&self) -> &F {
-        &self.flash
+        self.flash.inner()
     }
 
     /// The flash, mutably (for the harness: power cuts, statistics).
     pub fn flash_mut(&mut self) -> &mut F {
-        &mut self.flash
+        self.flash.inner_mut()
     }
 
     /// Give the flash back (a power-off).
     pub fn into_flash(self) -> F {
-        self.flash
+        self.flash.into_inner()
     }
 
     /// The pilot for the booted image in `buf` (the fallback if none booted). The image is
@@ -391,6 +394,7 @@ impl<F: NorFlash> Firmware<F> {
                 rc::ENOENT,
                 "bootloader information: the query has no answer",
             ),
+            Request::StatList | Request::StatGroup { .. } => self.statistics_answer(request),
             Request::StateRead => Response::States(self.states()),
             Request::StateWrite { hash, confirm } => self.state_write(*hash, *confirm),
             Request::Erase { slot } => self.erase(*slot, client, now, buf, clock),
@@ -476,8 +480,9 @@ impl<F: NorFlash> Firmware<F> {
     /// The answer to a refused upload (remembered for [`Answered::refused`]).
     fn refuse<'r>(&mut self, r: Refusal) -> Response<'r> {
         self.refused = Some(r);
+        self.counts.refused = self.counts.refused.saturating_add(1);
         let code = match r {
-            Refusal::Busy => rc::EBUSY,
+            Refusal::Busy | Refusal::RateLimited { .. } => rc::EBUSY,
             Refusal::Digest => rc::ECORRUPT,
             Refusal::Image(_) | Refusal::Stale { .. } | Refusal::Revoked { .. } => {
                 rc::EACCESSDENIED
@@ -695,5 +700,10 @@ impl<F: NorFlash> Firmware<F> {
     }
 }
 
+pub(crate) mod identity;
 mod serial_endpoint;
+mod stats;
+pub use identity::{ImageId, image_id};
 pub use serial_endpoint::{SERIAL_CLIENT, SerialEndpoint};
+use stats::Counts;
+pub use stats::{SECTORS, WearCounter};
