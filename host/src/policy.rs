@@ -109,7 +109,9 @@ impl TabularPolicy {
             return Err(InputError::whole(
                 csv.path(),
                 format!(
-                    "{count} of {STATES} states have no action (first missing: state {missing})"
+                    "{count} of {STATES} states have no action (first missing: state {missing}): \
+                     a highway policy is needed, one action for each of the {STATES} highway \
+                     states (as train, reproduce and solve --highway write), not another MDP's"
                 ),
             ));
         }
@@ -190,7 +192,9 @@ mod tests {
         );
         assert_eq!(
             parse("state,action\n0,1\n").unwrap_err(),
-            "p.csv: 4999 of 5000 states have no action (first missing: state 1)"
+            "p.csv: 4999 of 5000 states have no action (first missing: state 1): a highway \
+             policy is needed, one action for each of the 5000 highway states (as train, \
+             reproduce and solve --highway write), not another MDP's"
         );
     }
 

@@ -14,7 +14,7 @@
 //! ([`SweepReport::write`]).
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, parse_values, set_value};
 use crate::eval::stats::{PairedTest, Stat};
@@ -42,6 +42,10 @@ pub enum AxisError {
     /// Not `KEY=VALUES` ([`crate::config::split_set`]).
     #[error(transparent)]
     Set(#[from] crate::config::NotKeyValue),
+    /// The `[sweep]` table of a configuration file is not `vary = [{ key = "...", values
+    /// = [...] }, ...]`: the parser's message.
+    #[error("[{table}] of the configuration file: {0}", table = SWEEP_TABLE)]
+    Table(String),
     /// No value, or an empty one.
     #[error("{key}: no value to sweep in {vary:?}")]
     NoValue {
@@ -60,11 +64,43 @@ impl Axis {
     /// [`AxisError`] when there is no `=`, no key or no value.
     pub fn parse(vary: &str) -> Result<Axis, AxisError> {
         let (key, values) = crate::config::split_set(vary)?;
-        let values = parse_values(values);
+        Axis::of(key, parse_values(values)).map_err(|e| match e {
+            AxisError::NoValue { key, .. } => AxisError::NoValue {
+                key,
+                vary: vary.to_owned(),
+            },
+            other => other,
+        })
+    }
+}
+
+/// An axis in `config.toml`'s `[sweep]` table: `vary = [{ key = "gamma", values = [0.9,
+/// 0.99] }, ...]`.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisForm {
+    key: String,
+    values: Vec<toml::Value>,
+}
+
+/// `config.toml`'s `[sweep]` table: the axes.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepTable {
+    vary: Vec<AxisForm>,
+}
+
+impl Axis {
+    /// An axis of `key` and its `values`.
+    ///
+    /// # Errors
+    /// [`AxisError::NoValue`] when there is no value, or an empty one.
+    fn of(key: &str, values: Vec<toml::Value>) -> Result<Axis, AxisError> {
         if values.is_empty() || values.iter().any(|v| v.as_str() == Some("")) {
+            let labels: Vec<String> = values.iter().map(label).collect();
             return Err(AxisError::NoValue {
                 key: key.to_owned(),
-                vary: vary.to_owned(),
+                vary: format!("{key}={}", labels.join(",")),
             });
         }
         let labels = values.iter().map(label).collect();
@@ -175,7 +211,51 @@ pub struct SweepReport {
     pub seconds: f64,
 }
 
+/// The table of a sweep's `config.toml` that holds its axes (`[sweep]`), beside the base
+/// configuration, so that `hwirl sweep --config OUT/config.toml` runs the whole sweep again.
+pub const SWEEP_TABLE: &str = "sweep";
+
 impl SweepConfig {
+    /// A sweep of `axes` over `base`.
+    pub fn new(base: ExperimentConfig, axes: Vec<Axis>) -> SweepConfig {
+        SweepConfig { base, axes }
+    }
+
+    /// The axes of a configuration file's [`SWEEP_TABLE`] (its value, as
+    /// [`crate::config::read_config_beside`] returns it).
+    ///
+    /// # Errors
+    /// [`AxisError`] when the table is not one of axes, or an axis has no value.
+    pub fn axes_of(table: toml::Value) -> Result<Vec<Axis>, AxisError> {
+        let table: SweepTable = table
+            .try_into()
+            .map_err(|e: toml::de::Error| AxisError::Table(e.message().trim().to_owned()))?;
+        table
+            .vary
+            .into_iter()
+            .map(|a| Axis::of(&a.key, a.values))
+            .collect()
+    }
+
+    /// `config.toml` of this sweep: the base configuration and the [`SWEEP_TABLE`] of
+    /// its axes.
+    ///
+    /// # Errors
+    /// [`crate::config::ConfigTomlError`] when a setting does not serialize as TOML.
+    pub fn config_toml(&self) -> Result<String, crate::config::ConfigTomlError> {
+        let table = SweepTable {
+            vary: self
+                .axes
+                .iter()
+                .map(|a| AxisForm {
+                    key: a.key.clone(),
+                    values: a.values.clone(),
+                })
+                .collect(),
+        };
+        crate::config::config_toml_beside(&self.base, SWEEP_TABLE, &table)
+    }
+
     /// The configuration of every cell, the last axis varying fastest, with its labels.
     ///
     /// # Errors

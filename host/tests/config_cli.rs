@@ -289,7 +289,7 @@ fn bad_settings_are_one_line_naming_the_key_and_line() {
     for (args, fragment) in [
         (
             &["train", "--style", "LN", "--gamma", "1.5", "--out", out][..],
-            "--set gamma=1.5: gamma: must be in [0, 1)",
+            "--gamma 1.5: gamma: must be in [0, 1)",
         ),
         (
             &["compare", "--set", "learn.mwal.beta=2", "--out", out][..],

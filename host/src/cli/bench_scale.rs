@@ -10,7 +10,7 @@ pub(crate) struct BenchScaleArgs {
     #[arg(long, value_name = "N", default_value_t = 1_048_576)]
     max_states: usize,
     /// Only these discounts (repeat the flag; default 0.99 and 0.999).
-    #[arg(long = "gamma", value_name = "G", action = ArgAction::Append)]
+    #[arg(long = "gamma", value_name = "G", action = ArgAction::Append, allow_negative_numbers = true)]
     gammas: Vec<f64>,
     /// Only these solvers (`vi`, `pi`; repeat the flag; default both).
     #[arg(long = "method", value_name = "METHOD", action = ArgAction::Append)]

@@ -27,9 +27,9 @@ pub(crate) fn run(args: CompareArgs, out: &mut dyn Write) -> Result<()> {
     let names: Vec<&str> = args.learners.iter().map(|l| l.name()).collect();
     let learners = (!names.is_empty()).then(|| names.join(","));
     let config = args.settings.load([
-        flag("seed", args.seed),
-        flag("seeds", args.seeds),
-        flag("compare.learners", learners),
+        flag("--seed", "seed", args.seed),
+        flag("--seeds", "seeds", args.seeds),
+        flag("--learner", "compare.learners", learners),
     ])?;
     let bar = progress_bar(
         crate::experiment::compare::progress_total(&config),

@@ -41,7 +41,7 @@ fn parse_styles(s: &str) -> Result<StyleList, String> {
 /// Run the command.
 pub(crate) fn run(args: ExportMdpArgs, out: &mut dyn Write) -> Result<()> {
     use super::settings::flag;
-    let config = args.settings.load([flag("seed", args.seed)])?;
+    let config = args.settings.load([flag("--seed", "seed", args.seed)])?;
     let styles = args.demo_style.map_or_else(Vec::new, |l| l.0);
     // Written as a set: all files or none.
     let set = crate::io::output_set::OutputSet::begin(&args.out, &[])?;

@@ -3,6 +3,11 @@
 use crate::experiment::{FolderFeatures, IrlFolderConfig, IrlFolderInput};
 
 use super::prelude::*;
+use super::settings::flag;
+
+/// The keys of a configuration that apply to `hwirl irl` (the rest are the highway
+/// experiment's), the keys its config.toml holds.
+const IRL_KEYS: &[&str] = &["seed", "gamma", "learner", "pca", "learn"];
 
 #[derive(Debug, Args)]
 pub(crate) struct IrlArgs {
@@ -27,17 +32,19 @@ pub(crate) struct IrlArgs {
     /// eigenvalue (the paper's importance rating, its "modified" algorithm).
     #[arg(long)]
     importance: bool,
-    /// `--config`, `--set`, `--gamma`: the discount, the PCA share (`pca.*`) and the
-    /// learners' settings (`learn.*`) apply.
+    /// `--config`, `--set`, `--gamma`: the seed, the discount, the learner, the PCA share
+    /// (`pca.*`) and the learners' settings (`learn.*`) apply; config.toml records exactly
+    /// those, and `--config` of it runs the same again.
     #[command(flatten)]
     settings: super::settings::SettingsArgs,
     /// The learner (`hwirl learners` lists them; `--algorithm` is the old name of this
-    /// flag).
-    #[arg(long, alias = "algorithm", value_name = "NAME", default_value = "projection", value_parser = parse_learner)]
-    learner: LearnerRef,
-    /// Seed of the random initial policy.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    /// flag): the same as `--set learner=NAME` (default projection).
+    #[arg(long, alias = "algorithm", value_name = "NAME", value_parser = parse_learner)]
+    learner: Option<LearnerRef>,
+    /// Seed of the learner's random choices (the projection method's initial policy):
+    /// the same as `--set seed=N` (default 1).
+    #[arg(long)]
+    seed: Option<u64>,
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
@@ -45,12 +52,15 @@ pub(crate) struct IrlArgs {
 
 /// Run the command.
 pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
-    let settings = args.settings.load([])?;
+    let settings = args.settings.load([
+        flag("--seed", "seed", args.seed),
+        flag("--learner", "learner", args.learner.map(LearnerRef::name)),
+    ])?;
     let config = IrlFolderConfig {
-        learner: args.learner,
+        learner: settings.learner,
         gamma: settings.gamma,
         learn: settings.learn.clone(),
-        seed: args.seed,
+        seed: settings.seed,
         features: args.features,
         importance: args.importance,
         pca: settings.pca,
@@ -61,7 +71,7 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
         basis: args.basis,
     };
     let report = crate::experiment::irl_folder(&inputs, &config, &args.out)?;
-    crate::config::write_config(&args.out, &settings)?;
+    crate::config::write_config_keys(&args.out, &settings, IRL_KEYS)?;
     let t = report
         .final_t
         .map_or_else(String::new, |t| format!(", final t = {t:.3e}"));
@@ -85,7 +95,7 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
     writeln!(
         out,
         "{} on {features}: {} iterations{}{capped}{t}, output policy from iteration {}; wrote {}",
-        args.learner.name(),
+        settings.learner.name(),
         report.iterations,
         if report.converged {
             ""

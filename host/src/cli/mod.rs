@@ -20,6 +20,7 @@ mod render;
 mod reproduce;
 mod score;
 mod settings;
+mod signals;
 mod solve;
 mod sources;
 mod styles;
@@ -144,10 +145,12 @@ pub(crate) enum Command {
         one line per cell (Table 2 means ± sd over seeds, the gain, d, the sign test) and writes \
         sweep.csv, sweep.json (every cell's configuration and statistics), sweep.svg (similarity \
         and gain against the swept value beside the paper's, one column per value of a second \
-        --vary) and the base config.toml into --out.",
+        --vary) and config.toml (the base settings and the axes, in a [sweep] table) into --out; \
+        --config of that file without --vary runs the whole sweep again.",
         after_help = "Examples:\n  hwirl sweep --vary gamma=0.9,0.95,0.99,0.999 --seeds 5 --out out/sweep-gamma\n  \
         hwirl sweep --vary 'traffic.p=[0.1,0.15,0.2],[0.2,0.3,0.4],[0.4,0.5,0.6]' --seeds 5 --out out/sweep-traffic\n  \
-        hwirl sweep --vary demo_steps=600,1200 --vary demos_per_style=1,3 --out out/sweep-demos"
+        hwirl sweep --vary demo_steps=600,1200 --vary demos_per_style=1,3 --out out/sweep-demos\n  \
+        hwirl sweep --config out/sweep-demos/config.toml --out out/sweep-demos-again   # the same sweep again"
     )]
     Sweep(sweep::SweepArgs),
     /// Learn one style, from its built-in rule or a recorded drive, and write the policy,
@@ -288,6 +291,7 @@ pub(crate) enum Command {
 /// errors one line with status 2, other errors one line with status 1, a closed pipe
 /// success).
 pub fn main() -> ExitCode {
+    signals::clean_up_on_signals();
     hwirl_cli::run_main(Cli::try_parse, run)
 }
 

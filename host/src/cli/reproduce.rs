@@ -43,12 +43,20 @@ pub(crate) struct ReproduceArgs {
 /// Run the command.
 pub(crate) fn run(args: ReproduceArgs, out: &mut dyn Write) -> Result<()> {
     let experiment = args.settings.load([
-        flag("seed", args.seed),
-        flag("seeds", args.seeds),
-        flag("learner", args.learner.map(LearnerRef::name)),
-        flag("demo_noise", args.noise),
-        args.no_strips.then(|| "output.strips=false".to_owned()),
-        args.no_images.then(|| "output.images=false".to_owned()),
+        flag("--seed", "seed", args.seed),
+        flag("--seeds", "seeds", args.seeds),
+        flag("--learner", "learner", args.learner.map(LearnerRef::name)),
+        flag("--noise", "demo_noise", args.noise),
+        flag(
+            "--no-strips",
+            "output.strips",
+            args.no_strips.then_some(false),
+        ),
+        flag(
+            "--no-images",
+            "output.images",
+            args.no_images.then_some(false),
+        ),
     ])?;
     // Every output goes into a temporary folder beside --out and is moved in at the end,
     // report.json last; an existing OUT/keys/hwirl.key stays where it is and signs.

@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use crate::config::{Origin, parse_value, set_value};
 use crate::experiment::ExperimentConfig;
 use clap::Args;
 
@@ -24,22 +25,66 @@ pub(crate) struct SettingsArgs {
 
 impl SettingsArgs {
     /// The configuration: defaults, then the file, then `flags` (the command's own
-    /// options, as `KEY=VALUE`, where given), then `--set`, then `--gamma`.
+    /// options that set a key, where given), then `--set`, then `--gamma`. An error names
+    /// what the user typed: `--seed 5`, `--set seed=5` or the file's line.
     pub(crate) fn load(
         &self,
-        flags: impl IntoIterator<Item = Option<String>>,
+        flags: impl IntoIterator<Item = Option<Flag>>,
     ) -> anyhow::Result<ExperimentConfig> {
-        let sets: Vec<String> = flags
-            .into_iter()
-            .flatten()
-            .chain(self.sets.iter().cloned())
-            .chain(self.gamma.iter().map(|g| format!("gamma={g}")))
-            .collect();
-        Ok(crate::config::load_config(self.config.as_deref(), &sets)?)
+        Ok(self.load_beside(flags, None)?.0)
+    }
+
+    /// [`SettingsArgs::load`] of a file that may also hold the top-level table `extra` of
+    /// the command's own (`hwirl sweep`'s `[sweep]`): the configuration and that table.
+    pub(crate) fn load_beside(
+        &self,
+        flags: impl IntoIterator<Item = Option<Flag>>,
+        extra: Option<&str>,
+    ) -> anyhow::Result<(ExperimentConfig, Option<toml::Value>)> {
+        let (mut config, table) = match &self.config {
+            Some(path) => crate::config::read_config_beside(path, extra)?,
+            None => (ExperimentConfig::default(), None),
+        };
+        for Flag { option, key, value } in flags.into_iter().flatten() {
+            let origin = Origin::Option {
+                option,
+                argument: value.clone(),
+            };
+            config = set_value(&config, key, parse_value(&value), &origin)?;
+        }
+        for set in &self.sets {
+            config = crate::config::apply_set(&config, set)?;
+        }
+        if let Some(gamma) = &self.gamma {
+            let origin = Origin::Option {
+                option: "--gamma",
+                argument: gamma.clone(),
+            };
+            config = set_value(&config, "gamma", parse_value(gamma), &origin)?;
+        }
+        Ok((config, table))
     }
 }
 
-/// `KEY=VALUE` for a flag that was given.
-pub(crate) fn flag<T: std::fmt::Display>(key: &str, value: Option<T>) -> Option<String> {
-    value.map(|v| format!("{key}={v}"))
+/// A command's own option that sets a key of the configuration (`--seed 5` sets `seed`).
+pub(crate) struct Flag {
+    /// The option as the user types it (`--seed`).
+    option: &'static str,
+    /// The dotted key it sets.
+    key: &'static str,
+    /// Its value, as `--set` would read it.
+    value: String,
+}
+
+/// The [`Flag`] `option` (setting `key`) when it was given.
+pub(crate) fn flag<T: std::fmt::Display>(
+    option: &'static str,
+    key: &'static str,
+    value: Option<T>,
+) -> Option<Flag> {
+    value.map(|v| Flag {
+        option,
+        key,
+        value: v.to_string(),
+    })
 }

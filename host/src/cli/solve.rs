@@ -14,8 +14,8 @@ pub(crate) struct SolveArgs {
     /// The reward: `state,action,reward` (unlisted pairs have reward 0).
     #[arg(long, value_name = "FILE.csv")]
     reward: PathBuf,
-    /// Discount factor in [0, 1).
-    #[arg(long, default_value_t = 0.999)]
+    /// Discount factor in [0, 1) (a negative one is read, and refused by the range check).
+    #[arg(long, default_value_t = 0.999, allow_negative_numbers = true)]
     gamma: f64,
     /// Sup-norm tolerance on the values, relative to the reward's value scale
     /// max|r|/(1 - gamma): the values end within tolerance x max|r|/(1 - gamma) of the

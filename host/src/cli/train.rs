@@ -38,8 +38,8 @@ pub(crate) struct TrainArgs {
 pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
     use super::settings::flag;
     let config = args.settings.load([
-        flag("seed", args.seed),
-        flag("learner", args.learner.map(LearnerRef::name)),
+        flag("--seed", "seed", args.seed),
+        flag("--learner", "learner", args.learner.map(LearnerRef::name)),
     ])?;
     let expert = if args.demo.is_empty() {
         Expert::Style(args.style.context("give --style or --demo")?)

@@ -222,6 +222,46 @@ pub fn write_config(dir: &Path, config: &ExperimentConfig) -> std::io::Result<()
     write_bytes_atomically(&dir.join(CONFIG_FILE), text.as_bytes())
 }
 
+/// The configuration as TOML with one more top-level table, `key = value`, of another
+/// reader (`hwirl sweep`'s `[sweep]`, its axes), which [`parse_config_beside`] gives back.
+///
+/// # Errors
+/// [`ConfigTomlError`] when a setting or `value` does not serialize as TOML.
+pub fn config_toml_beside<T: Serialize + ?Sized>(
+    config: &ExperimentConfig,
+    key: &str,
+    value: &T,
+) -> Result<String, ConfigTomlError> {
+    let mut table = toml::Table::try_from(config).map_err(ConfigTomlError)?;
+    table.insert(
+        key.to_owned(),
+        toml::Value::try_from(value).map_err(ConfigTomlError)?,
+    );
+    to_toml(&table)
+}
+
+/// Write `config.toml` into `dir` with only the top-level `keys` of the configuration (those
+/// that apply to the command that ran: `hwirl irl` reads no highway setting), atomically.
+/// Reading it back gives those settings and the defaults of the rest.
+///
+/// # Errors
+/// The write error, or a configuration that does not serialize (nothing is written).
+pub fn write_config_keys(
+    dir: &Path,
+    config: &ExperimentConfig,
+    keys: &[&str],
+) -> std::io::Result<()> {
+    let text = config_toml_keys(config, keys).map_err(std::io::Error::other)?;
+    write_bytes_atomically(&dir.join(CONFIG_FILE), text.as_bytes())
+}
+
+/// The TOML of the top-level `keys` of a configuration.
+fn config_toml_keys(config: &ExperimentConfig, keys: &[&str]) -> Result<String, ConfigTomlError> {
+    let mut table = toml::Table::try_from(config).map_err(ConfigTomlError)?;
+    table.retain(|key, _| keys.contains(&&key[..]));
+    to_toml(&table)
+}
+
 /// Parse a configuration from TOML text (`file` names it in errors): missing settings keep
 /// their defaults; unknown keys, wrong types and out-of-range values are errors naming the
 /// key and its line.
@@ -229,24 +269,51 @@ pub fn write_config(dir: &Path, config: &ExperimentConfig) -> std::io::Result<()
 /// # Errors
 /// [`ConfigError`] at the offending line.
 pub fn parse_config(source: &str, file: Option<&Path>) -> Result<ExperimentConfig, ConfigError> {
+    Ok(parse_config_beside(source, file, None)?.0)
+}
+
+/// [`parse_config`] of a file that also holds the top-level table `extra` of another
+/// reader (`hwirl sweep`'s `[sweep]`, its axes): the configuration, and that table's value
+/// when the file has one. Without `extra`, exactly [`parse_config`].
+///
+/// # Errors
+/// [`ConfigError`] at the offending line.
+pub fn parse_config_beside(
+    source: &str,
+    file: Option<&Path>,
+    extra: Option<&str>,
+) -> Result<(ExperimentConfig, Option<toml::Value>), ConfigError> {
+    use serde::Deserialize as _;
     let origin = |line| Origin::File {
         file: file.map(Path::to_path_buf),
         line,
     };
-    let config: ExperimentConfig = toml::from_str(source).map_err(|e| {
+    let toml_error = |e: toml::de::Error| {
         let line = e.span().map(|s| line_of(source, s.start));
         ConfigError {
             origin: origin(line),
             key: line.and_then(|l| key_at_line(source, l)),
             problem: Problem::Toml(Box::new(e)),
         }
-    })?;
+    };
+    // The parsed document keeps the spans of its keys and values into `source`, so that
+    // an error of the rest still names its line once `extra` is taken out.
+    let mut table = toml::de::DeTable::parse(source).map_err(toml_error)?;
+    let extra = match extra.and_then(|key| table.get_mut().remove(key)) {
+        Some(value) => Some(
+            toml::Value::deserialize(toml::de::ValueDeserializer::from(value))
+                .map_err(toml_error)?,
+        ),
+        None => None,
+    };
+    let config =
+        ExperimentConfig::deserialize(toml::de::Deserializer::from(table)).map_err(toml_error)?;
     validate(&config).map_err(|(key, problem)| ConfigError {
         origin: origin(line_of_key(source, &key)),
         key: Some(key),
         problem,
     })?;
-    Ok(config)
+    Ok((config, extra))
 }
 
 /// Read a configuration file ([`parse_config`]); a file that sets no key is refused.
@@ -254,6 +321,18 @@ pub fn parse_config(source: &str, file: Option<&Path>) -> Result<ExperimentConfi
 /// # Errors
 /// [`ConfigError`] naming the file, line and key.
 pub fn read_config(path: &Path) -> Result<ExperimentConfig, ConfigError> {
+    Ok(read_config_beside(path, None)?.0)
+}
+
+/// Read a configuration file that may also hold the table `extra`
+/// ([`parse_config_beside`]); a file that sets no key is refused.
+///
+/// # Errors
+/// [`ConfigError`] naming the file, line and key.
+pub fn read_config_beside(
+    path: &Path,
+    extra: Option<&str>,
+) -> Result<(ExperimentConfig, Option<toml::Value>), ConfigError> {
     let source = read_to_string(path).map_err(|e| ConfigError {
         origin: Origin::File {
             file: Some(path.to_path_buf()),
@@ -274,7 +353,7 @@ pub fn read_config(path: &Path) -> Result<ExperimentConfig, ConfigError> {
             problem: Problem::NoKey,
         });
     }
-    parse_config(&source, Some(path))
+    parse_config_beside(&source, Some(path), extra)
 }
 
 /// A configuration from an optional file and `KEY=VALUE` overrides applied in order.
@@ -348,6 +427,7 @@ mod tests {
             "demos_per_style=3",
             "demo_noise=0.1",
             "eval_steps=500",
+            "output.images=false",
             "test_styles=LM3",
             "learner=maxent",
             "traffic.p=0.1,0.2,0.3",

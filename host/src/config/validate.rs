@@ -1,6 +1,7 @@
 //! The range checks of a configuration that its types do not make: every error names its
 //! dotted key.
 
+use hwirl_core::projection::MAX_FEATURES;
 use hwirl_core::simulator::MAX_DRIVE_STEPS;
 use hwirl_core::style::Style;
 
@@ -91,6 +92,18 @@ pub fn validate(c: &ExperimentConfig) -> Result<(), (String, Problem)> {
         basis >= 2,
         "test_styles",
         "at most 17 styles (the PCA needs two)",
+        c.test_styles.len(),
+    )?;
+    // A vehicle image's projection holds at most MAX_FEATURES abstract features, and the
+    // PCA of a basis of n styles can keep n - 1: with fewer than two test styles the run
+    // would fail at its images, after all the work (the rule's text says 2 and 16).
+    const MIN_TEST_STYLES: usize = Style::ALL.len() - 1 - MAX_FEATURES;
+    const _: () = assert!(MIN_TEST_STYLES == 2 && MAX_FEATURES == 16);
+    check(
+        !c.output.images || c.test_styles.len() >= MIN_TEST_STYLES,
+        "test_styles",
+        "at least 2 styles while output.images is on (a vehicle image holds at most 16 \
+         abstract features, and the PCA of 18 or 19 basis styles can keep 17 or 18)",
         c.test_styles.len(),
     )?;
     if c.compare.learners.is_empty() {

@@ -1,5 +1,5 @@
 //! The TOML forms of the settings that are not plain numbers, strings or tables of them:
-//! the traffic model and the start distribution (`with` modules for
+//! the seed, the traffic model and the start distribution (`with` modules for
 //! [`ExperimentConfig`](crate::ExperimentConfig)'s fields), and the output options.
 
 use std::fmt;
@@ -232,5 +232,52 @@ pub(crate) mod start {
         };
         // Both keys were checked as they were read: cannot fail.
         start.map_err(|e: StartError| serde::de::Error::custom(e))
+    }
+}
+
+/// A seed in a configuration: a TOML integer, or above `i64::MAX` its decimal digits in a
+/// string (`seed = "14105554300172396554"`); both forms read back, and `--set seed=N`
+/// takes any `u64`.
+///
+/// Why not refuse seeds above `i64::MAX`: seeds are `u64` everywhere else (every
+/// command's `--seed`, and the streams of [`crate::seeds`], which use the whole range), so
+/// half of the seeds a run derives, such as the initial-policy seed `train` uses and
+/// `irl --seed` takes to learn what `train` learns, could not be recorded. TOML integers
+/// are signed 64-bit (the format's range), so the larger half is written as a string:
+/// lossless, and still one key.
+pub(crate) mod seed {
+    use super::*;
+
+    /// What a seed must be, in errors.
+    const EXPECTED: &str = "an integer in 0..=18446744073709551615";
+
+    pub(crate) fn serialize<S: Serializer>(seed: &u64, s: S) -> Result<S::Ok, S::Error> {
+        if i64::try_from(*seed).is_ok() {
+            s.serialize_u64(*seed)
+        } else {
+            s.collect_str(seed)
+        }
+    }
+
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+        struct Visit;
+        impl serde::de::Visitor<'_> for Visit {
+            type Value = u64;
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(EXPECTED)
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u64, E> {
+                Ok(v)
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u64, E> {
+                u64::try_from(v).map_err(|_| E::custom(format!("must be {EXPECTED}, got {v}")))
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<u64, E> {
+                v.trim()
+                    .parse()
+                    .map_err(|_| E::custom(format!("must be {EXPECTED}, got {v:?}")))
+            }
+        }
+        d.deserialize_any(Visit)
     }
 }

@@ -81,7 +81,9 @@ use hwirl_core::start::StartModel;
 #[non_exhaustive]
 pub struct ExperimentConfig {
     /// Master seed: demonstrations, initial policies and evaluation drives derive from it
-    /// ([`crate::seeds`]). A run over several seeds starts at this one.
+    /// ([`crate::seeds`]). A run over several seeds starts at this one. (Above `i64::MAX`
+    /// its TOML form is a string of its digits: TOML integers are signed.)
+    #[serde(with = "forms::seed")]
     pub seed: u64,
     /// Number of seeds a command runs: `seed, seed + 1, ..., seed + seeds - 1` (one run of
     /// [`run_seed`] is always the one seed `seed`). Default 1.

@@ -33,7 +33,7 @@ use crate::experiment::{ExperimentConfig, basis, demonstrate, demonstrations, ze
 use crate::features::map::FeatureMap;
 use crate::features::pca::{Pca, PcaError};
 use crate::image::export::{
-    ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, export_image, fingerprint,
+    ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, export_image, fingerprint_of,
 };
 use crate::learn::bc::highway_index_distance;
 use crate::learn::{LearnError, Learned, Problem, Trace};
@@ -359,15 +359,16 @@ impl Trained {
     }
 
     /// The training fingerprint: SHA-256 of the configuration, the variant and the
-    /// expert's zeta source.
-    pub fn fingerprint(&self, expert_tag: &str) -> [u8; 32] {
-        let text = serde_json::to_string(&(
+    /// expert's zeta source, as JSON.
+    ///
+    /// # Errors
+    /// [`ExportError::Fingerprint`] when the record does not serialize.
+    pub fn fingerprint(&self, expert_tag: &str) -> Result<[u8; 32], ExportError> {
+        fingerprint_of(&(
             self.config.fingerprint_record(),
             self.importance,
             expert_tag,
         ))
-        .unwrap_or_default();
-        fingerprint(text.as_bytes())
     }
 
     /// The export input for an image of this policy, borrowing `projection` and `reward`
@@ -412,7 +413,7 @@ impl Trained {
             ..self.export_input(
                 request.name,
                 request.sequence,
-                self.fingerprint(tag),
+                self.fingerprint(tag)?,
                 projection.as_ref(),
                 reward.as_deref(),
             )
@@ -424,6 +425,28 @@ impl Trained {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression (issue 23): the fingerprint of a record that does not serialize was the
+    /// hash of an empty string (`unwrap_or_default`), so such an image would carry a
+    /// fingerprint of nothing; it is an error, and a record that serializes hashes its JSON.
+    #[test]
+    fn a_fingerprint_record_that_does_not_serialize_is_an_error() {
+        let not_json: std::collections::BTreeMap<(u8, u8), u8> = [((1, 2), 3)].into();
+        let e = fingerprint_of(&not_json).unwrap_err();
+        assert!(matches!(e, ExportError::Fingerprint(_)), "{e:?}");
+        assert!(
+            e.to_string()
+                .starts_with("the training fingerprint's record does not serialize: "),
+            "{e}"
+        );
+        let config = ExperimentConfig::default();
+        let record = (config.fingerprint_record(), true, "LM3");
+        let json = serde_json::to_vec(&record).unwrap();
+        assert_eq!(
+            fingerprint_of(&record).unwrap(),
+            crate::image::fingerprint(&json)
+        );
+    }
 
     #[test]
     fn the_expert_zeta_of_several_drives_is_the_mean_of_theirs() {

@@ -218,6 +218,16 @@ pub fn fingerprint(config: &[u8]) -> [u8; FINGERPRINT_LEN] {
     Sha256::digest(config).into()
 }
 
+/// The fingerprint of `record` as JSON (a training's settings, its variant and its expert):
+/// [`fingerprint`] of its bytes.
+///
+/// # Errors
+/// [`ExportError::Fingerprint`] when the record does not serialize.
+pub fn fingerprint_of(record: &impl Serialize) -> Result<[u8; FINGERPRINT_LEN], ExportError> {
+    let text = serde_json::to_vec(record).map_err(|e| ExportError::Fingerprint(e.to_string()))?;
+    Ok(fingerprint(&text))
+}
+
 /// How well one quantized quantity matches its float values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct QuantizationFigures {
@@ -363,6 +373,10 @@ pub enum ExportError {
     /// A reward or projection section was asked for a learner that learns no reward.
     #[error("learner {0} learns no reward: the image can hold its policy only")]
     NoReward(String),
+    /// The training fingerprint's record did not serialize as JSON (the serializer's
+    /// message): no image is made with the hash of an empty record.
+    #[error("the training fingerprint's record does not serialize: {0}")]
+    Fingerprint(String),
     /// Writing the image failed.
     #[error("{path}: cannot write: {source}")]
     Io {

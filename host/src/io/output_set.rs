@@ -1,8 +1,16 @@
 //! Output sets: the files of one run written as one, so that a failed run adds no file and
 //! replaces none, and no output replaces one of the command's inputs or a secret key.
+//!
+//! A set is staged in a hidden folder beside its target, `.hwirl-out-PID-*` (`PID` the
+//! process's id), which a run that ends normally or fails removes. For a run that is
+//! interrupted, the binary's signal handler calls [`remove_unfinished`] before the process
+//! dies of the signal, and a run killed outright (SIGKILL, a crash) leaves folders whose
+//! process is gone: the next [`OutputSet::begin`] beside them removes those of its own user
+//! ([`remove_stale`]).
 
 use std::io;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use crate::io::files::refuse_secret_key;
 
@@ -51,6 +59,70 @@ pub fn refuse_input(out: &Path, inputs: &[&Path]) -> Result<(), WriteError> {
     refuse_secret_key(out).map_err(|e| WriteError::new(out, e))
 }
 
+/// The staging folders of this process's output sets that are not finished: what
+/// [`remove_unfinished`] removes.
+static UNFINISHED: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// The list of unfinished staging folders (a panic elsewhere does not make it unusable).
+fn unfinished() -> MutexGuard<'static, Vec<PathBuf>> {
+    UNFINISHED.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// The prefix of this process's staging folders (`.hwirl-out-PID-`) or backup folders
+/// (`.hwirl-old-PID-`).
+fn prefix(kind: &str) -> String {
+    format!(".hwirl-{kind}-{}-", std::process::id())
+}
+
+/// Remove the staging folder of every unfinished output set of this process (for a signal
+/// handler: the process is about to end, and a later commit would find nothing to move).
+/// A commit that is moving files in finishes first, so that its target is left whole.
+pub fn remove_unfinished() {
+    let mut folders = unfinished();
+    for folder in folders.drain(..) {
+        let _ = std::fs::remove_dir_all(folder);
+    }
+}
+
+/// Remove the staging and backup folders in `dir` of runs of this user whose process is
+/// gone (`.hwirl-out-PID-*`, `.hwirl-old-PID-*` with no process `PID`): a run killed
+/// where no handler could clean up. Folders of live processes, of other users and of
+/// other names stay. Best effort: a folder that cannot be read or removed is left.
+/// Returns how many were removed.
+pub fn remove_stale(dir: &Path) -> usize {
+    use std::os::unix::fs::MetadataExt as _;
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let uid = rustix::process::geteuid().as_raw();
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(stale_pid) else {
+            continue;
+        };
+        let mine = entry.metadata().is_ok_and(|m| m.is_dir() && m.uid() == uid);
+        let gone = rustix::process::Pid::from_raw(pid).is_some_and(|pid| {
+            rustix::process::test_kill_process(pid) == Err(rustix::io::Errno::SRCH)
+        });
+        if mine && gone && std::fs::remove_dir_all(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
+/// The process id in a staging or backup folder's name (`.hwirl-out-PID-*`), unless it is
+/// this process's own.
+fn stale_pid(name: &str) -> Option<i32> {
+    let rest = name
+        .strip_prefix(".hwirl-out-")
+        .or_else(|| name.strip_prefix(".hwirl-old-"))?;
+    let (pid, _) = rest.split_once('-')?;
+    let pid: i32 = pid.parse().ok()?;
+    (pid.unsigned_abs() != std::process::id()).then_some(pid)
+}
+
 /// A set of output files written as one: into a temporary folder beside the target
 /// folder, then moved in, with the report last, so that a failed run adds no file and
 /// replaces none.
@@ -79,10 +151,13 @@ impl OutputSet {
             ));
         }
         std::fs::create_dir_all(&parent).map_err(|e| WriteError::new(&parent, e))?;
+        remove_stale(&parent);
+        let mut folders = unfinished();
         let stage = tempfile::Builder::new()
-            .prefix(".hwirl-out-")
+            .prefix(&prefix("out"))
             .tempdir_in(&parent)
             .map_err(|e| WriteError::new(target, e))?;
+        folders.push(stage.path().to_path_buf());
         Ok(OutputSet {
             target: target.to_path_buf(),
             stage,
@@ -104,6 +179,9 @@ impl OutputSet {
     /// # Errors
     /// The first file that cannot be written, named by its final path.
     pub fn commit(self, last: &[&str]) -> Result<(), WriteError> {
+        // A signal's clean-up waits until the files are moved in or put back (the lock is
+        // released before `self` is dropped, which takes it again).
+        let _moving = unfinished();
         let mut files = Vec::new();
         collect_files(self.stage.path(), Path::new(""), &mut files)
             .map_err(|e| WriteError::new(&self.target, e))?;
@@ -120,7 +198,7 @@ impl OutputSet {
             }
         }
         let backup = tempfile::Builder::new()
-            .prefix(".hwirl-old-")
+            .prefix(&prefix("old"))
             .tempdir_in(self.stage.path().parent().unwrap_or(Path::new(".")))
             .map_err(|e| WriteError::new(&self.target, e))?;
         let created_target = !self.target.exists();
@@ -161,6 +239,14 @@ impl OutputSet {
             }
         }
         result
+    }
+}
+
+impl Drop for OutputSet {
+    /// The staging folder is no longer unfinished (its `TempDir` removes it next).
+    fn drop(&mut self) {
+        let stage = self.stage.path();
+        unfinished().retain(|folder| folder != stage);
     }
 }
 

@@ -77,7 +77,7 @@ pub use mwal::{
     Mwal, MwalConfig, MwalError, MwalIteration, MwalReport, mwal, paper_beta, regret_per_round,
 };
 pub use registry::{LEARNERS, LearnerRef, LearnerSet, learner, learner_names, parse_learner};
-pub use settings::{LearnerConfig, LearnerConfigs, SetConfigError, SettingError};
+pub use settings::{LearnerConfig, LearnerConfigs, Registered, SetConfigError, SettingError};
 
 use serde::Serialize;
 

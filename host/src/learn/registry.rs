@@ -11,15 +11,33 @@ use crate::learn::abbeel_ng::{IrlConfig, MaxMargin, Projection};
 use crate::learn::bc::BehaviourCloning;
 use crate::learn::maxent::{MaxEnt, MaxEntConfig};
 use crate::learn::mwal::{Mwal, MwalConfig};
+use crate::learn::settings::Registered;
+use crate::learn::settings::sealed::Section;
 use crate::names::{NameSet, Named, UnknownName};
 
 /// Every learner, in report order.
 pub static LEARNERS: &[&dyn Learner] =
     &[&Projection, &MaxMargin, &MaxEnt, &Mwal, &BehaviourCloning];
 
-/// The learners' settings types ([`crate::learn::LearnerConfig`]), one per section, in
-/// the order `config.toml` writes them: what [`crate::learn::LearnerConfigs`] holds.
-pub(crate) type Sections = (IrlConfig, MaxEntConfig, MwalConfig);
+/// `Sections` of the types `$t`, each [`Registered`] at its place `$i`.
+macro_rules! sections {
+    ($($t:ident $i:tt),+) => {
+        /// The learners' settings types ([`crate::learn::LearnerConfig`]), one per section,
+        /// in the order `config.toml` writes them: what [`crate::learn::LearnerConfigs`]
+        /// holds.
+        pub(crate) type Sections = ($($t,)+);
+        $(
+            impl Section for $t {
+                fn of(sections: &Sections) -> &Self {
+                    &sections.$i
+                }
+            }
+            impl Registered for $t {}
+        )+
+    };
+}
+
+sections!(IrlConfig 0, MaxEntConfig 1, MwalConfig 2);
 
 /// The learner named `name` (case-insensitive), if there is one.
 pub fn learner(name: &str) -> Option<&'static dyn Learner> {

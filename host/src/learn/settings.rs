@@ -119,6 +119,37 @@ pub(crate) fn require_at_least_one<C: LearnerConfig>(
     Ok(())
 }
 
+/// A [`LearnerConfig`] that is a section of the registry (`Sections` beside `LEARNERS` in
+/// `registry.rs`), so that [`LearnerConfigs`] holds one: the only settings
+/// [`LearnerConfigs::get`] reads. Sealed: the registry's list implements it.
+///
+/// ```compile_fail
+/// use hwirl::learn::{LearnerConfig, LearnerConfigs, SettingError};
+/// // Settings that no learner of the registry reads ...
+/// #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+/// struct Other;
+/// impl LearnerConfig for Other {
+///     const SECTION: &'static str = "other";
+///     fn check(&self) -> Result<(), SettingError> {
+///         Ok(())
+///     }
+/// }
+/// // ... are no section of LearnerConfigs: reading them is an error, not their defaults.
+/// let _ = LearnerConfigs::default().get::<Other>();
+/// ```
+pub trait Registered: LearnerConfig + sealed::Section {}
+
+/// The registry's access to its sections, out of reach of other crates.
+pub(crate) mod sealed {
+    use crate::learn::registry::Sections;
+
+    /// Where a registered settings type is in the registry's list.
+    pub trait Section {
+        /// This type's value in `sections`.
+        fn of(sections: &Sections) -> &Self;
+    }
+}
+
 /// Settings that [`LearnerConfigs::set`] could not take.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
@@ -138,13 +169,10 @@ pub enum SetConfigError {
 pub struct LearnerConfigs(pub(crate) crate::learn::registry::Sections);
 
 impl LearnerConfigs {
-    /// The settings of type `C` (its defaults when `C` is no section of the registry).
-    pub fn get<C: LearnerConfig>(&self) -> C {
-        self.0
-            .find(std::any::TypeId::of::<C>())
-            .and_then(|s| s.downcast_ref::<C>())
-            .cloned()
-            .unwrap_or_default()
+    /// The settings of type `C`, a section of the registry ([`Registered`]: settings that
+    /// no learner reads do not compile here, rather than reading as defaults).
+    pub fn get<C: Registered>(&self) -> C {
+        C::of(&self.0).clone()
     }
 
     /// Set the settings of type `C`, after their [`LearnerConfig::check`].
@@ -210,8 +238,6 @@ pub(crate) trait SectionList:
 {
     /// The sections, in order.
     const NAMES: &'static [&'static str];
-    /// The value of the type `id`.
-    fn find(&self, id: std::any::TypeId) -> Option<&dyn Any>;
     /// The value of the type `id`, to change.
     fn find_mut(&mut self, id: std::any::TypeId) -> Option<&mut dyn Any>;
     /// Check every value.
@@ -230,12 +256,6 @@ macro_rules! section_list {
     ($($t:ident $i:tt),+) => {
         impl<$($t: LearnerConfig),+> SectionList for ($($t,)+) {
             const NAMES: &'static [&'static str] = &[$($t::SECTION),+];
-            fn find(&self, id: std::any::TypeId) -> Option<&dyn Any> {
-                $(if id == std::any::TypeId::of::<$t>() {
-                    return Some(&self.$i);
-                })+
-                None
-            }
             fn find_mut(&mut self, id: std::any::TypeId) -> Option<&mut dyn Any> {
                 $(if id == std::any::TypeId::of::<$t>() {
                     return Some(&mut self.$i);

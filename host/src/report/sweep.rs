@@ -1,15 +1,15 @@
 //! The files of `hwirl sweep`: what [`crate::sweep::sweep`] returns (a [`SweepReport`])
 //! as the text printed (one line per cell), `sweep.csv`, `sweep.json`, `sweep.svg`
-//! (`crate::report::sweep_figure`, with `plots`) and the base `config.toml`, each written
-//! atomically.
+//! (`crate::report::sweep_figure`, with `plots`) and `config.toml` (the base configuration
+//! and the axes, [`crate::sweep::SweepConfig::config_toml`]), each written atomically.
 
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::config::write_config;
+use crate::config::CONFIG_FILE;
 use crate::eval::stats::{PairedTest, Stat};
 use crate::io::files::{write_bytes_atomically, write_json_atomically};
-use crate::sweep::{Cell, SweepReport};
+use crate::sweep::{Cell, SweepConfig, SweepReport};
 
 /// A statistic as `mean ± sd` in percent.
 fn pct(s: Stat) -> String {
@@ -113,8 +113,9 @@ impl SweepReport {
         out
     }
 
-    /// Write `sweep.csv`, `sweep.json`, `sweep.svg` (with `plots`) and the base
-    /// `config.toml` into `dir`, each atomically.
+    /// Write `sweep.csv`, `sweep.json`, `sweep.svg` (with `plots`) and `config.toml` (the
+    /// base configuration and the axes: `hwirl sweep --config` of it runs the sweep again)
+    /// into `dir`, each atomically.
     ///
     /// # Errors
     /// The first write error.
@@ -127,6 +128,12 @@ impl SweepReport {
                 crate::report::sweep_figure::sweep_figure(self).map_err(std::io::Error::other)?;
             write_bytes_atomically(&dir.join("sweep.svg"), svg.as_bytes())?;
         }
-        write_config(dir, &self.base)
+        let config = SweepConfig {
+            base: self.base.clone(),
+            axes: self.axes.clone(),
+        }
+        .config_toml()
+        .map_err(std::io::Error::other)?;
+        write_bytes_atomically(&dir.join(CONFIG_FILE), config.as_bytes())
     }
 }
