@@ -258,7 +258,7 @@ pub fn write_config_keys(
 /// The TOML of the top-level `keys` of a configuration.
 fn config_toml_keys(config: &ExperimentConfig, keys: &[&str]) -> Result<String, ConfigTomlError> {
     let mut table = toml::Table::try_from(config).map_err(ConfigTomlError)?;
-    table.retain(|key, _| keys.contains(&&key[..]));
+    table.retain(|key, _| keys.contains(&key));
     to_toml(&table)
 }
 
