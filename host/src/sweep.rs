@@ -391,6 +391,40 @@ mod tests {
         assert_eq!(t.labels, ["[0.1, 0.2, 0.3]", "[0.2, 0.3, 0.4]"]);
     }
 
+    /// The axes round-trip through `config.toml`'s `[sweep]` table; a table that is not
+    /// one of axes is a typed error, and a reader of settings alone refuses the table.
+    #[test]
+    fn axes_round_trip_through_the_sweep_table_of_config_toml() {
+        let config = SweepConfig::new(
+            ExperimentConfig::default(),
+            vec![
+                Axis::parse("gamma=0.9,0.99").unwrap(),
+                Axis::parse("traffic.p=[0.1,0.2,0.3],[0.2,0.3,0.4]").unwrap(),
+            ],
+        );
+        let text = config.config_toml().unwrap();
+        let (base, table) =
+            crate::config::parse_config_beside(&text, None, Some(SWEEP_TABLE)).unwrap();
+        assert_eq!(base, config.base);
+        assert_eq!(SweepConfig::axes_of(table.unwrap()).unwrap(), config.axes);
+        let e = crate::config::parse_config(&text, None).unwrap_err();
+        assert!(e.to_string().contains("unknown field `sweep`"), "{e}");
+        let bad: toml::Value = toml::from_str("vary = [{ key = \"gamma\" }]\n").unwrap();
+        let e = SweepConfig::axes_of(bad).unwrap_err();
+        assert!(matches!(e, AxisError::Table(_)), "{e:?}");
+        assert!(
+            e.to_string()
+                .starts_with("[sweep] of the configuration file: missing field `values`"),
+            "{e}"
+        );
+        let empty: toml::Value =
+            toml::from_str("vary = [{ key = \"gamma\", values = [] }]\n").unwrap();
+        assert!(matches!(
+            SweepConfig::axes_of(empty),
+            Err(AxisError::NoValue { .. })
+        ));
+    }
+
     #[test]
     fn bad_axes_are_typed_errors_with_their_messages() {
         let e = Axis::parse("gamma").unwrap_err();
