@@ -77,6 +77,8 @@ fn prefix(kind: &str) -> String {
 /// Remove the staging folder of every unfinished output set of this process (for a signal
 /// handler: the process is about to end, and a later commit would find nothing to move).
 /// A commit that is moving files in finishes first, so that its target is left whole.
+/// (Only the binary handles signals: `cli::signals`.)
+#[cfg(feature = "cli")]
 pub fn remove_unfinished() {
     let mut folders = unfinished();
     for folder in folders.drain(..) {
