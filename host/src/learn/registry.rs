@@ -12,6 +12,8 @@ use crate::learn::bc::BehaviourCloning;
 use crate::learn::deep_maxent::{DeepMaxEnt, DeepMaxEntConfig};
 use crate::learn::maxent::{MaxEnt, MaxEntConfig};
 use crate::learn::mwal::{Mwal, MwalConfig};
+use crate::learn::settings::Registered;
+use crate::learn::settings::sealed::Section;
 use crate::names::{NameSet, Named, UnknownName};
 
 /// Every learner, in report order.
@@ -24,9 +26,25 @@ pub static LEARNERS: &[&dyn Learner] = &[
     &BehaviourCloning,
 ];
 
-/// The learners' settings types ([`crate::learn::LearnerConfig`]), one per section, in
-/// the order `config.toml` writes them: what [`crate::learn::LearnerConfigs`] holds.
-pub(crate) type Sections = (IrlConfig, MaxEntConfig, MwalConfig, DeepMaxEntConfig);
+/// `Sections` of the types `$t`, each [`Registered`] at its place `$i`.
+macro_rules! sections {
+    ($($t:ident $i:tt),+) => {
+        /// The learners' settings types ([`crate::learn::LearnerConfig`]), one per section,
+        /// in the order `config.toml` writes them: what [`crate::learn::LearnerConfigs`]
+        /// holds.
+        pub(crate) type Sections = ($($t,)+);
+        $(
+            impl Section for $t {
+                fn of(sections: &Sections) -> &Self {
+                    &sections.$i
+                }
+            }
+            impl Registered for $t {}
+        )+
+    };
+}
+
+sections!(IrlConfig 0, MaxEntConfig 1, MwalConfig 2, DeepMaxEntConfig 3);
 
 /// The learner named `name` (case-insensitive), if there is one.
 pub fn learner(name: &str) -> Option<&'static dyn Learner> {
