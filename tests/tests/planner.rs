@@ -13,36 +13,26 @@
 //! models; `HWIRL_PLANNER_ALL=1` runs all 19 styles (38 rewards, 152 plans; minutes in a
 //! debug build).
 
-use hwirl::core::highway::{ACTIONS, LaneTraffic, STATES, State, TrafficModel};
-use hwirl::core::image::{EXAMPLE_SECRET_KEY, SigningKey, ValidImage};
-use hwirl::core::planner::{PlanBuffers, PlanConfig, PlanReport, PlanReward, PlanStatus, Planner};
+use hwirl::core::highway::{ACTIONS, STATES, State, TrafficModel};
+use hwirl::core::planner::PlanBuffers;
 use hwirl::core::style::Style;
+use hwirl::experiment::transfer::Target;
 use hwirl::experiment::{ExperimentConfig, Expert, train};
-use hwirl::image::{ExportInput, build_image};
+use hwirl::image::{RewardImage, plan_fixed};
 use hwirl::mdp::{HighwayMdp, Reward};
 use hwirl::solve::{ViConfig, value_iteration};
 
-fn traffic(p: [f64; 3], v: [f64; 3]) -> TrafficModel {
-    TrafficModel::new([0, 1, 2].map(|k| LaneTraffic {
-        arrival: p[k],
-        closing: v[k],
-    }))
-    .unwrap()
-}
-
-/// The traffic models of the issue: the default, sparse, dense, and lanes 1 and 3 swapped.
+/// The traffic models of the issue: the default, sparse, dense, and lanes 1 and 3 swapped
+/// (the targets of `hwirl transfer`, derived from the default traffic).
 fn models() -> [(&'static str, TrafficModel); 4] {
-    let d = TrafficModel::DEFAULT.lanes();
-    let (p, v) = (d.map(|l| l.arrival), d.map(|l| l.closing));
+    let config = ExperimentConfig::default();
     [
-        ("default", TrafficModel::DEFAULT),
-        ("sparse", traffic(p.map(|x| x / 4.0), v)),
-        (
-            "dense",
-            traffic(p.map(|x| (x * 2.0).min(1.0)), v.map(|x| (x * 1.3).min(1.0))),
-        ),
-        ("swapped", traffic([p[2], p[1], p[0]], [v[2], v[1], v[0]])),
+        Target::Training,
+        Target::Sparse,
+        Target::Dense,
+        Target::Swapped,
     ]
+    .map(|t| (t.name(), t.traffic(&config)))
 }
 
 /// What one comparison found.
@@ -53,20 +43,6 @@ struct Agreement {
     largest_gap: f64,
 }
 
-fn plan(
-    reward: &PlanReward<'_>,
-    gamma: f32,
-    model: &TrafficModel,
-    buffers: &mut PlanBuffers,
-) -> PlanReport {
-    let mut planner = Planner::new(reward, gamma, model, PlanConfig::default()).unwrap();
-    loop {
-        if let PlanStatus::Done(r) = planner.step(reward, buffers, 1000).unwrap() {
-            return r;
-        }
-    }
-}
-
 fn compare(style: Style, importance: bool, config: &ExperimentConfig) -> Vec<Agreement> {
     let trained = train(config, &Expert::Style(style), importance).unwrap();
     let w = trained
@@ -75,28 +51,20 @@ fn compare(style: Style, importance: bool, config: &ExperimentConfig) -> Vec<Agr
         .as_deref()
         .expect("projection learns a reward");
     let r = trained.features.reward(w);
-    let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
-    let input = ExportInput {
-        reward: Some(&r),
-        ..ExportInput::policy_only(&trained.policy, style.name(), 1)
-    };
-    let exported = build_image(&input, &key).unwrap();
-    let image = ValidImage::validate(&exported.bytes, &key.verifying_key()).unwrap();
-    let table = image.reward().unwrap();
-    let reward = PlanReward::of(&image).unwrap();
+    // The learned reward as the vehicle holds it: the int16 section of an image.
+    let image = RewardImage::new(&trained.policy, &r, style.name()).unwrap();
+    let reward = image.plan_reward().unwrap();
     // Both plan the dequantized reward at the discount the vehicle has (an f32).
     let gamma = config.gamma as f32;
-    let quantized: Vec<f64> = (0..STATES * ACTIONS)
-        .map(|pair| f64::from(table.quantized_pair(pair)) * f64::from(table.scale()))
-        .collect();
+    let quantized = image.dequantized().unwrap();
     let max_r = quantized.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let host_reward = Reward::new(quantized, ACTIONS).unwrap();
     let mut buffers = PlanBuffers::new();
     let mut out = Vec::new();
     for (name, model) in models() {
-        let report = plan(&reward, gamma, &model, &mut buffers);
+        let plan = plan_fixed(&reward, gamma, &model, &mut buffers).unwrap();
+        let report = plan.report;
         assert!(report.converged(), "{} {name}: {report:?}", style.name());
-        let plan = buffers.policy().unwrap();
         let vi = value_iteration(
             &HighwayMdp::new(model),
             &host_reward,
@@ -121,7 +89,7 @@ fn compare(style: Style, importance: bool, config: &ExperimentConfig) -> Vec<Agr
         for s in State::all() {
             let i = usize::from(s.index());
             let row = &vi.q[i * ACTIONS..][..ACTIONS];
-            let chosen = plan.action(s).index();
+            let chosen = plan.policy.actions()[i].index();
             if chosen != vi.policy[i] {
                 let gap = row[usize::from(vi.policy[i])] - row[usize::from(chosen)];
                 a.differ += 1;

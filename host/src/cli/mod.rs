@@ -25,6 +25,7 @@ mod sources;
 mod styles;
 mod sweep;
 mod train;
+mod transfer;
 mod watch;
 
 use std::io::{self, IsTerminal, Write};
@@ -158,6 +159,15 @@ pub(crate) enum Command {
         hwirl train --demo a.csv --demo b.csv --out out/ab      # several drives of one style (mean zeta)\n  \
         hwirl train --style MB --no-importance --learner max-margin --out out/mb")]
     Train(train::TrainArgs),
+    /// Learn every style in the training traffic A, then evaluate in target traffics B:
+    /// the table learned in A, its reward re-planned in B (f64 and fixed point), behaviour
+    /// cloning from A, and learning in B.
+    #[command(
+        after_help = "Examples:\n  hwirl transfer --seeds 5 --out out/transfer\n  \
+        hwirl transfer --target dense --styles LN,MB --out out/dense\n  \
+        hwirl transfer --target configured --set target_traffic.p=0.3,0.3,0.3 --out out/flat"
+    )]
+    Transfer(transfer::TransferArgs),
     /// Write the highway MDP in the generic folder format (transitions, start, features;
     /// optionally the styles' demonstrations, one episode each).
     #[command(after_help = "Examples:\n  hwirl export-mdp --out highway\n  \
@@ -303,6 +313,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Reproduce(args) => reproduce::run(args, out),
         Command::Sweep(args) => sweep::run(args, out),
         Command::Train(args) => train::run(args, out),
+        Command::Transfer(args) => transfer::run(args, out),
         Command::ExportMdp(args) => export_mdp::run(args, out),
         Command::Solve(args) => solve::run(args, out),
         Command::Irl(args) => irl::run(args, out),

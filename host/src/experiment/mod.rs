@@ -27,6 +27,7 @@
 //! | this one | the experiment's configuration, its demonstrations and basis, one seed run |
 //! | [`compare`] | `hwirl compare`: every learner on the same seeds, and the statistics over seeds |
 //! | `paired` | Table 2's means over seeds, the gain and the tests of "modified beats original" ([`paired_summary`]), for `reproduce` and `sweep` |
+//! | [`transfer`] | `hwirl transfer`: learned in one traffic, evaluated in others (table, re-planned reward, cloning, learned there) |
 //! | [`train`] | `hwirl train`: one style (or a recording), on the experiment's basis |
 //! | `generic` | `hwirl solve` and `hwirl irl` on MDP folders |
 
@@ -35,6 +36,7 @@ mod forms;
 mod generic;
 pub(crate) mod paired;
 mod train;
+pub mod transfer;
 
 pub use compare::{CompareConfig, CompareError, SeedComparison, compare_seed};
 pub use forms::OutputConfig;
@@ -74,8 +76,8 @@ use hwirl_core::start::StartModel;
 
 /// Everything the experiment runs with: the one source of its settings. Its TOML form
 /// ([`crate::config`]) is what `--config` files hold and `config.toml` records; the keys
-/// are the field names below (tables for `traffic`, `start`, `pca`, `learn`, `compare`,
-/// `output`).
+/// are the field names below (tables for `traffic`, `target_traffic`, `start`, `pca`,
+/// `learn`, `compare`, `output`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 #[non_exhaustive]
@@ -108,6 +110,12 @@ pub struct ExperimentConfig {
     /// The traffic model: `p` (arrival) and `v` (closing) per road lane 1, 2, 3.
     #[serde(with = "forms::traffic")]
     pub traffic: TrafficModel,
+    /// The target traffic B of `hwirl transfer --target configured` (keys
+    /// `target_traffic.p`, `target_traffic.v`, as for `traffic`; default: the training
+    /// traffic): where what was learned in `traffic` is evaluated. No other command
+    /// reads it.
+    #[serde(with = "forms::traffic")]
+    pub target_traffic: TrafficModel,
     /// Where the MDP and every drive (demonstrations, evaluation drives) start: `lane`, one
     /// lane 0..=4 or five lane weights, and `distances`, `"stationary"` or fixed `[d1, d2,
     /// d3]`. Default: lane 2, stationary traffic ([`StartModel::DEFAULT`]).
@@ -136,6 +144,7 @@ impl Default for ExperimentConfig {
             test_styles: StyleSet::paper(),
             learner: LearnerRef::default(),
             traffic: TrafficModel::DEFAULT,
+            target_traffic: TrafficModel::DEFAULT,
             start: StartModel::DEFAULT,
             pca: PcaConfig::default(),
             learn: LearnerConfigs::default(),
@@ -461,16 +470,35 @@ pub fn run_seed(
     config: &ExperimentConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<SeedReport, ExperimentError> {
+    run_styles(config, StyleSet::all(), progress)
+}
+
+/// [`run_seed`] for the styles of `styles` only: the same demonstrations and basis (of
+/// all 19 styles), each chosen style learned and scored exactly as [`run_seed`] does
+/// (style `i` keeps its seeds); [`SeedReport::styles`] holds the chosen ones, in Table 1
+/// order.
+pub fn run_styles(
+    config: &ExperimentConfig,
+    styles: StyleSet,
+    progress: &(dyn Fn() + Sync),
+) -> Result<SeedReport, ExperimentError> {
     let mdp = config.mdp();
     let demos = demonstrations(config);
     let pca = basis(&demos, &config.pca, config.test_styles)?;
     let maps = feature_maps(&pca);
-    let jobs: Vec<(usize, usize)> = (0..Style::ALL.len())
-        .flat_map(|i| [(i, 0), (i, 1)])
+    let chosen: Vec<usize> = (0..Style::ALL.len())
+        .filter(|&i| styles.contains(Style::ALL[i]))
         .collect();
+    let jobs: Vec<(usize, usize)> = chosen.iter().flat_map(|&i| [(i, 0), (i, 1)]).collect();
     let weights: Vec<Vec<f64>> = Style::ALL
         .par_iter()
-        .map(|&s| visit_weights(&mdp, s, config.gamma))
+        .map(|&s| {
+            if styles.contains(s) {
+                visit_weights(&mdp, s, config.gamma)
+            } else {
+                Vec::new()
+            }
+        })
         .collect();
     let learner = config.learner.get();
     let learned: Vec<Result<LearnedStyle, ExperimentError>> = jobs
@@ -487,11 +515,12 @@ pub fn run_seed(
         })
         .collect();
     let mut learned = learned.into_iter();
-    let mut styles = Vec::with_capacity(Style::ALL.len());
-    for (i, &style) in Style::ALL.iter().enumerate() {
+    let mut reports = Vec::with_capacity(chosen.len());
+    for i in chosen {
+        let style = Style::ALL[i];
         let original = learned.next().expect("two jobs per style")?;
         let modified = learned.next().expect("two jobs per style")?;
-        styles.push(StyleReport {
+        reports.push(StyleReport {
             style,
             test_style: config.test_styles.contains(style),
             original,
@@ -503,7 +532,7 @@ pub fn run_seed(
         config: config.clone(),
         pca,
         features: maps,
-        styles,
+        styles: reports,
         demos,
     })
 }

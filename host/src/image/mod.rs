@@ -7,6 +7,7 @@
 //! | `keys` | Ed25519 signing keys: generation, key files |
 //! | `export` | quantize, pack, sign and write policy images (`hwirl export`) |
 //! | [`inspect`] | what an image holds and whether it passes every check (`hwirl inspect`) |
+//! | `plan` | a learned reward as the vehicle holds it, planned by the core's fixed-point planner (`hwirl transfer`) |
 //!
 //! ```
 //! use hwirl::core::image::{EXAMPLE_SECRET_KEY, SigningKey, example_public_key};
@@ -26,6 +27,7 @@
 pub(crate) mod export;
 pub(crate) mod inspect;
 pub(crate) mod keys;
+pub(crate) mod plan;
 
 pub use export::{
     ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, ProjectionError,
@@ -40,3 +42,4 @@ pub use keys::{
     keygen, parse_hex32, parse_public_key, public_key_hex, public_key_pem, read_public_key,
     read_signing_key, write_key_pair,
 };
+pub use plan::{FixedPlan, ReplanError, RewardImage, plan_fixed};

@@ -8,6 +8,7 @@
 //! | [`table2`] | `report.json`, `table2.csv` and the text of `hwirl reproduce` |
 //! | `compare` | `hwirl compare`'s report ([`crate::experiment::compare::CompareReport`]): text, CSV, JSON and the bar chart |
 //! | `sweep` | `hwirl sweep`'s files ([`crate::sweep::SweepReport`]): text, CSV, JSON and the figure |
+//! | `transfer` | `hwirl transfer`'s files ([`crate::experiment::transfer::TransferReport`]): markdown, CSV, JSON and the figure |
 //! | `sweep_figure` | `sweep.svg`: similarity and gain against the swept value (`plots`) |
 //! | `chart` | the grouped bar chart as SVG (`plots`) |
 //! | `figures` | report figures as SVG: the paper's Fig. 2 and 3, `scale.svg` (`plots`) |
@@ -38,6 +39,7 @@ mod sweep;
 pub(crate) mod sweep_figure;
 pub mod table2;
 mod train;
+mod transfer;
 
 #[cfg(feature = "plots")]
 pub use chart::DrawError;

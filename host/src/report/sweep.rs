@@ -12,7 +12,7 @@ use crate::io::files::{write_bytes_atomically, write_json_atomically};
 use crate::sweep::{Cell, SweepReport};
 
 /// A statistic as `mean ± sd` in percent.
-fn pct(s: Stat) -> String {
+pub(super) fn pct(s: Stat) -> String {
     match s.sd {
         Some(sd) => format!("{:.2} ± {:.2}", 100.0 * s.mean, 100.0 * sd),
         None => format!("{:.2}", 100.0 * s.mean),
@@ -20,7 +20,7 @@ fn pct(s: Stat) -> String {
 }
 
 /// A CSV cell of a standard deviation (empty without one).
-fn sd_cell(s: Stat, k: f64) -> String {
+pub(super) fn sd_cell(s: Stat, k: f64) -> String {
     s.sd.map_or_else(String::new, |sd| format!("{:.6}", k * sd))
 }
 
