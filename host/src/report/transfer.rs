@@ -74,7 +74,7 @@ impl TransferReport {
                 );
             }
         }
-        out.push_str("\n| B | p | v | style's rule, collisions /1000 | fixed point = f64 re-plan, states |\n| --- | --- | --- | --- | --- |\n");
+        out.push_str("\n| B | p | v | style's rule, collisions /1000 | states where the fixed-point and f64 re-plans agree, mean over plans |\n| --- | --- | --- | --- | --- |\n");
         for t in &self.targets {
             let of: Vec<_> = self
                 .rows
@@ -83,15 +83,16 @@ impl TransferReport {
                 .collect();
             let n = of.len().max(1) as f64;
             let rule = of.iter().map(|r| r.rule_collisions_per_1000).sum::<f64>() / n;
-            let agree = of.iter().map(|r| r.fixed_agrees_f64).fold(1.0, f64::min);
+            let least = of.iter().map(|r| r.fixed_agrees_f64).fold(1.0, f64::min);
+            let mean = of.iter().map(|r| r.fixed_agrees_f64).sum::<f64>() / n;
             let _ = writeln!(
                 out,
-                "| {} | {} | {} | {rule:.1} | {:.2}% (the least of {} plans) |",
+                "| {} | {} | {} | {rule:.1} | {:.3}% (the least {:.2}%) |",
                 t.name,
                 lanes(t.p),
                 lanes(t.v),
-                100.0 * agree,
-                of.len()
+                100.0 * mean,
+                100.0 * least,
             );
         }
         out
