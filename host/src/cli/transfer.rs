@@ -35,9 +35,10 @@ fn parse_target(name: &str) -> Result<Target, String> {
 
 /// Run the command.
 pub(crate) fn run(args: TransferArgs, out: &mut dyn Write) -> Result<()> {
-    let experiment = args
-        .settings
-        .load([flag("--seed", "seed", args.seed), flag("--seeds", "seeds", args.seeds)])?;
+    let experiment = args.settings.load([
+        flag("--seed", "seed", args.seed),
+        flag("--seeds", "seeds", args.seeds),
+    ])?;
     let mut config = TransferConfig::new(
         experiment,
         if args.targets.is_empty() {
