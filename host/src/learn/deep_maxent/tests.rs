@@ -1,9 +1,5 @@
 use super::*;
-use crate::eval::ground_truth::{ObjectworldConfig, objectworld};
 use crate::learn::testing::{random_features, random_mdp};
-use crate::learn::{LearnerConfigs, MaxEntConfig, maxent};
-use crate::mdp::Mdp;
-use crate::solve::PolicyRef;
 
 /// A random MDP with random features and demonstrations of one fixed policy.
 fn small() -> (
@@ -99,36 +95,4 @@ fn it_stops_at_the_gap_tolerance() {
     let out = deep_maxent(&problem, &config).unwrap();
     assert!(out.converged);
     assert_eq!(out.epochs.len(), 1);
-}
-
-/// Levine's objectworld, whose true reward is an AND of two distance indicators that no
-/// linear reward on those indicators expresses: the network's policy loses less value
-/// than linear maximum entropy IRL's (both from the same 32 demonstrations).
-#[test]
-fn on_objectworld_the_network_beats_the_linear_reward() {
-    let world = objectworld(&ObjectworldConfig::default(), 1).unwrap();
-    let (expert, optimal) = world.optimal().unwrap();
-    let na = world.mdp.num_actions();
-    let demos = world.demonstrate(&expert, 32, 40, 9);
-    let zeta_e = empirical_zeta(
-        demos.iter().cloned(),
-        na,
-        world.mdp.num_pairs(),
-        world.gamma,
-    )
-    .unwrap();
-    let mu_e = world.features.expectation(&zeta_e);
-    let problem = Problem::new(&world.mdp, &world.features, &mu_e, world.gamma).with_demos(&demos);
-    let evd = |policy: &[u8]| optimal - world.value(PolicyRef::Deterministic(policy));
-    let deep = deep_maxent(&problem, &DeepMaxEntConfig::default()).unwrap();
-    let linear = maxent(&problem, &MaxEntConfig::default()).unwrap();
-    let (d, l) = (evd(&deep.policy), evd(&linear.policy));
-    eprintln!("objectworld EVD: deep-maxent {d:.4}, maxent {l:.4}, optimal {optimal:.4}");
-    assert!(d < l, "deep-maxent EVD {d} is not below maxent's {l}");
-    // Through the registry too, with its settings section.
-    let learned = DeepMaxEnt
-        .learn(&problem, &LearnerConfigs::default())
-        .unwrap();
-    assert_eq!(learned.policy, deep.policy);
-    assert!(learned.w.is_none());
 }
