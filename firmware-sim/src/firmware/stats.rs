@@ -150,11 +150,12 @@ impl<F: NorFlash> Firmware<F> {
             steps: u64::from(d.steps()),
             collisions: u64::from(d.collisions()),
             off_road_steps: u64::from(l0).saturating_add(u64::from(l4)),
-            // Non-negative and finite by the tracker's definition; `as` saturates.
+            // Non-negative and finite by the tracker's definition; `as` saturates. Rounded
+            // by adding one half (`f64::round` is std-only: this is the no_std firmware).
             style_dev_ppm: self
                 .counts
                 .deviation
-                .map(|x| (f64::from(x) * 1e6).round() as u64),
+                .map(|x| (f64::from(x) * 1e6 + 0.5) as u64),
             boots: u64::from(self.counts.boots),
             refused_uploads: u64::from(self.counts.refused),
             security_counter: self.booted.counter,
