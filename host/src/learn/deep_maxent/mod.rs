@@ -209,8 +209,7 @@ impl DeepMaxEntReport {
 /// The network's reward on every pair: `f_theta(phi(s, a))` for the stored rows, and
 /// `f_theta(0)` elsewhere.
 fn reward_of(net: &Mlp, rows: &[u32], phi: &[Vec<f64>], pairs: usize, s: &mut Scratch) -> Vec<f64> {
-    let k = net.sizes[0];
-    let mut r = vec![net.forward(&vec![0.0; k], s); pairs];
+    let mut r = vec![net.forward(&vec![0.0; net.sizes[0]], s); pairs];
     for (&pair, x) in rows.iter().zip(phi) {
         r[pair as usize] = net.forward(x, s);
     }
@@ -389,12 +388,13 @@ impl Learner for DeepMaxEnt {
             sweeps: out.sweeps(),
             capped: 0,
         };
+        let trace = Trace::of(&out.epochs).map_err(|e| LearnError::new(self.name(), e))?;
         Ok(Learned {
             w: None,
-            table: Some(out.reward.clone()),
-            policy: out.policy.clone(),
+            table: Some(out.reward),
+            policy: out.policy,
             diagnostics,
-            trace: Trace::of(&out.epochs).map_err(|e| LearnError::new(self.name(), e))?,
+            trace,
         })
     }
 }
