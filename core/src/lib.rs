@@ -48,6 +48,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod gap;
 pub mod highway;
 pub mod image;
 pub mod planner;

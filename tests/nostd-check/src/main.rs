@@ -22,7 +22,8 @@
 use embedded_storage::nor_flash::{
     ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash,
 };
-use hwirl_core::highway::{Action, LaneTraffic, STATES, State, TrafficModel};
+use hwirl_core::gap::GapGrid;
+use hwirl_core::highway::{Action, Lane, LaneTraffic, STATES, State, TrafficModel};
 use hwirl_core::image::EXAMPLE_SECRET_KEY;
 use hwirl_core::image::{
     ImageBuilder, ImageError, POLICY_IMAGE_LEN, SigningKey, ValidImage, example_public_key,
@@ -76,6 +77,12 @@ fn checks() -> i32 {
     }
     if nice.collisions() != 0 || always.collisions() == 0 {
         return 4;
+    }
+    // Gaps in metres become the grid's distances (f32 arithmetic without std).
+    let grid = GapGrid::DEFAULT;
+    let s = grid.state(Lane::Middle, [Some(35.0), None, Some(-2.0)]);
+    if State::new(Lane::Middle, [4, 9, 0]) != Some(s) || GapGrid::new(0.0, 1.0).is_ok() {
+        return 5;
     }
     image_checks()
 }
