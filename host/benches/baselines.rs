@@ -39,11 +39,7 @@ fn soft_vi(c: &mut Criterion) {
     let problem = Problem::new(&mdp, &features, &mu_e, 0.999);
     let out = maxent(&problem, &MaxEntConfig::default()).expect("maxent");
     let r = features.reward(&out.w);
-    let config = SoftViConfig {
-        gamma: 0.999,
-        tolerance: MaxEntConfig::default().soft_vi_tolerance,
-        max_sweeps: 1_000_000,
-    };
+    let config = SoftViConfig::new(0.999, MaxEntConfig::default().soft_vi_tolerance, 1_000_000);
     let sweeps = soft_value_iteration(&mdp, &r, &config, None)
         .expect("soft value iteration")
         .sweeps;

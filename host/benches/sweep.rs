@@ -219,11 +219,7 @@ fn hot_loops(c: &mut Criterion) {
     let (ns, na) = (sparse.num_states(), sparse.num_actions());
     let r = read_reward(&CsvFile::read(&dir.join("reward.csv")).unwrap(), ns, na).unwrap();
     let r = Reward::new(r, na).expect("a reward per pair");
-    let vi = ViConfig {
-        gamma: GAMMA,
-        tolerance: 1e-9 * r.max_abs() / (1.0 - GAMMA),
-        max_sweeps: 10_000_000,
-    };
+    let vi = ViConfig::new(GAMMA, 1e-9 * r.max_abs() / (1.0 - GAMMA), 10_000_000);
     let pi = PiConfig::new(&vi);
     let v = start_values(ns);
     let policy: Vec<u8> = (0..ns).map(|s| ((s * 7 + s / 13) % na) as u8).collect();
@@ -231,10 +227,11 @@ fn hot_loops(c: &mut Criterion) {
     let mut q = vec![0.0; ns * na];
     let soft = SoftReward::new(r.values().to_vec(), na).expect("one reward per pair");
     let grid = slippery_gridworld(128, 0.3, 1).expect("a gridworld");
-    let grid_vi = ViConfig {
-        tolerance: 1e-6 * grid.reward.max_abs() / (1.0 - GAMMA),
-        ..vi
-    };
+    let grid_vi = ViConfig::new(
+        vi.gamma,
+        1e-6 * grid.reward.max_abs() / (1.0 - GAMMA),
+        vi.max_sweeps,
+    );
     let grid_pi = PiConfig::new(&grid_vi);
 
     let counts = [

@@ -44,11 +44,11 @@ fn bellman(c: &mut Criterion) {
     g.finish();
 
     let (gamma, irl) = (config.gamma, config.learn.get::<IrlConfig>());
-    let vi = ViConfig {
+    let vi = ViConfig::new(
         gamma,
-        tolerance: irl.vi_tolerance * reward.max_abs() / (1.0 - gamma),
-        max_sweeps: 1_000_000,
-    };
+        irl.vi_tolerance * reward.max_abs() / (1.0 - gamma),
+        1_000_000,
+    );
     let sweeps = value_iteration(&factored, &reward, &vi, None)
         .expect("solve")
         .sweeps;

@@ -59,7 +59,19 @@ impl std::fmt::Display for Target {
 }
 
 /// How the client retries.
+///
+/// The record may grow (it is `#[non_exhaustive]`): outside this crate, start from
+/// `FlashConfig::default()` and change what differs.
+///
+/// ```
+/// use std::time::Duration;
+/// use hwirl::flash::FlashConfig;
+///
+/// let c = FlashConfig::default().with_timeout(Duration::from_millis(100)).with_retries(40);
+/// assert_eq!((c.timeout, c.retries), (Duration::from_millis(100), 40));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
 pub struct FlashConfig {
     /// How long to wait for an answer.
     pub timeout: Duration,
@@ -79,6 +91,28 @@ impl Default for FlashConfig {
             max_backoff: Duration::from_millis(500),
             retries: 16,
         }
+    }
+}
+
+impl FlashConfig {
+    /// The same settings, waiting `timeout` for each answer.
+    pub fn with_timeout(self, timeout: Duration) -> FlashConfig {
+        FlashConfig { timeout, ..self }
+    }
+
+    /// The same settings, pausing `first` before the first retransmission, doubling up to
+    /// `max`.
+    pub fn with_backoff(self, first: Duration, max: Duration) -> FlashConfig {
+        FlashConfig {
+            backoff: first,
+            max_backoff: max,
+            ..self
+        }
+    }
+
+    /// The same settings, giving up after `retries` consecutive failed exchanges.
+    pub fn with_retries(self, retries: u32) -> FlashConfig {
+        FlashConfig { retries, ..self }
     }
 }
 

@@ -318,19 +318,16 @@ pub fn sweep(
 ) -> Result<SweepReport, SweepError> {
     let started = std::time::Instant::now();
     let cells = config.cells()?;
-    let seeds = config.base.seeds as u64;
-    let jobs: Vec<(usize, u64)> = (0..cells.len())
-        .flat_map(|c| (0..seeds).map(move |k| (c, k)))
+    let jobs: Vec<(usize, ExperimentConfig)> = cells
+        .iter()
+        .enumerate()
+        .flat_map(|(c, (_, cell))| cell.each_seed().map(move |e| (c, e)))
         .collect();
     let runs: Vec<Result<SeedReport, SweepError>> = jobs
         .par_iter()
-        .map(|&(c, k)| {
-            let (labels, cell) = &cells[c];
-            let experiment = ExperimentConfig {
-                seed: cell.seed.wrapping_add(k),
-                ..cell.clone()
-            };
-            let mut result = run_seed(&experiment, progress).map_err(|error| SweepError::Run {
+        .map(|(c, experiment)| {
+            let labels = &cells[*c].0;
+            let mut result = run_seed(experiment, progress).map_err(|error| SweepError::Run {
                 cell: config
                     .axes
                     .iter()
@@ -349,7 +346,7 @@ pub fn sweep(
     let mut runs = runs.into_iter();
     let mut out = Vec::with_capacity(cells.len());
     for (values, cell) in cells {
-        let results = (0..seeds)
+        let results = (0..cell.seeds)
             .map(|_| runs.next().expect("one run per (cell, seed)"))
             .collect::<Result<Vec<SeedReport>, SweepError>>()?;
         let d: Vec<f64> = results.iter().map(|r| r.pca.d() as f64).collect();

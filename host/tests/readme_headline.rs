@@ -21,11 +21,7 @@ fn the_default_run_gives_the_readme_headline() {
     // Strips and images change no figure; they only cost time here.
     experiment.output.strips = false;
     experiment.output.images = false;
-    let config = ReproduceConfig {
-        experiment,
-        out: out.path().to_path_buf(),
-        key: None,
-    };
+    let config = ReproduceConfig::new(experiment, out.path());
     let report = reproduce(&config, &|| {}).unwrap();
     let text = table_text(&report);
     println!("{text}");

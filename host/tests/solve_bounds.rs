@@ -21,11 +21,7 @@ use common::hwirl_in;
 /// (`v* - v_pi <= max(T v_pi - v_pi) / (1 - gamma)`, checked to be tiny).
 fn exact_values(mdp: &SparseMdp, r: &Reward, gamma: f64) -> (Vec<f64>, f64) {
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
-    let tight = ViConfig {
-        gamma,
-        tolerance: 1e-10,
-        max_sweeps: 10_000_000,
-    };
+    let tight = ViConfig::new(gamma, 1e-10, 10_000_000);
     let policy = value_iteration(mdp, r, &tight, None).unwrap().policy;
     let mut a = DMatrix::<f64>::identity(ns, ns);
     let mut b = DVector::<f64>::zeros(ns);
@@ -79,11 +75,7 @@ fn a_capped_solve_returns_the_values_its_bound_is_about() {
     let (mdp, r) = (&grid.mdp, &grid.reward);
     let (exact, slack) = exact_values(mdp, r, gamma);
     for max_sweeps in [3, 10, 100, 10_000_000] {
-        let vi_config = ViConfig {
-            gamma,
-            tolerance: 1e-8,
-            max_sweeps,
-        };
+        let vi_config = ViConfig::new(gamma, 1e-8, max_sweeps);
         let vi = value_iteration(mdp, r, &vi_config, None).unwrap();
         assert_eq!(vi.converged, max_sweeps == 10_000_000, "{max_sweeps}");
         assert_within_bound(&format!("vi, cap {max_sweeps}"), &vi, &exact, slack);
@@ -111,11 +103,7 @@ fn a_capped_soft_value_iteration_returns_the_values_its_bound_is_about() {
     let grid = slippery_gridworld(16, 0.2, 2).unwrap();
     let (mdp, r) = (&grid.mdp, grid.reward.values());
     let solve = |tolerance: f64, max_sweeps: usize| {
-        let config = SoftViConfig {
-            gamma: 0.99,
-            tolerance,
-            max_sweeps,
-        };
+        let config = SoftViConfig::new(0.99, tolerance, max_sweeps);
         soft_value_iteration(mdp, r, &config, None).unwrap()
     };
     let tight = solve(1e-10, 10_000_000);
@@ -146,11 +134,7 @@ fn policy_iteration_converges_where_value_iteration_does_on_tied_actions() {
     let goal = mdp.num_states() - 1;
     r[goal * na..(goal + 1) * na].fill(1.0);
     let r = Reward::new(r, na).unwrap();
-    let config = ViConfig {
-        gamma,
-        tolerance: 1e-9,
-        max_sweeps: 100_000,
-    };
+    let config = ViConfig::new(gamma, 1e-9, 100_000);
     let vi = value_iteration(mdp, &r, &config, None).unwrap();
     assert!(vi.converged);
     let pi = policy_iteration(mdp, &r, &PiConfig::new(&config), None).unwrap();
@@ -179,11 +163,7 @@ fn policy_iteration_converges_where_value_iteration_does_on_tied_actions() {
 fn a_reward_whose_value_scale_overflows_is_refused() {
     let grid = slippery_gridworld(4, 0.2, 1).unwrap();
     let mdp = &grid.mdp;
-    let config = ViConfig {
-        gamma: 0.99,
-        tolerance: 1e-9,
-        max_sweeps: 1000,
-    };
+    let config = ViConfig::new(0.99, 1e-9, 1000);
     let pairs = mdp.num_pairs();
     for big in [1e308, f64::MAX, -1e300, MAX_VALUE_SCALE * 0.0101] {
         let mut r = vec![0.5; pairs];

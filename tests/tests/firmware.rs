@@ -173,14 +173,7 @@ fn export_flash_boot_drive_and_the_telemetry_equals_the_host_drive() {
         let policy = read_image_policy(&mn, Some(&example_public_key()))
             .unwrap()
             .policy;
-        let host = host_drive(
-            &policy,
-            &HostDrive {
-                steps: 12_000,
-                seed,
-                ..HostDrive::default()
-            },
-        );
+        let host = host_drive(&policy, &HostDrive::new(12_000, seed));
         let host_traj: Vec<_> = host
             .trajectory
             .iter()
@@ -228,12 +221,10 @@ fn an_image_with_a_projection_reports_its_style_deviation() {
 /// On loopback an answer takes well under a millisecond: short waits keep the noisy tests
 /// quick.
 fn noisy_options() -> FlashConfig {
-    FlashConfig {
-        timeout: Duration::from_millis(100),
-        backoff: Duration::from_millis(1),
-        max_backoff: Duration::from_millis(20),
-        retries: 40,
-    }
+    FlashConfig::default()
+        .with_timeout(Duration::from_millis(100))
+        .with_backoff(Duration::from_millis(1), Duration::from_millis(20))
+        .with_retries(40)
 }
 
 #[test]
@@ -360,11 +351,9 @@ fn an_interrupted_upload_resumes_and_completes() {
     };
     // Parameters and the first chunk get through, then nothing.
     let (relay_addr, heal) = relay(fw_addr, 2);
-    let options = FlashConfig {
-        timeout: Duration::from_millis(50),
-        retries: 2,
-        ..FlashConfig::default()
-    };
+    let options = FlashConfig::default()
+        .with_timeout(Duration::from_millis(50))
+        .with_retries(2);
     let err = flash_file(&Target::Udp(relay_addr), &lm3, &options).unwrap_err();
     assert!(matches!(err, FlashError::Timeout { .. }), "{err}");
     heal.send(()).unwrap();
@@ -465,11 +454,9 @@ fn an_idle_or_non_reading_client_blocks_nobody() {
         }
     }
     assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
-    let quick = FlashConfig {
-        timeout: Duration::from_millis(300),
-        retries: 1,
-        ..FlashConfig::default()
-    };
+    let quick = FlashConfig::default()
+        .with_timeout(Duration::from_millis(300))
+        .with_retries(1);
     let err = flash(&target, &lm3, &quick, &mut |_, _| {}).unwrap_err();
     assert!(
         matches!(err, FlashError::Refused { rc: rc::EBUSY, .. }),
@@ -502,12 +489,10 @@ fn fake_firmware(addr: &str, answer: fn(&[u8], &mut [u8]) -> usize) -> SocketAdd
 /// Every retry is bounded: a silent firmware, and one that never advances the offset.
 #[test]
 fn every_client_retry_is_bounded() {
-    let quick = FlashConfig {
-        timeout: Duration::from_millis(20),
-        backoff: Duration::from_millis(1),
-        max_backoff: Duration::from_millis(2),
-        retries: 5,
-    };
+    let quick = FlashConfig::default()
+        .with_timeout(Duration::from_millis(20))
+        .with_backoff(Duration::from_millis(1), Duration::from_millis(2))
+        .with_retries(5);
     let silent = fake_firmware("127.0.14.7:0", |_, _| 0);
     let t = Instant::now();
     let err = flash(&Target::Udp(silent), &[0; 100], &quick, &mut |_, _| {}).unwrap_err();

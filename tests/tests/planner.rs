@@ -68,11 +68,11 @@ fn compare(style: Style, importance: bool, config: &ExperimentConfig) -> Vec<Agr
         let vi = value_iteration(
             &HighwayMdp::new(model),
             &host_reward,
-            &ViConfig {
-                gamma: f64::from(gamma),
-                tolerance: 1e-9 * max_r / (1.0 - f64::from(gamma)),
-                max_sweeps: 1_000_000,
-            },
+            &ViConfig::new(
+                f64::from(gamma),
+                1e-9 * max_r / (1.0 - f64::from(gamma)),
+                1_000_000,
+            ),
             None,
         )
         .unwrap();

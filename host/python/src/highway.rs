@@ -94,13 +94,9 @@ pub(crate) fn drive<'py>(
     if !(0.0..=1.0).contains(&noise) {
         return Err(value_error(format!("noise must be in [0, 1], got {noise}")));
     }
-    let config = DriveConfig {
-        steps,
-        seed,
-        noise,
-        traffic: traffic_of(traffic)?,
-        ..DriveConfig::default()
-    };
+    let config = DriveConfig::new(steps, seed)
+        .with_noise(noise)
+        .with_traffic(traffic_of(traffic)?);
     let run = py.detach(|| hwirl::demo::drive(&table, &config));
     let states: Vec<i64> = run
         .trajectory

@@ -16,10 +16,10 @@ pub(crate) fn reproduce(
     key: Option<PathBuf>,
 ) -> PyResult<Py<PyAny>> {
     let experiment = load_config(config.as_deref(), &sets).map_err(value_error)?;
-    let config = ReproduceConfig {
-        experiment,
-        out,
-        key,
+    let config = ReproduceConfig::new(experiment, out);
+    let config = match key {
+        Some(key) => config.with_key(key),
+        None => config,
     };
     let report = py
         .detach(|| reproduce_report(&config, &|| {}))

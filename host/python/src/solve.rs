@@ -46,11 +46,7 @@ pub(crate) fn solve<'py>(
             .absolute(r.max_abs(), gamma)
             .map_err(value_error)?,
     };
-    let config = ViConfig {
-        gamma,
-        tolerance,
-        max_sweeps,
-    };
+    let config = ViConfig::new(gamma, tolerance, max_sweeps);
     let sol = py
         .detach(|| solve_mdp(m, &r, method, &config, None))
         .map_err(|e| value_error(e.to_string()))?;

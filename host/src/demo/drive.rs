@@ -37,7 +37,19 @@ pub struct Step {
 }
 
 /// What a drive runs with.
+///
+/// The record may grow (it is `#[non_exhaustive]`): outside this crate, start from
+/// [`DriveConfig::new`] (or `default()`) and change what differs.
+///
+/// ```
+/// use hwirl::core::highway::TrafficModel;
+/// use hwirl::demo::DriveConfig;
+///
+/// let c = DriveConfig::new(600, 7).with_noise(0.1).with_traffic(TrafficModel::DEFAULT);
+/// assert_eq!((c.steps, c.seed, c.noise), (600, 7, 0.1));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
 pub struct DriveConfig {
     /// Number of control steps (the paper's demonstrations are 1200 steps, 2 minutes at 10 Hz).
     pub steps: u32,
@@ -60,6 +72,33 @@ impl Default for DriveConfig {
             traffic: TrafficModel::DEFAULT,
             start: StartModel::DEFAULT,
         }
+    }
+}
+
+impl DriveConfig {
+    /// A drive of `steps` steps with traffic seed `seed`; no noise, the default traffic and
+    /// start distribution.
+    pub fn new(steps: u32, seed: u64) -> DriveConfig {
+        DriveConfig {
+            steps,
+            seed,
+            ..DriveConfig::default()
+        }
+    }
+
+    /// The same drive with probability `noise` of a uniformly random action at each step.
+    pub fn with_noise(self, noise: f64) -> DriveConfig {
+        DriveConfig { noise, ..self }
+    }
+
+    /// The same drive in `traffic`.
+    pub fn with_traffic(self, traffic: TrafficModel) -> DriveConfig {
+        DriveConfig { traffic, ..self }
+    }
+
+    /// The same drive from the start distribution `start`.
+    pub fn with_start(self, start: StartModel) -> DriveConfig {
+        DriveConfig { start, ..self }
     }
 }
 

@@ -490,11 +490,7 @@ pub fn compare(
         return Err(CompareError::NoLearners);
     }
     let mut seeds = Vec::new();
-    for k in 0..config.seeds as u64 {
-        let c = ExperimentConfig {
-            seed: config.seed.wrapping_add(k),
-            ..config.clone()
-        };
+    for c in config.each_seed() {
         seeds.push(compare_seed(&c, progress)?);
     }
     Ok(summarize(config, &seeds))

@@ -157,6 +157,26 @@ impl Default for ExperimentConfig {
 }
 
 impl ExperimentConfig {
+    /// The configurations of a run over [`seeds`](Self::seeds) seeds: this one with seed
+    /// `seed`, `seed + 1`, ..., `seed + seeds - 1` (wrapping), in that order. Every command
+    /// that runs over seeds (`reproduce`, `compare`, `transfer`, each cell of `sweep`)
+    /// takes its seeds from here.
+    ///
+    /// ```
+    /// use hwirl::experiment::ExperimentConfig;
+    ///
+    /// let mut c = ExperimentConfig::default();
+    /// (c.seed, c.seeds) = (u64::MAX, 3);
+    /// let seeds: Vec<u64> = c.each_seed().map(|c| c.seed).collect();
+    /// assert_eq!(seeds, [u64::MAX, 0, 1]);
+    /// ```
+    pub fn each_seed(&self) -> impl ExactSizeIterator<Item = ExperimentConfig> + '_ {
+        (0..self.seeds).map(|k| ExperimentConfig {
+            seed: self.seed.wrapping_add(k as u64),
+            ..self.clone()
+        })
+    }
+
     /// The highway MDP of this configuration: its traffic and its start distribution
     /// (every zeta computed from the MDP starts where the drives start).
     pub fn mdp(&self) -> HighwayMdp {

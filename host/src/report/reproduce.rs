@@ -18,7 +18,11 @@ use crate::report::strip::{RenderError, Strip, render_strip};
 use crate::report::table2::{ImageReport, Report, summarize, table_csv};
 
 /// What `hwirl reproduce` runs with.
+///
+/// The record may grow (it is `#[non_exhaustive]`): outside this crate, make one with
+/// [`ReproduceConfig::new`].
 #[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
 pub struct ReproduceConfig {
     /// The experiment: seeds `seed, seed + 1, ..., seed + seeds - 1` are run; its
     /// `output` says whether strips and images are written.
@@ -27,6 +31,26 @@ pub struct ReproduceConfig {
     pub out: PathBuf,
     /// The secret key that signs them; `None`: `<out>/keys/hwirl.key`, generated if missing.
     pub key: Option<PathBuf>,
+}
+
+impl ReproduceConfig {
+    /// Run `experiment` and write its outputs into `out`, signing images with
+    /// `<out>/keys/hwirl.key` (generated if missing).
+    pub fn new(experiment: ExperimentConfig, out: impl Into<PathBuf>) -> ReproduceConfig {
+        ReproduceConfig {
+            experiment,
+            out: out.into(),
+            key: None,
+        }
+    }
+
+    /// The same run, signing with the secret key at `key` instead.
+    pub fn with_key(self, key: impl Into<PathBuf>) -> ReproduceConfig {
+        ReproduceConfig {
+            key: Some(key.into()),
+            ..self
+        }
+    }
 }
 
 /// Why `hwirl reproduce` failed.
@@ -120,14 +144,9 @@ pub fn reproduce(
     if seeds == 0 {
         return Err(ReproduceError::NoSeeds);
     }
-    let first = config.experiment.seed;
     let mut results = Vec::with_capacity(seeds);
     let mut seconds = Vec::with_capacity(seeds);
-    for k in 0..seeds as u64 {
-        let experiment = ExperimentConfig {
-            seed: first.wrapping_add(k),
-            ..config.experiment.clone()
-        };
+    for experiment in config.experiment.each_seed() {
         let start = Instant::now();
         results.push(run_seed(&experiment, progress)?);
         seconds.push(start.elapsed().as_secs_f64());

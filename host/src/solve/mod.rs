@@ -187,7 +187,18 @@ pub(crate) fn check_inputs<M: Mdp + ?Sized>(
 /// Settings of [`value_iteration`] and of every other fixed-point iteration with a
 /// discount, a sup-norm tolerance and a sweep cap (the soft value iteration of maximum
 /// entropy IRL takes the same record).
+///
+/// The record may grow (it is `#[non_exhaustive]`): outside this crate, make one with
+/// [`ViConfig::new`].
+///
+/// ```
+/// use hwirl::solve::ViConfig;
+///
+/// let vi = ViConfig::new(0.99, 1e-9, 10_000);
+/// assert_eq!((vi.gamma, vi.tolerance, vi.max_sweeps), (0.99, 1e-9, 10_000));
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[non_exhaustive]
 pub struct ViConfig {
     /// Discount factor in `[0, 1)`.
     pub gamma: f64,
@@ -195,6 +206,19 @@ pub struct ViConfig {
     pub tolerance: f64,
     /// Sweep cap; the solution reports whether it converged before it.
     pub max_sweeps: usize,
+}
+
+impl ViConfig {
+    /// Discount `gamma`, sup-norm `tolerance` and a cap of `max_sweeps` sweeps (checked
+    /// where the record is used: [`value_iteration`] refuses a discount outside `[0, 1)`
+    /// and a tolerance that is not a positive finite number).
+    pub const fn new(gamma: f64, tolerance: f64, max_sweeps: usize) -> ViConfig {
+        ViConfig {
+            gamma,
+            tolerance,
+            max_sweeps,
+        }
+    }
 }
 
 /// The result of [`value_iteration`].

@@ -243,15 +243,10 @@ pub fn transfer(
     if !base.learner.get().learns_reward() {
         return Err(TransferError::NoReward(base.learner.name()));
     }
-    let seeds: Vec<u64> = (0..base.seeds as u64)
-        .map(|k| base.seed.wrapping_add(k))
-        .collect();
+    let mut seeds = Vec::with_capacity(base.seeds);
     let mut rows = Vec::new();
-    for &seed in &seeds {
-        let in_a = ExperimentConfig {
-            seed,
-            ..base.clone()
-        };
+    for in_a in base.each_seed() {
+        seeds.push(in_a.seed);
         let a = run_styles(&in_a, config.styles, progress)?;
         let bc = clone_styles(&in_a, &a, progress)?;
         for &target in &config.targets {
