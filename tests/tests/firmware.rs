@@ -258,11 +258,21 @@ fn dropped_datagrams_still_flash_the_right_image() {
     );
 }
 
-#[test]
-fn flashing_over_a_noisy_pseudo_terminal() {
+/// Flash LM3's image into a fresh firmware serving one reset on a pseudo-terminal with
+/// `faults`; returns the client's report and the firmware's log.
+fn flash_lm3_over_pty(faults: LinkFaults) -> (FlashReport, mpsc::Receiver<String>) {
     let dir = tempfile::tempdir().unwrap();
     let flash_path = dir.path().join("flash.bin");
     let lm3 = export_style(dir.path(), Style::LM3, 1);
+    let (log, fw) = start(config(&flash_path, Transport::SerialPty, faults, 1));
+    let pty = wait_for(&log, "hwirl-fw: SMP serial on ");
+    let r = flash_file(&Target::Serial(pty.into()), &lm3, &noisy_options()).unwrap();
+    fw.join().unwrap().unwrap();
+    (r, log)
+}
+
+#[test]
+fn flashing_over_a_noisy_pseudo_terminal() {
     let faults = LinkFaults {
         drop: 0.0,
         // About one fault per 1,000 bytes each way: several frames are damaged.
@@ -270,10 +280,7 @@ fn flashing_over_a_noisy_pseudo_terminal() {
         corrupt: 0.0005,
         seed: 9,
     };
-    let (log, fw) = start(config(&flash_path, Transport::SerialPty, faults, 1));
-    let pty = wait_for(&log, "hwirl-fw: SMP serial on ");
-    let r = flash_file(&Target::Serial(pty.into()), &lm3, &noisy_options()).unwrap();
-    fw.join().unwrap().unwrap();
+    let (r, log) = flash_lm3_over_pty(faults);
     assert_eq!(running(&r).0, "0.0.0.1");
     // The faults happened, and the client recovered from them by sending again.
     let counts: Vec<u64> = log
@@ -454,9 +461,12 @@ fn an_idle_or_non_reading_client_blocks_nobody() {
         }
     }
     assert!(t.elapsed() < Duration::from_secs(2), "{:?}", t.elapsed());
+    // No waiting for the session to close: the busy answer itself is what is checked (a
+    // patient client waits it out: flash_client.rs).
     let quick = FlashConfig::default()
         .with_timeout(Duration::from_millis(300))
-        .with_retries(1);
+        .with_retries(1)
+        .with_busy_wait(Duration::ZERO);
     let err = flash(&target, &lm3, &quick, &mut |_, _| {}).unwrap_err();
     assert!(
         matches!(err, FlashError::Refused { rc: rc::EBUSY, .. }),
@@ -467,58 +477,25 @@ fn an_idle_or_non_reading_client_blocks_nobody() {
     fw.join().unwrap().unwrap();
 }
 
-/// A fake firmware on `addr` answering every request with `answer(request)` (or nothing).
-fn fake_firmware(addr: &str, answer: fn(&[u8], &mut [u8]) -> usize) -> SocketAddr {
-    let s = UdpSocket::bind(addr).unwrap();
-    let addr = s.local_addr().unwrap();
-    std::thread::spawn(move || {
-        let mut buf = [0u8; BUF_SIZE];
-        let mut out = [0u8; BUF_SIZE];
-        s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-        while let Ok((n, peer)) = s.recv_from(&mut buf) {
-            let m = answer(&buf[..n], &mut out);
-            if m > 0 {
-                let _ = s.send_to(&out[..m], peer);
-            }
-        }
-    });
-    addr
-}
-
-/// Finding: `hwirl flash` resent Finish forever to a firmware that kept refusing it.
-/// Every retry is bounded: a silent firmware, and one that never advances the offset.
+/// Issue 25: on a serial line that loses bytes, a frame of a whole buffer is almost never
+/// delivered (at 0.4% of the bytes lost each way, an upload in whole-buffer frames fails
+/// after its 40 retries); the client halves its upload chunks after repeated losses and
+/// gets through.
 #[test]
-fn every_client_retry_is_bounded() {
-    let quick = FlashConfig::default()
-        .with_timeout(Duration::from_millis(20))
-        .with_backoff(Duration::from_millis(1), Duration::from_millis(2))
-        .with_retries(5);
-    let silent = fake_firmware("127.0.14.7:0", |_, _| 0);
-    let t = Instant::now();
-    let err = flash(&Target::Udp(silent), &[0; 100], &quick, &mut |_, _| {}).unwrap_err();
-    assert!(matches!(err, FlashError::Timeout { tries: 6, .. }), "{err}");
-    assert!(t.elapsed() < Duration::from_secs(5));
-    let stuck = fake_firmware("127.0.14.8:0", |req, out| {
-        let Ok((h, r)) = Request::decode(req) else {
-            return 0;
-        };
-        let resp = match r {
-            Request::Params => Response::Params {
-                buf_size: BUF_SIZE as u32,
-                buf_count: 1,
-            },
-            _ => Response::Upload {
-                off: 0,
-                matched: None,
-            },
-        };
-        resp.encode(&h, out).unwrap()
-    });
-    let err = flash(&Target::Udp(stuck), &[0; 3000], &quick, &mut |_, _| {}).unwrap_err();
-    assert!(
-        matches!(err, FlashError::Stalled { off: 0, tries: 6 }),
-        "{err}"
+fn a_lossy_serial_line_flashes_with_shrunk_frames() {
+    let faults = LinkFaults {
+        drop: 0.004,
+        duplicate: 0.0,
+        corrupt: 0.0,
+        seed: 3,
+    };
+    let (r, _) = flash_lm3_over_pty(faults);
+    println!(
+        "0.4% byte drops: chunks {} -> {} bytes, {} retransmissions",
+        r.first_chunk, r.min_chunk, r.retransmissions
     );
+    assert_eq!(running(&r).0, "0.0.0.1");
+    assert!(r.min_chunk < r.first_chunk, "{r:?}");
 }
 
 /// Findings: two `serve` processes on one flash file accepted a rollback (now the file

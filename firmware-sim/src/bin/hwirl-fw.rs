@@ -33,7 +33,8 @@ enum Command {
         after_help = "Examples:\n  hwirl-fw serve --flash flash.bin --udp 127.0.0.1:1337 --pubkey keys/hwirl.pub\n  \
         smpmgr --ip 127.0.0.1 upgrade lm3.hwi\n  \
         hwirl-fw serve --flash flash.bin --serial-pty --pubkey keys/hwirl.pub --link-drop 0.01\n  \
-        smpmgr --port /dev/pts/N image state-read"
+        smpmgr --port /dev/pts/N image state-read\n  \
+        hwirl flash lm3.hwi --serial /dev/pts/N --timeout-ms 200"
     )]
     Serve(ServeArgs),
     /// Boot, then drive the simulated highway with the booted image and print telemetry.

@@ -16,9 +16,22 @@ pub(crate) struct FlashArgs {
     /// How long to wait for each answer, in milliseconds.
     #[arg(long, default_value_t = 1000, value_name = "MS")]
     timeout_ms: u64,
-    /// Tries of each exchange before giving up.
+    /// Retries of each exchange after its first try (lost, damaged or unanswered) before
+    /// giving up.
     #[arg(long, default_value_t = 16, value_name = "N")]
     retries: u32,
+    /// How long to keep retrying an upload the firmware answers busy (another client's
+    /// upload session, which MCUmgr closes after 10 s idle; the flash-wear budget), in
+    /// seconds; 0: give up at once.
+    #[arg(long, default_value_t = 15.0, value_name = "S", value_parser = parse_seconds)]
+    busy_wait: f64,
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=3600.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s}: seconds from 0 to 3600")),
+    }
 }
 
 /// Run the command.
@@ -46,11 +59,10 @@ pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
         .progress_chars("=> "),
     );
     bar.set_message(format!("flashing {}", args.image.display()));
-    let options = crate::flash::FlashConfig {
-        timeout: std::time::Duration::from_millis(args.timeout_ms.max(1)),
-        retries: args.retries,
-        ..crate::flash::FlashConfig::default()
-    };
+    let options = crate::flash::FlashConfig::default()
+        .with_timeout(std::time::Duration::from_millis(args.timeout_ms.max(1)))
+        .with_retries(args.retries)
+        .with_busy_wait(std::time::Duration::from_secs_f64(args.busy_wait));
     let report = crate::flash::flash(&target, &bytes, &options, &mut |done, total| {
         bar.set_length(total);
         bar.set_position(done);
@@ -62,12 +74,26 @@ pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
     } else {
         String::new()
     };
+    let mut waits = String::new();
+    if !report.busy.is_zero() {
+        waits += &format!(
+            ", waited {:.1} s for the firmware to stop answering busy",
+            report.busy.as_secs_f64()
+        );
+    }
+    if report.min_chunk < report.first_chunk {
+        waits += &format!(
+            ", chunks shrank from {} to {} bytes on the lossy line",
+            report.first_chunk, report.min_chunk
+        );
+    }
+    let n = report.retransmissions;
     writeln!(
         out,
-        "sent {} over {target}: {} bytes, style {style}, sequence {sequence}{resumed}, {} retransmissions",
+        "sent {} over {target}: {} bytes, style {style}, sequence {sequence}{resumed}, {n} {}{waits}",
         args.image.display(),
         bytes.len(),
-        report.retransmissions
+        crate::flash::plural(n, "retransmission", "retransmissions"),
     )?;
     match report.active() {
         Some(s) => writeln!(

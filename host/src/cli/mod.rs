@@ -243,7 +243,11 @@ pub(crate) enum Command {
         read. Every exchange is retried a bounded number of times. The simulator listens on \
         loopback UDP (--udp) or a pseudo-terminal (--serial).",
         after_help = "Examples:\n  hwirl flash lm3.hwi --udp 127.0.0.1:1337\n  \
-        hwirl flash lm3.hwi --serial /dev/pts/3"
+        hwirl flash lm3.hwi --serial /dev/pts/3\n  \
+        hwirl flash lm3.hwi --serial /dev/pts/3 --timeout-ms 200 --retries 40\n\n\
+        An upload answered busy (another client's upload session) is retried for --busy-wait \
+        seconds; on a line that loses frames the upload's chunks shrink (to 32 bytes) and grow \
+        again once frames get through."
     )]
     Flash(flash::FlashArgs),
     /// Show what an image holds and check it; exits non-zero when a check fails.

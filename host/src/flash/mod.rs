@@ -10,6 +10,16 @@
 //! whose offset does not advance for as many answers is given up, so no firmware can keep
 //! the client busy forever.
 //!
+//! Two conditions are waited out instead of failing:
+//! * *busy*: the firmware answers an upload with `EBUSY` while another client's upload
+//!   session is open (MCUmgr's firmware drops an idle session after 10 s; `hwirl-fw` does
+//!   so too, and also answers `EBUSY` while its flash-wear budget is spent). The client
+//!   retries with its backoff for up to [`FlashConfig::busy_wait`] (15 s by default);
+//! * *a lossy line*: on a serial line every byte can be lost, so a long frame is lost far
+//!   more often than a short one. After [`SHRINK_AFTER`] lost exchanges in a row the
+//!   client halves its upload chunks (down to [`MIN_CHUNK`] bytes), and doubles them again
+//!   after [`GROW_AFTER`] answered ones in a row, up to what the firmware's buffer allows.
+//!
 //! ```no_run
 //! use hwirl::flash::{FlashConfig, Target, flash};
 //!
@@ -23,22 +33,32 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
-use std::fs::File;
-use std::io::{self, Read, Write};
-use std::net::{SocketAddr, UdpSocket};
-use std::os::fd::AsFd;
+use std::io;
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use hwirl_core::wire::image_digest;
-use hwirl_core::wire::serial::{SerialDecoder, encode_frame};
-use hwirl_core::wire::smp::{BUF_SIZE, Header, ImageState, ImageStates, Request, Response, Upload};
+use hwirl_core::wire::smp::{
+    BUF_SIZE, Header, ImageState, ImageStates, Request, Response, Upload, rc,
+};
+
+mod link;
+
+use link::{Link, open};
 
 /// The largest UDP payload smpclient sends (an Ethernet MTU less the IP and UDP headers).
 pub const UDP_PAYLOAD: usize = 1472;
 
 /// Room for the header and the upload's other CBOR fields in a packet.
 const UPLOAD_OVERHEAD: usize = 96;
+
+/// Lost upload exchanges in a row after which the chunks are halved.
+pub const SHRINK_AFTER: u32 = 3;
+/// Answered upload exchanges in a row after which the chunks are doubled again.
+pub const GROW_AFTER: u32 = 8;
+/// The smallest upload chunk, in bytes (whole 8-byte flash words).
+pub const MIN_CHUNK: usize = 32;
 
 /// Where the firmware is.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -81,6 +101,9 @@ pub struct FlashConfig {
     pub max_backoff: Duration,
     /// Consecutive failed exchanges (or answers without progress) before giving up.
     pub retries: u32,
+    /// How long an upload answered `EBUSY` (another client's session, the wear budget) is
+    /// retried before giving up.
+    pub busy_wait: Duration,
 }
 
 impl Default for FlashConfig {
@@ -90,6 +113,7 @@ impl Default for FlashConfig {
             backoff: Duration::from_millis(5),
             max_backoff: Duration::from_millis(500),
             retries: 16,
+            busy_wait: Duration::from_secs(15),
         }
     }
 }
@@ -114,6 +138,12 @@ impl FlashConfig {
     pub fn with_retries(self, retries: u32) -> FlashConfig {
         FlashConfig { retries, ..self }
     }
+
+    /// The same settings, retrying an upload answered `EBUSY` for up to `busy_wait`
+    /// (zero: fail at the first `EBUSY`).
+    pub fn with_busy_wait(self, busy_wait: Duration) -> FlashConfig {
+        FlashConfig { busy_wait, ..self }
+    }
 }
 
 /// What happened.
@@ -126,6 +156,12 @@ pub struct FlashReport {
     pub resumed_at: u32,
     /// Exchanges sent again (lost, damaged or unanswered).
     pub retransmissions: u32,
+    /// Time spent waiting for the firmware to stop answering `EBUSY`.
+    pub busy: Duration,
+    /// The smallest upload chunk used, in bytes (below the first one: the line lost frames).
+    pub min_chunk: usize,
+    /// The first upload chunk, in bytes (what the firmware's buffer and the link allow).
+    pub first_chunk: usize,
     /// The image states after the reset.
     pub states: ImageStates,
 }
@@ -157,7 +193,7 @@ pub enum FlashError {
     #[error("link: {0}")]
     Io(#[from] io::Error),
     /// No answer after the retries.
-    #[error("no answer from the firmware to {what} after {tries} tries")]
+    #[error("no answer from the firmware to {what} after {tries} {}", plural(*tries, "try", "tries"))]
     Timeout {
         /// The request.
         what: &'static str,
@@ -165,7 +201,7 @@ pub enum FlashError {
         tries: u32,
     },
     /// The upload did not advance.
-    #[error("the firmware accepted nothing beyond offset {off} in {tries} answers")]
+    #[error("the firmware accepted nothing beyond offset {off} in {tries} {}", plural(*tries, "answer", "answers"))]
     Stalled {
         /// Where it stopped.
         off: u32,
@@ -193,142 +229,13 @@ pub enum FlashError {
     TooLong(usize),
 }
 
+/// `one` for a count of 1, else `many` (for messages that state a count).
+pub fn plural(n: u32, one: &'static str, many: &'static str) -> &'static str {
+    if n == 1 { one } else { many }
+}
+
 /// Progress of the upload: bytes acknowledged and the image length.
 pub type Progress<'a> = &'a mut dyn FnMut(u64, u64);
-
-/// A packet transport: send one packet, receive one (or none by the deadline).
-trait Link {
-    fn send(&mut self, packet: &[u8]) -> io::Result<()>;
-    fn recv(&mut self, deadline: Instant) -> io::Result<Option<Vec<u8>>>;
-    /// The largest packet this transport carries.
-    fn max_packet(&self) -> usize;
-}
-
-struct Udp(UdpSocket);
-
-impl Link for Udp {
-    fn send(&mut self, packet: &[u8]) -> io::Result<()> {
-        self.0.send(packet).map(|_| ())
-    }
-
-    fn recv(&mut self, deadline: Instant) -> io::Result<Option<Vec<u8>>> {
-        let left = deadline.saturating_duration_since(Instant::now());
-        if left.is_zero() {
-            return Ok(None);
-        }
-        self.0.set_read_timeout(Some(left))?;
-        let mut buf = vec![0u8; BUF_SIZE];
-        match self.0.recv(&mut buf) {
-            Ok(n) => {
-                buf.truncate(n);
-                Ok(Some(buf))
-            }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    io::ErrorKind::WouldBlock
-                        | io::ErrorKind::TimedOut
-                        | io::ErrorKind::ConnectionRefused
-                ) =>
-            {
-                Ok(None)
-            }
-            Err(e) => Err(e),
-        }
-    }
-
-    fn max_packet(&self) -> usize {
-        UDP_PAYLOAD
-    }
-}
-
-struct Serial {
-    port: File,
-    decoder: Box<SerialDecoder>,
-}
-
-impl Link for Serial {
-    fn send(&mut self, packet: &[u8]) -> io::Result<()> {
-        let port = &mut self.port;
-        encode_frame(packet, &mut |line| port.write_all(line))
-            .map_err(|e| e.unwrap_or_else(|| io::Error::other("packet too long")))
-    }
-
-    fn recv(&mut self, deadline: Instant) -> io::Result<Option<Vec<u8>>> {
-        let mut byte = [0u8; 256];
-        loop {
-            let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
-                return Ok(None);
-            }
-            let mut fds = [rustix::event::PollFd::new(
-                &self.port,
-                rustix::event::PollFlags::IN,
-            )];
-            let ts = rustix::event::Timespec {
-                tv_sec: left.as_secs() as _,
-                tv_nsec: left.subsec_nanos() as _,
-            };
-            if rustix::event::poll(&mut fds, Some(&ts)).map_err(io::Error::from)? == 0 {
-                return Ok(None);
-            }
-            let n = match self.port.read(&mut byte) {
-                Ok(n) => n,
-                Err(e) if e.kind() == io::ErrorKind::WouldBlock => 0,
-                Err(e) => return Err(e),
-            };
-            for &b in &byte[..n] {
-                if let Some(Ok(packet)) = self.decoder.push(b) {
-                    return Ok(Some(packet.to_vec()));
-                }
-            }
-        }
-    }
-
-    fn max_packet(&self) -> usize {
-        // The serial frame's length and CRC share the firmware's buffer.
-        BUF_SIZE - 4
-    }
-}
-
-fn open(target: &Target) -> Result<Box<dyn Link>, FlashError> {
-    let open_err = |source| FlashError::Open {
-        target: target.to_string(),
-        source,
-    };
-    match target {
-        Target::Udp(addr) => {
-            if !addr.ip().is_loopback() {
-                return Err(FlashError::NotLoopback(*addr));
-            }
-            let local: SocketAddr = if addr.is_ipv4() {
-                "127.0.0.1:0".parse().expect("a valid address")
-            } else {
-                "[::1]:0".parse().expect("a valid address")
-            };
-            let socket = UdpSocket::bind(local).map_err(open_err)?;
-            socket.connect(addr).map_err(open_err)?;
-            Ok(Box::new(Udp(socket)))
-        }
-        Target::Serial(path) => {
-            let port = File::options()
-                .read(true)
-                .write(true)
-                .open(path)
-                .map_err(open_err)?;
-            // Raw mode: no echo, no line editing, 8-bit clean.
-            if let Ok(mut t) = rustix::termios::tcgetattr(port.as_fd()) {
-                t.make_raw();
-                rustix::termios::tcsetattr(port.as_fd(), rustix::termios::OptionalActions::Now, &t)
-                    .map_err(|e| open_err(e.into()))?;
-            }
-            Ok(Box::new(Serial {
-                port,
-                decoder: Box::new(SerialDecoder::new()),
-            }))
-        }
-    }
-}
 
 struct Client {
     link: Box<dyn Link>,
@@ -357,6 +264,16 @@ impl Client {
         &mut self,
         what: &'static str,
         request: &Request<'_>,
+    ) -> Result<Answer, FlashError> {
+        self.exchange_within(what, request, self.options.retries)
+    }
+
+    /// Send `request` until it is answered, at most `retries` + 1 times.
+    fn exchange_within(
+        &mut self,
+        what: &'static str,
+        request: &Request<'_>,
+        retries: u32,
     ) -> Result<Answer, FlashError> {
         let mut packet = vec![0u8; BUF_SIZE];
         let mut failures = 0;
@@ -393,7 +310,7 @@ impl Client {
                 };
             }
             failures += 1;
-            if failures > self.options.retries {
+            if failures > retries {
                 return Err(FlashError::Timeout {
                     what,
                     tries: failures,
@@ -438,14 +355,17 @@ pub fn flash(
     };
     let packet = c.link.max_packet().min(buf_size as usize);
     // Whole 8-byte words, so every chunk ends on a flash word.
-    let chunk = (packet.saturating_sub(UPLOAD_OVERHEAD) / 8 * 8).max(8);
+    let first_chunk = (packet.saturating_sub(UPLOAD_OVERHEAD) / 8 * 8).max(8);
     let sha = image_digest(image);
+    let mut window = Window::new(first_chunk);
     let mut off = 0u32;
     let mut resumed_at = None;
     let mut stalled = 0;
+    let mut busy = Duration::ZERO;
+    let mut busy_tries = 0;
     progress(0, u64::from(len));
     loop {
-        let end = (off as usize + chunk).min(image.len());
+        let end = (off as usize + window.chunk).min(image.len());
         let first = off == 0;
         let u = Upload {
             image: 0,
@@ -455,10 +375,33 @@ pub fn flash(
             sha: first.then_some(sha),
             upgrade: false,
         };
-        let next = match c.exchange("the upload", &Request::Upload(u))? {
-            Answer::Upload(n) if n <= len => n,
-            _ => return Err(FlashError::Unexpected { what: "the upload" }),
+        // While the chunk can still shrink, give up on it after SHRINK_AFTER tries; at the
+        // smallest chunk the full retries apply.
+        let retries = match window.can_shrink() {
+            true => SHRINK_AFTER - 1,
+            false => options.retries,
         };
+        let next = match c.exchange_within("the upload", &Request::Upload(u), retries) {
+            Ok(Answer::Upload(n)) if n <= len => n,
+            Ok(_) => return Err(FlashError::Unexpected { what: "the upload" }),
+            Err(FlashError::Timeout { .. }) if window.can_shrink() => {
+                window.lost();
+                c.retransmissions += 1;
+                continue;
+            }
+            Err(FlashError::Refused { rc: code, .. })
+                if code == rc::EBUSY && busy < options.busy_wait =>
+            {
+                busy_tries += 1;
+                let pause = c.backoff(busy_tries).min(options.busy_wait - busy);
+                std::thread::sleep(pause);
+                busy += pause.max(Duration::from_micros(1));
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        busy_tries = 0;
+        window.answered();
         if first && resumed_at.is_none() {
             // An interrupted upload of the same image answers beyond the first chunk.
             resumed_at = Some(if next > end as u32 { next } else { 0 });
@@ -493,6 +436,48 @@ pub fn flash(
         buf_size,
         resumed_at: resumed_at.unwrap_or(0),
         retransmissions: c.retransmissions,
+        busy,
+        min_chunk: window.smallest,
+        first_chunk,
         states,
     })
+}
+
+/// The upload's chunk size: halved after [`SHRINK_AFTER`] lost exchanges in a row (the
+/// exchange gives up after that many), doubled after [`GROW_AFTER`] answered ones in a
+/// row, between [`MIN_CHUNK`] (or the first chunk, if smaller) and the first chunk.
+struct Window {
+    chunk: usize,
+    first: usize,
+    smallest: usize,
+    answered: u32,
+}
+
+impl Window {
+    fn new(first: usize) -> Window {
+        Window {
+            chunk: first,
+            first,
+            smallest: first,
+            answered: 0,
+        }
+    }
+
+    fn can_shrink(&self) -> bool {
+        self.chunk > MIN_CHUNK
+    }
+
+    fn lost(&mut self) {
+        self.chunk = (self.chunk / 2 / 8 * 8).max(MIN_CHUNK);
+        self.smallest = self.smallest.min(self.chunk);
+        self.answered = 0;
+    }
+
+    fn answered(&mut self) {
+        self.answered += 1;
+        if self.answered >= GROW_AFTER && self.chunk < self.first {
+            self.chunk = (self.chunk * 2).min(self.first);
+            self.answered = 0;
+        }
+    }
 }
