@@ -38,6 +38,7 @@
 //! | [`demo`] | demonstrations | simulated drives and trajectories, where a driver comes from, drivers side by side on one traffic |
 //! | [`features`] | features | PCA of demonstration zetas, feature maps, the importance rating, feature expectations |
 //! | [`folder`] | the MDP folder format | `transitions.csv`, `start.csv`, `features.csv`, demonstrations, rewards: read and written |
+//! | [`vehicle_log`] | vehicle logs | continuous drives (per vehicle and step: lane, speed, gaps ahead) read, quantized into demonstrations, and hwirl's traffic model fitted to them |
 //! | [`learn`] | learners | the [`Learner`] trait, its registry ([`LEARNERS`]) and every learner: projection, max-margin, maxent, MWAL, behaviour cloning |
 //! | [`eval`] | scoring | one scoring function, statistics over seeds, known-reward benchmarks, the solvers' cost curve |
 //! | [`experiment`] | experiments | the paper's experiment for one seed, Table 2's figures over seeds, `compare` over seeds and its statistics, `train`, solve and IRL on folders |
@@ -61,7 +62,7 @@
 //! | 2 | `image` |
 //! | 3 | `demo` |
 //! | 4 | `features` |
-//! | 5 | `folder` |
+//! | 5 | `folder`, `vehicle_log` |
 //! | 6 | `learn` |
 //! | 7 | `eval` |
 //! | 8 | `experiment` |
@@ -133,6 +134,7 @@ pub mod solve;
 pub mod sweep;
 #[cfg(feature = "tui")]
 pub mod tui;
+pub mod vehicle_log;
 
 #[cfg(feature = "cli")]
 pub mod cli;

@@ -10,7 +10,9 @@ mod compare;
 mod drive;
 mod export;
 mod export_mdp;
+mod fit_traffic;
 mod flash;
+mod import_log;
 mod inspect;
 mod irl;
 mod keygen;
@@ -178,6 +180,37 @@ pub(crate) enum Command {
         hwirl export-mdp --out highway-all --demo-style all   # one episode per style (19)\n  \
         hwirl export-mdp --out highway-left --set start.lane=1   # start.csv: the ego in lane 1")]
     ExportMdp(export_mdp::ExportMdpArgs),
+    /// Turn a vehicle log (per vehicle and step: lane, speed, gaps ahead) into highway
+    /// demonstrations, one episode per track.
+    #[command(
+        long_about = "Turn a vehicle log into highway demonstrations: each track (vehicle) \
+        becomes an episode in the generic format (`episode,t,state,action`, the highway's state \
+        numbering), its gaps quantized by --cell and --range; a gap of missing steps splits a \
+        track. Writes demonstrations.csv, tracks.csv (each episode's track and start time), \
+        episodes.csv (each episode's driver, when the log has a `driver` column) and \
+        import.json into --out, all or none. Learn from them on the highway exported with the \
+        traffic fitted to the same log (fit-traffic, then export-mdp --config).",
+        after_help = "Examples:\n  hwirl import-log log.csv --out imported\n  \
+        hwirl fit-traffic log.csv --out traffic.toml\n  \
+        hwirl export-mdp --config traffic.toml --out highway-log\n  \
+        hwirl irl --mdp highway-log --demos imported/demonstrations.csv --out irl-log"
+    )]
+    ImportLog(import_log::ImportLogArgs),
+    /// Fit hwirl's traffic model (each lane's arrival p and closing v) to a vehicle log.
+    #[command(
+        long_about = "Fit hwirl's traffic model to a vehicle log: maximum-likelihood estimates \
+        of each road lane's arrival probability p (a car comes into sight at 8 from 9 or 0) and \
+        closing probability v (the distance shrinks by one cell from 1-8), from the log's \
+        quantized distance transitions. Transitions the model cannot express (a gap growing, \
+        skipping cells, a car cutting in) are left out of the likelihood and their share is \
+        reported. Writes --out as a configuration file for --config ([traffic] p, v, with the \
+        standard errors and counts as comments), and beside it STEM-fit.csv and STEM-fit.svg: \
+        observed against fitted transition frequencies.",
+        after_help = "Examples:\n  hwirl fit-traffic log.csv --out traffic.toml\n  \
+        hwirl fit-traffic log.csv --cell 5 --range 40 --out traffic-5m.toml\n  \
+        hwirl export-mdp --config traffic.toml --out highway-log"
+    )]
+    FitTraffic(fit_traffic::FitTrafficArgs),
     /// Solve an MDP for a given reward by value or policy iteration: policy.csv,
     /// values.csv, report.json.
     #[command(
@@ -319,6 +352,8 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Train(args) => train::run(args, out),
         Command::Transfer(args) => transfer::run(args, out),
         Command::ExportMdp(args) => export_mdp::run(args, out),
+        Command::ImportLog(args) => import_log::run(args, out),
+        Command::FitTraffic(args) => fit_traffic::run(args, out),
         Command::Solve(args) => solve::run(args, out),
         Command::Irl(args) => irl::run(args, out),
         Command::Score(args) => score::run(args, out),

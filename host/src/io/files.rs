@@ -687,6 +687,11 @@ impl<'a> Row<'a> {
         self.file.field(self.index, col)
     }
 
+    /// Field `col`'s text, trimmed (empty for an empty field or a column the file lacks).
+    pub fn text(&self, col: usize) -> &'a str {
+        self.raw(col)
+    }
+
     fn name(&self, col: usize) -> &str {
         self.file.header.get(col).map_or("?", String::as_str)
     }

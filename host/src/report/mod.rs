@@ -9,6 +9,7 @@
 //! | `compare` | `hwirl compare`'s report ([`crate::experiment::compare::CompareReport`]): text, CSV, JSON and the bar chart |
 //! | `sweep` | `hwirl sweep`'s files ([`crate::sweep::SweepReport`]): text, CSV, JSON and the figure |
 //! | `transfer` | `hwirl transfer`'s files ([`crate::experiment::transfer::TransferReport`]): markdown, CSV, JSON and the figure |
+//! | [`traffic`] | `hwirl fit-traffic`'s files ([`crate::vehicle_log::fit::TrafficFit`]): the `[traffic]` configuration file, the goodness-of-fit table and figure |
 //! | `sweep_figure` | `sweep.svg`: similarity and gain against the swept value (`plots`) |
 //! | `chart` | the grouped bar chart as SVG (`plots`) |
 //! | `figures` | report figures as SVG: the paper's Fig. 2 and 3, `scale.svg` (`plots`) |
@@ -38,6 +39,7 @@ mod sweep;
 #[cfg(feature = "plots")]
 pub(crate) mod sweep_figure;
 pub mod table2;
+pub mod traffic;
 mod train;
 mod transfer;
 
