@@ -16,10 +16,18 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 venv=target/smp-venv
-if [ "$("$venv/bin/pip" show smpmgr 2>/dev/null | sed -n 's/^Version: //p')" != 0.19.1 ]; then
+# The full lock: every package smpmgr brings, pinned, with hashes (.ci/smp-requirements.in
+# says how it is made). Installed again unless the venv holds exactly the lock's packages
+# (the README's firmware session, which runs first in CI, installs the same lock).
+requirements=.ci/smp-requirements.txt
+pins() { tr 'A-Z_.' 'a-z--' | sort; }
+locked=$(sed -n 's/^\([A-Za-z0-9_.-]*==[^ ]*\).*/\1/p' "$requirements" | pins)
+if [ "$("$venv/bin/pip" freeze 2>/dev/null | pins)" != "$locked" ]; then
+    rm -rf "$venv"
     python3 -m venv "$venv"
-    "$venv/bin/pip" install -q smpmgr==0.19.1 smpclient==7.3.0 smp==4.3.0
+    "$venv/bin/pip" install -q --require-hashes -r "$requirements"
 fi
+[ "$("$venv/bin/pip" freeze | pins)" = "$locked" ]
 smpmgr="$PWD/$venv/bin/smpmgr"
 smpmgr_python="$PWD/$venv/bin/python"
 cargo build -q -p hwirl -p hwirl-fw
