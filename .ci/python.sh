@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The Python bindings (host/python): format, clippy, then a fresh virtual environment with
-# pinned packages, `pip install ./host/python` and the pytest suite. Runs on a clean
-# clone with a Rust toolchain and Python >= 3.9 (with venv); needs PyPI.
+# the locked packages (host/python/requirements/highway-env.txt), `pip install ./host/python`
+# and the pytest suite. Runs on a clean clone with a Rust toolchain and Python 3.11 (with
+# venv; the lock was resolved for it: numpy 2.4 needs >= 3.11); needs PyPI.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -21,12 +22,19 @@ step "the hwirl binary the tests compare against (hwirl reproduce)"
 # build only for this comparison cost about six minutes of CI.
 cargo build -q -p hwirl -p hwirl-fw
 
-step "fresh virtual environment, pinned packages, pip install ./host/python"
+step "fresh virtual environment, the locked packages, pip install ./host/python"
 venv="$target/python-venv"
 rm -rf "$venv"
 python3 -m venv "$venv"
-"$venv/bin/pip" install --quiet --disable-pip-version-check \
-    ./host/python pytest==9.2.0 gymnasium==1.4.0 scipy==1.17.1 numpy==2.4.6
+# Every package of the test environment (highway-env and all it brings, pygame-ce among
+# them, run headless; pytest, scipy) pinned with hashes in one lock; then hwirl itself,
+# adding nothing the lock did not pin (--no-deps; pip check: the lock satisfies it).
+# --no-compile: no bytecode for all of matplotlib and pandas; Python compiles what the
+# tests import when they import it.
+"$venv/bin/pip" install --quiet --disable-pip-version-check --no-compile --require-hashes \
+    -r host/python/requirements/highway-env.txt
+"$venv/bin/pip" install --quiet --disable-pip-version-check --no-deps ./host/python
+"$venv/bin/pip" check
 
 step "pytest (host/python/tests)"
 status=0

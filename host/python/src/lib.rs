@@ -38,6 +38,7 @@ use pyo3::exceptions::{PyOverflowError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyBytes, PyDict, PyFloat, PyString};
 
+mod gap;
 mod highway;
 mod learn;
 mod report;
@@ -296,6 +297,7 @@ type Solved<'py> = (
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Mdp>()?;
     m.add_class::<Simulator>()?;
+    m.add_class::<gap::GapGrid>()?;
     m.add_function(wrap_pyfunction!(solve::solve, m)?)?;
     m.add("SOLVE_TOLERANCE", hwirl::experiment::SOLVE_TOLERANCE)?;
     m.add_function(wrap_pyfunction!(occupancy, m)?)?;

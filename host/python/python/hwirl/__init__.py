@@ -39,12 +39,22 @@ __all__ = [
     "reproduce",
     "highway",
     "image",
+    "GapGrid",
 ]
 
 #: Default sup-norm tolerance of :func:`solve`, relative to the reward's value scale
 #: ``max|r| / (1 - gamma)`` (the values end within ``SOLVE_TOLERANCE * max|r| / (1 - gamma)``
 #: of the optimal ones, whatever the reward's units): ``hwirl solve``'s ``--tolerance`` default.
 SOLVE_TOLERANCE: float = _native.SOLVE_TOLERANCE
+#: The core's quantizer of gaps in metres to the highway's grid distances ``0..=9``
+#: (``hwirl_core::gap::GapGrid``; the same one ``hwirl import-log`` and the firmware use).
+#: ``GapGrid(cell=10.0, range=80.0)``: a gap ``g`` (metres, ``None`` or NaN: no car) is
+#: distance 0 when ``g <= 0`` (alongside), ``1 + floor(g / cell)`` (at most 8) when
+#: ``0 < g < range``, else 9. ``.distance(gap)`` (a number, ``None`` or an array),
+#: ``.state(lane, [g1, g2, g3])`` (a state index) and ``.states(lanes, gaps)`` (arrays).
+#: Gaps are rounded to float32, the core's precision.
+GapGrid = _native.GapGrid
+
 #: Default L1 accuracy of :func:`occupancy`.
 OCCUPANCY_TOLERANCE = 1e-10
 
