@@ -120,8 +120,9 @@ impl GapGrid {
         lanes: &Bound<'py, PyAny>,
         gaps: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray1<i64>>> {
-        let lanes = as_array(lanes, "int64")?;
-        let lanes: PyReadonlyArray1<'_, i64> = lanes
+        // As floats, so that a lane of 2.5 is refused rather than truncated.
+        let lanes = as_array(lanes, "float64")?;
+        let lanes: PyReadonlyArray1<'_, f64> = lanes
             .extract()
             .map_err(|_| value_error("lanes must have shape (n,)"))?;
         let gaps = as_array(gaps, "float64")?;
@@ -138,10 +139,14 @@ impl GapGrid {
         }
         let mut out = Vec::with_capacity(lanes.len());
         for (i, (&lane, row)) in lanes.iter().zip(gaps.rows()).enumerate() {
-            let lane = u8::try_from(lane)
-                .ok()
+            let lane = (lane.fract() == 0.0 && (0.0..=4.0).contains(&lane))
+                .then_some(lane as u8)
                 .and_then(Lane::from_index)
-                .ok_or_else(|| value_error(format!("lanes[{i}] must be in 0..=4, got {lane}")))?;
+                .ok_or_else(|| {
+                    value_error(format!(
+                        "lanes[{i}] must be an integer in 0..=4, got {lane}"
+                    ))
+                })?;
             let measured = [0, 1, 2].map(|k| gap_of(row[k]));
             out.push(i64::from(self.grid.state(lane, measured).index()));
         }

@@ -157,6 +157,7 @@ def test_the_grid_binding_is_the_core_at_cell_boundaries():
         (lambda: grid.state(1, [1.0, 2.0]), "3 entries"),
         (lambda: grid.states([1], gaps), r"shape \(1, 3\)"),
         (lambda: grid.states([7, 1], gaps), r"lanes\[0\]"),
+        (lambda: grid.states([2, 2.5], gaps), r"lanes\[1\] must be an integer"),
     ]:
         with pytest.raises(ValueError, match=message):
             bad()
