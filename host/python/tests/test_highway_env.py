@@ -106,6 +106,28 @@ def test_a_seed_gives_the_same_bytes(tmp_path):
     assert a.read_bytes() != c.read_bytes()
 
 
+def test_a_crashed_vehicle_leaves_the_log_at_its_crash(tmp_path):
+    """Drivers that never brake (an IDMVehicle subclass, as a user may pass one) crash;
+    each crashed track ends at its crash, every other runs to the end."""
+    from highway_env.vehicle.behavior import IDMVehicle
+
+    class Rammer(IDMVehicle):
+        def acceleration(self, ego_vehicle, front_vehicle=None, rear_vehicle=None):
+            return 3.0
+
+    path = tmp_path / "crash.csv"
+    out = henv.record(path, duration=10, seed=1, drivers={Rammer: 1, "IDMVehicle": 2}, vehicles=25, progress=False)
+    _, rows = rows_of(path)
+    lengths = np.bincount([int(r[0]) for r in rows], minlength=25)
+    assert len(out["crashed"]) >= 2 and out["rows"] == len(rows)
+    for k in range(25):
+        if k in out["crashed"]:
+            assert 1 <= lengths[k] < out["steps"], k
+        else:
+            assert lengths[k] == out["steps"], k
+    assert {r[10] for r in rows} == {"Rammer", "IDMVehicle"}
+
+
 def test_progress_is_reported(tmp_path):
     seen = []
     henv.record(tmp_path / "p.csv", duration=1, vehicles=5, progress=lambda *a: seen.append(a))

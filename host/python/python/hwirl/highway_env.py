@@ -45,7 +45,6 @@ os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import numpy as np
 
 try:
-    import gymnasium
     import highway_env  # noqa: F401  (registers highway-v0)
     from highway_env.envs.highway_env import HighwayEnv
     from highway_env.road.road import Road, RoadNetwork
