@@ -1,5 +1,23 @@
+import os
+import pathlib
+import subprocess
+
 import numpy as np
 import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[3]
+
+
+def run_cli(*args):
+    """Run the hwirl CLI: $HWIRL_CLI if set (CI builds it once), else `cargo run --release`."""
+    binary = os.environ.get("HWIRL_CLI")
+    if binary:
+        subprocess.run([binary, *args], check=True, stdout=subprocess.DEVNULL)
+    else:
+        subprocess.run(
+            ["cargo", "run", "--release", "-q", "-p", "hwirl", "--", *args],
+            cwd=ROOT, check=True, stdout=subprocess.DEVNULL,
+        )
 
 
 def random_mdp(states, actions, seed, successors=3):

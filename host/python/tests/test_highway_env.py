@@ -2,11 +2,13 @@
 
 import csv
 import math
+import tomllib
 
 import numpy as np
 import pytest
 
 import hwirl
+from conftest import run_cli
 
 henv = pytest.importorskip("hwirl.highway_env")
 
@@ -216,22 +218,48 @@ def test_the_ego_follows_the_tables_lane_decisions():
     assert out["lane_share"][2] > 0.6 and right.offroad == 0
 
 
-def test_a_learned_policy_drives_in_highway_env(tmp_path):
-    """Learned from a recorded log's tracks (quantized by the binding) with the paper's
-    method, the table drives the ego and every decision is the table's."""
-    path = tmp_path / "log.csv"
-    henv.record(path, duration=10, seed=4, drivers={"KeepRightVehicle": 1}, vehicles=15, progress=False)
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_import_log_and_fit_traffic_read_the_recording(log, tmp_path):
+    """`hwirl import-log` quantizes every row as the binding does (the core's GapGrid) and
+    takes the next row's lane as the action; `hwirl fit-traffic` writes a traffic model
+    that `--config` takes."""
+    path, summary = log
+    run_cli("import-log", str(path), "--out", str(tmp_path / "imported"))
+    run_cli("fit-traffic", str(path), "--out", str(tmp_path / "traffic.toml"))
     _, rows = rows_of(path)
     grid = hwirl.GapGrid()
-    demos = []
+    expected = []
     by_track = {}
     for r in rows:
-        by_track.setdefault(r[0], []).append(r)
+        by_track.setdefault(int(r[0]), []).append(r)
     for track in by_track.values():
         lanes = np.array([int(r[2]) for r in track])
         gaps = np.array([[float(r[i]) if r[i] else np.nan for i in (4, 6, 8)] for r in track])
         states = grid.states(lanes, gaps)
-        demos.append(np.stack([states[:-1], lanes[1:]], axis=1))
+        expected += list(zip(states[:-1].tolist(), lanes[1:].tolist()))
+    demos = read_csv(tmp_path / "imported" / "demonstrations.csv")
+    assert [(int(d["state"]), int(d["action"])) for d in demos] == expected
+    episodes = read_csv(tmp_path / "imported" / "episodes.csv")
+    assert {e["style"] for e in episodes} == set(henv.DRIVERS)
+    traffic = tomllib.loads((tmp_path / "traffic.toml").read_text())["traffic"]
+    assert len(traffic["p"]) == 3 and all(0 < x < 1 for x in traffic["p"] + traffic["v"])
+
+
+def test_a_learned_policy_drives_in_highway_env(tmp_path):
+    """Learned from a recording imported by `hwirl import-log` with the paper's method, the
+    table drives the ego and every decision is the table's."""
+    path = tmp_path / "log.csv"
+    henv.record(path, duration=10, seed=4, drivers={"KeepRightVehicle": 1}, vehicles=15, progress=False)
+    run_cli("import-log", str(path), "--out", str(tmp_path / "imported"))
+    rows = read_csv(tmp_path / "imported" / "demonstrations.csv")
+    demos = {}
+    for d in rows:
+        demos.setdefault(int(d["episode"]), []).append((int(d["state"]), int(d["action"])))
+    demos = [np.array(e) for e in demos.values()]
     out = hwirl.learn("highway", None, "pca", demos, 0.99, basis=demos, importance=True)
     driver = henv.HwirlDriver(out["policy"])
     driver.episode(seed=9, duration=6, vehicles=15)

@@ -1,29 +1,16 @@
 """hwirl.reproduce() gives the report `hwirl reproduce` writes."""
 
 import json
-import os
-import pathlib
-import subprocess
 
 import numpy as np
 import pytest
 
 import hwirl
-
-ROOT = pathlib.Path(__file__).resolve().parents[3]
-
+from conftest import run_cli
 
 def cli_report(out):
-    """Run the CLI: $HWIRL_CLI if set (CI builds it once), else `cargo run --release`."""
-    binary = os.environ.get("HWIRL_CLI")
-    args = ["reproduce", "--out", str(out), "--no-strips"]
-    if binary:
-        subprocess.run([binary, *args], check=True, stdout=subprocess.DEVNULL)
-    else:
-        subprocess.run(
-            ["cargo", "run", "--release", "-q", "-p", "hwirl", "--", *args],
-            cwd=ROOT, check=True, stdout=subprocess.DEVNULL,
-        )
+    """`hwirl reproduce` through the CLI, its report.json."""
+    run_cli("reproduce", "--out", str(out), "--no-strips")
     return json.loads((out / "report.json").read_text())
 
 
