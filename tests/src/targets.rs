@@ -196,6 +196,7 @@ impl RoundTrip {
             fingerprint: self.fingerprint,
             projection: self.projection.as_ref(),
             reward: self.reward.as_deref(),
+            traffic: None,
         };
         // The exporter may refuse values it cannot quantize (all-zero features, say): that
         // is a clear error, not a round-trip failure.

@@ -8,11 +8,11 @@ use super::layout::{self, encoding, tlv};
 use super::validate::style_name;
 use super::{
     BuildError, CONTAINER_LEN, FINGERPRINT_LEN, HASH_LEN, HEADER_LEN, IMAGE_MAGIC, ImageVersion,
-    MAGIC, MAX_SECTIONS, PAYLOAD_HEADER_LEN, PROTECTED_TLV_LEN, REWARD_LEN, SIGNATURE_LEN,
-    STYLE_NAME_LEN, SectionKind, SigningKey, TLV_ED25519, TLV_KEYHASH, TLV_LEN, TLV_SEC_CNT,
-    TLV_SHA256, VERSION, key_hash, projection_len, sha256, sparse_is_smaller,
+    MAGIC, MAX_SECTIONS, PAYLOAD_HEADER_LEN, POLICY_TRAFFIC_LEN, PROTECTED_TLV_LEN, REWARD_LEN,
+    SIGNATURE_LEN, STYLE_NAME_LEN, SectionKind, SigningKey, TLV_ED25519, TLV_KEYHASH, TLV_LEN,
+    TLV_SEC_CNT, TLV_SHA256, VERSION, key_hash, projection_len, sha256, sparse_is_smaller,
 };
-use crate::highway::{ACTIONS, GRIDS, LANES, PAIRS, ROAD_LANES, STATES};
+use crate::highway::{ACTIONS, GRIDS, LANES, LaneTraffic, PAIRS, ROAD_LANES, STATES, TrafficModel};
 use crate::projection::{MAX_FEATURES, is_valid_discount, is_valid_scale};
 use crate::table::{POLICY_LEN, PackedPolicy};
 
@@ -68,6 +68,7 @@ pub struct ImageBuilder<'a> {
     sequence: u32,
     version: ImageVersion,
     fingerprint: [u8; FINGERPRINT_LEN],
+    traffic: Option<TrafficModel>,
     projection: Option<QuantizedProjection<'a>>,
     reward: Option<QuantizedReward<'a>>,
 }
@@ -133,6 +134,7 @@ impl<'a> ImageBuilder<'a> {
             sequence: 0,
             version: ImageVersion::new(0, 0, 0, 0),
             fingerprint: [0; FINGERPRINT_LEN],
+            traffic: None,
             projection: None,
             reward: None,
         }
@@ -160,6 +162,14 @@ impl<'a> ImageBuilder<'a> {
     /// Set the training fingerprint.
     pub const fn fingerprint(mut self, fingerprint: [u8; FINGERPRINT_LEN]) -> ImageBuilder<'a> {
         self.fingerprint = fingerprint;
+        self
+    }
+
+    /// Record the traffic the policy was trained in (the policy section's encoding 1;
+    /// without it, encoding 0 and a vehicle assumes [`TrafficModel::DEFAULT`]). Written
+    /// as f32, so each probability is rounded to the nearest f32.
+    pub const fn traffic(mut self, traffic: TrafficModel) -> ImageBuilder<'a> {
+        self.traffic = Some(traffic);
         self
     }
 
@@ -201,8 +211,19 @@ impl<'a> ImageBuilder<'a> {
                 return Err(BuildError::QuantizedValue);
             }
         }
+        if let Some(t) = &self.traffic {
+            // A model is valid in f64; its f32 rounding must be too (a probability below
+            // f32's smallest subnormal rounds to 0, which the validator would refuse).
+            let rounded = t.lanes().map(|l| LaneTraffic {
+                arrival: f64::from(l.arrival as f32),
+                closing: f64::from(l.closing as f32),
+            });
+            if TrafficModel::new(rounded).is_err() {
+                return Err(BuildError::TrainingTraffic);
+            }
+        }
         let payload_len = PAYLOAD_HEADER_LEN
-            .saturating_add(POLICY_LEN)
+            .saturating_add(self.policy_len())
             .saturating_add(projection.map_or(0, |p| p.len))
             .saturating_add(if self.reward.is_some() { REWARD_LEN } else { 0 });
         Ok(Plan {
@@ -261,7 +282,11 @@ impl<'a> ImageBuilder<'a> {
             }
             n = n.saturating_add(1);
         };
-        add(SectionKind::Policy, encoding::POLICY_BASE5, POLICY_LEN);
+        let policy_encoding = match self.traffic {
+            Some(_) => encoding::POLICY_BASE5_TRAFFIC,
+            None => encoding::POLICY_BASE5,
+        };
+        add(SectionKind::Policy, policy_encoding, self.policy_len());
         if let Some(p) = plan.projection {
             let enc = if p.sparse {
                 encoding::PROJECTION_SPARSE
@@ -288,6 +313,11 @@ impl<'a> ImageBuilder<'a> {
             base.saturating_add(PAYLOAD_HEADER_LEN),
             self.policy.as_bytes(),
         );
+        if let Some(t) = &self.traffic {
+            for lane in t.lanes() {
+                w.put_f32s(&[lane.arrival as f32, lane.closing as f32]);
+            }
+        }
         if let (Some(p), Some(q)) = (plan.projection, &self.projection) {
             write_projection(&mut w, p, q);
         }
@@ -313,6 +343,14 @@ impl<'a> ImageBuilder<'a> {
         put_tlv(&mut w, TLV_KEYHASH, key_hash);
         put_tlv(&mut w, TLV_ED25519, &signature);
         Ok(len)
+    }
+
+    /// The policy section's length: with or without the training traffic.
+    const fn policy_len(&self) -> usize {
+        match self.traffic {
+            Some(_) => POLICY_TRAFFIC_LEN,
+            None => POLICY_LEN,
+        }
     }
 
     /// Write the image into `out`, signed with `key`. Returns the image's length.

@@ -135,6 +135,12 @@ pub enum ImageError {
     },
     /// The reward's quantization scale is not finite and positive.
     RewardScale,
+    /// The policy section's training traffic has a probability outside `(0, 1]` (what
+    /// [`TrafficModel::new`](crate::highway::TrafficModel::new) refuses).
+    TrainingTraffic {
+        /// The road lane (1..=3) whose arrival or closing probability is out of range.
+        lane: u8,
+    },
 }
 
 impl core::error::Error for ImageError {}
@@ -249,6 +255,10 @@ impl fmt::Display for ImageError {
                 kind_name(kind)
             ),
             ImageError::RewardScale => write!(f, "reward scale is not finite and positive"),
+            ImageError::TrainingTraffic { lane } => write!(
+                f,
+                "training traffic of lane {lane}: a probability outside (0, 1]"
+            ),
         }
     }
 }
@@ -305,6 +315,9 @@ pub enum BuildError {
     QuantizedValue,
     /// The reward scale is not finite and positive.
     RewardScale,
+    /// The training traffic has a probability that rounds to 0 as an f32 (below about
+    /// 1.4e-45): the image could not carry it.
+    TrainingTraffic,
 }
 
 impl core::error::Error for BuildError {}
@@ -341,6 +354,10 @@ impl fmt::Display for BuildError {
             ),
             BuildError::QuantizedValue => write!(f, "a code is the excluded minimum"),
             BuildError::RewardScale => write!(f, "reward scale is not finite and positive"),
+            BuildError::TrainingTraffic => write!(
+                f,
+                "training traffic has a probability too small for an f32 (it would round to 0)"
+            ),
         }
     }
 }

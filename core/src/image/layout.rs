@@ -64,6 +64,9 @@ pub const PROJ_GAMMA: usize = 8;
 pub const PROJ_PARAMS: usize = 12;
 /// Projection flag: importance rating, sqrt(ev) follows w.
 pub const FLAG_IMPORTANCE: u8 = 1;
+// Within a policy section of encoding 1: the training traffic after the groups, f32
+// arrival then closing of road lanes 1, 2, 3 (from the section's start).
+pub const POLICY_TRAFFIC: usize = crate::table::POLICY_LEN;
 // Within a reward section.
 pub const REWARD_SCALE: usize = 0;
 pub const REWARD_VALUES: usize = 4;
@@ -77,6 +80,8 @@ const _: () = {
 pub mod encoding {
     /// Policy: base-5 groups of ten actions in three bytes.
     pub const POLICY_BASE5: u8 = 0;
+    /// Policy: the base-5 groups, then the training traffic (six f32).
+    pub const POLICY_BASE5_TRAFFIC: u8 = 1;
     /// Projection: every pair's codes, pair-major.
     pub const PROJECTION_DENSE: u8 = 0;
     /// Projection: sorted u16 pair indices, then the codes of those pairs.

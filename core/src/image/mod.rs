@@ -151,6 +151,11 @@ pub const PROTECTED_TLV_LEN: usize = 4 + (4 + 4);
 pub const TLV_LEN: usize = 4 + (4 + HASH_LEN) + (4 + 32) + (4 + SIGNATURE_LEN);
 /// What the MCUboot container adds to the hwirl payload: header and both TLV areas.
 pub const CONTAINER_LEN: usize = HEADER_LEN + PROTECTED_TLV_LEN + TLV_LEN;
+/// Size of the training traffic a policy section of encoding 1 carries after its groups:
+/// arrival and closing probabilities of the three road lanes, six f32.
+pub const TRAFFIC_LEN: usize = 4 * 2 * crate::highway::ROAD_LANES;
+/// Size of a policy section with its training traffic (encoding 1): 1,524 bytes.
+pub const POLICY_TRAFFIC_LEN: usize = POLICY_LEN + TRAFFIC_LEN;
 /// Size of the reward section: an f32 scale and 25000 int16 codes.
 pub const REWARD_LEN: usize = 4 + 2 * PAIRS;
 /// Size of a projection section's fixed part (d, flags, count, gamma).
@@ -161,10 +166,11 @@ pub const MAX_PROJECTION_LEN: usize = projection_len(MAX_FEATURES, true, false, 
 pub const MIN_PAYLOAD_LEN: usize = PAYLOAD_HEADER_LEN + POLICY_LEN;
 /// Size of the largest payload: every section at its largest.
 pub const MAX_PAYLOAD_LEN: usize =
-    PAYLOAD_HEADER_LEN + POLICY_LEN + MAX_PROJECTION_LEN + REWARD_LEN;
+    PAYLOAD_HEADER_LEN + POLICY_TRAFFIC_LEN + MAX_PROJECTION_LEN + REWARD_LEN;
 /// Size of a policy-only image (the smallest image): 1,788 bytes.
 pub const POLICY_IMAGE_LEN: usize = CONTAINER_LEN + MIN_PAYLOAD_LEN;
-/// Size of the largest image: every section at its largest, a 32-byte header.
+/// Size of the largest image: every section at its largest (the policy with its training
+/// traffic), a 32-byte header: 452,148 bytes.
 pub const MAX_IMAGE_LEN: usize = CONTAINER_LEN + MAX_PAYLOAD_LEN;
 /// The largest security counter (the SEC_CNT TLV is a u32): an image with it can never
 /// be followed by a newer one.
@@ -201,3 +207,5 @@ pub const fn sparse_is_smaller(d: usize, count: usize) -> bool {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod traffic_tests;

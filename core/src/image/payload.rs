@@ -4,9 +4,9 @@
 
 use super::layout::{self, array, encoding, u8_at, u16_at, u32_at};
 use super::{
-    FINGERPRINT_LEN, ImageError, MAGIC, MAX_SECTIONS, PAYLOAD_HEADER_LEN, PROJECTION_FIXED_LEN,
-    ProjectionLayout, REWARD_LEN, STYLE_NAME_LEN, Section, SectionKind, VERSION, projection_len,
-    sparse_is_smaller,
+    FINGERPRINT_LEN, ImageError, MAGIC, MAX_SECTIONS, PAYLOAD_HEADER_LEN, POLICY_TRAFFIC_LEN,
+    PROJECTION_FIXED_LEN, ProjectionLayout, REWARD_LEN, STYLE_NAME_LEN, Section, SectionKind,
+    VERSION, projection_len, sparse_is_smaller,
 };
 use crate::highway::{ACTIONS, GRIDS, LANES, PAIRS, ROAD_LANES, STATES};
 use crate::projection::MAX_FEATURES;
@@ -116,7 +116,10 @@ fn read_sections(bytes: &[u8]) -> Result<SectionTable, ImageError> {
         };
         let first_is_policy = i != 0 || kind == SectionKind::Policy;
         let encoding_known = match kind {
-            SectionKind::Policy => u8_at(&e, layout::ENTRY_ENCODING) == encoding::POLICY_BASE5,
+            SectionKind::Policy => matches!(
+                u8_at(&e, layout::ENTRY_ENCODING),
+                encoding::POLICY_BASE5 | encoding::POLICY_BASE5_TRAFFIC
+            ),
             SectionKind::Projection => matches!(
                 u8_at(&e, layout::ENTRY_ENCODING),
                 encoding::PROJECTION_DENSE | encoding::PROJECTION_SPARSE
@@ -149,6 +152,7 @@ fn read_sections(bytes: &[u8]) -> Result<SectionTable, ImageError> {
             return Err(out_of_bounds);
         }
         let required = match kind {
+            SectionKind::Policy if encoding == encoding::POLICY_BASE5_TRAFFIC => POLICY_TRAFFIC_LEN,
             SectionKind::Policy => POLICY_LEN,
             SectionKind::Reward => REWARD_LEN,
             SectionKind::Projection => {

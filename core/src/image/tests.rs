@@ -88,6 +88,16 @@ struct Content {
     fingerprint: [u8; 32],
     projection: Option<ProjectionContent>,
     reward: Option<(f32, Vec<i16>)>,
+    /// The training traffic, as (arrival, closing) of the three road lanes.
+    traffic: Option<[(f32, f32); 3]>,
+}
+
+fn traffic_model(lanes: [(f32, f32); 3]) -> crate::highway::TrafficModel {
+    crate::highway::TrafficModel::new(lanes.map(|(p, v)| crate::highway::LaneTraffic {
+        arrival: f64::from(p),
+        closing: f64::from(v),
+    }))
+    .unwrap()
 }
 
 #[derive(Debug, Clone)]
@@ -185,15 +195,23 @@ fn content_strategy() -> impl Strategy<Value = Content> {
         any::<[u8; 32]>(),
         proptest::option::weighted(0.6, projection_strategy()),
         proptest::option::weighted(0.3, reward_strategy()),
+        proptest::option::weighted(0.5, any::<[(u32, u32); 3]>()),
     )
         .prop_map(
-            |(actions, style, sequence, fingerprint, projection, reward)| Content {
+            |(actions, style, sequence, fingerprint, projection, reward, traffic)| Content {
                 actions,
                 style,
                 sequence,
                 fingerprint,
                 projection,
                 reward,
+                // Probabilities in (0, 1]: 1 - k 2^-32 for any k below 2^32.
+                traffic: traffic.map(|t| {
+                    t.map(|(p, v)| {
+                        let q = |x: u32| (1.0 - f64::from(x) / 4_294_967_296.0) as f32;
+                        (q(p), q(v))
+                    })
+                }),
             },
         )
 }
@@ -213,6 +231,9 @@ fn build_content(c: &Content) -> Vec<u8> {
         .style(&c.style)
         .sequence(c.sequence)
         .fingerprint(c.fingerprint);
+    if let Some(t) = c.traffic {
+        builder = builder.traffic(traffic_model(t));
+    }
     if let Some(p) = &c.projection {
         let codes = match (&sparse, p.sparse_input) {
             (Some((pairs, values)), true) => Codes::Sparse { pairs, values },
@@ -279,6 +300,18 @@ fn assert_content(image: &ValidImage<'_>, c: &Content) {
         }
         (want, got) => panic!("reward: want {want:?}, got {got:?}"),
     }
+    let want = c.traffic.map(traffic_model);
+    assert_eq!(image.training_traffic(), want);
+    assert_eq!(
+        image.prior_traffic(),
+        want.unwrap_or(crate::highway::TrafficModel::DEFAULT)
+    );
+    let policy = image.payload_header().section(SectionKind::Policy).unwrap();
+    let (len, encoding) = match c.traffic {
+        Some(_) => (POLICY_TRAFFIC_LEN, encoding::POLICY_BASE5_TRAFFIC),
+        None => (POLICY_LEN, encoding::POLICY_BASE5),
+    };
+    assert_eq!((policy.len() as usize, policy.encoding()), (len, encoding));
 }
 
 proptest! {
@@ -392,7 +425,8 @@ fn policy_section_and_policy_only_image_sizes() {
     assert_eq!(POLICY_IMAGE_LEN, 1_788);
     assert_eq!(CONTAINER_LEN, 188);
     assert_eq!(MAX_PROJECTION_LEN, 400_332);
-    assert_eq!(MAX_IMAGE_LEN, 452_124);
+    assert_eq!(MAX_IMAGE_LEN, 452_148);
+    assert_eq!(POLICY_TRAFFIC_LEN, 1_524);
 }
 
 #[test]
@@ -413,6 +447,7 @@ fn largest_image_has_the_largest_size() {
             sparse_input: false,
         }),
         reward: Some((1.0, vec![-32_767; PAIRS])),
+        traffic: Some([(1.0, 1.0); 3]),
     };
     let bytes = build_content(&c);
     assert_eq!(bytes.len(), MAX_IMAGE_LEN);

@@ -9,10 +9,10 @@ use super::{
     FINGERPRINT_LEN, HASH_LEN, Header, ImageError, ImageVersion, PayloadHeader, ProjectionLayout,
     PublicKey, SIGNATURE_LEN, STYLE_NAME_LEN, Section, SectionKind, key_hash,
 };
-use crate::highway::{Action, PAIRS, State};
+use crate::highway::{Action, LaneTraffic, PAIRS, ROAD_LANES, State, TrafficError, TrafficModel};
 use crate::projection::{Projection, RewardTable, Storage, is_valid_discount, is_valid_scale};
 use crate::style::Policy;
-use crate::table::{PolicyError, PolicyTable};
+use crate::table::{POLICY_LEN, PolicyError, PolicyTable};
 
 const CRC32: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
 
@@ -34,6 +34,7 @@ pub struct ValidImage<'a> {
     payload: PayloadHeader,
     style: &'a str,
     policy: PolicyTable<'a>,
+    traffic: Option<TrafficModel>,
     projection: Option<Projection<'a>>,
     reward: Option<RewardTable<'a>>,
 }
@@ -122,6 +123,22 @@ impl<'a> ValidImage<'a> {
         self.policy
     }
 
+    /// The traffic the image's policy was trained in, if its policy section carries it
+    /// (encoding 1; an older image without it gets `None`, and a vehicle then takes
+    /// [`TrafficModel::DEFAULT`] as its prior: [`ValidImage::prior_traffic`]).
+    pub const fn training_traffic(&self) -> Option<TrafficModel> {
+        self.traffic
+    }
+
+    /// The traffic a vehicle assumes the image's table was planned for: its training
+    /// traffic, or [`TrafficModel::DEFAULT`] for an image without one.
+    pub const fn prior_traffic(&self) -> TrafficModel {
+        match self.traffic {
+            Some(t) => t,
+            None => TrafficModel::DEFAULT,
+        }
+    }
+
     /// The feature projection, if the image carries one.
     pub const fn projection(&self) -> Option<Projection<'a>> {
         self.projection
@@ -183,9 +200,12 @@ fn check<'a>(bytes: &'a [u8], key: Option<&PublicKey>) -> Result<ValidImage<'a>,
         .get(layout::STYLE..layout::STYLE.saturating_add(STYLE_NAME_LEN))
         .unwrap_or(&[]);
     let style = style_name(field).ok_or(ImageError::StyleName)?;
-    let policy_bytes = payload
+    let policy_section = payload
         .section(SectionKind::Policy)
         .map_or(&[][..], |s| s.bytes(payload_bytes));
+    let (policy_bytes, traffic_bytes) = policy_section
+        .split_at_checked(POLICY_LEN)
+        .unwrap_or((policy_section, &[]));
     let policy = PolicyTable::new(policy_bytes).map_err(|e| match e {
         PolicyError::Group { group } => ImageError::PolicyAction { group },
         // The bounds check fixed the length; kept total without a panic.
@@ -193,6 +213,11 @@ fn check<'a>(bytes: &'a [u8], key: Option<&PublicKey>) -> Result<ValidImage<'a>,
             kind: SectionKind::Policy.byte(),
         },
     })?;
+    // The bounds check fixed the length: 0 bytes (encoding 0) or the six probabilities.
+    let traffic = match traffic_bytes.len() {
+        0 => None,
+        _ => Some(check_traffic(policy_section)?),
+    };
     let projection = match (
         payload.section(SectionKind::Projection),
         payload.projection(),
@@ -210,8 +235,31 @@ fn check<'a>(bytes: &'a [u8], key: Option<&PublicKey>) -> Result<ValidImage<'a>,
         payload,
         style,
         policy,
+        traffic,
         projection,
         reward,
+    })
+}
+
+/// The training traffic of a policy section (encoding 1, after the groups): f32 arrival
+/// and closing of each road lane, each in `(0, 1]` as [`TrafficModel::new`] requires.
+fn check_traffic(section: &[u8]) -> Result<TrafficModel, ImageError> {
+    let mut lanes = [LaneTraffic {
+        arrival: 0.0,
+        closing: 0.0,
+    }; ROAD_LANES];
+    for (k, lane) in lanes.iter_mut().enumerate() {
+        let at = layout::POLICY_TRAFFIC.saturating_add(k.saturating_mul(8));
+        lane.arrival = f64::from(f32_at(section, at));
+        lane.closing = f64::from(f32_at(section, at.saturating_add(4)));
+    }
+    TrafficModel::new(lanes).map_err(|e| {
+        let lane = match e {
+            TrafficError::Arrival { lane } | TrafficError::Closing { lane } => lane,
+        };
+        ImageError::TrainingTraffic {
+            lane: u8::try_from(lane.saturating_add(1)).unwrap_or(u8::MAX),
+        }
     })
 }
 

@@ -389,6 +389,7 @@ impl Trained {
             fingerprint,
             projection,
             reward,
+            traffic: Some(self.config.traffic),
         }
     }
 

@@ -22,7 +22,7 @@
 
 use std::path::{Path, PathBuf};
 
-use hwirl_core::highway::{Action, PAIRS, STATES};
+use hwirl_core::highway::{Action, PAIRS, STATES, TrafficModel};
 use hwirl_core::image::{
     BuildError, Codes, FINGERPRINT_LEN, ImageBuilder, ImageVersion, QuantizedProjection,
     QuantizedReward, SigningKey,
@@ -196,6 +196,10 @@ pub struct ExportInput<'a> {
     pub projection: Option<&'a ProjectionData>,
     /// The reward `r(s,a)` over the 25000 pairs in pair-index order, if wanted.
     pub reward: Option<&'a [f64]>,
+    /// The traffic the policy was trained in (the training configuration's `traffic`),
+    /// written after the policy groups; `None` for a policy not from training (a vehicle
+    /// then assumes the default traffic).
+    pub traffic: Option<TrafficModel>,
 }
 
 impl<'a> ExportInput<'a> {
@@ -209,6 +213,7 @@ impl<'a> ExportInput<'a> {
             fingerprint: [0; FINGERPRINT_LEN],
             projection: None,
             reward: None,
+            traffic: None,
         }
     }
 }
@@ -505,6 +510,9 @@ pub fn build_image(input: &ExportInput<'_>, key: &SigningKey) -> Result<Exported
         .sequence(input.sequence)
         .version(input.version)
         .fingerprint(input.fingerprint);
+    if let Some(t) = input.traffic {
+        builder = builder.traffic(t);
+    }
     if let Some(q) = &projection {
         builder = builder.projection(QuantizedProjection {
             gamma: q.gamma,
@@ -555,7 +563,7 @@ pub fn export_image(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hwirl_core::highway::{TrafficModel, pair_from_index, pair_index};
+    use hwirl_core::highway::{pair_from_index, pair_index};
     use hwirl_core::image::{EXAMPLE_SECRET_KEY, ValidImage, example_public_key};
     use hwirl_core::projection::StyleTracker;
     use hwirl_core::simulator::{Rng, Simulator};
@@ -633,11 +641,17 @@ mod tests {
                 projection: Some(&data),
                 reward: Some(&reward),
                 fingerprint: fingerprint(b"synthetic"),
+                traffic: Some(TrafficModel::DEFAULT),
                 ..ExportInput::policy_only(&policy, "LM3-synthetic", 9)
             };
             let exported = build_image(&input, &key()).unwrap();
             let image = ValidImage::validate(&exported.bytes, &example_public_key()).unwrap();
             assert_eq!(image.style_name(), "LM3-synthetic");
+            let stored = image.training_traffic().unwrap().lanes();
+            for (s, t) in stored.iter().zip(TrafficModel::DEFAULT.lanes()) {
+                assert_eq!(s.arrival, f64::from(t.arrival as f32));
+                assert_eq!(s.closing, f64::from(t.closing as f32));
+            }
             assert_eq!(image.fingerprint(), &fingerprint(b"synthetic"));
             assert!(State::all().all(|s| image.action(s) == Style::LM3.action(s)));
             let p = image.projection().unwrap();

@@ -24,7 +24,7 @@
 
 use std::fmt::Write as _;
 
-use hwirl_core::highway::{LANES, PAIRS, pair_from_index};
+use hwirl_core::highway::{LANES, PAIRS, TrafficModel, pair_from_index};
 use hwirl_core::image::{Header, ImageError, PayloadHeader, PublicKey, ValidImage};
 use serde::Serialize;
 
@@ -92,7 +92,8 @@ pub struct PayloadReport {
 pub struct SectionReport {
     /// "policy", "projection" or "reward".
     pub kind: String,
-    /// Encoding: "base5", "dense", "sparse" or "int16".
+    /// Encoding: "base5", "base5+traffic" (with the training traffic), "dense", "sparse"
+    /// or "int16".
     pub encoding: String,
     /// Offset from the start of the payload.
     pub offset: u32,
@@ -111,6 +112,34 @@ pub struct Summary {
     pub projection: Option<ProjectionSummary>,
     /// The reward section, if any.
     pub reward: Option<RewardSummary>,
+    /// The traffic the policy was trained in, if the image carries it.
+    pub training_traffic: Option<TrafficSummary>,
+}
+
+/// A traffic model: each road lane's arrival and closing probability.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrafficSummary {
+    /// Arrival probabilities `p_k` of road lanes 1, 2, 3.
+    pub p: [f64; 3],
+    /// Closing probabilities `v_k` of road lanes 1, 2, 3.
+    pub v: [f64; 3],
+}
+
+impl TrafficSummary {
+    /// The probabilities of `traffic`.
+    pub fn of(traffic: &TrafficModel) -> TrafficSummary {
+        let lanes = traffic.lanes();
+        TrafficSummary {
+            p: lanes.map(|l| l.arrival),
+            v: lanes.map(|l| l.closing),
+        }
+    }
+
+    /// `p = .., .., ..; v = .., .., ..`, each to the f32 precision an image stores.
+    pub fn text(&self) -> String {
+        let list = |xs: &[f64; 3]| xs.map(|x| (x as f32).to_string()).join(", ");
+        format!("p = {}; v = {}", list(&self.p), list(&self.v))
+    }
 }
 
 /// The projection section's figures.
@@ -204,6 +233,7 @@ fn payload_report(h: &PayloadHeader) -> PayloadReport {
             .map(|s| SectionReport {
                 kind: s.kind().name().to_owned(),
                 encoding: match (s.kind().name(), s.encoding()) {
+                    ("policy", 1) => "base5+traffic",
                     ("policy", _) => "base5",
                     ("projection", 1) => "sparse",
                     ("projection", _) => "dense",
@@ -256,6 +286,7 @@ fn summary(image: &ValidImage<'_>) -> Summary {
         features: image.projection().map(|p| p.features()),
         projection,
         reward,
+        training_traffic: image.training_traffic().as_ref().map(TrafficSummary::of),
     }
 }
 
@@ -336,6 +367,13 @@ impl Inspection {
                     ));
                 }
                 None => line("reward:      none".to_owned()),
+            }
+            match &s.training_traffic {
+                Some(t) => line(format!("traffic:     {} (trained in)", t.text())),
+                None => line(format!(
+                    "traffic:     none stored (a vehicle assumes the default, {})",
+                    TrafficSummary::of(&TrafficModel::DEFAULT).text()
+                )),
             }
         }
         out
@@ -424,5 +462,36 @@ mod tests {
         let reward = r.summary.unwrap().reward.unwrap();
         assert_eq!(reward.max_error, 0.125);
         assert_eq!(reward.max_difference_to_projection, None);
+    }
+
+    #[test]
+    fn the_training_traffic_is_shown_and_its_absence_named() {
+        let policy = PackedPolicy::from_policy(&Style::LN);
+        let mut buf = vec![0u8; 4_000];
+        let key = SigningKey::from_bytes(&[5; 32]);
+        let lanes = [(0.4, 0.39), (0.6, 0.65), (0.8, 0.91)]
+            .map(|(arrival, closing)| hwirl_core::highway::LaneTraffic { arrival, closing });
+        let dense = TrafficModel::new(lanes).unwrap();
+        let n = ImageBuilder::new(&policy)
+            .traffic(dense)
+            .write_signed(&mut buf, &key)
+            .unwrap();
+        let r = inspect(&buf[..n], Some(&key.verifying_key()));
+        assert_eq!(
+            r.payload.as_ref().unwrap().sections[0].encoding,
+            "base5+traffic"
+        );
+        let text = r.text();
+        assert!(
+            text.contains("traffic:     p = 0.4, 0.6, 0.8; v = 0.39, 0.65, 0.91 (trained in)"),
+            "{text}"
+        );
+        let t = r.summary.unwrap().training_traffic.unwrap();
+        assert_eq!(t.p[2], f64::from(0.8f32));
+        let text = inspect(&example(), None).text();
+        assert!(
+            text.contains("traffic:     none stored (a vehicle assumes the default, p = 0.2, 0.3, 0.4; v = 0.3, 0.5, 0.7)"),
+            "{text}"
+        );
     }
 }

@@ -214,6 +214,7 @@ fn export_images(
                 fingerprint: crate::image::export::fingerprint(tag.as_bytes()),
                 projection: Some(&projection),
                 reward: Some(&reward),
+                traffic: Some(first.config.traffic),
             };
             let err = |error| ReproduceError::Export {
                 style: format!("{name} {variant}"),
