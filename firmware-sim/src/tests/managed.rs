@@ -136,8 +136,8 @@ fn statistics_list_the_groups_and_count_boots_refusals_erases_and_the_drive() {
     ));
 }
 
-/// An image of 452,124 bytes (the format's largest: a dense projection with d = 16,
-/// importance rating, a reward) with sequence and version `seq`.
+/// An image of 452,148 bytes (the format's largest: the training traffic, a dense
+/// projection with d = 16, importance rating, a reward) with sequence and version `seq`.
 fn largest_image(seq: u32) -> Vec<u8> {
     let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
     let codes: Vec<i8> = (0..PAIRS * 16).map(|i| (i % 7) as i8 - 3).collect();
@@ -148,6 +148,7 @@ fn largest_image(seq: u32) -> Vec<u8> {
         .style("LM3")
         .sequence(seq)
         .version(ImageVersion::new(0, 0, 0, seq))
+        .traffic(hwirl_core::highway::TrafficModel::DEFAULT)
         .projection(QuantizedProjection {
             gamma: 0.9,
             scales: &unit,
@@ -163,6 +164,7 @@ fn largest_image(seq: u32) -> Vec<u8> {
         })
         .write_signed(&mut buf, &key)
         .unwrap();
+    assert_eq!(n, MAX_IMAGE_LEN);
     buf.truncate(n);
     buf
 }
