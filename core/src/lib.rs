@@ -17,6 +17,7 @@
 //! | [`projection`] | the int8 feature projection, its quantizer, the fixed-point reward and the style deviation a vehicle reports (folder: `quantize`, `features`, `reward`, `deviation`) |
 //! | [`image`] | the signed image format (`core/IMAGE.md`): one checking constructor, a no-alloc builder (folder: `layout` (private offsets), `error`, `section`, `header`, `validate`, `build`, `example`) |
 //! | [`planner`] | on-board re-planning: value iteration of the highway with an image's reward for another [`TrafficModel`](highway::TrafficModel), in fixed point, in slices of bounded work, in 28 KB the caller owns ([`Planner`](planner::Planner), [`PlanBuffers`](planner::PlanBuffers)) |
+//! | [`estimator`] | the traffic a vehicle sees: per-lane arrival and closing estimates from observed states, with the image's training traffic as a Beta prior, and the band test that triggers a re-plan ([`TrafficEstimator`](estimator::TrafficEstimator)) |
 //! | [`wire`] | the management protocol shared by `hwirl flash` and the firmware: SMP (MCUmgr) packets, their CBOR bodies, serial framing |
 //!
 //! Everything has a fixed size known at compile time ([`highway::STATES`],
@@ -48,6 +49,7 @@
 #[cfg(test)]
 extern crate std;
 
+pub mod estimator;
 pub mod gap;
 pub mod highway;
 pub mod image;
