@@ -7,7 +7,8 @@
 //! | [`link`] | a faulty serial link: seeded drops, duplicates and corruption |
 //! | [`pty`] | a serial port on a pseudo-terminal, and the wall clock |
 //! | [`udp`] | SMP over a loopback UDP socket |
-//! | [`run`] | `hwirl-fw serve` and `hwirl-fw drive` as library functions |
+//! | [`run`] | `hwirl-fw serve` as a library function, the flash model and the errors |
+//! | [`drive`] | `hwirl-fw drive`: boot, self-test, drive, telemetry |
 //! | [`main_loop`] | `hwirl-fw run`: drive while managed, one cooperative loop over both ports |
 //!
 //! This is test equipment, not vehicle code: it may allocate and use std. Offsets and
@@ -15,6 +16,7 @@
 //! arithmetic is allowed; the other lints of the firmware logic apply.
 #![allow(clippy::arithmetic_side_effects)]
 
+pub mod drive;
 pub mod flash;
 pub mod link;
 pub mod main_loop;
