@@ -8,7 +8,7 @@
 //!   on stderr with status 2) and [`is_broken_pipe`] (a closed pipe, as in
 //!   `hwirl styles | head -1`, is success, as in ripgrep);
 //! * clap value parsers for arguments both binaries take: [`parse_probability`],
-//!   [`parse_rate`], [`parse_style`].
+//!   [`parse_rate`], [`parse_style`], [`parse_traffic`].
 //!
 //! A `std` crate for binaries only: the libraries (`hwirl`, the `no_std` `hwirl-core`
 //! and the firmware logic of `hwirl-fw`) never depend on it, so their commands stay
@@ -35,6 +35,7 @@
 use std::io::{self, Write};
 use std::process::ExitCode;
 
+use hwirl_core::highway::{LaneTraffic, TrafficModel};
 use hwirl_core::style::Style;
 
 /// Parse the command line with `parse`, run `run` with stdout, and turn the outcome into
@@ -185,6 +186,33 @@ pub fn parse_probability(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A traffic model (`--traffic`): `P,V` (every road lane arrives with probability `P`
+/// and closes with `V`), or six numbers `P1,P2,P3,V1,V2,V3` (the three arrivals, then the
+/// three closings, as the configuration's `traffic.p` and `traffic.v` list them); each in
+/// `(0, 1]` as [`TrafficModel::new`] requires.
+pub fn parse_traffic(s: &str) -> Result<TrafficModel, String> {
+    let numbers: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("expected P,V or P1,P2,P3,V1,V2,V3 (numbers), found `{s}`"))?;
+    let (p, v) = match numbers[..] {
+        [p, v] => ([p; 3], [v; 3]),
+        [p1, p2, p3, v1, v2, v3] => ([p1, p2, p3], [v1, v2, v3]),
+        _ => {
+            return Err(format!(
+                "expected 2 numbers (P,V) or 6 (P1,P2,P3,V1,V2,V3), found {} in `{s}`",
+                numbers.len()
+            ));
+        }
+    };
+    let lanes = [0, 1, 2].map(|k| LaneTraffic {
+        arrival: p[k],
+        closing: v[k],
+    });
+    TrafficModel::new(lanes).map_err(|e| e.to_string())
+}
+
 /// A rate in Hz, in `(0, 1000]` (replay and watch speeds).
 pub fn parse_rate(s: &str) -> Result<f64, String> {
     let hz: f64 = s
@@ -206,6 +234,31 @@ pub fn parse_style(s: &str) -> Result<Style, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn traffic_settings_parse_for_all_lanes_or_each_and_are_checked() {
+        let t = parse_traffic("0.5,0.25").unwrap();
+        assert!(
+            t.lanes()
+                .iter()
+                .all(|l| l.arrival == 0.5 && l.closing == 0.25)
+        );
+        let t = parse_traffic("0.4, 0.6, 0.8, 0.39, 0.65, 0.91").unwrap();
+        assert_eq!(t.lanes()[2].arrival, 0.8);
+        assert_eq!(t.lanes()[0].closing, 0.39);
+        assert!(parse_traffic("0.5").unwrap_err().contains("found 1"));
+        assert!(parse_traffic("0.5,x").unwrap_err().contains("numbers"));
+        assert!(
+            parse_traffic("0.5,0")
+                .unwrap_err()
+                .contains("closing probability of lane 1")
+        );
+        assert!(
+            parse_traffic("0.1,0.2,1.5,0.3,0.3,0.3")
+                .unwrap_err()
+                .contains("arrival probability of lane 3")
+        );
+    }
 
     #[test]
     fn error_lines_escape_control_characters_and_name_each_cause_once() {

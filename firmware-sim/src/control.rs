@@ -28,6 +28,7 @@ use hwirl_core::simulator::{DriveSummary, Simulator};
 use hwirl_core::style::Policy;
 
 use crate::fallback::Fallback;
+use crate::replan::Replanner;
 use crate::serial::Clock;
 
 /// The control period: 10 Hz, as the paper's simulation.
@@ -108,6 +109,25 @@ impl<'a> Controller<'a> {
         (state, action)
     }
 
+    /// One control step with on-board re-planning: the action of `replanner`'s last
+    /// finished plan (else the pilot's: the image's table), the state into its estimate,
+    /// then its slice of the plan under way (so a plan that finishes switches between
+    /// this step and the next). Returns the state and the action.
+    #[inline]
+    pub fn step_replanning(&mut self, replanner: &mut Replanner<'_, '_>) -> (State, Action) {
+        let state = self.sim.state();
+        let action = replanner
+            .action(state)
+            .unwrap_or_else(|| self.pilot.action(state));
+        if let Some((projection, tracker)) = &mut self.style {
+            tracker.record(projection, state, action);
+        }
+        self.summary.record(self.sim.step(action));
+        replanner.observe(state);
+        replanner.slice();
+        (state, action)
+    }
+
     /// The drive so far.
     pub const fn summary(&self) -> &DriveSummary {
         &self.summary
@@ -149,8 +169,26 @@ pub fn timed_step<C: Clock>(
     controller: &mut Controller<'_>,
     clock: &mut C,
 ) -> Result<(State, Action), u64> {
+    timed(clock, || controller.step())
+}
+
+/// Time one step with re-planning ([`Controller::step_replanning`], its slice
+/// included) against the control period.
+pub fn timed_replanning_step<C: Clock>(
+    controller: &mut Controller<'_>,
+    replanner: &mut Replanner<'_, '_>,
+    clock: &mut C,
+) -> Result<(State, Action), u64> {
+    timed(clock, || controller.step_replanning(replanner))
+}
+
+/// Run `step` on `clock`: its result, or how long it took when over the period.
+fn timed<C: Clock>(
+    clock: &mut C,
+    step: impl FnOnce() -> (State, Action),
+) -> Result<(State, Action), u64> {
     let t0 = clock.now_us();
-    let sa = controller.step();
+    let sa = step();
     let took = clock.now_us().saturating_sub(t0);
     if took > CONTROL_PERIOD_US {
         Err(took)

@@ -138,6 +138,8 @@ fn fw_drive(flash: &Path, key: PublicKey, ticks: u32, seed: u64) -> hwirl_fw::si
         ticks,
         seed,
         record_trajectory: true,
+        traffic: hwirl::core::highway::TrafficModel::DEFAULT,
+        replan: None,
     })
     .unwrap()
 }

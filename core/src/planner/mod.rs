@@ -730,8 +730,8 @@ pub use buffers::PlanBuffers;
 #[cfg(test)]
 use order::has_zero;
 use order::{DIGITS, NOT_SAVED, SAVED_CONFIG, SAVED_RANK, VISIT};
-pub use reward::PlanReward;
 use reward::RawReward;
+pub use reward::{DEFAULT_DISCOUNT, PlanReward};
 
 #[cfg(test)]
 mod tests;

@@ -4,6 +4,10 @@ use crate::highway::ACTIONS;
 use crate::image::ValidImage;
 use crate::projection::{Projection, RewardTable};
 
+/// The discount of an image without a projection: 0.999, the host's default `gamma`
+/// (a horizon of 1,000 steps), which `hwirl export` learns with.
+pub const DEFAULT_DISCOUNT: f32 = 0.999;
+
 /// The reward a [`Planner`](super::Planner) plans for, from a validated image.
 // The projection variant is larger (its per-feature arrays, about 440 bytes), but a
 // reward is made once per plan and passed by reference: boxing is not an option without
@@ -25,6 +29,13 @@ impl<'a> PlanReward<'a> {
             .reward()
             .map(PlanReward::Table)
             .or_else(|| image.projection().map(PlanReward::Projection))
+    }
+
+    /// The discount a vehicle plans an image's reward with: its projection's `gamma`
+    /// (the discount the reward was learned with), else [`DEFAULT_DISCOUNT`] (the reward
+    /// section stores none; the host learns with that default).
+    pub fn discount_of(image: &ValidImage<'_>) -> f32 {
+        image.projection().map_or(DEFAULT_DISCOUNT, |p| p.gamma())
     }
 
     /// A bound on `|raw|` for any bytes the image format accepts.

@@ -9,6 +9,8 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use hwirl_cli::parse_probability;
+use hwirl_core::highway::TrafficModel;
+use hwirl_fw::replan::{DEFAULT_BUDGET, ReplanConfig};
 use hwirl_fw::sim::link::LinkFaults;
 use hwirl_fw::sim::main_loop::{RunConfig, run as run_vehicle};
 use hwirl_fw::sim::run::{
@@ -39,7 +41,8 @@ enum Command {
     /// Boot, then drive the simulated highway with the booted image and print telemetry.
     #[command(
         after_help = "Examples:\n  hwirl-fw drive --flash flash.bin --ticks 12000 --seed 7 --pubkey keys/hwirl.pub\n  \
-        hwirl-fw drive --flash flash.bin --ticks 12000 --seed 7 --json --pubkey keys/hwirl.pub"
+        hwirl-fw drive --flash flash.bin --ticks 12000 --seed 7 --json --pubkey keys/hwirl.pub\n  \
+        hwirl-fw drive --flash flash.bin --ticks 6000 --traffic 0.4,0.6,0.8,0.39,0.65,0.91 --replan --pubkey keys/hwirl.pub"
     )]
     Drive(DriveArgs),
     /// Boot, then drive at the 10 Hz control period while serving SMP over loopback UDP and
@@ -167,6 +170,21 @@ struct DriveArgs {
     /// Print the telemetry as one JSON object.
     #[arg(long)]
     json: bool,
+    /// The highway's traffic: P,V for every road lane, or P1,P2,P3,V1,V2,V3 (arrival
+    /// then closing probabilities, as `traffic.p` and `traffic.v` of `hwirl`). Default:
+    /// the default traffic, 0.2,0.3,0.4,0.3,0.5,0.7.
+    #[arg(long, value_name = "P,V", value_parser = hwirl_cli::parse_traffic)]
+    traffic: Option<TrafficModel>,
+    /// Re-plan on board with the image's reward when the traffic estimate leaves the
+    /// band around the traffic the policy was planned for (an image without a reward
+    /// never re-plans).
+    #[arg(long)]
+    replan: bool,
+    /// Backups of a traffic configuration the planner may run per control step (a sweep
+    /// is 1,000).
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_BUDGET, requires = "replan",
+          value_parser = clap::value_parser!(u32).range(1..))]
+    replan_budget: u32,
 }
 
 fn parse_write_size(s: &str) -> Result<usize, String> {
@@ -229,6 +247,11 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 ticks: args.ticks,
                 seed: args.seed,
                 record_trajectory: false,
+                traffic: args.traffic.unwrap_or(TrafficModel::DEFAULT),
+                replan: args.replan.then_some(ReplanConfig {
+                    budget: args.replan_budget,
+                    ..ReplanConfig::default()
+                }),
             };
             let run = drive(&config).map_err(|e| name_the_file(e, &config.flash))?;
             // It booted: with the development key, say so.

@@ -10,16 +10,19 @@ use std::vec::Vec;
 
 use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::highway::{Action, State, TrafficModel};
-use hwirl_core::image::{MAX_IMAGE_LEN, PublicKey};
+use hwirl_core::image::{MAX_IMAGE_LEN, PublicKey, sha256};
+use hwirl_core::planner::{PLAN_BUFFERS_LEN, PlanBuffers};
 use hwirl_core::simulator::DriveSummary;
-use hwirl_core::style::Policy;
+use hwirl_core::style::{Policy, Style};
 use hwirl_core::wire::Boot;
 use serde::Serialize;
 
-use crate::control::{Controller, SELF_TEST_STEPS, timed_step};
+use crate::control::{Controller, Pilot, SELF_TEST_STEPS, timed_replanning_step, timed_step};
 use crate::firmware::Firmware;
+use crate::replan::{ReplanConfig, Replanner};
 use crate::sim::pty::StdClock;
 use crate::sim::run::{FlashModel, SimError, boot_file, with_write_size};
+
 /// What `hwirl-fw drive` runs with.
 #[derive(Clone, Debug)]
 pub struct DriveConfig {
@@ -37,6 +40,47 @@ pub struct DriveConfig {
     /// with the host's drive); without it the drive is summarised as it runs and holds no
     /// trajectory, whatever its length.
     pub record_trajectory: bool,
+    /// The traffic the simulated highway runs (`--traffic`; default
+    /// [`TrafficModel::DEFAULT`]).
+    pub traffic: TrafficModel,
+    /// Re-plan on board (`--replan`) with these settings; `None`: the image's table
+    /// drives the whole drive.
+    pub replan: Option<ReplanConfig>,
+}
+
+/// What re-planning did in a drive (`hwirl-fw drive --replan`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct ReplanTelemetry {
+    /// Plans finished and switched to.
+    pub replans: u32,
+    /// Plans started.
+    pub started: u32,
+    /// Sweeps of the last finished plan.
+    pub last_sweeps: u32,
+    /// The step at which the first plan started (the estimate left the band).
+    pub first_start_step: Option<u32>,
+    /// The step after which the first finished plan's policy drove.
+    pub first_switch_step: Option<u32>,
+    /// The step after which the last finished plan's policy drove.
+    pub last_switch_step: Option<u32>,
+    /// The estimate at the end, per road lane `[arrival, closing]` in parts per million.
+    pub estimate_ppm: [[u32; 2]; 3],
+    /// The traffic the driving policy was planned for at the end, in ppm.
+    pub planned_ppm: [[u32; 2]; 3],
+    /// The traffic the first finished plan was planned for, per road lane `[arrival,
+    /// closing]`, exactly (the estimate when it started): `hwirl replan --traffic` with
+    /// these numbers plans what the firmware planned then, from the same cold start.
+    pub first_plan_traffic: Option<[[f64; 2]; 3]>,
+    /// SHA-256 of the first finished plan's packed policy, hex.
+    pub first_plan_sha256: Option<String>,
+    /// SHA-256 of the driving plan's packed policy (1,500 bytes, the image format's
+    /// policy groups) at the end, hex; `None` while the image's table drives.
+    pub policy_sha256: Option<String>,
+    /// Agreement of the actions with the image's style rule (when its name is one of the
+    /// 19 styles) over the steps the image's table drove.
+    pub table_agreement: Option<f64>,
+    /// The same over the steps a re-planned policy drove.
+    pub replanned_agreement: Option<f64>,
 }
 
 /// The telemetry `hwirl-fw drive` prints. `seed` and the fields of [`DriveSummary`]'s
@@ -71,6 +115,9 @@ pub struct Telemetry {
     pub firmware_state_bytes: usize,
     /// RAM of the image buffer (holds the largest image).
     pub image_buffer_bytes: usize,
+    /// Re-planning, when the drive re-planned on board (`--replan`, an image with a
+    /// reward).
+    pub replan: Option<ReplanTelemetry>,
 }
 
 impl Telemetry {
@@ -100,6 +147,30 @@ impl Telemetry {
             self.firmware_state_bytes,
             self.image_buffer_bytes
         );
+        if let Some(r) = &self.replan {
+            let lanes = |t: &[[u32; 2]; 3]| {
+                t.iter()
+                    .map(|[p, v]| {
+                        std::format!("{:.3}/{:.3}", f64::from(*p) / 1e6, f64::from(*v) / 1e6)
+                    })
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            };
+            let when = |s: Option<u32>| s.map_or("never".to_string(), |s| std::format!("step {s}"));
+            s += &std::format!(
+                "re-planning: {} plans finished ({} started; first started {}, first switched \
+                 {}, last switched {}), last plan {} sweeps\ntraffic estimate (p/v per lane): {}; \
+                 planned for {}\n",
+                r.replans,
+                r.started,
+                when(r.first_start_step),
+                when(r.first_switch_step),
+                when(r.last_switch_step),
+                r.last_sweeps,
+                lanes(&r.estimate_ppm),
+                lanes(&r.planned_ppm)
+            );
+        }
         s
     }
 }
@@ -125,13 +196,45 @@ pub fn drive(config: &DriveConfig) -> Result<DriveRun, SimError> {
 fn drive_with<const W: usize>(config: &DriveConfig) -> Result<DriveRun, SimError> {
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
     let fw = boot_file::<W>(&config.flash, config.model, config.key, &mut buf)?;
-    drive_firmware(
-        fw,
-        &mut buf,
-        config.ticks,
-        config.seed,
-        config.record_trajectory,
-    )
+    drive_firmware(fw, &mut buf, config)
+}
+
+/// Agreement counts of a drive with a style rule, split by who drove.
+#[derive(Default)]
+struct Agreement {
+    table: (u32, u32),
+    replanned: (u32, u32),
+}
+
+impl Agreement {
+    fn record(&mut self, rule: Option<Style>, (state, action): (State, Action), replanned: bool) {
+        if let Some(style) = rule {
+            let slot = if replanned {
+                &mut self.replanned
+            } else {
+                &mut self.table
+            };
+            slot.0 += u32::from(style.action(state) == action);
+            slot.1 += 1;
+        }
+    }
+
+    fn fraction((agree, steps): (u32, u32)) -> Option<f64> {
+        (steps > 0).then(|| f64::from(agree) / f64::from(steps))
+    }
+}
+
+/// SHA-256 of `bytes` in hex.
+fn digest(bytes: &[u8]) -> std::string::String {
+    sha256(bytes)
+        .iter()
+        .map(|b| std::format!("{b:02x}"))
+        .collect()
+}
+
+fn ppm(t: &TrafficModel) -> [[u32; 2]; 3] {
+    let ppm = |x: f64| (x * 1e6).round() as u32;
+    t.lanes().map(|l| [ppm(l.arrival), ppm(l.closing)])
 }
 
 /// Drive with a started firmware: the first [`SELF_TEST_STEPS`] steps of a new image are
@@ -144,15 +247,16 @@ fn drive_with<const W: usize>(config: &DriveConfig) -> Result<DriveRun, SimError
 pub fn drive_firmware<F: NorFlash>(
     mut fw: Firmware<F>,
     buf: &mut [u8],
-    ticks: u32,
-    seed: u64,
-    record: bool,
+    config: &DriveConfig,
 ) -> Result<DriveRun, SimError>
 where
     SimError: From<F::Error>,
 {
+    let (ticks, seed, record) = (config.ticks, config.seed, config.record_trajectory);
     let mut clock = StdClock::new();
     let mut self_test = None;
+    // Static on a controller; one allocation here, reused (and forgotten) at each boot.
+    let mut plan_buffers = std::boxed::Box::new(PlanBuffers::new());
     loop {
         let testing = matches!(
             fw.booted().boot,
@@ -168,31 +272,79 @@ where
             }
         };
         let mut overran = false;
-        let (summary, deviation, steps_per_second, lookups_per_second, controller_bytes) = {
+        let (summary, deviation, steps_per_second, lookups_per_second, controller_bytes, replan) = {
             let pilot = fw.pilot(buf);
-            let mut c = Controller::new(pilot, TrafficModel::DEFAULT, seed);
+            let mut replanner = match (config.replan, pilot) {
+                (Some(rc), Pilot::Image(image)) => {
+                    Replanner::new(&image, &mut plan_buffers, rc).map_err(SimError::Replan)?
+                }
+                _ => None,
+            };
+            let rule = match pilot {
+                Pilot::Image(image) => Style::from_name(image.style_name()),
+                Pilot::Fallback => None,
+            };
+            let mut agreement = Agreement::default();
+            let mut first_plan = None;
+            let mut c = Controller::new(pilot, config.traffic, seed);
             let start = Instant::now();
             for t in 0..ticks {
-                if testing && t < SELF_TEST_STEPS {
-                    match timed_step(&mut c, &mut clock) {
-                        Ok(sa) => keep(sa),
-                        Err(_) => {
-                            overran = true;
-                            break;
-                        }
+                let replanned = replanner.as_ref().is_some_and(|r| r.policy().is_some());
+                let timed = testing && t < SELF_TEST_STEPS;
+                let step = match (&mut replanner, timed) {
+                    (Some(r), true) => timed_replanning_step(&mut c, r, &mut clock),
+                    (Some(r), false) => Ok(c.step_replanning(r)),
+                    (None, true) => timed_step(&mut c, &mut clock),
+                    (None, false) => Ok(c.step()),
+                };
+                if let Some(r) = &replanner
+                    && first_plan.is_none()
+                    && let Some(p) = r.policy()
+                {
+                    let t = r.planned().lanes().map(|l| [l.arrival, l.closing]);
+                    first_plan = Some((t, digest(p.as_bytes())));
+                }
+                match step {
+                    Ok(sa) => {
+                        agreement.record(rule, sa, replanned);
+                        keep(sa);
                     }
-                } else {
-                    keep(c.step());
+                    Err(_) => {
+                        overran = true;
+                        break;
+                    }
                 }
             }
             let secs = start.elapsed().as_secs_f64().max(1e-9);
             let lookups = lookup_rate(&pilot);
+            let replan = replanner.as_ref().map(|r| {
+                let status = r.status();
+                ReplanTelemetry {
+                    replans: status.replans,
+                    started: status.started,
+                    last_sweeps: status.last_sweeps,
+                    first_start_step: status.first_start_step,
+                    first_switch_step: status.first_switch_step,
+                    last_switch_step: status.last_switch_step,
+                    estimate_ppm: r.estimator().estimate_ppm(),
+                    planned_ppm: ppm(r.planned()),
+                    first_plan_traffic: first_plan.as_ref().map(|f| f.0),
+                    first_plan_sha256: first_plan.as_ref().map(|f| f.1.clone()),
+                    policy_sha256: r.policy().map(|p| digest(p.as_bytes())),
+                    table_agreement: Agreement::fraction(agreement.table),
+                    replanned_agreement: Agreement::fraction(agreement.replanned),
+                }
+            });
             (
                 *c.summary(),
                 c.style_deviation(),
                 f64::from(ticks) / secs,
                 lookups,
-                core::mem::size_of_val(&c),
+                core::mem::size_of_val(&c)
+                    + replanner
+                        .as_ref()
+                        .map_or(0, |r| core::mem::size_of_val(r) + PLAN_BUFFERS_LEN),
+                replan,
             )
         };
         if overran {
@@ -231,6 +383,7 @@ where
             steps_per_second,
             firmware_state_bytes: core::mem::size_of::<Firmware<F>>() + controller_bytes,
             image_buffer_bytes: buf.len(),
+            replan,
         };
         return Ok(DriveRun {
             telemetry,

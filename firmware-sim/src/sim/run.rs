@@ -92,6 +92,9 @@ pub enum SimError {
     /// The serial port closed.
     #[error("the serial port closed")]
     Closed,
+    /// Re-planning settings the estimator refuses.
+    #[error("re-planning: {0}")]
+    Replan(hwirl_core::estimator::EstimatorError),
     /// The built-in key is not a valid Ed25519 key.
     #[error("the built-in public key is not a valid Ed25519 key (rebuild with HWIRL_FW_PUBKEY)")]
     BuiltInKey,
