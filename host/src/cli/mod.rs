@@ -17,6 +17,7 @@ mod keygen;
 mod learners;
 mod play;
 mod render;
+mod replan;
 mod reproduce;
 mod score;
 mod settings;
@@ -252,6 +253,13 @@ pub(crate) enum Command {
         hwirl inspect lm3.hwi --json"
     )]
     Inspect(inspect::InspectArgs),
+    /// Plan an image's learned reward for another traffic with the vehicle's fixed-point
+    /// planner (as `hwirl-fw drive --replan` plans it) and write the policy.
+    #[command(
+        after_help = "Examples:\n  hwirl replan --image mn.hwi --traffic 0.4,0.6,0.8,0.39,0.65,0.91 --out mn-dense.csv\n  \
+        hwirl replan --image mn.hwi --pubkey keys/hwirl.pub --traffic 0.5,0.5 --out mn-flat.csv"
+    )]
+    Replan(replan::ReplanArgs),
     /// Compare every learner of `hwirl learners` on the paper's experiment.
     #[command(
         long_about = "Compare every learner of `hwirl learners` (or those of the setting \
@@ -326,6 +334,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> anyhow::Result<()> {
         Command::Export(args) => export::run(args, out),
         Command::Flash(args) => flash::run(args, out),
         Command::Inspect(args) => inspect::run(args, out),
+        Command::Replan(args) => replan::run(args, out),
         Command::Compare(args) => compare::run(args, out),
         Command::BenchIrl(args) => bench_irl::run(args, out),
         Command::BenchScale(args) => bench_scale::run(args, out),

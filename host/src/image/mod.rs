@@ -42,4 +42,4 @@ pub use keys::{
     keygen, parse_hex32, parse_public_key, public_key_hex, public_key_pem, read_public_key,
     read_signing_key, write_key_pair,
 };
-pub use plan::{FixedPlan, ReplanError, RewardImage, plan_fixed};
+pub use plan::{FixedPlan, ReplanError, RewardImage, plan_fixed, replan_image};

@@ -33,6 +33,7 @@ use hwirl_core::planner::{PlanStatus, Planner};
 
 use super::export::{ExportError, ExportInput, build_image};
 use crate::policy::TabularPolicy;
+use hwirl_core::table::PackedPolicy;
 
 /// Backups a [`plan_fixed`] hands the planner per call (it runs to the end: the slice
 /// size changes nothing but the number of calls).
@@ -116,6 +117,40 @@ impl RewardImage {
         Ok((0..PAIRS)
             .map(|pair| f64::from(table.quantized_pair(pair)) * scale)
             .collect())
+    }
+}
+
+/// `hwirl replan`: plan the reward of image `bytes` (its reward section, else its
+/// projection) in `traffic` with the core's fixed-point planner, as the vehicle plans it
+/// (the discount [`PlanReward::discount_of`], [`PlanConfig::default`], from a cold
+/// start: what `hwirl-fw drive --replan` plans first after a boot). The image is checked
+/// against `key` when given, else without its signature.
+///
+/// # Errors
+/// [`ReplanError::Image`] for an image that does not validate, [`ReplanError::NoReward`]
+/// for one without a reward.
+pub fn replan_image(
+    bytes: &[u8],
+    key: Option<&hwirl_core::image::PublicKey>,
+    traffic: &TrafficModel,
+) -> Result<FixedPlan, ReplanError> {
+    let image = match key {
+        Some(k) => ValidImage::validate(bytes, k),
+        None => ValidImage::validate_unauthenticated(bytes).map(|u| *u.contents()),
+    }
+    .map_err(ReplanError::Image)?;
+    let reward = PlanReward::of(&image).ok_or(ReplanError::NoReward)?;
+    let gamma = PlanReward::discount_of(&image);
+    plan_fixed(&reward, gamma, traffic, &mut PlanBuffers::new())
+}
+
+impl FixedPlan {
+    /// SHA-256 of the plan's policy packed as the image format packs it (1,500 bytes):
+    /// what `hwirl-fw drive --json` reports for its plans (`first_plan_sha256`).
+    pub fn policy_sha256(&self) -> [u8; 32] {
+        let mut actions = [Action::ALL[0]; hwirl_core::highway::STATES];
+        actions.copy_from_slice(self.policy.actions());
+        hwirl_core::image::sha256(PackedPolicy::pack(&actions).as_bytes())
     }
 }
 
