@@ -211,7 +211,7 @@ mod tests {
         EXAMPLE_SECRET_KEY, ImageBuilder, MAX_IMAGE_LEN, SigningKey, example_public_key,
         write_example_reward_image,
     };
-    use hwirl_core::style::{Policy, Style};
+    use hwirl_core::style::Style;
     use hwirl_core::table::PackedPolicy;
     use std::boxed::Box;
     use std::vec;
