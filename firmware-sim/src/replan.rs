@@ -227,7 +227,9 @@ mod tests {
         let policy = PackedPolicy::from_policy(&Style::MN);
         let mut buf = vec![0u8; MAX_IMAGE_LEN];
         let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
-        let n = ImageBuilder::new(&policy).write_signed(&mut buf, &key).unwrap();
+        let n = ImageBuilder::new(&policy)
+            .write_signed(&mut buf, &key)
+            .unwrap();
         let image = ValidImage::validate(&buf[..n], &example_public_key()).unwrap();
         let mut buffers = Box::new(PlanBuffers::new());
         let r = Replanner::new(&image, &mut buffers, ReplanConfig::default()).unwrap();
@@ -260,14 +262,23 @@ mod tests {
                     None => assert_eq!(a, image.policy().action(s), "step {step}"),
                 }
                 if first.is_none() && r.status().replans == 1 {
-                    first = Some((*r.planned(), PackedPolicy::from_policy(&r.policy().unwrap())));
+                    first = Some((
+                        *r.planned(),
+                        PackedPolicy::from_policy(&r.policy().unwrap()),
+                    ));
                 }
             }
             let status = *r.status();
-            assert!(status.first_start_step.is_some_and(|s| s <= 100), "{status:?}");
+            assert!(
+                status.first_start_step.is_some_and(|s| s <= 100),
+                "{status:?}"
+            );
             // 1,000 backups a step: one sweep a step, and a plan of a few hundred.
             let switched = status.first_switch_step.unwrap();
-            assert!(switched - status.first_start_step.unwrap() <= 600, "{status:?}");
+            assert!(
+                switched - status.first_start_step.unwrap() <= 600,
+                "{status:?}"
+            );
             assert!(status.last_sweeps > 0);
         }
         let (traffic, policy) = first.unwrap();
