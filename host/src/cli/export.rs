@@ -28,17 +28,20 @@ pub(crate) struct ExportArgs {
     #[arg(long, value_name = "STYLE", value_parser = parse_style)]
     train_style: Option<Style>,
     /// With --train-style: also store the quantized abstract-feature projection (E, mu_E,
-    /// w, sqrt(ev)), so the vehicle can report its style deviation.
+    /// w, sqrt(ev)), so the vehicle can report its style deviation (a linear reward only:
+    /// deep-maxent has no w).
     #[arg(long, requires = "train_style")]
     with_projection: bool,
-    /// With --train-style: also store the learned reward, quantized to int16.
+    /// With --train-style: also store the learned reward, quantized to int16 (a linear
+    /// reward as `phi . w`, deep-maxent's non-linear one as its table); the line printed
+    /// gives its error and how often its optimal policy keeps the f64 reward's action.
     #[arg(long, requires = "train_style")]
     with_reward: bool,
     /// With --train-style: train without the importance rating.
     #[arg(long, requires = "train_style")]
     no_importance: bool,
-    /// With --train-style: the learner (`hwirl learners`); --with-projection and
-    /// --with-reward need one that learns a reward.
+    /// With --train-style: the learner (`hwirl learners`); --with-reward needs one that
+    /// learns a reward, --with-projection one that learns a linear reward.
     #[arg(long, value_name = "NAME", requires = "train_style", default_value = "projection", value_parser = parse_learner)]
     learner: LearnerRef,
     /// With --train-style: master seed of the demonstrations.
@@ -94,10 +97,17 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
         };
         let trained = train(&config, &Expert::Style(style), !args.no_importance)?;
         let exported = trained.export(&request, &key, &args.out)?;
+        let check = trained.reward_quantization(&exported)?;
         writeln!(
             out,
             "{}",
-            crate::experiment::export_line(&trained, &exported, &args.out, args.seq)
+            crate::experiment::export_line(
+                &trained,
+                &exported,
+                &args.out,
+                args.seq,
+                check.as_ref()
+            )
         )?;
         return Ok(());
     }

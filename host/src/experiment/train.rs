@@ -35,11 +35,13 @@ use crate::features::pca::{Pca, PcaError};
 use crate::image::export::{
     ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, export_image, fingerprint_of,
 };
+use crate::image::{RewardQuantizationReport, check_reward_quantization, dequantized_reward};
 use crate::learn::bc::highway_index_distance;
-use crate::learn::{LearnError, Learned, Problem, Trace};
+use crate::learn::{IrlConfig, LearnError, Learned, Problem, Trace};
 use crate::policy::TabularPolicy;
 use crate::seeds;
-use hwirl_core::image::SigningKey;
+use crate::solve::SolveError;
+use hwirl_core::image::{ImageError, SigningKey, ValidImage};
 
 /// Whom to learn from.
 #[derive(Debug, Clone, PartialEq)]
@@ -78,6 +80,15 @@ pub enum TrainError {
     /// A recording expert without any drive.
     #[error("no demonstration to learn from")]
     NoDemonstration,
+    /// An exported image does not read back.
+    #[error("the exported image does not read back: {0}")]
+    ReadBack(ImageError),
+    /// The run has no reward to compare an image's reward section with.
+    #[error(transparent)]
+    Export(#[from] ExportError),
+    /// The reward section or the learned reward could not be solved.
+    #[error("solving the image's reward section against the learned reward: {0}")]
+    RewardCheck(SolveError),
     /// Writing an output failed.
     #[error("cannot write {}: {source}", path.display())]
     Write {
@@ -245,8 +256,15 @@ pub struct ExportConfig<'a> {
     pub with_reward: bool,
 }
 
-/// The one-line summary `hwirl export --train-style` prints.
-pub fn export_line(trained: &Trained, exported: &Exported, path: &Path, sequence: u32) -> String {
+/// The one-line summary `hwirl export --train-style` prints; `check` is
+/// [`Trained::reward_quantization`] of the image, when it has a reward section.
+pub fn export_line(
+    trained: &Trained,
+    exported: &Exported,
+    path: &Path,
+    sequence: u32,
+    check: Option<&RewardQuantizationReport>,
+) -> String {
     let q = &exported.quantization;
     let worst = q
         .features
@@ -271,9 +289,20 @@ pub fn export_line(trained: &Trained, exported: &Exported, path: &Path, sequence
         ));
     }
     if let Some(r) = &q.reward {
+        let form = match trained.learned.w {
+            Some(_) => "linear, phi . w",
+            None => "a non-linear reward's table",
+        };
         line.push_str(&format!(
-            "; reward: max error {:.2e} (bound {:.2e})",
+            "; reward ({form}): int16, max error {:.2e} (bound {:.2e})",
             r.max_error, r.bound
+        ));
+    }
+    if let Some(c) = check {
+        line.push_str(&format!(
+            " = {:.3}% of max|r|, optimal policy as the f64 reward's on {:.2}% of states",
+            100.0 * c.relative_error,
+            100.0 * c.policy_agreement
         ));
     }
     line
@@ -317,12 +346,53 @@ impl Trained {
         self.learned.reward(&self.features)
     }
 
-    /// The learned weights, or the error that the learner learns none.
+    /// The learned weights, or the error that the learner learns none: a non-linear reward
+    /// ([`ExportError::NotLinear`]) or no reward at all ([`ExportError::NoReward`]).
     fn w(&self) -> Result<&[f64], ExportError> {
-        self.learned
-            .w
-            .as_deref()
+        let name = || self.config.learner.name().to_owned();
+        match (&self.learned.w, &self.learned.table) {
+            (Some(w), _) => Ok(w),
+            (None, Some(_)) => Err(ExportError::NotLinear(name())),
+            (None, None) => Err(ExportError::NoReward(name())),
+        }
+    }
+
+    /// The reward an image's reward section holds: `phi . w` for a linear reward (as
+    /// [`Trained::reward`]), the learned table for a non-linear one (deep-maxent).
+    fn reward_section(&self) -> Result<Vec<f64>, ExportError> {
+        self.reward()
             .ok_or_else(|| ExportError::NoReward(self.config.learner.name().to_owned()))
+    }
+
+    /// What the exported image's reward section does to the learned reward
+    /// ([`check_reward_quantization`] of the section as `exported` holds it, on this run's
+    /// highway at its discount and the best responses' tolerance); `None` for an image
+    /// without a reward section.
+    ///
+    /// # Errors
+    /// [`TrainError::ReadBack`] when `exported` is not a valid image,
+    /// [`TrainError::Export`] when this run learned no reward, [`TrainError::RewardCheck`]
+    /// when a reward does not solve on the run's highway.
+    pub fn reward_quantization(
+        &self,
+        exported: &Exported,
+    ) -> Result<Option<RewardQuantizationReport>, TrainError> {
+        let image =
+            ValidImage::validate_unauthenticated(&exported.bytes).map_err(TrainError::ReadBack)?;
+        let Some(table) = image.contents().reward() else {
+            return Ok(None);
+        };
+        let reward = self.reward_section()?;
+        let vi_tolerance = self.config.learn.get::<IrlConfig>().vi_tolerance;
+        check_reward_quantization(
+            &self.config.mdp(),
+            &reward,
+            &dequantized_reward(&table),
+            self.config.gamma,
+            vi_tolerance,
+        )
+        .map(Some)
+        .map_err(TrainError::RewardCheck)
     }
 
     /// The report of this run.
@@ -346,7 +416,8 @@ impl Trained {
     /// The projection section's values of this run (see [`projection_data`]).
     ///
     /// # Errors
-    /// [`ExportError::NoReward`] for a learner without reward weights.
+    /// [`ExportError::NotLinear`] for a non-linear reward, [`ExportError::NoReward`] for a
+    /// learner without a reward.
     pub fn projection_data(&self) -> Result<ProjectionData, ExportError> {
         Ok(projection_data(
             &self.pca,
@@ -403,10 +474,10 @@ impl Trained {
             .with_projection
             .then(|| self.projection_data())
             .transpose()?;
-        let reward = match request.with_reward {
-            true => Some(self.features.reward(self.w()?)),
-            false => None,
-        };
+        let reward = request
+            .with_reward
+            .then(|| self.reward_section())
+            .transpose()?;
         let tag = self.style.map_or("recording", Style::name);
         let input = ExportInput {
             version: request.version,

@@ -25,7 +25,7 @@
 use std::fmt::Write as _;
 
 use hwirl_core::highway::{LANES, PAIRS, pair_from_index};
-use hwirl_core::image::{Header, ImageError, PayloadHeader, PublicKey, ValidImage};
+use hwirl_core::image::{Header, ImageError, PayloadHeader, PublicKey, REWARD_LEN, ValidImage};
 use serde::Serialize;
 
 use crate::image::keys::hex;
@@ -135,10 +135,19 @@ pub struct ProjectionSummary {
 /// The reward section's figures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RewardSummary {
+    /// Size of the section in bytes (an f32 scale and 25000 int16 codes).
+    pub bytes: usize,
     /// Quantization step.
     pub scale: f32,
     /// Worst-case quantization error, `scale / 2`.
     pub max_error: f32,
+    /// Worst-case error relative to the largest stored magnitude, `0.5 / max |code|`
+    /// (0 for a reward that is 0 everywhere).
+    pub relative_max_error: f32,
+    /// Whether the image also holds the weights `w` it is linear in (a projection
+    /// section). Without them the section is a table only: the form a non-linear reward
+    /// (deep-maxent's) is exported in, and a linear one exported without its projection.
+    pub has_weights: bool,
     /// With a projection too: the largest `|r_section - r_projection|` over the 25000
     /// pairs (the two quantizations measured against each other).
     pub max_difference_to_projection: Option<f32>,
@@ -242,8 +251,14 @@ fn summary(image: &ValidImage<'_>) -> Summary {
         }
     });
     let reward = image.reward().map(|r| RewardSummary {
+        bytes: REWARD_LEN,
         scale: r.scale(),
         max_error: r.scale() / 2.0,
+        relative_max_error: match (0..PAIRS).map(|p| r.quantized_pair(p).unsigned_abs()).max() {
+            Some(l) if l > 0 => 0.5 / f32::from(l),
+            _ => 0.0,
+        },
+        has_weights: image.projection().is_some(),
         max_difference_to_projection: image.projection().map(|p| {
             (0..PAIRS)
                 .filter_map(pair_from_index)
@@ -331,9 +346,23 @@ impl Inspection {
                         .map(|x| format!("; max |reward - projection reward| {x:.3e}"))
                         .unwrap_or_default();
                     line(format!(
-                        "reward:      int16, scale {:.3e}, worst-case error {:.3e}{vs}",
-                        r.scale, r.max_error
+                        "reward:      int16, {} bytes, scale {:.3e}, worst-case error {:.3e} \
+                         (scale/2; at most {:.3}% of its largest value){vs}",
+                        r.bytes,
+                        r.scale,
+                        r.max_error,
+                        r.relative_max_error * 100.0
                     ));
+                    if !r.has_weights {
+                        line(
+                            "reward form: a table, no weights w beside it (a non-linear \
+                             reward, e.g. deep-maxent's, or a linear one exported without \
+                             --with-projection)"
+                                .to_owned(),
+                        );
+                    } else {
+                        line("reward form: linear, phi . w (w in the projection)".to_owned());
+                    }
                 }
                 None => line("reward:      none".to_owned()),
             }
@@ -421,8 +450,19 @@ mod tests {
             .write_signed(&mut buf, &key)
             .unwrap();
         let r = inspect(&buf[..n], Some(&key.verifying_key()));
+        let text = r.text();
         let reward = r.summary.unwrap().reward.unwrap();
         assert_eq!(reward.max_error, 0.125);
         assert_eq!(reward.max_difference_to_projection, None);
+        assert_eq!((reward.bytes, reward.has_weights), (50_004, false));
+        assert_eq!(reward.relative_max_error, 0.5 / 7.0);
+        assert!(
+            text.contains("reward:      int16, 50004 bytes, scale 2.500e-1"),
+            "{text}"
+        );
+        assert!(
+            text.contains("reward form: a table, no weights w"),
+            "{text}"
+        );
     }
 }

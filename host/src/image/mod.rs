@@ -7,6 +7,7 @@
 //! | `keys` | Ed25519 signing keys: generation, key files |
 //! | `export` | quantize, pack, sign and write policy images (`hwirl export`) |
 //! | [`inspect`] | what an image holds and whether it passes every check (`hwirl inspect`) |
+//! | `quantization` | what the int16 reward section does to a learned reward ([`check_reward_quantization`]: its error, the agreement of the policies) |
 //! | `plan` | a learned reward as the vehicle holds it, planned by the core's fixed-point planner (`hwirl transfer`) |
 //!
 //! ```
@@ -28,6 +29,7 @@ pub(crate) mod export;
 pub(crate) mod inspect;
 pub(crate) mod keys;
 pub(crate) mod plan;
+pub(crate) mod quantization;
 
 pub use export::{
     ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, ProjectionError,
@@ -43,3 +45,4 @@ pub use keys::{
     read_signing_key, write_key_pair,
 };
 pub use plan::{FixedPlan, ReplanError, RewardImage, plan_fixed};
+pub use quantization::{RewardQuantizationReport, check_reward_quantization, dequantized_reward};

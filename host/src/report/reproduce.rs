@@ -149,9 +149,6 @@ fn export_images(
     config: &ReproduceConfig,
     first: &SeedReport,
 ) -> Result<Vec<ImageReport>, ReproduceError> {
-    use crate::mdp::Reward;
-    use crate::solve::{ViConfig, value_iteration};
-    use hwirl_core::highway::{ACTIONS, State};
     use hwirl_core::image::ValidImage;
     use rayon::prelude::*;
 
@@ -232,41 +229,24 @@ fn export_images(
             let table = image
                 .reward()
                 .ok_or_else(|| ReproduceError::NoRewardSection { file: file.clone() })?;
-            let dequantized: Vec<f64> = State::all()
-                .flat_map(|st| {
-                    hwirl_core::highway::Action::ALL.map(|a| f64::from(table.reward(st, a)))
-                })
-                .collect();
-            let reward_max_error = dequantized
-                .iter()
-                .zip(&reward)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            let solve = |r: Vec<f64>| -> Result<Vec<u8>, ReproduceError> {
-                let solve_err = |error: crate::solve::SolveError| ReproduceError::SolveReward {
-                    file: file.clone(),
-                    error,
-                };
-                let r = Reward::new(r, ACTIONS).map_err(|e| solve_err(e.into()))?;
-                let scale = r.max_abs();
-                let vi = ViConfig {
-                    gamma,
-                    tolerance: (vi_tolerance * scale / (1.0 - gamma)).max(f64::MIN_POSITIVE),
-                    max_sweeps: 1_000_000,
-                };
-                Ok(value_iteration(&mdp, &r, &vi, None)
-                    .map_err(solve_err)?
-                    .policy)
-            };
-            let (float, quantized) = (solve(reward.clone())?, solve(dequantized)?);
-            let same = float.iter().zip(&quantized).filter(|(a, b)| a == b).count();
+            let check = crate::image::check_reward_quantization(
+                &mdp,
+                &reward,
+                &crate::image::dequantized_reward(&table),
+                gamma,
+                vi_tolerance,
+            )
+            .map_err(|error| ReproduceError::SolveReward {
+                file: file.clone(),
+                error,
+            })?;
             Ok(ImageReport {
                 file,
                 style: name.to_owned(),
                 variant,
                 bytes: exported.bytes.len(),
-                reward_max_error,
-                policy_agreement: same as f64 / float.len() as f64,
+                reward_max_error: check.max_error,
+                policy_agreement: check.policy_agreement,
             })
         })
         .collect()
