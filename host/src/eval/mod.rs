@@ -31,8 +31,8 @@ pub(crate) mod stats;
 
 pub use ground_truth::{
     BenchConfig, BenchError, BenchProblem, BenchReport, BenchRun, BenchStats, GenerateError,
-    GridworldConfig, ObjectworldConfig, SlipperyGridworld, SlipperyReward, bench, bench_problem,
-    gridworld, objectworld, slippery_gridworld, slippery_gridworld_with,
+    Generator, GridworldConfig, ObjectworldConfig, SlipperyGridworld, SlipperyReward, bench,
+    bench_problem, gridworld, objectworld, slippery_gridworld, slippery_gridworld_with,
 };
 pub use scale::{SCALE_CSV_HEADER, ScaleConfig, ScaleError, ScaleReport, ScaleRow, bench_scale};
 pub use score::{

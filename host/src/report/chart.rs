@@ -1,5 +1,5 @@
 //! A grouped bar chart as SVG, drawn with plotters' primitives: bars with error bars,
-//! reference lines (solid or dashed), a share line on its own 0-100% axis, a vertical cut
+//! lines with dots (and error bars) across the categories, reference lines (solid or dashed), a share line on its own 0-100% axis, a vertical cut
 //! between categories, marked categories, axis titles and a legend that wraps.
 //!
 //! Plotters is built without font support (no system fonts needed, see
@@ -108,6 +108,9 @@ pub struct BarChart {
     pub categories: Vec<String>,
     /// The series, drawn side by side in each category.
     pub series: Vec<Series>,
+    /// Series drawn as lines on the same axis: a dot at each category's centre (with its
+    /// error bar), joined (`bench-irl`'s error against the number of demonstrations).
+    pub lines: Vec<Series>,
     /// Reference lines.
     pub references: Vec<Reference>,
     /// A share line on its own right-hand 0-100% axis.
@@ -192,6 +195,11 @@ impl BarChart {
             .series
             .iter()
             .map(|s| (Swatch::Box(s.colour), s.name.clone()))
+            .chain(
+                self.lines
+                    .iter()
+                    .map(|s| (Swatch::Dots(s.colour), s.name.clone())),
+            )
             .collect();
         if let Some(share) = &self.share {
             items.push((Swatch::Dots(share.colour), share.name.clone()));
@@ -230,7 +238,7 @@ impl BarChart {
         46 + 16 * rows
     }
 
-    /// The width of one category: room for its bars, widened so that the chart is as
+    /// The width of one category: room for its bars (at least 30 px), widened so that the chart is as
     /// wide as its title (16 px text, about 8.5 px a character).
     fn per_group(&self) -> i32 {
         let groups = self.categories.len().max(1) as i32;
@@ -360,6 +368,27 @@ impl BarChart {
                 style,
             ))?;
         }
+        for s in &self.lines {
+            let points: Vec<(i32, i32)> = s
+                .values
+                .iter()
+                .enumerate()
+                .map(|(g, &v)| (LEFT + g as i32 * per_group + per_group / 2, self.y(v, top)))
+                .collect();
+            root.draw(&PathElement::new(points.clone(), s.colour.stroke_width(2)))?;
+            for (g, &p) in points.iter().enumerate() {
+                root.draw(&Circle::new(p, 3, s.colour.filled()))?;
+                if let Some((e, v)) = s
+                    .errors
+                    .as_ref()
+                    .and_then(|e| e.get(g))
+                    .zip(s.values.get(g))
+                {
+                    let (a, b) = (self.y(v - e, top), self.y(v + e, top));
+                    root.draw(&PathElement::new(vec![(p.0, a), (p.0, b)], s.colour))?;
+                }
+            }
+        }
         for r in &self.references {
             r.draw(root, self.y(r.value, top), right)?;
         }
@@ -463,6 +492,12 @@ mod tests {
                     errors: Some(vec![0.01; 3]),
                 },
             ],
+            lines: vec![Series {
+                name: "a line".into(),
+                colour: RGBColor(7, 8, 9),
+                values: vec![0.2, 0.3, 0.4],
+                errors: Some(vec![0.05; 3]),
+            }],
             references: vec![Reference {
                 label: "paper".into(),
                 value: 0.76,
@@ -481,7 +516,13 @@ mod tests {
         // Three bars per series plus the legend swatch.
         assert_eq!(svg.matches("fill=\"#010203\"").count(), 4, "{svg}");
         assert_eq!(svg.matches("fill=\"#040506\"").count(), 4);
-        for label in ["LN", "MN", "RN", "original", "modified", "paper", "100%"] {
+        // The line: a dot per category plus the legend's, the joined path, its legend
+        // line and three error bars drawn in its colour.
+        assert_eq!(svg.matches("fill=\"#070809\"").count(), 4, "{svg}");
+        assert_eq!(svg.matches("stroke=\"#070809\"").count(), 5, "{svg}");
+        for label in [
+            "LN", "MN", "RN", "original", "modified", "a line", "paper", "100%",
+        ] {
             assert!(svg.contains(&format!(">\n{label}\n</text>")), "{label}");
         }
     }
@@ -499,6 +540,7 @@ mod tests {
                 values: vec![3.0, 2.0, 1.0],
                 errors: None,
             }],
+            lines: Vec::new(),
             references: vec![Reference {
                 label: "mean".into(),
                 value: 2.0,

@@ -41,6 +41,7 @@ pub fn eigenvalue_figure(report: &Report) -> Result<String, DrawError> {
             values: ev.clone(),
             errors: None,
         }],
+        lines: Vec::new(),
         references: Vec::new(),
         share: Some(ShareLine {
             name: "cumulative share of the eigenvalue sum".into(),
@@ -108,6 +109,7 @@ pub fn similarity_figure(report: &Report) -> Result<String, DrawError> {
                 s.modified.similarity_all
             }),
         ],
+        lines: Vec::new(),
         references: vec![
             reference(
                 format!("paper mean original {}", pct(report.paper_mean.original)),

@@ -6,6 +6,7 @@
 //! | --- | --- |
 //! | [`reproduce`] | `hwirl reproduce`: the seeds, then every file (report, figures, policies, strips, images) |
 //! | [`table2`] | `report.json`, `table2.csv` and the text of `hwirl reproduce` |
+//! | `bench_irl` | `hwirl bench-irl`'s report ([`crate::eval::BenchReport`]): text, CSV, JSON and one figure per problem (EVD against demonstrations) |
 //! | `compare` | `hwirl compare`'s report ([`crate::experiment::compare::CompareReport`]): text, CSV, JSON and the bar chart |
 //! | `sweep` | `hwirl sweep`'s files ([`crate::sweep::SweepReport`]): text, CSV, JSON and the figure |
 //! | `transfer` | `hwirl transfer`'s files ([`crate::experiment::transfer::TransferReport`]): markdown, CSV, JSON and the figure |
@@ -25,6 +26,7 @@
 //! # Ok::<(), hwirl::report::ReproduceError>(())
 //! ```
 
+mod bench_irl;
 #[cfg(feature = "plots")]
 pub(crate) mod chart;
 pub(crate) mod compare;

@@ -185,6 +185,7 @@ pub fn transfer_figure(report: &TransferReport) -> Result<String, crate::report:
         x_label: "target traffic B".into(),
         categories: report.targets.iter().map(|t| t.name.to_owned()).collect(),
         series,
+        lines: Vec::new(),
         references: Vec::new(),
         share: None,
         cut: None,

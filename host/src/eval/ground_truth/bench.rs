@@ -42,6 +42,9 @@ pub enum BenchError {
     /// No learners.
     #[error("at least one learner")]
     NoLearners,
+    /// No problem or no number of demonstrations.
+    #[error("at least one problem and one number of demonstrations")]
+    NoProblems,
 }
 
 /// Everything `hwirl bench-irl` runs with.
@@ -52,8 +55,10 @@ pub struct BenchConfig {
     pub seed: u64,
     /// Number of seeds.
     pub seeds: u64,
-    /// Expert demonstrations per problem.
-    pub episodes: usize,
+    /// Numbers of expert demonstrations: every problem is learned once from each (the
+    /// first `n` demonstrations of the same sampled stream, so a run with `[n]` alone
+    /// gives the same figures).
+    pub episodes: Vec<usize>,
     /// Steps per demonstration.
     pub steps: usize,
     /// The gridworld.
@@ -64,12 +69,43 @@ pub struct BenchConfig {
     pub learn: LearnerConfigs,
     /// The learners (default: the whole registry).
     pub learners: Vec<LearnerRef>,
+    /// The generators run, in this order (default both).
+    pub problems: Vec<Generator>,
+}
+
+/// A generator of [`BenchConfig::problems`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Generator {
+    /// [`gridworld`] with [`BenchConfig::gridworld`].
+    Gridworld,
+    /// [`objectworld`] with [`BenchConfig::objectworld`].
+    Objectworld,
+}
+
+impl Generator {
+    /// Both, in report order.
+    pub const ALL: [Generator; 2] = [Generator::Gridworld, Generator::Objectworld];
+
+    /// Its name, as [`BenchProblem::name`] and the reports give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Generator::Gridworld => "gridworld",
+            Generator::Objectworld => "objectworld",
+        }
+    }
+
+    /// The generator named `name` (`gridworld`, `objectworld`), if any.
+    pub fn from_name(name: &str) -> Option<Generator> {
+        Generator::ALL.into_iter().find(|g| g.name() == name)
+    }
 }
 
 impl BenchConfig {
-    /// Number of progress ticks of [`bench()`]: one per (seed, problem).
+    /// Number of progress ticks of [`bench()`]: one per (seed, problem, number of
+    /// demonstrations).
     pub fn progress_total(&self) -> u64 {
-        2 * self.seeds
+        self.seeds * (self.problems.len() * self.episodes.len()) as u64
     }
 }
 
@@ -80,12 +116,13 @@ impl Default for BenchConfig {
         BenchConfig {
             seed: 1,
             seeds: 1,
-            episodes: 100,
+            episodes: vec![100],
             steps: 500,
             gridworld: GridworldConfig::default(),
             objectworld: ObjectworldConfig::default(),
             learn: LearnerConfigs::default(),
             learners: LEARNERS.iter().map(|&l| LearnerRef(l)).collect(),
+            problems: Generator::ALL.to_vec(),
         }
     }
 }
@@ -97,6 +134,8 @@ pub struct BenchRun {
     pub problem: &'static str,
     /// The seed.
     pub seed: u64,
+    /// Number of expert demonstrations learned from.
+    pub episodes: usize,
     /// The learner.
     pub learner: LearnerRef,
     /// `rho . V*` minus the learned policy's true value.
@@ -105,21 +144,31 @@ pub struct BenchRun {
     pub normalized_evd: f64,
     /// Wall time of the learning call, in seconds.
     pub train_seconds: f64,
+    /// The learner's iterations (deep-maxent's epochs, each one gradient step;
+    /// `Diagnostics::iterations`).
+    pub iterations: usize,
+    /// Wall time of solving the problem's true reward once (value iteration to the
+    /// optimal policy), in seconds: the yardstick a learner's cost is measured against.
+    pub solve_seconds: f64,
 }
 
-/// Learn `problem` with every learner from `episodes x steps` expert demonstrations.
+/// Learn `problem` with every learner from `episodes` expert demonstrations of
+/// `config.steps` steps.
 pub fn bench_problem(
     problem: &BenchProblem,
     config: &BenchConfig,
     seed: u64,
+    episodes: usize,
 ) -> Result<Vec<BenchRun>, BenchError> {
+    let started = Instant::now();
     let (expert, optimal) = problem.optimal()?;
+    let solve_seconds = started.elapsed().as_secs_f64();
     let na = problem.mdp.num_actions();
     let uniform = vec![1.0 / na as f64; problem.mdp.num_pairs()];
     let random = problem.value(PolicyRef::Stochastic(&uniform));
     let demos = problem.demonstrate(
         &expert,
-        config.episodes,
+        episodes,
         config.steps,
         seeds::bench_demonstrations(seed),
     );
@@ -141,24 +190,26 @@ pub fn bench_problem(
         .par_iter()
         .map(|&learner| {
             let started = Instant::now();
-            let policy = learner
+            let learned = learner
                 .get()
                 .learn(&learn_problem, &config.learn)
                 .map_err(|error| BenchError::Learn {
                     problem: name,
                     seed,
                     error,
-                })?
-                .policy;
+                })?;
             let train_seconds = started.elapsed().as_secs_f64();
-            let evd = optimal - problem.value(PolicyRef::Deterministic(&policy));
+            let evd = optimal - problem.value(PolicyRef::Deterministic(&learned.policy));
             Ok(BenchRun {
                 problem: name,
                 seed,
+                episodes,
                 learner,
                 evd,
                 normalized_evd: evd / (optimal - random),
                 train_seconds,
+                iterations: learned.diagnostics.iterations,
+                solve_seconds,
             })
         })
         .collect()
@@ -169,6 +220,8 @@ pub fn bench_problem(
 pub struct BenchStats {
     /// The problem.
     pub problem: &'static str,
+    /// Number of expert demonstrations.
+    pub episodes: usize,
     /// The learner.
     pub learner: LearnerRef,
     /// EVD.
@@ -177,6 +230,10 @@ pub struct BenchStats {
     pub normalized_evd: Stat,
     /// Training time in seconds.
     pub train_seconds: Stat,
+    /// Training time per iteration (per gradient step for deep-maxent), in seconds.
+    pub seconds_per_iteration: Stat,
+    /// Time to solve the true reward once, in seconds (the same for every learner).
+    pub solve_seconds: Stat,
 }
 
 /// The whole benchmark, as `bench-irl.json` holds it.
@@ -202,33 +259,47 @@ pub fn bench(
     if config.learners.is_empty() {
         return Err(BenchError::NoLearners);
     }
+    if config.problems.is_empty() || config.episodes.is_empty() {
+        return Err(BenchError::NoProblems);
+    }
     let mut runs = Vec::new();
     for k in 0..config.seeds {
         let seed = config.seed.wrapping_add(k);
-        for problem in [
-            gridworld(&config.gridworld, seed)?,
-            objectworld(&config.objectworld, seed)?,
-        ] {
-            runs.extend(bench_problem(&problem, config, seed)?);
-            progress();
+        for &generator in &config.problems {
+            let problem = match generator {
+                Generator::Gridworld => gridworld(&config.gridworld, seed)?,
+                Generator::Objectworld => objectworld(&config.objectworld, seed)?,
+            };
+            for &episodes in &config.episodes {
+                runs.extend(bench_problem(&problem, config, seed, episodes)?);
+                progress();
+            }
         }
     }
     let mut stats = Vec::new();
-    for problem in ["gridworld", "objectworld"] {
-        for &learner in &config.learners {
-            let mine: Vec<&BenchRun> = runs
-                .iter()
-                .filter(|r| r.problem == problem && r.learner == learner)
-                .collect();
-            let col =
-                |f: fn(&BenchRun) -> f64| Stat::of(&mine.iter().map(|r| f(r)).collect::<Vec<_>>());
-            stats.push(BenchStats {
-                problem,
-                learner,
-                evd: col(|r| r.evd),
-                normalized_evd: col(|r| r.normalized_evd),
-                train_seconds: col(|r| r.train_seconds),
-            });
+    for problem in config.problems.iter().map(|g| g.name()) {
+        for &episodes in &config.episodes {
+            for &learner in &config.learners {
+                let mine: Vec<&BenchRun> = runs
+                    .iter()
+                    .filter(|r| {
+                        r.problem == problem && r.episodes == episodes && r.learner == learner
+                    })
+                    .collect();
+                let col = |f: fn(&BenchRun) -> f64| {
+                    Stat::of(&mine.iter().map(|r| f(r)).collect::<Vec<_>>())
+                };
+                stats.push(BenchStats {
+                    problem,
+                    episodes,
+                    learner,
+                    evd: col(|r| r.evd),
+                    normalized_evd: col(|r| r.normalized_evd),
+                    train_seconds: col(|r| r.train_seconds),
+                    seconds_per_iteration: col(|r| r.train_seconds / r.iterations.max(1) as f64),
+                    solve_seconds: col(|r| r.solve_seconds),
+                });
+            }
         }
     }
     Ok(BenchReport {
@@ -236,59 +307,6 @@ pub fn bench(
         stats,
         runs,
     })
-}
-
-impl BenchReport {
-    /// The text table.
-    pub fn text(&self) -> String {
-        let seeds = self.config.seeds;
-        let pm = |s: Stat, k: f64, digits: usize| s.display(k, digits);
-        let mut out = format!(
-            "hwirl bench-irl: {seeds} seed(s) from {}, {} expert demonstrations of {} steps; \
-             mean{} over seeds\n\n{:<12} {:<11} {:>18} {:>20} {:>14}\n",
-            self.config.seed,
-            self.config.episodes,
-            self.config.steps,
-            if seeds >= 2 { " ± sd" } else { "" },
-            "problem",
-            "learner",
-            "EVD",
-            "normalized EVD (%)",
-            "train (s)"
-        );
-        for s in &self.stats {
-            out.push_str(&format!(
-                "{:<12} {:<11} {:>18} {:>20} {:>14}\n",
-                s.problem,
-                s.learner.name(),
-                pm(s.evd, 1.0, 4),
-                pm(s.normalized_evd, 100.0, 2),
-                pm(s.train_seconds, 1.0, 3)
-            ));
-        }
-        out
-    }
-
-    /// Write `bench-irl.json` and `bench-irl.csv` into `dir`, each atomically.
-    pub fn write(&self, dir: &std::path::Path) -> std::io::Result<()> {
-        crate::io::files::write_json_atomically(&dir.join("bench-irl.json"), self)?;
-        crate::io::files::write_atomically(&dir.join("bench-irl.csv"), |w| {
-            writeln!(w, "problem,seed,learner,evd,normalized_evd,train_seconds")?;
-            for r in &self.runs {
-                writeln!(
-                    w,
-                    "{},{},{},{},{},{}",
-                    r.problem,
-                    r.seed,
-                    r.learner.name(),
-                    r.evd,
-                    r.normalized_evd,
-                    r.train_seconds
-                )?;
-            }
-            Ok(())
-        })
-    }
 }
 
 #[cfg(test)]
@@ -301,7 +319,7 @@ mod tests {
     #[test]
     fn every_irl_learner_is_near_optimal_on_the_gridworld_with_enough_demonstrations() {
         let config = BenchConfig {
-            episodes: 60,
+            episodes: vec![60],
             steps: 300,
             gridworld: GridworldConfig {
                 size: 16,
@@ -311,7 +329,7 @@ mod tests {
         };
         for seed in 1..=3 {
             let problem = gridworld(&config.gridworld, seed).unwrap();
-            let runs = bench_problem(&problem, &config, seed).unwrap();
+            let runs = bench_problem(&problem, &config, seed, 60).unwrap();
             for r in &runs {
                 eprintln!(
                     "gridworld seed {seed} {:<10} normalized EVD {:.4}",
@@ -325,5 +343,64 @@ mod tests {
             }
             assert_eq!(runs.len(), config.learners.len());
         }
+    }
+
+    /// Several numbers of demonstrations in one run give, for each, the figures of a run
+    /// with that number alone (the first `n` of one sampled stream), and fewer
+    /// demonstrations change them: one report row per (problem, number, learner).
+    #[test]
+    fn several_numbers_of_demonstrations_give_the_figures_of_each_alone() {
+        let learners = ["projection", "bc"]
+            .map(|n| LearnerRef(crate::learn::registry::learner(n).unwrap()))
+            .to_vec();
+        let mut config = BenchConfig {
+            episodes: vec![2, 40],
+            steps: 60,
+            gridworld: GridworldConfig {
+                size: 8,
+                macrocell: 2,
+                ..GridworldConfig::default()
+            },
+            objectworld: ObjectworldConfig::scaled(8),
+            learners,
+            ..BenchConfig::default()
+        };
+        let both = bench(&config, &|| {}).unwrap();
+        assert_eq!(both.runs.len(), 2 * 2 * 2);
+        assert_eq!(both.stats.len(), 2 * 2 * 2);
+        assert_eq!(
+            (both.stats[2].problem, both.stats[2].episodes),
+            ("gridworld", 40)
+        );
+        config.episodes = vec![40];
+        let alone = bench(&config, &|| {}).unwrap();
+        for r in &alone.runs {
+            let same = both
+                .runs
+                .iter()
+                .find(|b| b.problem == r.problem && b.episodes == 40 && b.learner == r.learner)
+                .unwrap();
+            assert_eq!((same.evd, same.iterations), (r.evd, r.iterations));
+        }
+        let evd = |n: usize| -> Vec<f64> {
+            both.runs
+                .iter()
+                .filter(|r| r.episodes == n)
+                .map(|r| r.evd)
+                .collect()
+        };
+        assert_ne!(evd(2), evd(40));
+        assert!(both.runs.iter().all(|r| r.solve_seconds > 0.0));
+    }
+
+    /// The larger objectworlds keep the default's density of objects.
+    #[test]
+    fn a_scaled_objectworld_keeps_the_density_of_objects() {
+        assert_eq!(ObjectworldConfig::scaled(16), ObjectworldConfig::default());
+        assert_eq!(ObjectworldConfig::scaled(32).objects, 48);
+        assert_eq!(ObjectworldConfig::scaled(64).objects, 192);
+        assert_eq!(ObjectworldConfig::scaled(2).objects, 2);
+        let world = objectworld(&ObjectworldConfig::scaled(32), 1).unwrap();
+        assert_eq!(world.mdp.num_states(), 32 * 32);
     }
 }

@@ -35,7 +35,9 @@ use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, 
 mod bench;
 mod slippery;
 
-pub use bench::{BenchConfig, BenchError, BenchReport, BenchRun, BenchStats, bench, bench_problem};
+pub use bench::{
+    BenchConfig, BenchError, BenchReport, BenchRun, BenchStats, Generator, bench, bench_problem,
+};
 pub use slippery::{
     SlipperyGridworld, SlipperyReward, slippery_gridworld, slippery_gridworld_with,
 };
@@ -100,6 +102,23 @@ impl Default for ObjectworldConfig {
             max_distance: 8,
             noise: 0.3,
             gamma: 0.95,
+        }
+    }
+}
+
+impl ObjectworldConfig {
+    /// Levine's objectworld scaled to `size x size` cells at the default's density of
+    /// objects (12 on 16 x 16: 48 on 32 x 32, 192 on 64 x 64, at least 2), everything
+    /// else as the default: the same problem, larger, for measuring how the learners'
+    /// cost grows with the MDP.
+    pub fn scaled(size: usize) -> ObjectworldConfig {
+        let base = ObjectworldConfig::default();
+        let area = |n: usize| n.saturating_mul(n);
+        let objects = (area(size) as f64 * base.objects as f64 / area(base.size) as f64).round();
+        ObjectworldConfig {
+            size,
+            objects: (objects as usize).max(2),
+            ..base
         }
     }
 }
