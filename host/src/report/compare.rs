@@ -210,10 +210,16 @@ impl CompareReport {
                 RGBColor(0x98, 0xdf, 0x8a),
                 RGBColor(0x94, 0x67, 0xbd),
                 RGBColor(0xc5, 0xb0, 0xd5),
+                RGBColor(0xd6, 0x27, 0x28),
+                RGBColor(0xff, 0x98, 0x96),
                 RGBColor(0x7f, 0x7f, 0x7f),
             ];
             let column = (width - 16) / 2;
-            for (i, (entry, c)) in entries.iter().zip(colours).enumerate() {
+            for (i, (entry, c)) in entries
+                .iter()
+                .zip(colours.iter().copied().cycle())
+                .enumerate()
+            {
                 let (x, y) = (8 + column * (i as i32 % 2), 28 + 15 * (i as i32 / 2));
                 root.draw(&Rectangle::new([(x, y), (x + 10, y + 10)], c.filled()))
                     .map_err(err)?;
@@ -258,7 +264,11 @@ impl CompareReport {
                 }
                 for (g, (name, stats)) in groups.iter().enumerate() {
                     let gx = left + g as i32 * group_w + 4;
-                    for (j, ((all, visited), c)) in stats.iter().zip(colours).enumerate() {
+                    for (j, ((all, visited), c)) in stats
+                        .iter()
+                        .zip(colours.iter().copied().cycle())
+                        .enumerate()
+                    {
                         let s = if panel == 0 { all } else { visited };
                         if s.n == 0 {
                             continue; // every seed failed: no bar
@@ -341,6 +351,15 @@ mod tests {
             assert!(
                 svg.starts_with("<svg") && svg.contains("maxent-original") && svg.contains("LM3")
             );
+            // Regression: the palette had 9 colours and the legend and bars stopped at the
+            // 9th of the 11 entries (deep-maxent-modified and bc were not drawn).
+            assert_eq!(n, 11);
+            for name in &report.learners {
+                assert!(
+                    svg.contains(&format!("{name}: ")),
+                    "{name} not in the legend"
+                );
+            }
         }
         assert!(report.text().contains("maxent-modified"));
     }
