@@ -168,6 +168,7 @@ pub fn fit_svg(fit: &TrafficFit) -> Result<String, crate::report::DrawError> {
         x_label: "road lane:distance (event: arrival at 8 from 0 and 9, closing one cell from 1-8)"
             .into(),
         categories,
+        lines: Vec::new(),
         series: vec![
             Series {
                 name: "observed event share (+- 1 SE)".into(),
