@@ -9,7 +9,7 @@
 //! use hwirl::demo::{drive, DriveConfig};
 //! use hwirl::core::style::Style;
 //!
-//! let run = drive(&Style::MN, &DriveConfig { steps: 1200, seed: 7, ..DriveConfig::default() });
+//! let run = drive(&Style::MN, &DriveConfig::new(1200, 7));
 //! assert_eq!(run.trajectory.len(), 1200);
 //! assert_eq!(run.summary.collisions(), 0);
 //! ```

@@ -12,7 +12,7 @@
 //! use hwirl::demo::{DriveConfig, drive, episode_of};
 //!
 //! // Two minutes of LM3 at 10 Hz, traffic seed 7: the same seed gives the same drive.
-//! let config = DriveConfig { steps: 1200, seed: 7, ..DriveConfig::default() };
+//! let config = DriveConfig::new(1200, 7);
 //! let run = drive(&Style::LM3, &config);
 //! assert_eq!(run.trajectory.len(), 1200);
 //! assert_eq!(episode_of(&run.trajectory), episode_of(&drive(&Style::LM3, &config).trajectory));

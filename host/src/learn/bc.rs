@@ -19,7 +19,7 @@
 //! use hwirl::core::style::{Policy, Style};
 //! use hwirl::demo::{drive, DriveConfig};
 //!
-//! let demo = drive(&Style::MN, &DriveConfig { steps: 1200, seed: 3, ..DriveConfig::default() });
+//! let demo = drive(&Style::MN, &DriveConfig::new(1200, 3));
 //! let cloned = clone_highway(&demo.trajectory).unwrap();
 //! // On every state the demonstration visited, the clone does what MN did.
 //! assert!(demo.trajectory.iter().all(|s| cloned.policy().action(s.state) == Style::MN.action(s.state)));

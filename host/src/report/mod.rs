@@ -21,7 +21,7 @@
 //! use hwirl::report::{ReproduceConfig, reproduce};
 //!
 //! // `hwirl reproduce --seeds 1 --out out`: Table 2 and every file, from the library.
-//! let config = ReproduceConfig { experiment: ExperimentConfig::default(), out: "out".into(), key: None };
+//! let config = ReproduceConfig::new(ExperimentConfig::default(), "out");
 //! let report = reproduce(&config, &|| {})?;
 //! print!("{}", hwirl::report::table_text(&report));
 //! # Ok::<(), hwirl::report::ReproduceError>(())

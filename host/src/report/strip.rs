@@ -14,7 +14,7 @@
 //! use hwirl::demo::{drive, DriveConfig};
 //! use hwirl::report::strip::{strip_svg, Strip};
 //!
-//! let run = drive(&Style::LM3, &DriveConfig { steps: 600, seed: 7, ..DriveConfig::default() });
+//! let run = drive(&Style::LM3, &DriveConfig::new(600, 7));
 //! let svg = strip_svg(Strip::new("LM3", &run.trajectory), None).unwrap();
 //! assert!(svg.starts_with("<svg") && svg.contains("LM3"));
 //! ```

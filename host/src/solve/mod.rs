@@ -43,7 +43,7 @@
 //! // A reward of 1 for being in lane 2: the optimal values are 1 / (1 - gamma) there.
 //! let mdp = HighwayMdp::new(TrafficModel::DEFAULT);
 //! let r: Vec<f64> = (0..PAIRS).map(|p| f64::from(u8::from(p % ACTIONS == 2))).collect();
-//! let config = ViConfig { gamma: 0.9, tolerance: 1e-6, max_sweeps: 10_000 };
+//! let config = ViConfig::new(0.9, 1e-6, 10_000);
 //! let reward = Reward::new(r, ACTIONS).unwrap();
 //! let solution = solve_mdp(&mdp, &reward, SolveMethod::Vi, &config, None)?;
 //! assert!(solution.converged);
