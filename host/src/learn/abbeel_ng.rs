@@ -27,7 +27,7 @@ use serde::Serialize;
 use crate::features::map::FeatureMap;
 use crate::learn::settings::{LearnerConfig, SettingError, require_at_least_one, require_positive};
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, ProblemError, Trace,
+    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, LearnerError, Problem, Trace,
 };
 use crate::mdp::{Mdp, Reward};
 use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, value_iteration};
@@ -96,19 +96,13 @@ impl LearnerConfig for IrlConfig {
     }
 }
 
-/// Why an IRL run failed.
+/// Why an IRL run failed: the reasons every learner shares, or the max-margin step's own.
+pub type IrlError = LearnerError<MaxMarginError>;
+
+/// The max-margin step's own reason to fail.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
-pub enum IrlError {
-    /// The problem's shapes or discount are out of range ([`Problem::check`]).
-    #[error(transparent)]
-    Problem(#[from] ProblemError),
-    /// A setting is out of range.
-    #[error("invalid setting: {0}")]
-    Setting(#[from] SettingError),
-    /// A best response could not be solved.
-    #[error(transparent)]
-    Solve(#[from] SolveError),
+pub enum MaxMarginError {
     /// The cone solver of the max-margin step did not solve.
     #[error("max-margin step {iteration}: the cone solver stopped with status {status}")]
     Solver {
@@ -117,6 +111,12 @@ pub enum IrlError {
         /// Clarabel's status.
         status: String,
     },
+}
+
+impl From<MaxMarginError> for IrlError {
+    fn from(e: MaxMarginError) -> IrlError {
+        LearnerError::Method(e)
+    }
 }
 
 /// One iteration's record.
@@ -425,15 +425,16 @@ pub fn max_margin_step(
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
         .build()
-        .map_err(|e| IrlError::Solver {
+        .map_err(|e| MaxMarginError::Solver {
             iteration,
             status: format!("{e:?}"),
         })?;
-    let mut solver =
-        DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| IrlError::Solver {
+    let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).map_err(|e| {
+        MaxMarginError::Solver {
             iteration,
             status: format!("{e:?}"),
-        })?;
+        }
+    })?;
     solver.solve();
     let status = solver.solution.status;
     // A solve that stopped short (insufficient progress, iteration cap) still returns a
@@ -450,10 +451,11 @@ pub fn max_margin_step(
     let mut w = solver.solution.x[..k].to_vec();
     let norm = dot(&w, &w).sqrt();
     if !usable || !norm.is_finite() || norm == 0.0 {
-        return Err(IrlError::Solver {
+        return Err(MaxMarginError::Solver {
             iteration,
             status: format!("{status:?}"),
-        });
+        }
+        .into());
     }
     if norm > 1.0 {
         w.iter_mut().for_each(|x| *x /= norm);
@@ -544,6 +546,7 @@ impl<T: AbbeelNg> Learner for T {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::learn::ProblemError;
     use crate::learn::testing::{random_features, random_mdp};
     use crate::mdp::SparseMdp;
     use crate::solve::{OccupancyConfig, PolicyRef, occupancy};

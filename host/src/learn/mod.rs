@@ -64,21 +64,24 @@ pub(crate) mod settings;
 
 pub use abbeel_ng::{
     Algorithm, BEST_RESPONSE_MAX_SWEEPS, IrlConfig, IrlError, IrlIteration, IrlReport, MaxMargin,
-    OCCUPANCY_MAX_STEPS, Projection, best_response, feature_expectation, irl, max_margin_step,
+    MaxMarginError, OCCUPANCY_MAX_STEPS, Projection, best_response, feature_expectation, irl,
+    max_margin_step,
 };
 pub use bc::{
     BehaviourCloning, CloneError, Cloned, ClonedHighway, LANE_WEIGHT, MAX_CLONE_DISTANCES,
     clone_highway, clone_policy, highway_distance, highway_index_distance,
 };
 pub use deep_maxent::{
-    DeepMaxEnt, DeepMaxEntConfig, DeepMaxEntEpoch, DeepMaxEntError, DeepMaxEntReport, deep_maxent,
+    DeepMaxEnt, DeepMaxEntConfig, DeepMaxEntEpoch, DeepMaxEntError, DeepMaxEntFailure,
+    DeepMaxEntReport, deep_maxent,
 };
 pub use maxent::{
     MaxEnt, MaxEntConfig, MaxEntError, MaxEntEvaluation, MaxEntReport, OptimizerError, SoftBackup,
     SoftReward, SoftViConfig, SoftViReport, maxent, soft_policy, soft_value_iteration,
 };
 pub use mwal::{
-    Mwal, MwalConfig, MwalError, MwalIteration, MwalReport, mwal, paper_beta, regret_per_round,
+    Mwal, MwalConfig, MwalError, MwalIteration, MwalRefusal, MwalReport, mwal, paper_beta,
+    regret_per_round,
 };
 pub use registry::{LEARNERS, LearnerRef, LearnerSet, learner, learner_names, parse_learner};
 pub use settings::{LearnerConfig, LearnerConfigs, Registered, SetConfigError, SettingError};
@@ -114,6 +117,28 @@ pub enum ProblemError {
     /// The discount is not in `[0, 1)`.
     #[error("gamma must be in [0, 1), got {0}")]
     Gamma(f64),
+}
+
+/// Why a run of a learner that reads features failed: the three reasons every such
+/// learner shares, and the learner's own reasons `E` in [`LearnerError::Method`]
+/// ([`IrlError`], [`MwalError`], [`MaxEntError`] and [`DeepMaxEntError`] are this type
+/// with their own `E`).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum LearnerError<E> {
+    /// The problem's shapes or discount are out of range ([`Problem::check`]).
+    #[error(transparent)]
+    Problem(#[from] ProblemError),
+    /// A setting is out of range.
+    #[error("invalid setting: {0}")]
+    Setting(#[from] SettingError),
+    /// The MDP cannot be solved for a reward (more actions than a policy holds, a reward
+    /// out of range), or a demonstration leaves it.
+    #[error(transparent)]
+    Solve(#[from] crate::solve::SolveError),
+    /// The learner's own reason.
+    #[error(transparent)]
+    Method(E),
 }
 
 /// What a learner learns from. Not every learner uses every part: behaviour cloning reads
@@ -488,5 +513,43 @@ mod tests {
         );
         assert_eq!(Trace::of(&[1, 2]).unwrap().to_json(), "[1,2]");
         assert!(Trace::none().is_none() && !Trace::of(&[1]).unwrap().is_none());
+    }
+
+    /// The problem of a learner's error, whichever learner it is: one match for all of
+    /// them, since they share [`LearnerError`].
+    fn problem_of<E>(e: LearnerError<E>) -> Option<ProblemError> {
+        match e {
+            LearnerError::Problem(p) => Some(p),
+            _ => None,
+        }
+    }
+
+    /// Every learner that reads features refuses a bad problem with the one shared
+    /// variant and message (issue 23 §5: the shape variants were written three times).
+    #[test]
+    fn every_feature_learner_refuses_a_bad_problem_with_the_shared_error() {
+        let mdp = testing::random_mdp(6, 2, 1);
+        let features = testing::random_features(12, 3, true, 2);
+        let short = [0.1, 0.2];
+        let problem = Problem::new(&mdp, &features, &short, 0.9);
+        let dimension = ProblemError::Dimension {
+            found: 2,
+            expected: 3,
+        };
+        let projection = irl(&problem, Algorithm::Projection, &IrlConfig::default());
+        let max_margin = irl(&problem, Algorithm::MaxMargin, &IrlConfig::default());
+        let found = [
+            problem_of(projection.unwrap_err()),
+            problem_of(max_margin.unwrap_err()),
+            problem_of(mwal(&problem, &MwalConfig::default()).unwrap_err()),
+            problem_of(maxent(&problem, &MaxEntConfig::default()).unwrap_err()),
+            problem_of(deep_maxent(&problem, &DeepMaxEntConfig::default()).unwrap_err()),
+        ];
+        assert_eq!(found, [Some(dimension); 5]);
+        let e = maxent(&problem, &MaxEntConfig::default()).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "mu_E has 2 entries, the feature map has 3 features"
+        );
     }
 }

@@ -81,7 +81,7 @@ use crate::learn::settings::{
     LearnerConfig, SettingError, require, require_at_least_one, require_positive,
 };
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, ProblemError, Trace,
+    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, LearnerError, Problem, Trace,
 };
 
 /// Settings of an MWAL run (section `learn.mwal`). The defaults are the documented ones
@@ -146,16 +146,13 @@ pub fn regret_per_round(n: usize, rounds: usize) -> f64 {
     (2.0 * ln_n / t).sqrt() + ln_n / t
 }
 
-/// Why an MWAL run was refused.
+/// Why an MWAL run was refused: the reasons every learner shares, or MWAL's own.
+pub type MwalError = LearnerError<MwalRefusal>;
+
+/// MWAL's own reasons to refuse a run.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
-pub enum MwalError {
-    /// The problem's shapes or discount are out of range ([`Problem::check`]).
-    #[error(transparent)]
-    Problem(#[from] ProblemError),
-    /// A setting is out of range.
-    #[error("invalid setting: {0}")]
-    Setting(#[from] SettingError),
+pub enum MwalRefusal {
     /// The paper's multiplicative factor for this number of features and rounds is not in
     /// `(0, 1)` (it always is for at least one feature and one round).
     #[error("beta must be in (0, 1), got {0}")]
@@ -167,9 +164,12 @@ pub enum MwalError {
     /// the losses have no scale.
     #[error("every feature value is 0")]
     ZeroFeatures,
-    /// A best response could not be solved.
-    #[error(transparent)]
-    Solve(#[from] crate::solve::SolveError),
+}
+
+impl From<MwalRefusal> for MwalError {
+    fn from(e: MwalRefusal) -> MwalError {
+        LearnerError::Method(e)
+    }
 }
 
 /// One round's record.
@@ -268,14 +268,14 @@ fn distance(a: &[f64], b: &[f64]) -> f64 {
 fn check(problem: &Problem<'_>, config: &MwalConfig) -> Result<f64, MwalError> {
     problem.check()?;
     if let Some(i) = problem.mu_e.iter().position(|x| !x.is_finite()) {
-        return Err(MwalError::NotFinite(i));
+        return Err(MwalRefusal::NotFinite(i).into());
     }
     config.check()?;
     let beta = config
         .beta
         .unwrap_or_else(|| paper_beta(2 * problem.features.k(), config.iterations));
     if !(beta > 0.0 && beta < 1.0) {
-        return Err(MwalError::Beta(beta));
+        return Err(MwalRefusal::Beta(beta).into());
     }
     Ok(beta)
 }
@@ -314,7 +314,7 @@ pub fn mwal(problem: &Problem<'_>, config: &MwalConfig) -> Result<MwalReport, Mw
     let k = features.k();
     let (c, raw_e) = loss_scale(features, mu_e);
     if c == 0.0 {
-        return Err(MwalError::ZeroFeatures);
+        return Err(MwalRefusal::ZeroFeatures.into());
     }
     let scale = c + raw_e;
     let irl_config = IrlConfig {
@@ -449,6 +449,7 @@ mod tests {
 
     use super::*;
     use crate::eval::ground_truth::{BenchProblem, GridworldConfig, gridworld};
+    use crate::learn::ProblemError;
     use crate::learn::abbeel_ng::feature_expectation;
     use crate::learn::testing::{random_features, random_mdp};
     use crate::mdp::Mdp;
@@ -718,7 +719,7 @@ mod tests {
         );
         assert_eq!(
             mwal(&problem(&f, &[0.0, f64::NAN]), &cfg),
-            Err(MwalError::NotFinite(1))
+            Err(MwalError::Method(MwalRefusal::NotFinite(1)))
         );
         for gamma in [1.0, -0.1, f64::NAN] {
             let discount = Problem::new(&mdp, &f, &mu, gamma);
@@ -764,7 +765,7 @@ mod tests {
         let zero = FeatureMap::dense(10, 2, vec![0.0; 20]).unwrap();
         assert_eq!(
             mwal(&problem(&zero, &mu), &cfg),
-            Err(MwalError::ZeroFeatures)
+            Err(MwalError::Method(MwalRefusal::ZeroFeatures))
         );
         // One round is a valid game: the best response to w = 0.
         let one = MwalConfig {

@@ -31,10 +31,10 @@ use crate::learn::settings::{
     LearnerConfig, SettingError, require, require_at_least_one, require_positive,
 };
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, ProblemError, SoftViConfig,
+    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, LearnerError, Problem, SoftViConfig,
     Trace, soft_value_iteration,
 };
-use crate::solve::{OccupancyConfig, PolicyRef, SolveError, empirical_zeta, occupancy};
+use crate::solve::{OccupancyConfig, PolicyRef, empirical_zeta, occupancy};
 use hwirl_core::simulator::Rng;
 
 pub mod mlp;
@@ -145,19 +145,13 @@ impl LearnerConfig for DeepMaxEntConfig {
     }
 }
 
-/// Why a deep maximum entropy run failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+/// Why a deep maximum entropy run failed: the reasons every learner shares, or its own.
+pub type DeepMaxEntError = LearnerError<DeepMaxEntFailure>;
+
+/// Deep maximum entropy IRL's own reasons to fail.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
-pub enum DeepMaxEntError {
-    /// The problem's shapes or discount are out of range ([`Problem::check`]).
-    #[error(transparent)]
-    Problem(#[from] ProblemError),
-    /// A setting is out of range.
-    #[error("invalid setting: {0}")]
-    Setting(#[from] SettingError),
-    /// The MDP cannot be solved, or a demonstration leaves it.
-    #[error(transparent)]
-    Solve(#[from] SolveError),
+pub enum DeepMaxEntFailure {
     /// The problem has no demonstrations: the gradient needs the expert's occupancy of
     /// every state-action pair, not only its feature expectation.
     #[error("deep-maxent learns from the demonstrations themselves, and the problem has none")]
@@ -165,6 +159,12 @@ pub enum DeepMaxEntError {
     /// The reward became NaN or infinite (a learning rate far too large).
     #[error("the network's reward is not finite at epoch {0} (try a smaller learning_rate)")]
     NotFinite(usize),
+}
+
+impl From<DeepMaxEntFailure> for DeepMaxEntError {
+    fn from(e: DeepMaxEntFailure) -> DeepMaxEntError {
+        LearnerError::Method(e)
+    }
 }
 
 /// One epoch of training.
@@ -232,7 +232,7 @@ pub fn deep_maxent(
     crate::solve::check_actions(mdp)?;
     config.check()?;
     if problem.demos.iter().all(Vec::is_empty) {
-        return Err(DeepMaxEntError::NoDemonstrations);
+        return Err(DeepMaxEntFailure::NoDemonstrations.into());
     }
     let (na, pairs, k) = (mdp.num_actions(), mdp.num_pairs(), features.k());
     let zeta_e = empirical_zeta(
@@ -262,7 +262,7 @@ pub fn deep_maxent(
     for epoch in 0..config.epochs {
         let r = reward_of(&net, rows, &phi, pairs, &mut scratch);
         if r.iter().any(|x| !x.is_finite()) {
-            return Err(DeepMaxEntError::NotFinite(epoch));
+            return Err(DeepMaxEntFailure::NotFinite(epoch).into());
         }
         let soft = soft_value_iteration(
             mdp,

@@ -50,7 +50,7 @@ fn it_needs_demonstrations() {
     let problem = Problem::new(&mdp, &features, &mu_e, 0.9);
     assert_eq!(
         deep_maxent(&problem, &DeepMaxEntConfig::default()).unwrap_err(),
-        DeepMaxEntError::NoDemonstrations
+        DeepMaxEntError::Method(DeepMaxEntFailure::NoDemonstrations)
     );
 }
 

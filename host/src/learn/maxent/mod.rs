@@ -61,7 +61,7 @@ use crate::learn::settings::{
     LearnerConfig, SettingError, require, require_at_least_one, require_positive,
 };
 use crate::learn::{
-    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, Problem, ProblemError, Trace,
+    Diagnostics, LearnError, Learned, Learner, LearnerConfigs, LearnerError, Problem, Trace,
 };
 use crate::solve::SolveError;
 use crate::solve::{OccupancyConfig, PolicyRef, occupancy};
@@ -142,31 +142,18 @@ impl LearnerConfig for MaxEntConfig {
     }
 }
 
-/// Why a maximum causal entropy run failed.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum MaxEntError {
-    /// The problem's shapes or discount are out of range ([`Problem::check`]).
-    #[error(transparent)]
-    Problem(#[from] ProblemError),
-    /// A setting is out of range.
-    #[error("invalid setting: {0}")]
-    Setting(#[from] SettingError),
-    /// The MDP cannot be solved (more actions than a policy holds).
-    #[error(transparent)]
-    Solve(#[from] SolveError),
-    /// The optimizer failed for a reason other than stopping.
-    #[error("L-BFGS failed: {0}")]
-    Optimizer(OptimizerError),
-}
+/// Why a maximum causal entropy run failed: the reasons every learner shares, or the
+/// optimizer's own ([`LearnerError::Method`]).
+pub type MaxEntError = LearnerError<OptimizerError>;
 
-/// The L-BFGS optimizer's (argmin's) own error, kept whole.
+/// The L-BFGS optimizer's (argmin's) own error, kept whole: it failed for a reason other
+/// than stopping.
 #[derive(Debug, Clone)]
 pub struct OptimizerError(std::sync::Arc<argmin::core::Error>);
 
 impl std::fmt::Display for OptimizerError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        self.0.fmt(f)
+        write!(f, "L-BFGS failed: {}", self.0)
     }
 }
 
@@ -185,7 +172,7 @@ impl PartialEq for OptimizerError {
 
 impl From<argmin::core::Error> for MaxEntError {
     fn from(e: argmin::core::Error) -> MaxEntError {
-        MaxEntError::Optimizer(OptimizerError(std::sync::Arc::new(e)))
+        LearnerError::Method(OptimizerError(std::sync::Arc::new(e)))
     }
 }
 
@@ -538,6 +525,7 @@ impl Learner for MaxEnt {
 mod tests {
     use super::fastmath::{exp_nonpositive, ln_positive};
     use super::*;
+    use crate::learn::ProblemError;
     use crate::mdp::{HighwayMdp, SparseMdp};
     use hwirl_core::highway::PAIRS;
     use hwirl_core::highway::{ACTIONS, STATES};
