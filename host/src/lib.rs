@@ -91,7 +91,7 @@
 //!   ([`image::ExportInput`], [`eval::ScoreInput`]).
 //! * `XReport` is what X returns or writes: its values and how the run went
 //!   ([`solve::ViReport`], [`learn::MaxEntReport`], [`experiment::SeedReport`],
-//!   [`report::table2::Report`]); the parts of a report are named for what they hold
+//!   [`experiment::table2::Report`]); the parts of a report are named for what they hold
 //!   (`StyleRow`, `ScoreStats`).
 //! * `XError` is why X failed: a `thiserror` enum or struct that holds values, not
 //!   messages, `#[non_exhaustive]` where it will grow.

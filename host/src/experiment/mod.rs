@@ -35,6 +35,7 @@ pub mod compare;
 mod forms;
 mod generic;
 pub(crate) mod paired;
+pub mod table2;
 mod train;
 pub mod transfer;
 
@@ -269,7 +270,11 @@ impl ExperimentConfig {
 
 /// Why the experiment failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
 pub enum ExperimentError {
+    /// No seeds were asked for.
+    #[error("--seeds must be at least 1")]
+    NoSeeds,
     /// The PCA failed.
     #[error("PCA: {0}")]
     Pca(#[from] PcaError),

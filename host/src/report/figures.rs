@@ -4,8 +4,9 @@
 use hwirl_core::highway::STATES;
 
 use crate::eval::stats::Stat;
+use crate::experiment::table2::{Report, StyleRow};
 use crate::report::chart::{BarChart, Cut, DrawError, Reference, Series, ShareLine};
-use crate::report::table2::{Report, StyleRow, pct};
+use crate::report::table2::pct;
 use plotters::prelude::*;
 
 // The paper's figures of `hwirl reproduce`.

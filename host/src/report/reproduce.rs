@@ -1,21 +1,22 @@
 //! `hwirl reproduce`: the paper's experiment over one or more seeds, and every file needed
 //! to check it: `config.toml` (the configuration it ran with; `--config` reads it back),
-//! `report.json` and `table2.csv` (built by [`crate::report::table2`]), the
+//! `report.json` and `table2.csv` (computed by [`crate::experiment::table2`], written by
+//! [`crate::report::table2`]), the
 //! figures, the learned policies, one time-space strip per style and signed images of
 //! every learned policy.
 
 use std::io;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-use crate::experiment::{ExperimentConfig, ExperimentError, SeedReport, run_seed};
+use crate::experiment::table2::{ImageReport, Report, run_seeds};
+use crate::experiment::{ExperimentConfig, ExperimentError, SeedReport};
 use crate::io::files::write_bytes_atomically;
 use crate::policy::TabularPolicy;
 #[cfg(feature = "plots")]
 use crate::report::figures::{eigenvalue_figure, similarity_figure};
 #[cfg(feature = "plots")]
 use crate::report::strip::{RenderError, Strip, render_strip};
-use crate::report::table2::{ImageReport, Report, summarize, table_csv};
+use crate::report::table2::table_csv;
 
 /// What `hwirl reproduce` runs with.
 ///
@@ -60,9 +61,6 @@ pub enum ReproduceError {
     /// The experiment failed.
     #[error(transparent)]
     Experiment(#[from] ExperimentError),
-    /// No seeds were asked for.
-    #[error("--seeds must be at least 1")]
-    NoSeeds,
     /// Writing an output failed.
     #[error("cannot write {}: {source}", path.display())]
     Write {
@@ -140,18 +138,7 @@ pub fn reproduce(
     config: &ReproduceConfig,
     progress: &(dyn Fn() + Sync),
 ) -> Result<Report, ReproduceError> {
-    let seeds = config.experiment.seeds;
-    if seeds == 0 {
-        return Err(ReproduceError::NoSeeds);
-    }
-    let mut results = Vec::with_capacity(seeds);
-    let mut seconds = Vec::with_capacity(seeds);
-    for experiment in config.experiment.each_seed() {
-        let start = Instant::now();
-        results.push(run_seed(&experiment, progress)?);
-        seconds.push(start.elapsed().as_secs_f64());
-    }
-    let mut report = summarize(&config.experiment, &results, seconds);
+    let (mut report, results) = run_seeds(&config.experiment, progress)?;
     // A learner without a linear reward has no weights for a reward or projection section
     // to export; its policies are in policies/ (and `hwirl export --policy` packs one).
     if config.experiment.output.images && config.experiment.learner.get().linear_reward() {
