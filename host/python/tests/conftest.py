@@ -50,3 +50,13 @@ def numpy_value_iteration(P, r, gamma, tolerance=1e-12, max_sweeps=100_000):
 @pytest.fixture
 def mdp():
     return random_mdp(20, 3, seed=7)
+
+
+def cli_path():
+    """The hwirl binary for code that runs it itself: $HWIRL_CLI if set, else a release
+    build (as run_cli's `cargo run --release`)."""
+    binary = os.environ.get("HWIRL_CLI")
+    if binary:
+        return binary
+    subprocess.run(["cargo", "build", "--release", "-q", "-p", "hwirl"], cwd=ROOT, check=True)
+    return str(ROOT / "target" / "release" / "hwirl")

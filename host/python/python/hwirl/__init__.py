@@ -227,7 +227,7 @@ def occupancy(
     Returns:
         ``zeta``, float64 of shape ``(S*A,)``, summing to 1.
     """
-    if isinstance(P, str) and start is not None:
+    if isinstance(P, (str, _native.Mdp)) and start is not None:
         raise ValueError("the highway has its own start distribution: pass start=None")
     mdp = _mdp(P, start)
     pol = np.asarray(policy)
@@ -298,7 +298,8 @@ def learn(
     """Learn a policy (and a reward, where the learner has one) from demonstrations.
 
     Args:
-        P: transitions ``(S*A, S)`` or ``"highway"`` (then ``start`` must be ``None``).
+        P: transitions ``(S*A, S)``, ``"highway"`` or :func:`hwirl.highway.mdp`'s highway
+            with other traffic (for both ``start`` must be ``None``).
         start: the start distribution, shape ``(S,)`` (``None``: uniform).
         features: ``phi`` of shape ``(S*A, k)``, or ``"pca"``: the paper's abstract
             features, the principal components of the zetas of the ``basis``
@@ -321,7 +322,7 @@ def learn(
         used), ``diagnostics`` (iterations, convergence, distance, sweeps), ``trace``
         (the learner's records), ``learner``, and for PCA ``d`` and ``eigenvalues``.
     """
-    if isinstance(P, str) and start is not None:
+    if isinstance(P, (str, _native.Mdp)) and start is not None:
         raise ValueError("the highway has its own start distribution: pass start=None")
     mdp = _mdp(P, start)
     eps = _episodes("demos", demos)

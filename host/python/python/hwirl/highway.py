@@ -44,6 +44,19 @@ def transitions(traffic: Traffic = None) -> tuple[Any, np.ndarray]:
     return sp.csr_matrix((data, indices, indptr), shape=(PAIRS, STATES)), start
 
 
+def mdp(traffic: Traffic = None) -> Any:
+    """The highway MDP with ``traffic`` (e.g. fitted to a vehicle log by ``hwirl
+    fit-traffic``), to pass as ``P`` to :func:`hwirl.solve`, :func:`hwirl.learn`,
+    :func:`hwirl.occupancy` and :func:`hwirl.feature_expectations` where ``"highway"``
+    (the default traffic) would go: the same factored solver and start distribution
+    (so ``start`` must be ``None``).
+
+    >>> P = mdp(([0.1, 0.2, 0.3], [0.4, 0.5, 0.6]))
+    >>> policy, values, report = hwirl.solve(P, np.ones(PAIRS), 0.9)  # doctest: +SKIP
+    """
+    return _native.Mdp.highway(_traffic(traffic))
+
+
 def styles() -> list[dict[str, Any]]:
     """The 19 driving styles of the paper's Table 1: ``name``, ``description``, ``home``
     lane and whether it is a held-out ``test`` style (LM3, RM3)."""

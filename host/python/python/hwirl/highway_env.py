@@ -28,7 +28,8 @@ preference: ``KeepRightVehicle`` and ``FastLaneVehicle`` (MOBIL with a lane bias
 
 :class:`HwirlDriver` drives highway-env's ego by a hwirl policy table: the lane decisions
 come from ``policy[state]`` (the state from :class:`hwirl.GapGrid` on the ego's gaps),
-the longitudinal control is highway-env's IDM.
+the longitudinal control is highway-env's IDM (or a driver type's). :class:`TypeDriver`
+drives the same ego as a driver type does itself: the reference to compare with.
 """
 
 from __future__ import annotations
@@ -55,12 +56,14 @@ except ImportError as e:  # pragma: no cover - the extra is not installed
     ) from e
 
 from . import _native
+from ._files import atomic_open
 from .highway import STATES
 
 __all__ = [
     "record",
     "HwirlDriver",
     "HwirlVehicle",
+    "TypeDriver",
     "DRIVERS",
     "KeepRightVehicle",
     "FastLaneVehicle",
@@ -356,8 +359,7 @@ def record(
     env.close()
     names = [type(v).__name__ for v in tracked]
     last = np.where(crashed_at < 0, steps - 1, crashed_at)
-    tmp = f"{os.fspath(path)}.part"
-    with open(tmp, "w", newline="") as out:
+    with atomic_open(path) as out:
         out.write(",".join(HEADER) + "\n")
         for k in range(n):
             for step in range(int(last[k]) + 1):
@@ -366,7 +368,6 @@ def record(
                     f"{k},{step * dt:.9g},{int(lane_k)},{speed_k:.4f},{_cell(g1)},{_cell(r1)},"
                     f"{_cell(g2)},{_cell(r2)},{_cell(g3)},{_cell(r3)},{names[k]}\n"
                 )
-    os.replace(tmp, path)
     seconds = time.perf_counter() - start
     return {
         "rows": int(np.sum(last + 1)),
@@ -379,32 +380,156 @@ def record(
     }
 
 
-class HwirlVehicle(IDMVehicle):
+class _TracedVehicle(IDMVehicle):
+    """An ego that drives itself (its ``driver`` traces it at every simulation step):
+    highway-env's ``env.step()`` hands the ego its meta-action first, then ``road.act()``
+    calls ``act()`` on every vehicle; the meta-action is ignored, the vehicle's own models
+    act in the latter."""
+
+    driver: "_EgoDriver"
+
+    def act(self, action: Any = None) -> None:
+        if action is None:
+            super().act()
+            self.driver._trace(self)
+
+
+class HwirlVehicle(_TracedVehicle):
     """highway-env's IDM vehicle whose lane decisions come from a :class:`HwirlDriver`
-    (its longitudinal control, and the steering to the target lane, are IDMVehicle's).
+    (its longitudinal control, and the steering to the target lane, are IDMVehicle's, or
+    those of the driver's ``vehicle_type``).
 
     A decision is taken at every simulation step at which the vehicle is not changing
     lanes (as IDMVehicle's MOBIL would be consulted), never mid-change."""
 
     driver: "HwirlDriver"
 
-    def act(self, action: Any = None) -> None:
-        # highway-env's env.step() hands the ego its meta-action first, then road.act()
-        # calls act() on every vehicle: the table decides once a step, in the latter.
-        if action is None:
-            super().act()
-            self.driver._trace(self)
-
     def change_lane_policy(self) -> None:
         if self.lane_index == self.target_lane_index:
             self.driver._decide(self)
 
 
-class HwirlDriver:
+_EGO_CLASSES: dict[tuple[type, type], type] = {}
+
+
+def _ego_class(ego: type, vehicle_type: type) -> type:
+    """``ego`` (a traced ego class) over ``vehicle_type``'s models: the class itself for
+    ``IDMVehicle``, else a subclass of both (``ego``'s methods first)."""
+    if not (isinstance(vehicle_type, type) and issubclass(vehicle_type, IDMVehicle)):
+        raise ValueError(f"vehicle_type must be an IDMVehicle subclass, got {vehicle_type!r}")
+    if vehicle_type is IDMVehicle:
+        return ego
+    key = (ego, vehicle_type)
+    if key not in _EGO_CLASSES:
+        name = f"{ego.__name__}_{vehicle_type.__name__}"
+        _EGO_CLASSES[key] = type(name, (ego, vehicle_type), {})
+    return _EGO_CLASSES[key]
+
+
+class _EgoDriver:
+    """What every ego driver shares: the vehicle's models (``vehicle_type``), its target
+    speed, the trace of an episode and the episode loop."""
+
+    _ego: type = _TracedVehicle
+
+    def __init__(self, vehicle_type: Union[str, type], target_speed: float) -> None:
+        if isinstance(vehicle_type, str):
+            if vehicle_type not in DRIVERS:
+                raise ValueError(f"unknown driver {vehicle_type!r} (drivers: {', '.join(DRIVERS)})")
+            vehicle_type = DRIVERS[vehicle_type]
+        self.vehicle_class = _ego_class(self._ego, vehicle_type)
+        self.vehicle_type = vehicle_type
+        self.target_speed = _check("target_speed", target_speed, 0.0)
+        self._reset()
+
+    def _reset(self) -> None:
+        self._lanes: list[int] = []
+        self._speeds: list[float] = []
+        self._x: list[float] = []
+
+    def attach(self, env: Any) -> Any:
+        """Put this driver in control of ``env``'s ego (a highway-env environment, reset):
+        the ego is replaced by a vehicle of this driver's class in the same dynamical
+        state (its behaviour parameters the class's own, not randomised), so the env's
+        ``step(action)`` ignores ``action`` and the driver decides."""
+        base = getattr(env, "unwrapped", env)
+        road, ego = getattr(base, "road", None), getattr(base, "vehicle", None)
+        if road is None or ego is None:
+            raise ValueError("env must be a highway-env environment, reset (it has no road or ego)")
+        vehicle = self.vehicle_class.create_from(ego)
+        vehicle.driver = self
+        vehicle.target_speed = self.target_speed
+        if hasattr(vehicle, "collecting_data"):
+            vehicle.collecting_data = False  # LinearVehicle's regression data: memory only
+        road.vehicles[road.vehicles.index(ego)] = vehicle
+        base.controlled_vehicles = [vehicle]
+        return vehicle
+
+    def _trace(self, vehicle: Any) -> None:
+        self._lanes.append(vehicle.lane_index[2] + 1)
+        self._speeds.append(float(vehicle.speed))
+        self._x.append(float(vehicle.position[0]))
+
+    def episode(
+        self,
+        seed: int = 0,
+        duration: float = 40.0,
+        *,
+        vehicles: int = 50,
+        density: float = 1.0,
+        drivers: Optional[Drivers] = None,
+        frequency: float = 10.0,
+    ) -> dict[str, Any]:
+        """One closed-loop episode: :func:`make_env`'s highway with this driver in control
+        of the ego, until it crashes or ``duration`` seconds have passed. The same
+        arguments give the same traffic to every driver (the ego's own parameters draw
+        nothing from the scene's generator).
+
+        Returns:
+            dict: ``seconds`` (simulated), ``km`` driven, ``crashed``, ``lane_changes``,
+            ``lane_share`` (time share in lanes 1, 2, 3) and ``mean_speed`` (m/s), of this
+            episode (a :class:`HwirlDriver` adds ``decisions`` and ``offroad``).
+        """
+        env = make_env(
+            vehicles=vehicles, density=density, duration=duration,
+            frequency=frequency, seed=seed, drivers=drivers,
+        )
+        self._reset()
+        vehicle = self.attach(env)
+        done = False
+        while not done:
+            _, _, terminated, truncated, _ = env.step(1)
+            done = terminated or truncated
+        env.close()
+        lanes = np.array(self._lanes)
+        return {
+            "seconds": len(lanes) / float(frequency),
+            "km": (self._x[-1] - self._x[0]) / 1000 if self._x else 0.0,
+            "crashed": bool(vehicle.crashed),
+            "lane_changes": int(np.sum(lanes[1:] != lanes[:-1])),
+            "lane_share": [float(np.mean(lanes == k)) for k in (1, 2, 3)],
+            "mean_speed": float(np.mean(self._speeds)),
+        }
+
+
+class TypeDriver(_EgoDriver):
+    """Drives highway-env's ego as a driver type does (its own IDM/MOBIL, or whatever the
+    class's models are) at ``target_speed``: the reference a learned :class:`HwirlDriver`
+    of the same ``vehicle_type`` and target speed is compared with.
+
+    >>> TypeDriver("KeepRightVehicle").episode(seed=1, duration=40)   # doctest: +SKIP
+    """
+
+    def __init__(self, vehicle_type: Union[str, type] = IDMVehicle, *, target_speed: float = 30.0) -> None:
+        super().__init__(vehicle_type, target_speed)
+
+
+class HwirlDriver(_EgoDriver):
     """Drives highway-env's ego by a hwirl policy table: ``policy[state]`` is the lane
     (``0..4``) to be in, ``state`` is :class:`hwirl.GapGrid`'s state of the ego's lane and
-    gaps; the longitudinal control is highway-env's IDM with ``target_speed`` (m/s; default
-    30, the road's speed limit: as on hwirl's highway, the ego is faster than the traffic).
+    gaps; the longitudinal control is ``vehicle_type``'s (default highway-env's IDM) with
+    ``target_speed`` (m/s; default 30, the road's speed limit: as on hwirl's highway, the
+    ego is faster than the traffic).
 
     A target two lanes away is approached one lane at a time (highway-env changes to
     adjacent lanes only). An off-road target (lane 0 or 4) cannot be driven on a road
@@ -415,6 +540,8 @@ class HwirlDriver:
     >>> summary = driver.episode(seed=1, duration=40)            # doctest: +SKIP
     """
 
+    _ego = HwirlVehicle
+
     def __init__(
         self,
         policy: Any,
@@ -422,6 +549,7 @@ class HwirlDriver:
         grid: Optional[Any] = None,
         range_m: Optional[float] = None,
         target_speed: float = 30.0,
+        vehicle_type: Union[str, type] = IDMVehicle,
     ) -> None:
         from . import _actions
 
@@ -432,12 +560,12 @@ class HwirlDriver:
         if not isinstance(self.grid, _native.GapGrid):
             raise ValueError(f"grid must be a hwirl.GapGrid, got {self.grid!r}")
         self.range_m = _check("range_m", self.grid.range if range_m is None else range_m, 1e-6)
-        self.target_speed = _check("target_speed", target_speed, 0.0)
+        super().__init__(vehicle_type, target_speed)
+
+    def _reset(self) -> None:
+        super()._reset()
         self.offroad = 0
         self._decisions: list[tuple] = []
-        self._lanes: list[int] = []
-        self._speeds: list[float] = []
-        self._x: list[float] = []
 
     @property
     def decisions(self) -> dict[str, np.ndarray]:
@@ -452,21 +580,6 @@ class HwirlDriver:
             "action": np.array([r[3] for r in d], dtype=np.int64),
             "target": np.array([r[4] for r in d], dtype=np.int64),
         }
-
-    def attach(self, env: Any) -> HwirlVehicle:
-        """Put this driver in control of ``env``'s ego (a highway-env environment, reset):
-        the ego is replaced by a :class:`HwirlVehicle` in the same dynamical state, so the
-        env's ``step(action)`` ignores ``action`` and the table decides."""
-        base = getattr(env, "unwrapped", env)
-        road, ego = getattr(base, "road", None), getattr(base, "vehicle", None)
-        if road is None or ego is None:
-            raise ValueError("env must be a highway-env environment, reset (it has no road or ego)")
-        vehicle = HwirlVehicle.create_from(ego)
-        vehicle.driver = self
-        vehicle.target_speed = self.target_speed
-        road.vehicles[road.vehicles.index(ego)] = vehicle
-        base.controlled_vehicles = [vehicle]
-        return vehicle
 
     def _decide(self, vehicle: HwirlVehicle) -> None:
         lane, _, gaps, _ = measure(vehicle.road, [vehicle], self.range_m)
@@ -483,49 +596,10 @@ class HwirlDriver:
             vehicle.target_lane_index = (_from, _to, target - 1)
         self._decisions.append((current, g.tolist(), state, action, target))
 
-    def _trace(self, vehicle: HwirlVehicle) -> None:
-        self._lanes.append(vehicle.lane_index[2] + 1)
-        self._speeds.append(float(vehicle.speed))
-        self._x.append(float(vehicle.position[0]))
-
-    def episode(
-        self,
-        seed: int = 0,
-        duration: float = 40.0,
-        *,
-        vehicles: int = 50,
-        density: float = 1.0,
-        drivers: Optional[Drivers] = None,
-        frequency: float = 10.0,
-    ) -> dict[str, Any]:
-        """One closed-loop episode: :func:`make_env`'s highway with this driver in control
-        of the ego, until it crashes or ``duration`` seconds have passed.
-
-        Returns:
-            dict: ``seconds`` (simulated), ``km`` driven, ``crashed``, ``decisions``,
-            ``offroad`` (off-road decisions), ``lane_changes``, ``lane_share`` (time
-            share in lanes 1, 2, 3) and ``mean_speed`` (m/s), of this episode.
-        """
-        env = make_env(
-            vehicles=vehicles, density=density, duration=duration,
-            frequency=frequency, seed=seed, drivers=drivers,
-        )
-        self.offroad, self._decisions = 0, []
-        self._lanes, self._speeds, self._x = [], [], []
-        vehicle = self.attach(env)
-        done = False
-        while not done:
-            _, _, terminated, truncated, _ = env.step(1)
-            done = terminated or truncated
-        env.close()
-        lanes = np.array(self._lanes)
-        return {
-            "seconds": len(lanes) / float(frequency),
-            "km": (self._x[-1] - self._x[0]) / 1000 if self._x else 0.0,
-            "crashed": bool(vehicle.crashed),
-            "decisions": len(self._decisions),
-            "offroad": self.offroad,
-            "lane_changes": int(np.sum(lanes[1:] != lanes[:-1])),
-            "lane_share": [float(np.mean(lanes == k)) for k in (1, 2, 3)],
-            "mean_speed": float(np.mean(self._speeds)),
-        }
+    def episode(self, seed: int = 0, duration: float = 40.0, **kwargs: Any) -> dict[str, Any]:
+        """:meth:`TypeDriver.episode`'s summary, and ``decisions`` and ``offroad`` (the
+        off-road ones) of this episode. The keywords are :func:`make_env`'s."""
+        out = super().episode(seed, duration, **kwargs)
+        out["decisions"] = len(self._decisions)
+        out["offroad"] = self.offroad
+        return out
