@@ -178,7 +178,7 @@ def figure(results: dict[str, Any], rows: list[dict[str, Any]], path: Path) -> N
         ax.set_title(title)
     for ax in axes:
         ax.set_xticks(x, [t.replace("Vehicle", "") for t in types], rotation=20)
-    axes[0].legend(fontsize=8, loc="lower left")
+    axes[0].legend(fontsize=8, loc="center", bbox_to_anchor=(0.5, 0.7), ncol=3)
     axes[1].legend(fontsize=8)
     n = results["settings"]["seeds"]
     fig.suptitle(f"Learning highway-env's drivers (mean ± sd over {n} seeds; learned tables with legal lanes)")
