@@ -115,6 +115,17 @@ impl<'a> Controller<'a> {
     /// this step and the next). Returns the state and the action.
     #[inline]
     pub fn step_replanning(&mut self, replanner: &mut Replanner<'_, '_>) -> (State, Action) {
+        let sa = self.step_replanned(replanner);
+        replanner.slice();
+        sa
+    }
+
+    /// One control step driven by `replanner`'s last finished plan (else the pilot's
+    /// table), the state into its estimate, without a slice of planning: the main loop
+    /// of [`schedule`](crate::schedule) runs the slice after the step, within the time
+    /// left before the next one.
+    #[inline]
+    pub fn step_replanned(&mut self, replanner: &mut Replanner<'_, '_>) -> (State, Action) {
         let state = self.sim.state();
         let action = replanner
             .action(state)
@@ -124,7 +135,6 @@ impl<'a> Controller<'a> {
         }
         self.summary.record(self.sim.step(action));
         replanner.observe(state);
-        replanner.slice();
         (state, action)
     }
 

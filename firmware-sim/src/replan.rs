@@ -24,6 +24,7 @@ use hwirl_core::image::ValidImage;
 use hwirl_core::planner::{
     PLAN_BUFFERS_LEN, PlanBuffers, PlanConfig, PlanReward, PlanStatus, Planner,
 };
+use hwirl_core::wire::smp::stats::ReplanStats;
 
 /// Backups of a traffic configuration per control step by default: 1,000, one sweep
 /// (about 0.73 M x86-64 instructions for a reward section, BENCHMARKS.md: 7.3 ms at 100
@@ -151,10 +152,17 @@ impl<'a, 'b> Replanner<'a, 'b> {
     /// runs). Returns whether a plan finished in this slice (its policy drives from the
     /// next step on).
     pub fn slice(&mut self) -> bool {
+        self.slice_of(self.config.budget)
+    }
+
+    /// [`Replanner::slice`] with another budget: at most `budget` backups (at least one
+    /// piece of work is always done). The result of a plan does not depend on how its
+    /// work is cut, only when it finishes does.
+    pub fn slice_of(&mut self, budget: u32) -> bool {
         let Some((planner, target)) = &mut self.running else {
             return false;
         };
-        match planner.step(&self.reward, self.buffers, self.config.budget) {
+        match planner.step(&self.reward, self.buffers, budget) {
             Ok(PlanStatus::Working) => false,
             Ok(PlanStatus::Done(report)) => {
                 self.planned = *target;
@@ -183,6 +191,22 @@ impl<'a, 'b> Replanner<'a, 'b> {
     /// The counts so far.
     pub const fn status(&self) -> &ReplanStatus {
         &self.status
+    }
+
+    /// The backups per control step of the settings.
+    pub const fn budget(&self) -> u32 {
+        self.config.budget
+    }
+
+    /// The counts and the estimate as the SMP statistics' `replan` group reports them.
+    pub fn stats(&self) -> ReplanStats {
+        ReplanStats {
+            replans: u64::from(self.status.replans),
+            plans_started: u64::from(self.status.started),
+            last_sweeps: u64::from(self.status.last_sweeps),
+            planning: self.planning(),
+            estimate_ppm: Some(self.estimator.estimate_ppm()),
+        }
     }
 
     /// The traffic estimate.

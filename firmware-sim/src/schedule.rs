@@ -4,10 +4,13 @@
 //!
 //! 1. **The control step**, when it is due ([`Schedule::step_if_due`]): one
 //!    [`Controller::step`] at its period ([`CONTROL_PERIOD_US`]), timed.
-//! 2. **The background slice** (none yet): a bounded piece of work between two control
-//!    steps, given the time until the next one ([`Schedule::slack_us`]) as its budget.
-//!    This is where the on-board planner of issue 26 (`hwirl_core::planner::Planner::step`
-//!    with a budget) is to be called, so that no slice ever delays a control step.
+//! 2. **The background slice** of on-board re-planning ([`crate::replan`]), when a plan
+//!    is under way: after each step, at most the re-planner's budget of backups
+//!    ([`Replanner::budget`]) until the next step, in pieces of [`SLICE_PIECE`] backups,
+//!    and only while at least [`SLICE_RESERVE_US`] are left before the next step
+//!    ([`Schedule::slack_us`]; [`Schedule::slice`]), so that no slice delays a control
+//!    step. A plan that finishes in a slice drives from the next step on: the swap falls
+//!    between two steps. The plan's result does not depend on how its work was cut.
 //! 3. **The management endpoints**: every transport (UDP, the serial port) answers what
 //!    arrived, one request or frame at a time ([`Firmware::handle`]), then the loop
 //!    waits for the next arrival or the next step's time, whichever comes first
@@ -27,10 +30,22 @@
 //! [`Controller::step`]: crate::control::Controller::step
 //! [`Firmware::handle`]: crate::firmware::Firmware::handle
 
+//! [`Replanner::budget`]: crate::replan::Replanner::budget
+
 use hwirl_core::highway::{Action, State};
 
 use crate::control::{CONTROL_PERIOD_US, Controller};
+use crate::replan::Replanner;
 use crate::serial::Clock;
+
+/// Backups of one piece of the background slice: the loop looks at the clock between
+/// pieces (100 backups are a tenth of a sweep, about 73 k x86-64 instructions for a reward
+/// section: under a millisecond at 100 MIPS).
+pub const SLICE_PIECE: u32 = 100;
+
+/// The background slice stops when less than this is left before the next step: half
+/// the period, so a piece that starts in time ends long before the step is due.
+pub const SLICE_RESERVE_US: u64 = CONTROL_PERIOD_US / 2;
 
 /// The worst timings of the steps run so far, in microseconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -85,11 +100,32 @@ impl Schedule {
         controller: &mut Controller<'_>,
         clock: &mut C,
     ) -> Option<(State, Action)> {
+        self.run_if_due(clock, || controller.step())
+    }
+
+    /// [`Schedule::step_if_due`] for a step that `replanner` drives
+    /// ([`Controller::step_replanned`]: its last plan, else the table; the state into its
+    /// estimate). The slice of planning is not part of the step: [`Schedule::slice`].
+    pub fn step_replanned_if_due<C: Clock>(
+        &mut self,
+        controller: &mut Controller<'_>,
+        replanner: &mut Replanner<'_, '_>,
+        clock: &mut C,
+    ) -> Option<(State, Action)> {
+        self.run_if_due(clock, || controller.step_replanned(replanner))
+    }
+
+    /// Run `step` if it is due on `clock`, timed against the period.
+    fn run_if_due<C: Clock>(
+        &mut self,
+        clock: &mut C,
+        step: impl FnOnce() -> (State, Action),
+    ) -> Option<(State, Action)> {
         let start = clock.now_us();
         if start < self.next_us {
             return None;
         }
-        let sa = controller.step();
+        let sa = step();
         let end = clock.now_us();
         let late = start.saturating_sub(self.next_us);
         let run = end.saturating_sub(start);
@@ -107,6 +143,28 @@ impl Schedule {
             .next_us
             .saturating_add(missed.saturating_add(1).saturating_mul(CONTROL_PERIOD_US));
         Some(sa)
+    }
+
+    /// The background slice: spend the backups `left` of this period (the main loop
+    /// sets it to [`Replanner::budget`] after each step) on `replanner`'s plan under way,
+    /// in pieces of [`SLICE_PIECE`], while at least [`SLICE_RESERVE_US`] are left before
+    /// the next step; what is spent is taken from `left`. Returns whether a plan finished
+    /// (it drives from the next step on). Nothing runs when no plan is under way.
+    pub fn slice<C: Clock>(
+        &self,
+        replanner: &mut Replanner<'_, '_>,
+        left: &mut u32,
+        clock: &mut C,
+    ) -> bool {
+        while *left > 0 && replanner.planning() && self.slack_us(clock.now_us()) >= SLICE_RESERVE_US
+        {
+            let piece = SLICE_PIECE.min(*left);
+            *left = left.saturating_sub(piece);
+            if replanner.slice_of(piece) {
+                return true;
+            }
+        }
+        false
     }
 
     /// Steps run.

@@ -48,12 +48,16 @@ enum Command {
     Drive(DriveArgs),
     /// Boot, then drive at the 10 Hz control period while serving SMP over loopback UDP and
     /// a pseudo-terminal at once, in one cooperative main loop: upload, test and confirm
-    /// while the car drives; the new image drives after the reset. Logs the worst control
-    /// step (from its scheduled start to its end) and the overruns at exit.
+    /// while the car drives; the new image drives after the reset. With --replan, an image
+    /// with a reward re-plans in the loop's background slice when its traffic estimate
+    /// leaves the band. Logs the worst control step (from its scheduled start to its end)
+    /// and the overruns at exit.
     #[command(
         after_help = "Examples:\n  hwirl-fw run --flash flash.bin --udp 127.0.0.1:1337 --serial-pty --pubkey keys/hwirl.pub\n  \
         smpmgr --ip 127.0.0.1 upgrade lm3.hwi\n  \
-        smpmgr --ip 127.0.0.1 statistics get drive"
+        smpmgr --ip 127.0.0.1 statistics get drive\n  \
+        hwirl-fw run --flash flash.bin --udp 127.0.0.1:1337 --traffic 0.4,0.6,0.8,0.39,0.65,0.91 --replan --pubkey keys/hwirl.pub\n  \
+        smpmgr --ip 127.0.0.1 statistics get replan"
     )]
     Run(RunArgs),
 }
@@ -156,21 +160,13 @@ struct RunArgs {
     /// killed).
     #[arg(long, value_name = "N")]
     resets: Option<u32>,
+    #[command(flatten)]
+    replan: ReplanArgs,
 }
 
+/// The traffic of the drive and on-board re-planning (`drive` and `run`).
 #[derive(Debug, Args)]
-struct DriveArgs {
-    #[command(flatten)]
-    flash: FlashArgs,
-    /// Control steps to drive (10 per simulated second), at most 5,000,000.
-    #[arg(long, default_value_t = 12000, value_parser = hwirl_cli::parse_drive_steps)]
-    ticks: u32,
-    /// Seed of the traffic simulator.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Print the telemetry as one JSON object.
-    #[arg(long)]
-    json: bool,
+struct ReplanArgs {
     /// The highway's traffic: P,V for every road lane, or P1,P2,P3,V1,V2,V3 (arrival
     /// then closing probabilities, as `traffic.p` and `traffic.v` of `hwirl`). Default:
     /// the default traffic, 0.2,0.3,0.4,0.3,0.5,0.7.
@@ -186,6 +182,36 @@ struct DriveArgs {
     #[arg(long, value_name = "N", default_value_t = DEFAULT_BUDGET, requires = "replan",
           value_parser = clap::value_parser!(u32).range(1..))]
     replan_budget: u32,
+}
+
+impl ReplanArgs {
+    fn traffic(&self) -> TrafficModel {
+        self.traffic.unwrap_or(TrafficModel::DEFAULT)
+    }
+
+    fn config(&self) -> Option<ReplanConfig> {
+        self.replan.then_some(ReplanConfig {
+            budget: self.replan_budget,
+            ..ReplanConfig::default()
+        })
+    }
+}
+
+#[derive(Debug, Args)]
+struct DriveArgs {
+    #[command(flatten)]
+    flash: FlashArgs,
+    /// Control steps to drive (10 per simulated second), at most 5,000,000.
+    #[arg(long, default_value_t = 12000, value_parser = hwirl_cli::parse_drive_steps)]
+    ticks: u32,
+    /// Seed of the traffic simulator.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Print the telemetry as one JSON object.
+    #[arg(long)]
+    json: bool,
+    #[command(flatten)]
+    replan: ReplanArgs,
 }
 
 fn parse_write_size(s: &str) -> Result<usize, String> {
@@ -236,6 +262,8 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 serial_pty: args.serial_pty,
                 seed: args.seed,
                 resets: args.resets,
+                traffic: args.replan.traffic(),
+                replan: args.replan.config(),
             };
             run_vehicle(&config, out).map_err(|e| name_the_file(e, &config.flash))?;
         }
@@ -248,11 +276,8 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 ticks: args.ticks,
                 seed: args.seed,
                 record_trajectory: false,
-                traffic: args.traffic.unwrap_or(TrafficModel::DEFAULT),
-                replan: args.replan.then_some(ReplanConfig {
-                    budget: args.replan_budget,
-                    ..ReplanConfig::default()
-                }),
+                traffic: args.replan.traffic(),
+                replan: args.replan.config(),
             };
             let run = drive(&config).map_err(|e| name_the_file(e, &config.flash))?;
             // It booted: with the development key, say so.

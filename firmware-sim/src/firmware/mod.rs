@@ -14,7 +14,7 @@
 //! | image state write | as MCUmgr: a test with a staged image's hash marks it pending (the next reset tests it); `confirm` with its hash makes it pending and permanent (the next reset boots it confirmed); `confirm` without a hash (or with the running one's) confirms the running image |
 //! | image upload | see [`crate::update`]; the last chunk commits the image as staged |
 //! | image upload with `upgrade: true` | also refuses, at the first chunk and before any erase, an image whose header's version is not above the running image's (as Zephyr does) |
-//! | statistics list, group data | the groups `drive` and `firmware` ([`hwirl_core::wire::smp::stats`]): the drive the control loop reports ([`Firmware::report_drive`]), boots, refused uploads, the security counter, the flash's erases (in total and of the sector erased most, counted by [`WearCounter`]) |
+//! | statistics list, group data | the groups `drive`, `firmware` and `replan` ([`hwirl_core::wire::smp::stats`]): the drive the control loop reports ([`Firmware::report_drive`]) and its re-planning ([`Firmware::report_replan`]), boots, refused uploads, the security counter, the flash's erases (in total and of the sector erased most, counted by [`WearCounter`]) |
 //! | image erase | erases slot 1 (state-read's numbering: the slot that is not running), or the slot named, refusing the running one and any number but 0 and 1 (unless another client uploads to it) |
 //!
 //! One deviation from MCUmgr, for `smpmgr upgrade` (which sends an upload and then a
@@ -145,6 +145,8 @@ impl<F: NorFlash> Firmware<F> {
         self.just_uploaded = None;
         self.self_test = None;
         self.counts.boots = self.counts.boots.saturating_add(1);
+        // A boot drives the image's table again until a plan finishes.
+        self.counts.replan = Default::default();
         // The boot's scan validated both slots and left the booted image in `buf`; their
         // identities come from that scan, not from reading and validating them again.
         self.booted = boot::boot(&mut self.flash, &self.platform, buf)?;

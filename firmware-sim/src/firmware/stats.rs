@@ -1,12 +1,13 @@
 //! The firmware's statistics, served over the SMP statistics group (group 2, defined in
 //! [`hwirl_core::wire::smp::stats`]; the firmware only fills the values): the drive the
-//! control loop reports ([`Firmware::report_drive`]), boots, refused uploads, the
+//! control loop reports ([`Firmware::report_drive`]), its on-board re-planning
+//! ([`Firmware::report_replan`]), boots, refused uploads, the
 //! security counter, and the flash's erases, which [`WearCounter`] counts per sector
 //! between the firmware and its flash.
 
 use embedded_storage::nor_flash::{ErrorType, NorFlash, ReadNorFlash};
 use hwirl_core::simulator::DriveSummary;
-use hwirl_core::wire::smp::stats::{GROUPS, GroupNames, VehicleStats};
+use hwirl_core::wire::smp::stats::{GROUPS, GroupNames, ReplanStats, VehicleStats};
 use hwirl_core::wire::smp::{Request, Response, rc};
 
 use super::Firmware;
@@ -114,6 +115,8 @@ pub(super) struct Counts {
     pub(super) drive: DriveSummary,
     /// The style deviation the control loop last reported.
     pub(super) deviation: Option<f32>,
+    /// Re-planning since the last boot, as the control loop last reported it.
+    pub(super) replan: ReplanStats,
 }
 
 impl Counts {
@@ -124,6 +127,13 @@ impl Counts {
             refused: 0,
             drive: DriveSummary::new(),
             deviation: None,
+            replan: ReplanStats {
+                replans: 0,
+                plans_started: 0,
+                last_sweeps: 0,
+                planning: false,
+                estimate_ppm: None,
+            },
         }
     }
 }
@@ -134,6 +144,12 @@ impl<F: NorFlash> Firmware<F> {
     pub fn report_drive(&mut self, drive: &DriveSummary, deviation: Option<f32>) {
         self.counts.drive = *drive;
         self.counts.deviation = deviation;
+    }
+
+    /// The control loop's report of its on-board re-planning since the last boot (a
+    /// boot clears it: the image's table drives again).
+    pub fn report_replan(&mut self, replan: ReplanStats) {
+        self.counts.replan = replan;
     }
 
     /// The flash's erases per sector since power-on.
@@ -161,6 +177,7 @@ impl<F: NorFlash> Firmware<F> {
             security_counter: self.booted.counter,
             flash_erases,
             max_sector_erases,
+            replan: self.counts.replan,
         }
     }
 

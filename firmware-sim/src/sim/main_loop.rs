@@ -9,6 +9,13 @@
 //! reverted), and the car drives on with what booted, on the same highway, its drive
 //! summary continued.
 //!
+//! With re-planning on ([`RunConfig::replan`]), an image with a reward estimates its
+//! traffic at every step and, when the estimate leaves the band, plans in the loop's
+//! background slice ([`Schedule::slice`]); a finished plan drives from the next step on
+//! and is logged. Every boot starts from the image's table again (a new re-planner on
+//! forgotten plan buffers). The SMP statistics' `replan` group and [`RunReport::replan`]
+//! report it.
+//!
 //! Two image buffers: the running image, which the control loop borrows for as long as it
 //! runs, and the firmware's working buffer, which the last chunk of an upload reads the
 //! new image into (and then the running image back). On a direct-XIP vehicle (the mode the
@@ -27,11 +34,13 @@ use std::{format, vec};
 use embedded_storage::nor_flash::NorFlash;
 use hwirl_core::highway::TrafficModel;
 use hwirl_core::image::{MAX_IMAGE_LEN, PublicKey};
+use hwirl_core::planner::PlanBuffers;
 use hwirl_core::simulator::{DriveSummary, Simulator};
 use rustix::event::{PollFd, PollFlags, Timespec, poll};
 
-use crate::control::{CONTROL_PERIOD_US, Controller};
+use crate::control::{CONTROL_PERIOD_US, Controller, Pilot};
 use crate::firmware::{Firmware, SerialEndpoint};
+use crate::replan::{ReplanConfig, ReplanStatus, Replanner};
 use crate::schedule::{Schedule, Worst};
 use crate::serial::{Clock, SerialError};
 use crate::sim::link::{FaultyLink, LinkFaults};
@@ -69,6 +78,11 @@ pub struct RunConfig {
     pub seed: u64,
     /// Stop after this many resets and [`LINGER`] of quiet (`None`: run until killed).
     pub resets: Option<u32>,
+    /// The traffic the simulated highway runs (`--traffic`).
+    pub traffic: TrafficModel,
+    /// Re-plan on board (`--replan`) with these settings; `None`: the image's table
+    /// drives.
+    pub replan: Option<ReplanConfig>,
 }
 
 /// How a run drove.
@@ -84,6 +98,8 @@ pub struct RunReport {
     pub sequence: Option<u64>,
     /// Resets done on the clients' request.
     pub resets: u32,
+    /// Re-planning since the last boot, when the image driving at the end re-plans.
+    pub replan: Option<ReplanStatus>,
 }
 
 impl RunReport {
@@ -98,7 +114,12 @@ impl RunReport {
             self.worst.late_us,
             self.worst.run_us,
             self.overruns
-        )
+        ) + &self.replan.map_or(String::new(), |r| {
+            format!(
+                "; {} plans finished since the last boot ({} started), last plan {} sweeps",
+                r.replans, r.started, r.last_sweeps
+            )
+        })
     }
 }
 
@@ -187,29 +208,62 @@ fn run_with<const W: usize>(
     let mut endpoint = SerialEndpoint::new();
     let mut schedule = Schedule::starting_at(clock.now_us());
     let mut drive = (
-        Simulator::new(TrafficModel::DEFAULT, config.seed),
+        Simulator::new(config.traffic, config.seed),
         DriveSummary::new(),
     );
     let (mut resets, mut serial_resets) = (0u32, 0u32);
     let mut quiet: Option<Instant> = None;
+    // Static on a controller; forgotten at every boot (a new re-planner).
+    let mut plan_buffers = Box::new(PlanBuffers::new());
     'boot: loop {
         let len = fw.booted().image_len;
         if let (Some(dst), Some(src)) = (image.get_mut(..len), work.get(..len)) {
             dst.copy_from_slice(src);
         }
         let booted = running(&fw);
-        let mut c = Controller::resume(fw.pilot(&image), drive);
+        // A reset that boots the same image starts from its table too.
+        let boot_resets = resets;
+        let pilot = fw.pilot(&image);
+        let mut replanner = match (config.replan, pilot) {
+            (Some(rc), Pilot::Image(image)) => {
+                Replanner::new(&image, &mut plan_buffers, rc).map_err(SimError::Replan)?
+            }
+            _ => None,
+        };
+        let mut c = Controller::resume(pilot, drive);
         logw(
             log,
-            &format!("hwirl-fw: driving at {CONTROL_PERIOD_US} us per step while managed"),
+            &format!(
+                "hwirl-fw: driving at {CONTROL_PERIOD_US} us per step while managed{}",
+                match (&replanner, config.replan) {
+                    (Some(_), _) => ", re-planning on board",
+                    (None, Some(_)) => " (no reward in the image: it never re-plans)",
+                    (None, None) => "",
+                }
+            ),
         )?;
+        // Backups left for the background slice of this control period.
+        let mut left = 0u32;
         loop {
             // 1. The control step, when due.
-            if schedule.step_if_due(&mut c, &mut clock).is_some() {
+            let stepped = match &mut replanner {
+                Some(r) => schedule.step_replanned_if_due(&mut c, r, &mut clock),
+                None => schedule.step_if_due(&mut c, &mut clock),
+            };
+            if stepped.is_some() {
                 fw.report_drive(c.summary(), c.style_deviation());
+                if let Some(r) = &replanner {
+                    fw.report_replan(r.stats());
+                    left = r.budget();
+                }
             }
-            // 2. The background slice goes here, within `schedule.slack_us(now)` (none yet:
-            //    the on-board planner of issue 26).
+            // 2. The background slice: the plan under way, within the time left.
+            if let Some(r) = &mut replanner
+                && schedule.slice(r, &mut left, &mut clock)
+            {
+                fw.report_replan(r.stats());
+                logw(log, &replanned_text(r))?;
+            }
             if quiet.is_none() && config.resets.is_some_and(|n| resets >= n) {
                 quiet = Some(Instant::now());
             }
@@ -220,6 +274,7 @@ fn run_with<const W: usize>(
                     worst: schedule.worst(),
                     sequence: fw.booted().sequence(),
                     resets,
+                    replan: replanner.as_ref().map(|r| *r.status()),
                 };
                 logw(log, &report.text())?;
                 return Ok(report);
@@ -255,10 +310,28 @@ fn run_with<const W: usize>(
             if heard && quiet.is_some() {
                 quiet = Some(Instant::now());
             }
-            if running(&fw) != booted || fw.booted().image_len != len {
+            if running(&fw) != booted || fw.booted().image_len != len || resets != boot_resets {
                 drive = c.into_drive();
                 continue 'boot;
             }
         }
     }
+}
+
+/// The log line of a plan that finished: what it planned for, its sweeps, and the step
+/// from which it drives.
+fn replanned_text(r: &Replanner<'_, '_>) -> String {
+    let lanes = r
+        .planned()
+        .lanes()
+        .map(|l| format!("{:.3}/{:.3}", l.arrival, l.closing))
+        .join(" ");
+    let status = r.status();
+    format!(
+        "hwirl-fw: re-planned for traffic (p/v per lane) {lanes} in {} sweeps (plan {} since \
+         the boot); it drives after step {} of the boot",
+        status.last_sweeps,
+        status.replans,
+        status.last_switch_step.unwrap_or(0)
+    )
 }

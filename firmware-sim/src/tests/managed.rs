@@ -181,6 +181,8 @@ fn vehicle(dir: &std::path::Path, addr: SocketAddr, serial_pty: bool) -> RunConf
         serial_pty,
         seed: 7,
         resets: Some(1),
+        traffic: hwirl_core::highway::TrafficModel::DEFAULT,
+        replan: None,
     }
 }
 
@@ -220,11 +222,16 @@ impl Udp {
     }
 
     fn steps(&mut self) -> u64 {
-        let a = self.send(Request::StatGroup { name: "drive" }).unwrap();
+        field(&self.group("drive"), "steps")
+    }
+
+    /// The fields of statistics group `name`.
+    fn group(&mut self, name: &str) -> Vec<(String, u64)> {
+        let a = self.send(Request::StatGroup { name }).unwrap();
         let Response::Stats(g) = Response::decode(&a).unwrap().1 else {
             panic!("not a group")
         };
-        g.fields.iter().find(|f| f.0 == "steps").unwrap().1
+        g.fields.iter().map(|(k, v)| (k.to_string(), *v)).collect()
     }
 }
 
@@ -409,4 +416,100 @@ fn a_serial_client_that_writes_but_never_reads_stalls_nobody() {
     drop(port);
     assert_eq!(report.overruns, 0, "{}", report.text());
     assert!(slowest < Duration::from_millis(250), "{slowest:?}");
+}
+
+/// The transfer experiment's dense traffic: p x 2, v x 1.3 of the default.
+fn dense() -> hwirl_core::highway::TrafficModel {
+    hwirl_core::highway::TrafficModel::new(
+        [(0.4, 0.39), (0.6, 0.65), (0.8, 0.91)]
+            .map(|(arrival, closing)| hwirl_core::highway::LaneTraffic { arrival, closing }),
+    )
+    .unwrap()
+}
+
+/// `hwirl-fw run --replan` in dense traffic with an image that carries a reward (trained,
+/// as its missing training traffic says, in the default traffic), `budget` backups per
+/// control period: the estimate leaves the band, a plan runs in the background slice and
+/// finishes (the `replan` statistics and the log say so), no step overruns its period
+/// while it runs, and a reset starts from the image's table again. Returns the run's
+/// report and the seconds from the start to the first finished plan.
+fn replan_while_driving(addr: &str, budget: u32) -> (crate::sim::main_loop::RunReport, f64) {
+    use hwirl_core::wire::smp::stats::REPLAN;
+    let dir = tempfile::tempdir().unwrap();
+    let mut reward = std::vec![0u8; MAX_IMAGE_LEN];
+    let n = hwirl_core::image::write_example_reward_image(&mut reward).unwrap();
+    reward.truncate(n);
+    std::fs::write(dir.path().join("flash.bin"), flashed::<4>(0xff, &[reward])).unwrap();
+    let addr: SocketAddr = addr.parse().unwrap();
+    let mut config = vehicle(dir.path(), addr, false);
+    config.traffic = dense();
+    config.replan = Some(crate::replan::ReplanConfig {
+        budget,
+        ..Default::default()
+    });
+    let log = SharedLog::default();
+    let mut vehicle_log = log.clone();
+    let vehicle = std::thread::spawn(move || run(&config, &mut vehicle_log));
+    let mut client = Udp::to(addr);
+    let start = Instant::now();
+    let before = client.group(REPLAN);
+    assert_eq!(field(&before, "replans"), 0);
+    // The estimate is there from the first step on (the prior, then the counts).
+    assert!(before.iter().any(|f| f.0 == "v3_ppm"), "{before:?}");
+    let plan = loop {
+        let g = client.group(REPLAN);
+        if field(&g, "replans") >= 1 {
+            break g;
+        }
+        assert!(start.elapsed() < Duration::from_secs(120), "no plan: {g:?}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let took = start.elapsed().as_secs_f64();
+    assert!(field(&plan, "plans_started") >= 1);
+    assert!(field(&plan, "last_sweeps") > 0, "{plan:?}");
+    // Dense traffic: some lane's estimate moved away from the default's (v3 0.7, p3 0.4).
+    assert!(
+        field(&plan, "v3_ppm") > 750_000 || field(&plan, "p3_ppm") > 450_000,
+        "{plan:?}"
+    );
+    let text = String::from_utf8_lossy(&log.0.lock().unwrap()).to_string();
+    assert!(
+        text.contains("re-planning on board") && text.contains("hwirl-fw: re-planned for traffic"),
+        "{text}"
+    );
+    // A reset: the image's table drives again, no plan is counted (read after a few
+    // steps of the new boot have reported).
+    client.send(Request::Reset).unwrap();
+    let steps = client.steps();
+    std::thread::sleep(Duration::from_millis(300));
+    assert!(client.steps() > steps);
+    let after = client.group(REPLAN);
+    assert_eq!(field(&after, "replans"), 0, "{after:?}");
+    assert_eq!(field(&after, "planning"), 0, "{after:?}");
+    let report = vehicle.join().unwrap().unwrap();
+    assert_eq!(report.resets, 1);
+    assert_eq!(report.replan.map(|r| r.replans), Some(0));
+    assert_eq!(report.overruns, 0, "{}", report.text());
+    assert!(report.worst.step_us <= CONTROL_PERIOD_US);
+    (report, took)
+}
+
+/// Issue 26 §2 in the main loop of the drive-while-managed mode, with 20 sweeps of budget
+/// per period (so the test is quick: the plan finishes in about a second of driving once
+/// the estimate leaves the band).
+#[test]
+fn the_car_replans_in_the_background_slice_within_its_period_and_a_reset_starts_from_the_table() {
+    let (report, took) = replan_while_driving("127.0.25.3:1337", 20_000);
+    // The figure BENCHMARKS.md quotes (`--nocapture` shows it).
+    std::eprintln!("first plan after {took:.1} s; {}", report.text());
+}
+
+/// The same with the default budget (one sweep a period: the plan takes its sweeps'
+/// count of periods): `cargo test -p hwirl-fw --lib -- --ignored --nocapture
+/// replans_with_the_default_budget` (about 40 s).
+#[test]
+#[ignore = "a measurement: about 40 s of driving"]
+fn replans_with_the_default_budget() {
+    let (report, took) = replan_while_driving("127.0.25.4:1337", crate::replan::DEFAULT_BUDGET);
+    std::eprintln!("first plan after {took:.1} s; {}", report.text());
 }

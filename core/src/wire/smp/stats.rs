@@ -25,7 +25,7 @@ pub mod id {
 pub const MAX_GROUPS: usize = 4;
 
 /// Most fields a group holds.
-pub const MAX_FIELDS: usize = 8;
+pub const MAX_FIELDS: usize = 12;
 
 /// The names of statistics groups (a list answer).
 pub type GroupNames<'a> = heapless::Vec<&'a str, MAX_GROUPS>;
@@ -49,8 +49,32 @@ pub const DRIVE: &str = "drive";
 /// erased most).
 pub const FIRMWARE: &str = "firmware";
 
+/// The group of on-board re-planning: `replans` (plans finished and switched to),
+/// `plans_started`, `last_sweeps` (sweeps of the last finished plan) and `planning` (1
+/// while a plan is under way), and, while the image re-plans, the traffic estimate per road
+/// lane in millionths: `p1_ppm`, `p2_ppm`, `p3_ppm` (arrival) and `v1_ppm`, `v2_ppm`,
+/// `v3_ppm` (closing). Without re-planning (an image without a reward, the fallback) the
+/// counts are 0 and there is no estimate.
+pub const REPLAN: &str = "replan";
+
 /// The vehicle's statistics groups, as a list answer names them.
-pub const GROUPS: [&str; 2] = [DRIVE, FIRMWARE];
+pub const GROUPS: [&str; 3] = [DRIVE, FIRMWARE, REPLAN];
+
+/// The re-planning values of [`VehicleStats`] (the [`REPLAN`] group).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct ReplanStats {
+    /// Plans finished and switched to since the last boot.
+    pub replans: u64,
+    /// Plans started since the last boot (one may be under way).
+    pub plans_started: u64,
+    /// Sweeps of the last finished plan (0 before one finished).
+    pub last_sweeps: u64,
+    /// Whether a plan is under way.
+    pub planning: bool,
+    /// The traffic estimate, per road lane `[arrival, closing]` in millionths (`None`:
+    /// the image does not re-plan).
+    pub estimate_ppm: Option<[[u32; 2]; 3]>,
+}
 
 /// The values of the vehicle's statistics (counts since power-on unless said).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -73,11 +97,19 @@ pub struct VehicleStats {
     pub flash_erases: u64,
     /// Erases of the sector erased most.
     pub max_sector_erases: u64,
+    /// On-board re-planning.
+    pub replan: ReplanStats,
 }
 
 impl VehicleStats {
     /// The group called `name` with its values, or `None` when there is none.
     pub fn group<'a>(&self, name: &str) -> Option<StatGroup<'a>> {
+        let r = &self.replan;
+        let est = |lane: usize, k: usize| {
+            r.estimate_ppm
+                .and_then(|e| e.get(lane).and_then(|l| l.get(k)).copied())
+                .map(u64::from)
+        };
         let (name, values): (&'a str, &[(&'a str, Option<u64>)]) = match name {
             DRIVE => (
                 DRIVE,
@@ -98,12 +130,27 @@ impl VehicleStats {
                     ("max_sector_erases", Some(self.max_sector_erases)),
                 ],
             ),
+            REPLAN => (
+                REPLAN,
+                &[
+                    ("replans", Some(r.replans)),
+                    ("plans_started", Some(r.plans_started)),
+                    ("last_sweeps", Some(r.last_sweeps)),
+                    ("planning", Some(u64::from(r.planning))),
+                    ("p1_ppm", est(0, 0)),
+                    ("p2_ppm", est(1, 0)),
+                    ("p3_ppm", est(2, 0)),
+                    ("v1_ppm", est(0, 1)),
+                    ("v2_ppm", est(1, 1)),
+                    ("v3_ppm", est(2, 1)),
+                ],
+            ),
             _ => return None,
         };
         let mut fields = heapless::Vec::new();
         for &(field, value) in values {
             if let Some(v) = value {
-                // At most five fields: within `MAX_FIELDS`.
+                // At most ten fields: within `MAX_FIELDS`.
                 let _ = fields.push((field, v));
             }
         }
@@ -177,6 +224,7 @@ mod tests {
             security_counter: 5,
             flash_erases: 113,
             max_sector_erases: 2,
+            replan: ReplanStats::default(),
         };
         let drive = stats.group("drive").unwrap();
         let names: heapless::Vec<&str, 8> = drive.fields.iter().map(|f| f.0).collect();
@@ -185,12 +233,38 @@ mod tests {
         assert_eq!(fw.fields[3], ("flash_erases", 113));
         assert_eq!(fw.fields[4], ("max_sector_erases", 2));
         assert!(stats.group("smp_svr_stats").is_none());
+        // Re-planning: the counts always, the estimate only while the image re-plans,
+        // arrivals of the three lanes first.
+        let idle = stats.group(REPLAN).unwrap();
+        let names: heapless::Vec<&str, 12> = idle.fields.iter().map(|f| f.0).collect();
+        assert_eq!(
+            names,
+            ["replans", "plans_started", "last_sweeps", "planning"]
+        );
+        let replanning = VehicleStats {
+            replan: ReplanStats {
+                replans: 2,
+                plans_started: 3,
+                last_sweeps: 229,
+                planning: true,
+                estimate_ppm: Some([[1, 2], [3, 4], [5, 6]]),
+            },
+            ..stats
+        };
+        let g = replanning.group(REPLAN).unwrap();
+        assert_eq!(g.fields.len(), 10);
+        assert_eq!(g.fields[2], ("last_sweeps", 229));
+        assert_eq!(g.fields[3], ("planning", 1));
+        assert_eq!(g.fields[6], ("p3_ppm", 5));
+        assert_eq!(g.fields[7], ("v1_ppm", 2));
+        assert_eq!(g.fields[9], ("v3_ppm", 6));
         for (r, id) in [
             (
                 Response::StatList(GroupNames::from_slice(&GROUPS).unwrap()),
                 id::LIST_OF_GROUPS,
             ),
             (Response::Stats(fw), id::GROUP_DATA),
+            (Response::Stats(g), id::GROUP_DATA),
         ] {
             let n = r.encode(&Header { id, ..h }, &mut buf).unwrap();
             let (back_h, back) = Response::decode(&buf[..n]).unwrap();
