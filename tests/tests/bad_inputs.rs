@@ -18,6 +18,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+use common::bin;
+
 /// The address-space limit of every run.
 const ADDRESS_SPACE: u64 = 1 << 30;
 /// The time limit of every run (asserted with room for a shared, loaded machine: a run
@@ -294,24 +297,6 @@ fn content(reader: &Reader, class: &str, dir: &Path) -> Option<Bad> {
             }
         }
     }
-}
-
-/// The binaries: `HWIRL_BIN_DIR`, or the build folder this test runs from.
-fn bin(name: &str) -> PathBuf {
-    let dir = std::env::var_os("HWIRL_BIN_DIR").map_or_else(
-        || {
-            let exe = std::env::current_exe().unwrap();
-            exe.parent().unwrap().parent().unwrap().to_path_buf()
-        },
-        PathBuf::from,
-    );
-    let path = dir.join(name);
-    assert!(
-        path.exists(),
-        "{} is missing: `cargo build -p hwirl -p hwirl-fw` (or `cargo test --workspace`) builds it",
-        path.display()
-    );
-    path
 }
 
 /// Every path under `dir`.

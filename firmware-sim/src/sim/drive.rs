@@ -73,6 +73,8 @@ pub struct ReplanTelemetry {
     pub first_plan_traffic: Option<[[f64; 2]; 3]>,
     /// SHA-256 of the first finished plan's packed policy, hex.
     pub first_plan_sha256: Option<String>,
+    /// Sweeps of the first finished plan.
+    pub first_plan_sweeps: Option<u32>,
     /// SHA-256 of the driving plan's packed policy (1,500 bytes, the image format's
     /// policy groups) at the end, hex; `None` while the image's table drives.
     pub policy_sha256: Option<String>,
@@ -302,7 +304,7 @@ where
                     && let Some(p) = r.policy()
                 {
                     let t = r.planned().lanes().map(|l| [l.arrival, l.closing]);
-                    first_plan = Some((t, digest(p.as_bytes())));
+                    first_plan = Some((t, digest(p.as_bytes()), r.status().last_sweeps));
                 }
                 match step {
                     Ok(sa) => {
@@ -330,6 +332,7 @@ where
                     planned_ppm: ppm(r.planned()),
                     first_plan_traffic: first_plan.as_ref().map(|f| f.0),
                     first_plan_sha256: first_plan.as_ref().map(|f| f.1.clone()),
+                    first_plan_sweeps: first_plan.as_ref().map(|f| f.2),
                     policy_sha256: r.policy().map(|p| digest(p.as_bytes())),
                     table_agreement: Agreement::fraction(agreement.table),
                     replanned_agreement: Agreement::fraction(agreement.replanned),
