@@ -251,6 +251,17 @@ fn the_policy_hwirl_replan_writes_is_the_one_the_vehicle_switched_to() {
     assert_ne!(image_table, host);
 }
 
+/// A reward-only image carries no discount (`core/IMAGE.md`): the vehicle plans it with
+/// `DEFAULT_DISCOUNT`, which must be the discount `hwirl export --train-style` learns with
+/// (the default configuration's).
+#[test]
+fn the_vehicles_assumed_discount_is_the_one_hwirl_export_learns_with() {
+    assert_eq!(
+        ExperimentConfig::default().gamma as f32,
+        hwirl::core::planner::DEFAULT_DISCOUNT
+    );
+}
+
 /// The traffic shifts of `hwirl transfer`'s table: steps to leave the band, steps until the
 /// first plan drives, its sweeps, and plans in the drive (BENCHMARKS.md).
 #[test]
