@@ -237,7 +237,7 @@ fn run_with<const W: usize>(
                 "hwirl-fw: driving at {CONTROL_PERIOD_US} us per step while managed{}",
                 match (&replanner, config.replan) {
                     (Some(_), _) => ", re-planning on board",
-                    (None, Some(_)) => " (no reward in the image: it never re-plans)",
+                    (None, Some(_)) => " (no image with a reward: it never re-plans)",
                     (None, None) => "",
                 }
             ),
