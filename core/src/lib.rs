@@ -18,6 +18,7 @@
 //! | [`image`] | the signed image format (`core/IMAGE.md`): one checking constructor, a no-alloc builder (folder: `layout` (private offsets), `error`, `section`, `header`, `validate`, `build`, `example`) |
 //! | [`planner`] | on-board re-planning: value iteration of the highway with an image's reward for another [`TrafficModel`](highway::TrafficModel), in fixed point, in slices of bounded work, in 28 KB the caller owns ([`Planner`](planner::Planner), [`PlanBuffers`](planner::PlanBuffers)) |
 //! | [`estimator`] | the traffic a vehicle sees: per-lane arrival and closing estimates from observed states, with the image's training traffic as a Beta prior, and the band test that triggers a re-plan ([`TrafficEstimator`](estimator::TrafficEstimator)) |
+//! | [`trajectory`] | the trajectory CSV (`t,lane,d1,d2,d3,action`) that `hwirl drive --csv` writes and the firmware serves as its recorded drive, any byte range of it rendered from the steps |
 //! | [`wire`] | the management protocol shared by `hwirl flash` and the firmware: SMP (MCUmgr) packets, their CBOR bodies, serial framing |
 //!
 //! Everything has a fixed size known at compile time ([`highway::STATES`],
@@ -59,4 +60,5 @@ pub mod simulator;
 pub mod start;
 pub mod style;
 pub mod table;
+pub mod trajectory;
 pub mod wire;

@@ -14,6 +14,7 @@
 //! | [`wear`] | flash wear: the erase budget upload starts draw from (two starts of the largest image at once, one more every 10 s) |
 //! | [`counter`] | the security counter (hardware rollback protection): two copies, raised when an image is confirmed |
 //! | [`control`] | the control loop: table lookup, style deviation, the simulated highway, the self-test |
+//! | [`recorder`] | the recorded drive: the latest steps in a bounded ring in RAM, served as `/drive.csv` over the SMP file group, a snapshot per download |
 //! | [`replan`] | on-board re-planning: the traffic estimate, the band test, the plan in slices between steps, the swap of the policy |
 //! | [`schedule`] | the one cooperative main loop's order (control step, background slice, management) and its timing rule |
 //! | [`fallback`] | the built-in policy when no image is valid: stay in lane, leave it when a collision is imminent |
@@ -51,6 +52,7 @@ pub mod counter;
 pub mod fallback;
 pub mod firmware;
 pub mod layout;
+pub mod recorder;
 pub mod replan;
 pub mod schedule;
 pub mod serial;

@@ -1360,4 +1360,5 @@ fn power_cut_sweep_full_matrix() {
     assert_eq!(totals, 84_944);
 }
 
+mod file;
 mod managed;

@@ -15,6 +15,7 @@
 //! | image upload | see [`crate::update`]; the last chunk commits the image as staged |
 //! | image upload with `upgrade: true` | also refuses, at the first chunk and before any erase, an image whose header's version is not above the running image's (as Zephyr does) |
 //! | statistics list, group data | the groups `drive` and `firmware` ([`hwirl_core::wire::smp::stats`]): the drive the control loop reports ([`Firmware::report_drive`]), boots, refused uploads, the security counter, the flash's erases (in total and of the sector erased most, counted by [`WearCounter`]) |
+//! | file download, status (group 8) | the recorded drive as `/drive.csv` ([`crate::recorder`]), in chunks that fit a datagram; any other name is not found, every upload refused (read-only) |
 //! | image erase | erases slot 1 (state-read's numbering: the slot that is not running), or the slot named, refusing the running one and any number but 0 and 1 (unless another client uploads to it) |
 //!
 //! One deviation from MCUmgr, for `smpmgr upgrade` (which sends an upload and then a
@@ -43,6 +44,7 @@ use crate::boot::{self, BootOutcome, Platform, against_counter};
 use crate::control::{Controller, Pilot, SELF_TEST_SEED, SELF_TEST_STEPS, self_test};
 use crate::counter;
 use crate::layout;
+use crate::recorder::{CHUNK_LEN, DriveRecord};
 use crate::serial::Clock;
 use crate::update::{self, ClientId, Refusal, Session, Step, Updater, target_slot};
 
@@ -93,6 +95,8 @@ pub struct Firmware<F> {
     self_test: Option<SelfTest>,
     /// Boots, refusals and the drive, for the statistics.
     counts: Counts,
+    /// The drive's latest steps, for the file group.
+    record: DriveRecord,
 }
 
 /// A self-test's outcome (for the vehicle's log).
@@ -123,6 +127,7 @@ impl<F: NorFlash> Firmware<F> {
             refused: None,
             self_test: None,
             counts: Counts::new(),
+            record: DriveRecord::new(),
         }
     }
 
@@ -333,9 +338,11 @@ impl<F: NorFlash> Firmware<F> {
             };
         }
         self.refused = None;
+        // A file download's data, cut from the recorded drive.
+        let mut chunk = [0u8; CHUNK_LEN];
         let (response, reset) = match Request::decode(packet) {
             Ok((_, request)) => {
-                let response = self.respond(&request, client, buf, clock);
+                let response = self.respond(&request, client, buf, clock, &mut chunk);
                 let reset =
                     request == Request::Reset && !matches!(response, Response::Error { .. });
                 (response, reset)
@@ -361,6 +368,7 @@ impl<F: NorFlash> Firmware<F> {
         client: ClientId,
         buf: &mut [u8],
         clock: &mut C,
+        chunk: &'r mut [u8],
     ) -> Response<'r> {
         let now = clock.now_us();
         // Only the request right after the upload's last chunk sees it (a chunk sent
@@ -395,6 +403,9 @@ impl<F: NorFlash> Firmware<F> {
                 "bootloader information: the query has no answer",
             ),
             Request::StatList | Request::StatGroup { .. } => self.statistics_answer(request),
+            Request::FileDownload { .. }
+            | Request::FileUpload { .. }
+            | Request::FileStatus { .. } => self.file_answer(request, client, chunk),
             Request::StateRead => Response::States(self.states()),
             Request::StateWrite { hash, confirm } => self.state_write(*hash, *confirm),
             Request::Erase { slot } => self.erase(*slot, client, now, buf, clock),
@@ -700,6 +711,7 @@ impl<F: NorFlash> Firmware<F> {
     }
 }
 
+mod file;
 pub(crate) mod identity;
 mod serial_endpoint;
 mod stats;

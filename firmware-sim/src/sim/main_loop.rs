@@ -205,8 +205,9 @@ fn run_with<const W: usize>(
         )?;
         loop {
             // 1. The control step, when due.
-            if schedule.step_if_due(&mut c, &mut clock).is_some() {
+            if let Some((state, action)) = schedule.step_if_due(&mut c, &mut clock) {
                 fw.report_drive(c.summary(), c.style_deviation());
+                fw.record_step(state, action);
             }
             // 2. The background slice goes here, within `schedule.slack_us(now)` (none yet:
             //    the on-board planner of issue 26).

@@ -21,6 +21,7 @@ use hwirl_core::highway::{Action, Lane, State, TrafficModel};
 use hwirl_core::simulator::{DriveSummary, MAX_DRIVE_STEPS, Simulator};
 use hwirl_core::start::StartModel;
 use hwirl_core::style::{Noisy, Policy};
+use hwirl_core::trajectory;
 use serde::Serialize;
 
 use crate::io::files::{CsvFile, InputError, write_atomically};
@@ -183,14 +184,15 @@ impl SummaryJson {
     }
 }
 
-/// Header of the trajectory CSV.
-pub const TRAJECTORY_HEADER: [&str; 6] = ["t", "lane", "d1", "d2", "d3", "action"];
+/// Header of the trajectory CSV (the core's one definition of it, which the firmware's
+/// recorded drive uses too).
+pub const TRAJECTORY_HEADER: [&str; 6] = trajectory::COLUMNS;
 
 /// Write a trajectory as `t,lane,d1,d2,d3,action` CSV, atomically.
-pub fn write_trajectory_csv(path: &Path, trajectory: &[Step]) -> io::Result<()> {
+pub fn write_trajectory_csv(path: &Path, steps: &[Step]) -> io::Result<()> {
     write_atomically(path, |w| {
-        writeln!(w, "{}", TRAJECTORY_HEADER.join(","))?;
-        trajectory.iter().try_for_each(|step| write_step(w, step))
+        w.write_all(trajectory::HEADER.as_bytes())?;
+        steps.iter().try_for_each(|step| write_step(w, step))
     })
 }
 
@@ -206,23 +208,18 @@ pub fn drive_to_csv<P: Policy + ?Sized>(
 ) -> io::Result<DriveSummary> {
     let mut summary = None;
     write_atomically(path, |w| {
-        writeln!(w, "{}", TRAJECTORY_HEADER.join(","))?;
+        w.write_all(trajectory::HEADER.as_bytes())?;
         summary = Some(drive_steps(policy, config, |step| write_step(w, &step))?);
         Ok(())
     })?;
     Ok(summary.unwrap_or_default())
 }
 
-/// One row of the trajectory CSV.
+/// One row of the trajectory CSV, as the core writes it ([`trajectory::row`]).
 fn write_step(w: &mut dyn io::Write, step: &Step) -> io::Result<()> {
-    let [d1, d2, d3] = step.state.distances();
-    writeln!(
-        w,
-        "{},{},{d1},{d2},{d3},{}",
-        step.t,
-        step.state.lane().index(),
-        step.action.index()
-    )
+    let mut row = [0u8; trajectory::MAX_ROW_LEN];
+    let n = trajectory::row(u64::from(step.t), step.state, step.action, &mut row);
+    w.write_all(&row[..n])
 }
 
 /// Read a trajectory CSV (`t,lane,d1,d2,d3,action`), checking every field's range and

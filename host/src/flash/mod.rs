@@ -47,8 +47,9 @@ mod link;
 
 use link::{Link, open};
 
-/// The largest UDP payload smpclient sends (an Ethernet MTU less the IP and UDP headers).
-pub const UDP_PAYLOAD: usize = 1472;
+/// The largest UDP payload smpclient sends (an Ethernet MTU less the IP and UDP headers;
+/// the core's definition, which the firmware's answers keep to as well).
+pub const UDP_PAYLOAD: usize = hwirl_core::wire::smp::UDP_PAYLOAD;
 
 /// Room for the header and the upload's other CBOR fields in a packet.
 const UPLOAD_OVERHEAD: usize = 96;

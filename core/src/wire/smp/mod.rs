@@ -17,9 +17,13 @@
 //! | image 1 | 5 erase | `{slot?}` | `{}` |
 //! | statistics 2 | 0 group data (read) | `{name}` | `{name, fields: {field: value}}` ([`stats`]) |
 //! | statistics 2 | 1 list of groups (read) | `{}` | `{stat_list: [name]}` |
+//! | file 8 | 0 download (read) | `{off, name}` | `{off, data, len?}` (len at off 0) ([`file`]) |
+//! | file 8 | 0 upload (write) | `{off, name, data, len?}` | refused: read-only ([`file`]) |
+//! | file 8 | 1 status (read) | `{name}` | `{len}` |
 //!
 //! An error is answered `{rc, rsn}`: an `MGMT_ERR` code ([`rc`]) and a one-line reason
-//! (smpclient reads it as its `ErrorV1`). Decoding never panics and never allocates:
+//! (smpclient reads it as its `ErrorV1`); the file group's errors are its own codes, as
+//! Zephyr answers them ([`file`]: `{err: {group, rc}}` to v2). Decoding never panics and never allocates:
 //! text and byte fields borrow from the packet, unknown keys are skipped, and a field of
 //! the wrong type is an error.
 
@@ -36,6 +40,10 @@ pub const HEADER_LEN: usize = 8;
 
 /// The UDP port SMP servers listen on (smpclient's default).
 pub const UDP_PORT: u16 = 1337;
+
+/// The UDP payload of a 1,500-byte MTU over IPv4 (1500 - 20 - 8): the largest datagram that
+/// is not fragmented, what smpclient sends (and the largest answer the firmware sends).
+pub const UDP_PAYLOAD: usize = 1472;
 
 /// The firmware's reassembly buffer for one SMP packet (header and body), as its
 /// MCUmgr parameters report it (`buf_size`). A serial client sends packets of at most
@@ -100,6 +108,8 @@ pub mod group {
     pub const IMAGE: u16 = 1;
     /// Statistics management: list the groups, read one ([`super::stats`]).
     pub const STATISTICS: u16 = 2;
+    /// File management: the recorded drive ([`super::file`]).
+    pub const FILE: u16 = 8;
 }
 
 /// Command ids of the OS group.
@@ -286,6 +296,7 @@ impl From<minicbor::decode::Error> for SmpError {
     }
 }
 
+pub mod file;
 mod request;
 mod response;
 pub mod stats;

@@ -60,6 +60,29 @@ pub enum Request<'a> {
         /// The slot (1, the secondary, if absent).
         slot: Option<u32>,
     },
+    /// File download: the chunk of file `name` at `off` ([`file`]).
+    FileDownload {
+        /// The file's name.
+        name: &'a str,
+        /// The offset asked for.
+        off: u64,
+    },
+    /// File upload: a chunk of file `name` ([`file`]).
+    FileUpload {
+        /// The file's name.
+        name: &'a str,
+        /// The chunk's offset.
+        off: u64,
+        /// The chunk.
+        data: &'a [u8],
+        /// The file's length (at offset 0).
+        len: Option<u64>,
+    },
+    /// File status: the length of file `name`.
+    FileStatus {
+        /// The file's name.
+        name: &'a str,
+    },
 }
 
 impl<'a> Request<'a> {
@@ -76,6 +99,9 @@ impl<'a> Request<'a> {
             Request::Erase { .. } => (Op::Write, group::IMAGE, image::ERASE),
             Request::StatList => (Op::Read, group::STATISTICS, stats::id::LIST_OF_GROUPS),
             Request::StatGroup { .. } => (Op::Read, group::STATISTICS, stats::id::GROUP_DATA),
+            Request::FileDownload { .. } => (Op::Read, group::FILE, file::id::FILE),
+            Request::FileUpload { .. } => (Op::Write, group::FILE, file::id::FILE),
+            Request::FileStatus { .. } => (Op::Read, group::FILE, file::id::STATUS),
         }
     }
 
@@ -164,6 +190,11 @@ impl<'a> Request<'a> {
             (Op::Read, group::STATISTICS, stats::id::GROUP_DATA) => Request::StatGroup {
                 name: text_field(&mut d, "name")?.ok_or(SmpError::Missing("name"))?,
             },
+            (Op::Read, group::FILE, file::id::FILE) => file::download(&mut d)?,
+            (Op::Write, group::FILE, file::id::FILE) => file::upload(&mut d)?,
+            (Op::Read, group::FILE, file::id::STATUS) => Request::FileStatus {
+                name: text_field(&mut d, "name")?.ok_or(SmpError::Missing("name"))?,
+            },
             (_, group, id) => return Err(SmpError::Unsupported { group, id }),
         };
         Ok((header, request))
@@ -219,8 +250,24 @@ impl<'a> Request<'a> {
                     }
                     e.str("off")?.u32(u.off)?.str("data")?.bytes(u.data)?;
                 }
-                Request::StatGroup { name } => {
+                Request::StatGroup { name } | Request::FileStatus { name } => {
                     e.map(1)?.str("name")?.str(name)?;
+                }
+                Request::FileDownload { name, off } => {
+                    e.map(2)?.str("off")?.u64(*off)?.str("name")?.str(name)?;
+                }
+                Request::FileUpload {
+                    name,
+                    off,
+                    data,
+                    len,
+                } => {
+                    e.map(u64::from(len.is_some()).saturating_add(3))?;
+                    e.str("off")?.u64(*off)?.str("data")?.bytes(data)?;
+                    e.str("name")?.str(name)?;
+                    if let Some(len) = len {
+                        e.str("len")?.u64(*len)?;
+                    }
                 }
                 Request::Erase { slot } => match slot {
                     Some(s) => {

@@ -68,6 +68,30 @@ pub enum Response<'a> {
     StatList(stats::GroupNames<'a>),
     /// One statistics group's values.
     Stats(stats::StatGroup<'a>),
+    /// A chunk of a downloaded file ([`file`]).
+    FileChunk {
+        /// Where in the file `data` starts.
+        off: u64,
+        /// The bytes.
+        data: &'a [u8],
+        /// The file's length (in the answer at offset 0).
+        len: Option<u64>,
+    },
+    /// A file's length (file status).
+    FileLen {
+        /// Bytes.
+        len: u64,
+    },
+    /// A group's own error, as Zephyr answers it: `{err: {group, rc}}` to an SMP v2
+    /// request, `{rc: legacy}` to a v1 request (built by [`file::error`]).
+    GroupError {
+        /// The group.
+        group: u16,
+        /// The group's code.
+        rc: u16,
+        /// The `MGMT_ERR` code a v1 answer carries.
+        legacy: u16,
+    },
     /// An error: an `MGMT_ERR` code and a reason.
     Error {
         /// The code ([`rc`]).
@@ -165,6 +189,24 @@ impl<'a> Response<'a> {
                     Response::Error { rc, rsn } => {
                         e.map(2)?.str("rc")?.u16(*rc)?.str("rsn")?.str(rsn)?;
                     }
+                    Response::FileChunk { off, data, len } => {
+                        e.map(u64::from(len.is_some()).saturating_add(2))?;
+                        e.str("off")?.u64(*off)?.str("data")?.bytes(data)?;
+                        if let Some(len) = len {
+                            e.str("len")?.u64(*len)?;
+                        }
+                    }
+                    Response::FileLen { len } => {
+                        e.map(1)?.str("len")?.u64(*len)?;
+                    }
+                    Response::GroupError { group, rc, legacy } => {
+                        if header.version == 0 {
+                            e.map(1)?.str("rc")?.u16(*legacy)?;
+                        } else {
+                            e.map(1)?.str("err")?.map(2)?;
+                            e.str("group")?.u16(*group)?.str("rc")?.u16(*rc)?;
+                        }
+                    }
                 }
                 Ok(())
             },
@@ -185,6 +227,7 @@ impl<'a> Response<'a> {
         let (mut buf_size, mut buf_count) = (None, None);
         let mut states: Option<ImageStates> = None;
         let (mut off, mut matched) = (None, None);
+        let (mut data, mut len) = (None, None);
         let (mut code, mut rsn) = (None, heapless::String::new());
         let (mut stat_list, mut stat_name, mut stat_fields) = (None, None, None);
         fields(&mut d, |key, d| {
@@ -196,7 +239,9 @@ impl<'a> Response<'a> {
                 "buf_size" => buf_size = Some(d.u32()?),
                 "buf_count" => buf_count = Some(d.u32()?),
                 "images" => states = Some(image_states(d)?),
-                "off" => off = Some(d.u32()?),
+                "off" => off = Some(d.u64()?),
+                "data" => data = Some(d.bytes()?),
+                "len" => len = Some(d.u64()?),
                 "match" => matched = Some(d.bool()?),
                 "rc" => code = Some(d.u16()?),
                 "rsn" => {
@@ -235,8 +280,18 @@ impl<'a> Response<'a> {
                 Response::States(states.ok_or(SmpError::Missing("images"))?)
             }
             (group::IMAGE, image::UPLOAD) => Response::Upload {
-                off: off.ok_or(SmpError::Missing("off"))?,
+                off: off
+                    .ok_or(SmpError::Missing("off"))
+                    .and_then(|o| u32::try_from(o).map_err(|_| SmpError::Cbor))?,
                 matched,
+            },
+            (group::FILE, file::id::FILE) => Response::FileChunk {
+                off: off.ok_or(SmpError::Missing("off"))?,
+                data: data.ok_or(SmpError::Missing("data"))?,
+                len,
+            },
+            (group::FILE, file::id::STATUS) => Response::FileLen {
+                len: len.ok_or(SmpError::Missing("len"))?,
             },
             (group::STATISTICS, stats::id::LIST_OF_GROUPS) => {
                 Response::StatList(stat_list.ok_or(SmpError::Missing("stat_list"))?)
