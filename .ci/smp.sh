@@ -6,8 +6,10 @@
 # it pending; the reset tests it; its self-test confirms it) and the security counter (a
 # downgrade after the newer slot is damaged is refused, and the older image never boots).
 # Last, `hwirl-fw run` drives while smpmgr manages it over UDP and the pty at once: the
-# statistics group (list, get), an upload and a state-read while the car drives, a test
-# and the reset that swaps the image; no control step overran its period.
+# statistics group (list, get), the recorded drive over the file group (downloaded over
+# UDP and the pty, learned from by `hwirl train --demo`), an upload and a state-read while
+# the car drives, a test and the reset that swaps the image; no control step overran its
+# period.
 # Prints each upload's time.
 #
 # `upgrade` runs with smpmgr's default `--format mcuboot`: it parses the image's MCUboot
@@ -183,6 +185,25 @@ expect "$e" bootable=True
 # shellcheck disable=SC2086
 after=$(field "$($smpmgr $ip statistics get drive)" steps)
 [ "$after" -gt "$before" ] || { echo "the car did not drive during the upload ($before -> $after steps)" >&2; exit 1; }
+# The recorded drive over the file group while the car drives (over UDP and the pty): the
+# CSV `hwirl drive --csv` writes, which `hwirl train --demo` learns from; another name is
+# not found (Zephyr's FS_MGMT_ERR_FILE_NOT_FOUND).
+# shellcheck disable=SC2086
+$smpmgr $ip file download /drive.csv drive.csv >/dev/null
+$smpmgr --port "$pty" file download /drive.csv drive-pty.csv >/dev/null
+for f in drive.csv drive-pty.csv; do
+    [ "$(head -1 "$f")" = "t,lane,d1,d2,d3,action" ] || { echo "$f: not a drive: $(head -2 "$f")" >&2; exit 1; }
+done
+recorded=$(($(wc -l <drive.csv) - 1))
+[ "$recorded" -ge 1 ] || { echo "no step recorded" >&2; exit 1; }
+# shellcheck disable=SC2086
+if out=$($smpmgr $ip file download /nope.csv nope.csv 2>&1); then
+    echo "a download of a file that is not there succeeded: $out" >&2
+    exit 1
+fi
+expect "$out" FILE_NOT_FOUND
+"$bin/hwirl" train --demo drive.csv --out trained >/dev/null
+[ -s trained/policy.csv ]
 # shellcheck disable=SC2086
 fw=$($smpmgr $ip statistics get firmware)
 [ "$(field "$fw" flash_erases)" -ge 1 ] || { echo "no erase counted: $fw" >&2; exit 1; }
@@ -197,4 +218,4 @@ grep "^hwirl-fw: drove " run.log
 grep -q "; 0 overruns$" run.log
 "$bin/hwirl-fw" drive --flash run.bin --ticks 100 --pubkey keys/hwirl.pub --json | grep -q '"sequence":1'
 echo "smpmgr interop passed over UDP and the pty; staging, test, confirm and the security counter over UDP;"
-echo "statistics and drive-while-managed ($before -> $after steps during the upload)"
+echo "statistics, the recorded drive ($recorded steps downloaded, learned from) and drive-while-managed ($before -> $after steps during the upload)"

@@ -307,7 +307,14 @@ impl Client {
                     | Response::Bootloader { .. }
                     | Response::BootMode { .. }
                     | Response::StatList(_)
-                    | Response::Stats(_) => Ok(Answer::Done),
+                    | Response::Stats(_)
+                    | Response::FileChunk { .. }
+                    | Response::FileLen { .. } => Ok(Answer::Done),
+                    Response::GroupError { group, rc, .. } => Err(FlashError::Refused {
+                        what,
+                        rc,
+                        reason: format!("error {rc} of SMP group {group}"),
+                    }),
                 };
             }
             failures += 1;
