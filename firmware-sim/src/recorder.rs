@@ -114,7 +114,7 @@ impl DriveRecord {
 
     fn slot(&self, step: u64) -> usize {
         // Below RECORD_STEPS: fits.
-        (step % RECORD_STEPS as u64) as usize
+        (step.checked_rem(RECORD_STEPS as u64).unwrap_or(0)) as usize
     }
 
     /// Step number `step` (since power-on), while the ring holds it.
