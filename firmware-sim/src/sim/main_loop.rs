@@ -250,8 +250,9 @@ fn run_with<const W: usize>(
                 Some(r) => schedule.step_replanned_if_due(&mut c, r, &mut clock),
                 None => schedule.step_if_due(&mut c, &mut clock),
             };
-            if stepped.is_some() {
+            if let Some((state, action)) = stepped {
                 fw.report_drive(c.summary(), c.style_deviation());
+                fw.record_step(state, action);
                 if let Some(r) = &replanner {
                     fw.report_replan(r.stats());
                     left = r.budget();
