@@ -17,7 +17,7 @@ pub(crate) struct CompareArgs {
     /// (default: every learner of `hwirl learners`).
     #[arg(long = "learner", value_name = "NAME", value_parser = parse_learner, action = ArgAction::Append)]
     learners: Vec<LearnerRef>,
-    /// Output folder for compare.json, compare.csv and compare.svg.
+    /// Output folder for compare.json, compare.csv, compare-paired.csv and compare.svg.
     #[arg(long, value_name = "DIR", default_value = "out/compare")]
     out: PathBuf,
 }
@@ -40,7 +40,7 @@ pub(crate) fn run(args: CompareArgs, out: &mut dyn Write) -> Result<()> {
     write_report(
         out,
         &args.out,
-        "compare.json, compare.csv, compare.svg, config.toml",
+        "compare.json, compare.csv, compare-paired.csv, compare.svg, config.toml",
         &report.text(),
         |dir| {
             report.write(dir)?;

@@ -301,9 +301,10 @@ pub(crate) enum Command {
     #[command(
         long_about = "Compare every learner of `hwirl learners` (or those of the setting \
         compare.learners, or given with --learner) on the paper's experiment (19 styles, the 17-style PCA basis, LM3 and RM3 \
-        held out): each learner that uses features (projection, max-margin, maxent, mwal) \
-        with and without the importance rating, behaviour cloning once. Prints similarity per style and learner and every metric's mean, and writes \
-        compare.json, compare.csv, compare.svg and config.toml into --out.",
+        held out): each learner that uses features (projection, max-margin, maxent, mwal, deep-maxent) \
+        with and without the importance rating, behaviour cloning once. Prints similarity per style and learner, every metric's mean and \
+        every learner against the paper's method (projection-modified) paired over the (style, seed) pairs (wins/losses/ties, sign test, paired t-test), and writes \
+        compare.json, compare.csv, compare-paired.csv, compare.svg and config.toml into --out.",
         after_help = "Examples:\n  hwirl compare --out out/compare\n  \
         hwirl compare --seeds 5 --seed 1 --out out/compare\n  \
         hwirl compare --learner projection --learner mwal --out out/compare-two\n  \

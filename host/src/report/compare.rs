@@ -1,7 +1,8 @@
 //! The report of `hwirl compare`: what [`crate::experiment::compare::compare`] returns (a
 //! [`CompareReport`], statistics per style and learner over seeds) as the text table,
-//! `compare.csv`, `compare.json` and the grouped bar chart `compare.svg` (with the `plots`
-//! feature).
+//! `compare.csv`, `compare.json`, `compare-paired.csv` (every learner against the paper's
+//! method, paired over the (style, seed) pairs) and the grouped bar chart `compare.svg`
+//! (with the `plots` feature).
 
 use std::io;
 use std::path::Path;
@@ -12,7 +13,9 @@ use plotters::prelude::*;
 #[cfg(feature = "plots")]
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use crate::eval::stats::PairedTest;
 use crate::eval::stats::Stat;
+use crate::experiment::compare::paired::REFERENCE;
 use crate::experiment::compare::{CompareReport, Run, Score, ScoreStats, StyleStats};
 use crate::io::files::{write_atomically, write_json_atomically};
 
@@ -29,9 +32,81 @@ fn fmt_stat(s: Stat, percent: bool) -> String {
     }
 }
 
+/// A p-value in a table: three decimals, or two significant digits below 0.001.
+fn fmt_p(p: f64) -> String {
+    if p < 1e-3 {
+        format!("{p:.1e}")
+    } else {
+        format!("{p:.3}")
+    }
+}
+
+/// A t-test's statistic and p-value, `-` without one.
+fn fmt_t(t: Option<&PairedTest>) -> (String, String) {
+    match t {
+        Some(t) => (
+            t.statistic.map_or("-".to_owned(), |s| format!("{s:.2}")),
+            fmt_p(t.p_value),
+        ),
+        None => ("-".to_owned(), "-".to_owned()),
+    }
+}
+
 impl CompareReport {
+    /// The paired comparisons as text: per learner the pairs, wins/losses/ties, the mean
+    /// difference (points of similarity) and the one-sided p-values; empty without any.
+    pub fn paired_text(&self) -> String {
+        if self.paired.is_empty() {
+            return String::new();
+        }
+        let mut out = format!(
+            "Against the paper's method ({REFERENCE}), similarity over all {STATES} states, \
+             paired over the (style, seed) pairs: learner minus {REFERENCE} in points \
+             (mean ± sd over the pairs); one-sided p of the exact sign test that the learner \
+             is better (>) and worse (<), and of the paired t-test that it is better, over \
+             the pairs and over the per-seed means:\n"
+        );
+        out.push_str(&format!(
+            "{:<22} {:>5} {:>10} {:>14} {:>9} {:>9} {:>7} {:>9} {:>7} {:>9}\n",
+            "learner",
+            "pairs",
+            "W/L/T",
+            "diff. (pts)",
+            "sign p >",
+            "sign p <",
+            "t",
+            "t p >",
+            "t seeds",
+            "p >"
+        ));
+        for p in &self.paired {
+            let s = &p.sign_test;
+            let (t, tp) = fmt_t(p.t_test.as_ref());
+            let (st, stp) = fmt_t(p.seed_t_test.as_ref());
+            let diff = match p.difference.sd {
+                Some(sd) => format!("{:+.2} ± {:.2}", 100.0 * p.difference.mean, 100.0 * sd),
+                None => format!("{:+.2}", 100.0 * p.difference.mean),
+            };
+            out.push_str(&format!(
+                "{:<22} {:>5} {:>10} {:>14} {:>9} {:>9} {:>7} {:>9} {:>7} {:>9}\n",
+                p.learner.name(),
+                p.pairs,
+                format!("{}/{}/{}", s.better, s.worse, s.ties),
+                diff,
+                fmt_p(s.p_value),
+                fmt_p(p.sign_test_reverse.p_value),
+                t,
+                tp,
+                st,
+                stp
+            ));
+        }
+        out
+    }
+
     /// The text report: similarity over all states per style and learner (percent), then
-    /// every metric's mean over styles per learner.
+    /// every metric's mean over styles per learner, then the paired comparisons with the
+    /// paper's method ([`CompareReport::paired_text`]).
     pub fn text(&self) -> String {
         let mut out = String::new();
         let seeds = self.seeds.len();
@@ -114,12 +189,51 @@ impl CompareReport {
             100.0 * own(|s| s.own_off_road_fraction.mean),
             "-"
         ));
+        let paired = self.paired_text();
+        if !paired.is_empty() {
+            out.push('\n');
+            out.push_str(&paired);
+        }
         out
     }
 
-    /// Write `compare.json`, `compare.csv` and `compare.svg` into `dir`, each atomically.
+    /// Write `compare.json`, `compare.csv`, `compare-paired.csv` and `compare.svg` into
+    /// `dir`, each atomically.
     pub fn write(&self, dir: &Path) -> io::Result<()> {
         write_json_atomically(&dir.join("compare.json"), self)?;
+        write_atomically(&dir.join("compare-paired.csv"), |w| {
+            writeln!(
+                w,
+                "learner,reference,pairs,wins,losses,ties,difference_mean,difference_sd,\
+                 sign_p_better,sign_p_worse,t,t_p_better,seed_difference_mean,\
+                 seed_difference_sd,seed_t,seed_t_p_better"
+            )?;
+            let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+            for p in &self.paired {
+                let s = &p.sign_test;
+                writeln!(
+                    w,
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    p.learner.name(),
+                    p.reference.name(),
+                    p.pairs,
+                    s.better,
+                    s.worse,
+                    s.ties,
+                    p.difference.mean,
+                    opt(p.difference.sd),
+                    s.p_value,
+                    p.sign_test_reverse.p_value,
+                    opt(p.t_test.as_ref().and_then(|t| t.statistic)),
+                    opt(p.t_test.as_ref().map(|t| t.p_value)),
+                    p.seed_difference.mean,
+                    opt(p.seed_difference.sd),
+                    opt(p.seed_t_test.as_ref().and_then(|t| t.statistic)),
+                    opt(p.seed_t_test.as_ref().map(|t| t.p_value)),
+                )?;
+            }
+            Ok(())
+        })?;
         write_atomically(&dir.join("compare.csv"), |w| {
             write!(w, "learner,style")?;
             for m in Score::METRICS {

@@ -23,7 +23,9 @@
 //!
 //! [`compare`] runs the whole comparison over seeds ([`compare_seed`] for each) and
 //! [`summarize`] turns the seeds into a [`CompareReport`]: statistics per style and
-//! learner over seeds. The `report` layer writes it (`CompareReport::text`, `write`,
+//! learner over seeds, and every learner against the paper's method paired over the
+//! (style, seed) pairs with a sign test and a paired t-test ([`paired`]). The `report`
+//! layer writes it (`CompareReport::text`, `write`,
 //! `svg`, in `crate::report::compare`).
 
 use hwirl_core::style::Style;
@@ -38,6 +40,9 @@ use crate::experiment::{
 use crate::features::pca::PcaError;
 use crate::learn::registry::{LearnerRef, LearnerSet};
 use hwirl_core::simulator::DriveSummary;
+
+pub mod paired;
+pub use paired::PairedComparison;
 
 /// One column of the comparison: a learner, and for a learner that uses features,
 /// whether with the importance rating.
@@ -388,6 +393,10 @@ pub struct CompareReport {
     pub styles: Vec<StyleStats>,
     /// Per learner: the mean over the 19 styles of each seed, then mean and sd over seeds.
     pub mean: Vec<LearnerStats>,
+    /// Every other learner against the paper's method (`projection-modified`), paired
+    /// over the (style, seed) pairs on similarity over all states; empty when it was not
+    /// compared.
+    pub paired: Vec<PairedComparison>,
     /// Every single successful run, so every figure can be recomputed.
     pub runs: Vec<Run>,
     /// Every failed run (left out of the statistics).
@@ -459,9 +468,11 @@ pub fn summarize(config: &ExperimentConfig, seeds: &[SeedComparison]) -> Compare
             }
         })
         .collect();
+    let seed_numbers: Vec<u64> = seeds.iter().map(|s| s.seed).collect();
     CompareReport {
         config: config.clone(),
-        seeds: seeds.iter().map(|s| s.seed).collect(),
+        paired: paired::against_reference(&entries, &seed_numbers, &all),
+        seeds: seed_numbers,
         d: seeds.iter().map(|s| s.d).collect(),
         learners: entries.iter().map(Entry::name).collect(),
         styles,

@@ -114,3 +114,93 @@ fn no_seeds_or_no_learners_are_typed_errors_with_their_messages() {
     assert!(matches!(e, CompareError::NoLearners), "{e:?}");
     assert_eq!(e.to_string(), "invalid setting: at least one learner");
 }
+
+/// Through [`compare`] on a tiny setting (two seeds, short demonstrations, the projection
+/// method and a 3-epoch deep-maxent): deep-maxent's paired comparisons with the paper's
+/// method are the (style, seed) differences of the report's own runs.
+#[test]
+fn compare_pairs_deep_maxent_with_the_papers_method() {
+    use crate::learn::DeepMaxEntConfig;
+    use crate::names::Named;
+
+    let mut config = ExperimentConfig {
+        seeds: 2,
+        demo_steps: 300,
+        eval_steps: 200,
+        ..ExperimentConfig::default()
+    };
+    config.compare.learners = ["projection", "deep-maxent"]
+        .iter()
+        .map(|n| LearnerRef::from_name(n).unwrap())
+        .collect();
+    let mut deep = DeepMaxEntConfig::default();
+    deep.epochs = 3;
+    deep.hidden_units = 8;
+    config.learn.set(deep).unwrap();
+    let report = compare(&config, &|| {}).unwrap();
+    let names: Vec<String> = report.paired.iter().map(|p| p.learner.name()).collect();
+    assert_eq!(
+        names,
+        [
+            "projection-original",
+            "deep-maxent-original",
+            "deep-maxent-modified"
+        ]
+    );
+    let sim = |seed: u64, style: Style, learner: &str| {
+        report
+            .runs
+            .iter()
+            .find(|r| r.seed == seed && r.style == style && r.learner.name() == learner)
+            .unwrap()
+            .score
+            .similarity_all
+    };
+    for p in &report.paired[1..] {
+        assert_eq!(p.reference.name(), "projection-modified");
+        assert_eq!(p.pairs, 2 * 19);
+        let diffs: Vec<f64> = [1, 2]
+            .iter()
+            .flat_map(|&seed| {
+                Style::ALL.iter().map(move |&style| {
+                    sim(seed, style, &p.learner.name()) - sim(seed, style, "projection-modified")
+                })
+            })
+            .collect();
+        let wins = diffs.iter().filter(|&&d| d > 0.0).count();
+        let losses = diffs.iter().filter(|&&d| d < 0.0).count();
+        let s = &p.sign_test;
+        assert_eq!(
+            (s.better, s.worse, s.ties),
+            (wins, losses, 38 - wins - losses)
+        );
+        assert_eq!(p.sign_test_reverse.better, losses);
+        let mean = diffs.iter().sum::<f64>() / 38.0;
+        assert!((p.difference.mean - mean).abs() < 1e-12);
+        assert!(p.t_test.is_some() && p.seed_t_test.is_some());
+        assert_eq!(p.seed_difference.n, 2);
+    }
+    // The text and the files carry them.
+    assert!(report.text().contains("deep-maxent-modified"));
+    assert!(
+        report
+            .paired_text()
+            .contains("Against the paper's method (projection-modified)")
+    );
+    let dir = tempfile::tempdir().unwrap();
+    report.write(dir.path()).unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("compare-paired.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 3);
+    assert!(csv.lines().any(|l| l.starts_with(&format!(
+        "deep-maxent-modified,projection-modified,38,{},",
+        report.paired[2].sign_test.better
+    ))));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("compare.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["paired"][1]["learner"], "deep-maxent-original");
+    assert_eq!(
+        json["paired"][1]["sign_test"]["better"],
+        report.paired[1].sign_test.better
+    );
+}
