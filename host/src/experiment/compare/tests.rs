@@ -133,9 +133,11 @@ fn compare_pairs_deep_maxent_with_the_papers_method() {
         .iter()
         .map(|n| LearnerRef::from_name(n).unwrap())
         .collect();
-    let mut deep = DeepMaxEntConfig::default();
-    deep.epochs = 3;
-    deep.hidden_units = 8;
+    let deep = DeepMaxEntConfig {
+        epochs: 3,
+        hidden_units: 8,
+        ..DeepMaxEntConfig::default()
+    };
     config.learn.set(deep).unwrap();
     let report = compare(&config, &|| {}).unwrap();
     let names: Vec<String> = report.paired.iter().map(|p| p.learner.name()).collect();
