@@ -95,7 +95,7 @@ fn irl_pca_on_the_exported_highway_learns_what_train_learns() {
         ),
         "{line}"
     );
-    ok(d, "train --style LM3 --out train");
+    let train_line = ok(d, "train --style LM3 --out train");
     assert_eq!(
         read(&d.join("irl"), "policy.csv"),
         read(&d.join("train"), "policy.csv")
@@ -108,8 +108,11 @@ fn irl_pca_on_the_exported_highway_learns_what_train_learns() {
     assert_eq!(irl["best_iteration"], train["best_iteration"]);
     assert_eq!(irl["converged"], train["converged"]);
     if irl["converged"] == false {
-        // Stopping at the cap is said in the printed line, not only in report.json.
-        assert!(line.contains("NOT CONVERGED"), "{line}");
+        // Stopping at the cap is said in the printed line, not only in report.json, and
+        // in the same words by both commands (issue 23 §5).
+        let note = " (NOT CONVERGED: stopped at its iteration cap)";
+        assert!(line.contains(note), "{line}");
+        assert!(train_line.contains(note), "{train_line}");
     }
     let w = |v: &serde_json::Value| -> Vec<f64> {
         v["w"]

@@ -98,9 +98,9 @@ pub(crate) fn run(args: IrlArgs, out: &mut dyn Write) -> Result<()> {
         settings.learner.name(),
         report.iterations,
         if report.converged {
-            ""
+            String::new()
         } else {
-            " (NOT CONVERGED: stopped at its iteration cap)"
+            crate::solve::not_converged_note("iteration cap")
         },
         report.best_iteration,
         args.out.display()

@@ -83,9 +83,9 @@ pub(crate) fn run(args: TrainArgs, out: &mut dyn Write) -> Result<()> {
         trained.pca.d(),
         d.iterations,
         if d.converged {
-            ""
+            String::new()
         } else {
-            " (stopped at its cap, not converged)"
+            crate::solve::not_converged_note("iteration cap")
         },
         d.best_iteration,
     )?;

@@ -267,9 +267,9 @@ impl ScaleRow {
             self.peak_bytes as f64 / 1e6,
             self.peak_bytes as f64 / self.transitions.max(1) as f64,
             if self.converged {
-                ""
+                String::new()
             } else {
-                "  (not converged)"
+                crate::solve::not_converged_note("sweep cap")
             }
         )
     }

@@ -349,6 +349,13 @@ fn iterate<M: Mdp + ?Sized>(
     }
 }
 
+/// The one wording printed beside a single run (a learner's, a solver's) that stopped at
+/// its `cap` before its tolerance, e.g. `not_converged_note("iteration cap")`; the count
+/// over several runs is `crate::report`'s line.
+pub(crate) fn not_converged_note(cap: &str) -> String {
+    format!(" (NOT CONVERGED: stopped at its {cap})")
+}
+
 /// How to solve an MDP for a reward: `vi` or `pi` by name.
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
