@@ -17,13 +17,13 @@
 //! | image 1 | 5 erase | `{slot?}` | `{}` |
 //! | statistics 2 | 0 group data (read) | `{name}` | `{name, fields: {field: value}}` ([`stats`]) |
 //! | statistics 2 | 1 list of groups (read) | `{}` | `{stat_list: [name]}` |
-//! | file 8 | 0 download (read) | `{off, name}` | `{off, data, len?}` (len at off 0) ([`file`]) |
-//! | file 8 | 0 upload (write) | `{off, name, data, len?}` | refused: read-only ([`file`]) |
+//! | file 8 | 0 download (read) | `{off, name}` | `{off, data, len?}` (len at off 0) ([`file`](mod@file)) |
+//! | file 8 | 0 upload (write) | `{off, name, data, len?}` | refused: read-only ([`file`](mod@file)) |
 //! | file 8 | 1 status (read) | `{name}` | `{len}` |
 //!
 //! An error is answered `{rc, rsn}`: an `MGMT_ERR` code ([`rc`]) and a one-line reason
 //! (smpclient reads it as its `ErrorV1`); the file group's errors are its own codes, as
-//! Zephyr answers them ([`file`]: `{err: {group, rc}}` to v2). Decoding never panics and never allocates:
+//! Zephyr answers them ([`file`](mod@file): `{err: {group, rc}}` to v2). Decoding never panics and never allocates:
 //! text and byte fields borrow from the packet, unknown keys are skipped, and a field of
 //! the wrong type is an error.
 

@@ -60,14 +60,14 @@ pub enum Request<'a> {
         /// The slot (1, the secondary, if absent).
         slot: Option<u32>,
     },
-    /// File download: the chunk of file `name` at `off` ([`file`]).
+    /// File download: the chunk of file `name` at `off` ([`file`](mod@file)).
     FileDownload {
         /// The file's name.
         name: &'a str,
         /// The offset asked for.
         off: u64,
     },
-    /// File upload: a chunk of file `name` ([`file`]).
+    /// File upload: a chunk of file `name` ([`file`](mod@file)).
     FileUpload {
         /// The file's name.
         name: &'a str,

@@ -68,7 +68,7 @@ pub enum Response<'a> {
     StatList(stats::GroupNames<'a>),
     /// One statistics group's values.
     Stats(stats::StatGroup<'a>),
-    /// A chunk of a downloaded file ([`file`]).
+    /// A chunk of a downloaded file ([`file`](mod@file)).
     FileChunk {
         /// Where in the file `data` starts.
         off: u64,

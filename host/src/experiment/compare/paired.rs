@@ -4,7 +4,7 @@
 //! method, [`REFERENCE`]).
 //!
 //! The differences are tested with the statistics `hwirl reproduce` uses for "modified
-//! beats original" ([`crate::eval::stats`]): the exact one-sided sign test over the
+//! beats original" ([`crate::eval::PairedTest`]): the exact one-sided sign test over the
 //! (style, seed) pairs, in both directions (the learner beats the reference, the reference
 //! beats the learner), and the one-sided paired t-test of "the learner beats the
 //! reference" over the pairs and, with two or more seeds, over the per-seed means of the
