@@ -52,15 +52,15 @@
 //! # Ok::<(), hwirl::solve::SolveError>(())
 //! ```
 
-use std::fmt;
-use std::str::FromStr;
-
 use crate::mdp::{MAX_ACTIONS, Mdp, Reward, SparseMdp};
 
 mod krylov;
+mod method;
 mod multilevel;
 mod pi;
 
+pub(crate) use method::not_converged_note;
+pub use method::{SolveMethod, UnknownMethod};
 pub use pi::{PI_FORCING, PiConfig, PiReport, PiStats, SolveError};
 
 /// Policy iteration for the state-action reward `r`, optionally warm-started from `warm`
@@ -346,61 +346,6 @@ fn iterate<M: Mdp + ?Sized>(
         sweeps,
         converged: error_bound <= config.tolerance,
         error_bound,
-    }
-}
-
-/// The one wording printed beside a single run (a learner's, a solver's) that stopped at
-/// its `cap` before its tolerance, e.g. `not_converged_note("iteration cap")`; the count
-/// over several runs is `crate::report`'s line.
-pub(crate) fn not_converged_note(cap: &str) -> String {
-    format!(" (NOT CONVERGED: stopped at its {cap})")
-}
-
-/// How to solve an MDP for a reward: `vi` or `pi` by name.
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
-)]
-#[serde(rename_all = "lowercase")]
-pub enum SolveMethod {
-    /// [`value_iteration`].
-    #[default]
-    Vi,
-    /// [`policy_iteration`] with its default Krylov and fallback settings.
-    Pi,
-}
-
-impl SolveMethod {
-    /// Every method, in the order of their names in help texts.
-    pub const ALL: [SolveMethod; 2] = [SolveMethod::Vi, SolveMethod::Pi];
-
-    /// The method's name: `vi` or `pi`.
-    pub fn name(self) -> &'static str {
-        match self {
-            SolveMethod::Vi => "vi",
-            SolveMethod::Pi => "pi",
-        }
-    }
-}
-
-impl fmt::Display for SolveMethod {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// A name that is not a [`SolveMethod`].
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown solve method {0:?} (expected vi or pi)")]
-pub struct UnknownMethod(pub String);
-
-impl FromStr for SolveMethod {
-    type Err = UnknownMethod;
-
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        SolveMethod::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| UnknownMethod(s.to_string()))
     }
 }
 
