@@ -11,7 +11,7 @@ use hwirl_core::image::{
     Codes, EXAMPLE_IMAGE_LEN, ImageBuilder, MAX_IMAGE_LEN, QuantizedProjection, QuantizedReward,
     SigningKey, ValidImage, example_public_key, write_example_image,
 };
-use hwirl_core::projection::StyleTracker;
+use hwirl_core::projection::{RewardForm, RewardOrigin, StyleTracker};
 use hwirl_core::simulator::Rng;
 use hwirl_core::style::Style;
 use hwirl_core::table::PackedPolicy;
@@ -67,12 +67,14 @@ fn validation(c: &mut Criterion) {
         .style("LM3")
         .write_signed(&mut small, &key)
         .unwrap();
-    // The largest image: dense projection with d = 16 and importance rating, and a reward.
+    // The largest image: the training traffic, a dense projection with d = 16 and
+    // importance rating, and a reward with its discount and form.
     let codes: Vec<i8> = (0..PAIRS * 16).map(|i| (i % 255) as i8 / 2).collect();
     let ones = [1.0f32; 16];
     let reward = vec![5i16; PAIRS];
     let mut large = vec![0u8; MAX_IMAGE_LEN];
     let n = ImageBuilder::new(&policy)
+        .traffic(hwirl_core::highway::TrafficModel::DEFAULT)
         .projection(QuantizedProjection {
             gamma: 0.99,
             scales: &ones,
@@ -86,6 +88,10 @@ fn validation(c: &mut Criterion) {
             scale: 1.0,
             values: &reward,
         })
+        .reward_origin(RewardOrigin {
+            discount: 0.99,
+            form: RewardForm::Linear,
+        })
         .write_signed(&mut large, &key)
         .unwrap();
     assert_eq!(n, MAX_IMAGE_LEN);
@@ -93,7 +99,7 @@ fn validation(c: &mut Criterion) {
     g.bench_function("policy_only_1788_bytes", |b| {
         b.iter(|| ValidImage::validate(black_box(&small), &public).is_ok())
     });
-    g.bench_function("largest_452124_bytes", |b| {
+    g.bench_function("largest_452156_bytes", |b| {
         b.iter(|| ValidImage::validate(black_box(&large), &public).is_ok())
     });
     g.finish();

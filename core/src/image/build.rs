@@ -9,11 +9,12 @@ use super::validate::style_name;
 use super::{
     BuildError, CONTAINER_LEN, FINGERPRINT_LEN, HASH_LEN, HEADER_LEN, IMAGE_MAGIC, ImageVersion,
     MAGIC, MAX_SECTIONS, PAYLOAD_HEADER_LEN, POLICY_TRAFFIC_LEN, PROTECTED_TLV_LEN, REWARD_LEN,
-    SIGNATURE_LEN, STYLE_NAME_LEN, SectionKind, SigningKey, TLV_ED25519, TLV_KEYHASH, TLV_LEN,
-    TLV_SEC_CNT, TLV_SHA256, VERSION, key_hash, projection_len, sha256, sparse_is_smaller,
+    REWARD_ORIGIN_SECTION_LEN, SIGNATURE_LEN, STYLE_NAME_LEN, SectionKind, SigningKey, TLV_ED25519,
+    TLV_KEYHASH, TLV_LEN, TLV_SEC_CNT, TLV_SHA256, VERSION, key_hash, projection_len, sha256,
+    sparse_is_smaller,
 };
 use crate::highway::{ACTIONS, GRIDS, LANES, LaneTraffic, PAIRS, ROAD_LANES, STATES, TrafficModel};
-use crate::projection::{MAX_FEATURES, is_valid_discount, is_valid_scale};
+use crate::projection::{MAX_FEATURES, RewardOrigin, is_valid_discount, is_valid_scale};
 use crate::table::{POLICY_LEN, PackedPolicy};
 
 /// The int8 codes of `E` given to the builder.
@@ -71,6 +72,7 @@ pub struct ImageBuilder<'a> {
     traffic: Option<TrafficModel>,
     projection: Option<QuantizedProjection<'a>>,
     reward: Option<QuantizedReward<'a>>,
+    reward_origin: Option<RewardOrigin>,
 }
 
 /// What the builder will write: checked inputs and section sizes.
@@ -137,6 +139,7 @@ impl<'a> ImageBuilder<'a> {
             traffic: None,
             projection: None,
             reward: None,
+            reward_origin: None,
         }
     }
 
@@ -185,6 +188,15 @@ impl<'a> ImageBuilder<'a> {
         self
     }
 
+    /// Record the discount and form the reward was learned with (the reward section's
+    /// encoding 1; without it, encoding 0, and a vehicle plans the reward with the
+    /// projection's gamma or [`DEFAULT_DISCOUNT`](crate::planner::DEFAULT_DISCOUNT)).
+    /// Refused ([`BuildError::RewardOrigin`]) without a [`ImageBuilder::reward`].
+    pub const fn reward_origin(mut self, origin: RewardOrigin) -> ImageBuilder<'a> {
+        self.reward_origin = Some(origin);
+        self
+    }
+
     /// The size of the image, after checking every input.
     pub fn encoded_len(&self) -> Result<usize, BuildError> {
         self.plan().map(|p| p.len)
@@ -211,6 +223,13 @@ impl<'a> ImageBuilder<'a> {
                 return Err(BuildError::QuantizedValue);
             }
         }
+        match (&self.reward, &self.reward_origin) {
+            (None, Some(_)) => return Err(BuildError::RewardOrigin),
+            (Some(_), Some(o)) if !is_valid_discount(o.discount) => {
+                return Err(BuildError::RewardDiscount);
+            }
+            _ => {}
+        }
         if let Some(t) = &self.traffic {
             // A model is valid in f64; its f32 rounding must be too (a probability below
             // f32's smallest subnormal rounds to 0, which the validator would refuse).
@@ -225,7 +244,7 @@ impl<'a> ImageBuilder<'a> {
         let payload_len = PAYLOAD_HEADER_LEN
             .saturating_add(self.policy_len())
             .saturating_add(projection.map_or(0, |p| p.len))
-            .saturating_add(if self.reward.is_some() { REWARD_LEN } else { 0 });
+            .saturating_add(self.reward_len());
         Ok(Plan {
             projection,
             payload_len,
@@ -296,7 +315,11 @@ impl<'a> ImageBuilder<'a> {
             add(SectionKind::Projection, enc, p.len);
         }
         if self.reward.is_some() {
-            add(SectionKind::Reward, encoding::REWARD_INT16, REWARD_LEN);
+            let enc = match self.reward_origin {
+                Some(_) => encoding::REWARD_INT16_ORIGIN,
+                None => encoding::REWARD_INT16,
+            };
+            add(SectionKind::Reward, enc, self.reward_len());
         }
         let mut offset = PAYLOAD_HEADER_LEN;
         for (i, &(kind, enc, section_len)) in entries.iter().enumerate().take(count) {
@@ -323,6 +346,10 @@ impl<'a> ImageBuilder<'a> {
         }
         if let Some(r) = &self.reward {
             w.put(&r.scale.to_le_bytes());
+            if let Some(o) = &self.reward_origin {
+                w.put(&o.discount.to_le_bytes());
+                w.put(&[o.form.byte(), 0, 0, 0]);
+            }
             for v in r.values {
                 w.put(&v.to_le_bytes());
             }
@@ -350,6 +377,15 @@ impl<'a> ImageBuilder<'a> {
         match self.traffic {
             Some(_) => POLICY_TRAFFIC_LEN,
             None => POLICY_LEN,
+        }
+    }
+
+    /// The reward section's length: none, with or without its origin.
+    const fn reward_len(&self) -> usize {
+        match (&self.reward, &self.reward_origin) {
+            (None, _) => 0,
+            (Some(_), Some(_)) => REWARD_ORIGIN_SECTION_LEN,
+            (Some(_), None) => REWARD_LEN,
         }
     }
 

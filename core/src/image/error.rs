@@ -141,6 +141,17 @@ pub enum ImageError {
         /// The road lane (1..=3) whose arrival or closing probability is out of range.
         lane: u8,
     },
+    /// The discount a reward section of encoding 1 records is not in `(0, 1 - 2^-20]`
+    /// (the projection's rule for its gamma).
+    RewardDiscount,
+    /// The form byte of a reward section of encoding 1 is no known form (0 linear, 1
+    /// non-linear).
+    RewardForm {
+        /// The byte found.
+        found: u8,
+    },
+    /// A reserved byte after the form of a reward section of encoding 1 is not 0.
+    RewardReserved,
 }
 
 impl core::error::Error for ImageError {}
@@ -259,6 +270,15 @@ impl fmt::Display for ImageError {
                 f,
                 "training traffic of lane {lane}: a probability outside (0, 1]"
             ),
+            ImageError::RewardDiscount => {
+                write!(f, "reward discount is not in (0, 1 - 2^-20]")
+            }
+            ImageError::RewardForm { found } => {
+                write!(f, "reward form {found} is unknown (0 linear, 1 non-linear)")
+            }
+            ImageError::RewardReserved => {
+                write!(f, "reward section has a non-zero reserved byte")
+            }
         }
     }
 }
@@ -318,6 +338,10 @@ pub enum BuildError {
     /// The training traffic has a probability that rounds to 0 as an f32 (below about
     /// 1.4e-45): the image could not carry it.
     TrainingTraffic,
+    /// The reward's discount is not in `(0, 1 - 2^-20]` (see [`ImageError::RewardDiscount`]).
+    RewardDiscount,
+    /// A reward origin was given without a reward section to carry it.
+    RewardOrigin,
 }
 
 impl core::error::Error for BuildError {}
@@ -357,6 +381,13 @@ impl fmt::Display for BuildError {
             BuildError::TrainingTraffic => write!(
                 f,
                 "training traffic has a probability too small for an f32 (it would round to 0)"
+            ),
+            BuildError::RewardDiscount => {
+                write!(f, "reward discount is not in (0, 1 - 2^-20]")
+            }
+            BuildError::RewardOrigin => write!(
+                f,
+                "a reward's discount and form were given without a reward section"
             ),
         }
     }

@@ -67,13 +67,21 @@ pub const FLAG_IMPORTANCE: u8 = 1;
 // Within a policy section of encoding 1: the training traffic after the groups, f32
 // arrival then closing of road lanes 1, 2, 3 (from the section's start).
 pub const POLICY_TRAFFIC: usize = crate::table::POLICY_LEN;
-// Within a reward section.
+// Within a reward section: encoding 0 has the codes right after the scale; encoding 1
+// puts the discount, the form byte and three reserved zero bytes between them (so the
+// codes start 4-aligned within the section).
 pub const REWARD_SCALE: usize = 0;
 pub const REWARD_VALUES: usize = 4;
+pub const REWARD_DISCOUNT: usize = 4;
+pub const REWARD_FORM: usize = 8;
+pub const REWARD_RESERVED: usize = 9;
+pub const REWARD_ORIGIN_VALUES: usize = 12;
 
 const _: () = {
     assert!(SECTION_TABLE + super::MAX_SECTIONS * ENTRY_LEN == super::PAYLOAD_HEADER_LEN);
     assert!(mcuboot::PAD + 4 == mcuboot::LEN && mcuboot::LEN == super::HEADER_LEN);
+    assert!(REWARD_ORIGIN_VALUES == REWARD_VALUES + super::REWARD_ORIGIN_LEN);
+    assert!(REWARD_RESERVED + 3 == REWARD_ORIGIN_VALUES);
 };
 
 /// Section encodings (the entry's encoding byte).
@@ -88,6 +96,8 @@ pub mod encoding {
     pub const PROJECTION_SPARSE: u8 = 1;
     /// Reward: an f32 scale and int16 codes.
     pub const REWARD_INT16: u8 = 0;
+    /// Reward: an f32 scale, the discount and form it was learned with, int16 codes.
+    pub const REWARD_INT16_ORIGIN: u8 = 1;
 }
 
 /// `N` bytes of `bytes` from `offset` (zeros past the end: callers check lengths first).

@@ -156,8 +156,14 @@ pub const CONTAINER_LEN: usize = HEADER_LEN + PROTECTED_TLV_LEN + TLV_LEN;
 pub const TRAFFIC_LEN: usize = 4 * 2 * crate::highway::ROAD_LANES;
 /// Size of a policy section with its training traffic (encoding 1): 1,524 bytes.
 pub const POLICY_TRAFFIC_LEN: usize = POLICY_LEN + TRAFFIC_LEN;
-/// Size of the reward section: an f32 scale and 25000 int16 codes.
+/// Size of the reward section of encoding 0 (older images): an f32 scale and 25000 int16
+/// codes, 50,004 bytes.
 pub const REWARD_LEN: usize = 4 + 2 * PAIRS;
+/// Size of what a reward section of encoding 1 adds after its scale: the discount (f32),
+/// the form (u8) and three reserved zero bytes.
+pub const REWARD_ORIGIN_LEN: usize = 4 + 1 + 3;
+/// Size of a reward section with its origin (encoding 1): 50,012 bytes.
+pub const REWARD_ORIGIN_SECTION_LEN: usize = REWARD_LEN + REWARD_ORIGIN_LEN;
 /// Size of a projection section's fixed part (d, flags, count, gamma).
 pub const PROJECTION_FIXED_LEN: usize = 12;
 /// Size of the largest projection section: dense, 16 features, importance rating.
@@ -166,11 +172,11 @@ pub const MAX_PROJECTION_LEN: usize = projection_len(MAX_FEATURES, true, false, 
 pub const MIN_PAYLOAD_LEN: usize = PAYLOAD_HEADER_LEN + POLICY_LEN;
 /// Size of the largest payload: every section at its largest.
 pub const MAX_PAYLOAD_LEN: usize =
-    PAYLOAD_HEADER_LEN + POLICY_TRAFFIC_LEN + MAX_PROJECTION_LEN + REWARD_LEN;
+    PAYLOAD_HEADER_LEN + POLICY_TRAFFIC_LEN + MAX_PROJECTION_LEN + REWARD_ORIGIN_SECTION_LEN;
 /// Size of a policy-only image (the smallest image): 1,788 bytes.
 pub const POLICY_IMAGE_LEN: usize = CONTAINER_LEN + MIN_PAYLOAD_LEN;
 /// Size of the largest image: every section at its largest (the policy with its training
-/// traffic), a 32-byte header: 452,148 bytes.
+/// traffic, the reward with its origin), a 32-byte header: 452,156 bytes.
 pub const MAX_IMAGE_LEN: usize = CONTAINER_LEN + MAX_PAYLOAD_LEN;
 /// The largest security counter (the SEC_CNT TLV is a u32): an image with it can never
 /// be followed by a newer one.
@@ -205,6 +211,8 @@ pub const fn sparse_is_smaller(d: usize, count: usize) -> bool {
     count.saturating_mul(d.saturating_add(2)) < PAIRS.saturating_mul(d)
 }
 
+#[cfg(test)]
+mod reward_tests;
 #[cfg(test)]
 mod tests;
 #[cfg(test)]

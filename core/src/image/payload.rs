@@ -5,8 +5,8 @@
 use super::layout::{self, array, encoding, u8_at, u16_at, u32_at};
 use super::{
     FINGERPRINT_LEN, ImageError, MAGIC, MAX_SECTIONS, PAYLOAD_HEADER_LEN, POLICY_TRAFFIC_LEN,
-    PROJECTION_FIXED_LEN, ProjectionLayout, REWARD_LEN, STYLE_NAME_LEN, Section, SectionKind,
-    VERSION, projection_len, sparse_is_smaller,
+    PROJECTION_FIXED_LEN, ProjectionLayout, REWARD_LEN, REWARD_ORIGIN_SECTION_LEN, STYLE_NAME_LEN,
+    Section, SectionKind, VERSION, projection_len, sparse_is_smaller,
 };
 use crate::highway::{ACTIONS, GRIDS, LANES, PAIRS, ROAD_LANES, STATES};
 use crate::projection::MAX_FEATURES;
@@ -124,7 +124,10 @@ fn read_sections(bytes: &[u8]) -> Result<SectionTable, ImageError> {
                 u8_at(&e, layout::ENTRY_ENCODING),
                 encoding::PROJECTION_DENSE | encoding::PROJECTION_SPARSE
             ),
-            SectionKind::Reward => u8_at(&e, layout::ENTRY_ENCODING) == encoding::REWARD_INT16,
+            SectionKind::Reward => matches!(
+                u8_at(&e, layout::ENTRY_ENCODING),
+                encoding::REWARD_INT16 | encoding::REWARD_INT16_ORIGIN
+            ),
         };
         if kind_byte <= previous
             || !first_is_policy
@@ -154,6 +157,9 @@ fn read_sections(bytes: &[u8]) -> Result<SectionTable, ImageError> {
         let required = match kind {
             SectionKind::Policy if encoding == encoding::POLICY_BASE5_TRAFFIC => POLICY_TRAFFIC_LEN,
             SectionKind::Policy => POLICY_LEN,
+            SectionKind::Reward if encoding == encoding::REWARD_INT16_ORIGIN => {
+                REWARD_ORIGIN_SECTION_LEN
+            }
             SectionKind::Reward => REWARD_LEN,
             SectionKind::Projection => {
                 let body = bytes.get(start..end).unwrap_or(&[]);

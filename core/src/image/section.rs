@@ -54,7 +54,8 @@ impl Section {
         self.kind
     }
 
-    /// The encoding byte (for a projection: 0 dense, 1 sparse).
+    /// The encoding byte (policy: 1 with the training traffic; projection: 0 dense, 1
+    /// sparse; reward: 1 with its discount and form).
     pub const fn encoding(&self) -> u8 {
         self.encoding
     }

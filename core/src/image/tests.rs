@@ -3,6 +3,7 @@
 use super::*;
 use crate::highway::pair_from_index;
 use crate::highway::{Action, STATES, State};
+use crate::projection::{RewardForm, RewardOrigin};
 use crate::style::Policy;
 use crate::style::Style;
 use crate::table::PackedPolicy;
@@ -87,7 +88,8 @@ struct Content {
     sequence: u32,
     fingerprint: [u8; 32],
     projection: Option<ProjectionContent>,
-    reward: Option<(f32, Vec<i16>)>,
+    /// The reward's scale, codes and (encoding 1) origin.
+    reward: Option<(f32, Vec<i16>, Option<RewardOrigin>)>,
     /// The training traffic, as (arrival, closing) of the three road lanes.
     traffic: Option<[(f32, f32); 3]>,
 }
@@ -177,13 +179,24 @@ fn projection_strategy() -> impl Strategy<Value = ProjectionContent> {
         })
 }
 
-fn reward_strategy() -> impl Strategy<Value = (f32, Vec<i16>)> {
-    (1e-6f32..10.0, any::<u64>()).prop_map(|(scale, seed)| {
+fn reward_strategy() -> impl Strategy<Value = (f32, Vec<i16>, Option<RewardOrigin>)> {
+    let origin = proptest::option::weighted(
+        0.5,
+        (1e-6f32..=MAX_DISCOUNT_F32, any::<bool>()).prop_map(|(discount, linear)| RewardOrigin {
+            discount,
+            form: if linear {
+                RewardForm::Linear
+            } else {
+                RewardForm::NonLinear
+            },
+        }),
+    );
+    (1e-6f32..10.0, any::<u64>(), origin).prop_map(|(scale, seed, origin)| {
         let mut rng = crate::simulator::Rng::new(seed);
         let values = (0..PAIRS)
             .map(|_| (rng.below(65_535) as i32 - 32_767) as i16)
             .collect();
-        (scale, values)
+        (scale, values, origin)
     })
 }
 
@@ -249,11 +262,14 @@ fn build_content(c: &Content) -> Vec<u8> {
             codes,
         });
     }
-    if let Some((scale, values)) = &c.reward {
+    if let Some((scale, values, origin)) = &c.reward {
         builder = builder.reward(QuantizedReward {
             scale: *scale,
             values,
         });
+        if let Some(o) = origin {
+            builder = builder.reward_origin(*o);
+        }
     }
     build(&builder)
 }
@@ -292,8 +308,9 @@ fn assert_content(image: &ValidImage<'_>, c: &Content) {
     }
     match (&c.reward, image.reward()) {
         (None, None) => {}
-        (Some((scale, values)), Some(r)) => {
+        (Some((scale, values, origin)), Some(r)) => {
             assert_eq!(r.scale(), *scale);
+            assert_eq!(r.origin(), *origin);
             for (pair, &v) in values.iter().enumerate() {
                 assert_eq!(r.quantized_pair(pair), v);
             }
@@ -425,7 +442,9 @@ fn policy_section_and_policy_only_image_sizes() {
     assert_eq!(POLICY_IMAGE_LEN, 1_788);
     assert_eq!(CONTAINER_LEN, 188);
     assert_eq!(MAX_PROJECTION_LEN, 400_332);
-    assert_eq!(MAX_IMAGE_LEN, 452_148);
+    assert_eq!(MAX_IMAGE_LEN, 452_156);
+    assert_eq!(REWARD_LEN, 50_004);
+    assert_eq!(REWARD_ORIGIN_SECTION_LEN, 50_012);
     assert_eq!(POLICY_TRAFFIC_LEN, 1_524);
 }
 
@@ -446,7 +465,14 @@ fn largest_image_has_the_largest_size() {
             codes: vec![1; PAIRS * 16],
             sparse_input: false,
         }),
-        reward: Some((1.0, vec![-32_767; PAIRS])),
+        reward: Some((
+            1.0,
+            vec![-32_767; PAIRS],
+            Some(RewardOrigin {
+                discount: MAX_DISCOUNT_F32,
+                form: RewardForm::NonLinear,
+            }),
+        )),
         traffic: Some([(1.0, 1.0); 3]),
     };
     let bytes = build_content(&c);

@@ -10,7 +10,9 @@ use super::{
     PublicKey, SIGNATURE_LEN, STYLE_NAME_LEN, Section, SectionKind, key_hash,
 };
 use crate::highway::{Action, LaneTraffic, PAIRS, ROAD_LANES, State, TrafficError, TrafficModel};
-use crate::projection::{Projection, RewardTable, Storage, is_valid_discount, is_valid_scale};
+use crate::projection::{
+    Projection, RewardForm, RewardOrigin, RewardTable, Storage, is_valid_discount, is_valid_scale,
+};
 use crate::style::Policy;
 use crate::table::{POLICY_LEN, PolicyError, PolicyTable};
 
@@ -58,7 +60,8 @@ impl<'a> ValidImage<'a> {
     /// key hash (`key`'s), the Ed25519 signature of the SHA-256 (`verify_strict`), then the
     /// payload: magic, version, shape, section table and bounds ([`PayloadHeader::read`]),
     /// contents (style name, actions `< 5`, finite positive scales, parameters in range,
-    /// sorted unique pair indices, no excluded codes).
+    /// sorted unique pair indices, no excluded codes, the reward's discount, form and
+    /// reserved bytes).
     pub fn validate(bytes: &'a [u8], key: &PublicKey) -> Result<ValidImage<'a>, ImageError> {
         check(bytes, Some(key))
     }
@@ -226,7 +229,7 @@ fn check<'a>(bytes: &'a [u8], key: Option<&PublicKey>) -> Result<ValidImage<'a>,
         _ => None,
     };
     let reward = match payload.section(SectionKind::Reward) {
-        Some(s) => Some(check_reward(s.bytes(payload_bytes))?),
+        Some(s) => Some(check_reward(s.bytes(payload_bytes), s.encoding())?),
         None => None,
     };
     Ok(ValidImage {
@@ -333,17 +336,49 @@ fn check_projection(body: &[u8], p: ProjectionLayout) -> Result<Projection<'_>, 
     ))
 }
 
-fn check_reward(body: &[u8]) -> Result<RewardTable<'_>, ImageError> {
+/// The reward section: its scale, then (encoding 1) the discount, the form and the
+/// reserved bytes, then the codes (none the excluded minimum).
+fn check_reward(body: &[u8], encoding: u8) -> Result<RewardTable<'_>, ImageError> {
     let scale = f32_at(body, layout::REWARD_SCALE);
     if !is_valid_scale(scale) {
         return Err(ImageError::RewardScale);
     }
-    let values = body.get(layout::REWARD_VALUES..).unwrap_or(&[]);
+    let origin = if encoding == layout::encoding::REWARD_INT16_ORIGIN {
+        Some(check_reward_origin(body)?)
+    } else {
+        None
+    };
+    let codes_at = match origin {
+        Some(_) => layout::REWARD_ORIGIN_VALUES,
+        None => layout::REWARD_VALUES,
+    };
+    let values = body.get(codes_at..).unwrap_or(&[]);
     let (codes, _) = values.as_chunks::<2>();
     if codes.iter().any(|&c| i16::from_le_bytes(c) == i16::MIN) {
         return Err(ImageError::QuantizedValue {
             kind: SectionKind::Reward.byte(),
         });
     }
-    Ok(RewardTable::from_checked(scale, values))
+    let table = RewardTable::from_checked(scale, values);
+    Ok(match origin {
+        Some(o) => table.with_origin(o),
+        None => table,
+    })
+}
+
+/// The discount, form and reserved bytes of a reward section of encoding 1, in that order.
+fn check_reward_origin(body: &[u8]) -> Result<RewardOrigin, ImageError> {
+    let discount = f32_at(body, layout::REWARD_DISCOUNT);
+    if !is_valid_discount(discount) {
+        return Err(ImageError::RewardDiscount);
+    }
+    let byte = layout::u8_at(body, layout::REWARD_FORM);
+    let form = RewardForm::from_byte(byte).ok_or(ImageError::RewardForm { found: byte })?;
+    let reserved = body
+        .get(layout::REWARD_RESERVED..layout::REWARD_ORIGIN_VALUES)
+        .unwrap_or(&[]);
+    if reserved.iter().any(|&b| b != 0) {
+        return Err(ImageError::RewardReserved);
+    }
+    Ok(RewardOrigin { discount, form })
 }

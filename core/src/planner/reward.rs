@@ -4,8 +4,9 @@ use crate::highway::ACTIONS;
 use crate::image::ValidImage;
 use crate::projection::{Projection, RewardTable};
 
-/// The discount of an image without a projection: 0.999, the host's default `gamma`
-/// (a horizon of 1,000 steps), which `hwirl export` learns with.
+/// The discount of an image whose reward records none (a reward section of encoding 0)
+/// and that has no projection: 0.999, the host's default `gamma` (a horizon of 1,000
+/// steps).
 pub const DEFAULT_DISCOUNT: f32 = 0.999;
 
 /// The reward a [`Planner`](super::Planner) plans for, from a validated image.
@@ -31,11 +32,17 @@ impl<'a> PlanReward<'a> {
             .or_else(|| image.projection().map(PlanReward::Projection))
     }
 
-    /// The discount a vehicle plans an image's reward with: its projection's `gamma`
-    /// (the discount the reward was learned with), else [`DEFAULT_DISCOUNT`] (the reward
-    /// section stores none; the host learns with that default).
+    /// The discount a vehicle plans an image's reward with, the one it was learned with
+    /// as far as the image records it: its reward section's discount (encoding 1), else
+    /// its projection's `gamma`, else (an older image: a reward section of encoding 0
+    /// without a projection) [`DEFAULT_DISCOUNT`].
     pub fn discount_of(image: &ValidImage<'_>) -> f32 {
-        image.projection().map_or(DEFAULT_DISCOUNT, |p| p.gamma())
+        image
+            .reward()
+            .and_then(|r| r.origin())
+            .map(|o| o.discount)
+            .or_else(|| image.projection().map(|p| p.gamma()))
+            .unwrap_or(DEFAULT_DISCOUNT)
     }
 
     /// A bound on `|raw|` for any bytes the image format accepts.

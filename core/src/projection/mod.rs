@@ -42,7 +42,7 @@
 //! | `mod.rs` | these docs, the limits ([`MAX_FEATURES`], [`MAX_DISCOUNT`], ...) and the checks images use |
 //! | `quantize.rs` | [`SymmetricQuantizer`], [`QuantizeError`], [`max_abs`] |
 //! | `features.rs` | [`Projection`]: `phi(s,a)` and the fixed-point reward of a pair |
-//! | `reward.rs` | [`RewardTable`]: the quantized reward section |
+//! | `reward.rs` | [`RewardTable`]: the quantized reward section; [`RewardOrigin`], [`RewardForm`]: how it was learned |
 //! | `deviation.rs` | [`StyleTracker`]: the style deviation a vehicle reports |
 //!
 //! Every public item is re-exported here: its path is `hwirl_core::projection::Item`.
@@ -56,7 +56,7 @@ pub use deviation::StyleTracker;
 pub use features::Projection;
 pub(crate) use features::Storage;
 pub use quantize::{QuantizeError, SymmetricQuantizer, max_abs};
-pub use reward::RewardTable;
+pub use reward::{RewardForm, RewardOrigin, RewardTable};
 
 /// The largest number of abstract features `d` an image may carry (see the module docs).
 pub const MAX_FEATURES: usize = 16;

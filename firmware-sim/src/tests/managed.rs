@@ -136,8 +136,9 @@ fn statistics_list_the_groups_and_count_boots_refusals_erases_and_the_drive() {
     ));
 }
 
-/// An image of 452,148 bytes (the format's largest: the training traffic, a dense
-/// projection with d = 16, importance rating, a reward) with sequence and version `seq`.
+/// An image of 452,156 bytes (the format's largest: the training traffic, a dense
+/// projection with d = 16, importance rating, a reward with its discount and form) with
+/// sequence and version `seq`.
 fn largest_image(seq: u32) -> Vec<u8> {
     let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
     let codes: Vec<i8> = (0..PAIRS * 16).map(|i| (i % 7) as i8 - 3).collect();
@@ -161,6 +162,10 @@ fn largest_image(seq: u32) -> Vec<u8> {
         .reward(QuantizedReward {
             scale: 0.5,
             values: &reward,
+        })
+        .reward_origin(hwirl_core::projection::RewardOrigin {
+            discount: 0.9,
+            form: hwirl_core::projection::RewardForm::Linear,
         })
         .write_signed(&mut buf, &key)
         .unwrap();
