@@ -88,6 +88,10 @@ fn a_deep_maxent_image_holds_its_quantized_reward_table() {
     let image = ValidImage::validate(&exported.bytes, &key.verifying_key()).unwrap();
     assert!(image.projection().is_none());
     let section = image.reward().expect("a reward section");
+    // The section records the discount and the form the table was learned with.
+    let origin = section.origin().expect("encoding 1");
+    assert_eq!(origin.discount, config.gamma as f32);
+    assert_eq!(origin.form, hwirl::core::projection::RewardForm::NonLinear);
     // The section is the table's quantization: every pair within the bound.
     let q = exported.quantization.reward.unwrap();
     let max_abs = table.iter().fold(0.0f64, |m, r| m.max(r.abs()));
@@ -151,10 +155,8 @@ fn a_linear_reward_section_is_phi_w() {
     let reward = trained
         .features
         .reward(trained.learned.w.as_deref().unwrap());
-    let input = ExportInput {
-        reward: Some(&reward),
-        ..trained.export_input("LN", 2, trained.fingerprint("LN").unwrap(), None, None)
-    };
+    let fingerprint = trained.fingerprint("LN").unwrap();
+    let input: ExportInput<'_> = trained.export_input("LN", 2, fingerprint, None, Some(&reward));
     assert_eq!(exported.bytes, build_image(&input, &key).unwrap().bytes);
     let check = trained.reward_quantization(&exported).unwrap().unwrap();
     assert!(check.policy_agreement >= 0.99, "{check:?}");

@@ -112,6 +112,8 @@ struct RoundTrip {
     fingerprint: [u8; 32],
     projection: Option<ProjectionData>,
     reward: Option<Vec<f64>>,
+    /// The reward's discount and form (the reward section's encoding 1), if any.
+    origin: Option<hwirl_core::projection::RewardOrigin>,
 }
 
 fn small_float(u: &mut Unstructured<'_>) -> arbitrary::Result<f64> {
@@ -172,13 +174,31 @@ impl<'a> Arbitrary<'a> for RoundTrip {
         } else {
             None
         };
+        let sequence = u32::arbitrary(u)?;
+        let fingerprint = <[u8; 32]>::arbitrary(u)?;
+        // Drawn last, so that inputs written before the origin existed decode as before.
+        let origin = if reward.is_some() && bool::arbitrary(u)? {
+            use hwirl_core::projection::{RewardForm, RewardOrigin};
+            Some(RewardOrigin {
+                // 1 - k 2^-20 for k in 0..=2^20: both ends (1 and 0) are refused.
+                discount: (1.0 - f64::from(u.int_in_range(0u32..=1 << 20)?) / 1_048_576.0) as f32,
+                form: if bool::arbitrary(u)? {
+                    RewardForm::Linear
+                } else {
+                    RewardForm::NonLinear
+                },
+            })
+        } else {
+            None
+        };
         Ok(RoundTrip {
             actions,
-            sequence: u32::arbitrary(u)?,
+            sequence,
             style,
-            fingerprint: <[u8; 32]>::arbitrary(u)?,
+            fingerprint,
             projection,
             reward,
+            origin,
         })
     }
 }
@@ -195,7 +215,13 @@ impl RoundTrip {
             version: hwirl::core::image::ImageVersion::new(1, 2, 3, self.sequence),
             fingerprint: self.fingerprint,
             projection: self.projection.as_ref(),
-            reward: self.reward.as_deref(),
+            reward: self
+                .reward
+                .as_deref()
+                .map(|values| hwirl::image::RewardData {
+                    values,
+                    origin: self.origin,
+                }),
             traffic: None,
         };
         // The exporter may refuse values it cannot quantize (all-zero features, say): that
@@ -243,6 +269,12 @@ impl RoundTrip {
             ),
         }
         assert_eq!(self.reward.is_some(), image.reward().is_some());
+        // An exported origin reads back bit for bit (the exporter refused a bad discount).
+        let origin = image.reward().and_then(|r| r.origin());
+        assert_eq!(
+            origin.map(|o| (o.discount.to_bits(), o.form)),
+            self.origin.map(|o| (o.discount.to_bits(), o.form))
+        );
         true
     }
 }

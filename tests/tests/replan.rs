@@ -251,15 +251,55 @@ fn the_policy_hwirl_replan_writes_is_the_one_the_vehicle_switched_to() {
     assert_ne!(image_table, host);
 }
 
-/// A reward-only image carries no discount (`core/IMAGE.md`): the vehicle plans it with
-/// `DEFAULT_DISCOUNT`, which must be the discount `hwirl export --train-style` learns with
-/// (the default configuration's).
+/// A reward-only image learned at a discount other than the default records it in its
+/// reward section (encoding 1, `core/IMAGE.md`) with its form, and `hwirl replan` (the
+/// vehicle's planner, `PlanReward::discount_of`) plans it at that discount: its plan is
+/// the 0.99 plan of the reward, not the 0.999 (`DEFAULT_DISCOUNT`) one, which differs.
 #[test]
-fn the_vehicles_assumed_discount_is_the_one_hwirl_export_learns_with() {
-    assert_eq!(
-        ExperimentConfig::default().gamma as f32,
-        hwirl::core::planner::DEFAULT_DISCOUNT
-    );
+fn a_reward_only_image_is_planned_at_the_discount_it_was_learned_with() {
+    use hwirl::core::highway::TrafficModel;
+    use hwirl::core::image::{EXAMPLE_SECRET_KEY, SigningKey, ValidImage};
+    use hwirl::core::planner::{DEFAULT_DISCOUNT, PlanBuffers, PlanReward};
+    use hwirl::core::projection::RewardForm;
+    use hwirl::experiment::{Expert, ExportConfig, train};
+    use hwirl::image::{plan_fixed, replan_image};
+
+    let mut config = ExperimentConfig::default();
+    config.gamma = 0.99;
+    let trained = train(&config, &Expert::Style(Style::LN), true).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+    let request = ExportConfig {
+        name: "LN",
+        sequence: 1,
+        version: Default::default(),
+        with_projection: false,
+        with_reward: true,
+    };
+    let exported = trained
+        .export(&request, &key, &dir.path().join("ln.hwi"))
+        .unwrap();
+    let image = ValidImage::validate(&exported.bytes, &key.verifying_key()).unwrap();
+    assert!(image.projection().is_none());
+    let origin = image.reward().unwrap().origin().expect("encoding 1");
+    assert_eq!((origin.discount, origin.form), (0.99, RewardForm::Linear));
+    assert_eq!(PlanReward::discount_of(&image), 0.99);
+    let replanned = replan_image(&exported.bytes, None, &TrafficModel::DEFAULT).unwrap();
+    let reward = PlanReward::of(&image).unwrap();
+    let plan_at = |gamma: f32| {
+        plan_fixed(
+            &reward,
+            gamma,
+            &TrafficModel::DEFAULT,
+            &mut PlanBuffers::new(),
+        )
+        .unwrap()
+        .policy
+    };
+    let learned = plan_at(0.99);
+    let default = plan_at(DEFAULT_DISCOUNT);
+    assert_ne!(learned, default, "the two discounts must plan differently");
+    assert_eq!(replanned.policy, learned);
 }
 
 /// The traffic shifts of `hwirl transfer`'s table: steps to leave the band, steps until the

@@ -58,7 +58,7 @@ pub(crate) fn export_image<'py>(
         ))
     })?;
     let input = ExportInput {
-        reward: reward.as_deref(),
+        reward: reward.as_deref().map(hwirl::image::RewardData::values),
         version,
         ..ExportInput::policy_only(&table, style, sequence)
     };

@@ -33,7 +33,8 @@ use crate::experiment::{ExperimentConfig, basis, demonstrate, demonstrations, ze
 use crate::features::map::FeatureMap;
 use crate::features::pca::{Pca, PcaError};
 use crate::image::export::{
-    ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, export_image, fingerprint_of,
+    ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, RewardData, export_image,
+    fingerprint_of,
 };
 use crate::image::{RewardQuantizationReport, check_reward_quantization, dequantized_reward};
 use crate::learn::bc::highway_index_distance;
@@ -42,6 +43,7 @@ use crate::policy::TabularPolicy;
 use crate::seeds;
 use crate::solve::SolveError;
 use hwirl_core::image::{ImageError, SigningKey, ValidImage};
+use hwirl_core::projection::{RewardForm, RewardOrigin};
 
 /// Whom to learn from.
 #[derive(Debug, Clone, PartialEq)]
@@ -443,7 +445,9 @@ impl Trained {
     }
 
     /// The export input for an image of this policy, borrowing `projection` and `reward`
-    /// when wanted.
+    /// when wanted; the reward goes with the discount it was learned with (the
+    /// configuration's `gamma`) and its form (the learner's
+    /// [`Learner::linear_reward`](crate::learn::Learner::linear_reward)).
     pub fn export_input<'a>(
         &'a self,
         style: &'a str,
@@ -459,8 +463,22 @@ impl Trained {
             version: hwirl_core::image::ImageVersion::default(),
             fingerprint,
             projection,
-            reward,
+            reward: reward.map(|values| RewardData::learned(values, self.reward_origin())),
             traffic: Some(self.config.traffic),
+        }
+    }
+
+    /// How this run's reward was learned: the configuration's discount (rounded to the
+    /// f32 an image stores) and whether the learner's reward is linear in the features.
+    pub fn reward_origin(&self) -> RewardOrigin {
+        let form = if self.config.learner.get().linear_reward() {
+            RewardForm::Linear
+        } else {
+            RewardForm::NonLinear
+        };
+        RewardOrigin {
+            discount: self.config.gamma as f32,
+            form,
         }
     }
 

@@ -7,7 +7,9 @@
 //! and a summary: the policy's lane histogram, the projection's `d` and storage, and the
 //! quantization figures that can be read off the image itself (each feature's step and
 //! worst-case error `scale/2`; with both a projection and a reward section, the largest
-//! difference between the stored reward and the reward recomputed from the projection).
+//! difference between the stored reward and the reward recomputed from the projection),
+//! and the reward's discount and form (as its section records them) with the discount a
+//! vehicle plans it with.
 //!
 //! ```
 //! use hwirl::core::image::{EXAMPLE_IMAGE_LEN, example_public_key, write_example_image};
@@ -25,7 +27,8 @@
 use std::fmt::Write as _;
 
 use hwirl_core::highway::{LANES, PAIRS, TrafficModel, pair_from_index};
-use hwirl_core::image::{Header, ImageError, PayloadHeader, PublicKey, REWARD_LEN, ValidImage};
+use hwirl_core::image::{Header, ImageError, PayloadHeader, PublicKey, SectionKind, ValidImage};
+use hwirl_core::planner::PlanReward;
 use serde::Serialize;
 
 use crate::image::keys::hex;
@@ -164,8 +167,17 @@ pub struct ProjectionSummary {
 /// The reward section's figures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RewardSummary {
-    /// Size of the section in bytes (an f32 scale and 25000 int16 codes).
+    /// Size of the section in bytes (an f32 scale, the discount and form of encoding 1,
+    /// and 25000 int16 codes).
     pub bytes: usize,
+    /// The discount the reward was learned with, if the section records it (encoding 1).
+    pub discount: Option<f32>,
+    /// The reward's form, if the section records it (encoding 1): "linear" or
+    /// "non-linear".
+    pub form: Option<&'static str>,
+    /// The discount a vehicle plans the reward with (`PlanReward::discount_of`): the
+    /// section's, else the projection's gamma, else the default 0.999.
+    pub planned_discount: f32,
     /// Quantization step.
     pub scale: f32,
     /// Worst-case quantization error, `scale / 2`.
@@ -180,6 +192,24 @@ pub struct RewardSummary {
     /// With a projection too: the largest `|r_section - r_projection|` over the 25000
     /// pairs (the two quantizations measured against each other).
     pub max_difference_to_projection: Option<f32>,
+}
+
+/// The text's line on the reward's form: the section's (encoding 1), else what the
+/// image's sections say of it.
+fn reward_form_line(form: Option<&str>, has_weights: bool) -> &'static str {
+    match (form, has_weights) {
+        (Some("non-linear"), _) => {
+            "reward form: non-linear, a learned table (e.g. deep-maxent's; no weights w)"
+        }
+        (_, true) => "reward form: linear, phi . w (w in the projection)",
+        (Some(_), false) => {
+            "reward form: linear, phi . w (exported without --with-projection: the table only)"
+        }
+        (None, false) => {
+            "reward form: not stored; a table, no weights w beside it (a non-linear reward, \
+             e.g. deep-maxent's, or a linear one exported without --with-projection)"
+        }
+    }
 }
 
 /// Inspect `bytes`, checking the signature against `key` when given.
@@ -280,8 +310,15 @@ fn summary(image: &ValidImage<'_>) -> Summary {
             scales,
         }
     });
+    let reward_len = image
+        .payload_header()
+        .section(SectionKind::Reward)
+        .map_or(0, |s| s.len() as usize);
     let reward = image.reward().map(|r| RewardSummary {
-        bytes: REWARD_LEN,
+        bytes: reward_len,
+        discount: r.origin().map(|o| o.discount),
+        form: r.origin().map(|o| o.form.name()),
+        planned_discount: PlanReward::discount_of(image),
         scale: r.scale(),
         max_error: r.scale() / 2.0,
         relative_max_error: match (0..PAIRS).map(|p| r.quantized_pair(p).unsigned_abs()).max() {
@@ -384,16 +421,22 @@ impl Inspection {
                         r.max_error,
                         r.relative_max_error * 100.0
                     ));
-                    if !r.has_weights {
-                        line(
-                            "reward form: a table, no weights w beside it (a non-linear \
-                             reward, e.g. deep-maxent's, or a linear one exported without \
-                             --with-projection)"
-                                .to_owned(),
-                        );
-                    } else {
-                        line("reward form: linear, phi . w (w in the projection)".to_owned());
-                    }
+                    line(match r.discount {
+                        Some(g) => {
+                            format!("discount:    {g} (learned with; the vehicle plans with it)")
+                        }
+                        None => format!(
+                            "discount:    none stored (an older image: the vehicle plans \
+                             with {}, {})",
+                            r.planned_discount,
+                            if r.has_weights {
+                                "the projection's gamma"
+                            } else {
+                                "the default"
+                            }
+                        ),
+                    });
+                    line(reward_form_line(r.form, r.has_weights).to_owned());
                 }
                 None => line("reward:      none".to_owned()),
             }
@@ -494,14 +537,66 @@ mod tests {
         assert_eq!(reward.max_difference_to_projection, None);
         assert_eq!((reward.bytes, reward.has_weights), (50_004, false));
         assert_eq!(reward.relative_max_error, 0.5 / 7.0);
+        assert_eq!((reward.discount, reward.form), (None, None));
+        assert_eq!(reward.planned_discount, 0.999);
         assert!(
             text.contains("reward:      int16, 50004 bytes, scale 2.500e-1"),
             "{text}"
         );
         assert!(
-            text.contains("reward form: a table, no weights w"),
+            text.contains("discount:    none stored (an older image: the vehicle plans with 0.999, the default)"),
             "{text}"
         );
+        assert!(
+            text.contains("reward form: not stored; a table, no weights w"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn the_reward_sections_discount_and_form_are_shown() {
+        use hwirl_core::projection::{RewardForm, RewardOrigin};
+        let policy = PackedPolicy::from_policy(&Style::LN);
+        let values = vec![7i16; PAIRS];
+        let mut buf = vec![0u8; 60_000];
+        let key = SigningKey::from_bytes(&[5; 32]);
+        for (form, said) in [
+            (
+                RewardForm::NonLinear,
+                "reward form: non-linear, a learned table",
+            ),
+            (
+                RewardForm::Linear,
+                "reward form: linear, phi . w (exported without",
+            ),
+        ] {
+            let n = ImageBuilder::new(&policy)
+                .reward(hwirl_core::image::QuantizedReward {
+                    scale: 0.25,
+                    values: &values,
+                })
+                .reward_origin(RewardOrigin {
+                    discount: 0.99,
+                    form,
+                })
+                .write_signed(&mut buf, &key)
+                .unwrap();
+            let r = inspect(&buf[..n], Some(&key.verifying_key()));
+            let text = r.text();
+            let reward = r.summary.unwrap().reward.unwrap();
+            assert_eq!(reward.bytes, 50_012);
+            assert_eq!(
+                (reward.discount, reward.form),
+                (Some(0.99), Some(form.name()))
+            );
+            assert_eq!(reward.planned_discount, 0.99);
+            assert!(text.contains("reward:      int16, 50012 bytes"), "{text}");
+            assert!(
+                text.contains("discount:    0.99 (learned with; the vehicle plans with it)"),
+                "{text}"
+            );
+            assert!(text.contains(said), "{text}");
+        }
     }
 
     #[test]

@@ -33,7 +33,7 @@ pub(crate) mod quantization;
 
 pub use export::{
     ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, ProjectionError,
-    QuantizationFigures, QuantizationReport, build_image, export_image, fingerprint,
+    QuantizationFigures, QuantizationReport, RewardData, build_image, export_image, fingerprint,
 };
 pub use inspect::{
     HeaderReport, Inspection, PayloadReport, ProjectionSummary, RewardSummary, SectionReport,

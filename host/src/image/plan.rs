@@ -31,7 +31,7 @@ use hwirl_core::image::{EXAMPLE_SECRET_KEY, ImageError, SigningKey, ValidImage};
 use hwirl_core::planner::{PlanBuffers, PlanConfig, PlanError, PlanReport, PlanReward};
 use hwirl_core::planner::{PlanStatus, Planner};
 
-use super::export::{ExportError, ExportInput, build_image};
+use super::export::{ExportError, ExportInput, RewardData, build_image};
 use crate::policy::TabularPolicy;
 use hwirl_core::table::PackedPolicy;
 
@@ -73,7 +73,7 @@ impl RewardImage {
     /// [`ReplanError`] when the reward cannot be quantized or the image does not validate.
     pub fn new(table: &TabularPolicy, reward: &[f64], style: &str) -> Result<Self, ReplanError> {
         let input = ExportInput {
-            reward: Some(reward),
+            reward: Some(RewardData::values(reward)),
             ..ExportInput::policy_only(table, style, 1)
         };
         let bytes = build_image(&input, &Self::key())?.bytes;

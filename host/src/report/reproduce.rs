@@ -216,7 +216,15 @@ fn export_images(
                 version: hwirl_core::image::ImageVersion::default(),
                 fingerprint: crate::image::export::fingerprint(tag.as_bytes()),
                 projection: Some(&projection),
-                reward: Some(&reward),
+                // The reward is `phi . w` (only a linear learner's images are
+                // exported), learned at the run's discount.
+                reward: Some(crate::image::RewardData::learned(
+                    &reward,
+                    hwirl_core::projection::RewardOrigin {
+                        discount: gamma as f32,
+                        form: hwirl_core::projection::RewardForm::Linear,
+                    },
+                )),
                 traffic: Some(first.config.traffic),
             };
             let err = |error| ReproduceError::Export {

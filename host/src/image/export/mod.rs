@@ -2,7 +2,8 @@
 //!
 //! The input is plain values ([`ExportInput`]): a tabular policy, the header fields, and
 //! optionally the training's projection ([`ProjectionData`]: `E`, eigenvalues, `mu_E`, the
-//! centring term, `w`, gamma) and its reward over the 25000 pairs. Each abstract feature is
+//! centring term, `w`, gamma) and its reward over the 25000 pairs ([`RewardData`], with the
+//! discount and form it was learned with when known). Each abstract feature is
 //! quantized to int8 with its own scale, the reward to int16
 //! ([`hwirl_core::projection::SymmetricQuantizer`]); the image itself is written by the
 //! core's [`ImageBuilder`], so host and firmware share one definition of the format.
@@ -27,7 +28,9 @@ use hwirl_core::image::{
     BuildError, Codes, FINGERPRINT_LEN, ImageBuilder, ImageVersion, QuantizedProjection,
     QuantizedReward, SigningKey,
 };
-use hwirl_core::projection::{MAX_DISCOUNT, MAX_FEATURES, QuantizeError, SymmetricQuantizer};
+use hwirl_core::projection::{
+    MAX_DISCOUNT, MAX_FEATURES, QuantizeError, RewardOrigin, SymmetricQuantizer,
+};
 use hwirl_core::table::PackedPolicy;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
@@ -177,6 +180,35 @@ impl ProjectionData {
     }
 }
 
+/// A reward for the reward section: its values and, when known, how it was learned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RewardData<'a> {
+    /// `r(s,a)` over the 25000 pairs in pair-index order.
+    pub values: &'a [f64],
+    /// The discount and form it was learned with: written as the section's encoding 1,
+    /// so a vehicle plans it with that discount. `None` writes encoding 0 (a vehicle then
+    /// plans with the projection's gamma or the default 0.999).
+    pub origin: Option<RewardOrigin>,
+}
+
+impl<'a> RewardData<'a> {
+    /// A reward whose discount and form are not known (encoding 0).
+    pub const fn values(values: &'a [f64]) -> Self {
+        RewardData {
+            values,
+            origin: None,
+        }
+    }
+
+    /// A reward learned with `origin`'s discount and form (encoding 1).
+    pub const fn learned(values: &'a [f64], origin: RewardOrigin) -> Self {
+        RewardData {
+            values,
+            origin: Some(origin),
+        }
+    }
+}
+
 /// Everything an image is made of, as plain values.
 #[derive(Debug, Clone, Copy)]
 pub struct ExportInput<'a> {
@@ -194,8 +226,8 @@ pub struct ExportInput<'a> {
     pub fingerprint: [u8; FINGERPRINT_LEN],
     /// The projection section, if wanted.
     pub projection: Option<&'a ProjectionData>,
-    /// The reward `r(s,a)` over the 25000 pairs in pair-index order, if wanted.
-    pub reward: Option<&'a [f64]>,
+    /// The reward section, if wanted.
+    pub reward: Option<RewardData<'a>>,
     /// The traffic the policy was trained in (the training configuration's `traffic`),
     /// written after the policy groups; `None` for a policy not from training (a vehicle
     /// then assumes the default traffic).
@@ -496,7 +528,7 @@ pub fn build_image(input: &ExportInput<'_>, key: &SigningKey) -> Result<Exported
     let policy = PackedPolicy::pack(&actions);
     let projection = input.projection.map(quantize_projection).transpose()?;
     let reward = match input.reward {
-        Some(r) => {
+        Some(RewardData { values: r, .. }) => {
             if r.len() != PAIRS {
                 return Err(ExportError::Reward(r.len()));
             }
@@ -538,6 +570,9 @@ pub fn build_image(input: &ExportInput<'_>, key: &SigningKey) -> Result<Exported
             scale: q.scale(),
             values: codes,
         });
+    }
+    if let Some(origin) = input.reward.and_then(|r| r.origin) {
+        builder = builder.reward_origin(origin);
     }
     let mut bytes = vec![0u8; builder.encoded_len()?];
     let n = builder.write_signed(&mut bytes, key)?;

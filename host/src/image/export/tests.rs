@@ -75,9 +75,17 @@ fn synthetic_projection_exports_validates_and_stays_within_the_quantization_boun
                 })
                 .collect()
         };
+        let origin = RewardOrigin {
+            discount: 0.99,
+            form: hwirl_core::projection::RewardForm::Linear,
+        };
         let input = ExportInput {
             projection: Some(&data),
-            reward: Some(&reward),
+            // With the importance rating the reward goes with its discount and form.
+            reward: Some(RewardData {
+                values: &reward,
+                origin: importance.then_some(origin),
+            }),
             fingerprint: fingerprint(b"synthetic"),
             traffic: Some(TrafficModel::DEFAULT),
             ..ExportInput::policy_only(&policy, "LM3-synthetic", 9)
@@ -118,6 +126,7 @@ fn synthetic_projection_exports_validates_and_stays_within_the_quantization_boun
         // The reward section within its bound, and the projection's fixed-point reward
         // within the bound its quantization allows.
         let r = image.reward().unwrap();
+        assert_eq!(r.origin(), importance.then_some(origin));
         let rq = exported.quantization.reward.unwrap();
         assert!(rq.max_error <= rq.bound * (1.0 + 1e-12));
         let sw = p.feature_weights();
@@ -319,7 +328,7 @@ fn bad_projection_data_is_refused_with_the_reason() {
     let short = vec![0.0; 10];
     let err = build_image(
         &ExportInput {
-            reward: Some(&short),
+            reward: Some(RewardData::values(&short)),
             ..ExportInput::policy_only(&policy, "RN", 1)
         },
         &key(),
