@@ -214,6 +214,8 @@ pub const fn sparse_is_smaller(d: usize, count: usize) -> bool {
 #[cfg(test)]
 mod reward_tests;
 #[cfg(test)]
+mod test_support;
+#[cfg(test)]
 mod tests;
 #[cfg(test)]
 mod traffic_tests;

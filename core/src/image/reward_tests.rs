@@ -2,19 +2,15 @@
 //! with): its bytes, the validator's checks of each field, images of encoding 0, and the
 //! planner's discount.
 
+use super::test_support::{key, reseal, validate};
 use super::*;
 use crate::highway::{Action, Lane, State, TrafficModel};
 use crate::planner::{DEFAULT_DISCOUNT, PlanBuffers, PlanConfig, PlanReward, PlanStatus, Planner};
 use crate::projection::{MAX_DISCOUNT, RewardForm, RewardOrigin};
 use crate::style::Style;
 use crate::table::PackedPolicy;
-use ed25519_dalek::Signer;
 use std::vec;
 use std::vec::Vec;
-
-fn key() -> SigningKey {
-    SigningKey::from_bytes(&EXAMPLE_SECRET_KEY)
-}
 
 /// Codes `0, 1, ..., 999, 0, 1, ...` over the pairs.
 fn ramp() -> Vec<i16> {
@@ -41,20 +37,6 @@ fn image_of(codes: &[i16], origin: Option<RewardOrigin>) -> Vec<u8> {
 
 fn learned(discount: f32, form: RewardForm) -> Option<RewardOrigin> {
     Some(RewardOrigin { discount, form })
-}
-
-/// Recompute the SHA-256 and the signature of an image hwirl wrote (a 32-byte header).
-fn reseal(bytes: &mut [u8]) {
-    let img_size = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-    let at = HEADER_LEN + img_size + PROTECTED_TLV_LEN;
-    let hash = sha256(&bytes[..at]);
-    bytes[at + 8..at + 40].copy_from_slice(&hash);
-    let sig = key().sign(&hash).to_bytes();
-    bytes[at + 80..at + 144].copy_from_slice(&sig);
-}
-
-fn validate(bytes: &[u8]) -> Result<ValidImage<'_>, ImageError> {
-    ValidImage::validate(bytes, &example_public_key())
 }
 
 /// Where the reward section starts in an image of [`image_of`] (policy of encoding 0).

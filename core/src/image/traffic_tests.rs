@@ -1,17 +1,13 @@
 //! Tests of the training traffic a policy section carries (encoding 1): its bytes, its
 //! checks, and images without it.
 
+use super::test_support::{key, reseal, validate};
 use super::*;
 use crate::highway::{LaneTraffic, TrafficModel};
 use crate::style::Style;
 use crate::table::PackedPolicy;
-use ed25519_dalek::Signer;
 use std::vec;
 use std::vec::Vec;
-
-fn key() -> SigningKey {
-    SigningKey::from_bytes(&EXAMPLE_SECRET_KEY)
-}
 
 fn dense() -> TrafficModel {
     let lanes = [(0.4, 0.39), (0.6, 0.65), (0.8, 0.91)]
@@ -29,20 +25,6 @@ fn image(traffic: Option<TrafficModel>) -> Vec<u8> {
     let n = builder.write_signed(&mut buf, &key()).unwrap();
     buf.truncate(n);
     buf
-}
-
-/// Recompute the SHA-256 and the signature of an image hwirl wrote (a 32-byte header).
-fn reseal(bytes: &mut [u8]) {
-    let img_size = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-    let at = HEADER_LEN + img_size + PROTECTED_TLV_LEN;
-    let hash = sha256(&bytes[..at]);
-    bytes[at + 8..at + 40].copy_from_slice(&hash);
-    let sig = key().sign(&hash).to_bytes();
-    bytes[at + 80..at + 144].copy_from_slice(&sig);
-}
-
-fn validate(bytes: &[u8]) -> Result<ValidImage<'_>, ImageError> {
-    ValidImage::validate(bytes, &example_public_key())
 }
 
 #[test]
