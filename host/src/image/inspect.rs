@@ -95,8 +95,8 @@ pub struct PayloadReport {
 pub struct SectionReport {
     /// "policy", "projection" or "reward".
     pub kind: String,
-    /// Encoding: "base5", "base5+traffic" (with the training traffic), "dense", "sparse"
-    /// or "int16".
+    /// Encoding: "base5", "base5+traffic" (with the training traffic), "dense", "sparse",
+    /// "int16" or "int16+origin" (with the discount and form the reward was learned with).
     pub encoding: String,
     /// Offset from the start of the payload.
     pub offset: u32,
@@ -276,6 +276,7 @@ fn payload_report(h: &PayloadHeader) -> PayloadReport {
                     ("policy", _) => "base5",
                     ("projection", 1) => "sparse",
                     ("projection", _) => "dense",
+                    (_, 1) => "int16+origin",
                     _ => "int16",
                 }
                 .to_owned(),
@@ -366,7 +367,7 @@ impl Inspection {
             line(format!("fingerprint: {}", h.fingerprint));
             for s in &h.sections {
                 line(format!(
-                    "section:     {:<10} {:<6} offset {:>6}  length {:>6}",
+                    "section:     {:<10} {:<13} offset {:>6}  length {:>6}",
                     s.kind, s.encoding, s.offset, s.length
                 ));
             }
@@ -591,6 +592,10 @@ mod tests {
             );
             assert_eq!(reward.planned_discount, 0.99);
             assert!(text.contains("reward:      int16, 50012 bytes"), "{text}");
+            assert!(
+                text.contains("section:     reward     int16+origin  offset"),
+                "{text}"
+            );
             assert!(
                 text.contains("discount:    0.99 (learned with; the vehicle plans with it)"),
                 "{text}"
