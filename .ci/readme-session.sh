@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Runs the README's firmware session exactly as written (the shell block between the
-# `firmware-session` markers), from the repository root, and fails if any command fails.
+# Runs the README's firmware session exactly as written (the shell blocks between the
+# `firmware-session` markers, in order, in one shell), from the repository root, and
+# fails if any command fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 script=$(sed -n '/<!-- firmware-session:begin -->/,/<!-- firmware-session:end -->/p' README.md \
-    | sed -n '/^```sh$/,/^```$/p' | sed '1d;$d')
+    | sed -n '/^```sh$/,/^```$/{/^```/d;p}')
 if [ -z "$script" ]; then
     echo "README.md has no firmware session block" >&2
     exit 1

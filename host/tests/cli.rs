@@ -392,3 +392,67 @@ fn compare_and_bench_irl_refuse_zero_seeds_with_one_line() {
         assert!(err.contains("--seeds"), "{cmd}: {err}");
     }
 }
+
+#[test]
+fn export_trains_with_the_settings_it_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_owned();
+    let (ok, _, err) = hwirl(&["keygen", "--out", &d("k")]);
+    assert!(ok, "{err}");
+    let export = |extra: &[&str], out: &str| {
+        let mut args = vec![
+            "export",
+            "--train-style",
+            "LM3",
+            "--with-projection",
+            "--set",
+            "learn.irl.max_iterations=3",
+            "--key",
+        ];
+        let key = d("k/hwirl.key");
+        let out = d(out);
+        args.extend([key.as_str(), "--seq", "1", "--out", out.as_str()]);
+        args.extend(extra);
+        let (ok, _, err) = hwirl(&args);
+        assert!(ok, "{err}");
+        let (ok, json, err) = hwirl(&["inspect", &out, "--json"]);
+        assert!(ok, "{err}");
+        serde_json::from_str::<serde_json::Value>(json.trim()).unwrap()
+    };
+    let gamma = |v: &serde_json::Value| v["summary"]["projection"]["gamma"].as_f64().unwrap();
+    let default = export(&[], "default.hwi");
+    let set = export(&["--set", "gamma=0.99"], "set.hwi");
+    let flag = export(&["--gamma", "0.99"], "flag.hwi");
+    assert!((gamma(&default) - 0.999).abs() < 1e-6, "{default}");
+    assert!((gamma(&set) - 0.99).abs() < 1e-6, "{set}");
+    // The fingerprint is the hash of the settings trained with.
+    assert_ne!(
+        default["payload"]["fingerprint"],
+        set["payload"]["fingerprint"]
+    );
+    assert_eq!(
+        set["payload"]["fingerprint"],
+        flag["payload"]["fingerprint"]
+    );
+
+    // Settings only mean something to a training export.
+    let (ok, _, err) = hwirl(&[
+        "export",
+        "--rules",
+        "LM3",
+        "--set",
+        "gamma=0.99",
+        "--key",
+        &d("k/hwirl.key"),
+        "--seq",
+        "1",
+        "--out",
+        &d("rules.hwi"),
+    ]);
+    assert!(!ok);
+    assert!(
+        err.contains("--set sets how a policy is trained: it needs --train-style"),
+        "{err}"
+    );
+    assert!(!dir.path().join("rules.hwi").exists());
+}

@@ -1,6 +1,6 @@
 //! Signed policy images (`hwirl export`).
 
-use crate::experiment::{ExperimentConfig, Expert, train};
+use crate::experiment::{Expert, train};
 
 use super::prelude::*;
 use crate::core::image::ImageVersion;
@@ -42,11 +42,17 @@ pub(crate) struct ExportArgs {
     no_importance: bool,
     /// With --train-style: the learner (`hwirl learners`); --with-reward needs one that
     /// learns a reward, --with-projection one that learns a linear reward.
-    #[arg(long, value_name = "NAME", requires = "train_style", default_value = "projection", value_parser = parse_learner)]
-    learner: LearnerRef,
-    /// With --train-style: master seed of the demonstrations.
-    #[arg(long, requires = "train_style", default_value_t = 1)]
-    train_seed: u64,
+    /// Default: projection (or the settings' `learner`).
+    #[arg(long, value_name = "NAME", requires = "train_style", value_parser = parse_learner)]
+    learner: Option<LearnerRef>,
+    /// With --train-style: master seed of the demonstrations (default 1, or the settings'
+    /// `seed`).
+    #[arg(long, requires = "train_style")]
+    train_seed: Option<u64>,
+    /// With --train-style: the training settings (`--config`, `--set`, `--gamma`, as
+    /// `hwirl train` takes them); the image's fingerprint is the hash of the result.
+    #[command(flatten)]
+    settings: super::settings::SettingsArgs,
     /// The secret key: PKCS#8 PEM, as `hwirl keygen` or `imgtool keygen -t ed25519` write it.
     #[arg(long, value_name = "KEY")]
     key: PathBuf,
@@ -82,12 +88,12 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
             .collect::<Vec<_>>(),
     )?;
     if let Some(style) = args.train_style {
+        use super::settings::flag;
         let key = crate::image::read_signing_key(&args.key)?;
-        let config = ExperimentConfig {
-            seed: args.train_seed,
-            learner: args.learner,
-            ..ExperimentConfig::default()
-        };
+        let config = args.settings.load([
+            flag("--train-seed", "seed", args.train_seed),
+            flag("--learner", "learner", args.learner.map(LearnerRef::name)),
+        ])?;
         let request = crate::experiment::ExportConfig {
             name: args.style.as_deref().unwrap_or(style.name()),
             sequence: args.seq,
@@ -110,6 +116,11 @@ pub(crate) fn run(args: ExportArgs, out: &mut dyn Write) -> Result<()> {
             )
         )?;
         return Ok(());
+    }
+    if let Some(option) = args.settings.first_given() {
+        anyhow::bail!(
+            "{option} sets how a policy is trained: it needs --train-style (--policy and --rules export a policy as it is)"
+        );
     }
     let (policy, default_style) = match (&args.policy, args.rules) {
         (Some(path), _) => (

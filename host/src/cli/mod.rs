@@ -264,7 +264,8 @@ pub(crate) enum Command {
         after_help = "Examples:\n  hwirl export --policy lm3.csv --key keys/hwirl.key --seq 1 --style LM3 --out lm3.hwi\n  \
         hwirl export --rules LM3 --key imgtool-key.pem --seq 3 --version 1.2.3+4 --out lm3.hwi\n  \
         hwirl export --rules LM3 --key keys/hwirl.key --seq 1 --out lm3.hwi\n  \
-        hwirl export --train-style LM3 --with-projection --with-reward --key keys/hwirl.key --seq 2 --out lm3.hwi"
+        hwirl export --train-style LM3 --with-projection --with-reward --key keys/hwirl.key --seq 2 --out lm3.hwi\n  \
+        hwirl export --train-style LM3 --with-projection --with-reward --set pca.variance_share=1 --key keys/hwirl.key --seq 4 --out largest.hwi   # all 16 abstract features: the format's largest image"
     )]
     Export(export::ExportArgs),
     /// Send an image to a vehicle's firmware (the simulator, `hwirl-fw serve`) and report

@@ -24,6 +24,18 @@ pub(crate) struct SettingsArgs {
 }
 
 impl SettingsArgs {
+    /// The flag given first (`--config`, `--set` or `--gamma`), if any: for a command
+    /// that takes settings only in one of its modes.
+    pub(crate) fn first_given(&self) -> Option<&'static str> {
+        if self.config.is_some() {
+            Some("--config")
+        } else if !self.sets.is_empty() {
+            Some("--set")
+        } else {
+            self.gamma.as_ref().map(|_| "--gamma")
+        }
+    }
+
     /// The configuration: defaults, then the file, then `flags` (the command's own
     /// options that set a key, where given), then `--set`, then `--gamma`. An error names
     /// what the user typed: `--seed 5`, `--set seed=5` or the file's line.
