@@ -44,9 +44,11 @@ use hwirl_core::highway::{
 use hwirl_core::start::StartModel;
 
 mod layout;
+mod shape;
 mod sparse;
 
-pub use sparse::{SUM_TOLERANCE, SparseMdp, SparseMdpError, check_shape};
+pub use shape::{SUM_TOLERANCE, SparseMdpError, check_shape};
+pub use sparse::SparseMdp;
 
 /// States per ego lane: one block of `GRIDS^ROAD_LANES` (10 x 10 x 10) traffic configurations.
 const BLOCK: usize = LANE_STRIDE;
