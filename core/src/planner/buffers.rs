@@ -5,13 +5,17 @@ use crate::highway::{LANES, State};
 use crate::table::{PackedPolicy, PolicyTable};
 
 /// The memory a plan writes, owned by the caller (a `static` on a controller): values,
-/// the saved configurations, and two packed policies.
+/// the new values of the configurations with a distance 0 held until a sweep ends, and two
+/// packed policies.
 #[derive(Clone, Debug)]
 pub struct PlanBuffers {
     /// Configuration-major: `values[t][lane]` is the value of state `lane * 1000 + t`, so
     /// a backup reads each successor's five values with one bounds check.
     pub(super) values: [[i32; LANES]; TRAFFIC_CONFIGS],
-    pub(super) saved: [[i32; LANES]; SAVED_CONFIGS],
+    /// The new values of the configurations with a distance 0 (by rank, see
+    /// [`SAVED_CONFIGS`]), held until the sweep ends: the backups after them in the sweep
+    /// still read their previous values.
+    pub(super) held: [[i32; LANES]; SAVED_CONFIGS],
     pub(super) policies: [PackedPolicy; 2],
     pub(super) published: Option<usize>,
     pub(super) range: i64,
@@ -28,7 +32,7 @@ impl PlanBuffers {
     pub const fn new() -> PlanBuffers {
         PlanBuffers {
             values: [[0; LANES]; TRAFFIC_CONFIGS],
-            saved: [[0; LANES]; SAVED_CONFIGS],
+            held: [[0; LANES]; SAVED_CONFIGS],
             policies: [PackedPolicy::ZERO, PackedPolicy::ZERO],
             published: None,
             range: 0,
