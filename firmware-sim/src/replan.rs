@@ -27,7 +27,7 @@ use hwirl_core::planner::{
 use hwirl_core::wire::smp::stats::ReplanStats;
 
 /// Backups of a traffic configuration per control step by default: 1,000, one sweep
-/// (about 0.73 M x86-64 instructions for a reward section, BENCHMARKS.md: 7.3 ms at 100
+/// (about 0.52 M x86-64 instructions for a reward section, BENCHMARKS.md: 5.2 ms at 100
 /// MIPS, under a tenth of the 100 ms period), so a plan of about 170 to 360 sweeps
 /// finishes in 17 to 36 simulated seconds.
 pub const DEFAULT_BUDGET: u32 = 1000;

@@ -57,7 +57,13 @@ enum Command {
         smpmgr --ip 127.0.0.1 upgrade lm3.hwi\n  \
         smpmgr --ip 127.0.0.1 statistics get drive\n  \
         hwirl-fw run --flash flash.bin --udp 127.0.0.1:1337 --traffic 0.4,0.6,0.8,0.39,0.65,0.91 --replan --pubkey keys/hwirl.pub\n  \
-        smpmgr --ip 127.0.0.1 statistics get replan"
+        smpmgr --ip 127.0.0.1 statistics get replan\n  \
+        hwirl-fw run --flash flash.bin --udp 127.0.0.1:1337 --replan --resets 1 --json --pubkey keys/hwirl.pub\n  \
+        smpmgr --ip 127.0.0.1 os reset\n\n\
+        With --json the last line is one JSON object: the drive's record as `drive --json` prints it \
+        (steps, collisions, ...), overruns, worst_step_us, worst_late_us, worst_run_us, sequence, \
+        resets, and replan as `drive --json` prints it (replans, first_plan_sweeps, estimate_ppm, ...; \
+        since the last boot)."
     )]
     Run(RunArgs),
 }
@@ -160,6 +166,9 @@ struct RunArgs {
     /// killed).
     #[arg(long, value_name = "N")]
     resets: Option<u32>,
+    /// At the end, print the run's summary as one JSON object (the last line).
+    #[arg(long)]
+    json: bool,
     #[command(flatten)]
     replan: ReplanArgs,
 }
@@ -265,7 +274,10 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 traffic: args.replan.traffic(),
                 replan: args.replan.config(),
             };
-            run_vehicle(&config, out).map_err(|e| name_the_file(e, &config.flash))?;
+            let report = run_vehicle(&config, out).map_err(|e| name_the_file(e, &config.flash))?;
+            if args.json {
+                write_json(out, &report)?;
+            }
         }
         Command::Drive(args) => {
             let (key, dev_key) = firmware_key(args.flash.pubkey.as_deref(), args.flash.dev_key)?;
@@ -285,12 +297,18 @@ fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 eprintln!("{DEV_KEY_WARNING}");
             }
             if args.json {
-                writeln!(out, "{}", serde_json::to_string(&run.telemetry)?)?;
+                write_json(out, &run.telemetry)?;
             } else {
                 write!(out, "{}", run.telemetry.text())?;
             }
         }
     }
+    Ok(())
+}
+
+/// Print a summary as one JSON object on one line (`drive --json`, `run --json`).
+fn write_json(out: &mut dyn Write, summary: &impl serde::Serialize) -> Result<()> {
+    writeln!(out, "{}", serde_json::to_string(summary)?)?;
     Ok(())
 }
 

@@ -226,6 +226,70 @@ impl Agreement {
     }
 }
 
+/// What re-planning's telemetry is gathered from, step by step, in `drive` and in `run`:
+/// the first finished plan and the agreement with the image's style rule.
+#[derive(Default)]
+pub(crate) struct ReplanRecord {
+    agreement: Agreement,
+    /// The traffic, policy digest and sweeps of the first finished plan.
+    first_plan: Option<([[f64; 2]; 3], String, u32)>,
+}
+
+impl ReplanRecord {
+    /// Note the first plan that finished, once `replanner` has one.
+    pub(crate) fn note_plan(&mut self, replanner: &Replanner<'_, '_>) {
+        if self.first_plan.is_none()
+            && let Some(p) = replanner.policy()
+        {
+            let t = replanner.planned().lanes().map(|l| [l.arrival, l.closing]);
+            let sweeps = replanner.status().last_sweeps;
+            self.first_plan = Some((t, digest(p.as_bytes()), sweeps));
+        }
+    }
+
+    /// Record a step's state and action against `rule` (`replanned`: a plan, not the
+    /// image's table, chose the action).
+    pub(crate) fn record_step(
+        &mut self,
+        rule: Option<Style>,
+        sa: (State, Action),
+        replanned: bool,
+    ) {
+        self.agreement.record(rule, sa, replanned);
+    }
+
+    /// The telemetry of `replanner` and of the steps recorded.
+    pub(crate) fn telemetry(&self, replanner: &Replanner<'_, '_>) -> ReplanTelemetry {
+        let status = replanner.status();
+        let first = self.first_plan.as_ref();
+        ReplanTelemetry {
+            replans: status.replans,
+            started: status.started,
+            last_sweeps: status.last_sweeps,
+            first_start_step: status.first_start_step,
+            first_switch_step: status.first_switch_step,
+            last_switch_step: status.last_switch_step,
+            estimate_ppm: replanner.estimator().estimate_ppm(),
+            planned_ppm: ppm(replanner.planned()),
+            first_plan_traffic: first.map(|f| f.0),
+            first_plan_sha256: first.map(|f| f.1.clone()),
+            first_plan_sweeps: first.map(|f| f.2),
+            policy_sha256: replanner.policy().map(|p| digest(p.as_bytes())),
+            table_agreement: Agreement::fraction(self.agreement.table),
+            replanned_agreement: Agreement::fraction(self.agreement.replanned),
+        }
+    }
+}
+
+/// The style rule a pilot's actions are compared with: the image's style when its name
+/// is one of the 19 styles.
+pub(crate) fn style_rule(pilot: &Pilot<'_>) -> Option<Style> {
+    match pilot {
+        Pilot::Image(image) => Style::from_name(image.style_name()),
+        Pilot::Fallback => None,
+    }
+}
+
 /// SHA-256 of `bytes` in hex.
 fn digest(bytes: &[u8]) -> std::string::String {
     sha256(bytes)
@@ -282,12 +346,8 @@ where
                 }
                 _ => None,
             };
-            let rule = match pilot {
-                Pilot::Image(image) => Style::from_name(image.style_name()),
-                Pilot::Fallback => None,
-            };
-            let mut agreement = Agreement::default();
-            let mut first_plan = None;
+            let rule = style_rule(&pilot);
+            let mut record = ReplanRecord::default();
             let mut c = Controller::new(pilot, config.traffic, seed);
             let start = Instant::now();
             for t in 0..ticks {
@@ -299,16 +359,12 @@ where
                     (None, true) => timed_step(&mut c, &mut clock),
                     (None, false) => Ok(c.step()),
                 };
-                if let Some(r) = &replanner
-                    && first_plan.is_none()
-                    && let Some(p) = r.policy()
-                {
-                    let t = r.planned().lanes().map(|l| [l.arrival, l.closing]);
-                    first_plan = Some((t, digest(p.as_bytes()), r.status().last_sweeps));
+                if let Some(r) = &replanner {
+                    record.note_plan(r);
                 }
                 match step {
                     Ok(sa) => {
-                        agreement.record(rule, sa, replanned);
+                        record.record_step(rule, sa, replanned);
                         keep(sa);
                     }
                     Err(_) => {
@@ -319,25 +375,7 @@ where
             }
             let secs = start.elapsed().as_secs_f64().max(1e-9);
             let lookups = lookup_rate(&pilot);
-            let replan = replanner.as_ref().map(|r| {
-                let status = r.status();
-                ReplanTelemetry {
-                    replans: status.replans,
-                    started: status.started,
-                    last_sweeps: status.last_sweeps,
-                    first_start_step: status.first_start_step,
-                    first_switch_step: status.first_switch_step,
-                    last_switch_step: status.last_switch_step,
-                    estimate_ppm: r.estimator().estimate_ppm(),
-                    planned_ppm: ppm(r.planned()),
-                    first_plan_traffic: first_plan.as_ref().map(|f| f.0),
-                    first_plan_sha256: first_plan.as_ref().map(|f| f.1.clone()),
-                    first_plan_sweeps: first_plan.as_ref().map(|f| f.2),
-                    policy_sha256: r.policy().map(|p| digest(p.as_bytes())),
-                    table_agreement: Agreement::fraction(agreement.table),
-                    replanned_agreement: Agreement::fraction(agreement.replanned),
-                }
-            });
+            let replan = replanner.as_ref().map(|r| record.telemetry(r));
             (
                 *c.summary(),
                 c.style_deviation(),

@@ -13,8 +13,8 @@
 //! traffic at every step and, when the estimate leaves the band, plans in the loop's
 //! background slice ([`Schedule::slice`]); a finished plan drives from the next step on
 //! and is logged. Every boot starts from the image's table again (a new re-planner on
-//! forgotten plan buffers). The SMP statistics' `replan` group and [`RunReport::replan`]
-//! report it.
+//! forgotten plan buffers). The SMP statistics' `replan` group, [`RunReport::replan`]
+//! and [`RunReport::replan_telemetry`] (`hwirl-fw run --json`) report it.
 //!
 //! Two image buffers: the running image, which the control loop borrows for as long as it
 //! runs, and the firmware's working buffer, which the last chunk of an upload reads the
@@ -37,12 +37,14 @@ use hwirl_core::image::{MAX_IMAGE_LEN, PublicKey};
 use hwirl_core::planner::PlanBuffers;
 use hwirl_core::simulator::{DriveSummary, Simulator};
 use rustix::event::{PollFd, PollFlags, Timespec, poll};
+use serde::Serialize;
 
 use crate::control::{CONTROL_PERIOD_US, Controller, Pilot};
 use crate::firmware::{Firmware, SerialEndpoint};
 use crate::replan::{ReplanConfig, ReplanStatus, Replanner};
 use crate::schedule::{Schedule, Worst};
 use crate::serial::{Clock, SerialError};
+use crate::sim::drive::{ReplanRecord, ReplanTelemetry, style_rule};
 use crate::sim::link::{FaultyLink, LinkFaults};
 use crate::sim::pty::{Pty, StdClock};
 use crate::sim::run::{
@@ -86,7 +88,7 @@ pub struct RunConfig {
 }
 
 /// How a run drove.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RunReport {
     /// The whole drive, through every reset.
     pub drive: DriveSummary,
@@ -100,6 +102,41 @@ pub struct RunReport {
     pub resets: u32,
     /// Re-planning since the last boot, when the image driving at the end re-plans.
     pub replan: Option<ReplanStatus>,
+    /// The same with the estimate, the first plan and the agreement with the style's
+    /// rule since the last boot: the record `hwirl-fw drive --json` prints as `replan`.
+    pub replan_telemetry: Option<ReplanTelemetry>,
+}
+
+/// What `hwirl-fw run --json` prints: the drive's record as `hwirl-fw drive --json` and
+/// `hwirl drive --json` print it (flattened), the timing rule's figures, and re-planning
+/// as `drive --json` prints it.
+#[derive(Serialize)]
+struct RunJson<'a> {
+    #[serde(flatten)]
+    drive: &'a DriveSummary,
+    overruns: u64,
+    worst_step_us: u64,
+    worst_late_us: u64,
+    worst_run_us: u64,
+    sequence: Option<u64>,
+    resets: u32,
+    replan: Option<&'a ReplanTelemetry>,
+}
+
+impl Serialize for RunReport {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        RunJson {
+            drive: &self.drive,
+            overruns: self.overruns,
+            worst_step_us: self.worst.step_us,
+            worst_late_us: self.worst.late_us,
+            worst_run_us: self.worst.run_us,
+            sequence: self.sequence,
+            resets: self.resets,
+            replan: self.replan_telemetry.as_ref(),
+        }
+        .serialize(serializer)
+    }
 }
 
 impl RunReport {
@@ -230,6 +267,8 @@ fn run_with<const W: usize>(
             }
             _ => None,
         };
+        let rule = style_rule(&pilot);
+        let mut record = ReplanRecord::default();
         let mut c = Controller::resume(pilot, drive);
         logw(
             log,
@@ -246,6 +285,7 @@ fn run_with<const W: usize>(
         let mut left = 0u32;
         loop {
             // 1. The control step, when due.
+            let replanned = replanner.as_ref().is_some_and(|r| r.policy().is_some());
             let stepped = match &mut replanner {
                 Some(r) => schedule.step_replanned_if_due(&mut c, r, &mut clock),
                 None => schedule.step_if_due(&mut c, &mut clock),
@@ -256,6 +296,7 @@ fn run_with<const W: usize>(
                 if let Some(r) = &replanner {
                     fw.report_replan(r.stats());
                     left = r.budget();
+                    record.record_step(rule, (state, action), replanned);
                 }
             }
             // 2. The background slice: the plan under way, within the time left.
@@ -263,6 +304,7 @@ fn run_with<const W: usize>(
                 && schedule.slice(r, &mut left, &mut clock)
             {
                 fw.report_replan(r.stats());
+                record.note_plan(r);
                 logw(log, &replanned_text(r))?;
             }
             if quiet.is_none() && config.resets.is_some_and(|n| resets >= n) {
@@ -276,6 +318,7 @@ fn run_with<const W: usize>(
                     sequence: fw.booted().sequence(),
                     resets,
                     replan: replanner.as_ref().map(|r| *r.status()),
+                    replan_telemetry: replanner.as_ref().map(|r| record.telemetry(r)),
                 };
                 logw(log, &report.text())?;
                 return Ok(report);

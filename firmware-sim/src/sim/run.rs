@@ -27,7 +27,9 @@ use crate::sim::pty::{Pty, StdClock};
 use crate::sim::udp::{Served, UdpEndpoint};
 use crate::update::Refusal;
 
-pub use crate::sim::drive::{DriveConfig, DriveRun, Telemetry, drive, drive_firmware};
+pub use crate::sim::drive::{
+    DriveConfig, DriveRun, ReplanTelemetry, Telemetry, drive, drive_firmware,
+};
 
 /// The flash model's parameters.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -491,6 +491,23 @@ fn replan_while_driving(addr: &str, budget: u32) -> (crate::sim::main_loop::RunR
     assert_eq!(report.replan.map(|r| r.replans), Some(0));
     assert_eq!(report.overruns, 0, "{}", report.text());
     assert!(report.worst.step_us <= CONTROL_PERIOD_US);
+    // `run --json`: the drive's record, the timing and re-planning since the last boot
+    // (the reset: no plan yet), with drive --json's fields.
+    let json = serde_json::to_value(&report).unwrap();
+    assert_eq!(json["steps"], u64::from(report.drive.steps()), "{json}");
+    assert_eq!(
+        json["collisions"],
+        u64::from(report.drive.collisions()),
+        "{json}"
+    );
+    assert_eq!(json["worst_step_us"], report.worst.step_us, "{json}");
+    assert_eq!(json["overruns"], 0, "{json}");
+    assert_eq!(json["resets"], 1, "{json}");
+    let replan = &json["replan"];
+    assert_eq!(replan["replans"], 0, "{json}");
+    assert!(replan["table_agreement"].is_null(), "{json}");
+    assert!(replan["estimate_ppm"][2][1].as_u64().is_some(), "{json}");
+    assert!(replan["first_plan_sweeps"].is_null(), "{json}");
     (report, took)
 }
 
