@@ -9,7 +9,8 @@
 # statistics group (list, get), the recorded drive over the file group (downloaded over
 # UDP and the pty, learned from by `hwirl train --demo`), an upload and a state-read while
 # the car drives, a test and the reset that swaps the image; no control step overran its
-# period.
+# period. Beside it, `hwirl-fw run --replan` in dense traffic with an image that carries its
+# reward: smpmgr's `statistics get replan` shows a plan finished, with no overrun.
 # Prints each upload's time.
 #
 # `upgrade` runs with smpmgr's default `--format mcuboot`: it parses the image's MCUboot
@@ -40,6 +41,10 @@ cd "$work"
 "$bin/hwirl" keygen --out keys >/dev/null
 "$bin/hwirl" export --rules LM3 --key keys/hwirl.key --seq 1 --version 0.0.1 --out lm3.hwi >/dev/null
 "$bin/hwirl" export --rules MN --key keys/hwirl.key --seq 2 --version 0.0.2 --out mn.hwi >/dev/null
+# MN learned with its reward in the default traffic, for the re-planning run at the end
+# (trained while the sessions below run).
+"$bin/hwirl" export --train-style MN --with-reward --key keys/hwirl.key --seq 1 --version 0.1.0 --out mn-reward.hwi >export.log 2>&1 &
+export_job=$!
 
 # Wait until the firmware's log ($1) has a line starting with $2; print the rest.
 wait_log() {
@@ -163,9 +168,24 @@ $smpmgr $ip os reset >/dev/null
 wait
 "$bin/hwirl-fw" drive --flash stage.bin --ticks 100 --pubkey keys/hwirl.pub --json | grep -q '"boot":"fallback"'
 
+# Re-planning while managed, beside the run below: `hwirl-fw run --replan` in dense
+# traffic; smpmgr installs MN with its reward (upload, test, reset: the self-test confirms
+# it), and its `statistics get replan` shows a plan finished (checked after the run below;
+# 20 sweeps a period, so the plan finishes soon after the estimate leaves the band).
+# (An earlier `wait` may have reaped the export already: its image is the check.)
+wait "$export_job" 2>/dev/null || true
+[ -s mn-reward.hwi ] || { cat export.log >&2; exit 1; }
+replan_start=$(date +%s.%N)
+"$bin/hwirl-fw" run --flash replan.bin --udp 127.0.37.4:1337 --pubkey keys/hwirl.pub --resets 2 \
+    --traffic 0.4,0.6,0.8,0.39,0.65,0.91 --replan --replan-budget 20000 --json >replan.log 2>&1 &
+replan_job=$!
+wait_log replan.log "hwirl-fw: SMP over UDP on " >/dev/null
+$smpmgr --ip 127.0.37.4 upgrade mn-reward.hwi >/dev/null
+
 # Drive while managed: `hwirl-fw run` drives at its period while smpmgr uploads over UDP,
 # reads the states over the pty and the statistics over UDP; the reset swaps the image.
 "$bin/hwirl-fw" run --flash run.bin --udp 127.0.37.3:1337 --serial-pty --pubkey keys/hwirl.pub --resets 1 >run.log 2>&1 &
+run_job=$!
 pty=$(wait_log run.log "hwirl-fw: SMP serial on ")
 ip="--ip 127.0.37.3"
 # The value of field $2 in the output of `smpmgr statistics get` ($1).
@@ -212,10 +232,30 @@ fw=$($smpmgr $ip statistics get firmware)
 $smpmgr $ip image state-write "$(image_hash lm3.hwi)" >/dev/null
 # shellcheck disable=SC2086
 $smpmgr $ip os reset >/dev/null
-wait
+wait "$run_job"
 grep -q "self-test of sequence 1 passed" run.log
 grep "^hwirl-fw: drove " run.log
 grep -q "; 0 overruns$" run.log
 "$bin/hwirl-fw" drive --flash run.bin --ticks 100 --pubkey keys/hwirl.pub --json | grep -q '"sequence":1'
+
+# The re-planning run: a plan finished, as smpmgr reads it; then the reset that ends it,
+# whose last line is the `--json` summary (re-planning since that reset: none yet).
+replans=0
+for _ in $(seq 600); do
+    replan=$($smpmgr --ip 127.0.37.4 statistics get replan)
+    replans=$(field "$replan" replans)
+    [ "${replans:-0}" -ge 1 ] && break
+    sleep 0.1
+done
+[ "${replans:-0}" -ge 1 ] || { echo "no plan finished: $replan" >&2; cat replan.log >&2; exit 1; }
+[ "$(field "$replan" last_sweeps)" -ge 1 ] || { echo "a plan of no sweeps: $replan" >&2; exit 1; }
+replan_took=$(awk "BEGIN { printf \"%.1f\", $(date +%s.%N) - $replan_start }")
+$smpmgr --ip 127.0.37.4 os reset >/dev/null
+wait "$replan_job"
+grep -q "self-test of sequence 1 passed" replan.log
+grep -q "^hwirl-fw: re-planned for traffic" replan.log
+grep "^hwirl-fw: drove " replan.log | grep -q "; 0 overruns;"
+tail -1 replan.log | grep -q '"resets":2,"replan":{"replans":0,'
 echo "smpmgr interop passed over UDP and the pty; staging, test, confirm and the security counter over UDP;"
 echo "statistics, the recorded drive ($recorded steps downloaded, learned from) and drive-while-managed ($before -> $after steps during the upload)"
+echo "re-planning while managed: MN with its reward in dense traffic, $replans plan(s) finished $replan_took s after its run started, 0 overruns"
