@@ -109,7 +109,7 @@
 #[cfg(test)]
 use crate::highway::ACTIONS;
 use crate::highway::{Action, GRIDS, LANE_STRIDE, LANES, TrafficModel};
-#[cfg(test)]
+#[cfg(any(test, doc))]
 use crate::projection::MAX_DISCOUNT;
 #[cfg(test)]
 use crate::projection::RewardTable;
