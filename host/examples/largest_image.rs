@@ -1,6 +1,6 @@
 //! Write the image format's largest image (`hwirl_core::image::MAX_IMAGE_LEN` bytes: the
 //! policy with its training traffic, a dense projection of d = 16 with importance rating,
-//! and the reward section), signed with a PEM key, for measuring the worst case of an
+//! and the reward section with its discount and form), signed with a PEM key, for measuring the worst case of an
 //! upload (BENCHMARKS.md, "Upload time"). No training makes one: the highway's learned
 //! projections are sparse (`hwirl export --set pca.variance_share=1` stores 16 features
 //! in 152,696 bytes), so this fills every pair's codes with a fixed non-zero pattern.
@@ -15,6 +15,7 @@ use hwirl::core::highway::TrafficModel;
 use hwirl::core::image::{
     Codes, ImageBuilder, ImageVersion, MAX_IMAGE_LEN, QuantizedProjection, QuantizedReward,
 };
+use hwirl::core::projection::{RewardForm, RewardOrigin};
 use hwirl::core::style::Style;
 use hwirl::core::table::PackedPolicy;
 
@@ -62,6 +63,10 @@ fn main() -> ExitCode {
         .reward(QuantizedReward {
             scale: 0.5,
             values: &reward,
+        })
+        .reward_origin(RewardOrigin {
+            discount: 0.999,
+            form: RewardForm::Linear,
         })
         .write_signed(&mut buf, &key);
     let n = match built {
