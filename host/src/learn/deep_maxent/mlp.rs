@@ -12,13 +12,20 @@ use hwirl_core::simulator::Rng;
 use serde::Serialize;
 
 /// A multilayer perceptron: layer `l` maps `sizes[l]` inputs to `sizes[l + 1]` outputs,
-/// `tanh` on every layer but the last, which is linear with one output.
+/// `tanh` on every layer but the last, which is linear with one output; with `skip`, the
+/// output also adds a linear function of the input, `f_theta(x) = w . x + g(x)`, so the
+/// network expresses every linear reward exactly (a linear reward is what linear maximum
+/// entropy IRL learns, and with a zero-initialized output layer it starts as one).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Mlp {
     /// Units per layer, the input first and the output (1) last.
     pub sizes: Vec<usize>,
+    /// Whether the output adds the linear skip connection `w . x` (only with at least one
+    /// hidden layer: without one the network is linear already).
+    pub skip: bool,
     /// Every parameter, layer by layer: the weights (row-major, one row per output
-    /// unit), then the biases.
+    /// unit), then the biases; then, with `skip`, the skip connection's `sizes[0]`
+    /// weights.
     pub theta: Vec<f64>,
 }
 
@@ -33,8 +40,17 @@ pub(crate) struct Scratch {
 impl Mlp {
     /// A network with `input` inputs and `hidden` units in each of `layers` hidden layers,
     /// weights drawn uniformly in `+-sqrt(6 / (fan_in + fan_out))` (Glorot and Bengio,
-    /// 2010) from `rng`, biases 0.
-    pub fn new(input: usize, layers: usize, hidden: usize, rng: &mut Rng) -> Mlp {
+    /// 2010) from `rng`, the output layer's then multiplied by `output_scale` (0: the
+    /// network starts as the zero reward), biases and skip weights 0. `skip` adds the
+    /// linear skip connection when `layers > 0`.
+    pub fn new(
+        input: usize,
+        layers: usize,
+        hidden: usize,
+        skip: bool,
+        output_scale: f64,
+        rng: &mut Rng,
+    ) -> Mlp {
         let mut sizes = vec![input];
         sizes.extend(std::iter::repeat_n(hidden, layers));
         sizes.push(1);
@@ -42,10 +58,29 @@ impl Mlp {
         for l in 0..sizes.len() - 1 {
             let (n_in, n_out) = (sizes[l], sizes[l + 1]);
             let a = (6.0 / (n_in + n_out) as f64).sqrt();
-            theta.extend((0..n_in * n_out).map(|_| a * (2.0 * rng.next_f64() - 1.0)));
+            let scale = if l + 2 == sizes.len() {
+                output_scale
+            } else {
+                1.0
+            };
+            theta.extend((0..n_in * n_out).map(|_| scale * a * (2.0 * rng.next_f64() - 1.0)));
             theta.extend(std::iter::repeat_n(0.0, n_out));
         }
-        Mlp { sizes, theta }
+        let skip = skip && layers > 0;
+        if skip {
+            theta.extend(std::iter::repeat_n(0.0, input));
+        }
+        Mlp { sizes, skip, theta }
+    }
+
+    /// Where the skip connection's weights start in `theta`.
+    fn skip_start(&self) -> usize {
+        self.theta.len() - if self.skip { self.sizes[0] } else { 0 }
+    }
+
+    /// The skip connection's weights in `theta` (empty without one).
+    pub(crate) fn skip_range(&self) -> std::ops::Range<usize> {
+        self.skip_start()..self.theta.len()
     }
 
     /// Number of parameters.
@@ -58,7 +93,9 @@ impl Mlp {
         self.theta.is_empty()
     }
 
-    /// Whether parameter `i` is a weight (not a bias): L2 applies to weights only.
+    /// Whether parameter `i` is a weight of the non-linear part (not a bias, not the skip
+    /// connection): L2 applies to these only, so a large L2 leaves the linear reward of the
+    /// skip connection free and shrinks the rest towards 0.
     pub(crate) fn weight_mask(&self) -> Vec<bool> {
         let mut mask = Vec::with_capacity(self.len());
         for l in 0..self.sizes.len() - 1 {
@@ -66,6 +103,7 @@ impl Mlp {
             mask.extend(std::iter::repeat_n(true, n_in * n_out));
             mask.extend(std::iter::repeat_n(false, n_out));
         }
+        mask.resize(self.len(), false);
         mask
     }
 
@@ -89,7 +127,13 @@ impl Mlp {
                 if l + 1 < layers { z.tanh() } else { z }
             }));
         }
-        scratch.acts[layers][0]
+        let out = scratch.acts[layers][0];
+        if self.skip {
+            let w = &self.theta[self.skip_start()..];
+            out + w.iter().zip(x).map(|(a, b)| a * b).sum::<f64>()
+        } else {
+            out
+        }
     }
 
     /// `f_theta(x)`.
@@ -101,6 +145,13 @@ impl Mlp {
     /// [`Mlp::forward`] into `scratch`.
     pub(crate) fn backward(&self, coef: f64, grad: &mut [f64], scratch: &mut Scratch) {
         let layers = self.sizes.len() - 1;
+        if self.skip {
+            let start = self.skip_start();
+            grad[start..]
+                .iter_mut()
+                .zip(&scratch.acts[0])
+                .for_each(|(g, &a)| *g += coef * a);
+        }
         // Offsets of each layer's parameters.
         let mut starts = Vec::with_capacity(layers);
         let mut at = 0;
@@ -190,7 +241,10 @@ mod tests {
     #[test]
     fn backward_matches_finite_differences() {
         let mut rng = Rng::new(4);
-        let net = Mlp::new(3, 2, 5, &mut rng);
+        let mut net = Mlp::new(3, 2, 5, true, 0.5, &mut rng);
+        // Non-zero skip weights, so their gradient is checked at a general point.
+        let n = net.len();
+        net.theta[n - 3..].copy_from_slice(&[0.4, -0.2, 0.9]);
         let x = [0.3, -1.2, 0.7];
         let mut grad = vec![0.0; net.len()];
         let mut s = Scratch::default();
@@ -209,11 +263,26 @@ mod tests {
             );
         }
         assert_eq!(net.sizes, [3, 5, 5, 1]);
-        assert_eq!(net.len(), 3 * 5 + 5 + 5 * 5 + 5 + 5 + 1);
+        assert_eq!(net.len(), 3 * 5 + 5 + 5 * 5 + 5 + 5 + 1 + 3);
         assert_eq!(
             net.weight_mask().iter().filter(|&&w| w).count(),
             15 + 25 + 5
         );
+    }
+
+    /// With the output layer scaled to 0 and the skip connection, the network starts as
+    /// the zero reward and its skip connection adds `w . x`; without hidden layers there
+    /// is no skip connection.
+    #[test]
+    fn skip_connection_and_zero_output_layer() {
+        let mut rng = Rng::new(4);
+        let mut net = Mlp::new(2, 1, 4, true, 0.0, &mut rng);
+        let x = [0.5, -2.0];
+        assert_eq!(net.value(&x), 0.0);
+        let n = net.len();
+        net.theta[n - 2..].copy_from_slice(&[3.0, 1.0]);
+        assert_eq!(net.value(&x), 3.0 * 0.5 - 2.0);
+        assert!(!Mlp::new(2, 0, 4, true, 1.0, &mut rng).skip);
     }
 
     /// Adam drives a quadratic to its minimum.

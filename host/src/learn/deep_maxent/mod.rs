@@ -15,9 +15,10 @@
 //! from the previous epoch's values), one occupancy and one Adam step. A linear network
 //! (no hidden layer) is linear maximum entropy IRL with a first-order optimizer.
 //!
-//! Pairs no demonstration visited have no stored feature row: `phi = 0` there, so they
-//! share one reward `f_theta(0)`, and their gradient is one back-propagation weighted by
-//! their summed occupancy gap.
+//! The network is evaluated once per distinct feature vector (pairs without a stored row
+//! have `phi = 0`), and back-propagated once per distinct vector with the summed occupancy
+//! gap of its pairs: the same gradient as one back-propagation per pair, in a fraction of
+//! the time where the features repeat (state features, one row per action).
 //!
 //! It runs `epochs` epochs, or stops earlier when the occupancy gap
 //! `|zeta_E - zeta_r|_1` (in `[0, 2]`) reaches `gap_tolerance`; the output is the epoch
@@ -52,15 +53,43 @@ pub struct DeepMaxEntConfig {
     pub hidden_layers: usize,
     /// Units per hidden layer. Default 32.
     pub hidden_units: usize,
+    /// Whether the reward adds a linear skip connection, `r = phi . w + g_theta(phi)`
+    /// ([`mlp::Mlp::skip`]), so the network can express linear maximum entropy IRL's
+    /// reward exactly. Default true.
+    pub skip: bool,
+    /// Scale of the output layer's initial weights against Glorot's (0: the network starts
+    /// as the zero reward, the uniform soft policy). Default 1 (on the objectworld tuning
+    /// seeds 101-103 at 64 demonstrations, 0 gave a normalized EVD of 3.4% against 2.2%).
+    pub output_scale: f64,
     /// Adam's step size. Default 0.01.
     pub learning_rate: f64,
     /// Epochs (one soft value iteration, one occupancy and one Adam step each): the cap.
     /// Default 200.
     pub epochs: usize,
-    /// L2 penalty on the network's weights (not its biases). Default 1e-4.
+    /// L2 penalty on the weights of the network's non-linear part (not its biases, not the
+    /// skip connection's linear weights); divided by the number of demonstrations when
+    /// `l2_per_demonstration`. Default 0.8.
     pub l2: f64,
+    /// Divide `l2` by the number of demonstrations: the gradient is of the demonstrations'
+    /// mean log-likelihood, so this is a fixed prior against their summed log-likelihood
+    /// (maximum a posteriori), which weighs less the more demonstrations there are.
+    /// Default true.
+    pub l2_per_demonstration: bool,
+    /// L2 penalty on the skip connection's linear weights `w`, in linear maximum entropy
+    /// IRL's scaled units ([`crate::learn::MaxEntConfig::l2`]): the penalty is
+    /// `(linear_l2 |g0|^2 / 2) |w|^2`, with `g0 = mu_0 - mu_E` the feature gap of the first
+    /// epoch's reward (the zero reward when `output_scale` is 0), so with the non-linear
+    /// part at 0 the objective is maximum entropy IRL's with `l2 = linear_l2`. Default
+    /// 0.01, as maximum entropy IRL's.
+    pub linear_l2: f64,
     /// Stop when the occupancy gap `|zeta_E - zeta_r|_1` is at most this. Default 0.01.
     pub gap_tolerance: f64,
+    /// Stop when the gradient's norm in `theta` is at most this fraction of the first
+    /// epoch's (0: never). Default 0.
+    pub gradient_tolerance: f64,
+    /// Output the last epoch's reward (true) instead of the epoch with the smallest
+    /// occupancy gap (false). Default false.
+    pub last_epoch: bool,
     /// Seed of the network's initial weights. Default 1.
     pub seed: u64,
     /// Sup-norm tolerance of every soft value iteration, in nats. Default 1e-4 (as
@@ -79,10 +108,16 @@ impl Default for DeepMaxEntConfig {
         DeepMaxEntConfig {
             hidden_layers: 2,
             hidden_units: 32,
+            skip: true,
+            output_scale: 1.0,
             learning_rate: 0.01,
             epochs: 200,
-            l2: 1e-4,
+            l2: 0.8,
+            l2_per_demonstration: true,
+            linear_l2: 0.01,
             gap_tolerance: 0.01,
+            gradient_tolerance: 0.0,
+            last_epoch: false,
             seed: 1,
             soft_vi_tolerance: 1e-4,
             occupancy_tolerance: 1e-6,
@@ -129,6 +164,13 @@ impl LearnerConfig for DeepMaxEntConfig {
             "finite and at least 0",
             self.l2,
         )?;
+        for (key, v) in [
+            ("output_scale", self.output_scale),
+            ("linear_l2", self.linear_l2),
+            ("gradient_tolerance", self.gradient_tolerance),
+        ] {
+            require::<Self>(v.is_finite() && v >= 0.0, key, "finite and at least 0", v)?;
+        }
         // A configuration file records the seed as a TOML integer, which is an i64.
         require::<Self>(
             i64::try_from(self.seed).is_ok(),
@@ -187,7 +229,8 @@ pub struct DeepMaxEntReport {
     pub epochs: Vec<DeepMaxEntEpoch>,
     /// Index into `epochs` of the output: the smallest gap.
     pub best: usize,
-    /// Whether the gap reached `gap_tolerance` (false: it stopped at its epoch cap).
+    /// Whether the gap reached `gap_tolerance` or the gradient norm `gradient_tolerance`
+    /// (false: it stopped at its epoch cap).
     pub converged: bool,
     /// The output network.
     pub network: Mlp,
@@ -206,14 +249,54 @@ impl DeepMaxEntReport {
     }
 }
 
-/// The network's reward on every pair: `f_theta(phi(s, a))` for the stored rows, and
-/// `f_theta(0)` elsewhere.
-fn reward_of(net: &Mlp, rows: &[u32], phi: &[Vec<f64>], pairs: usize, s: &mut Scratch) -> Vec<f64> {
-    let mut r = vec![net.forward(&vec![0.0; net.sizes[0]], s); pairs];
-    for (&pair, x) in rows.iter().zip(phi) {
-        r[pair as usize] = net.forward(x, s);
+/// The distinct feature vectors of a problem's pairs: the network is a function of
+/// `phi` alone, so it is evaluated (and back-propagated) once per distinct vector, not
+/// once per pair (the benchmarks' state features repeat for every action: 64 distinct
+/// vectors for the gridworld's 4096 pairs).
+struct Inputs {
+    /// The distinct vectors, in the order of the first pair that has each.
+    phi: Vec<Vec<f64>>,
+    /// The index into `phi` of every pair's vector.
+    of_pair: Vec<u32>,
+}
+
+impl Inputs {
+    /// Group the pairs of `features` by their feature vector (`0` where no row is stored).
+    fn new(features: &crate::features::map::FeatureMap, pairs: usize) -> Inputs {
+        let mut index = std::collections::HashMap::<Vec<u64>, u32>::new();
+        let mut phi = Vec::new();
+        let of_pair = (0..pairs)
+            .map(|pair| {
+                let x = features.phi(pair);
+                let key: Vec<u64> = x.iter().map(|v| (v + 0.0).to_bits()).collect();
+                *index.entry(key).or_insert_with(|| {
+                    phi.push(x);
+                    (phi.len() - 1) as u32
+                })
+            })
+            .collect();
+        Inputs { phi, of_pair }
     }
-    r
+
+    /// The network's reward on every pair.
+    fn reward(&self, net: &Mlp, s: &mut Scratch) -> Vec<f64> {
+        let r: Vec<f64> = self.phi.iter().map(|x| net.forward(x, s)).collect();
+        self.of_pair.iter().map(|&g| r[g as usize]).collect()
+    }
+
+    /// Add `sum_pairs coef(pair) d f_theta(phi(pair)) / d theta` to `grad`.
+    fn backward(&self, net: &Mlp, coef: &[f64], grad: &mut [f64], s: &mut Scratch) {
+        let mut by_input = vec![0.0; self.phi.len()];
+        for (&g, c) in self.of_pair.iter().zip(coef) {
+            by_input[g as usize] += c;
+        }
+        for (x, &c) in self.phi.iter().zip(&by_input) {
+            if c != 0.0 {
+                net.forward(x, s);
+                net.backward(c, grad, s);
+            }
+        }
+    }
 }
 
 /// Run deep maximum entropy IRL on `problem` (its MDP, features, demonstrations and
@@ -241,14 +324,13 @@ pub fn deep_maxent(
         pairs,
         gamma,
     )?;
-    let rows = features.rows();
-    let phi: Vec<Vec<f64>> = rows.iter().map(|&p| features.phi(p as usize)).collect();
-    let mut stored = vec![false; pairs];
-    rows.iter().for_each(|&p| stored[p as usize] = true);
+    let inputs = Inputs::new(features, pairs);
     let mut net = Mlp::new(
         k,
         config.hidden_layers,
         config.hidden_units,
+        config.skip,
+        config.output_scale,
         &mut Rng::new(config.seed),
     );
     let mask = net.weight_mask();
@@ -258,9 +340,18 @@ pub fn deep_maxent(
     let mut epochs = Vec::with_capacity(config.epochs.min(1024));
     let mut warm: Option<Vec<f64>> = None;
     let mut best: Option<(f64, Mlp, Vec<f64>, Vec<u8>)> = None;
+    let skip = net.skip_range();
+    let l2 = if config.l2_per_demonstration {
+        config.l2 / problem.demos.iter().filter(|d| !d.is_empty()).count() as f64
+    } else {
+        config.l2
+    };
+    // The skip connection's L2 coefficient, `linear_l2 |g0|^2`, fixed at the first epoch.
+    let mut linear_lambda = None;
+    let mut first_norm = None;
     let mut converged = false;
     for epoch in 0..config.epochs {
-        let r = reward_of(&net, rows, &phi, pairs, &mut scratch);
+        let r = inputs.reward(&net, &mut scratch);
         if r.iter().any(|x| !x.is_finite()) {
             return Err(DeepMaxEntFailure::NotFinite(epoch).into());
         }
@@ -295,39 +386,30 @@ pub fn deep_maxent(
             .map(|(a, b)| (a - b).powi(2))
             .sum::<f64>()
             .sqrt();
-        if best.as_ref().is_none_or(|b| gap < b.0) {
+        if config.last_epoch || best.as_ref().is_none_or(|b| gap < b.0) {
             best = Some((gap, net.clone(), r.clone(), soft.greedy_policy(na)));
         }
         grad.iter_mut().for_each(|g| *g = 0.0);
-        let unstored: f64 = coef
-            .iter()
-            .zip(&stored)
-            .filter(|(_, s)| !**s)
-            .map(|(c, _)| c)
-            .sum();
-        if unstored != 0.0 {
-            net.forward(&vec![0.0; k], &mut scratch);
-            net.backward(unstored, &mut grad, &mut scratch);
-        }
-        for (&pair, x) in rows.iter().zip(&phi) {
-            let c = coef[pair as usize];
-            if c != 0.0 {
-                net.forward(x, &mut scratch);
-                net.backward(c, &mut grad, &mut scratch);
-            }
-        }
+        inputs.backward(&net, &coef, &mut grad, &mut scratch);
         grad.iter_mut()
             .zip(&net.theta)
             .zip(&mask)
             .filter(|(_, w)| **w)
-            .for_each(|((g, t), _)| *g += config.l2 * t);
+            .for_each(|((g, t), _)| *g += l2 * t);
+        let lambda = *linear_lambda.get_or_insert(config.linear_l2 * distance * distance);
+        grad[skip.clone()]
+            .iter_mut()
+            .zip(&net.theta[skip.clone()])
+            .for_each(|(g, t)| *g += lambda * t);
+        let gradient_norm = grad.iter().map(|g| g * g).sum::<f64>().sqrt();
+        let first = *first_norm.get_or_insert(gradient_norm);
         epochs.push(DeepMaxEntEpoch {
             gap,
             distance,
-            gradient_norm: grad.iter().map(|g| g * g).sum::<f64>().sqrt(),
+            gradient_norm,
             sweeps: soft.sweeps,
         });
-        if gap <= config.gap_tolerance {
+        if gap <= config.gap_tolerance || gradient_norm <= config.gradient_tolerance * first {
             converged = true;
             break;
         }
@@ -335,10 +417,14 @@ pub fn deep_maxent(
         warm = Some(soft.values);
     }
     let (best_gap, network, reward, policy) = best.expect("at least one epoch runs");
-    let best = epochs
-        .iter()
-        .position(|e| e.gap == best_gap)
-        .unwrap_or_default();
+    let best = if config.last_epoch {
+        epochs.len() - 1
+    } else {
+        epochs
+            .iter()
+            .position(|e| e.gap == best_gap)
+            .unwrap_or_default()
+    };
     Ok(DeepMaxEntReport {
         epochs,
         best,

@@ -61,8 +61,12 @@ fn runs_are_deterministic_and_the_gap_falls() {
     let (mdp, features, demos) = small();
     let mu_e = vec![0.0; 4];
     let problem = Problem::new(&mdp, &features, &mu_e, 0.9).with_demos(&demos);
+    // A weak prior, so the gap can fall far on this small problem.
     let mut config = DeepMaxEntConfig {
         epochs: 60,
+        l2: 1e-4,
+        l2_per_demonstration: false,
+        linear_l2: 0.0,
         ..DeepMaxEntConfig::default()
     };
     let a = deep_maxent(&problem, &config).unwrap();
@@ -95,4 +99,113 @@ fn it_stops_at_the_gap_tolerance() {
     let out = deep_maxent(&problem, &config).unwrap();
     assert!(out.converged);
     assert_eq!(out.epochs.len(), 1);
+}
+
+#[test]
+fn the_new_settings_out_of_range_are_refused_naming_the_key() {
+    let bad = |f: fn(&mut DeepMaxEntConfig)| {
+        let mut c = DeepMaxEntConfig::default();
+        f(&mut c);
+        c.check().unwrap_err().to_string()
+    };
+    assert!(
+        bad(|c| c.output_scale = -1.0)
+            .starts_with("learn.deep_maxent.output_scale: must be finite and at least 0")
+    );
+    assert!(bad(|c| c.linear_l2 = f64::NAN).starts_with("learn.deep_maxent.linear_l2"));
+    assert!(
+        bad(|c| c.gradient_tolerance = f64::INFINITY)
+            .starts_with("learn.deep_maxent.gradient_tolerance")
+    );
+}
+
+/// The grouped back-propagation (once per distinct feature vector) adds the same gradient
+/// as one back-propagation per pair, and the grouped reward is the network's on each pair.
+#[test]
+fn grouped_inputs_give_the_per_pair_gradient() {
+    // 12 states x 3 actions with state features repeated per action: 12 distinct vectors
+    // at most for 36 pairs.
+    let state = random_features(12, 4, true, 3);
+    let phi: Vec<f64> = (0..36).flat_map(|p| state.phi(p / 3)).collect();
+    let features = crate::features::map::FeatureMap::dense(36, 4, phi).unwrap();
+    let inputs = Inputs::new(&features, 36);
+    assert!(inputs.phi.len() <= 12, "{} groups", inputs.phi.len());
+    let net = Mlp::new(4, 2, 6, true, 1.0, &mut Rng::new(5));
+    let coef: Vec<f64> = (0..36)
+        .map(|p| ((p * 7) % 11) as f64 / 11.0 - 0.4)
+        .collect();
+    let mut s = Scratch::default();
+    let mut grouped = vec![0.0; net.len()];
+    inputs.backward(&net, &coef, &mut grouped, &mut s);
+    let mut direct = vec![0.0; net.len()];
+    for (p, &c) in coef.iter().enumerate() {
+        net.forward(&features.phi(p), &mut s);
+        net.backward(c, &mut direct, &mut s);
+    }
+    for (g, d) in grouped.iter().zip(&direct) {
+        assert!((g - d).abs() <= 1e-12 * d.abs().max(1.0), "{g} vs {d}");
+    }
+    let r = inputs.reward(&net, &mut s);
+    for (p, &rp) in r.iter().enumerate() {
+        assert_eq!(rp, net.value(&features.phi(p)));
+    }
+}
+
+/// `l2_per_demonstration` divides `l2` by the number of demonstrations: `l2 = 2` over two
+/// demonstrations is the run of `l2 = 1` without the division, bit for bit.
+#[test]
+fn l2_per_demonstration_divides_by_the_demonstrations() {
+    let (mdp, features, demos) = small();
+    let two = vec![demos[0].clone(), demos[0][..20].to_vec()];
+    let mu_e = vec![0.0; 4];
+    let problem = Problem::new(&mdp, &features, &mu_e, 0.9).with_demos(&two);
+    let per = DeepMaxEntConfig {
+        epochs: 20,
+        l2: 2.0,
+        l2_per_demonstration: true,
+        ..DeepMaxEntConfig::default()
+    };
+    let fixed = DeepMaxEntConfig {
+        l2: 1.0,
+        l2_per_demonstration: false,
+        ..per
+    };
+    let a = deep_maxent(&problem, &per).unwrap();
+    assert_eq!(a, deep_maxent(&problem, &fixed).unwrap());
+    let undivided = DeepMaxEntConfig {
+        l2_per_demonstration: false,
+        ..per
+    };
+    assert_ne!(a, deep_maxent(&problem, &undivided).unwrap());
+}
+
+/// `last_epoch` outputs the last epoch; a gradient tolerance the run reaches stops it
+/// before its cap, converged.
+#[test]
+fn last_epoch_and_the_gradient_tolerance() {
+    let (mdp, features, demos) = small();
+    let mu_e = vec![0.0; 4];
+    let problem = Problem::new(&mdp, &features, &mu_e, 0.9).with_demos(&demos);
+    let last = DeepMaxEntConfig {
+        epochs: 30,
+        last_epoch: true,
+        ..DeepMaxEntConfig::default()
+    };
+    let out = deep_maxent(&problem, &last).unwrap();
+    assert_eq!(out.best, 29);
+    assert!(!out.converged);
+    let first = out.epochs[0].gradient_norm;
+    let reached = out
+        .epochs
+        .iter()
+        .position(|e| e.gradient_norm <= 0.9 * first)
+        .expect("the gradient norm falls below 90% of its first within 30 epochs");
+    let stopping = DeepMaxEntConfig {
+        gradient_tolerance: 0.9,
+        ..last
+    };
+    let stopped = deep_maxent(&problem, &stopping).unwrap();
+    assert!(stopped.converged);
+    assert_eq!(stopped.epochs.len(), reached + 1);
+    assert_eq!(stopped.epochs[..], out.epochs[..=reached]);
 }
