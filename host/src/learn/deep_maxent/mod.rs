@@ -20,9 +20,14 @@
 //! gap of its pairs: the same gradient as one back-propagation per pair, in a fraction of
 //! the time where the features repeat (state features, one row per action).
 //!
+//! The reward is `phi . w + g_theta(phi)` with the linear skip connection (`skip`, the
+//! default): the linear part has maximum entropy IRL's scaled prior (`linear_l2`), the
+//! non-linear part an L2 (`l2`, by default divided by the number of demonstrations).
+//!
 //! It runs `epochs` epochs, or stops earlier when the occupancy gap
-//! `|zeta_E - zeta_r|_1` (in `[0, 2]`) reaches `gap_tolerance`; the output is the epoch
-//! with the smallest gap, and its policy the greedy policy of that reward's soft
+//! `|zeta_E - zeta_r|_1` (in `[0, 2]`) reaches `gap_tolerance` or the gradient norm falls to
+//! `gradient_tolerance` times its first; the output is the epoch with the smallest gap (or
+//! the last, with `last_epoch`), and its policy the greedy policy of that reward's soft
 //! `Q`-values. Deterministic: the network's initial weights come from `seed`, and every
 //! sum runs in a fixed order.
 
