@@ -168,6 +168,20 @@ fn line<DB: DrawingBackend>(
 }
 
 /// A y axis title, written along the axis (rotated) with its centre at `(x, y)`.
+/// A share `v` as a percentage for an axis whose ticks are `step` apart: whole percents
+/// when the ticks are at least one percent apart, else as many decimals as make
+/// neighbouring ticks read differently (a 3.3% axis in five steps: 0.0%, 0.7%, 1.3%, ...).
+fn percent_label(v: f64, step: f64) -> String {
+    let step = (100.0 * step).abs();
+    let decimals = if step >= 1.0 || step == 0.0 || !step.is_finite() {
+        0
+    } else {
+        // At most 6: a finer axis than a millionth of a percent is not drawn here.
+        (-step.log10()).ceil().clamp(0.0, 6.0) as usize
+    };
+    format!("{:.*}%", decimals, 100.0 * v)
+}
+
 fn axis_title<DB: DrawingBackend>(
     root: &DrawingArea<DB, plotters::coord::Shift>,
     text: &str,
@@ -325,7 +339,7 @@ impl BarChart {
                 RGBColor(225, 225, 225),
             ))?;
             let label = if self.percent {
-                format!("{:.0}%", 100.0 * v)
+                percent_label(v, (hi - lo) / 5.0)
             } else {
                 format!("{v:.2e}")
             };
@@ -453,6 +467,18 @@ mod tests {
     use super::*;
 
     /// plotters' errors are held as they are, and print as plotters prints them.
+    #[test]
+    fn percent_ticks_read_differently_on_a_fine_axis() {
+        let labels = |hi: f64| {
+            (0..=5)
+                .map(|i| super::percent_label(hi * f64::from(i) / 5.0, hi / 5.0))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(labels(0.25), ["0%", "5%", "10%", "15%", "20%", "25%"]);
+        assert_eq!(labels(0.033), ["0.0%", "0.7%", "1.3%", "2.0%", "2.6%", "3.3%"]);
+        assert_eq!(labels(0.0005)[1], "0.01%");
+    }
+
     #[test]
     fn draw_errors_hold_plotters_error() {
         let e = DrawError::GifFile(BitMapError::InvalidBuffer);
