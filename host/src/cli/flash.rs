@@ -36,8 +36,7 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
 
 /// Run the command.
 pub(crate) fn run(args: FlashArgs, out: &mut dyn Write) -> Result<()> {
-    let bytes =
-        crate::io::files::read_bounded(&args.image, crate::core::image::MAX_IMAGE_LEN as u64)?;
+    let bytes = crate::image::read_image_file(&args.image)?;
     // Refuse what is not an image before talking to the vehicle (the firmware checks the
     // signature against its own key).
     let image = crate::core::image::ValidImage::validate_unauthenticated(&bytes)

@@ -18,13 +18,8 @@ pub(crate) struct InspectArgs {
 
 /// Run the command.
 pub(crate) fn run(args: InspectArgs, out: &mut dyn Write) -> Result<()> {
-    let bytes =
-        crate::io::files::read_bounded(&args.image, crate::core::image::MAX_IMAGE_LEN as u64)?;
-    let key = args
-        .pubkey
-        .as_deref()
-        .map(crate::image::read_public_key)
-        .transpose()?;
+    let bytes = crate::image::read_image_file(&args.image)?;
+    let key = crate::image::read_optional_public_key(args.pubkey.as_deref())?;
     let report = crate::image::inspect(&bytes, key.as_ref());
     if args.json {
         writeln!(out, "{}", serde_json::to_string(&report)?)?;

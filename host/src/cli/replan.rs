@@ -22,13 +22,8 @@ pub(crate) struct ReplanArgs {
 
 /// Run the command.
 pub(crate) fn run(args: ReplanArgs, out: &mut dyn Write) -> Result<()> {
-    let bytes =
-        crate::io::files::read_bounded(&args.image, crate::core::image::MAX_IMAGE_LEN as u64)?;
-    let key = args
-        .pubkey
-        .as_deref()
-        .map(crate::image::read_public_key)
-        .transpose()?;
+    let bytes = crate::image::read_image_file(&args.image)?;
+    let key = crate::image::read_optional_public_key(args.pubkey.as_deref())?;
     let plan = crate::image::replan_image(&bytes, key.as_ref(), &args.traffic)
         .with_context(|| args.image.display().to_string())?;
     plan.policy

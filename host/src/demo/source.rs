@@ -24,7 +24,7 @@ use hwirl_core::image::{PublicKey, ValidImage};
 use hwirl_core::style::{Policy, Style};
 
 use crate::demo::drive::{Step, read_trajectory_csv};
-use crate::io::files::{InputError, read_bounded};
+use crate::io::files::InputError;
 use crate::policy::TabularPolicy;
 
 /// A driver named on the command line, not yet loaded.
@@ -159,7 +159,7 @@ pub struct ImagePolicy {
 /// # Errors
 /// An [`InputError`] naming the file and the first failed check.
 pub fn read_image_policy(path: &Path, key: Option<&PublicKey>) -> Result<ImagePolicy, InputError> {
-    let bytes = read_bounded(path, hwirl_core::image::MAX_IMAGE_LEN as u64)?;
+    let bytes = crate::image::read_image_file(path)?;
     let checked = match key {
         Some(k) => ValidImage::validate(&bytes, k),
         None => ValidImage::validate_unauthenticated(&bytes).map(|u| *u.contents()),

@@ -187,6 +187,14 @@ pub fn read_public_key(path: &Path) -> Result<PublicKey, InputError> {
     parse_public_key(&text).map_err(|e| InputError::whole(path, e.to_string()))
 }
 
+/// [`read_public_key`] of `path` when one is given (a command's optional `--pubkey`).
+///
+/// # Errors
+/// As [`read_public_key`].
+pub fn read_optional_public_key(path: Option<&Path>) -> Result<Option<PublicKey>, InputError> {
+    path.map(read_public_key).transpose()
+}
+
 /// Parse a public key from SubjectPublicKeyInfo PEM text.
 ///
 /// # Errors

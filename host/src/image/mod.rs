@@ -31,6 +31,16 @@ pub(crate) mod keys;
 pub(crate) mod plan;
 pub(crate) mod quantization;
 
+/// Read an image file: at most [`MAX_IMAGE_LEN`](crate::core::image::MAX_IMAGE_LEN)
+/// bytes, the largest the format takes (a longer file is refused before it is read whole).
+/// Nothing is checked yet: [`inspect`], or the core's `ValidImage`, checks the bytes.
+///
+/// # Errors
+/// An [`InputError`](crate::io::InputError) naming the file: missing, unreadable or longer.
+pub fn read_image_file(path: &std::path::Path) -> Result<Vec<u8>, crate::io::InputError> {
+    crate::io::files::read_bounded(path, crate::core::image::MAX_IMAGE_LEN as u64)
+}
+
 pub use export::{
     ExportError, ExportInput, Exported, FeatureMatrix, ProjectionData, ProjectionError,
     QuantizationFigures, QuantizationReport, RewardData, build_image, export_image, fingerprint,
@@ -41,8 +51,8 @@ pub use inspect::{
 };
 pub use keys::{
     HexError, KeyError, KeyPair, PUBLIC_KEY_FILE, SECRET_KEY_FILE, generate_signing_key, hex,
-    keygen, parse_hex32, parse_public_key, public_key_hex, public_key_pem, read_public_key,
-    read_signing_key, write_key_pair,
+    keygen, parse_hex32, parse_public_key, public_key_hex, public_key_pem,
+    read_optional_public_key, read_public_key, read_signing_key, write_key_pair,
 };
 pub use plan::{FixedPlan, ReplanError, RewardImage, plan_fixed, replan_image};
 pub use quantization::{RewardQuantizationReport, check_reward_quantization, dequantized_reward};
