@@ -115,6 +115,20 @@ pub(crate) fn real(name: &str, value: &Bound<'_, PyAny>) -> PyResult<f64> {
     }
 }
 
+/// A boolean argument: a Python `bool` or a numpy bool (not an integer: `TypeError`,
+/// never coerced, so `skip=1` is refused as `hwirl learn` refuses `skip = 1`).
+pub(crate) fn boolean(name: &str, value: &Bound<'_, PyAny>) -> PyResult<bool> {
+    // numpy's bool type is `bool` (numpy 2) or `bool_` (numpy 1); Python's int is `int`.
+    let numpy_bool = value
+        .get_type()
+        .name()
+        .is_ok_and(|n| matches!(n.to_string().as_str(), "bool" | "bool_"));
+    if !value.is_instance_of::<PyBool>() && !numpy_bool {
+        return Err(type_error(name, "a bool", value));
+    }
+    value.is_truthy()
+}
+
 pub(crate) fn check_gamma(gamma: f64) -> PyResult<()> {
     if (0.0..1.0).contains(&gamma) {
         Ok(())

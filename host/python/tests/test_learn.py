@@ -63,6 +63,27 @@ def test_learn_every_learner_on_a_small_mdp():
             np.testing.assert_array_equal(greedy, expert, err_msg=entry["name"])
 
 
+def test_deep_maxent_takes_every_setting_of_its_section():
+    # The skip connection, the priors and the stopping rules as `learn.deep_maxent.*`
+    # names them; a bool setting takes a bool, not an integer.
+    states, goal, gamma = 7, 3, 0.9
+    P, phi, expert = corridor(states, goal)
+    demos = [np.array([(s, int(expert[s])) for s in range(states)])]
+    base = dict(learner="deep-maxent", seed=1, epochs=5)
+    out = hwirl.learn(P, None, phi, demos, gamma, **base)
+    changed = hwirl.learn(
+        P, None, phi, demos, gamma, **base, skip=False, output_scale=0.5, l2=0.01,
+        l2_per_demonstration=False, linear_l2=0.0, gradient_tolerance=0.0,
+        last_epoch=np.bool_(True),
+    )
+    assert out["reward"].shape == changed["reward"].shape
+    assert not np.array_equal(out["reward"], changed["reward"])
+    with pytest.raises(TypeError, match="skip"):
+        hwirl.learn(P, None, phi, demos, gamma, **base, skip=1)
+    with pytest.raises(ValueError, match="output_scale"):
+        hwirl.learn(P, None, phi, demos, gamma, **base, output_scale=-1.0)
+
+
 def test_pca_learning_on_the_highway_recovers_a_style():
     styles = [s["name"] for s in hwirl.highway.styles() if not s["test"]]
     basis = [demo(s, 10 + i) for i, s in enumerate(styles)]

@@ -60,7 +60,8 @@ pub struct DeepMaxEntConfig {
     pub hidden_units: usize,
     /// Whether the reward adds a linear skip connection, `r = phi . w + g_theta(phi)`
     /// ([`mlp::Mlp::skip`]), so the network can express linear maximum entropy IRL's
-    /// reward exactly. Default true.
+    /// reward exactly. Default false (see [`DeepMaxEntConfig::bench_irl_tuned`] for the
+    /// settings that use it).
     pub skip: bool,
     /// Scale of the output layer's initial weights against Glorot's (0: the network starts
     /// as the zero reward, the uniform soft policy). Default 1 (on the objectworld tuning
@@ -73,19 +74,19 @@ pub struct DeepMaxEntConfig {
     pub epochs: usize,
     /// L2 penalty on the weights of the network's non-linear part (not its biases, not the
     /// skip connection's linear weights); divided by the number of demonstrations when
-    /// `l2_per_demonstration`. Default 0.8.
+    /// `l2_per_demonstration`. Default 1e-4.
     pub l2: f64,
     /// Divide `l2` by the number of demonstrations: the gradient is of the demonstrations'
     /// mean log-likelihood, so this is a fixed prior against their summed log-likelihood
     /// (maximum a posteriori), which weighs less the more demonstrations there are.
-    /// Default true.
+    /// Default false.
     pub l2_per_demonstration: bool,
     /// L2 penalty on the skip connection's linear weights `w`, in linear maximum entropy
     /// IRL's scaled units ([`crate::learn::MaxEntConfig::l2`]): the penalty is
     /// `(linear_l2 |g0|^2 / 2) |w|^2`, with `g0 = mu_0 - mu_E` the feature gap of the first
     /// epoch's reward (the zero reward when `output_scale` is 0), so with the non-linear
-    /// part at 0 the objective is maximum entropy IRL's with `l2 = linear_l2`. Default
-    /// 0.01, as maximum entropy IRL's.
+    /// part at 0 the objective is maximum entropy IRL's with `l2 = linear_l2`. Default 0
+    /// (0.01, as maximum entropy IRL's, in [`DeepMaxEntConfig::bench_irl_tuned`]).
     pub linear_l2: f64,
     /// Stop when the occupancy gap `|zeta_E - zeta_r|_1` is at most this. Default 0.01.
     pub gap_tolerance: f64,
@@ -108,18 +109,38 @@ pub struct DeepMaxEntConfig {
     pub occupancy_tolerance: f64,
 }
 
+impl DeepMaxEntConfig {
+    /// The settings tuned on `hwirl bench-irl`'s seeds 101-103 (README, "A non-linear
+    /// reward"): the skip connection, an L2 of 0.8 per demonstration on the non-linear
+    /// part and maximum entropy IRL's prior (0.01) on the linear part. They are not the
+    /// defaults: on the highway's abstract features they drop `hwirl compare`'s
+    /// similarity from 87.70% to 56.34% (original) and from 82.26% to 60.58% (modified),
+    /// 5 seeds each. The `--set` flags that give them are
+    /// `learn.deep_maxent.skip=true`, `learn.deep_maxent.l2=0.8`,
+    /// `learn.deep_maxent.l2_per_demonstration=true` and `learn.deep_maxent.linear_l2=0.01`.
+    pub fn bench_irl_tuned() -> Self {
+        DeepMaxEntConfig {
+            skip: true,
+            l2: 0.8,
+            l2_per_demonstration: true,
+            linear_l2: 0.01,
+            ..DeepMaxEntConfig::default()
+        }
+    }
+}
+
 impl Default for DeepMaxEntConfig {
     fn default() -> Self {
         DeepMaxEntConfig {
             hidden_layers: 2,
             hidden_units: 32,
-            skip: true,
+            skip: false,
             output_scale: 1.0,
             learning_rate: 0.01,
             epochs: 200,
-            l2: 0.8,
-            l2_per_demonstration: true,
-            linear_l2: 0.01,
+            l2: 1e-4,
+            l2_per_demonstration: false,
+            linear_l2: 0.0,
             gap_tolerance: 0.01,
             gradient_tolerance: 0.0,
             last_epoch: false,
