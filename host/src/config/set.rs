@@ -267,4 +267,25 @@ mod tests {
             toml::Value::String("maxent".into())
         );
     }
+
+    #[test]
+    fn the_bench_irl_settings_are_what_their_documented_flags_set() {
+        let mut config = ExperimentConfig::default();
+        for set in [
+            "learn.deep_maxent.skip=true",
+            "learn.deep_maxent.l2=0.8",
+            "learn.deep_maxent.l2_per_demonstration=true",
+            "learn.deep_maxent.linear_l2=0.01",
+        ] {
+            config = apply_set(&config, set).unwrap();
+        }
+        assert_eq!(
+            config.learn.get::<crate::learn::DeepMaxEntConfig>(),
+            crate::learn::DeepMaxEntConfig::bench_irl_tuned()
+        );
+        assert_ne!(
+            crate::learn::DeepMaxEntConfig::bench_irl_tuned(),
+            crate::learn::DeepMaxEntConfig::default()
+        );
+    }
 }

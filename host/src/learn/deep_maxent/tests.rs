@@ -209,24 +209,3 @@ fn last_epoch_and_the_gradient_tolerance() {
     assert_eq!(stopped.epochs.len(), reached + 1);
     assert_eq!(stopped.epochs[..], out.epochs[..=reached]);
 }
-
-#[test]
-fn the_bench_irl_settings_are_what_their_documented_flags_set() {
-    let mut config = crate::experiment::ExperimentConfig::default();
-    for set in [
-        "learn.deep_maxent.skip=true",
-        "learn.deep_maxent.l2=0.8",
-        "learn.deep_maxent.l2_per_demonstration=true",
-        "learn.deep_maxent.linear_l2=0.01",
-    ] {
-        config = crate::config::apply_set(&config, set).unwrap();
-    }
-    assert_eq!(
-        config.learn.get::<DeepMaxEntConfig>(),
-        DeepMaxEntConfig::bench_irl_tuned()
-    );
-    assert_ne!(
-        DeepMaxEntConfig::bench_irl_tuned(),
-        DeepMaxEntConfig::default()
-    );
-}
