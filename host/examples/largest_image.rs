@@ -1,9 +1,10 @@
-//! Write the image format's largest image (`hwirl_core::image::MAX_IMAGE_LEN` bytes: the
-//! policy with its training traffic, a dense projection of d = 16 with importance rating,
-//! and the reward section with its discount and form), signed with a PEM key, for measuring the worst case of an
+//! Write the image format's largest image (`hwirl_core::image::MAX_IMAGE_LEN` bytes, as
+//! `hwirl_core::image::write_largest_image` builds it: the policy with its training
+//! traffic, a dense projection of d = 16 with importance rating, and the reward section
+//! with its discount and form), signed with a PEM key, for measuring the worst case of an
 //! upload (BENCHMARKS.md, "Upload time"). No training makes one: the highway's learned
 //! projections are sparse (`hwirl export --set pca.variance_share=1` stores 16 features
-//! in 152,696 bytes), so this fills every pair's codes with a fixed non-zero pattern.
+//! in 152,704 bytes).
 //!
 //! ```sh
 //! cargo run --release -p hwirl --example largest_image -- keys/hwirl.key 5 largest.hwi
@@ -11,16 +12,7 @@
 
 use std::process::ExitCode;
 
-use hwirl::core::highway::TrafficModel;
-use hwirl::core::image::{
-    Codes, ImageBuilder, ImageVersion, MAX_IMAGE_LEN, QuantizedProjection, QuantizedReward,
-};
-use hwirl::core::projection::{RewardForm, RewardOrigin};
-use hwirl::core::style::Style;
-use hwirl::core::table::PackedPolicy;
-
-/// Pairs of the highway MDP (states x actions).
-const PAIRS: usize = hwirl::core::highway::STATES * hwirl::core::highway::ACTIONS;
+use hwirl::core::image::{LARGEST_IMAGE_CODES, MAX_IMAGE_LEN, write_largest_image};
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -39,36 +31,9 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    // Codes -3..=3, never 0 for every feature of a pair: the dense encoding is smaller.
-    let codes: Vec<i8> = (0..PAIRS * 16)
-        .map(|i| (i % 6) as i8 - 3 + i8::from(i % 6 >= 3))
-        .collect();
-    let unit = [0.5f32; 16];
-    let reward = vec![-3i16; PAIRS];
+    let mut codes = vec![0i8; LARGEST_IMAGE_CODES];
     let mut buf = vec![0u8; MAX_IMAGE_LEN];
-    let built = ImageBuilder::new(&PackedPolicy::from_policy(&Style::LM3))
-        .style("LM3-largest")
-        .sequence(seq)
-        .version(ImageVersion::new(0, 0, 0, seq))
-        .traffic(TrafficModel::DEFAULT)
-        .projection(QuantizedProjection {
-            gamma: 0.999,
-            scales: &unit,
-            mu_e: &unit,
-            centre: &unit,
-            w: &unit,
-            sqrt_ev: Some(&unit),
-            codes: Codes::Dense(&codes),
-        })
-        .reward(QuantizedReward {
-            scale: 0.5,
-            values: &reward,
-        })
-        .reward_origin(RewardOrigin {
-            discount: 0.999,
-            form: RewardForm::Linear,
-        })
-        .write_signed(&mut buf, &key);
+    let built = write_largest_image(&mut buf, &mut codes, &key, seq);
     let n = match built {
         Ok(n) => n,
         Err(e) => {

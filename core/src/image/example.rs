@@ -5,7 +5,8 @@ use super::{
     PAYLOAD_HEADER_LEN, PublicKey, QuantizedProjection, QuantizedReward, SigningKey,
     projection_len,
 };
-use crate::highway::PAIRS;
+use crate::highway::{PAIRS, TrafficModel};
+use crate::projection::{MAX_FEATURES, RewardForm, RewardOrigin};
 use crate::table::{POLICY_LEN, PackedPolicy};
 
 /// The secret key of RFC 8032's first Ed25519 test vector. It is public knowledge: it
@@ -78,4 +79,59 @@ pub fn write_example_reward_image(out: &mut [u8]) -> Result<usize, BuildError> {
             values: &codes,
         })
         .write_signed(out, &SigningKey::from_bytes(&EXAMPLE_SECRET_KEY))
+}
+
+/// Codes a [`write_largest_image`] needs room for: a dense projection of
+/// [`MAX_FEATURES`] per pair.
+pub const LARGEST_IMAGE_CODES: usize = PAIRS * MAX_FEATURES;
+
+/// The reward codes of [`write_largest_image`]'s image (a constant, read-only).
+static LARGEST_IMAGE_REWARD: [i16; PAIRS] = [-3; PAIRS];
+
+/// The format's largest image, [`MAX_IMAGE_LEN`](super::MAX_IMAGE_LEN) bytes, for
+/// measuring and testing the worst case: the LM3 policy with the default training
+/// traffic, a dense projection of [`MAX_FEATURES`] features with importance rating
+/// (gamma 0.9), and a reward section with its discount (0.9) and form; style "LM3",
+/// sequence and version build `sequence`, signed with `key`. No training makes one
+/// (learned projections are stored sparsely), so the codes are a fixed pattern in
+/// -3..=3 with no pair all zero (the dense encoding is then the smaller), written into
+/// `codes`, the caller's scratch of [`LARGEST_IMAGE_CODES`] values. Returns its length.
+///
+/// # Errors
+/// [`BuildError`] when `out` is too small or `codes` is not [`LARGEST_IMAGE_CODES`] long.
+pub fn write_largest_image(
+    out: &mut [u8],
+    codes: &mut [i8],
+    key: &SigningKey,
+    sequence: u32,
+) -> Result<usize, BuildError> {
+    // Repeating -3, -2, -1, 1, 2, 3: never 0.
+    const PATTERN: [i8; 6] = [-3, -2, -1, 1, 2, 3];
+    for (c, p) in codes.iter_mut().zip(PATTERN.iter().cycle()) {
+        *c = *p;
+    }
+    let unit = [0.5f32; MAX_FEATURES];
+    ImageBuilder::new(&PackedPolicy::from_policy(&crate::style::Style::LM3))
+        .style("LM3")
+        .sequence(sequence)
+        .version(ImageVersion::new(0, 0, 0, sequence))
+        .traffic(TrafficModel::DEFAULT)
+        .projection(QuantizedProjection {
+            gamma: 0.9,
+            scales: &unit,
+            mu_e: &unit,
+            centre: &unit,
+            w: &unit,
+            sqrt_ev: Some(&unit),
+            codes: Codes::Dense(codes),
+        })
+        .reward(QuantizedReward {
+            scale: 0.5,
+            values: &LARGEST_IMAGE_REWARD,
+        })
+        .reward_origin(RewardOrigin {
+            discount: 0.9,
+            form: RewardForm::Linear,
+        })
+        .write_signed(out, key)
 }

@@ -72,7 +72,7 @@
 //! | `validate.rs` | [`ValidImage::validate`], the checking constructor (hash, key, signature, contents) |
 //! | `build.rs` | [`ImageBuilder`] and its inputs [`QuantizedProjection`], [`Codes`], [`QuantizedReward`] |
 //! | `key.rs` | PEM keys (PKCS#8 secret, SubjectPublicKeyInfo public) and [`key_hash`] |
-//! | `example.rs` | the example image of `core/IMAGE.md` and its public test key |
+//! | `example.rs` | the example image of `core/IMAGE.md` and its public test key; the format's largest image |
 //!
 //! Every public item is re-exported here: its path is `hwirl_core::image::Item`.
 
@@ -90,8 +90,8 @@ mod version;
 pub use build::{Codes, ImageBuilder, QuantizedProjection, QuantizedReward};
 pub use error::{BuildError, ImageError};
 pub use example::{
-    EXAMPLE_IMAGE_LEN, EXAMPLE_SECRET_KEY, example_public_key, write_example_image,
-    write_example_reward_image,
+    EXAMPLE_IMAGE_LEN, EXAMPLE_SECRET_KEY, LARGEST_IMAGE_CODES, example_public_key,
+    write_example_image, write_example_reward_image, write_largest_image,
 };
 pub use header::Header;
 pub use key::{

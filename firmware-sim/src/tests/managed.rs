@@ -6,14 +6,9 @@ use std::string::String;
 use std::time::{Duration, Instant};
 
 use embedded_storage::nor_flash::NorFlash;
-use hwirl_core::highway::PAIRS;
-use hwirl_core::image::{
-    Codes, EXAMPLE_SECRET_KEY, ImageBuilder, ImageVersion, MAX_IMAGE_LEN, QuantizedProjection,
-    QuantizedReward, SigningKey,
-};
+use hwirl_core::image::{EXAMPLE_SECRET_KEY, MAX_IMAGE_LEN, SigningKey};
 use hwirl_core::simulator::DriveSummary;
 use hwirl_core::style::Style;
-use hwirl_core::table::PackedPolicy;
 use hwirl_core::wire::image_digest;
 use hwirl_core::wire::smp::stats::{FIRMWARE, GROUPS};
 use hwirl_core::wire::smp::{BUF_SIZE, Request, Response, Upload, rc};
@@ -136,39 +131,13 @@ fn statistics_list_the_groups_and_count_boots_refusals_erases_and_the_drive() {
     ));
 }
 
-/// An image of 452,156 bytes (the format's largest: the training traffic, a dense
-/// projection with d = 16, importance rating, a reward with its discount and form) with
-/// sequence and version `seq`.
+/// The format's largest image ([`hwirl_core::image::write_largest_image`]) with sequence
+/// and version `seq`.
 fn largest_image(seq: u32) -> Vec<u8> {
-    let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
-    let codes: Vec<i8> = (0..PAIRS * 16).map(|i| (i % 7) as i8 - 3).collect();
-    let unit = [0.5f32; 16];
-    let reward = std::vec![-3i16; PAIRS];
+    let mut codes = std::vec![0i8; hwirl_core::image::LARGEST_IMAGE_CODES];
     let mut buf = std::vec![0u8; MAX_IMAGE_LEN];
-    let n = ImageBuilder::new(&PackedPolicy::from_policy(&Style::LM3))
-        .style("LM3")
-        .sequence(seq)
-        .version(ImageVersion::new(0, 0, 0, seq))
-        .traffic(hwirl_core::highway::TrafficModel::DEFAULT)
-        .projection(QuantizedProjection {
-            gamma: 0.9,
-            scales: &unit,
-            mu_e: &unit,
-            centre: &unit,
-            w: &unit,
-            sqrt_ev: Some(&unit),
-            codes: Codes::Dense(&codes),
-        })
-        .reward(QuantizedReward {
-            scale: 0.5,
-            values: &reward,
-        })
-        .reward_origin(hwirl_core::projection::RewardOrigin {
-            discount: 0.9,
-            form: hwirl_core::projection::RewardForm::Linear,
-        })
-        .write_signed(&mut buf, &key)
-        .unwrap();
+    let key = SigningKey::from_bytes(&EXAMPLE_SECRET_KEY);
+    let n = hwirl_core::image::write_largest_image(&mut buf, &mut codes, &key, seq).unwrap();
     assert_eq!(n, MAX_IMAGE_LEN);
     buf.truncate(n);
     buf
