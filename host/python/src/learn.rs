@@ -29,6 +29,7 @@ pub(crate) fn apply_settings(
                     "l2" => m.l2 = real(&key, &value)?,
                     "soft_vi_tolerance" => m.soft_vi_tolerance = real(&key, &value)?,
                     "occupancy_tolerance" => m.occupancy_tolerance = real(&key, &value)?,
+                    "empirical_start" => m.empirical_start = boolean(&key, &value)?,
                     _ => {}
                 }
                 out.set(m).map_err(value_error)?;
@@ -40,6 +41,7 @@ pub(crate) fn apply_settings(
                     "l2",
                     "soft_vi_tolerance",
                     "occupancy_tolerance",
+                    "empirical_start",
                 ]
                 .as_slice()
             }
@@ -69,6 +71,8 @@ pub(crate) fn apply_settings(
                     "l2" => m.l2 = real(&key, &value)?,
                     "l2_per_demonstration" => m.l2_per_demonstration = boolean(&key, &value)?,
                     "linear_l2" => m.linear_l2 = real(&key, &value)?,
+                    "maxent_start" => m.maxent_start = boolean(&key, &value)?,
+                    "empirical_start" => m.empirical_start = boolean(&key, &value)?,
                     "gap_tolerance" => m.gap_tolerance = real(&key, &value)?,
                     "gradient_tolerance" => m.gradient_tolerance = real(&key, &value)?,
                     "last_epoch" => m.last_epoch = boolean(&key, &value)?,
@@ -88,6 +92,8 @@ pub(crate) fn apply_settings(
                     "l2",
                     "l2_per_demonstration",
                     "linear_l2",
+                    "maxent_start",
+                    "empirical_start",
                     "gap_tolerance",
                     "gradient_tolerance",
                     "last_epoch",

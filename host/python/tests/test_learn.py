@@ -78,6 +78,21 @@ def test_deep_maxent_takes_every_setting_of_its_section():
     )
     assert out["reward"].shape == changed["reward"].shape
     assert not np.array_equal(out["reward"], changed["reward"])
+    # The starts: the skip connection at maxent's solution, the occupancy from the
+    # demonstrations' first states (the one demonstration starts in state 0, the corridor's
+    # start distribution is not only there).
+    zero = dict(base, skip=True, output_scale=0.0)
+    plain = hwirl.learn(P, None, phi, demos, gamma, **zero)
+    started = hwirl.learn(P, None, phi, demos, gamma, **zero, maxent_start=True)
+    assert not np.array_equal(plain["reward"], started["reward"])
+    from_demos = hwirl.learn(P, None, phi, demos, gamma, **base, empirical_start=True)
+    assert not np.array_equal(out["reward"], from_demos["reward"])
+    with pytest.raises(ValueError, match="maxent_start"):
+        hwirl.learn(P, None, phi, demos, gamma, **base, skip=False, maxent_start=True)
+    # maxent takes the empirical start too.
+    linear = hwirl.learn(P, None, phi, demos, gamma, learner="maxent")
+    linear_from_demos = hwirl.learn(P, None, phi, demos, gamma, learner="maxent", empirical_start=True)
+    assert not np.array_equal(linear["reward"], linear_from_demos["reward"])
     with pytest.raises(TypeError, match="skip"):
         hwirl.learn(P, None, phi, demos, gamma, **base, skip=1)
     with pytest.raises(ValueError, match="output_scale"):

@@ -276,6 +276,8 @@ mod tests {
             "learn.deep_maxent.l2=0.8",
             "learn.deep_maxent.l2_per_demonstration=true",
             "learn.deep_maxent.linear_l2=0.01",
+            "learn.deep_maxent.maxent_start=true",
+            "learn.deep_maxent.empirical_start=true",
         ] {
             config = apply_set(&config, set).unwrap();
         }

@@ -141,6 +141,19 @@ pub enum LearnerError<E> {
     Method(E),
 }
 
+impl<E> LearnerError<E> {
+    /// The same error with the learner's own reason mapped by `f` (the shared reasons kept),
+    /// for a learner that runs another as one of its steps.
+    pub fn map_method<F>(self, f: impl FnOnce(E) -> F) -> LearnerError<F> {
+        match self {
+            LearnerError::Problem(e) => LearnerError::Problem(e),
+            LearnerError::Setting(e) => LearnerError::Setting(e),
+            LearnerError::Solve(e) => LearnerError::Solve(e),
+            LearnerError::Method(e) => LearnerError::Method(f(e)),
+        }
+    }
+}
+
 /// What a learner learns from. Not every learner uses every part: behaviour cloning reads
 /// only the demonstrations and the state distance, the IRL methods only the MDP, the
 /// features and `mu_E`.

@@ -455,9 +455,24 @@ pub fn occupancy<M: Mdp + ?Sized>(
     policy: PolicyRef<'_>,
     config: &OccupancyConfig,
 ) -> Occupancy {
+    occupancy_from(mdp, mdp.start(), policy, config)
+}
+
+/// [`occupancy`] from the start distribution `start` (one probability per state, summing
+/// to 1) instead of the MDP's: for example the demonstrations' own first states.
+///
+/// # Panics
+/// When `start` does not have one entry per state.
+pub fn occupancy_from<M: Mdp + ?Sized>(
+    mdp: &M,
+    start: &[f64],
+    policy: PolicyRef<'_>,
+    config: &OccupancyConfig,
+) -> Occupancy {
     let (ns, na) = (mdp.num_states(), mdp.num_actions());
+    assert_eq!(start.len(), ns, "one start probability per state");
     let gamma = config.gamma;
-    let mut p = mdp.start().to_vec();
+    let mut p = start.to_vec();
     let mut next = vec![0.0; ns];
     // The discounted state occupancy; zeta is the policy's split of it over actions.
     let mut sigma = vec![0.0; ns];
@@ -502,6 +517,39 @@ pub fn occupancy<M: Mdp + ?Sized>(
     }
     policy.spread(&sigma, na, &mut x);
     Occupancy { zeta: x, steps }
+}
+
+/// The distribution of the non-empty `trajectories`' first states over the `states`
+/// states of an MDP with `actions` actions, each trajectory weighing the same (all zero
+/// when every trajectory is empty): the demonstrations' own start distribution, for
+/// comparing a policy with them from the states they began in ([`occupancy_from`]).
+///
+/// # Errors
+/// [`SolveError::Visit`] when a first pair is outside the MDP.
+pub fn empirical_start(
+    trajectories: &[Vec<(usize, usize)>],
+    states: usize,
+    actions: usize,
+) -> Result<Vec<f64>, SolveError> {
+    let firsts: Vec<(usize, usize)> = trajectories
+        .iter()
+        .filter_map(|t| t.first().copied())
+        .collect();
+    let mut start = vec![0.0; states];
+    for &(state, action) in &firsts {
+        match start.get_mut(state) {
+            Some(p) if action < actions => *p += 1.0 / firsts.len() as f64,
+            _ => {
+                return Err(SolveError::Visit {
+                    state,
+                    action,
+                    actions,
+                    pairs: states.saturating_mul(actions),
+                });
+            }
+        }
+    }
+    Ok(start)
 }
 
 /// The expert's zeta from trajectories of `(state index, action)` pairs: each visit at time
@@ -684,6 +732,49 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    /// The demonstrations' start distribution weighs each non-empty demonstration once and
+    /// refuses a first pair outside the MDP; an occupancy from it starts there.
+    #[test]
+    fn empirical_start_weighs_each_demonstration_once() {
+        let demos = vec![
+            vec![(1, 0), (0, 1)],
+            vec![],
+            vec![(1, 1)],
+            vec![(0, 0), (1, 0)],
+        ];
+        let start = empirical_start(&demos, 2, 2).unwrap();
+        assert_eq!(start, vec![1.0 / 3.0, 2.0 / 3.0]);
+        assert_eq!(empirical_start(&[vec![]], 2, 2).unwrap(), vec![0.0, 0.0]);
+        for (state, action) in [(2, 0), (0, 2)] {
+            assert_eq!(
+                empirical_start(&[vec![(state, action)]], 2, 2),
+                Err(SolveError::Visit {
+                    state,
+                    action,
+                    actions: 2,
+                    pairs: 4
+                })
+            );
+        }
+        // Stay in place (action 0) from state 1 only: all the occupancy is (1, 0), where
+        // the MDP's own start (state 0) puts all of it in (0, 0).
+        let m = two_state();
+        let cfg = OccupancyConfig {
+            gamma: 0.9,
+            tolerance: 1e-12,
+            max_steps: 10_000,
+        };
+        let stay = [0u8, 0];
+        let from = occupancy_from(&m, &[0.0, 1.0], PolicyRef::Deterministic(&stay), &cfg);
+        assert!((from.zeta[2] - 1.0).abs() < 1e-12, "{:?}", from.zeta);
+        let own = occupancy(&m, PolicyRef::Deterministic(&stay), &cfg);
+        assert_eq!(
+            own,
+            occupancy_from(&m, m.start(), PolicyRef::Deterministic(&stay), &cfg)
+        );
+        assert!((own.zeta[0] - 1.0).abs() < 1e-12, "{:?}", own.zeta);
     }
 }
 

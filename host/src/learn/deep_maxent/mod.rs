@@ -40,7 +40,7 @@ use crate::learn::{
     Diagnostics, LearnError, Learned, Learner, LearnerConfigs, LearnerError, Problem, SoftViConfig,
     Trace, soft_value_iteration,
 };
-use crate::solve::{OccupancyConfig, PolicyRef, empirical_zeta, occupancy};
+use crate::solve::{OccupancyConfig, PolicyRef, empirical_start, empirical_zeta, occupancy_from};
 use hwirl_core::simulator::Rng;
 
 pub mod mlp;
@@ -88,6 +88,17 @@ pub struct DeepMaxEntConfig {
     /// part at 0 the objective is maximum entropy IRL's with `l2 = linear_l2`. Default 0
     /// (0.01, as maximum entropy IRL's, in [`DeepMaxEntConfig::bench_irl_tuned`]).
     pub linear_l2: f64,
+    /// Start the skip connection's weights at linear maximum entropy IRL's solution
+    /// ([`crate::learn::maxent`] with `l2 = linear_l2` and its other settings at their
+    /// defaults; needs `skip`), so with `output_scale` 0 the first epoch's reward is maxent's
+    /// and the network learns what that linear reward misses. The linear part's prior is
+    /// then maxent's own `lambda = linear_l2 |mu_0 - mu_E|^2`, from the uniform policy's
+    /// gap. Default false.
+    pub maxent_start: bool,
+    /// Compute the soft policy's occupancy `zeta_r` from the demonstrations' own first
+    /// states ([`crate::solve::empirical_start`]) instead of the MDP's start distribution,
+    /// as [`crate::learn::MaxEntConfig::empirical_start`] does for maxent. Default false.
+    pub empirical_start: bool,
     /// Stop when the occupancy gap `|zeta_E - zeta_r|_1` is at most this. Default 0.01.
     pub gap_tolerance: f64,
     /// Stop when the gradient's norm in `theta` is at most this fraction of the first
@@ -110,20 +121,22 @@ pub struct DeepMaxEntConfig {
 }
 
 impl DeepMaxEntConfig {
-    /// The settings tuned on `hwirl bench-irl`'s seeds 101-103 (README, "A non-linear
-    /// reward"): the skip connection, an L2 of 0.8 per demonstration on the non-linear
-    /// part and maximum entropy IRL's prior (0.01) on the linear part. They are not the
-    /// defaults: on the highway's abstract features they drop `hwirl compare`'s
-    /// similarity from 87.70% to 56.34% (original) and from 82.26% to 60.58% (modified),
-    /// 5 seeds each. The `--set` flags that give them are
-    /// `learn.deep_maxent.skip=true`, `learn.deep_maxent.l2=0.8`,
-    /// `learn.deep_maxent.l2_per_demonstration=true` and `learn.deep_maxent.linear_l2=0.01`.
+    /// The settings tuned on `hwirl bench-irl`'s seeds 101-110 (README, "A non-linear
+    /// reward"): the skip connection started at maxent's solution, the occupancy from the
+    /// demonstrations' first states, an L2 of 0.8 per demonstration on the non-linear part
+    /// and maximum entropy IRL's prior (0.01) on the linear part. They are not the
+    /// defaults, which `hwirl compare`'s highway figures were measured with. The `--set`
+    /// flags that give them are `learn.deep_maxent.skip=true`, `learn.deep_maxent.l2=0.8`,
+    /// `learn.deep_maxent.l2_per_demonstration=true`, `learn.deep_maxent.linear_l2=0.01`,
+    /// `learn.deep_maxent.maxent_start=true` and `learn.deep_maxent.empirical_start=true`.
     pub fn bench_irl_tuned() -> Self {
         DeepMaxEntConfig {
             skip: true,
             l2: 0.8,
             l2_per_demonstration: true,
             linear_l2: 0.01,
+            maxent_start: true,
+            empirical_start: true,
             ..DeepMaxEntConfig::default()
         }
     }
@@ -141,6 +154,8 @@ impl Default for DeepMaxEntConfig {
             l2: 1e-4,
             l2_per_demonstration: false,
             linear_l2: 0.0,
+            maxent_start: false,
+            empirical_start: false,
             gap_tolerance: 0.01,
             gradient_tolerance: 0.0,
             last_epoch: false,
@@ -197,6 +212,12 @@ impl LearnerConfig for DeepMaxEntConfig {
         ] {
             require::<Self>(v.is_finite() && v >= 0.0, key, "finite and at least 0", v)?;
         }
+        require::<Self>(
+            self.skip || !self.maxent_start,
+            "maxent_start",
+            "false unless skip is true (it starts the skip connection)",
+            1.0,
+        )?;
         // A configuration file records the seed as a TOML integer, which is an i64.
         require::<Self>(
             i64::try_from(self.seed).is_ok(),
@@ -217,7 +238,7 @@ impl LearnerConfig for DeepMaxEntConfig {
 pub type DeepMaxEntError = LearnerError<DeepMaxEntFailure>;
 
 /// Deep maximum entropy IRL's own reasons to fail.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum DeepMaxEntFailure {
     /// The problem has no demonstrations: the gradient needs the expert's occupancy of
@@ -227,6 +248,10 @@ pub enum DeepMaxEntFailure {
     /// The reward became NaN or infinite (a learning rate far too large).
     #[error("the network's reward is not finite at epoch {0} (try a smaller learning_rate)")]
     NotFinite(usize),
+    /// Linear maximum entropy IRL's optimizer failed in the run that gives the skip
+    /// connection its start (`maxent_start`).
+    #[error("the linear start (maxent_start): {0}")]
+    Start(crate::learn::maxent::OptimizerError),
 }
 
 impl From<DeepMaxEntFailure> for DeepMaxEntError {
@@ -350,6 +375,11 @@ pub fn deep_maxent(
         pairs,
         gamma,
     )?;
+    let start = if config.empirical_start {
+        empirical_start(problem.demos, mdp.num_states(), mdp.num_actions())?
+    } else {
+        mdp.start().to_vec()
+    };
     let inputs = Inputs::new(features, pairs);
     let mut net = Mlp::new(
         k,
@@ -359,6 +389,23 @@ pub fn deep_maxent(
         config.output_scale,
         &mut Rng::new(config.seed),
     );
+    // The skip connection's L2 coefficient, `linear_l2 |g0|^2`: from maxent's run when the
+    // skip connection starts at its solution, else fixed at the first epoch.
+    let mut linear_lambda = None;
+    if config.maxent_start && net.skip {
+        let linear = crate::learn::maxent(
+            problem,
+            &crate::learn::MaxEntConfig {
+                l2: config.linear_l2,
+                empirical_start: config.empirical_start,
+                ..crate::learn::MaxEntConfig::default()
+            },
+        )
+        .map_err(|e| e.map_method(DeepMaxEntFailure::Start))?;
+        let skip = net.skip_range();
+        net.theta[skip].copy_from_slice(&linear.w);
+        linear_lambda = Some(linear.lambda);
+    }
     let mask = net.weight_mask();
     let mut adam = Adam::new(net.len(), config.learning_rate);
     let mut scratch = Scratch::default();
@@ -372,8 +419,6 @@ pub fn deep_maxent(
     } else {
         config.l2
     };
-    // The skip connection's L2 coefficient, `linear_l2 |g0|^2`, fixed at the first epoch.
-    let mut linear_lambda = None;
     let mut first_norm = None;
     let mut converged = false;
     for epoch in 0..config.epochs {
@@ -392,8 +437,9 @@ pub fn deep_maxent(
             warm.as_deref(),
         )?;
         let pi = soft.policy(na);
-        let zeta = occupancy(
+        let zeta = occupancy_from(
             mdp,
+            &start,
             PolicyRef::Stochastic(&pi),
             &OccupancyConfig {
                 gamma,

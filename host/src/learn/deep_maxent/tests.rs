@@ -209,3 +209,102 @@ fn last_epoch_and_the_gradient_tolerance() {
     assert_eq!(stopped.epochs.len(), reached + 1);
     assert_eq!(stopped.epochs[..], out.epochs[..=reached]);
 }
+
+/// `maxent_start` puts maxent's solution (at `l2 = linear_l2`) into the skip connection:
+/// with the output layer at 0, the first epoch's reward is maxent's `phi . w`. It needs
+/// the skip connection.
+#[test]
+fn maxent_start_begins_at_maxents_reward() {
+    let (mdp, features, demos) = small();
+    let zeta_e = crate::solve::empirical_zeta(demos.iter().cloned(), 3, 36, 0.9).unwrap();
+    let mu_e = features.expectation(&zeta_e);
+    let problem = Problem::new(&mdp, &features, &mu_e, 0.9).with_demos(&demos);
+    let config = DeepMaxEntConfig {
+        skip: true,
+        output_scale: 0.0,
+        linear_l2: 0.05,
+        maxent_start: true,
+        epochs: 1,
+        ..DeepMaxEntConfig::default()
+    };
+    let out = deep_maxent(&problem, &config).unwrap();
+    let linear = crate::learn::maxent(
+        &problem,
+        &crate::learn::MaxEntConfig {
+            l2: 0.05,
+            ..crate::learn::MaxEntConfig::default()
+        },
+    )
+    .unwrap();
+    let r = features.reward(&linear.w);
+    for (a, b) in out.reward.iter().zip(&r) {
+        assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+    }
+    assert!(linear.w.iter().any(|w| w.abs() > 1e-3), "{:?}", linear.w);
+    let without = DeepMaxEntConfig {
+        maxent_start: false,
+        ..config
+    };
+    assert!(
+        deep_maxent(&problem, &without)
+            .unwrap()
+            .reward
+            .iter()
+            .all(|&x| x == 0.0)
+    );
+    let no_skip = DeepMaxEntConfig {
+        skip: false,
+        ..config
+    };
+    assert!(
+        no_skip
+            .check()
+            .unwrap_err()
+            .to_string()
+            .starts_with("learn.deep_maxent.maxent_start: must be false unless skip is true")
+    );
+}
+
+/// `empirical_start` compares the expert with the soft policy from the demonstrations'
+/// first states: the first epoch's distance (the zero reward, the uniform policy, against
+/// `mu_E = 0`) is `|mu|` of the uniform policy's occupancy from state 5, where the one
+/// demonstration begins, not from the MDP's start (state 0).
+#[test]
+fn empirical_start_measures_the_gap_from_the_demonstrations_starts() {
+    let (mdp, features, _) = small();
+    // One demonstration from state 5; the MDP starts in state 0.
+    let demos = vec![(5..35).map(|t| (t % 12, t % 3)).collect::<Vec<_>>()];
+    let mu_e = vec![0.0; 4];
+    let problem = Problem::new(&mdp, &features, &mu_e, 0.9).with_demos(&demos);
+    let config = DeepMaxEntConfig {
+        skip: true,
+        output_scale: 0.0,
+        empirical_start: true,
+        epochs: 1,
+        occupancy_tolerance: 1e-12,
+        ..DeepMaxEntConfig::default()
+    };
+    let uniform = vec![1.0 / 3.0; 36];
+    let distance_from = |start: &[f64]| {
+        let zeta = crate::solve::occupancy_from(
+            &mdp,
+            start,
+            PolicyRef::Stochastic(&uniform),
+            &OccupancyConfig {
+                gamma: 0.9,
+                tolerance: 1e-12,
+                max_steps: 1_000_000,
+            },
+        )
+        .zeta;
+        let mu = features.expectation(&zeta);
+        mu.iter().map(|x| x * x).sum::<f64>().sqrt()
+    };
+    let mut at_5 = vec![0.0; 12];
+    at_5[5] = 1.0;
+    let distance = deep_maxent(&problem, &config).unwrap().epochs[0].distance;
+    let from = distance_from(&at_5);
+    assert!((distance - from).abs() < 1e-9, "{distance} vs {from}");
+    let own = distance_from(crate::mdp::Mdp::start(&mdp));
+    assert!((distance - own).abs() > 1e-3, "{distance} vs {own}");
+}

@@ -64,7 +64,7 @@ use crate::learn::{
     Diagnostics, LearnError, Learned, Learner, LearnerConfigs, LearnerError, Problem, Trace,
 };
 use crate::solve::SolveError;
-use crate::solve::{OccupancyConfig, PolicyRef, occupancy};
+use crate::solve::{OccupancyConfig, PolicyRef, occupancy_from};
 
 mod fastmath;
 mod soft;
@@ -103,6 +103,15 @@ pub struct MaxEntConfig {
     pub soft_vi_tolerance: f64,
     /// L1 accuracy of every exact occupancy. Default 1e-10.
     pub occupancy_tolerance: f64,
+    /// Compute the soft policy's `mu(w)` (and the dual's start value) from the
+    /// demonstrations' own first states ([`crate::solve::empirical_start`]) instead of the
+    /// MDP's start distribution, so that `mu_E - mu(w)` compares the expert with the soft
+    /// policy from the states the demonstrations began in. With few demonstrations the
+    /// MDP's start distribution weighs states near no demonstration's start, and the
+    /// gradient then lowers the reward of whatever features they have only because no
+    /// demonstration passed there (Ziebart et al., 2008, start the forward pass from the
+    /// demonstrations' initial states). Needs the problem's demonstrations. Default false.
+    pub empirical_start: bool,
 }
 
 impl Default for MaxEntConfig {
@@ -115,6 +124,7 @@ impl Default for MaxEntConfig {
             l2: 0.01,
             soft_vi_tolerance: 1e-4,
             occupancy_tolerance: 1e-10,
+            empirical_start: false,
         }
     }
 }
@@ -247,6 +257,8 @@ struct Dual<'a, M: ?Sized> {
     mdp: &'a M,
     features: &'a FeatureMap,
     mu_e: &'a [f64],
+    /// The start distribution of `mu(w)` and of the dual's start value.
+    start: Vec<f64>,
     /// `mu_E + offset`, the linear term of `f`.
     linear: Vec<f64>,
     /// `1 / |g0|`: `w = scale u`.
@@ -334,8 +346,9 @@ impl<M: SoftBackup + ?Sized> Dual<'_, M> {
             warm.as_deref(),
         )?;
         let pi = soft.policy(na);
-        let zeta = occupancy(
+        let zeta = occupancy_from(
             self.mdp,
+            &self.start,
             PolicyRef::Stochastic(&pi),
             &OccupancyConfig {
                 gamma: self.gamma,
@@ -345,7 +358,7 @@ impl<M: SoftBackup + ?Sized> Dual<'_, M> {
         )
         .zeta;
         let mu = self.features.expectation(&zeta);
-        let start_value = dot(self.mdp.start(), &soft.values);
+        let start_value = dot(&self.start, &soft.values);
         let objective =
             (1.0 - self.gamma) * start_value - dot(&w, &self.linear) + config.l2 / 2.0 * dot(u, u);
         let gradient = mu
@@ -394,6 +407,17 @@ pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntRepo
     problem.check()?;
     crate::solve::check_actions(mdp)?;
     config.check()?;
+    let start = if config.empirical_start {
+        require::<MaxEntConfig>(
+            problem.demos.iter().any(|d| !d.is_empty()),
+            "empirical_start",
+            "false when the problem has no demonstrations",
+            1.0,
+        )?;
+        crate::solve::empirical_start(problem.demos, mdp.num_states(), mdp.num_actions())?
+    } else {
+        mdp.start().to_vec()
+    };
     // mu = phi^T zeta - offset, so the expectation of the zero vector is -offset.
     let offset = features.expectation(&vec![0.0; features.pairs()]);
     let linear: Vec<f64> = mu_e.iter().zip(&offset).map(|(e, o)| e - o).collect();
@@ -401,6 +425,7 @@ pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntRepo
         mdp,
         features,
         mu_e,
+        start,
         linear,
         scale: 1.0,
         gamma,
@@ -527,6 +552,7 @@ mod tests {
     use super::*;
     use crate::learn::ProblemError;
     use crate::mdp::{HighwayMdp, SparseMdp};
+    use crate::solve::occupancy;
     use hwirl_core::highway::PAIRS;
     use hwirl_core::highway::{ACTIONS, STATES};
 
@@ -687,16 +713,21 @@ mod tests {
         }
     }
 
-    /// With a feasible `mu_E` (the exact feature expectation of some stochastic policy) and
-    /// no prior, the optimum matches it: `|mu_E - mu(w)| <= 1e-6 |mu_E - mu(0)|`.
-    #[test]
-    fn maxent_matches_a_feasible_expert_feature_expectation() {
+    /// An occupancy at gamma 0.9, exact to 1e-14.
+    const EXACT: OccupancyConfig = OccupancyConfig {
+        gamma: 0.9,
+        tolerance: 1e-14,
+        max_steps: 1_000_000,
+    };
+
+    /// A random MDP of 10 states and 3 actions, 4 random features in `[0, 1)` and the expert,
+    /// a fixed random stochastic policy; and the number of actions.
+    fn random_expert() -> (SparseMdp, FeatureMap, Vec<f64>, usize) {
         let (states, actions, k) = (10, 3, 4);
         let mdp = random_mdp(states, actions, 11);
         let mut rng = Rng::new(12);
         let phi: Vec<f64> = (0..states * actions * k).map(|_| rng.next_f64()).collect();
         let features = FeatureMap::dense(states * actions, k, phi).unwrap();
-        // The expert: a fixed random stochastic policy.
         let mut pi: Vec<f64> = (0..states * actions)
             .map(|_| rng.next_f64() + 0.05)
             .collect();
@@ -704,6 +735,14 @@ mod tests {
             let t: f64 = row.iter().sum();
             row.iter_mut().for_each(|x| *x /= t);
         }
+        (mdp, features, pi, actions)
+    }
+
+    /// With a feasible `mu_E` (the exact feature expectation of some stochastic policy) and
+    /// no prior, the optimum matches it: `|mu_E - mu(w)| <= 1e-6 |mu_E - mu(0)|`.
+    #[test]
+    fn maxent_matches_a_feasible_expert_feature_expectation() {
+        let (mdp, features, pi, actions) = random_expert();
         let config = MaxEntConfig {
             gradient_tolerance: 1e-6,
             l2: 0.0,
@@ -711,15 +750,7 @@ mod tests {
             occupancy_tolerance: 1e-14,
             ..MaxEntConfig::default()
         };
-        let occ = occupancy(
-            &mdp,
-            PolicyRef::Stochastic(&pi),
-            &OccupancyConfig {
-                gamma: 0.9,
-                tolerance: 1e-14,
-                max_steps: 1_000_000,
-            },
-        );
+        let occ = occupancy(&mdp, PolicyRef::Stochastic(&pi), &EXACT);
         let mu_e = features.expectation(&occ.zeta);
         let out = maxent(&Problem::new(&mdp, &features, &mu_e, 0.9), &config).unwrap();
         assert!(out.converged, "{}", out.stop_reason);
@@ -742,6 +773,51 @@ mod tests {
         for row in out.soft_policy.chunks_exact(actions) {
             assert!((row.iter().sum::<f64>() - 1.0).abs() < 1e-12);
         }
+    }
+
+    /// With `empirical_start`, `mu(w)` is the soft policy's from the demonstrations' first
+    /// states: an expert whose `mu_E` is that of a stochastic policy from state 3 alone is
+    /// matched from there; without demonstrations the setting is refused.
+    #[test]
+    fn the_empirical_start_matches_the_expert_from_its_own_starts() {
+        let (mdp, features, pi, _) = random_expert();
+        let states = 10;
+        let mut from_3 = vec![0.0; states];
+        from_3[3] = 1.0;
+        let occ = crate::solve::occupancy_from(&mdp, &from_3, PolicyRef::Stochastic(&pi), &EXACT);
+        let mu_e = features.expectation(&occ.zeta);
+        // Only the first states of the demonstrations matter here (mu_E is given).
+        let demos = vec![vec![(3, 0), (5, 1)], vec![(3, 2)]];
+        let problem = Problem::new(&mdp, &features, &mu_e, 0.9).with_demos(&demos);
+        let config = MaxEntConfig {
+            gradient_tolerance: 1e-6,
+            l2: 0.0,
+            soft_vi_tolerance: 1e-12,
+            occupancy_tolerance: 1e-14,
+            empirical_start: true,
+            ..MaxEntConfig::default()
+        };
+        let out = maxent(&problem, &config).unwrap();
+        assert!(out.converged, "{}", out.stop_reason);
+        let start = out.evaluations[0].distance;
+        assert!(out.best_evaluation().distance <= 1e-6 * start);
+        // Its mu is the soft policy's from state 3, not from the MDP's start distribution.
+        let cfg = EXACT;
+        let soft = PolicyRef::Stochastic(&out.soft_policy);
+        let from =
+            features.expectation(&crate::solve::occupancy_from(&mdp, &from_3, soft, &cfg).zeta);
+        let own = features.expectation(&occupancy(&mdp, soft, &cfg).zeta);
+        let gap =
+            |a: &[f64], b: &[f64]| norm(&a.iter().zip(b).map(|(x, y)| x - y).collect::<Vec<_>>());
+        assert!(gap(&from, &out.mu) < 1e-12, "{}", gap(&from, &out.mu));
+        assert!(gap(&own, &out.mu) > 1e-3, "{}", gap(&own, &out.mu));
+        assert_eq!(
+            maxent(&Problem::new(&mdp, &features, &mu_e, 0.9), &config)
+                .unwrap_err()
+                .to_string(),
+            "invalid setting: learn.maxent.empirical_start: must be false when the problem \
+             has no demonstrations, got 1"
+        );
     }
 
     /// Regression: `SoftReward::new(_, 0)` divided into chunks of 0 and panicked, and soft
