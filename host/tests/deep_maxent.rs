@@ -62,15 +62,10 @@ fn a_deep_maxent_image_holds_its_quantized_reward_table() {
 
     let mut config = ExperimentConfig::default();
     config.learner = hwirl::learn::LearnerRef::from_name("deep-maxent").unwrap();
-    // The settings README's "On the vehicle" measured (the defaults before the skip
-    // connection and the per-demonstration prior): with today's defaults the agreement
-    // is 99.78% (11 of 5000 states on near-ties, measured 2026-12-25).
-    let mut deep = DeepMaxEntConfig::default();
+    // The settings README's "On the vehicle" measured: the plain network (the first
+    // defaults), 30 epochs.
+    let mut deep = DeepMaxEntConfig::plain();
     deep.epochs = 30;
-    deep.skip = false;
-    deep.l2 = 1e-4;
-    deep.l2_per_demonstration = false;
-    deep.linear_l2 = 0.0;
     config.learn.set(deep).unwrap();
     let trained = train(&config, &Expert::Style(Style::LM3), true).unwrap();
     let table = trained

@@ -82,13 +82,14 @@ def test_deep_maxent_takes_every_setting_of_its_section():
     # demonstrations' first states (the one demonstration starts in state 0, the corridor's
     # start distribution is not only there).
     zero = dict(base, skip=True, output_scale=0.0)
-    plain = hwirl.learn(P, None, phi, demos, gamma, **zero)
+    plain = hwirl.learn(P, None, phi, demos, gamma, **zero, maxent_start=False)
     started = hwirl.learn(P, None, phi, demos, gamma, **zero, maxent_start=True)
     assert not np.array_equal(plain["reward"], started["reward"])
+    from_mdp = hwirl.learn(P, None, phi, demos, gamma, **base, empirical_start=False)
     from_demos = hwirl.learn(P, None, phi, demos, gamma, **base, empirical_start=True)
-    assert not np.array_equal(out["reward"], from_demos["reward"])
-    with pytest.raises(ValueError, match="maxent_start"):
-        hwirl.learn(P, None, phi, demos, gamma, **base, skip=False, maxent_start=True)
+    assert not np.array_equal(from_mdp["reward"], from_demos["reward"])
+    with pytest.raises(TypeError, match="maxent_start"):
+        hwirl.learn(P, None, phi, demos, gamma, **base, maxent_start=0)
     # maxent takes the empirical start too.
     linear = hwirl.learn(P, None, phi, demos, gamma, learner="maxent")
     linear_from_demos = hwirl.learn(P, None, phi, demos, gamma, learner="maxent", empirical_start=True)

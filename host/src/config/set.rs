@@ -269,24 +269,24 @@ mod tests {
     }
 
     #[test]
-    fn the_bench_irl_settings_are_what_their_documented_flags_set() {
+    fn the_plain_networks_settings_are_what_their_documented_flags_set() {
         let mut config = ExperimentConfig::default();
         for set in [
-            "learn.deep_maxent.skip=true",
-            "learn.deep_maxent.l2=0.8",
-            "learn.deep_maxent.l2_per_demonstration=true",
-            "learn.deep_maxent.linear_l2=0.01",
-            "learn.deep_maxent.maxent_start=true",
-            "learn.deep_maxent.empirical_start=true",
+            "learn.deep_maxent.skip=false",
+            "learn.deep_maxent.l2=0.0001",
+            "learn.deep_maxent.l2_per_demonstration=false",
+            "learn.deep_maxent.linear_l2=0",
+            "learn.deep_maxent.maxent_start=false",
+            "learn.deep_maxent.empirical_start=false",
         ] {
             config = apply_set(&config, set).unwrap();
         }
         assert_eq!(
             config.learn.get::<crate::learn::DeepMaxEntConfig>(),
-            crate::learn::DeepMaxEntConfig::bench_irl_tuned()
+            crate::learn::DeepMaxEntConfig::plain()
         );
         assert_ne!(
-            crate::learn::DeepMaxEntConfig::bench_irl_tuned(),
+            crate::learn::DeepMaxEntConfig::plain(),
             crate::learn::DeepMaxEntConfig::default()
         );
     }

@@ -133,9 +133,11 @@ fn compare_pairs_deep_maxent_with_the_papers_method() {
         .iter()
         .map(|n| LearnerRef::from_name(n).unwrap())
         .collect();
+    // No maxent start: 76 highway maxent runs would be most of this test's time.
     let deep = DeepMaxEntConfig {
         epochs: 3,
         hidden_units: 8,
+        maxent_start: false,
         ..DeepMaxEntConfig::default()
     };
     config.learn.set(deep).unwrap();

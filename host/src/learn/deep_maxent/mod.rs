@@ -21,8 +21,11 @@
 //! the time where the features repeat (state features, one row per action).
 //!
 //! The reward is `phi . w + g_theta(phi)` with the linear skip connection (`skip`, the
-//! default): the linear part has maximum entropy IRL's scaled prior (`linear_l2`), the
-//! non-linear part an L2 (`l2`, by default divided by the number of demonstrations).
+//! default): the linear part starts at linear maximum entropy IRL's solution
+//! (`maxent_start`) and keeps its scaled prior (`linear_l2`), the non-linear part has an
+//! L2 (`l2`, by default divided by the number of demonstrations). By default the soft
+//! policy's occupancy is computed from the demonstrations' own first states
+//! (`empirical_start`). [`DeepMaxEntConfig::plain`] is the network without any of these.
 //!
 //! It runs `epochs` epochs, or stops earlier when the occupancy gap
 //! `|zeta_E - zeta_r|_1` (in `[0, 2]`) reaches `gap_tolerance` or the gradient norm falls to
@@ -60,8 +63,7 @@ pub struct DeepMaxEntConfig {
     pub hidden_units: usize,
     /// Whether the reward adds a linear skip connection, `r = phi . w + g_theta(phi)`
     /// ([`mlp::Mlp::skip`]), so the network can express linear maximum entropy IRL's
-    /// reward exactly. Default false (see [`DeepMaxEntConfig::bench_irl_tuned`] for the
-    /// settings that use it).
+    /// reward exactly. Default true.
     pub skip: bool,
     /// Scale of the output layer's initial weights against Glorot's (0: the network starts
     /// as the zero reward, the uniform soft policy). Default 1 (on the objectworld tuning
@@ -74,30 +76,33 @@ pub struct DeepMaxEntConfig {
     pub epochs: usize,
     /// L2 penalty on the weights of the network's non-linear part (not its biases, not the
     /// skip connection's linear weights); divided by the number of demonstrations when
-    /// `l2_per_demonstration`. Default 1e-4.
+    /// `l2_per_demonstration`. Default 0.8 (per demonstration; README, "A non-linear
+    /// reward", has the settings tried).
     pub l2: f64,
     /// Divide `l2` by the number of demonstrations: the gradient is of the demonstrations'
     /// mean log-likelihood, so this is a fixed prior against their summed log-likelihood
     /// (maximum a posteriori), which weighs less the more demonstrations there are.
-    /// Default false.
+    /// Default true.
     pub l2_per_demonstration: bool,
     /// L2 penalty on the skip connection's linear weights `w`, in linear maximum entropy
     /// IRL's scaled units ([`crate::learn::MaxEntConfig::l2`]): the penalty is
     /// `(linear_l2 |g0|^2 / 2) |w|^2`, with `g0 = mu_0 - mu_E` the feature gap of the first
     /// epoch's reward (the zero reward when `output_scale` is 0), so with the non-linear
-    /// part at 0 the objective is maximum entropy IRL's with `l2 = linear_l2`. Default 0
-    /// (0.01, as maximum entropy IRL's, in [`DeepMaxEntConfig::bench_irl_tuned`]).
+    /// part at 0 the objective is maximum entropy IRL's with `l2 = linear_l2`. Default
+    /// 0.01, as maximum entropy IRL's.
     pub linear_l2: f64,
     /// Start the skip connection's weights at linear maximum entropy IRL's solution
-    /// ([`crate::learn::maxent`] with `l2 = linear_l2` and its other settings at their
-    /// defaults; needs `skip`), so with `output_scale` 0 the first epoch's reward is maxent's
-    /// and the network learns what that linear reward misses. The linear part's prior is
-    /// then maxent's own `lambda = linear_l2 |mu_0 - mu_E|^2`, from the uniform policy's
-    /// gap. Default false.
+    /// ([`crate::learn::maxent`] with `l2 = linear_l2`, this `empirical_start` and its other
+    /// settings at their defaults), so with `output_scale` 0 the first epoch's reward is
+    /// maxent's and the network learns what that linear reward misses. The linear part's
+    /// prior is then maxent's own `lambda = linear_l2 |mu_0 - mu_E|^2`, from the uniform
+    /// policy's gap. Without the skip connection (`skip` false, or no hidden layer) this
+    /// changes nothing.
+    /// Default true.
     pub maxent_start: bool,
     /// Compute the soft policy's occupancy `zeta_r` from the demonstrations' own first
     /// states ([`crate::solve::empirical_start`]) instead of the MDP's start distribution,
-    /// as [`crate::learn::MaxEntConfig::empirical_start`] does for maxent. Default false.
+    /// as [`crate::learn::MaxEntConfig::empirical_start`] does for maxent. Default true.
     pub empirical_start: bool,
     /// Stop when the occupancy gap `|zeta_E - zeta_r|_1` is at most this. Default 0.01.
     pub gap_tolerance: f64,
@@ -121,22 +126,21 @@ pub struct DeepMaxEntConfig {
 }
 
 impl DeepMaxEntConfig {
-    /// The settings tuned on `hwirl bench-irl`'s seeds 101-110 (README, "A non-linear
-    /// reward"): the skip connection started at maxent's solution, the occupancy from the
-    /// demonstrations' first states, an L2 of 0.8 per demonstration on the non-linear part
-    /// and maximum entropy IRL's prior (0.01) on the linear part. They are not the
-    /// defaults, which `hwirl compare`'s highway figures were measured with. The `--set`
-    /// flags that give them are `learn.deep_maxent.skip=true`, `learn.deep_maxent.l2=0.8`,
-    /// `learn.deep_maxent.l2_per_demonstration=true`, `learn.deep_maxent.linear_l2=0.01`,
-    /// `learn.deep_maxent.maxent_start=true` and `learn.deep_maxent.empirical_start=true`.
-    pub fn bench_irl_tuned() -> Self {
+    /// The plain network, the first defaults (2026-12-21): no skip connection (so no
+    /// maxent start), an L2 of 1e-4 on every weight whatever the number of demonstrations,
+    /// and the occupancy from the MDP's start distribution; the rest as the defaults. The
+    /// `--set` flags that give it are `learn.deep_maxent.skip=false`,
+    /// `learn.deep_maxent.l2=0.0001`, `learn.deep_maxent.l2_per_demonstration=false`,
+    /// `learn.deep_maxent.linear_l2=0`, `learn.deep_maxent.maxent_start=false` and
+    /// `learn.deep_maxent.empirical_start=false` (README, "On the highway", measured with it).
+    pub fn plain() -> Self {
         DeepMaxEntConfig {
-            skip: true,
-            l2: 0.8,
-            l2_per_demonstration: true,
-            linear_l2: 0.01,
-            maxent_start: true,
-            empirical_start: true,
+            skip: false,
+            l2: 1e-4,
+            l2_per_demonstration: false,
+            linear_l2: 0.0,
+            maxent_start: false,
+            empirical_start: false,
             ..DeepMaxEntConfig::default()
         }
     }
@@ -147,15 +151,15 @@ impl Default for DeepMaxEntConfig {
         DeepMaxEntConfig {
             hidden_layers: 2,
             hidden_units: 32,
-            skip: false,
+            skip: true,
             output_scale: 1.0,
             learning_rate: 0.01,
             epochs: 200,
-            l2: 1e-4,
-            l2_per_demonstration: false,
-            linear_l2: 0.0,
-            maxent_start: false,
-            empirical_start: false,
+            l2: 0.8,
+            l2_per_demonstration: true,
+            linear_l2: 0.01,
+            maxent_start: true,
+            empirical_start: true,
             gap_tolerance: 0.01,
             gradient_tolerance: 0.0,
             last_epoch: false,
@@ -212,12 +216,6 @@ impl LearnerConfig for DeepMaxEntConfig {
         ] {
             require::<Self>(v.is_finite() && v >= 0.0, key, "finite and at least 0", v)?;
         }
-        require::<Self>(
-            self.skip || !self.maxent_start,
-            "maxent_start",
-            "false unless skip is true (it starts the skip connection)",
-            1.0,
-        )?;
         // A configuration file records the seed as a TOML integer, which is an i64.
         require::<Self>(
             i64::try_from(self.seed).is_ok(),

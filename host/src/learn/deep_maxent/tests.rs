@@ -61,13 +61,11 @@ fn runs_are_deterministic_and_the_gap_falls() {
     let (mdp, features, demos) = small();
     let mu_e = vec![0.0; 4];
     let problem = Problem::new(&mdp, &features, &mu_e, 0.9).with_demos(&demos);
-    // A weak prior, so the gap can fall far on this small problem.
+    // The plain network (a weak prior, from the zero-output start), so the gap can fall
+    // far on this small problem.
     let mut config = DeepMaxEntConfig {
         epochs: 60,
-        l2: 1e-4,
-        l2_per_demonstration: false,
-        linear_l2: 0.0,
-        ..DeepMaxEntConfig::default()
+        ..DeepMaxEntConfig::plain()
     };
     let a = deep_maxent(&problem, &config).unwrap();
     let b = deep_maxent(&problem, &config).unwrap();
@@ -189,7 +187,7 @@ fn last_epoch_and_the_gradient_tolerance() {
     let last = DeepMaxEntConfig {
         epochs: 30,
         last_epoch: true,
-        ..DeepMaxEntConfig::default()
+        ..DeepMaxEntConfig::plain()
     };
     let out = deep_maxent(&problem, &last).unwrap();
     assert_eq!(out.best, 29);
@@ -211,8 +209,8 @@ fn last_epoch_and_the_gradient_tolerance() {
 }
 
 /// `maxent_start` puts maxent's solution (at `l2 = linear_l2`) into the skip connection:
-/// with the output layer at 0, the first epoch's reward is maxent's `phi . w`. It needs
-/// the skip connection.
+/// with the output layer at 0, the first epoch's reward is maxent's `phi . w`. Without a
+/// skip connection it changes nothing.
 #[test]
 fn maxent_start_begins_at_maxents_reward() {
     let (mdp, features, demos) = small();
@@ -224,6 +222,7 @@ fn maxent_start_begins_at_maxents_reward() {
         output_scale: 0.0,
         linear_l2: 0.05,
         maxent_start: true,
+        empirical_start: false,
         epochs: 1,
         ..DeepMaxEntConfig::default()
     };
@@ -252,16 +251,20 @@ fn maxent_start_begins_at_maxents_reward() {
             .iter()
             .all(|&x| x == 0.0)
     );
+    // Without the skip connection there is nothing to start: the same run either way.
     let no_skip = DeepMaxEntConfig {
         skip: false,
+        output_scale: 1.0,
+        epochs: 3,
         ..config
     };
-    assert!(
-        no_skip
-            .check()
-            .unwrap_err()
-            .to_string()
-            .starts_with("learn.deep_maxent.maxent_start: must be false unless skip is true")
+    let plain = DeepMaxEntConfig {
+        maxent_start: false,
+        ..no_skip
+    };
+    assert_eq!(
+        deep_maxent(&problem, &no_skip).unwrap(),
+        deep_maxent(&problem, &plain).unwrap()
     );
 }
 
@@ -279,6 +282,7 @@ fn empirical_start_measures_the_gap_from_the_demonstrations_starts() {
     let config = DeepMaxEntConfig {
         skip: true,
         output_scale: 0.0,
+        maxent_start: false,
         empirical_start: true,
         epochs: 1,
         occupancy_tolerance: 1e-12,
