@@ -54,10 +54,18 @@ pub(crate) fn apply_settings(
                     }
                     "vi_tolerance" => m.vi_tolerance = real(&key, &value)?,
                     "occupancy_tolerance" => m.occupancy_tolerance = real(&key, &value)?,
+                    "empirical_start" => m.empirical_start = boolean(&key, &value)?,
                     _ => {}
                 }
                 out.set(m).map_err(value_error)?;
-                ["iterations", "beta", "vi_tolerance", "occupancy_tolerance"].as_slice()
+                [
+                    "iterations",
+                    "beta",
+                    "vi_tolerance",
+                    "occupancy_tolerance",
+                    "empirical_start",
+                ]
+                .as_slice()
             }
             "deep-maxent" => {
                 let mut m = out.get::<DeepMaxEntConfig>();
@@ -110,6 +118,7 @@ pub(crate) fn apply_settings(
                     "max_iterations" => m.max_iterations = count(&key, &value)?,
                     "vi_tolerance" => m.vi_tolerance = real(&key, &value)?,
                     "occupancy_tolerance" => m.occupancy_tolerance = real(&key, &value)?,
+                    "empirical_start" => m.empirical_start = boolean(&key, &value)?,
                     _ => {}
                 }
                 out.set(m).map_err(value_error)?;
@@ -118,6 +127,7 @@ pub(crate) fn apply_settings(
                     "max_iterations",
                     "vi_tolerance",
                     "occupancy_tolerance",
+                    "empirical_start",
                 ]
                 .as_slice()
             }

@@ -94,6 +94,11 @@ def test_deep_maxent_takes_every_setting_of_its_section():
     linear = hwirl.learn(P, None, phi, demos, gamma, learner="maxent")
     linear_from_demos = hwirl.learn(P, None, phi, demos, gamma, learner="maxent", empirical_start=True)
     assert not np.array_equal(linear["reward"], linear_from_demos["reward"])
+    # And the feature-matching learners: their iterations' mu from the demonstrations' start.
+    for other in ("projection", "max-margin", "mwal"):
+        plain_run = hwirl.learn(P, None, phi, demos, gamma, learner=other)
+        start_run = hwirl.learn(P, None, phi, demos, gamma, learner=other, empirical_start=True)
+        assert plain_run["trace"] != start_run["trace"], other
     with pytest.raises(TypeError, match="skip"):
         hwirl.learn(P, None, phi, demos, gamma, **base, skip=1)
     with pytest.raises(ValueError, match="output_scale"):

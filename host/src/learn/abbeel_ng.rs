@@ -30,7 +30,9 @@ use crate::learn::{
     Diagnostics, LearnError, Learned, Learner, LearnerConfigs, LearnerError, Problem, Trace,
 };
 use crate::mdp::{Mdp, Reward};
-use crate::solve::{OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy, value_iteration};
+use crate::solve::{
+    OccupancyConfig, PolicyRef, SolveError, ViConfig, occupancy_from, value_iteration,
+};
 
 /// Which IRL algorithm of Abbeel and Ng.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -70,6 +72,10 @@ pub struct IrlConfig {
     pub vi_tolerance: f64,
     /// L1 accuracy of every exact occupancy. Default 1e-10.
     pub occupancy_tolerance: f64,
+    /// Compute every policy's `mu` from the demonstrations' own first states instead of the
+    /// MDP's start distribution, as [`crate::learn::MaxEntConfig::empirical_start`] does
+    /// for maxent (needs the problem's demonstrations). Default false.
+    pub empirical_start: bool,
 }
 
 impl Default for IrlConfig {
@@ -79,6 +85,7 @@ impl Default for IrlConfig {
             max_iterations: 40,
             vi_tolerance: 1e-5,
             occupancy_tolerance: 1e-10,
+            empirical_start: false,
         }
     }
 }
@@ -206,12 +213,14 @@ pub fn feature_expectation<M: Mdp + ?Sized>(
     gamma: f64,
     tolerance: f64,
 ) -> Vec<f64> {
-    feature_expectation_capped(mdp, features, policy, gamma, tolerance).0
+    feature_expectation_capped(mdp, mdp.start(), features, policy, gamma, tolerance).0
 }
 
-/// [`feature_expectation`] and whether its occupancy stopped at [`OCCUPANCY_MAX_STEPS`].
+/// [`feature_expectation`] from the start distribution `start`, and whether its occupancy
+/// stopped at [`OCCUPANCY_MAX_STEPS`].
 pub(crate) fn feature_expectation_capped<M: Mdp + ?Sized>(
     mdp: &M,
+    start: &[f64],
     features: &FeatureMap,
     policy: &[u8],
     gamma: f64,
@@ -222,7 +231,7 @@ pub(crate) fn feature_expectation_capped<M: Mdp + ?Sized>(
         tolerance,
         max_steps: OCCUPANCY_MAX_STEPS,
     };
-    let occ = occupancy(mdp, PolicyRef::Deterministic(policy), &cfg);
+    let occ = occupancy_from(mdp, start, PolicyRef::Deterministic(policy), &cfg);
     let capped = occ.steps >= OCCUPANCY_MAX_STEPS;
     (features.expectation(&occ.zeta), capped)
 }
@@ -268,8 +277,16 @@ pub fn irl(
     problem.check()?;
     crate::solve::check_actions(mdp)?;
     config.check()?;
+    let start = problem.start::<IrlConfig, _>(config.empirical_start)?;
     let mu_of = |policy: &[u8]| {
-        feature_expectation_capped(mdp, features, policy, gamma, config.occupancy_tolerance)
+        feature_expectation_capped(
+            mdp,
+            &start,
+            features,
+            policy,
+            gamma,
+            config.occupancy_tolerance,
+        )
     };
 
     // pi^(0): a uniformly random deterministic policy, seeded.

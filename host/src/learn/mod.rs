@@ -154,6 +154,36 @@ impl<E> LearnerError<E> {
     }
 }
 
+impl Problem<'_> {
+    /// The start distribution a learner compares its policies with the expert from: the
+    /// demonstrations' own first states ([`crate::solve::empirical_start`]) when `empirical`
+    /// (the `empirical_start` setting of section `C`), else the MDP's.
+    ///
+    /// # Errors
+    /// A [`SettingError`] naming `C`'s `empirical_start` when it is set and the problem has
+    /// no demonstrations; [`crate::solve::SolveError::Visit`] when a demonstration's first
+    /// pair is outside the MDP.
+    pub(crate) fn start<C: LearnerConfig, E>(
+        &self,
+        empirical: bool,
+    ) -> Result<Vec<f64>, LearnerError<E>> {
+        if !empirical {
+            return Ok(self.mdp.start().to_vec());
+        }
+        settings::require::<C>(
+            self.demos.iter().any(|d| !d.is_empty()),
+            "empirical_start",
+            "false when the problem has no demonstrations",
+            1.0,
+        )?;
+        Ok(crate::solve::empirical_start(
+            self.demos,
+            self.mdp.num_states(),
+            self.mdp.num_actions(),
+        )?)
+    }
+}
+
 /// What a learner learns from. Not every learner uses every part: behaviour cloning reads
 /// only the demonstrations and the state distance, the IRL methods only the MDP, the
 /// features and `mu_E`.

@@ -103,6 +103,9 @@ pub struct MwalConfig {
     pub vi_tolerance: f64,
     /// L1 accuracy of every exact occupancy. Default 1e-10.
     pub occupancy_tolerance: f64,
+    /// Compute every policy's `mu` from the demonstrations' own first states, as
+    /// [`IrlConfig::empirical_start`]. Default false.
+    pub empirical_start: bool,
 }
 
 impl Default for MwalConfig {
@@ -113,6 +116,7 @@ impl Default for MwalConfig {
             beta: None,
             vi_tolerance: irl.vi_tolerance,
             occupancy_tolerance: irl.occupancy_tolerance,
+            empirical_start: false,
         }
     }
 }
@@ -317,6 +321,7 @@ pub fn mwal(problem: &Problem<'_>, config: &MwalConfig) -> Result<MwalReport, Mw
         return Err(MwalRefusal::ZeroFeatures.into());
     }
     let scale = c + raw_e;
+    let start = problem.start::<MwalConfig, _>(config.empirical_start)?;
     let irl_config = IrlConfig {
         vi_tolerance: config.vi_tolerance,
         occupancy_tolerance: config.occupancy_tolerance,
@@ -339,8 +344,14 @@ pub fn mwal(problem: &Problem<'_>, config: &MwalConfig) -> Result<MwalReport, Mw
         let (policy, values, sweeps, solved) =
             best_response(mdp, features, &w, gamma, &irl_config, warm.as_deref())?;
         warm = Some(values);
-        let (mu, mu_capped) =
-            feature_expectation_capped(mdp, features, &policy, gamma, config.occupancy_tolerance);
+        let (mu, mu_capped) = feature_expectation_capped(
+            mdp,
+            &start,
+            features,
+            &policy,
+            gamma,
+            config.occupancy_tolerance,
+        );
         let d: Vec<f64> = mu.iter().zip(mu_e).map(|(m, e)| m - e).collect();
         // W_i <- W_i beta^G(i, mu), G(i, mu) = (1 + s_i d_i / B) / 2 in [0, 1].
         for j in 0..k {
@@ -693,6 +704,59 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// With `empirical_start`, the projection method's, max-margin's and MWAL's `mu` of a
+    /// policy is its feature expectation from the demonstrations' first states (state 5
+    /// here; the MDP starts in state 0); without demonstrations the setting is refused.
+    #[test]
+    fn the_feature_matching_learners_take_the_empirical_start() {
+        use crate::learn::abbeel_ng::{Algorithm, IrlConfig, feature_expectation_capped, irl};
+        let (mdp, features) = (random_mdp(12, 3, 5), random_features(36, 4, true, 6));
+        let demos = vec![(5..35).map(|t| (t % 12, t % 3)).collect::<Vec<_>>()];
+        let zeta_e = empirical_zeta(demos.iter().cloned(), 3, 36, 0.9).unwrap();
+        let mu_e = features.expectation(&zeta_e);
+        let problem = Problem::new(&mdp, &features, &mu_e, 0.9).with_demos(&demos);
+        let mut at_5 = vec![0.0; 12];
+        at_5[5] = 1.0;
+        let mu_from = |start: &[f64], policy: &[u8]| {
+            feature_expectation_capped(&mdp, start, &features, policy, 0.9, 1e-10).0
+        };
+        let far = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>();
+        let config = IrlConfig {
+            max_iterations: 3,
+            empirical_start: true,
+            ..IrlConfig::default()
+        };
+        for algorithm in [Algorithm::Projection, Algorithm::MaxMargin] {
+            let out = irl(&problem, algorithm, &config).unwrap();
+            for it in &out.iterations {
+                assert!(far(&it.mu, &mu_from(&at_5, &it.policy)) < 1e-12);
+                assert!(far(&it.mu, &mu_from(mdp.start(), &it.policy)) > 1e-3);
+            }
+        }
+        let mw = MwalConfig {
+            iterations: 3,
+            empirical_start: true,
+            ..MwalConfig::default()
+        };
+        let out = mwal(&problem, &mw).unwrap();
+        let best = &out.iterations[out.best].mu;
+        assert!(far(best, &mu_from(&at_5, out.policy())) < 1e-12);
+        assert!(far(best, &mu_from(mdp.start(), out.policy())) > 1e-3);
+        let none = Problem::new(&mdp, &features, &mu_e, 0.9);
+        assert!(
+            irl(&none, Algorithm::Projection, &config)
+                .unwrap_err()
+                .to_string()
+                .starts_with("invalid setting: learn.irl.empirical_start: must be false")
+        );
+        assert!(
+            mwal(&none, &mw)
+                .unwrap_err()
+                .to_string()
+                .starts_with("invalid setting: learn.mwal.empirical_start: must be false")
+        );
     }
 
     #[test]

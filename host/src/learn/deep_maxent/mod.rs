@@ -43,7 +43,7 @@ use crate::learn::{
     Diagnostics, LearnError, Learned, Learner, LearnerConfigs, LearnerError, Problem, SoftViConfig,
     Trace, soft_value_iteration,
 };
-use crate::solve::{OccupancyConfig, PolicyRef, empirical_start, empirical_zeta, occupancy_from};
+use crate::solve::{OccupancyConfig, PolicyRef, empirical_zeta, occupancy_from};
 use hwirl_core::simulator::Rng;
 
 pub mod mlp;
@@ -373,11 +373,7 @@ pub fn deep_maxent(
         pairs,
         gamma,
     )?;
-    let start = if config.empirical_start {
-        empirical_start(problem.demos, mdp.num_states(), mdp.num_actions())?
-    } else {
-        mdp.start().to_vec()
-    };
+    let start = problem.start::<DeepMaxEntConfig, _>(config.empirical_start)?;
     let inputs = Inputs::new(features, pairs);
     let mut net = Mlp::new(
         k,

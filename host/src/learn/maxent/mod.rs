@@ -407,17 +407,7 @@ pub fn maxent(problem: &Problem<'_>, config: &MaxEntConfig) -> Result<MaxEntRepo
     problem.check()?;
     crate::solve::check_actions(mdp)?;
     config.check()?;
-    let start = if config.empirical_start {
-        require::<MaxEntConfig>(
-            problem.demos.iter().any(|d| !d.is_empty()),
-            "empirical_start",
-            "false when the problem has no demonstrations",
-            1.0,
-        )?;
-        crate::solve::empirical_start(problem.demos, mdp.num_states(), mdp.num_actions())?
-    } else {
-        mdp.start().to_vec()
-    };
+    let start = problem.start::<MaxEntConfig, _>(config.empirical_start)?;
     // mu = phi^T zeta - offset, so the expectation of the zero vector is -offset.
     let offset = features.expectation(&vec![0.0; features.pairs()]);
     let linear: Vec<f64> = mu_e.iter().zip(&offset).map(|(e, o)| e - o).collect();
