@@ -158,10 +158,10 @@ pub enum GenerateError {
     /// A gridworld's discount outside `[0, 1)` or sparsity outside `[0, 1]`.
     #[error("invalid generator parameters: gamma in [0, 1), sparsity in [0, 1]")]
     GridworldRange,
-    /// An objectworld whose objects do not fit its grid, with fewer than 2 colours or a
-    /// distance of 0.
+    /// An objectworld with fewer than 2 objects or more than its grid has cells, fewer than
+    /// 2 colours or a distance of 0.
     #[error(
-        "invalid generator parameters: objects must fit the grid, at least 2 colours and distance 1"
+        "invalid generator parameters: at least 2 objects that fit the grid, at least 2 colours and distance 1"
     )]
     ObjectworldSize,
     /// An objectworld's noise outside `[0, 1]` or discount outside `[0, 1)`.
@@ -273,7 +273,12 @@ pub fn gridworld(params: &GridworldConfig, seed: u64) -> Result<BenchProblem, Ge
 /// Levine et al.'s objectworld (see the module docs), seeded.
 pub fn objectworld(params: &ObjectworldConfig, seed: u64) -> Result<BenchProblem, GenerateError> {
     let n = params.size;
-    if n == 0 || params.objects > n * n || params.colours < 2 || params.max_distance == 0 {
+    if n == 0
+        || params.objects < 2
+        || params.objects > n * n
+        || params.colours < 2
+        || params.max_distance == 0
+    {
         return Err(GenerateError::ObjectworldSize);
     }
     if !(0.0..=1.0).contains(&params.noise) || !(0.0..1.0).contains(&params.gamma) {
@@ -287,10 +292,26 @@ pub fn objectworld(params: &ObjectworldConfig, seed: u64) -> Result<BenchProblem
         cells.swap(i, j);
     }
     let c = params.colours as u32;
-    let objects: Vec<(usize, usize, usize)> = cells[..params.objects]
+    let mut objects: Vec<(usize, usize, usize)> = cells[..params.objects]
         .iter()
         .map(|&cell| (cell, rng.below(c) as usize, rng.below(c) as usize))
         .collect();
+    // Both outer colours of the reward appear: without colour 0 the true reward is 0
+    // everywhere (every policy optimal, the normalized EVD 0 / 0; seed 219 of the default
+    // drew that), without colour 1 it loses its AND. A draw without colour 0 gives its first
+    // object outer colour 0; then a draw without colour 1 gives it to its first object of
+    // another colour than 0 and 1, else (all are colour 0) to its last. Every other draw is
+    // kept as it is.
+    if !objects.iter().any(|o| o.1 == 0) {
+        objects[0].1 = 0;
+    }
+    if !objects.iter().any(|o| o.1 == 1) {
+        let i = objects
+            .iter()
+            .position(|o| o.1 > 1)
+            .unwrap_or(objects.len() - 1);
+        objects[i].1 = 1;
+    }
     let dist = |a: usize, b: usize| -> f64 {
         let (ax, ay) = ((a % n) as f64, (a / n) as f64);
         let (bx, by) = ((b % n) as f64, (b / n) as f64);
@@ -459,6 +480,38 @@ pub(crate) fn macrocell_weights(k: usize, sparsity: f64, seed: u64) -> Vec<f64> 
 mod tests {
     use super::*;
 
+    /// Regression: seed 219 of the default objectworld drew no object of outer colour 0, so
+    /// its true reward was 0 everywhere and its normalized EVD 0 / 0 (NaN, which made the
+    /// mean over 30 seeds NaN). Every objectworld now has both outer colours of the reward:
+    /// with 2 objects of 4 colours, most draws lack one.
+    #[test]
+    fn every_objectworld_has_both_outer_colours_of_its_reward() {
+        let o = ObjectworldConfig::default();
+        assert!(
+            objectworld(&o, 219)
+                .unwrap()
+                .reward
+                .iter()
+                .any(|&r| r != 0.0)
+        );
+        let few = ObjectworldConfig {
+            objects: 2,
+            colours: 4,
+            ..o
+        };
+        for seed in 1..=100 {
+            let x = objectworld(&few, seed).unwrap();
+            assert!(x.reward.iter().any(|&r| r != 0.0), "seed {seed}");
+            // Outer colour 1 within distance 1 (feature 8) of some cell: its object's own.
+            let k = x.features.k();
+            assert_eq!(k, 2 * 4 * 8);
+            assert!(
+                (0..x.mdp.num_states()).any(|s| x.features.phi(s * 5)[8] == 1.0),
+                "seed {seed}"
+            );
+        }
+    }
+
     #[test]
     fn generators_are_seeded_and_well_formed() {
         let p = GridworldConfig {
@@ -504,9 +557,11 @@ mod tests {
         assert_eq!(e, GenerateError::ObjectworldSize);
         assert_eq!(
             e.to_string(),
-            "invalid generator parameters: objects must fit the grid, at least 2 colours and \
-             distance 1"
+            "invalid generator parameters: at least 2 objects that fit the grid, at least 2 \
+             colours and distance 1"
         );
+        let e = objectworld(&ObjectworldConfig { objects: 1, ..o }, 9).unwrap_err();
+        assert_eq!(e, GenerateError::ObjectworldSize);
         let e = objectworld(&ObjectworldConfig { noise: 2.0, ..o }, 9).unwrap_err();
         assert_eq!(e, GenerateError::ObjectworldRange);
         assert_eq!(
