@@ -7,7 +7,8 @@
 //! The demonstrations' log-likelihood under the soft policy of a reward `r` has the
 //! gradient `zeta_E - zeta_r` with respect to `r(s, a)`: the expert's discounted
 //! state-action occupancy ([`crate::solve::empirical_zeta`] of the demonstrations) minus the
-//! soft policy's own ([`crate::solve::occupancy`], exact), both normalized to sum 1 as
+//! soft policy's own ([`crate::solve::occupancy_from`], exact; from the demonstrations'
+//! first states with `empirical_start`, the default), both normalized to sum 1 as
 //! everywhere in hwirl. Back-propagating it through the network gives the gradient in
 //! `theta`: `sum_(s,a) (zeta_r - zeta_E)(s, a) d f_theta(phi(s, a)) / d theta` (of the
 //! negative log-likelihood, which is minimized), plus `l2 theta` on the weights. Each
